@@ -1,0 +1,1 @@
+"""Placeholder validator hook, replaced by the curriculum layer."""

@@ -1,0 +1,1 @@
+"""ahc.envs/robots"""

@@ -1,0 +1,31 @@
+# AHC: Elo-rated tasks and PFSP sampling (paper §III-A, Eqs 2–9).
+name: elo
+# K of Eq 6. ΔR_i = K·N·(S_i − E_i): S and E are O(1/N) per player, so K sets the per-
+# iteration move in rating points roughly independently of N. 16 lets a task that the policy
+# suddenly masters fall ~100 points within ten iterations, fast next to curriculum time
+# scales (hundreds of iterations) while one noisy batch moves a rating only a few points.
+k: 16.0
+# τ of Eq 4. Win rates lie in [0, 1]; τ = 0.2 makes the best/worst score ratio e^5 ≈ 150, so
+# scores separate mastered from unsolved tasks without collapsing onto the hardest one.
+tau: 0.2
+# δ of Eq 2: Laplace's rule of succession (δ = 1), so a task met once is neither a sure win
+# nor a sure loss.
+delta: 1.0
+# Eqs 8–9: Beta(α = 1.8, β = 5.0), the paper's values; its mode (α−1)/(α+β−2) ≈ 0.17 favours
+# tasks whose expected score against the policy is about 17 % (challenging but beatable).
+alpha: 1.8
+beta: 5.0
+# Every player starts at 1000 (the usual Elo origin; only differences matter).
+initial_rating: 1000.0
+# Rating of a task when neighbour expansion activates it: `parent` copies the rating of the
+# task whose success activated it (neighbours are about as hard, and the new task then enters
+# near the frontier that PFSP favours), `policy` the policy's rating (e = 0.5), `initial` 1000.
+new_task_rating: parent
+# SPEC §2 open point (a). `mean_win`: q_p = (1/N) Σ s_i, the policy's mean win rate, the
+# reading under which N+1 = 2 gives the classical pairwise Elo update. `paper`: Eq 3 as printed,
+# q_p = (1/N) Σ q_i, which gives the policy the tasks' mean score (kept for comparison).
+policy_score: mean_win
+# SPEC §2 open point (b). `played`: only tasks with matchups in this iteration take part in
+# the update (unplayed tasks keep their rating, as absent players do in Elo). `active`: all
+# active tasks, the unplayed ones at s = 0.5.
+participants: played

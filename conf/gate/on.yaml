@@ -1,0 +1,19 @@
+# Energy-aware gating (paper §III-C, Eq 12): r_en in the success test and in the reward.
+# The two uses switch separately (`gate.in_success`, `gate.in_reward`).
+in_success: true
+in_reward: true
+# Weight of r_en among the reward terms: small next to velocity tracking (1.0), so it shapes
+# the gait without buying efficiency with speed.
+reward_weight: 0.1
+# λ_x, λ_z of Eq 12 (s/m, s/rad scale factors): 1 makes the denominator the usual CoT weight ×
+# speed; yaw counts like forward speed (SPEC's start).
+lambda_x: 1.0
+lambda_z: 1.0
+# ε > 0 keeps Eq 12 finite when standing still (SPEC §2): 0.1 m/s, below the smallest speed
+# the grid asks for away from its centre cell, so it barely changes moving segments.
+epsilon: 0.1
+# γ_en: r_en's success threshold. SPEC: calibrate so the gate rejects the less efficient half
+# of an ungated policy's segments. A trotting Go2 at 1 m/s draws ~150 W at ~15 kg, which puts
+# the exponent near 1 and r_en near e^-1 ≈ 0.37; 0.35 is that median until a trained ungated
+# run recalibrates it.
+gamma_en: 0.35
