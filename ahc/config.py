@@ -26,9 +26,16 @@ def register_validator(fn: Callable[[DictConfig], None]) -> Callable[[DictConfig
     return fn
 
 
+# Modules whose import registers validators for the config groups they read.
+VALIDATOR_MODULES = ("ahc.curriculum.factory", "ahc.envs.config", "ahc.rl.config")
+
+
 def _load_validators() -> None:
-    # Importing the layers registers their validators; kept lazy so `ahc show` stays fast.
-    import ahc.curriculum.factory  # noqa: F401
+    # Imported lazily so that `ahc show` and `--help` stay fast.
+    import importlib
+
+    for name in VALIDATOR_MODULES:
+        importlib.import_module(name)
 
 
 def validate(cfg: DictConfig) -> DictConfig:
@@ -59,6 +66,7 @@ def compose(overrides: Sequence[str] = (), *, check: bool = True) -> DictConfig:
 def one_line(exc: BaseException) -> str:
     """Hydra's messages span lines and suggest HYDRA_FULL_ERROR; keep the informative first part."""
     text = str(exc).strip() or type(exc).__name__
+    text = text.split("Config search path")[0]
     lines = [ln.strip() for ln in text.splitlines() if ln.strip() and "HYDRA_FULL_ERROR" not in ln]
     return " ".join(lines) if lines else type(exc).__name__
 

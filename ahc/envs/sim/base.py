@@ -1,0 +1,114 @@
+"""The simulator interface the task layer is written against.
+
+The task (observations, rewards, commands, curriculum hooks) lives in torch and never imports a
+simulator. A backend steps ``num_envs`` copies of one robot model with PD position control at
+the physics rate and exposes the resulting state as torch tensors on :attr:`Simulator.device`.
+Two backends implement it: ``sim=mujoco`` (CPU, :mod:`ahc.envs.sim.mujoco_cpu`) and
+``sim=warp`` (MuJoCo Warp, :mod:`ahc.envs.sim.warp_gpu`).
+
+Conventions (both backends, both robots):
+- joint / actuator order: FL, FR, RL, RR legs, each hip (abduction), thigh, calf;
+- ``qpos`` = base position (3), base quaternion w, x, y, z (4), 12 joint angles;
+  ``qvel`` = base linear velocity in the world frame (3), base angular velocity in the
+  base frame (3), 12 joint velocities (MuJoCo's free-joint convention);
+- foot order FL, FR, RL, RR; every tensor's leading dimension is ``num_envs``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, fields
+
+import torch
+
+
+@dataclass
+class SimParams:
+    """Per-env physical parameters set at reset (payload curriculum + domain randomisation).
+
+    Each field has a leading dimension matching the ``env_ids`` it is applied to.
+    """
+
+    payload_mass: torch.Tensor  # (k,) kg; 0 is allowed
+    payload_com: torch.Tensor  # (k, 3) m, offset of the payload's centre of mass from nominal
+    friction: torch.Tensor  # (k,) sliding friction of the foot-ground contacts
+    contact_damping: torch.Tensor  # (k,) damping ratio of the contacts' solref (restitution proxy)
+    kp_factor: torch.Tensor  # (k,) multiplies the nominal PD stiffness
+    kd_factor: torch.Tensor  # (k,) multiplies the nominal PD damping
+    motor_strength: torch.Tensor  # (k, 12) multiplies the PD torque before the torque limit
+
+    def to(self, device: torch.device | str) -> SimParams:
+        return SimParams(**{f.name: getattr(self, f.name).to(device) for f in fields(self)})
+
+    def index(self, idx: torch.Tensor) -> SimParams:
+        return SimParams(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+
+
+class Simulator(ABC):
+    """N parallel copies of one robot, stepped ``decimation`` physics steps per control step."""
+
+    num_envs: int
+    device: torch.device
+    dt: float  # physics time step (s)
+    decimation: int  # physics steps per control step
+
+    @abstractmethod
+    def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
+        """Apply per-env physical parameters (takes effect from the next step)."""
+
+    @abstractmethod
+    def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        """Set the state of ``env_ids`` (also used for pushes: same qpos, changed qvel)."""
+
+    @abstractmethod
+    def step(self, q_target: torch.Tensor) -> None:
+        """Advance every env by one control step towards joint targets ``q_target`` (N, 12)."""
+
+    # State after the last step (or reset); tensors on ``device`` shaped (N, …).
+    @property
+    @abstractmethod
+    def qpos(self) -> torch.Tensor: ...
+
+    @property
+    @abstractmethod
+    def qvel(self) -> torch.Tensor: ...
+
+    @property
+    @abstractmethod
+    def foot_pos(self) -> torch.Tensor:
+        """(N, 4, 3) foot positions, world frame."""
+
+    @property
+    @abstractmethod
+    def foot_vel(self) -> torch.Tensor:
+        """(N, 4, 3) foot linear velocities, world frame."""
+
+    @property
+    @abstractmethod
+    def foot_force(self) -> torch.Tensor:
+        """(N, 4) normal contact force on each foot (N)."""
+
+    @property
+    @abstractmethod
+    def trunk_force(self) -> torch.Tensor:
+        """(N,) normal contact force on the trunk (a fall when > 0)."""
+
+    @property
+    @abstractmethod
+    def leg_force(self) -> torch.Tensor:
+        """(N, 8) normal contact force on thighs (4) then calves (4), for the collision penalty."""
+
+    @property
+    @abstractmethod
+    def torque(self) -> torch.Tensor:
+        """(N, 12) joint torques applied in the last physics step (after limits)."""
+
+    @property
+    @abstractmethod
+    def power(self) -> torch.Tensor:
+        """(N,) Eq 13, P = Σ_i max(τ_i q̇_i, 0), averaged over the last control step's substeps."""
+
+    @property
+    @abstractmethod
+    def total_mass(self) -> torch.Tensor:
+        """(N,) robot mass plus payload mass (kg)."""
