@@ -1,0 +1,29 @@
+"""nox sessions: `nox -s tests`, `nox -s lint`, `nox -s bench`."""
+
+import nox
+
+nox.options.sessions = ["lint", "tests"]
+# The CPU wheel of torch lies on this machine's disk; a bare `torch` would pull a CUDA build.
+TORCH = "torch==2.13.0"
+
+
+@nox.session
+def tests(session: nox.Session) -> None:
+    session.install(TORCH)
+    session.install("-e", ".[test,sweep]")
+    session.run("python", "-m", "pytest", "-q", *session.posargs)
+
+
+@nox.session
+def lint(session: nox.Session) -> None:
+    session.install("ruff")
+    session.run("ruff", "check", "ahc", "tests", "benchmarks", "noxfile.py")
+    session.run("ruff", "format", "--check", "ahc", "tests", "benchmarks", "noxfile.py")
+
+
+@nox.session
+def bench(session: nox.Session) -> None:
+    """Every benchmark in benchmarks/, each printing a table and writing JSON under runs/bench/."""
+    session.install(TORCH)
+    session.install("-e", ".")
+    session.run("python", "benchmarks/run_all.py", *session.posargs)
