@@ -17,3 +17,5 @@ epsilon: 0.1
 # the exponent near 1 and r_en near e^-1 ≈ 0.37; 0.35 is that median until a trained ungated
 # run recalibrates it.
 gamma_en: 0.35
+# g of Eq 12 (m/s²): standard gravity, so the exponent is a cost of transport (dimensionless).
+gravity: 9.81

@@ -1,0 +1,243 @@
+"""The velocity-curriculum API shared by ``elo``, ``grid`` and ``uniform`` (SPEC §2).
+
+The environment samples commands with :meth:`VelocityCurriculum.sample` at every command
+resample, reports finished segments (matchups) with :meth:`~VelocityCurriculum.record`, and
+the trainer calls :meth:`~VelocityCurriculum.update` once per iteration. Everything stays on
+the curriculum's device; ``record`` and ``sample`` never synchronise with the host.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ahc.curriculum.grid import CommandGrid
+
+STATE_VERSION = 1
+
+
+def make_generator(seed: int, device: torch.device) -> torch.Generator:
+    """A generator on ``device`` seeded with ``seed`` (each stateful object owns one)."""
+    g = torch.Generator(device=device)
+    g.manual_seed(int(seed))
+    return g
+
+
+def generator_state(g: torch.Generator) -> dict[str, Any]:
+    return {"device": g.device.type, "state": g.get_state()}
+
+
+def load_generator_state(g: torch.Generator, state: dict[str, Any], fallback_seed: int) -> None:
+    """Restore ``g``; a state saved on another device type (CPU vs CUDA layouts differ) cannot
+    be restored, so the generator is re-seeded from ``fallback_seed``: the run resumes with the
+    right curriculum, only its later draws differ from an uninterrupted run."""
+    if state["device"] == g.device.type:
+        g.set_state(state["state"].cpu())
+    else:
+        g.manual_seed(int(fallback_seed))
+
+
+class VelocityCurriculum:
+    """Common state and API of the (v_x, ω_z) curricula.
+
+    Subclasses define :meth:`_probabilities` (the sampling distribution over cells) and
+    :meth:`_apply_batch` (what one iteration's matchups do to their state).
+
+    Tensors held (all on ``device``): ``active`` (n_cells,) bool, this iteration's batch
+    ``_wins``/``_games`` (n_cells,) float64 (the policy's wins and the matchups per cell), the
+    last finished batch, sampled-cell counts (this iteration, last iteration, all time) and the
+    running ``max_vx``.
+    """
+
+    name = "base"
+
+    def __init__(self, grid: CommandGrid, *, seed: int, device: torch.device | str):
+        self.grid = grid
+        self.device = torch.device(device)
+        if grid.device != self.device:
+            raise ValueError(f"grid is on {grid.device}, curriculum on {self.device}")
+        self.seed = int(seed)
+        self.generator = make_generator(seed, self.device)
+        c = grid.n_cells
+        zeros = lambda: torch.zeros(c, dtype=torch.float64, device=self.device)  # noqa: E731
+        self.active = grid.initial_active.clone()
+        self._wins, self._games = zeros(), zeros()
+        self._last_wins, self._last_games = zeros(), zeros()
+        self._sampled, self._last_sampled, self._sampled_total = zeros(), zeros(), zeros()
+        self._max_vx = torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
+        self.iteration = 0
+        self._probs: Tensor | None = None
+
+    # --- hooks -----------------------------------------------------------------------------
+
+    def _probabilities(self) -> Tensor:
+        raise NotImplementedError
+
+    def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
+        raise NotImplementedError
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    def _snapshot_extra(self) -> dict[str, Tensor]:
+        return {}
+
+    @property
+    def policy_rating(self) -> Tensor:
+        """The policy's Elo rating; nan for curricula without ratings."""
+        return torch.tensor(math.nan, dtype=torch.float64, device=self.device)
+
+    # --- API -------------------------------------------------------------------------------
+
+    def probabilities(self) -> Tensor:
+        """(n_cells,) float64 sampling probability of each cell (zero outside the active set)."""
+        if self._probs is None:
+            self._probs = self._probabilities()
+        return self._probs
+
+    def sample(self, n: int) -> tuple[Tensor, Tensor]:
+        """Draw ``n`` commands: ``(cell_idx (n,) long, cmd (n, 3) float32 [v_x, v_y, ω_z])``.
+
+        A cell with probability :meth:`probabilities`, then a command uniform inside it and v_y
+        uniform in ``commands.vy_range``.
+        """
+        if n == 0:
+            empty = torch.empty(0, dtype=torch.long, device=self.device)
+            return empty, torch.empty((0, 3), dtype=torch.float32, device=self.device)
+        cell_idx = torch.multinomial(self.probabilities(), n, replacement=True, generator=self.generator)
+        cmd = self.grid.sample_in_cells(cell_idx, self.generator)
+        self._sampled.index_add_(0, cell_idx, torch.ones(n, dtype=torch.float64, device=self.device))
+        self._max_vx = torch.maximum(self._max_vx, cmd[:, 0].max().double())
+        return cell_idx, cmd
+
+    def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:
+        """Add finished matchups to this iteration's batch (tensor ops only, no host sync).
+
+        ``cell_idx`` (n,) long: the cell each segment was sampled from; ``success`` (n,) bool:
+        the gate's verdict (Eqs 11–12). ``mask`` (n,) bool, optional, keeps only the entries
+        that really finished, so a caller can pass every env without boolean indexing (which
+        would synchronise on CUDA). Callable any number of times per iteration.
+        """
+        weight = torch.ones(cell_idx.shape[0], dtype=torch.float64, device=self.device)
+        if mask is not None:
+            weight = weight * mask.to(device=self.device, dtype=torch.float64)
+        cell_idx = cell_idx.to(self.device)
+        self._games.index_add_(0, cell_idx, weight)
+        self._wins.index_add_(0, cell_idx, weight * success.to(device=self.device, dtype=torch.float64))
+
+    def update(self) -> dict[str, Tensor]:
+        """Once per training iteration: apply this iteration's matchups, then clear the batch."""
+        out = self._apply_batch(self._wins, self._games)
+        self._last_wins, self._wins = self._wins, torch.zeros_like(self._wins)
+        self._last_games, self._games = self._games, torch.zeros_like(self._games)
+        self._last_sampled, self._sampled = self._sampled, torch.zeros_like(self._sampled)
+        self._sampled_total += self._last_sampled
+        self.iteration += 1
+        self._probs = None
+        out["matchups"] = self._last_games.sum()
+        return out
+
+    def mean_win_rate(self) -> Tensor:
+        """Eq 10's (1/N) Σ m_i / n_i over the active tasks played in the last update (nan if none)."""
+        played = self.active & (self._last_games > 0)
+        rate = self._last_wins / self._last_games.clamp(min=1)
+        n = played.sum()
+        total = torch.where(played, rate, torch.zeros_like(rate)).sum()
+        return torch.where(n > 0, total / n.clamp(min=1), torch.full_like(total, math.nan))
+
+    def summary(self) -> dict[str, Tensor]:
+        """Scalar tensors for logging (no host sync): active area (cells × cell area, m/s·rad/s),
+        policy rating (nan unless elo), Eq 10's mean win rate, largest sampled v_x so far."""
+        n_active = self.active.sum()
+        return {
+            "active_area": n_active.double() * self.grid.cell_area,
+            "active_cells": n_active,
+            "policy_rating": self.policy_rating,
+            "mean_win_rate": self.mean_win_rate(),
+            "max_vx": self._max_vx.clone(),
+        }
+
+    def snapshot(self) -> dict[str, Any]:
+        """Host copy of the curriculum for periodic snapshots (Fig 3, Fig 7).
+
+        Cell tensors are laid out (n_vx, n_wz); ``vx_counts_iteration`` is the histogram of the
+        last iteration's samples over the grid's v_x columns, ``vx_counts_total`` its running
+        sum (differences of two snapshots give any window's histogram).
+        """
+        g = self.grid
+        shape = (g.n_vx, g.n_wz)
+        probs = self.probabilities()
+        snap = {
+            "name": self.name,
+            "iteration": self.iteration,
+            "vx_edges": g.vx_edges.cpu(),
+            "wz_edges": g.wz_edges.cpu(),
+            "active": self.active.reshape(shape).cpu(),
+            "probabilities": probs.reshape(shape).cpu(),
+            "vx_marginal": probs.reshape(shape).sum(1).cpu(),
+            "vx_counts_iteration": self._last_sampled.reshape(shape).sum(1).cpu(),
+            "vx_counts_total": self._sampled_total.reshape(shape).sum(1).cpu(),
+            "wins": self._last_wins.reshape(shape).cpu(),
+            "games": self._last_games.reshape(shape).cpu(),
+        }
+        snap.update(
+            {
+                k: v.reshape(shape).cpu() if v.numel() == g.n_cells else v.cpu()
+                for k, v in self._snapshot_extra().items()
+            }
+        )
+        snap.update({k: v.cpu() for k, v in self.summary().items()})
+        return snap
+
+    # --- persistence -------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain tensors and Python values (``torch.load(weights_only=True)`` reads it back)."""
+        g = self.grid
+        return {
+            "version": STATE_VERSION,
+            "name": self.name,
+            "grid_shape": [g.n_vx, g.n_wz],
+            "iteration": self.iteration,
+            "generator": generator_state(self.generator),
+            "active": self.active.clone(),
+            "wins": self._wins.clone(),
+            "games": self._games.clone(),
+            "last_wins": self._last_wins.clone(),
+            "last_games": self._last_games.clone(),
+            "sampled": self._sampled.clone(),
+            "last_sampled": self._last_sampled.clone(),
+            "sampled_total": self._sampled_total.clone(),
+            "max_vx": self._max_vx.clone(),
+            **self._extra_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        g = self.grid
+        if state.get("name") != self.name:
+            raise ValueError(
+                f"curriculum state is for {state.get('name')!r}, this curriculum is {self.name!r}"
+            )
+        if list(state.get("grid_shape", [])) != [g.n_vx, g.n_wz]:
+            raise ValueError(
+                f"curriculum state has a {state.get('grid_shape')} grid, config has [{g.n_vx}, {g.n_wz}]"
+            )
+        dev = lambda key: state[key].to(self.device)  # noqa: E731
+        self.iteration = int(state["iteration"])
+        load_generator_state(self.generator, state["generator"], self.seed + self.iteration)
+        self.active = dev("active").bool()
+        self._wins, self._games = dev("wins"), dev("games")
+        self._last_wins, self._last_games = dev("last_wins"), dev("last_games")
+        self._sampled, self._last_sampled = dev("sampled"), dev("last_sampled")
+        self._sampled_total, self._max_vx = dev("sampled_total"), dev("max_vx")
+        self._load_extra_state(state)
+        self._probs = None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.grid!r}, device={self.device})"

@@ -1,0 +1,252 @@
+"""AHC's Elo-based dynamic velocity curriculum (paper §III-A, Eqs 2–9).
+
+The functional core (:func:`elo_update`, :func:`pfsp_probabilities`) is public and
+independent of the grid; :class:`EloCurriculum` applies it to the active cells.
+
+Two points the paper leaves open (SPEC §2), both options of ``conf/curriculum/elo.yaml``:
+
+(a) ``policy_score``. Eq 3 as printed, q_p = (1/N) Σ q_i (``"paper"``), gives the policy the
+    tasks' mean score: for N + 1 = 2 then q_p = q_1, S_p = 1/2 whatever happens, and the policy's
+    rating drifts towards the task's. ``"mean_win"`` (default), q_p = (1/N) Σ s_i, is the reading
+    under which the paper's N + 1 = 2 check holds: E is then exactly the classical expectation
+    and ΔR_p = K(S_p − E_p) with S_p = σ((2 s_1 − 1)/τ), the classical update with the game
+    result replaced by a monotone score of the win rate (1/2 for a draw exactly, → 1 or 0 for a
+    won or lost game as τ, δ → 0).
+(b) ``participants``. ``"played"`` (default): tasks with matchups in this batch; ``"active"``:
+    every active task, unplayed ones at s = δ/2δ = 1/2 (Eq 2 with m = n = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ahc.curriculum.base import VelocityCurriculum
+from ahc.curriculum.grid import CommandGrid
+
+POLICY_SCORES = ("mean_win", "paper")
+PARTICIPANTS = ("played", "active")
+NEW_TASK_RATINGS = ("parent", "policy", "initial")
+
+# The Elo logistic base and scale (the expectation 1 / (1 + 10^(ΔR/400))): part of Eqs 5 and 7.
+_ELO_SCALE = 400.0
+_LN10_OVER_SCALE = math.log(10.0) / _ELO_SCALE
+
+
+def expected_score(r_i: Tensor, r_j: Tensor) -> Tensor:
+    """1 / (1 + 10^((R_j − R_i)/400)): the expected score of i against j (Eqs 5, 7)."""
+    return torch.sigmoid((r_i - r_j) * _LN10_OVER_SCALE)
+
+
+def _elo_step(
+    ratings: Tensor,
+    wins: Tensor,
+    games: Tensor,
+    participants: Tensor,
+    *,
+    k: float,
+    tau: float,
+    delta: float,
+    policy_score: str,
+) -> Tensor:
+    """Eqs 2–6 over the tasks where ``participants`` is true (the rest keep their ratings).
+
+    Masked rather than gathered so that the number of players never has to reach the host.
+    """
+    if policy_score not in POLICY_SCORES:
+        raise ValueError(f"policy_score={policy_score!r}: must be one of {', '.join(POLICY_SCORES)}")
+    r = ratings.double()
+    m = participants.double()
+    n = m.sum()
+    s = (wins.double() + delta) / (games.double() + 2.0 * delta)  # Eq 2
+    q_task = 1.0 - s  # Eq 3
+    basis = s if policy_score == "mean_win" else q_task
+    q_policy = (basis * m).sum() / n.clamp(min=1.0)  # Eq 3 (q_p), see module doc (a)
+    q = torch.cat([q_task, q_policy[None]])
+    players = torch.cat([participants.bool(), participants.new_ones(1, dtype=torch.bool)])
+    score = torch.softmax(torch.where(players, q / tau, torch.full_like(q, -math.inf)), dim=0)  # Eq 4
+    pair = players[:, None] & players[None, :]
+    pair.fill_diagonal_(False)
+    won = torch.where(
+        pair, expected_score(r[:, None], r[None, :]), torch.zeros((), dtype=r.dtype, device=r.device)
+    )
+    expected = won.sum(1) / ((n + 1.0) * n / 2.0).clamp(min=1.0)  # Eq 5
+    # Eq 6. The factor N also makes a batch with no participant a no-op.
+    delta_r = torch.where(players, k * n * (score - expected), torch.zeros_like(r))
+    return (r + delta_r).to(ratings.dtype)
+
+
+def elo_update(
+    ratings: Tensor,
+    wins: Tensor,
+    games: Tensor,
+    *,
+    k: float,
+    tau: float,
+    delta: float,
+    policy_score: str = "mean_win",
+) -> Tensor:
+    """One batch Elo update of N tasks and the policy (Eqs 2–6); returns the new ratings.
+
+    ``ratings`` (N+1,): the N tasks first, the policy last. ``wins``, ``games`` (N,): the
+    policy's wins against each task and the matchups played on it in this batch. Eq 2
+    s_i = (m_i + δ)/(n_i + 2δ); Eq 3 q_i = 1 − s_i, q_p = mean(s_i) (``"mean_win"``) or
+    mean(q_i) (``"paper"``, Eq 3 as printed); Eq 4 S = softmax(q/τ) over the N + 1 players;
+    Eq 5 E_i = Σ_{j≠i} 1/(1 + 10^((R_j − R_i)/400)) / ((N+1)N/2); Eq 6 ΔR_i = K·N·(S_i − E_i).
+    Σ S = Σ E = 1, so the update is zero-sum. Computed in float64, returned in ``ratings.dtype``.
+    """
+    if ratings.shape[0] != wins.shape[0] + 1 or wins.shape != games.shape:
+        raise ValueError(f"ratings {tuple(ratings.shape)} must be (N+1,) for wins/games {tuple(wins.shape)}")
+    everyone = torch.ones(wins.shape[0], dtype=torch.bool, device=wins.device)
+    return _elo_step(ratings, wins, games, everyone, k=k, tau=tau, delta=delta, policy_score=policy_score)
+
+
+def _pfsp_log_weights(task_ratings: Tensor, policy_rating: Tensor, alpha: float, beta: float) -> Tensor:
+    # log f(e; α, β) up to log B(α, β), with log e and log(1 − e) as log-sigmoids of the rating
+    # gap: exact where e itself would round to 0 or 1 (gaps beyond ~±6000 points in float64).
+    x = (task_ratings.double() - policy_rating.double()) * _LN10_OVER_SCALE
+    return (alpha - 1.0) * torch.nn.functional.logsigmoid(x) + (beta - 1.0) * torch.nn.functional.logsigmoid(
+        -x
+    )
+
+
+def _normalise_log(logw: Tensor, mask: Tensor) -> Tensor:
+    """Softmax of log-weights over ``mask``; uniform over ``mask`` if none is finite."""
+    ok = mask & torch.isfinite(logw)
+    probs = torch.nan_to_num(torch.softmax(torch.where(ok, logw, -math.inf), dim=0), nan=0.0)
+    uniform = mask.double() / mask.sum().clamp(min=1)
+    return torch.where(ok.any(), probs, uniform)
+
+
+def pfsp_probabilities(
+    task_ratings: Tensor, policy_rating: Tensor | float, *, alpha: float, beta: float
+) -> Tensor:
+    """PFSP sampling probabilities of N tasks (Eqs 7–9), (N,) float64 summing to 1.
+
+    Eq 7 e_i = 1/(1 + 10^((R_p − R_i)/400)), the task's expected score against the policy;
+    Eqs 8–9 P(i) ∝ Beta pdf f(e_i; α, β). Computed in log space in float64 (log-sigmoid of the
+    rating gap, then a softmax), so the pdf never underflows and B(α, β) cancels. Degenerate
+    inputs: gaps so large that e_i rounds to 0 or 1 still get their (log) density rather than
+    0 or inf, so all-underflow cannot happen for finite ratings; tasks with non-finite ratings
+    get probability 0, and if no task has a finite weight the distribution is uniform.
+    """
+    policy_rating = torch.as_tensor(policy_rating, dtype=torch.float64, device=task_ratings.device)
+    logw = _pfsp_log_weights(task_ratings, policy_rating, alpha, beta)
+    mask = torch.ones_like(logw, dtype=torch.bool)
+    return _normalise_log(logw, mask)
+
+
+class EloCurriculum(VelocityCurriculum):
+    """AHC velocity curriculum: Elo-rated cells (Eqs 2–6), PFSP sampling (Eqs 7–9).
+
+    Active tasks grow by the grid curriculum's rule: a success on an active cell activates its
+    8 neighbours. Per :meth:`update`: the Elo update of this batch's participants, then the
+    expansion, new tasks entering at ``new_task_rating`` (``parent``: the mean post-update
+    rating of the cells whose success activated it; ``policy``; ``initial``).
+    """
+
+    name = "elo"
+
+    def __init__(
+        self,
+        grid: CommandGrid,
+        *,
+        k: float,
+        tau: float,
+        delta: float,
+        alpha: float,
+        beta: float,
+        initial_rating: float,
+        new_task_rating: str,
+        policy_score: str,
+        participants: str,
+        seed: int,
+        device: torch.device | str,
+    ):
+        super().__init__(grid, seed=seed, device=device)
+        for key, value, choices in (
+            ("new_task_rating", new_task_rating, NEW_TASK_RATINGS),
+            ("policy_score", policy_score, POLICY_SCORES),
+            ("participants", participants, PARTICIPANTS),
+        ):
+            if value not in choices:
+                raise ValueError(f"{key}={value!r}: must be one of {', '.join(choices)}")
+        self.k, self.tau, self.delta = float(k), float(tau), float(delta)
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.initial_rating = float(initial_rating)
+        self.new_task_rating = new_task_rating
+        self.policy_score = policy_score
+        self.participants = participants
+        # Tasks first, the policy last, as in elo_update.
+        self.ratings = torch.full(
+            (grid.n_cells + 1,), self.initial_rating, dtype=torch.float64, device=self.device
+        )
+
+    @property
+    def policy_rating(self) -> Tensor:
+        return self.ratings[-1].clone()
+
+    @property
+    def task_ratings(self) -> Tensor:
+        return self.ratings[:-1]
+
+    def _probabilities(self) -> Tensor:
+        logw = _pfsp_log_weights(self.task_ratings, self.ratings[-1], self.alpha, self.beta)
+        return _normalise_log(logw, self.active)
+
+    def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
+        players = self.active & (games > 0) if self.participants == "played" else self.active.clone()
+        before = self.ratings[-1]
+        self.ratings = _elo_step(
+            self.ratings,
+            wins,
+            games,
+            players,
+            k=self.k,
+            tau=self.tau,
+            delta=self.delta,
+            policy_score=self.policy_score,
+        )
+        seeds = self.active & (wins > 0)
+        grown = self.grid.expand(seeds)
+        new = grown & ~self.active
+        if self.new_task_rating == "parent":
+            g = self.grid
+            parent_of = (seeds[:, None] & g.block_mask).reshape(-1).double()
+            r_sum = torch.zeros(g.n_cells, dtype=torch.float64, device=self.device)
+            r_sum.index_add_(0, g.block.reshape(-1), parent_of * self.task_ratings.repeat_interleave(9))
+            count = torch.zeros_like(r_sum).index_add_(0, g.block.reshape(-1), parent_of)
+            fresh = r_sum / count.clamp(min=1.0)
+        elif self.new_task_rating == "policy":
+            fresh = self.ratings[-1].expand(self.grid.n_cells)
+        else:
+            fresh = torch.full_like(self.task_ratings, self.initial_rating)
+        self.ratings[:-1] = torch.where(new, fresh, self.task_ratings)
+        self.active = self.active | grown
+        return {
+            "participants": players.sum(),
+            "new_tasks": new.sum(),
+            "policy_rating_change": self.ratings[-1] - before,
+        }
+
+    def summary(self) -> dict[str, Tensor]:
+        out = super().summary()
+        a = self.active
+        out["mean_task_rating"] = torch.where(a, self.task_ratings, 0.0).sum() / a.sum().clamp(min=1)
+        return out
+
+    def _snapshot_extra(self) -> dict[str, Tensor]:
+        expected = torch.where(self.active, expected_score(self.task_ratings, self.ratings[-1]), math.nan)
+        return {
+            "ratings": torch.where(self.active, self.task_ratings, math.nan),
+            "task_expected_score": expected,
+        }
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {"ratings": self.ratings.clone()}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.ratings = state["ratings"].to(device=self.device, dtype=torch.float64)

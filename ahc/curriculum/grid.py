@@ -1,0 +1,152 @@
+"""The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A, SPEC §2).
+
+Cells are indexed row-major, ``idx = i_vx * n_wz + i_wz``, so a reshape to ``(n_vx, n_wz)``
+gives the grid as a picture and a sum over the last axis the marginal over v_x (Fig 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+# A grid extent must be a whole number of cells; this tolerance only absorbs the float error
+# of configs like [-1.05, 1.05] / 0.1, never a real remainder.
+_WHOLE_CELLS_RTOL = 1e-6
+
+
+def cells_along(lo: float, hi: float, resolution: float) -> int:
+    """Number of cells of ``resolution`` in ``[lo, hi]``; ValueError if it is not whole."""
+    count = (hi - lo) / resolution
+    n = round(count)
+    if n < 1 or abs(count - n) > _WHOLE_CELLS_RTOL * max(1.0, count):
+        raise ValueError(f"[{lo:g}, {hi:g}] is not a whole number of {resolution:g} cells")
+    return n
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Limits and resolution of the command grid (``cfg.commands``)."""
+
+    vx_limits: tuple[float, float]
+    wz_limits: tuple[float, float]
+    resolution: tuple[float, float]
+    initial_vx: tuple[float, float]
+    initial_wz: tuple[float, float]
+    vy_range: tuple[float, float]
+
+    @classmethod
+    def from_cfg(cls, commands) -> GridSpec:
+        pair = lambda key: tuple(float(x) for x in commands[key])  # noqa: E731
+        return cls(
+            vx_limits=pair("vx_limits"),
+            wz_limits=pair("wz_limits"),
+            resolution=pair("resolution"),
+            initial_vx=pair("initial_vx"),
+            initial_wz=pair("initial_wz"),
+            vy_range=pair("vy_range"),
+        )
+
+
+class CommandGrid:
+    """Cells, centres, 8-neighbourhoods and in-cell sampling of the (v_x, ω_z) grid.
+
+    Immutable geometry: every tensor lives on ``device`` and nothing here is random except
+    :meth:`sample_in_cells`, which draws from the generator it is given.
+    """
+
+    def __init__(self, spec: GridSpec, device: torch.device | str = "cpu"):
+        self.spec = spec
+        self.device = torch.device(device)
+        (vx_lo, vx_hi), (wz_lo, wz_hi) = spec.vx_limits, spec.wz_limits
+        self.res_vx, self.res_wz = spec.resolution
+        self.n_vx = cells_along(vx_lo, vx_hi, self.res_vx)
+        self.n_wz = cells_along(wz_lo, wz_hi, self.res_wz)
+        self.n_cells = self.n_vx * self.n_wz
+        self.cell_area = self.res_vx * self.res_wz
+
+        f64 = dict(dtype=torch.float64, device=self.device)
+        self.vx_edges = vx_lo + self.res_vx * torch.arange(self.n_vx + 1, **f64)
+        self.wz_edges = wz_lo + self.res_wz * torch.arange(self.n_wz + 1, **f64)
+        vx_c = 0.5 * (self.vx_edges[:-1] + self.vx_edges[1:])
+        wz_c = 0.5 * (self.wz_edges[:-1] + self.wz_edges[1:])
+        self.vx_centres, self.wz_centres = vx_c, wz_c
+        gx, gz = torch.meshgrid(vx_c, wz_c, indexing="ij")
+        # (n_cells, 2) float64 [v_x, ω_z]: exact centres, cast at sampling time.
+        self.centres = torch.stack([gx.reshape(-1), gz.reshape(-1)], dim=1)
+
+        ix = torch.arange(self.n_vx, device=self.device).repeat_interleave(self.n_wz)
+        iz = torch.arange(self.n_wz, device=self.device).repeat(self.n_vx)
+        self.ix, self.iz = ix, iz
+        # 3×3 block around every cell, itself included; out-of-grid entries are masked so that
+        # expansion can never leave the limits.
+        d = torch.tensor([-1, 0, 1], device=self.device)
+        dx, dz = torch.meshgrid(d, d, indexing="ij")
+        nx = ix[:, None] + dx.reshape(1, -1)
+        nz = iz[:, None] + dz.reshape(1, -1)
+        inside = (nx >= 0) & (nx < self.n_vx) & (nz >= 0) & (nz < self.n_wz)
+        self.block_mask = inside  # (n_cells, 9) bool
+        self.block = torch.where(
+            inside, nx * self.n_wz + nz, torch.arange(self.n_cells, device=self.device)[:, None]
+        )
+
+        self.initial_active = self.cells_with_centre_in(spec.initial_vx, spec.initial_wz)
+
+    def cells_with_centre_in(self, vx: tuple[float, float], wz: tuple[float, float]) -> Tensor:
+        """(n_cells,) bool: cells whose centre lies in the box (at least half of each side inside).
+
+        A centre test rather than "fully inside" so that a box that cuts cells in half (e.g.
+        |v_x| <= 1 on a grid with edges at ±0.75, ±1.25) still selects the cells it mostly covers.
+        """
+        tol = _WHOLE_CELLS_RTOL * max(self.res_vx, self.res_wz)
+        c = self.centres
+        return (
+            (c[:, 0] >= vx[0] - tol)
+            & (c[:, 0] <= vx[1] + tol)
+            & (c[:, 1] >= wz[0] - tol)
+            & (c[:, 1] <= wz[1] + tol)
+        )
+
+    def neighbours(self, cell: int) -> list[int]:
+        """The (up to 8) neighbours of one cell, for inspection and tests (not a hot path)."""
+        row = self.block[cell][self.block_mask[cell]]
+        return sorted(int(c) for c in row if int(c) != cell)
+
+    def expand(self, seeds: Tensor) -> Tensor:
+        """(n_cells,) bool: the seed cells and their 8-neighbours (Eq 1's neighbour rule).
+
+        ``seeds`` is an (n_cells,) bool mask; vectorised as a scatter over the 3×3 blocks.
+        """
+        hit = (seeds[:, None] & self.block_mask).reshape(-1).to(torch.int32)
+        count = torch.zeros(self.n_cells, dtype=torch.int32, device=self.device)
+        return count.index_add_(0, self.block.reshape(-1), hit) > 0
+
+    def cell_of(self, vx: Tensor, wz: Tensor) -> Tensor:
+        """(n,) long cell index of commands (clamped to the grid)."""
+        i = ((vx.double() - self.vx_edges[0]) / self.res_vx).floor().long().clamp_(0, self.n_vx - 1)
+        j = ((wz.double() - self.wz_edges[0]) / self.res_wz).floor().long().clamp_(0, self.n_wz - 1)
+        return i * self.n_wz + j
+
+    def vx_column(self, cell_idx: Tensor) -> Tensor:
+        """The v_x bin (grid column) of each cell index."""
+        return torch.div(cell_idx, self.n_wz, rounding_mode="floor")
+
+    def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator, dtype=torch.float32) -> Tensor:
+        """(n, 3) commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform in vy_range."""
+        n = cell_idx.shape[0]
+        u = torch.rand((n, 3), generator=generator, device=self.device, dtype=torch.float64)
+        centre = self.centres[cell_idx]
+        vy_lo, vy_hi = self.spec.vy_range
+        cmd = torch.empty((n, 3), dtype=torch.float64, device=self.device)
+        cmd[:, 0] = centre[:, 0] + (u[:, 0] - 0.5) * self.res_vx
+        cmd[:, 1] = vy_lo + u[:, 1] * (vy_hi - vy_lo)
+        cmd[:, 2] = centre[:, 1] + (u[:, 2] - 0.5) * self.res_wz
+        return cmd.to(dtype)
+
+    def __repr__(self) -> str:
+        s = self.spec
+        return (
+            f"CommandGrid({self.n_vx}×{self.n_wz} cells of {self.res_vx:g}×{self.res_wz:g}, "
+            f"v_x {list(s.vx_limits)}, ω_z {list(s.wz_limits)}, {int(self.initial_active.sum())} initially active)"
+        )
