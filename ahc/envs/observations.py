@@ -79,11 +79,15 @@ class ObservationBuilder:
             obs = obs + (2.0 * u - 1.0) * self.noise
         return obs
 
-    def push(self, obs: torch.Tensor, fresh: torch.Tensor) -> torch.Tensor:
-        """Append o_t; envs flagged ``fresh`` (just reset) get a history filled with o_t."""
-        shifted = torch.cat([self.history[:, 1:], obs[:, None]], dim=1)
+    def push(self, obs: torch.Tensor) -> torch.Tensor:
+        """Append o_t to every env's history; returns the flattened history."""
+        self.history = torch.cat([self.history[:, 1:], obs[:, None]], dim=1)
+        return self.flat()
+
+    def refill(self, obs: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Envs in ``mask`` (just reset) restart with a history of H copies of ``obs``."""
         filled = obs[:, None].expand_as(self.history)
-        self.history = torch.where(fresh[:, None, None], filled, shifted)
+        self.history = torch.where(mask[:, None, None], filled, self.history)
         return self.flat()
 
     def flat(self) -> torch.Tensor:

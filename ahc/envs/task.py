@@ -1,0 +1,384 @@
+"""The Go2 payload velocity-tracking task, in torch, over any :class:`~ahc.envs.sim.base.Simulator`.
+
+One control step: PD targets from the action → simulator → state → rewards, success-gate signals,
+terminations → finished command segments handed to the curriculum → observations → resets of
+the envs that ended. Everything is masked over all envs (no index lists), so that on a GPU the
+step never waits for the host.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ahc.envs.gait import GaitClock
+from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
+from ahc.envs.rewards import RewardFunction, RewardInputs
+from ahc.envs.rotations import rotate_inverse, yaw_quat
+from ahc.envs.sim.base import SimParams, Simulator
+
+GRAVITY_DOWN = (0.0, 0.0, -1.0)
+
+
+@dataclass
+class StepResult:
+    """What one control step returns to the learner."""
+
+    obs: torch.Tensor  # (N, H·D) policy input for the next action (after resets)
+    priv: torch.Tensor  # (N, 5) z_p for the next action (after resets)
+    reward: torch.Tensor  # (N,)
+    terminated: torch.Tensor  # (N,) bool: fall or physics blow-up (no bootstrap)
+    truncated: torch.Tensor  # (N,) bool: time-out (bootstrap from final_obs)
+    final_obs: torch.Tensor  # (N, H·D) observation reached by this step, before any reset
+    final_priv: torch.Tensor  # (N, 5)
+
+
+def _uniform(lo_hi, shape, device, generator) -> torch.Tensor:
+    lo, hi = (float(v) for v in lo_hi)
+    return lo + (hi - lo) * torch.rand(shape, device=device, generator=generator)
+
+
+class VelocityTask:
+    """Batched Go2 velocity tracking with payloads, gait commands and curriculum hooks.
+
+    ``velocity``, ``payload`` and ``gate`` are the curriculum objects (:mod:`ahc.curriculum`);
+    the task samples commands and payloads from them and reports every finished matchup.
+    """
+
+    def __init__(self, cfg, sim: Simulator, velocity, payload, gate, *, seed: int):
+        self.cfg, self.sim = cfg.env, sim
+        self.velocity, self.payload, self.gate = velocity, payload, gate
+        env = cfg.env
+        self.device = device = sim.device
+        self.num_envs = n = sim.num_envs
+        self.generator = torch.Generator(device=device)
+        self.generator.manual_seed(int(seed))
+        self.dt = sim.dt * sim.decimation
+        self.max_episode_steps = max(1, round(env.episode_length_s / self.dt))
+        self.resample_steps = max(1, round(env.resample_s / self.dt))
+        self.push_steps = max(1, round(env.randomize.push_interval_s / self.dt))
+
+        robot = sim.robot
+        self.default_q = torch.as_tensor(robot.default_joint_pos, dtype=torch.float32, device=device)
+        self.default_qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float32, device=device)
+        scale = torch.full((12,), float(env.action.scale), device=device)
+        scale[0::3] *= float(env.action.hip_scale_factor)
+        self.action_scale = scale
+        lo, hi = (torch.as_tensor(r, dtype=torch.float32, device=device) for r in robot.joint_range.T)
+        mid, half = (lo + hi) / 2, (hi - lo) / 2 * float(env.rewards.soft_dof_pos_limit)
+        self.soft_lower, self.soft_upper = mid - half, mid + half
+
+        self.gait = GaitClock(
+            n, device, dt=self.dt, trot_offset=env.gait.trot_offset, duration=env.gait.duration,
+            kappa=env.gait.kappa,
+        )
+        self.obs = ObservationBuilder(env.observation, env.history, n, device, self.generator)
+        self.reward_fn = RewardFunction(
+            self._reward_scales(cfg), self.dt, only_positive=env.rewards.only_positive,
+            sigma_neg=env.rewards.sigma_neg,
+        )
+        self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
+        self.behaviour_hi = torch.tensor([env.behaviour[k][1] for k in BEHAVIOUR_KEYS], device=device)
+        self.behaviour_nominal = torch.tensor(list(env.behaviour.nominal), device=device)
+
+        zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
+        self.episode_step = torch.zeros(n, dtype=torch.long, device=device)
+        self.segment_step = torch.zeros(n, dtype=torch.long, device=device)
+        self.cell = torch.zeros(n, dtype=torch.long, device=device)
+        self.cmd, self.behaviour = zeros(n, 3), zeros(n, 7)
+        self.action, self.last_action, self.last_last_action = zeros(n, 12), zeros(n, 12), zeros(n, 12)
+        self.last_dof_vel = zeros(n, 12)
+        self.params = SimParams(
+            payload_mass=zeros(n), payload_com=zeros(n, 3), friction=zeros(n), contact_damping=zeros(n),
+            kp_factor=torch.ones(n, device=device), kd_factor=torch.ones(n, device=device),
+            motor_strength=torch.ones(n, 12, device=device),
+        )
+        # Fixed commands (evaluation): when set, resampling keeps these instead of the curriculum's.
+        self.fixed_command: torch.Tensor | None = None
+        self.fixed_payload: torch.Tensor | None = None
+        self.use_nominal_behaviour = False
+        self.randomize = True
+        self.stats = EpisodeStats(n, device)
+        self._started = False
+
+    # ------------------------------------------------------------------ config helpers
+    @staticmethod
+    def _reward_scales(cfg) -> dict[str, float]:
+        scales = dict(cfg.env.rewards.scales)
+        if cfg.gate.in_reward:
+            scales["energy"] = float(cfg.gate.reward_weight)
+        return scales
+
+    @property
+    def num_obs(self) -> int:
+        return self.obs.history.shape[1] * OBS_DIM
+
+    num_priv = len(PRIVILEGED_KEYS)
+    num_actions = 12
+
+    # ------------------------------------------------------------------ state read-out
+    def _state(self):
+        qpos, qvel = self.sim.qpos, self.sim.qvel
+        finite = torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1)
+        term = self.cfg.termination
+        blown = ~finite
+        blown |= torch.linalg.vector_norm(torch.nan_to_num(qvel[:, :3], nan=0.0), dim=1) > term.max_base_speed
+        blown |= torch.nan_to_num(qvel[:, 6:], nan=0.0).abs().amax(1) > term.max_joint_speed
+        qpos, qvel = torch.nan_to_num(qpos), torch.nan_to_num(qvel)
+        quat = qpos[:, 3:7]
+        down = torch.tensor(GRAVITY_DOWN, device=self.device).expand(self.num_envs, 3)
+        return {
+            "blown": blown,
+            "base_pos": qpos[:, :3],
+            "base_quat": quat,
+            "lin_vel": rotate_inverse(quat, qvel[:, :3]),
+            "ang_vel": qvel[:, 3:6],
+            "gravity": rotate_inverse(quat, down),
+            "dof_pos": qpos[:, 7:],
+            "dof_vel": qvel[:, 6:],
+        }
+
+    def _privileged(self, s) -> torch.Tensor:
+        p = self.params
+        return torch.stack(
+            [p.friction, p.contact_damping, p.payload_mass, s["lin_vel"][:, 0], s["lin_vel"][:, 1]], dim=1
+        )
+
+    def _observe(self, s) -> torch.Tensor:
+        return self.obs.build(
+            gravity=s["gravity"], cmd=self.cmd, behaviour=self.behaviour, dof_pos_rel=s["dof_pos"] - self.default_q,
+            dof_vel=s["dof_vel"], last_action=self.action, clock=self.gait.clock(),
+        )
+
+    # ------------------------------------------------------------------ resets
+    def reset(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Reset every env; returns the first (obs, priv)."""
+        everyone = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        self._reset_envs(everyone)
+        if not self._started and self.cfg.random_initial_episode_time:
+            # Spread episode ends over the first episode so matchups don't arrive in waves.
+            self.episode_step = torch.randint(
+                0, self.max_episode_steps, (self.num_envs,), device=self.device, generator=self.generator
+            )
+            self.segment_step = torch.remainder(self.episode_step, self.resample_steps)
+        self._started = True
+        s = self._state()
+        self.obs.refill(self._observe(s), everyone)
+        return self.obs.flat(), self._privileged(s)
+
+    def _reset_envs(self, mask: torch.Tensor) -> None:
+        n, dev, g = self.num_envs, self.device, self.generator
+        rnd = self.cfg.randomize
+        # Payload from the payload curriculum, physics from the randomisation ranges.
+        mass = self.payload.sample(n) if self.fixed_payload is None else self.fixed_payload.expand(n)
+        com_half = torch.tensor(list(rnd.payload_com), device=dev)
+        if self.randomize:
+            new = SimParams(
+                payload_mass=mass,
+                payload_com=(2 * torch.rand(n, 3, device=dev, generator=g) - 1) * com_half,
+                friction=_uniform(rnd.friction, (n,), dev, g),
+                contact_damping=_uniform(rnd.contact_damping, (n,), dev, g),
+                kp_factor=_uniform(rnd.kp_factor, (n,), dev, g),
+                kd_factor=_uniform(rnd.kd_factor, (n,), dev, g),
+                motor_strength=_uniform(rnd.motor_strength, (n, 12), dev, g),
+            )
+        else:
+            mid = lambda r: torch.full((n,), sum(map(float, r)) / 2, device=dev)  # noqa: E731
+            new = SimParams(
+                payload_mass=mass, payload_com=torch.zeros(n, 3, device=dev), friction=mid(rnd.friction),
+                contact_damping=mid(rnd.contact_damping), kp_factor=torch.ones(n, device=dev),
+                kd_factor=torch.ones(n, device=dev), motor_strength=torch.ones(n, 12, device=dev),
+            )
+        self.params = _where_params(mask, new, self.params)
+        self.sim.set_params(mask, self.params)
+
+        qpos = self.default_qpos.expand(n, -1).clone()
+        qvel = torch.zeros(n, self.sim.qvel.shape[1], device=dev)
+        if self.randomize:
+            qpos[:, 7:] += _uniform((-rnd.init_joint_noise, rnd.init_joint_noise), (n, 12), dev, g)
+            qvel[:, :2] = _uniform((-rnd.init_base_vel, rnd.init_base_vel), (n, 2), dev, g)
+            if rnd.init_random_yaw:
+                qpos[:, 3:7] = yaw_quat(_uniform((-torch.pi, torch.pi), (n,), dev, g))
+        self.sim.reset(mask, qpos, qvel)
+
+        self._resample_commands(mask)
+        zero = torch.zeros_like(self.action)
+        m2 = mask[:, None]
+        self.action = torch.where(m2, zero, self.action)
+        self.last_action = torch.where(m2, zero, self.last_action)
+        self.last_last_action = torch.where(m2, zero, self.last_last_action)
+        self.last_dof_vel = torch.where(m2, zero, self.last_dof_vel)
+        self.episode_step = torch.where(mask, 0, self.episode_step)
+        self.gait.reset(mask)
+        self.stats.reset(mask)
+
+    def _resample_commands(self, mask: torch.Tensor) -> None:
+        n = self.num_envs
+        cell, cmd = self.velocity.sample(n, mask)
+        if self.fixed_command is not None:
+            cmd = self.fixed_command.expand(n, 3)
+        if self.use_nominal_behaviour:
+            b = self.behaviour_nominal.expand(n, 7)
+        else:
+            u = torch.rand(n, 7, device=self.device, generator=self.generator)
+            b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u
+        self.cell = torch.where(mask, cell, self.cell)
+        self.cmd = torch.where(mask[:, None], cmd, self.cmd)
+        self.behaviour = torch.where(mask[:, None], b, self.behaviour)
+        self.segment_step = torch.where(mask, 0, self.segment_step)
+        self.gate.reset(mask)
+
+    # ------------------------------------------------------------------ the step
+    def step(self, action: torch.Tensor) -> StepResult:
+        env = self.cfg
+        self.last_last_action, self.last_action = self.last_action, self.action
+        self.action = action.clamp(-env.action.clip, env.action.clip)
+        self.sim.step(self.default_q + self.action * self.action_scale)
+        self.episode_step += 1
+        self.segment_step += 1
+        self.gait.advance(self.behaviour[:, 1])
+
+        s = self._state()
+        blown = s["blown"]
+        sim = self.sim
+        total_mass = sim.total_mass
+        power = torch.nan_to_num(sim.power)
+        r_vx, r_wz, r_en = self.gate.step(
+            vx=s["lin_vel"][:, 0], vx_cmd=self.cmd[:, 0], wz=s["ang_vel"][:, 2], wz_cmd=self.cmd[:, 2],
+            power=power, total_mass=total_mass, valid=~blown,
+        )
+        inputs = RewardInputs(
+            cmd=self.cmd, behaviour=self.behaviour, base_pos=s["base_pos"], base_quat=s["base_quat"],
+            lin_vel=s["lin_vel"], ang_vel=s["ang_vel"], gravity=s["gravity"], dof_pos=s["dof_pos"],
+            dof_vel=s["dof_vel"], last_dof_vel=self.last_dof_vel, torque=torch.nan_to_num(sim.torque),
+            action=self.action, last_action=self.last_action, last_last_action=self.last_last_action,
+            foot_pos=torch.nan_to_num(sim.foot_pos), foot_vel=torch.nan_to_num(sim.foot_vel),
+            foot_force=torch.nan_to_num(sim.foot_force), leg_force=torch.nan_to_num(sim.leg_force),
+            foot_phase=self.gait.foot_phase, desired_contact=self.gait.desired_contact(), r_en=r_en, dt=self.dt,
+            tracking_sigma=env.rewards.tracking_sigma, gait_force_sigma=env.rewards.gait_force_sigma,
+            gait_vel_sigma=env.rewards.gait_vel_sigma, base_height_target=env.base_height_target,
+            contact_force=env.rewards.contact_force, collision_force=env.rewards.collision_force,
+            foot_radius=sim.robot.foot_radius, dof_lower=self.soft_lower, dof_upper=self.soft_upper,
+        )
+        reward, terms = self.reward_fn(inputs)
+        reward = torch.where(blown, torch.zeros_like(reward), reward)
+        self.last_dof_vel = s["dof_vel"]
+
+        term = env.termination
+        fell = s["base_pos"][:, 2] < term.min_base_height
+        fell |= torch.acos((-s["gravity"][:, 2]).clamp(-1.0, 1.0)) > term.max_tilt
+        if term.trunk_contact:
+            fell |= torch.nan_to_num(sim.trunk_force) > env.rewards.contact_force
+        fell &= ~blown
+        timeout = (self.episode_step >= self.max_episode_steps) & ~fell & ~blown
+        terminated = fell | blown
+        done = terminated | timeout
+        segment_end = (done | (self.segment_step >= self.resample_steps)) & ~blown
+
+        # A matchup ends at a resample, a time-out or a fall (a fall is a loss, SPEC §2).
+        success = self.gate.finish(segment_end, fell)
+        self.velocity.record(self.cell, success, segment_end)
+
+        self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt)
+        self.stats.finish(done, fell, blown, self.episode_step)
+
+        final_priv = self._privileged(s)
+        final_obs = self.obs.push(self._observe(s))
+
+        # Pushes: a random planar base velocity every push interval (not on a reset step).
+        if self.randomize and env.randomize.push_max_vel > 0:
+            push = (torch.remainder(self.episode_step, self.push_steps) == 0) & ~done
+            kick = _uniform((-env.randomize.push_max_vel, env.randomize.push_max_vel), (self.num_envs, 2),
+                            self.device, self.generator)
+            qvel_push = sim.qvel.clone()
+            qvel_push[:, :2] += kick
+            sim.reset(push, sim.qpos.clone(), qvel_push)
+
+        resample = (self.segment_step >= self.resample_steps) & ~done
+        self._resample_commands(resample)
+        self._reset_envs(done)
+        s_new = self._state()
+        obs = self.obs.refill(self._observe(s_new), done)
+        priv = torch.where(done[:, None], self._privileged(s_new), final_priv)
+        return StepResult(obs=obs, priv=priv, reward=reward, terminated=terminated, truncated=timeout,
+                          final_obs=final_obs, final_priv=final_priv)
+
+
+def _where_params(mask: torch.Tensor, new: SimParams, old: SimParams) -> SimParams:
+    from dataclasses import fields
+
+    out = {}
+    for f in fields(SimParams):
+        a, b = getattr(new, f.name), getattr(old, f.name)
+        m = mask.view(-1, *([1] * (a.dim() - 1)))
+        out[f.name] = torch.where(m, a, b)
+    return SimParams(**out)
+
+
+class EpisodeStats:
+    """Per-env running sums and the per-iteration totals the trainer logs (one host sync)."""
+
+    KEYS = ("episodes", "falls", "blowups", "return", "length", "tracking_lin_vel", "tracking_ang_vel")
+
+    def __init__(self, n: int, device: torch.device):
+        z = lambda: torch.zeros(n, device=device)  # noqa: E731
+        self.ret, self.lin, self.ang = z(), z(), z()
+        self.energy, self.distance, self.time, self.mass_time = z(), z(), z(), z()
+        self.totals = {k: torch.zeros((), device=device) for k in self.KEYS}
+        self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
+
+    def reset(self, mask: torch.Tensor) -> None:
+        for name in ("ret", "lin", "ang", "energy", "distance", "time", "mass_time"):
+            v = getattr(self, name)
+            setattr(self, name, torch.where(mask, torch.zeros_like(v), v))
+
+    def add(self, reward, terms, s, cmd, power, total_mass, dt) -> None:
+        self.ret += reward
+        if "tracking_lin_vel" in terms:
+            self.lin += terms["tracking_lin_vel"]
+        if "tracking_ang_vel" in terms:
+            self.ang += terms["tracking_ang_vel"]
+        # Eq 14 accumulators: energy ∫P dt, distance travelled, mass·time for the mean weight.
+        self.energy += power * dt
+        self.distance += torch.linalg.vector_norm(s["lin_vel"][:, :2], dim=1) * dt
+        self.time += dt
+        self.mass_time += total_mass * dt
+        self.step_sums["power"] += power.sum()
+        self.step_sums["vx_err"] += (cmd[:, 0] - s["lin_vel"][:, 0]).abs().sum()
+        self.step_sums["wz_err"] += (cmd[:, 2] - s["ang_vel"][:, 2]).abs().sum()
+        self.step_sums["steps"] += power.numel()
+
+    def finish(self, done, fell, blown, episode_step) -> None:
+        d = done.float()
+        t = self.totals
+        t["episodes"] += d.sum()
+        t["falls"] += fell.float().sum()
+        t["blowups"] += blown.float().sum()
+        t["return"] += (self.ret * d).sum()
+        t["length"] += (episode_step.float() * d).sum()
+        t["tracking_lin_vel"] += (self.lin * d).sum()
+        t["tracking_ang_vel"] += (self.ang * d).sum()
+
+    def pop(self) -> dict[str, float]:
+        """Means over the episodes that ended since the last pop (NaN when none did)."""
+        vals = torch.stack([*self.totals.values(), *self.step_sums.values()]).tolist()
+        t = dict(zip([*self.totals, *self.step_sums], vals, strict=True))
+        for v in [*self.totals.values(), *self.step_sums.values()]:
+            v.zero_()
+        eps = t["episodes"]
+        per_ep = (lambda x: x / eps) if eps > 0 else (lambda x: float("nan"))
+        steps = max(t["steps"], 1.0)
+        return {
+            "episodes": eps,
+            "falls": t["falls"],
+            "blowups": t["blowups"],
+            "fall_rate": per_ep(t["falls"]),
+            "episode_return": per_ep(t["return"]),
+            "episode_length": per_ep(t["length"]),
+            "rew_tracking_lin_vel": per_ep(t["tracking_lin_vel"]),
+            "rew_tracking_ang_vel": per_ep(t["tracking_ang_vel"]),
+            "power": t["power"] / steps,
+            "vx_abs_err": t["vx_err"] / steps,
+            "wz_abs_err": t["wz_err"] / steps,
+        }

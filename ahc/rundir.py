@@ -1,0 +1,125 @@
+"""The run directory (SPEC §5): its layout, atomic checkpoints and the per-iteration metrics CSV.
+
+    RUN/
+      .hydra/            composed config, overrides (written by Hydra)
+      train.log          log lines (Hydra's job logging)
+      metrics.csv        one row per iteration
+      tb/                TensorBoard events
+      curriculum/        snapshots of the curriculum state over training
+      checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
+      eval/              `ahc eval` results
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import pathlib
+import tempfile
+from collections.abc import Mapping
+
+import torch
+
+from ahc.errors import RunDirError
+
+LATEST = "latest.pt"
+
+
+class RunDir:
+    """Paths inside one run folder."""
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = pathlib.Path(root)
+
+    checkpoints = property(lambda self: self.root / "checkpoints")
+    curriculum = property(lambda self: self.root / "curriculum")
+    metrics = property(lambda self: self.root / "metrics.csv")
+    tensorboard = property(lambda self: self.root / "tb")
+    eval = property(lambda self: self.root / "eval")
+    hydra = property(lambda self: self.root / ".hydra")
+
+    def make(self) -> RunDir:
+        for d in (self.checkpoints, self.curriculum, self.tensorboard):
+            d.mkdir(parents=True, exist_ok=True)
+        return self
+
+    def checkpoint_path(self, name: str | None = None) -> pathlib.Path:
+        """``name`` may be None (latest), an iteration number, or a file name in checkpoints/."""
+        if name is None or name == "latest":
+            return self.checkpoints / LATEST
+        if str(name).isdigit():
+            return self.checkpoints / f"iter_{int(name):06d}.pt"
+        return self.checkpoints / str(name)
+
+
+def atomic_save(obj, path: pathlib.Path) -> None:
+    """torch.save into a temp file in the same folder, fsync, then rename over ``path``.
+
+    A crash at any point leaves either the old file or the new one, never a torn one.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        pathlib.Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") -> dict:
+    """Load a checkpoint of ``run`` or raise a one-line :class:`RunDirError`."""
+    if not run.root.is_dir():
+        raise RunDirError(f"{run.root}: no such run folder")
+    path = run.checkpoint_path(name)
+    if not path.is_file():
+        raise RunDirError(f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/")
+    try:
+        ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as exc:  # torch raises many types for a torn or foreign file
+        raise RunDirError(f"{path}: corrupt checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})") from None
+    if not isinstance(ckpt, dict) or "iteration" not in ckpt:
+        raise RunDirError(f"{path}: not an ahc checkpoint")
+    return ckpt
+
+
+class MetricsCSV:
+    """Append-only metrics.csv; on resume, rows after the checkpoint's iteration are dropped."""
+
+    def __init__(self, path: pathlib.Path, *, resume_from: int | None = None):
+        self.path = path
+        self.fields: list[str] | None = None
+        if resume_from is not None and path.is_file():
+            with path.open(newline="") as f:
+                rows = list(csv.DictReader(f))
+            self.fields = list(rows[0].keys()) if rows else None
+            kept = [r for r in rows if int(float(r["iteration"])) <= resume_from]
+            tmp = path.with_suffix(".csv.tmp")
+            with tmp.open("w", newline="") as f:
+                if self.fields:
+                    w = csv.DictWriter(f, fieldnames=self.fields)
+                    w.writeheader()
+                    w.writerows(kept)
+            os.replace(tmp, path)
+        elif path.is_file():
+            path.unlink()
+
+    def write(self, row: Mapping[str, float]) -> None:
+        new = self.fields is None
+        if new:
+            self.fields = list(row.keys())
+        with self.path.open("a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
+            if new:
+                w.writeheader()
+            w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if math.isnan(v) else str(v))
+    return str(v)
