@@ -1,1 +1,80 @@
-"""Validators of this layer's config groups (registered with ahc.config.register_validator)."""
+"""Validators of this layer's config groups (registered with ahc.config.register_validator).
+
+The ``algo`` group (``conf/algo/ppo.yaml``): every bad value is one :class:`ConfigError` line
+naming the key, the value and the expected range.
+"""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.config import get, in_range, non_negative, one_of, positive, positive_int, register_validator
+from ahc.errors import ConfigError
+
+SCHEDULES = ("adaptive", "fixed")
+# Hidden-layer activations ahc.rl.networks knows (names only: this module must not import torch,
+# validation runs on every `ahc show`).
+ACTIVATIONS = ("elu", "relu", "tanh")
+
+
+def _bool(cfg: DictConfig, key: str) -> bool:
+    v = get(cfg, key)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key}={v!r}: must be true or false")
+    return v
+
+
+def _widths(cfg: DictConfig, key: str) -> list[int]:
+    v = get(cfg, key)
+    widths = list(v) if OmegaConf.is_list(v) or isinstance(v, list | tuple) else None
+    if not widths or any(isinstance(w, bool) or not isinstance(w, int) or w <= 0 for w in widths):
+        raise ConfigError(f"{key}={v!r}: must be a non-empty list of positive integers (layer widths)")
+    return widths
+
+
+def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
+    """Check the PPO settings under ``root`` of ``cfg`` (raises ConfigError on the first bad one)."""
+    k = f"{root}."
+    for key in ("num_steps", "num_epochs", "num_minibatches"):
+        positive_int(cfg, k + key)
+    # 1 - ε must stay positive for the ratio clip (TorchRL clips the log-ratio at log1p(-ε)).
+    in_range(cfg, k + "clip_param", 0.0, 1.0, open_lo=True, open_hi=True)
+    in_range(cfg, k + "gamma", 0.0, 1.0, open_lo=True)
+    in_range(cfg, k + "lam", 0.0, 1.0)
+    non_negative(cfg, k + "entropy_coef")
+    # A zero value loss would leave the critic untrained and GAE meaningless.
+    positive(cfg, k + "value_loss_coef")
+    _bool(cfg, k + "clip_value_loss")
+    _bool(cfg, k + "normalize_advantage")
+    positive(cfg, k + "max_grad_norm")
+    lr_min, lr_max = positive(cfg, k + "lr_min"), positive(cfg, k + "lr_max")
+    if lr_min > lr_max:
+        raise ConfigError(f"{k}lr_min={lr_min:g} > {k}lr_max={lr_max:g}: must be lr_min <= lr_max")
+    in_range(cfg, k + "learning_rate", lr_min, lr_max)
+    one_of(cfg, k + "schedule", SCHEDULES)
+    positive(cfg, k + "desired_kl")
+    factor = positive(cfg, k + "lr_factor")
+    if factor <= 1.0:
+        raise ConfigError(f"{k}lr_factor={factor:g}: must be > 1")
+    low, high = positive(cfg, k + "kl_low"), positive(cfg, k + "kl_high")
+    if not low < high:
+        raise ConfigError(f"{k}kl_low={low:g}, {k}kl_high={high:g}: must be kl_low < kl_high")
+    positive(cfg, k + "init_noise_std")
+    for key in ("actor_hidden", "critic_hidden", "adaptation_hidden"):
+        _widths(cfg, k + "networks." + key)
+    one_of(cfg, k + "networks.activation", ACTIVATIONS)
+    non_negative(cfg, k + "adaptation.loss_coef")
+    _bool(cfg, k + "normalization.enabled")
+    positive(cfg, k + "normalization.clip")
+    positive(cfg, k + "normalization.eps")
+    _bool(cfg, k + "amp")
+
+
+@register_validator
+def validate_algo(cfg: DictConfig) -> None:
+    # Until conf/config.yaml lists the `algo` group, configs without it are left alone.
+    if OmegaConf.select(cfg, "algo") is None:
+        return
+    name = one_of(cfg, "algo.name", ("ppo",))
+    if name == "ppo":
+        check_ppo(cfg)

@@ -1,0 +1,133 @@
+"""Actor, critic and adaptation module (SPEC §4; paper §III-D and Fig 4).
+
+- Adaptation module: normalised observation history (H·D) → ẑ_p, the estimate of the
+  privileged vector z_p, trained by regression on z_p concurrently with PPO (paper ref [49],
+  Ji et al. 2022). Its targets are the *normalised* z_p, so ẑ_p lives in normalised units.
+- Actor: [history, ẑ_p] → mean of a Gaussian whose std is state-independent and learned as a
+  log std (rsl_rl's ActorCritic learns the std directly; the log keeps it positive).
+- Critic: [history, z_p] → V (asymmetric actor-critic: the critic sees the true z_p).
+
+:class:`PolicyInference` is the deployment path, history → action mean, with plain tensors
+only (no TensorDict, no distributions), for TorchScript / ONNX export.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from ahc.rl.normalizer import RunningNormalizer
+
+# Keyed by the names ahc.rl.config.ACTIVATIONS validates.
+ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str) -> nn.Sequential:
+    """Linear–activation stack with a linear output layer."""
+    act = ACTIVATIONS[activation]
+    layers: list[nn.Module] = []
+    for width in hidden:
+        layers += [nn.Linear(in_dim, int(width)), act()]
+        in_dim = int(width)
+    layers.append(nn.Linear(in_dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """Gaussian policy head: ``forward(history_n, z_hat) -> mean``; ``std`` is state-independent."""
+
+    def __init__(self, obs_dim: int, priv_dim: int, action_dim: int, hidden, activation, init_std: float):
+        super().__init__()
+        self.net = mlp(obs_dim + priv_dim, hidden, action_dim, activation)
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(init_std)).log())
+
+    @property
+    def std(self) -> torch.Tensor:
+        return self.log_std.exp()
+
+    def forward(self, history_n: torch.Tensor, z_hat: torch.Tensor) -> torch.Tensor:
+        # float32 out whatever autocast did inside: log-probs and the KL are computed from it.
+        return self.net(torch.cat([history_n, z_hat.to(history_n.dtype)], dim=-1)).float()
+
+
+class Critic(nn.Module):
+    """``forward(history_n, priv_n) -> V`` of shape (..., 1) (TorchRL's ``state_value`` layout)."""
+
+    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation):
+        super().__init__()
+        self.net = mlp(obs_dim + priv_dim, hidden, 1, activation)
+
+    def forward(self, history_n: torch.Tensor, priv_n: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([history_n, priv_n], dim=-1)).float()
+
+
+class AdaptationModule(nn.Module):
+    """``forward(history_n) -> ẑ_p`` in the normalised units of z_p."""
+
+    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation):
+        super().__init__()
+        self.net = mlp(obs_dim, hidden, priv_dim, activation)
+
+    def forward(self, history_n: torch.Tensor) -> torch.Tensor:
+        return self.net(history_n).float()
+
+
+class ActorCritic(nn.Module):
+    """Every trained module and both normalisers, built from the ``algo`` config.
+
+    Args:
+        cfg: the ``algo`` config node (``conf/algo/ppo.yaml``).
+        obs_dim: size of the flattened observation history, H·D.
+        priv_dim: size of z_p (5 in SPEC §3).
+        action_dim: size of the action (12 joint targets).
+    """
+
+    def __init__(self, cfg, obs_dim: int, priv_dim: int, action_dim: int):
+        super().__init__()
+        net, norm = cfg.networks, cfg.normalization
+        self.obs_dim, self.priv_dim, self.action_dim = obs_dim, priv_dim, action_dim
+        kw = dict(clip=norm.clip, eps=norm.eps, enabled=norm.enabled)
+        self.obs_norm = RunningNormalizer(obs_dim, **kw)
+        self.priv_norm = RunningNormalizer(priv_dim, **kw)
+        self.adaptation = AdaptationModule(obs_dim, priv_dim, net.adaptation_hidden, net.activation)
+        self.actor = Actor(
+            obs_dim, priv_dim, action_dim, net.actor_hidden, net.activation, cfg.init_noise_std
+        )
+        self.critic = Critic(obs_dim, priv_dim, net.critic_hidden, net.activation)
+
+    def trained_parameters(self) -> list[nn.Parameter]:
+        """What Adam steps: the three networks (the normalisers hold buffers only)."""
+        return [*self.adaptation.parameters(), *self.actor.parameters(), *self.critic.parameters()]
+
+    def policy_mean(self, history: torch.Tensor) -> torch.Tensor:
+        """Raw history → action mean (normalise → adapt → act), the deterministic policy."""
+        h = self.obs_norm(history)
+        return self.actor(h, self.adaptation(h))
+
+    def estimate_priv(self, history: torch.Tensor) -> torch.Tensor:
+        """ẑ_p in physical units (de-normalised), for logging and evaluation."""
+        z = self.adaptation(self.obs_norm(history))
+        if not self.priv_norm.enabled:
+            return z
+        return z * (self.priv_norm.std + self.priv_norm.eps) + self.priv_norm.mean
+
+    def policy_inference(self) -> PolicyInference:
+        return PolicyInference(self)
+
+
+class PolicyInference(nn.Module):
+    """Export path: ``forward(history) -> action mean``; shares parameters with the trained modules.
+
+    Only normalisation → adaptation module → actor MLP, no TensorDict, no sampling: trace it
+    with ``torch.jit.trace`` or export it with ``torch.onnx.export`` / ``torch.export``.
+    """
+
+    def __init__(self, ac: ActorCritic):
+        super().__init__()
+        self.obs_norm, self.adaptation, self.actor = ac.obs_norm, ac.adaptation, ac.actor
+
+    def forward(self, history: torch.Tensor) -> torch.Tensor:
+        h = self.obs_norm(history)
+        return self.actor(h, self.adaptation(h))

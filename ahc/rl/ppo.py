@@ -1,0 +1,458 @@
+"""PPO with concurrent adaptation-module training (SPEC §4; paper §III-D, refs [48], [49]).
+
+The training loop steps a batched torch env itself (like rsl_rl) and drives this learner::
+
+    ppo = PPO(cfg.algo, obs_dim=H * D, priv_dim=5, action_dim=12, num_envs=N, device=dev, seed=cfg.seed)
+    for it in range(iterations):
+        for t in range(ppo.num_steps):
+            action, log_prob, value = ppo.act(obs, priv)
+            next_obs, next_priv, reward, terminated, truncated = env.step(action)  # auto-resets
+            ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated)
+            obs, priv = next_obs, next_priv
+        stats = ppo.update(obs, priv)
+
+Rollout storage: a preallocated TensorDict of batch shape [T, N] on the device (keys ``obs``
+(T, N, H·D), ``priv`` (T, N, P), ``action`` and ``loc`` (T, N, A), ``action_log_prob``,
+``state_value``, ``reward``, ``bootstrap_value`` (T, N), ``terminated``, ``truncated``
+(T, N) bool). Entry t holds the observation the action was taken in and what the step that
+followed returned.
+
+Time-outs: a truncated step is bootstrapped, a terminated one is not. After an auto-reset the
+next observation belongs to the new episode, so the value of the pre-reset state is not in the
+rollout: the loop may pass it as ``store(..., final_value=ppo.value(final_obs, final_priv))``;
+without it V(s_t), the value of the state the last action was taken in, stands in for it
+(rsl_rl's ``rewards += γ·V(s_t)·time_outs``; one step apart, nearly the same). GAE is then
+TorchRL's: δ_t = r_t + γ(1 − terminated_t)·V_next_t − V_t with V_next_t the bootstrap value at
+a truncation, the traces cut at terminated or truncated.
+
+Normalisation statistics are frozen while a rollout is collected and optimised on (so that the
+stored log-probs are exactly the behaviour policy's and the first ratio is 1) and are merged
+with that rollout at the end of :meth:`PPO.update`.
+
+Host synchronisation: none in :meth:`act`, :meth:`store` or inside the minibatch loop (the lr is
+a device tensor adapted in place; Adam is fused and takes it as a tensor); :meth:`update` syncs
+once, to return its statistics as floats.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+
+import torch
+import torch.nn.functional as F
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDict
+from tensordict.nn import ProbabilisticTensorDictModule
+from torchrl.modules import IndependentNormal, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value.functional import generalized_advantage_estimate
+
+from ahc.errors import ConfigError
+from ahc.rl.config import check_ppo
+from ahc.rl.networks import ActorCritic, PolicyInference
+
+log = logging.getLogger(__name__)
+
+# Statistics returned by update(), in the order they are accumulated.
+STATS = (
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_fraction",
+    "value_clip_fraction",
+    "explained_variance",
+    "adaptation_mse",
+    "grad_norm",
+)
+
+
+class _ClipPPOLoss(ClipPPOLoss):
+    """TorchRL's ClipPPOLoss without its per-call host sync in the entropy term.
+
+    ``PPOLoss._get_entropy`` tests ``entropy.isfinite().all()`` in Python on every call (a
+    device→host sync per minibatch on CUDA) to fall back to a Monte-Carlo estimate. The policy
+    here is a diagonal Gaussian whose analytic entropy is finite for any finite log std, so the
+    check and the fallback are dropped; everything else is TorchRL's.
+    """
+
+    def _get_entropy(self, dist, adv_shape):
+        return dist.entropy().unsqueeze(-1)
+
+
+def gaussian_kl(loc_old, std_old, loc, std) -> torch.Tensor:
+    """KL(N(loc_old, std_old) ‖ N(loc, std)) summed over the action dimension (rsl_rl's KL)."""
+    return (
+        torch.log(std / std_old) + (std_old.square() + (loc_old - loc).square()) / (2.0 * std.square()) - 0.5
+    ).sum(-1)
+
+
+def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, cfg: DictConfig) -> torch.Tensor:
+    """rsl_rl's adaptive schedule (``PPO.update``, schedule="adaptive"), as device tensor ops.
+
+    kl > kl_high·desired → lr / factor (floored at lr_min); 0 < kl < kl_low·desired →
+    lr · factor (capped at lr_max); otherwise unchanged.
+    """
+    target = cfg.desired_kl
+    down = kl > target * cfg.kl_high
+    up = (kl < target * cfg.kl_low) & (kl > 0)
+    lowered = (lr / cfg.lr_factor).clamp(min=cfg.lr_min)
+    raised = (lr * cfg.lr_factor).clamp(max=cfg.lr_max)
+    return torch.where(down, lowered, torch.where(up, raised, lr))
+
+
+def _algo_cfg(cfg) -> DictConfig:
+    """Accept the ``algo`` node or a plain mapping; validate it (one-line ConfigError)."""
+    node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+    check_ppo(OmegaConf.create({"algo": node}))
+    return node
+
+
+class PPO:
+    """Clipped PPO + adaptation module, on one device, for a fixed number of envs.
+
+    Args:
+        cfg: the ``algo`` config node (``conf/algo/ppo.yaml``).
+        obs_dim: size of the flattened observation history (H·D).
+        priv_dim: size of z_p.
+        action_dim: size of the action.
+        num_envs: N, the number of envs stepped in parallel (the storage is [num_steps, N]).
+        device: where networks, storage and computations live.
+        seed: seeds the network initialisation, the action noise and the minibatch shuffles.
+    """
+
+    def __init__(
+        self,
+        cfg,
+        *,
+        obs_dim: int,
+        priv_dim: int,
+        action_dim: int,
+        num_envs: int,
+        device: torch.device | str = "cpu",
+        seed: int = 0,
+    ):
+        self.cfg = cfg = _algo_cfg(cfg)
+        self.device = torch.device(device)
+        self.num_envs, self.num_steps = int(num_envs), int(cfg.num_steps)
+        batch = self.num_envs * self.num_steps
+        if batch < cfg.num_minibatches:
+            raise ConfigError(
+                f"algo.num_minibatches={cfg.num_minibatches}: more than the {batch} samples per rollout "
+                f"({self.num_envs} envs × {self.num_steps} steps)"
+            )
+        self.minibatch_size = batch // cfg.num_minibatches
+        self.seed = int(seed)
+
+        # Initialise from the seed without touching the caller's global RNG.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(self.seed)
+            self.ac = ActorCritic(cfg, obs_dim, priv_dim, action_dim)
+        self.ac.to(self.device)
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(self.seed)
+
+        self.amp = bool(cfg.amp) and self.device.type == "cuda"
+        if cfg.amp and not self.amp:
+            log.warning("algo.amp=true is ignored on %s: bf16 autocast is used on CUDA only", self.device)
+
+        self.optimizer = torch.optim.Adam(
+            self.ac.trained_parameters(), lr=self._lr_tensor(cfg.learning_rate), fused=True
+        )
+        self.loss = self._make_loss(cfg)
+        self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
+        self._act_loc: torch.Tensor | None = None
+
+    # --- construction ----------------------------------------------------------------------
+
+    def _lr_tensor(self, value: float) -> torch.Tensor:
+        # A device tensor: the KL schedule changes it in place with no host round trip, and
+        # fused Adam reads it on the device.
+        return torch.tensor(float(value), device=self.device)
+
+    def _make_loss(self, cfg: DictConfig) -> ClipPPOLoss:
+        # The actor forward (normalise → adapt → MLP) runs in update(), which needs its mean for
+        # the KL and ẑ_p for the adaptation loss; the loss gets the distribution head only and
+        # builds the Gaussian from the ``loc``/``scale`` entries it is given.
+        head = ProbabilisticTensorDictModule(
+            in_keys=["loc", "scale"],
+            out_keys=["action"],
+            distribution_class=IndependentNormal,
+            # torch.distributions' argument checks are a host sync each.
+            distribution_kwargs={"validate_args": False},
+        )
+        critic = ValueOperator(self.ac.critic, in_keys=["obs_n", "priv_n"], out_keys=["state_value"])
+        loss = _ClipPPOLoss(
+            head,
+            critic,
+            clip_epsilon=float(cfg.clip_param),
+            entropy_bonus=True,
+            entropy_coeff=float(cfg.entropy_coef),
+            critic_coeff=float(cfg.value_loss_coef),
+            # rsl_rl's squared error (TorchRL's default is smooth L1).
+            loss_critic_type="l2",
+            # Standardised once over the whole rollout in update() instead (rsl_rl).
+            normalize_advantage=False,
+            clip_value=float(cfg.clip_param) if cfg.clip_value_loss else None,
+            # Plain modules: Adam steps self.ac's parameters directly.
+            functional=False,
+            # The coefficient buffers stay on the CPU whatever the device: TorchRL tests some of
+            # them in Python (`if self.clip_value:`), a sync if they lived on the GPU, and a 0-dim
+            # CPU tensor combines with CUDA tensors as a scalar.
+            device="cpu",
+        )
+        loss.set_keys(
+            action="action", sample_log_prob="action_log_prob", value="state_value", advantage="advantage"
+        )
+        return loss
+
+    def _make_storage(self, obs_dim: int, priv_dim: int, action_dim: int) -> TensorDict:
+        T, N, dev = self.num_steps, self.num_envs, self.device
+        f32 = dict(device=dev, dtype=torch.float32)
+        return TensorDict(
+            {
+                "obs": torch.zeros(T, N, obs_dim, **f32),
+                "priv": torch.zeros(T, N, priv_dim, **f32),
+                "action": torch.zeros(T, N, action_dim, **f32),
+                "loc": torch.zeros(T, N, action_dim, **f32),
+                "action_log_prob": torch.zeros(T, N, **f32),
+                "state_value": torch.zeros(T, N, **f32),
+                "reward": torch.zeros(T, N, **f32),
+                "bootstrap_value": torch.zeros(T, N, **f32),
+                "terminated": torch.zeros(T, N, device=dev, dtype=torch.bool),
+                "truncated": torch.zeros(T, N, device=dev, dtype=torch.bool),
+            },
+            batch_size=[T, N],
+            device=dev,
+        )
+
+    def _autocast(self):
+        if self.amp:
+            return torch.autocast(device_type="cuda", dtype=torch.bfloat16)
+        return contextlib.nullcontext()
+
+    # --- collection ------------------------------------------------------------------------
+
+    @property
+    def lr(self) -> torch.Tensor:
+        """The current learning rate (a 0-dim device tensor)."""
+        return self.optimizer.param_groups[0]["lr"]
+
+    def _dist(self, loc: torch.Tensor) -> IndependentNormal:
+        return IndependentNormal(loc, self.ac.actor.std.expand_as(loc), validate_args=False)
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, priv: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Sample actions for a step: ``obs`` (N, H·D) raw history, ``priv`` (N, P) true z_p.
+
+        Returns ``action`` (N, A), its ``log_prob`` (N,) and the critic's ``value`` (N,).
+        """
+        ac = self.ac
+        with self._autocast():
+            h = ac.obs_norm(obs)
+            loc = ac.actor(h, ac.adaptation(h))
+            value = ac.critic(h, ac.priv_norm(priv)).squeeze(-1)
+        noise = torch.randn(loc.shape, generator=self.generator, device=self.device)
+        action = loc + ac.actor.std * noise
+        self._act_loc = loc
+        return action, self._dist(loc).log_prob(action), value
+
+    @torch.no_grad()
+    def value(self, obs: torch.Tensor, priv: torch.Tensor) -> torch.Tensor:
+        """V(obs, priv) of shape (N,), e.g. of the final pre-reset observations (``final_value``)."""
+        with self._autocast():
+            return self.ac.critic(self.ac.obs_norm(obs), self.ac.priv_norm(priv)).squeeze(-1)
+
+    def store(
+        self,
+        t: int,
+        obs: torch.Tensor,
+        priv: torch.Tensor,
+        action: torch.Tensor,
+        log_prob: torch.Tensor,
+        value: torch.Tensor,
+        reward: torch.Tensor,
+        terminated: torch.Tensor,
+        truncated: torch.Tensor,
+        *,
+        final_value: torch.Tensor | None = None,
+    ) -> None:
+        """Record step ``t`` of the rollout; call it after :meth:`act` for the same step.
+
+        ``obs``/``priv`` are those given to :meth:`act`; ``reward``, ``terminated`` (a fall: no
+        bootstrap) and ``truncated`` (a time-out: bootstrapped) are what the env step returned,
+        each (N,). ``final_value`` (N,): V of the pre-reset state of truncated envs (read only
+        where ``truncated``); defaults to ``value`` (rsl_rl's approximation).
+        """
+        if self._act_loc is None:
+            raise RuntimeError("PPO.store(t, ...) records the step of the preceding act(); call act() first")
+        s = self.storage
+        s["obs"][t].copy_(obs)
+        s["priv"][t].copy_(priv)
+        s["action"][t].copy_(action)
+        s["loc"][t].copy_(self._act_loc)
+        s["action_log_prob"][t].copy_(log_prob)
+        s["state_value"][t].copy_(value)
+        s["reward"][t].copy_(reward)
+        s["terminated"][t].copy_(terminated)
+        s["truncated"][t].copy_(truncated)
+        s["bootstrap_value"][t].copy_(value if final_value is None else final_value)
+        self._act_loc = None
+
+    # --- update ----------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def compute_advantages(self, last_value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE over the stored rollout (TorchRL's estimator); returns (advantage, value_target), (T, N)."""
+        s = self.storage
+        values = s["state_value"]
+        next_values = torch.cat([values[1:], last_value[None]], dim=0)
+        next_values = torch.where(s["truncated"], s["bootstrap_value"], next_values)
+        terminated = s["terminated"]
+        done = terminated | s["truncated"]
+        adv, target = generalized_advantage_estimate(
+            float(self.cfg.gamma),
+            float(self.cfg.lam),
+            values.unsqueeze(-1),
+            next_values.unsqueeze(-1),
+            s["reward"].unsqueeze(-1),
+            done.unsqueeze(-1),
+            terminated.unsqueeze(-1),
+            time_dim=0,
+        )
+        return adv.squeeze(-1), target.squeeze(-1)
+
+    def update(self, last_obs: torch.Tensor, last_priv: torch.Tensor) -> dict[str, float]:
+        """GAE, then num_epochs × num_minibatches steps of clipped PPO + adaptation MSE.
+
+        ``last_obs``/``last_priv``: the observation after the rollout's last step (bootstraps
+        the last value). Returns the mean statistics over minibatches (:data:`STATS`) plus
+        ``lr`` (after the update) and ``action_std`` (mean std, after the update).
+        """
+        cfg, ac = self.cfg, self.ac
+        last_value = self.value(last_obs, last_priv)
+        adv, target = self.compute_advantages(last_value)
+        if cfg.normalize_advantage:
+            adv = (adv - adv.mean()) / (adv.std() + torch.finfo(adv.dtype).eps)
+
+        s = self.storage
+        data = TensorDict(
+            {
+                "obs": s["obs"],
+                "priv": s["priv"],
+                "action": s["action"],
+                "loc_old": s["loc"],
+                "action_log_prob": s["action_log_prob"],
+                "state_value": s["state_value"].unsqueeze(-1),
+                "advantage": adv.unsqueeze(-1),
+                "value_target": target.unsqueeze(-1),
+            },
+            batch_size=s.batch_size,
+        ).reshape(-1)
+        # The behaviour std: parameters have not moved since the rollout was collected.
+        std_old = ac.actor.std.detach().clone()
+        params = ac.trained_parameters()
+        acc = torch.zeros(len(STATS), device=self.device)
+        n_batch, size = data.shape[0], self.minibatch_size
+
+        for _ in range(cfg.num_epochs):
+            perm = torch.randperm(n_batch, generator=self.generator, device=self.device)
+            for i in range(cfg.num_minibatches):
+                mb = data[perm[i * size : (i + 1) * size]]
+                stats = self._step(mb, std_old, params)
+                acc += stats
+        acc /= cfg.num_epochs * cfg.num_minibatches
+
+        # Merge this rollout into the normalisers (used from the next rollout on).
+        ac.obs_norm.update(s["obs"])
+        ac.priv_norm.update(s["priv"])
+
+        extra = torch.stack([self.lr.float(), ac.actor.std.detach().mean()])
+        values = torch.cat([acc, extra]).tolist()  # the update's one host sync
+        return dict(zip((*STATS, "lr", "action_std"), values, strict=True))
+
+    def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
+        """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
+        cfg, ac = self.cfg, self.ac
+        obs_n, priv_n = ac.obs_norm(mb["obs"]), ac.priv_norm(mb["priv"])
+        with self._autocast():
+            z_hat = ac.adaptation(obs_n)
+            # ẑ_p enters the actor detached: only the regression below trains the module.
+            loc = ac.actor(obs_n, z_hat.detach())
+        std = ac.actor.std
+        td = TensorDict(
+            {
+                "obs_n": obs_n,
+                "priv_n": priv_n,
+                "loc": loc,
+                "scale": std.expand_as(loc),
+                "action": mb["action"],
+                "action_log_prob": mb["action_log_prob"],
+                "state_value": mb["state_value"],
+                "advantage": mb["advantage"],
+                "value_target": mb["value_target"],
+            },
+            batch_size=mb.batch_size,
+        )
+        with self._autocast():
+            out = self.loss(td)
+        adaptation_mse = F.mse_loss(z_hat, priv_n)
+        loss = out["loss_objective"] + out["loss_entropy"] + out["loss_critic"]
+        loss = loss + cfg.adaptation.loss_coef * adaptation_mse
+
+        kl = gaussian_kl(mb["loc_old"], std_old, loc.detach(), std.detach()).mean()
+        if cfg.schedule == "adaptive":
+            # rsl_rl adapts on the KL of this minibatch's forward pass, before its step.
+            self.lr.copy_(adapt_lr(self.lr, kl, cfg))
+
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+        self.optimizer.step()
+
+        zero = torch.zeros((), device=self.device)
+        return torch.stack(
+            [
+                out["loss_objective"].detach(),
+                out["loss_critic"].detach() / cfg.value_loss_coef,
+                out["entropy"],
+                kl,
+                out["clip_fraction"],
+                out.get("value_clip_fraction", zero),
+                out["explained_variance"].reshape(()),
+                adaptation_mse.detach(),
+                grad_norm,
+            ]
+        ).float()
+
+    # --- deployment and checkpoints --------------------------------------------------------
+
+    def policy_inference(self) -> PolicyInference:
+        """history → action mean as a plain nn.Module (shares parameters; for export)."""
+        return self.ac.policy_inference()
+
+    def state_dict(self) -> dict:
+        """Networks, normalisers, optimizer, current lr and the noise/shuffle generator."""
+        return {
+            "model": self.ac.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "lr": float(self.lr),
+            "generator": {"device": self.device.type, "state": self.generator.get_state()},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.ac.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        # load_state_dict replaced the lr tensor by the saved one (maybe on another device).
+        for group in self.optimizer.param_groups:
+            group["lr"] = self._lr_tensor(state["lr"])
+        gen = state["generator"]
+        if gen["device"] == self.device.type:
+            self.generator.set_state(gen["state"])
+        else:
+            # CPU and CUDA generator states are not interchangeable: a checkpoint moved between
+            # devices resumes with fresh noise (still seeded), not bit-identically.
+            log.warning("checkpoint generator is for %s, not %s: re-seeding", gen["device"], self.device.type)
+            self.generator.manual_seed(self.seed)
+        self._act_loc = None

@@ -1,0 +1,92 @@
+# PPO learner (SPEC §4; paper §III-D): the Walk-These-Ways / rsl_rl settings, TorchRL's
+# ClipPPOLoss and GAE, and the adaptation module trained concurrently (paper ref [49]).
+name: ppo
+
+# --- rollout and optimisation schedule (rsl_rl / legged_gym, as used by Walk These Ways) ---
+# Steps per env per iteration: 24 × 50 Hz ≈ 0.5 s of experience per env; with thousands of
+# envs that is ~10^5 samples per update, while keeping the policy fresh (on-policy).
+num_steps: 24
+# Passes over each rollout: 5 reuses the data without drifting far from the behaviour policy
+# (the clip and the KL-adapted lr keep the drift bounded).
+num_epochs: 5
+# Minibatches per epoch: 4, i.e. 20 gradient steps per iteration. The batch is N·T samples; a
+# remainder after the split into 4 equal minibatches is left out of that epoch (as rsl_rl).
+num_minibatches: 4
+
+# --- PPO objective (Schulman et al. 2017, the paper's ref [48]) ---
+# Ratio clip ε: the standard 0.2. Must lie in (0, 1) so that 1 − ε stays positive.
+clip_param: 0.2
+# Discount γ = 0.99: a horizon of ~100 steps = 2 s at 50 Hz, several gait cycles.
+gamma: 0.99
+# GAE λ = 0.95: the usual bias/variance trade-off for locomotion.
+lam: 0.95
+# Entropy bonus: keeps the Gaussian exploring while the lr adapts (rsl_rl's legged default).
+entropy_coef: 0.01
+# Weight of the value loss next to the policy loss (networks are separate, so it only sets
+# the critic's share of the shared Adam step and of the grad-norm clip).
+value_loss_coef: 1.0
+# Clip the value prediction to within clip_param of the rollout's value, pessimistic max of
+# the clipped and unclipped squared errors (rsl_rl's use_clipped_value_loss).
+clip_value_loss: true
+# Advantages standardised once over the whole rollout (rsl_rl): scale-free policy steps
+# whatever the reward scale.
+normalize_advantage: true
+# Clip on the global gradient norm of all trained parameters: guards against rare huge
+# gradients (a push, a near blow-up) without touching ordinary steps.
+max_grad_norm: 1.0
+
+# --- learning rate: Adam, adapted to a KL target (rsl_rl's "adaptive" schedule) ---
+learning_rate: 1.0e-3
+# `adaptive`: after each minibatch's forward pass, KL(π_old ‖ π) (analytic, Gaussian) is
+# compared with desired_kl: kl > kl_high·desired_kl → lr /= lr_factor; 0 < kl < kl_low·
+# desired_kl → lr *= lr_factor; lr stays in [lr_min, lr_max]. `fixed`: lr never changes.
+schedule: adaptive
+desired_kl: 0.01
+# rsl_rl's constants: a factor of 1.5 and a dead band [desired/2, 2·desired] in which lr holds.
+lr_factor: 1.5
+kl_high: 2.0
+kl_low: 0.5
+# rsl_rl's bounds: 1e-5 keeps learning alive after a KL spike, 1e-2 keeps Adam stable.
+lr_min: 1.0e-5
+lr_max: 1.0e-2
+
+# --- policy distribution ---
+# Initial std of the state-independent Gaussian (learned as log std): 1.0 as rsl_rl / WTW,
+# wide exploration in action units (actions are scaled offsets of the joint targets).
+init_noise_std: 1.0
+
+# --- networks (SPEC §4; paper Fig 4): ELU MLPs ---
+networks:
+  # Actor: obs history (H·D) + ẑ_p → action mean.
+  actor_hidden: [512, 256, 128]
+  # Critic: obs history + true z_p (asymmetric actor-critic; it is dropped at deployment).
+  critic_hidden: [512, 256, 128]
+  # Adaptation module: obs history → ẑ_p (the estimate the actor sees, dim of z_p).
+  adaptation_hidden: [256, 128]
+  # ELU as in rsl_rl / WTW: smooth, no dead units. Also `relu`, `tanh` for experiments.
+  activation: elu
+
+# --- adaptation module (paper ref [49], Ji et al. 2022: concurrent estimator training) ---
+adaptation:
+  # Weight of MSE(ẑ_p, z_p) in the PPO loss. ẑ_p enters the actor detached, so this loss alone
+  # trains the module; the weight only sets its share of the grad-norm clip. Targets are the
+  # normalised z_p, so every component (friction ~1, payload ~10 kg, speed ~m/s) counts alike.
+  loss_coef: 1.0
+
+# --- observation normalisation (running mean/var, rsl_rl's EmpiricalNormalization) ---
+normalization:
+  # Normalise the policy input (history) and z_p (critic input and adaptation target).
+  # Statistics are frozen during a rollout and its update (so PPO's ratios are exact) and are
+  # updated from that rollout at the end of update(). false: identity.
+  enabled: true
+  # Normalised values are clipped to ±5 σ (IsaacGymEnvs' RunningMeanStd): one outlier (a push,
+  # a near blow-up) cannot dominate the first layer.
+  clip: 5.0
+  # Added to the std (rsl_rl uses 1e-2): a constant input (e.g. a behaviour command held at
+  # nominal) does not blow up when it later moves.
+  eps: 1.0e-2
+
+# bf16 autocast of the network passes on CUDA (act and update); losses, GAE, log-probs and
+# the normalisers stay float32. Off by default: the SPEC networks are small and fp32 is the
+# reference; turn on for large env counts on an H100. Ignored (with a warning) on CPU.
+amp: false
