@@ -1,1 +1,110 @@
 """Validators of this layer's config groups (registered with ahc.config.register_validator)."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from ahc.config import get, non_negative, one_of, positive, positive_int, register_validator
+from ahc.errors import ConfigError
+
+ROBOT_SOURCES = ("embedded", "menagerie")
+SIM_NAMES = ("mujoco", "warp")
+INTEGRATORS = ("euler", "implicitfast", "implicit", "rk4")
+SOLVERS = ("newton", "cg")  # the ones MuJoCo Warp implements too
+CONES = ("pyramidal", "elliptic")
+PARTS = ("hip", "thigh", "calf")
+
+
+def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
+    v = get(cfg, key)
+    try:
+        out = [float(x) for x in v]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}={v!r}: expected a list of {n} numbers") from None
+    if len(out) != n:
+        raise ConfigError(f"{key}={v!r}: expected {n} numbers, got {len(out)}")
+    return out
+
+
+def _boolean(cfg: DictConfig, key: str) -> bool:
+    v = get(cfg, key)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key}={v!r}: must be true or false")
+    return v
+
+
+@register_validator
+def validate_robot(cfg: DictConfig) -> None:
+    """conf/robot: the model source, PD gains, limits, pose and payload geometry."""
+    if "robot" not in cfg:
+        return
+    source = one_of(cfg, "robot.model.source", ROBOT_SOURCES)
+    if source == "embedded":
+        file = get(cfg, "robot.model.file")
+        if not isinstance(file, str) or not file.endswith(".xml"):
+            raise ConfigError(f"robot.model.file={file!r}: expected the name of an MJCF file (*.xml)")
+    else:
+        for key in ("robot.model.robot", "robot.model.entry"):
+            if not isinstance(get(cfg, key), str) or not get(cfg, key):
+                raise ConfigError(f"{key}={get(cfg, key)!r}: expected a Menagerie name")
+    for key in ("trunk", "body", "joint", "foot_geom"):
+        if not isinstance(get(cfg, f"robot.model.names.{key}"), str):
+            raise ConfigError(f"robot.model.names.{key}: expected a name (or a {{leg}}/{{part}} pattern)")
+    positive(cfg, "robot.pd.kp")
+    non_negative(cfg, "robot.pd.kd")
+    for part in PARTS:
+        positive(cfg, f"robot.torque_limits.{part}")
+        positive(cfg, f"robot.joint_vel_limits.{part}")
+        angle = get(cfg, f"robot.default_joint_pos.{part}")
+        if isinstance(angle, bool) or not isinstance(angle, int | float):
+            raise ConfigError(f"robot.default_joint_pos.{part}: expected an angle in rad")
+    positive(cfg, "robot.init_height")
+    half = _vector(cfg, "robot.payload.half_size", 3)
+    if min(half) <= 0:
+        raise ConfigError(f"robot.payload.half_size={half}: every half extent must be > 0")
+    _vector(cfg, "robot.payload.pos", 3)
+    non_negative(cfg, "robot.payload.nominal_mass")
+    rgba = _vector(cfg, "robot.payload.rgba", 4)
+    if not all(0.0 <= c <= 1.0 for c in rgba):
+        raise ConfigError(f"robot.payload.rgba={rgba}: components must be in [0, 1]")
+    positive(cfg, "robot.contact_zone_margin")
+
+
+@register_validator
+def validate_sim(cfg: DictConfig) -> None:
+    """conf/sim: backend name, time step, decimation, threads, solver and contact settings."""
+    if "sim" not in cfg:
+        return
+    name = one_of(cfg, "sim.name", SIM_NAMES)
+    dt = positive(cfg, "sim.dt")
+    positive_int(cfg, "sim.decimation")
+    if name == "mujoco":
+        threads = get(cfg, "sim.threads")
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+            raise ConfigError(f"sim.threads={threads!r}: must be an integer >= 0 (0: every core)")
+        _boolean(cfg, "sim.warmstart")
+    one_of(cfg, "sim.integrator", INTEGRATORS)
+    one_of(cfg, "sim.solver", SOLVERS)
+    one_of(cfg, "sim.cone", CONES)
+    positive_int(cfg, "sim.iterations")
+    positive_int(cfg, "sim.ls_iterations")
+    positive(cfg, "sim.tolerance")
+    positive(cfg, "sim.impratio")
+    condim = get(cfg, "sim.contact.condim")
+    if condim not in (1, 3, 4, 6):
+        raise ConfigError(f"sim.contact.condim={condim!r}: must be one of 1, 3, 4, 6")
+    friction = _vector(cfg, "sim.contact.friction", 3)
+    if min(friction) < 0 or friction[0] <= 0:
+        raise ConfigError(f"sim.contact.friction={friction}: sliding must be > 0, the others >= 0")
+    timeconst, dampratio = _vector(cfg, "sim.contact.solref", 2)
+    if timeconst < 2 * dt:
+        raise ConfigError(
+            f"sim.contact.solref[0]={timeconst:g}: the contact time constant must be >= 2 dt = {2 * dt:g}"
+        )
+    if dampratio <= 0:
+        raise ConfigError(f"sim.contact.solref[1]={dampratio:g}: the damping ratio must be > 0")
+    solimp = _vector(cfg, "sim.contact.solimp", 5)
+    if not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
+        raise ConfigError(f"sim.contact.solimp={solimp}: need 0 < dmin, dmax < 1 and width > 0")
+    non_negative(cfg, "sim.contact.margin")
+    _boolean(cfg, "sim.contact.self_collision")

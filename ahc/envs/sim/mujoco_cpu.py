@@ -1,0 +1,329 @@
+"""``sim=mujoco``: N Go2 envs on the CPU, stepped in parallel by ``mujoco.rollout`` on a thread pool.
+
+Each env owns a copy of the compiled model, so the per-env physical parameters (payload mass,
+inertia and centre of mass, friction, contact damping, PD gains, motor strength) are plain model
+fields. One control step is one ``rollout`` call of ``decimation`` physics steps for all envs,
+with the PD servos (MuJoCo actuators) running at the physics rate.
+
+Sensor readings (contacts, feet, actuator forces) are those MuJoCo computes inside each
+``mj_step``, before it integrates: the values of the last substep describe the state one physics
+step before :attr:`qpos` / :attr:`qvel`. MuJoCo Warp's ``step`` has the same timing.
+
+A physics blow-up never raises: MuJoCo's automatic reset is switched off, so a diverging env keeps
+its NaN/inf state for the task to see (and reset); an env that MuJoCo stopped for any other
+warning (e.g. a full contact buffer) is marked NaN too.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout
+from omegaconf import DictConfig
+
+from ahc.envs.robots.builder import RobotModel, box_inertia
+from ahc.envs.sim.base import SimParams, Simulator
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+_CTRL = mujoco.mjtState.mjSTATE_CTRL.value
+_OUTPUTS = (
+    "qpos",
+    "qvel",
+    "foot_pos",
+    "foot_vel",
+    "foot_force",
+    "trunk_force",
+    "leg_force",
+    "torque",
+    "power",
+)
+
+
+def resolve_threads(threads: int) -> int:
+    """``threads: 0`` means every core this process may run on."""
+    if threads > 0:
+        return int(threads)
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+class MujocoCpuSim(Simulator):
+    """The CPU backend. Outputs are float32 tensors on ``device`` (the Warp backend's dtype)."""
+
+    def __init__(
+        self, robot: RobotModel, sim_cfg: DictConfig, num_envs: int, device: torch.device | str = "cpu"
+    ):
+        self.robot = robot
+        self.num_envs = n = int(num_envs)
+        self.device = torch.device(device)
+        self.dt = float(sim_cfg.dt)
+        self.decimation = dec = int(sim_cfg.decimation)
+        self.warmstart = bool(sim_cfg.warmstart)
+        self.nthread = resolve_threads(int(sim_cfg.threads))
+
+        template = copy.copy(robot.model)
+        template.opt.timestep = self.dt
+        # Keep a diverged state (NaN) visible instead of silently resetting to qpos0: the task
+        # detects it and resets that env. Set here, not in the shared model: Warp lacks the flag.
+        template.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        self.models = [copy.copy(template) for _ in range(n)]
+        self._datas = [mujoco.MjData(template) for _ in range(self.nthread)]
+        self._pool = rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._scratch = self._datas[0]  # for mj_setConst / mj_forward outside the rollout
+
+        nq, nv, nu = template.nq, template.nv, template.nu
+        self.nstate = nstate = mujoco.mj_stateSize(template, _FULL)
+        self._state0 = np.zeros((n, nstate))  # state at the start of the next step (time, qpos, qvel, …)
+        self._state = np.zeros((n, dec, nstate))  # rollout output, every substep
+        self._sensor = np.zeros((n, dec, template.nsensordata))
+        self._ctrl = np.zeros((n, dec, nu))
+        self._warm = np.zeros((n, nv))  # qacc warmstart for the first substep
+
+        # Zero-copy float64 views of the numpy buffers.
+        self._qpos64 = torch.from_numpy(self._state0[:, 1 : 1 + nq])
+        self._qvel64 = torch.from_numpy(self._state0[:, 1 + nq : 1 + nq + nv])
+        self._ctrl64 = torch.from_numpy(self._ctrl)
+        sensor = torch.from_numpy(self._sensor)
+        sl = robot.sensor_slices
+        self._tau64, self._jvel64 = sensor[..., sl["actuator_force"]], sensor[..., sl["joint_vel"]]
+        last = sensor[:, -1]
+        self._foot_pos64 = last[:, sl["foot_pos"]].unflatten(1, (4, 3))
+        self._foot_vel64 = last[:, sl["foot_vel"]].unflatten(1, (4, 3))
+        self._foot_touch64 = last[:, sl["foot_touch"]]
+        self._last_sensor64 = last
+
+        # Published float32 outputs (on `device`).
+        shapes = {
+            "qpos": (nq,), "qvel": (nv,), "foot_pos": (4, 3), "foot_vel": (4, 3), "foot_force": (4,),
+            "trunk_force": (), "leg_force": (8,), "torque": (nu,), "power": (),
+        }  # fmt: skip
+        self._out = {
+            k: torch.zeros((n, *s), dtype=torch.float32, device=self.device) for k, s in shapes.items()
+        }
+
+        # Nominal model values that set_params scales or offsets.
+        pid = robot.payload_body_id
+        self._payload_ipos0 = template.body_ipos[pid].copy()
+        self._friction_geoms = np.append(robot.foot_geom_ids, robot.floor_geom_id)
+        self._solref_geoms = np.append(robot.robot_geom_ids, robot.floor_geom_id)
+        self.params = SimParams(
+            payload_mass=torch.full((n,), float(template.body_mass[pid])),
+            payload_com=torch.zeros(n, 3),
+            friction=torch.full((n,), float(template.geom_friction[robot.floor_geom_id, 0])),
+            contact_damping=torch.full((n,), float(template.geom_solref[robot.floor_geom_id, 1])),
+            kp_factor=torch.ones(n),
+            kd_factor=torch.ones(n),
+            motor_strength=torch.ones(n, nu),
+        )
+        self._total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
+        self.set_params(torch.arange(n), self.params)
+
+        qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float64).expand(n, -1)
+        self._ctrl[:] = robot.default_joint_pos
+        self.reset(torch.arange(n), qpos, torch.zeros(n, nv, dtype=torch.float64))
+
+    # ------------------------------------------------------------------ parameters
+    def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
+        ids = self._ids(env_ids)
+        if ids.size == 0:
+            return
+        p = {name: self._rows(env_ids, ids, getattr(params, name)) for name in _PARAM_FIELDS}
+        robot = self.robot
+        pid = robot.payload_body_id
+        inertia = box_inertia(p["payload_mass"], robot.payload_half_size)
+        kp = robot.kp * p["kp_factor"][:, None] * p["motor_strength"]
+        kd = robot.kd * p["kd_factor"][:, None] * p["motor_strength"]
+        for k, i in enumerate(ids):
+            m = self.models[i]
+            m.body_mass[pid] = p["payload_mass"][k]
+            m.body_inertia[pid] = inertia[k]
+            m.body_ipos[pid] = self._payload_ipos0 + p["payload_com"][k]
+            m.geom_friction[self._friction_geoms, 0] = p["friction"][k]
+            m.geom_solref[self._solref_geoms, 1] = p["contact_damping"][k]
+            # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
+            m.actuator_gainprm[:, 0] = kp[k]
+            m.actuator_biasprm[:, 1] = -kp[k]
+            m.actuator_biasprm[:, 2] = -kd[k]
+            # Masses changed: recompute the derived constants (subtree masses, the inverse
+            # weights that scale constraint softness) as compiling would have.
+            mujoco.mj_setConst(m, self._scratch)
+        for name in _PARAM_FIELDS:
+            getattr(self.params, name)[torch.from_numpy(ids)] = torch.from_numpy(p[name]).to(torch.float32)
+        self._total_mass.copy_((robot.robot_mass + self.params.payload_mass).to(self.device))
+
+    # ------------------------------------------------------------------ state
+    def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        ids = self._ids(env_ids)
+        if ids.size == 0:
+            return
+        # The whole state row is rewritten (time, act, … zeroed) and the warmstart cleared, so
+        # nothing of a diverged env survives its reset.
+        self._state0[ids] = 0.0
+        t_ids = torch.from_numpy(ids)
+        self._qpos64[t_ids] = torch.from_numpy(self._rows(env_ids, ids, qpos))
+        self._qvel64[t_ids] = torch.from_numpy(self._rows(env_ids, ids, qvel))
+        self._warm[ids] = 0.0
+        # Sensors of the new state, as if it had been reached by a step holding the last targets.
+        d = self._scratch
+        for i in ids:
+            m = self.models[i]
+            mujoco.mj_setState(m, d, self._state0[i], _FULL)
+            d.ctrl[:] = self._ctrl[i, -1]
+            d.qacc_warmstart[:] = 0.0
+            mujoco.mj_forward(m, d)
+            self._sensor[i] = d.sensordata
+        self._publish(t_ids)
+
+    def step(self, q_target: torch.Tensor) -> None:
+        self._ctrl64.copy_(q_target.detach().to("cpu", torch.float64).unsqueeze(1).expand_as(self._ctrl64))
+        t0 = self._state0[:, 0].copy()
+        self._pool.rollout(
+            self.models,
+            self._datas,
+            self._state0,
+            self._ctrl,
+            control_spec=_CTRL,
+            skip_checks=True,
+            nstep=self.decimation,
+            initial_warmstart=self._warm if self.warmstart else None,
+            state=self._state,
+            sensordata=self._sensor,
+        )
+        np.copyto(self._state0, self._state[:, -1])
+        # rollout stops stepping an env at a MuJoCo warning and repeats its last state: its clock
+        # fell behind. Mark it diverged so the task resets it.
+        stalled = self._state0[:, 0] < t0 + (self.decimation - 0.5) * self.dt
+        if stalled.any():
+            self._state0[stalled, 1:] = np.nan
+        if self.warmstart and self.decimation > 1:
+            # rollout does not return MuJoCo's qacc_warmstart; the last substep's mean
+            # acceleration is the closest estimate of the next step's qacc.
+            nq = self.robot.nq
+            qvel = self._state[:, :, 1 + nq : 1 + nq + self.robot.nv]
+            np.subtract(qvel[:, -1], qvel[:, -2], out=self._warm)
+            self._warm /= self.dt
+            self._warm[~np.isfinite(self._warm).all(1)] = 0.0
+        self._publish(None)
+
+    def _publish(self, rows: torch.Tensor | None) -> None:
+        """Convert the float64 buffers into the float32 outputs (all envs, or ``rows``)."""
+        power = (self._tau64 * self._jvel64).clamp_min(0.0).sum(-1).mean(-1)
+        sl, last = self.robot.sensor_slices, self._last_sensor64
+        src = {
+            "qpos": self._qpos64, "qvel": self._qvel64, "foot_pos": self._foot_pos64,
+            "foot_vel": self._foot_vel64, "foot_force": self._foot_touch64,
+            "trunk_force": last[:, sl["trunk_touch"]].sum(1) + last[:, sl["payload_touch"]].sum(1),
+            "leg_force": torch.cat([last[:, sl["thigh_touch"]], last[:, sl["calf_touch"]]], 1),
+            "torque": self._tau64[:, -1], "power": power,
+        }  # fmt: skip
+        for key in _OUTPUTS:
+            value = src[key]
+            if rows is None:
+                self._out[key].copy_(value)
+            else:
+                self._out[key][rows.to(self.device)] = value[rows].to(self.device, torch.float32)
+
+    # ------------------------------------------------------------------ env_ids helpers
+    def _ids(self, env_ids: torch.Tensor) -> np.ndarray:
+        """Indices from a bool mask (N,) or an index tensor (k,)."""
+        env_ids = torch.as_tensor(env_ids).detach().cpu()
+        if env_ids.dtype == torch.bool:
+            return env_ids.nonzero().flatten().numpy()
+        return env_ids.to(torch.int64).flatten().numpy()
+
+    def _rows(self, env_ids: torch.Tensor, ids: np.ndarray, value: torch.Tensor) -> np.ndarray:
+        """The rows of ``value`` for ``ids``: ``value`` holds all N envs (bool mask) or one row per id."""
+        value = torch.as_tensor(value).detach().to("cpu", torch.float64)
+        is_mask = torch.as_tensor(env_ids).dtype == torch.bool
+        if is_mask and value.shape[0] == self.num_envs:
+            value = value[torch.from_numpy(ids)]
+        if value.shape[0] != ids.size:
+            raise ValueError(
+                f"expected {ids.size} rows (or {self.num_envs} with a mask), got {value.shape[0]}"
+            )
+        return value.numpy()
+
+    # ------------------------------------------------------------------ persistence
+    def state_dict(self) -> dict:
+        """Physics state and per-env parameters, enough to continue bit for bit."""
+        return {
+            "state": torch.from_numpy(self._state0.copy()),
+            "warmstart": torch.from_numpy(self._warm.copy()),
+            "ctrl": torch.from_numpy(self._ctrl[:, -1].copy()),
+            "params": {name: getattr(self.params, name).clone() for name in _PARAM_FIELDS},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        everyone = torch.arange(self.num_envs)
+        self.set_params(everyone, SimParams(**state["params"]))
+        self._ctrl[:] = state["ctrl"].numpy()[:, None, :]
+        nq, nv = self.robot.nq, self.robot.nv
+        s = state["state"].numpy()
+        self.reset(everyone, torch.from_numpy(s[:, 1 : 1 + nq]), torch.from_numpy(s[:, 1 + nq : 1 + nq + nv]))
+        np.copyto(self._state0, s)
+        np.copyto(self._warm, state["warmstart"].numpy())
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def qpos(self) -> torch.Tensor:
+        return self._out["qpos"]
+
+    @property
+    def qvel(self) -> torch.Tensor:
+        return self._out["qvel"]
+
+    @property
+    def foot_pos(self) -> torch.Tensor:
+        return self._out["foot_pos"]
+
+    @property
+    def foot_vel(self) -> torch.Tensor:
+        return self._out["foot_vel"]
+
+    @property
+    def foot_force(self) -> torch.Tensor:
+        return self._out["foot_force"]
+
+    @property
+    def trunk_force(self) -> torch.Tensor:
+        """Trunk and payload contacts: the payload touching the ground is a fall too."""
+        return self._out["trunk_force"]
+
+    @property
+    def leg_force(self) -> torch.Tensor:
+        return self._out["leg_force"]
+
+    @property
+    def torque(self) -> torch.Tensor:
+        return self._out["torque"]
+
+    @property
+    def power(self) -> torch.Tensor:
+        return self._out["power"]
+
+    @property
+    def total_mass(self) -> torch.Tensor:
+        return self._total_mass
+
+    def close(self) -> None:
+        """Stop the thread pool (also done at interpreter exit)."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+
+
+_PARAM_FIELDS = (
+    "payload_mass",
+    "payload_com",
+    "friction",
+    "contact_damping",
+    "kp_factor",
+    "kd_factor",
+    "motor_strength",
+)

@@ -1,0 +1,86 @@
+# Unitree Go2 from MuJoCo Menagerie (go2_mjx: collision primitives, the variant meant for batched
+# simulators), loaded through the mujoco-menagerie package: it downloads the model on first use;
+# MENAGERIE_ROOT points it at a local copy instead (tests and CI: ../shared/menagerie). The
+# builder deletes the visual meshes (the offline copy has none; training needs only collision
+# geoms), Menagerie's own actuators, sensors and keyframe, and adds the floor, the payload, the
+# PD actuators and the sensors exactly as for the embedded model.
+# Same Go2, same control: every value below `model` is go2.yaml's (tests/test_robot.py checks).
+name: go2_menagerie
+model:
+  source: menagerie         # embedded (package data) | menagerie (the mujoco-menagerie package)
+  robot: unitree_go2        # mujoco_menagerie.get(robot)
+  entry: go2_mjx            # .spec(entry)
+  # How the base model names things; the builder renames them to the canonical names the task
+  # uses (trunk, {leg}_{part} bodies and joints, {leg}_foot geoms). {leg} ∈ FL FR RL RR,
+  # {part} ∈ hip thigh calf.
+  names:
+    trunk: base
+    body: "{leg}_{part}"
+    joint: "{leg}_{part}_joint"
+    foot_geom: "{leg}"
+
+# PD position control at the physics rate (SPEC §3): τ = kp (q* − q) − kd q̇, then the torque
+# limit. The Go2 must stand on the default targets with 20 kg on its back (35 kg in all, ~86 N
+# per foot). Measured on the embedded model, 2 s on the default targets, kd = 0.5 √(kp / 20);
+# trunk height (m) at 0 / 12 / 20 / 25 kg, * = a knee, thigh or the trunk touched the ground:
+#   kp  20: 0.242* / 0.220* / 0.186* / 0.132*   (WTW's Go1 gains: the Go2 kneels even unloaded)
+#   kp  40: 0.311  / 0.256* / 0.241* / 0.244*
+#   kp  60: 0.319  / 0.301  / 0.259* / 0.261*
+#   kp  80: 0.324  / 0.311  / 0.303  / 0.266*   (chosen)
+#   kp 100: 0.326  / 0.318  / 0.307  / 0.305
+# kp = 80 is the lowest that holds 20 kg on the feet alone (knees 0.21 rad below target, trunk
+# 3 cm low); heavier loads are the policy's to carry. kd = 1.0 keeps WTW's damping ratio (kd ∝
+# √kp: 0.5 · √(80 / 20)), ζ ≈ 0.45 on the knee. Four times WTW's stiffness is four times the
+# torque per unit of action: the task's action scale should account for it.
+pd:
+  kp: 80.0                  # N·m/rad
+  kd: 1.0                   # N·m·s/rad
+
+# Go2 motor peak torques (SPEC §3, Unitree datasheet): hip and thigh 23.7 N·m, knee 45.43 N·m
+# (the knee has the extra 1.5:1 linkage reduction). They are the actuators' forcerange.
+torque_limits:
+  hip: 23.7
+  thigh: 23.7
+  calf: 45.43
+# URDF joint speed limits (rad/s): 30.1 hip/thigh, 15.7 knee. Recorded for the task's penalties;
+# MuJoCo has no joint speed limit, the physics does not enforce them.
+joint_vel_limits:
+  hip: 30.1
+  thigh: 30.1
+  calf: 15.7
+
+# Standing pose (rad), the PD targets at rest and the zero of the policy's actions. thigh 0.8,
+# calf −1.5 is the usual Go2 locomotion stance (legged_gym / Unitree RL configs; Menagerie's home
+# key crouches more, 0.9 / −1.8): the feet sit 1.6 cm behind the hips, the knee's lever arm on
+# the body weight is 0.14 m (0.17 m in the deeper crouch), which is what lets kp = 80 hold 20 kg.
+# Hip abduction 0: the feet under the hips, 0.142 m either side of the centre line.
+default_joint_pos:
+  hip: 0.0
+  thigh: 0.8
+  calf: -1.5
+# Base height (m) at reset: the default pose's leg (0.311 m hip to foot centre, + 0.022 m foot
+# radius = 0.333 m) plus 1.7 cm of clearance, so no foot starts inside the floor.
+init_height: 0.35
+
+# The payload (SPEC §2): a box welded on top of the trunk, its mass and centre-of-mass offset set
+# per env at every reset. Its geometry is only for contacts and looks; its inertia is a solid
+# box's of the current mass.
+payload:
+  # Half extents (m): 0.30 × 0.14 × 0.08 m holds 20 kg at ~6 g/cm³ (a steel plate stack), lies
+  # inside the trunk's footprint (0.376 × 0.094 m is the trunk box, the hips widen it) and
+  # keeps the centre of mass low.
+  half_size: [0.15, 0.07, 0.04]
+  # Centre (m, trunk frame): right on the trunk's top face (z = 0.057) and above the trunk origin.
+  pos: [0.0, 0.0, 0.097]
+  # Mass at compile time (kg). 0 is a valid payload: the body is welded, MuJoCo needs no mass
+  # for it, and set_params writes the per-env mass.
+  nominal_mass: 0.0
+  rgba: [0.95, 0.55, 0.1, 1.0]  # orange, to tell it from the grey robot in renders
+
+# Touch zones (sites) around the feet, trunk, payload, thighs and calves are the bodies' collision
+# geometry grown by this margin (m): contact points of soft contacts sit up to a few mm inside the
+# surfaces, and 1 cm keeps them inside with no risk of reaching a neighbouring zone.
+contact_zone_margin: 0.01
+
+# Colour of the floor plane when the base model has none (the embedded model has its own).
+floor_rgba: [0.3, 0.35, 0.4, 1.0]
