@@ -82,7 +82,6 @@ def validate_sim(cfg: DictConfig) -> None:
         threads = get(cfg, "sim.threads")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
             raise ConfigError(f"sim.threads={threads!r}: must be an integer >= 0 (0: every core)")
-        _boolean(cfg, "sim.warmstart")
     one_of(cfg, "sim.integrator", INTEGRATORS)
     one_of(cfg, "sim.solver", SOLVERS)
     one_of(cfg, "sim.cone", CONES)

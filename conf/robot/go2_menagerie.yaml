@@ -21,13 +21,14 @@ model:
 
 # PD position control at the physics rate (SPEC §3): τ = kp (q* − q) − kd q̇, then the torque
 # limit. The Go2 must stand on the default targets with 20 kg on its back (35 kg in all, ~86 N
-# per foot). Measured on the embedded model, 2 s on the default targets, kd = 0.5 √(kp / 20);
+# per foot). Measured on the embedded model with conf/sim/mujoco.yaml, 2 s on the default
+# targets, kd = 0.5 √(kp / 20);
 # trunk height (m) at 0 / 12 / 20 / 25 kg, * = a knee, thigh or the trunk touched the ground:
-#   kp  20: 0.242* / 0.220* / 0.186* / 0.132*   (WTW's Go1 gains: the Go2 kneels even unloaded)
-#   kp  40: 0.311  / 0.256* / 0.241* / 0.244*
-#   kp  60: 0.319  / 0.301  / 0.259* / 0.261*
-#   kp  80: 0.324  / 0.311  / 0.303  / 0.266*   (chosen)
-#   kp 100: 0.326  / 0.318  / 0.307  / 0.305
+#   kp  20: 0.240* / 0.223* / 0.185* / 0.176*   (WTW's Go1 gains: the Go2 kneels even unloaded)
+#   kp  40: 0.311  / 0.254* / 0.243* / 0.243*
+#   kp  60: 0.319  / 0.299  / 0.261* / 0.259*
+#   kp  80: 0.324  / 0.312  / 0.301  / 0.266*   (chosen)
+#   kp 100: 0.326  / 0.318  / 0.309  / 0.305
 # kp = 80 is the lowest that holds 20 kg on the feet alone (knees 0.21 rad below target, trunk
 # 3 cm low); heavier loads are the policy's to carry. kd = 1.0 keeps WTW's damping ratio (kd ∝
 # √kp: 0.5 · √(80 / 20)), ζ ≈ 0.45 on the knee. Four times WTW's stiffness is four times the
@@ -37,7 +38,7 @@ pd:
   kd: 1.0                   # N·m·s/rad
 
 # Go2 motor peak torques (SPEC §3, Unitree datasheet): hip and thigh 23.7 N·m, knee 45.43 N·m
-# (the knee has the extra 1.5:1 linkage reduction). They are the actuators' forcerange.
+# (the knee linkage adds ~1.9x reduction). They are the actuators' forcerange.
 torque_limits:
   hip: 23.7
   thigh: 23.7

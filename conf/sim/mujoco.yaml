@@ -9,27 +9,26 @@ decimation: 4
 
 # Worker threads; 0 takes every core this process may run on.
 threads: 0
-# Warm-start the constraint solver of each control step's first substep from the previous
-# step's last acceleration (mujoco.rollout does not hand back MuJoCo's own warmstart; within a
-# control step the substeps carry it). See benchmarks/sim_cpu.py for what it changes.
-warmstart: true
-
 # implicitfast integrates the PD damping (kd q̇ in the actuator bias) and the joint damping
 # implicitly, so stiffer gains or lighter links stay stable at dt = 5 ms; it costs the same as
 # Euler on a 18-dof model, and MuJoCo Warp has it too.
 integrator: implicitfast
-# Newton usually converges in 1–2 iterations here; the cap only bounds the rare hard step
-# (a 20 kg landing). With impratio 10, caps of 4 let some of those steps diverge; 10 / 20 never
-# did in the stand + random-target checks, and cost the same on average.
+# Newton needs 2.7 iterations per step on average here, 8 at the 99th percentile and at most 13
+# (16 × 10 s of random targets, 0–25 kg, cap 100). The cap only bounds those rare hard steps,
+# but it must cover them: with a cap of 4, every env of a 64-env random-target test diverged
+# (elliptic cones, impratio 10), with 10 none did. 20 leaves margin over the worst case seen
+# and costs nothing on average (iterations stop at the tolerance).
 solver: newton
-iterations: 10
+iterations: 20
 ls_iterations: 20
 tolerance: 1.0e-8           # MuJoCo's default: iterations stop early once converged
-# Pyramidal cones: cheaper than elliptic, the usual choice for batched legged RL (Menagerie's
-# MJX Go2 too). impratio 10 makes friction 10× stiffer than the normal force: with 1, loaded feet
-# creep outwards (20 kg: hips splay by 0.26 rad in 4 s and the trunk sinks 5 cm); with 10 they
-# hold (0.08 rad). 100, Menagerie's value, diverged at the iteration caps above.
-cone: pyramidal
+# Friction. MuJoCo's contacts are soft, so a loaded foot creeps under a steady sideways force.
+# Measured, 20 s on the default targets (kp 80): with pyramidal cones (impratio 1 or 10) or
+# elliptic ones with impratio 1, the 12 and 20 kg stances slide together until the knees touch
+# the ground; elliptic cones with impratio 10 hold 20 kg for the 20 s (feet moved 6 mm). The
+# price: ~20 % fewer physics steps/s in contact-rich rollouts (64 envs of random targets, 2
+# cores: 44k vs 56k with pyramidal). MuJoCo Warp implements both cones.
+cone: elliptic
 impratio: 10.0
 
 # One contact model for every collision geom (robot, payload, floor), replacing the base model's.

@@ -245,6 +245,7 @@ def _add_payload(spec: mujoco.MjSpec, payload: DictConfig, contact: DictConfig) 
     """A box welded on top of the trunk: a child body with no joint, mass set per env at reset."""
     body = spec.body(TRUNK).add_body(name=PAYLOAD, pos=list(payload.pos))
     body.explicitinertial = True
+    body.ipos, body.iquat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]  # CoM at the box centre
     body.mass = float(payload.nominal_mass)
     body.inertia = box_inertia(
         float(payload.nominal_mass), np.asarray(payload.half_size, dtype=float)

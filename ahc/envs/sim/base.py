@@ -11,15 +11,21 @@ Conventions (both backends, both robots):
 - ``qpos`` = base position (3), base quaternion w, x, y, z (4), 12 joint angles;
   ``qvel`` = base linear velocity in the world frame (3), base angular velocity in the
   base frame (3), 12 joint velocities (MuJoCo's free-joint convention);
-- foot order FL, FR, RL, RR; every tensor's leading dimension is ``num_envs``.
+- foot order FL, FR, RL, RR; every tensor's leading dimension is ``num_envs``;
+- ``env_ids`` is a bool mask (N,) or an index tensor (k,); a per-env argument then has either
+  N rows (only the selected ones are read) or one row per selected env.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import torch
+
+if TYPE_CHECKING:
+    from ahc.envs.robots import RobotModel
 
 
 @dataclass
@@ -51,6 +57,7 @@ class Simulator(ABC):
     device: torch.device
     dt: float  # physics time step (s)
     decimation: int  # physics steps per control step
+    robot: RobotModel  # the compiled model and its facts (default pose, limits, foot radius, …)
 
     @abstractmethod
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
@@ -63,6 +70,14 @@ class Simulator(ABC):
     @abstractmethod
     def step(self, q_target: torch.Tensor) -> None:
         """Advance every env by one control step towards joint targets ``q_target`` (N, 12)."""
+
+    @abstractmethod
+    def state_dict(self) -> dict:
+        """Physics state and per-env parameters (tensors), for checkpoints."""
+
+    @abstractmethod
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s output: the run continues as if never stopped."""
 
     # State after the last step (or reset); tensors on ``device`` shaped (N, …).
     @property

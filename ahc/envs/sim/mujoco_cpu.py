@@ -9,6 +9,11 @@ Sensor readings (contacts, feet, actuator forces) are those MuJoCo computes insi
 ``mj_step``, before it integrates: the values of the last substep describe the state one physics
 step before :attr:`qpos` / :attr:`qvel`. MuJoCo Warp's ``step`` has the same timing.
 
+The solver's warmstart (qacc_warmstart) is carried across the substeps of a control step but
+starts from zero at each control step: rollout returns no warmstart. Measured on a standing /
+stepping Go2 (Newton, 12 kg): 3.13 mean iterations per step from zero, 3.15 when carried
+exactly (single MjData), 3.26 from a finite-difference estimate; no difference in cost.
+
 A physics blow-up never raises: MuJoCo's automatic reset is switched off, so a diverging env keeps
 its NaN/inf state for the task to see (and reset); an env that MuJoCo stopped for any other
 warning (e.g. a full contact buffer) is marked NaN too.
@@ -64,7 +69,6 @@ class MujocoCpuSim(Simulator):
         self.device = torch.device(device)
         self.dt = float(sim_cfg.dt)
         self.decimation = dec = int(sim_cfg.decimation)
-        self.warmstart = bool(sim_cfg.warmstart)
         self.nthread = resolve_threads(int(sim_cfg.threads))
 
         template = copy.copy(robot.model)
@@ -83,29 +87,32 @@ class MujocoCpuSim(Simulator):
         self._state = np.zeros((n, dec, nstate))  # rollout output, every substep
         self._sensor = np.zeros((n, dec, template.nsensordata))
         self._ctrl = np.zeros((n, dec, nu))
-        self._warm = np.zeros((n, nv))  # qacc warmstart for the first substep
 
-        # Zero-copy float64 views of the numpy buffers.
-        self._qpos64 = torch.from_numpy(self._state0[:, 1 : 1 + nq])
-        self._qvel64 = torch.from_numpy(self._state0[:, 1 + nq : 1 + nq + nv])
-        self._ctrl64 = torch.from_numpy(self._ctrl)
-        sensor = torch.from_numpy(self._sensor)
+        # Float64 views of the rollout buffers, and the float32 outputs. The conversion runs in
+        # numpy: torch's intra-op threads would compete with the rollout pool for the cores
+        # (measured: 23 ms vs 0.3 ms per step at 1024 envs on 2 busy cores).
         sl = robot.sensor_slices
-        self._tau64, self._jvel64 = sensor[..., sl["actuator_force"]], sensor[..., sl["joint_vel"]]
-        last = sensor[:, -1]
-        self._foot_pos64 = last[:, sl["foot_pos"]].unflatten(1, (4, 3))
-        self._foot_vel64 = last[:, sl["foot_vel"]].unflatten(1, (4, 3))
-        self._foot_touch64 = last[:, sl["foot_touch"]]
-        self._last_sensor64 = last
-
-        # Published float32 outputs (on `device`).
+        self._tau, self._jvel = self._sensor[..., sl["actuator_force"]], self._sensor[..., sl["joint_vel"]]
+        self._power_tmp = np.zeros((n, dec, nu))
+        last = self._sensor[:, -1]
+        self._src = {
+            "qpos": self._state0[:, 1 : 1 + nq],
+            "qvel": self._state0[:, 1 + nq : 1 + nq + nv],
+            "foot_pos": last[:, sl["foot_pos"]].reshape(n, 4, 3),
+            "foot_vel": last[:, sl["foot_vel"]].reshape(n, 4, 3),
+            "foot_force": last[:, sl["foot_touch"]],
+            "torque": last[:, sl["actuator_force"]],
+        }
+        self._trunk_zones = [sl["trunk_touch"], sl["payload_touch"]]
+        self._leg_zones = [sl["thigh_touch"], sl["calf_touch"]]
         shapes = {
             "qpos": (nq,), "qvel": (nv,), "foot_pos": (4, 3), "foot_vel": (4, 3), "foot_force": (4,),
             "trunk_force": (), "leg_force": (8,), "torque": (nu,), "power": (),
         }  # fmt: skip
-        self._out = {
-            k: torch.zeros((n, *s), dtype=torch.float32, device=self.device) for k, s in shapes.items()
-        }
+        self._np32 = {k: np.zeros((n, *shape), dtype=np.float32) for k, shape in shapes.items()}
+        cpu = {k: torch.from_numpy(v) for k, v in self._np32.items()}  # zero-copy
+        self._out = cpu if self.device.type == "cpu" else {k: v.to(self.device) for k, v in cpu.items()}
+        self._cpu32 = cpu
 
         # Nominal model values that set_params scales or offsets.
         pid = robot.payload_body_id
@@ -162,13 +169,11 @@ class MujocoCpuSim(Simulator):
         ids = self._ids(env_ids)
         if ids.size == 0:
             return
-        # The whole state row is rewritten (time, act, … zeroed) and the warmstart cleared, so
-        # nothing of a diverged env survives its reset.
+        # The whole state row is rewritten (time, act, … zeroed), so nothing of a diverged env
+        # survives its reset (rollout starts every env's step from a zero warmstart).
         self._state0[ids] = 0.0
-        t_ids = torch.from_numpy(ids)
-        self._qpos64[t_ids] = torch.from_numpy(self._rows(env_ids, ids, qpos))
-        self._qvel64[t_ids] = torch.from_numpy(self._rows(env_ids, ids, qvel))
-        self._warm[ids] = 0.0
+        self._src["qpos"][ids] = self._rows(env_ids, ids, qpos)
+        self._src["qvel"][ids] = self._rows(env_ids, ids, qvel)
         # Sensors of the new state, as if it had been reached by a step holding the last targets.
         d = self._scratch
         for i in ids:
@@ -178,10 +183,10 @@ class MujocoCpuSim(Simulator):
             d.qacc_warmstart[:] = 0.0
             mujoco.mj_forward(m, d)
             self._sensor[i] = d.sensordata
-        self._publish(t_ids)
+        self._publish(ids)
 
     def step(self, q_target: torch.Tensor) -> None:
-        self._ctrl64.copy_(q_target.detach().to("cpu", torch.float64).unsqueeze(1).expand_as(self._ctrl64))
+        self._ctrl[:] = q_target.detach().to("cpu", torch.float64).numpy()[:, None, :]
         t0 = self._state0[:, 0].copy()
         self._pool.rollout(
             self.models,
@@ -191,7 +196,6 @@ class MujocoCpuSim(Simulator):
             control_spec=_CTRL,
             skip_checks=True,
             nstep=self.decimation,
-            initial_warmstart=self._warm if self.warmstart else None,
             state=self._state,
             sensordata=self._sensor,
         )
@@ -201,33 +205,30 @@ class MujocoCpuSim(Simulator):
         stalled = self._state0[:, 0] < t0 + (self.decimation - 0.5) * self.dt
         if stalled.any():
             self._state0[stalled, 1:] = np.nan
-        if self.warmstart and self.decimation > 1:
-            # rollout does not return MuJoCo's qacc_warmstart; the last substep's mean
-            # acceleration is the closest estimate of the next step's qacc.
-            nq = self.robot.nq
-            qvel = self._state[:, :, 1 + nq : 1 + nq + self.robot.nv]
-            np.subtract(qvel[:, -1], qvel[:, -2], out=self._warm)
-            self._warm /= self.dt
-            self._warm[~np.isfinite(self._warm).all(1)] = 0.0
         self._publish(None)
 
-    def _publish(self, rows: torch.Tensor | None) -> None:
+    def _publish(self, rows: np.ndarray | None) -> None:
         """Convert the float64 buffers into the float32 outputs (all envs, or ``rows``)."""
-        power = (self._tau64 * self._jvel64).clamp_min(0.0).sum(-1).mean(-1)
-        sl, last = self.robot.sensor_slices, self._last_sensor64
-        src = {
-            "qpos": self._qpos64, "qvel": self._qvel64, "foot_pos": self._foot_pos64,
-            "foot_vel": self._foot_vel64, "foot_force": self._foot_touch64,
-            "trunk_force": last[:, sl["trunk_touch"]].sum(1) + last[:, sl["payload_touch"]].sum(1),
-            "leg_force": torch.cat([last[:, sl["thigh_touch"]], last[:, sl["calf_touch"]]], 1),
-            "torque": self._tau64[:, -1], "power": power,
-        }  # fmt: skip
-        for key in _OUTPUTS:
-            value = src[key]
+        sel = slice(None) if rows is None else rows
+        out = self._np32
+        for key, value in self._src.items():
+            out[key][sel] = value[sel]
+        last = self._sensor[sel, -1]
+        out["trunk_force"][sel] = sum(last[:, z].sum(1) for z in self._trunk_zones)
+        out["leg_force"][sel] = np.concatenate([last[:, z] for z in self._leg_zones], axis=1)
+        # Eq 13 per substep, then the mean over the control step.
+        tmp = self._power_tmp[sel]
+        np.multiply(self._tau[sel], self._jvel[sel], out=tmp)
+        np.maximum(tmp, 0.0, out=tmp)
+        out["power"][sel] = tmp.sum(axis=2).mean(axis=1)
+        if self.device.type != "cpu":
             if rows is None:
-                self._out[key].copy_(value)
+                for key, value in self._out.items():
+                    value.copy_(self._cpu32[key], non_blocking=True)
             else:
-                self._out[key][rows.to(self.device)] = value[rows].to(self.device, torch.float32)
+                idx = torch.from_numpy(rows)
+                for key, value in self._out.items():
+                    value[idx.to(self.device)] = self._cpu32[key][idx].to(self.device)
 
     # ------------------------------------------------------------------ env_ids helpers
     def _ids(self, env_ids: torch.Tensor) -> np.ndarray:
@@ -254,7 +255,6 @@ class MujocoCpuSim(Simulator):
         """Physics state and per-env parameters, enough to continue bit for bit."""
         return {
             "state": torch.from_numpy(self._state0.copy()),
-            "warmstart": torch.from_numpy(self._warm.copy()),
             "ctrl": torch.from_numpy(self._ctrl[:, -1].copy()),
             "params": {name: getattr(self.params, name).clone() for name in _PARAM_FIELDS},
         }
@@ -267,7 +267,6 @@ class MujocoCpuSim(Simulator):
         s = state["state"].numpy()
         self.reset(everyone, torch.from_numpy(s[:, 1 : 1 + nq]), torch.from_numpy(s[:, 1 + nq : 1 + nq + nv]))
         np.copyto(self._state0, s)
-        np.copyto(self._warm, state["warmstart"].numpy())
 
     # ------------------------------------------------------------------ outputs
     @property
