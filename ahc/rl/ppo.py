@@ -2,28 +2,31 @@
 
 The training loop steps a batched torch env itself (like rsl_rl) and drives this learner::
 
-    ppo = PPO(cfg.algo, obs_dim=H * D, priv_dim=5, action_dim=12, num_envs=N, device=dev, seed=cfg.seed)
+    ppo = PPO(cfg.algo, H * D, 5, 12, N, dev, seed=cfg.seed)
     for it in range(iterations):
         for t in range(ppo.num_steps):
             action, log_prob, value = ppo.act(obs, priv)
-            next_obs, next_priv, reward, terminated, truncated = env.step(action)  # auto-resets
-            ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated)
+            next_obs, next_priv, reward, terminated, truncated, final_obs, final_priv = env.step(action)
+            ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated,
+                      final_obs, final_priv)  # the pre-reset observation; optional
             obs, priv = next_obs, next_priv
         stats = ppo.update(obs, priv)
 
 Rollout storage: a preallocated TensorDict of batch shape [T, N] on the device (keys ``obs``
-(T, N, H·D), ``priv`` (T, N, P), ``action`` and ``loc`` (T, N, A), ``action_log_prob``,
-``state_value``, ``reward``, ``bootstrap_value`` (T, N), ``terminated``, ``truncated``
-(T, N) bool). Entry t holds the observation the action was taken in and what the step that
-followed returned.
+(T, N, H·D), ``priv`` (T, N, P), ``action`` and ``loc`` (the behaviour mean) (T, N, A),
+``action_log_prob``, ``state_value``, ``reward`` (T, N), ``terminated``, ``truncated`` (T, N)
+bool; ``final_obs``/``final_priv`` when the loop provides them). Entry t holds the observation
+the action was taken in and what the step that followed returned.
 
 Time-outs: a truncated step is bootstrapped, a terminated one is not. After an auto-reset the
-next observation belongs to the new episode, so the value of the pre-reset state is not in the
-rollout: the loop may pass it as ``store(..., final_value=ppo.value(final_obs, final_priv))``;
-without it V(s_t), the value of the state the last action was taken in, stands in for it
-(rsl_rl's ``rewards += γ·V(s_t)·time_outs``; one step apart, nearly the same). GAE is then
-TorchRL's: δ_t = r_t + γ(1 − terminated_t)·V_next_t − V_t with V_next_t the bootstrap value at
-a truncation, the traces cut at terminated or truncated.
+next observation belongs to the new episode, so the value of the pre-reset state s_{t+1} is not
+in the rollout. If the loop passes the pre-reset observation (``store(..., final_obs,
+final_priv)``), update() evaluates V(s_{t+1}) on the truncated entries (one batched critic pass
+over those entries only; selecting them costs one host sync per update). Otherwise V(s_t), the
+value of the state the last action was taken in, stands in for it: rsl_rl's ``rewards +=
+γ·V(s_t)·time_outs``, one step apart and nearly the same. GAE is then TorchRL's
+(:func:`gae`): δ_t = r_t + γ(1 − terminated_t)·V_next_t − V_t, with V_next_t the bootstrap
+value at a truncation, and the traces cut at terminated or truncated.
 
 Normalisation statistics are frozen while a rollout is collected and optimised on (so that the
 stored log-probs are exactly the behaviour policy's and the first ratio is 1) and are merged
@@ -31,7 +34,8 @@ with that rollout at the end of :meth:`PPO.update`.
 
 Host synchronisation: none in :meth:`act`, :meth:`store` or inside the minibatch loop (the lr is
 a device tensor adapted in place; Adam is fused and takes it as a tensor); :meth:`update` syncs
-once, to return its statistics as floats.
+once to return its statistics as floats (and once more to select truncated entries when final
+observations were stored).
 """
 
 from __future__ import annotations
@@ -69,13 +73,22 @@ STATS = (
 
 
 class _ClipPPOLoss(ClipPPOLoss):
-    """TorchRL's ClipPPOLoss without its per-call host sync in the entropy term.
+    """TorchRL's ClipPPOLoss without its two per-minibatch host syncs on CUDA.
 
-    ``PPOLoss._get_entropy`` tests ``entropy.isfinite().all()`` in Python on every call (a
-    device→host sync per minibatch on CUDA) to fall back to a Monte-Carlo estimate. The policy
-    here is a diagonal Gaussian whose analytic entropy is finite for any finite log std, so the
-    check and the fallback are dropped; everything else is TorchRL's.
+    1. ``PPOLoss._get_entropy`` tests ``entropy.isfinite().all()`` in Python on every call, to
+       fall back to a Monte-Carlo estimate. The policy here is a diagonal Gaussian whose
+       analytic entropy is finite for any finite log std: the check and fallback are dropped.
+    2. ``PPOLoss.loss_critic`` tests ``if self.clip_value:``, a 0-dim tensor buffer on the
+       device. The threshold is kept as a Python float instead (``clamp`` takes either).
+
+    Everything else (ratio clip, entropy bonus, clipped value loss, statistics) is TorchRL's.
     """
+
+    def __init__(self, *args, clip_value: float | None = None, **kwargs):
+        super().__init__(*args, clip_value=clip_value, **kwargs)
+        if clip_value is not None:
+            del self._buffers["clip_value"]
+            self.clip_value = float(clip_value)
 
     def _get_entropy(self, dist, adv_shape):
         return dist.entropy().unsqueeze(-1)
@@ -102,6 +115,39 @@ def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, cfg: DictConfig) -> torch.Tenso
     return torch.where(down, lowered, torch.where(up, raised, lr))
 
 
+def gae(
+    reward: torch.Tensor,
+    value: torch.Tensor,
+    last_value: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    bootstrap_value: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """GAE (Schulman et al. 2016) over a [T, N] rollout with auto-reset envs, by TorchRL's estimator.
+
+    ``value[t]`` = V(s_t); ``last_value`` (N,) = V of the observation after the last step;
+    ``bootstrap_value[t]`` = V of the pre-reset state reached by step t, read where
+    ``truncated[t]`` (a time-out is bootstrapped, a termination is not). Returns (advantage,
+    value_target), each (T, N).
+    """
+    next_value = torch.cat([value[1:], last_value[None]], dim=0)
+    # After a reset, value[t + 1] is the new episode's; a time-out bootstraps from the old one.
+    next_value = torch.where(truncated, bootstrap_value, next_value)
+    adv, target = generalized_advantage_estimate(
+        gamma,
+        lam,
+        value.unsqueeze(-1),
+        next_value.unsqueeze(-1),
+        reward.unsqueeze(-1),
+        (terminated | truncated).unsqueeze(-1),  # TorchRL's `done`: cuts the λ-trace
+        terminated.unsqueeze(-1),  # TorchRL's `terminated`: no bootstrap
+        time_dim=0,
+    )
+    return adv.squeeze(-1), target.squeeze(-1)
+
+
 def _algo_cfg(cfg) -> DictConfig:
     """Accept the ``algo`` node or a plain mapping; validate it (one-line ConfigError)."""
     node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
@@ -119,19 +165,20 @@ class PPO:
         action_dim: size of the action.
         num_envs: N, the number of envs stepped in parallel (the storage is [num_steps, N]).
         device: where networks, storage and computations live.
-        seed: seeds the network initialisation, the action noise and the minibatch shuffles.
+        seed: seeds the network initialisation, the action noise and the minibatch shuffles
+            (default: drawn from the global torch RNG).
     """
 
     def __init__(
         self,
         cfg,
-        *,
         obs_dim: int,
         priv_dim: int,
         action_dim: int,
         num_envs: int,
         device: torch.device | str = "cpu",
-        seed: int = 0,
+        *,
+        seed: int | None = None,
     ):
         self.cfg = cfg = _algo_cfg(cfg)
         self.device = torch.device(device)
@@ -143,7 +190,9 @@ class PPO:
                 f"({self.num_envs} envs × {self.num_steps} steps)"
             )
         self.minibatch_size = batch // cfg.num_minibatches
-        self.seed = int(seed)
+        # Without a seed, draw one from the global torch RNG (which the caller seeded): runs with
+        # different global seeds still get different initialisations and noise.
+        self.seed = int(torch.randint(2**62, ()).item()) if seed is None else int(seed)
 
         # Initialise from the seed without touching the caller's global RNG.
         with torch.random.fork_rng(devices=[]):
@@ -163,6 +212,7 @@ class PPO:
         self.loss = self._make_loss(cfg)
         self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
         self._act_loc: torch.Tensor | None = None
+        self._has_final = [False] * self.num_steps
 
     # --- construction ----------------------------------------------------------------------
 
@@ -197,10 +247,7 @@ class PPO:
             clip_value=float(cfg.clip_param) if cfg.clip_value_loss else None,
             # Plain modules: Adam steps self.ac's parameters directly.
             functional=False,
-            # The coefficient buffers stay on the CPU whatever the device: TorchRL tests some of
-            # them in Python (`if self.clip_value:`), a sync if they lived on the GPU, and a 0-dim
-            # CPU tensor combines with CUDA tensors as a scalar.
-            device="cpu",
+            device=self.device,
         )
         loss.set_keys(
             action="action", sample_log_prob="action_log_prob", value="state_value", advantage="advantage"
@@ -219,7 +266,6 @@ class PPO:
                 "action_log_prob": torch.zeros(T, N, **f32),
                 "state_value": torch.zeros(T, N, **f32),
                 "reward": torch.zeros(T, N, **f32),
-                "bootstrap_value": torch.zeros(T, N, **f32),
                 "terminated": torch.zeros(T, N, device=dev, dtype=torch.bool),
                 "truncated": torch.zeros(T, N, device=dev, dtype=torch.bool),
             },
@@ -275,18 +321,21 @@ class PPO:
         reward: torch.Tensor,
         terminated: torch.Tensor,
         truncated: torch.Tensor,
-        *,
-        final_value: torch.Tensor | None = None,
+        final_obs: torch.Tensor | None = None,
+        final_priv: torch.Tensor | None = None,
     ) -> None:
         """Record step ``t`` of the rollout; call it after :meth:`act` for the same step.
 
         ``obs``/``priv`` are those given to :meth:`act`; ``reward``, ``terminated`` (a fall: no
         bootstrap) and ``truncated`` (a time-out: bootstrapped) are what the env step returned,
-        each (N,). ``final_value`` (N,): V of the pre-reset state of truncated envs (read only
-        where ``truncated``); defaults to ``value`` (rsl_rl's approximation).
+        each (N,). ``final_obs`` (N, H·D) / ``final_priv`` (N, P): the observation the step
+        reached before any reset (only its truncated rows are used); without them a time-out
+        bootstraps from ``value`` (rsl_rl's approximation).
         """
         if self._act_loc is None:
             raise RuntimeError("PPO.store(t, ...) records the step of the preceding act(); call act() first")
+        if (final_obs is None) != (final_priv is None):
+            raise ValueError("PPO.store: pass final_obs and final_priv together")
         s = self.storage
         s["obs"][t].copy_(obs)
         s["priv"][t].copy_(priv)
@@ -297,31 +346,45 @@ class PPO:
         s["reward"][t].copy_(reward)
         s["terminated"][t].copy_(terminated)
         s["truncated"][t].copy_(truncated)
-        s["bootstrap_value"][t].copy_(value if final_value is None else final_value)
+        self._has_final[t] = final_obs is not None
+        if final_obs is not None:
+            if "final_obs" not in s.keys():
+                # Allocated on first use: loops that do not provide final observations pay nothing.
+                s["final_obs"] = torch.zeros_like(s["obs"])
+                s["final_priv"] = torch.zeros_like(s["priv"])
+            s["final_obs"][t].copy_(final_obs)
+            s["final_priv"][t].copy_(final_priv)
         self._act_loc = None
 
     # --- update ----------------------------------------------------------------------------
 
     @torch.no_grad()
-    def compute_advantages(self, last_value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """GAE over the stored rollout (TorchRL's estimator); returns (advantage, value_target), (T, N)."""
+    def _bootstrap_values(self) -> torch.Tensor:
+        """(T, N) values to bootstrap truncated steps from: V(final_obs) where stored, else V(s_t)."""
         s = self.storage
-        values = s["state_value"]
-        next_values = torch.cat([values[1:], last_value[None]], dim=0)
-        next_values = torch.where(s["truncated"], s["bootstrap_value"], next_values)
-        terminated = s["terminated"]
-        done = terminated | s["truncated"]
-        adv, target = generalized_advantage_estimate(
+        boot = s["state_value"].clone()
+        rows = [t for t, has in enumerate(self._has_final) if has]
+        if rows:
+            mask = torch.zeros_like(s["truncated"])
+            mask[rows] = s["truncated"][rows]
+            idx = mask.nonzero(as_tuple=True)  # the one extra sync: selects the few time-outs
+            boot[idx] = self.value(s["final_obs"][idx], s["final_priv"][idx])
+        return boot
+
+    @torch.no_grad()
+    def compute_advantages(self, last_value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE over the stored rollout; returns (advantage, value_target), each (T, N)."""
+        s = self.storage
+        return gae(
+            s["reward"],
+            s["state_value"],
+            last_value,
+            s["terminated"],
+            s["truncated"],
+            self._bootstrap_values(),
             float(self.cfg.gamma),
             float(self.cfg.lam),
-            values.unsqueeze(-1),
-            next_values.unsqueeze(-1),
-            s["reward"].unsqueeze(-1),
-            done.unsqueeze(-1),
-            terminated.unsqueeze(-1),
-            time_dim=0,
         )
-        return adv.squeeze(-1), target.squeeze(-1)
 
     def update(self, last_obs: torch.Tensor, last_priv: torch.Tensor) -> dict[str, float]:
         """GAE, then num_epochs × num_minibatches steps of clipped PPO + adaptation MSE.
@@ -350,19 +413,7 @@ class PPO:
             },
             batch_size=s.batch_size,
         ).reshape(-1)
-        # The behaviour std: parameters have not moved since the rollout was collected.
-        std_old = ac.actor.std.detach().clone()
-        params = ac.trained_parameters()
-        acc = torch.zeros(len(STATS), device=self.device)
-        n_batch, size = data.shape[0], self.minibatch_size
-
-        for _ in range(cfg.num_epochs):
-            perm = torch.randperm(n_batch, generator=self.generator, device=self.device)
-            for i in range(cfg.num_minibatches):
-                mb = data[perm[i * size : (i + 1) * size]]
-                stats = self._step(mb, std_old, params)
-                acc += stats
-        acc /= cfg.num_epochs * cfg.num_minibatches
+        acc = self._optimise(data)
 
         # Merge this rollout into the normalisers (used from the next rollout on).
         ac.obs_norm.update(s["obs"])
@@ -371,6 +422,21 @@ class PPO:
         extra = torch.stack([self.lr.float(), ac.actor.std.detach().mean()])
         values = torch.cat([acc, extra]).tolist()  # the update's one host sync
         return dict(zip((*STATS, "lr", "action_std"), values, strict=True))
+
+    def _optimise(self, data: TensorDict) -> torch.Tensor:
+        """num_epochs passes of num_minibatches steps over the flat rollout; mean stats (device)."""
+        cfg = self.cfg
+        # The behaviour std: parameters have not moved since the rollout was collected.
+        std_old = self.ac.actor.std.detach().clone()
+        params = self.ac.trained_parameters()
+        acc = torch.zeros(len(STATS), device=self.device)
+        n_batch, size = data.shape[0], self.minibatch_size
+        for _ in range(cfg.num_epochs):
+            # A fresh permutation each epoch (rsl_rl's mini_batch_generator).
+            perm = torch.randperm(n_batch, generator=self.generator, device=self.device)
+            for i in range(cfg.num_minibatches):
+                acc += self._step(data[perm[i * size : (i + 1) * size]], std_old, params)
+        return acc / (cfg.num_epochs * cfg.num_minibatches)
 
     def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
         """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
@@ -412,19 +478,18 @@ class PPO:
         self.optimizer.step()
 
         zero = torch.zeros((), device=self.device)
-        return torch.stack(
-            [
-                out["loss_objective"].detach(),
-                out["loss_critic"].detach() / cfg.value_loss_coef,
-                out["entropy"],
-                kl,
-                out["clip_fraction"],
-                out.get("value_clip_fraction", zero),
-                out["explained_variance"].reshape(()),
-                adaptation_mse.detach(),
-                grad_norm,
-            ]
-        ).float()
+        stats = (
+            out["loss_objective"],
+            out["loss_critic"] / cfg.value_loss_coef,
+            out["entropy"],
+            kl,
+            out["clip_fraction"],
+            out.get("value_clip_fraction", zero),
+            out["explained_variance"],
+            adaptation_mse,
+            grad_norm,
+        )
+        return torch.stack([x.detach().reshape(()).float() for x in stats])
 
     # --- deployment and checkpoints --------------------------------------------------------
 

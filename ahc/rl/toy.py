@@ -34,7 +34,11 @@ class PointMassConfig:
 
 
 class PointMassTask:
-    """Batched env: ``step(action) -> (obs, priv, reward, terminated, truncated)`` with auto-reset."""
+    """Batched env with auto-reset.
+
+    ``step(action) -> (obs, priv, reward, terminated, truncated, final_obs, final_priv)``: the
+    ``final_*`` pair is the observation the step reached, before the reset of done envs.
+    """
 
     OBS_DIM, PRIV_DIM, ACTION_DIM = 6, 3, 2
 
@@ -96,9 +100,10 @@ class PointMassTask:
         self.done_return_sum = self.done_return_sum + (self.ep_return * done).sum()
         self.done_count = self.done_count + done.sum()
         self.history = torch.cat([self.history[:, 1:], self._obs()[:, None]], dim=1)
+        final_obs, final_priv = self.observe()
         self._reset(done)
         obs, priv = self.observe()
-        return obs, priv, reward, terminated, truncated
+        return obs, priv, reward, terminated, truncated, final_obs, final_priv
 
     def pop_episode_stats(self) -> tuple[float, int]:
         """Mean return and number of the episodes completed since the last call."""
@@ -107,11 +112,16 @@ class PointMassTask:
         return (total / count if count else float("nan")), count
 
 
-def collect(ppo: PPO, task: PointMassTask, obs: torch.Tensor, priv: torch.Tensor):
-    """One rollout of ``ppo.num_steps`` steps into ``ppo.storage``; returns the next (obs, priv)."""
+def collect(ppo: PPO, task: PointMassTask, obs: torch.Tensor, priv: torch.Tensor, *, final: bool = True):
+    """One rollout of ``ppo.num_steps`` steps into ``ppo.storage``; returns the next (obs, priv).
+
+    ``final``: hand PPO the pre-reset observations (exact time-out bootstrap), else let it use
+    rsl_rl's V(s_t) approximation.
+    """
     for t in range(ppo.num_steps):
         action, log_prob, value = ppo.act(obs, priv)
-        next_obs, next_priv, reward, terminated, truncated = task.step(action)
-        ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated)
+        next_obs, next_priv, reward, terminated, truncated, final_obs, final_priv = task.step(action)
+        extra = (final_obs, final_priv) if final else ()
+        ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated, *extra)
         obs, priv = next_obs, next_priv
     return obs, priv

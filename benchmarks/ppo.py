@@ -1,0 +1,128 @@
+"""Benchmark of the learner alone: one PPO update, and act()+store() per env step.
+
+SPEC §4 networks and settings (conf/algo/ppo.yaml as shipped), an observation history of
+H = 30 steps × 70 numbers (2100 inputs), z_p of 5, 12 actions, N envs × 24 steps per update.
+The rollout is synthetic (random observations and rewards, a few terminations and time-outs):
+an update's cost does not depend on what the numbers mean.
+
+    python benchmarks/ppo.py                    # N=1024 on CPU, and N=8192 on CUDA when present
+    python benchmarks/ppo.py --device cuda --num-envs 4096 --amp --json runs/bench/ppo.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import statistics
+import sys
+import time
+
+import torch
+from omegaconf import OmegaConf
+
+from ahc.rl.ppo import PPO
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+HISTORY, STEP_OBS, PRIV, ACTIONS = 30, 70, 5, 12
+DEFAULT_ENVS = {"cpu": 1024, "cuda": 8192}
+# Synthetic episode ends per step: ~1 in 1000 steps each, as 20 s episodes at 50 Hz.
+END_RATE = 1e-3
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _collect(ppo: PPO, obs, priv, gen) -> None:
+    n, dev = ppo.num_envs, ppo.device
+    for t in range(ppo.num_steps):
+        action, log_prob, value = ppo.act(obs, priv)
+        reward = torch.randn(n, device=dev, generator=gen)
+        ends = torch.rand(2, n, device=dev, generator=gen) < END_RATE
+        ppo.store(t, obs, priv, action, log_prob, value, reward, ends[0], ends[1])
+
+
+def run(device: str, num_envs: int, repeats: int, amp: bool) -> dict:
+    """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
+    dev = torch.device(device)
+    cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
+    cfg.amp = amp
+    obs_dim = HISTORY * STEP_OBS
+    ppo = PPO(cfg, obs_dim, PRIV, ACTIONS, num_envs, dev, seed=0)
+    gen = torch.Generator(device=dev).manual_seed(0)
+    obs = torch.randn(num_envs, obs_dim, device=dev, generator=gen)
+    priv = torch.randn(num_envs, PRIV, device=dev, generator=gen)
+
+    act_times, update_times = [], []
+    for i in range(repeats + 1):
+        _sync(dev)
+        t0 = time.perf_counter()
+        _collect(ppo, obs, priv, gen)
+        _sync(dev)
+        t1 = time.perf_counter()
+        ppo.update(obs, priv)
+        _sync(dev)
+        t2 = time.perf_counter()
+        if i:  # the first round warms up allocators and kernels
+            act_times.append((t1 - t0) / ppo.num_steps)
+            update_times.append(t2 - t1)
+    update_s = statistics.median(update_times)
+    samples = num_envs * ppo.num_steps
+    return {
+        "benchmark": "ppo_update",
+        "device": device,
+        "device_name": torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu",
+        "threads": torch.get_num_threads(),
+        "amp": bool(ppo.amp),
+        "num_envs": num_envs,
+        "samples": samples,
+        "obs_dim": obs_dim,
+        "update_ms": 1e3 * update_s,
+        "update_ms_min": 1e3 * min(update_times),
+        "samples_per_s": samples / update_s,
+        "act_store_ms_per_step": 1e3 * statistics.median(act_times),
+        "repeats": repeats,
+        "torch": torch.__version__,
+    }
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto",
+                   help="auto: cpu, plus cuda when available")  # fmt: skip
+    p.add_argument("--num-envs", type=int, help="default: 1024 on cpu, 8192 on cuda")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--amp", action="store_true", help="bf16 autocast (CUDA only)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    p.add_argument("--json", type=pathlib.Path, help="also write the results here")
+    args = p.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    if args.device == "auto":
+        devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    else:
+        devices = [args.device]
+    if "cuda" in devices and not torch.cuda.is_available():
+        sys.exit("--device cuda: CUDA is not available")
+
+    results = []
+    print(
+        f"{'device':<6} {'envs':>6} {'samples':>8} {'update ms':>10} {'samples/s':>11} {'act+store ms':>13}"
+    )
+    for device in devices:
+        r = run(device, args.num_envs or DEFAULT_ENVS[device], args.repeats, args.amp)
+        results.append(r)
+        print(
+            f"{device:<6} {r['num_envs']:>6} {r['samples']:>8} {r['update_ms']:>10.1f} "
+            f"{r['samples_per_s']:>11.0f} {r['act_store_ms_per_step']:>13.2f}"
+        )
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=2))
+    return results
+
+
+if __name__ == "__main__":
+    main()
