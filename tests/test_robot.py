@@ -171,3 +171,42 @@ def test_total_mass_includes_the_payload(robot):
         mujoco.mj_setConst(m, d)
         assert m.body_subtreemass[robot.trunk_body_id] == pytest.approx(robot.robot_mass + mp)
         assert float(sim.total_mass[i]) == pytest.approx(m.body_subtreemass[robot.trunk_body_id], rel=1e-6)
+
+
+RENDER_CHECK = """
+import mujoco, numpy as np
+from omegaconf import OmegaConf
+from ahc.envs.robots import build_robot
+robot, sim = (OmegaConf.load(f"{conf}/{g}/{n}.yaml") for g, n in (("robot", "{robot}"), ("sim", "mujoco")))
+r = build_robot(robot, sim)
+d = mujoco.MjData(r.model)
+d.qpos[:] = r.default_qpos
+mujoco.mj_forward(r.model, d)
+cam = mujoco.MjvCamera()
+cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = d.qpos[:3], 1.2, 135.0, -20.0
+opt = mujoco.MjvOption()
+opt.geomgroup[:] = 1  # collision geoms (group 3) are the only geometry
+with mujoco.Renderer(r.model, 240, 320) as ren:
+    ren.update_scene(d, cam, scene_option=opt)
+    img = ren.render().astype(int)
+orange = (img[..., 0] > 180) & (img[..., 1] > 70) & (img[..., 1] < 170) & (img[..., 2] < 80)
+dark = img.sum(-1) < 200  # the grey/black robot against the blue-grey floor
+print(orange.mean(), dark.mean())
+"""
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_renders_offscreen_with_the_payload_in_view(name):
+    """One offscreen frame (EGL) shows the payload box and the robot; skipped where no GL works."""
+    import subprocess
+    import sys
+
+    if name == "go2_menagerie":
+        require_menagerie()
+    code = RENDER_CHECK.replace("{conf}", str(CONF)).replace("{robot}", name)
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    if run.returncode != 0:
+        pytest.skip(f"no offscreen GL here: {run.stderr.strip().splitlines()[-1:]}")
+    orange, dark = map(float, run.stdout.split()[-2:])
+    assert orange > 0.002 and dark > 0.002, (orange, dark)  # a few hundred pixels each

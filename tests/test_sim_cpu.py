@@ -105,7 +105,8 @@ def test_same_inputs_same_rollout(robot, cfg):
         assert torch.equal(getattr(a, name), getattr(b, name)), name
 
 
-def test_nan_env_is_isolated_and_reset_clean(robot, cfg):
+def test_nan_env_is_isolated_and_reset_clean(robot, cfg, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs its divergence warnings to ./MUJOCO_LOG.TXT
     ref, sim = make_sim(robot, cfg), make_sim(robot, cfg)
     qs = targets(robot, 12)
     for q in qs[:4]:
@@ -134,6 +135,19 @@ def test_nan_env_is_isolated_and_reset_clean(robot, cfg):
         sim.step(q)
     assert torch.equal(sim.qpos, ref.qpos) and torch.equal(sim.qvel, ref.qvel)
     assert torch.equal(sim.power, ref.power)
+
+
+def test_env_stopped_by_a_mujoco_warning_is_flagged(robot, cfg, tmp_path, monkeypatch):
+    """rollout stops an env at any MuJoCo warning (here a NaN target); it must not look healthy."""
+    monkeypatch.chdir(tmp_path)
+    ref, sim = make_sim(robot, cfg), make_sim(robot, cfg)
+    q = targets(robot, 1)[0]
+    bad = q.clone()
+    bad[0, 0] = float("nan")
+    ref.step(q)
+    sim.step(bad)
+    assert not torch.isfinite(sim.qpos[0]).any()
+    assert torch.equal(sim.qpos[1:], ref.qpos[1:])
 
 
 def _fields(m: mujoco.MjModel) -> dict[str, np.ndarray]:

@@ -29,6 +29,12 @@ FLOOR = "floor"
 # Collision bits: the robot touches the floor (and itself when self_collision is on), the payload
 # touches only the floor, so it never pushes on the legs it sits above.
 _WORLD_BIT, _ROBOT_BIT, _PAYLOAD_BIT = 1, 2, 4
+# Viewer groups: the payload is drawn with the visible geoms (1); the touch zones (4) are hidden
+# by default, like Menagerie's collision geoms (3).
+_PAYLOAD_GROUP, _ZONE_GROUP = 1, 4
+# Rendering only: an infinite floor plane (its z is the drawn grid spacing) and an overhead sun.
+_FLOOR_SIZE = [0.0, 0.0, 0.05]
+_SUN_POS, _SUN_DIR = [0.0, 0.0, 3.0], [0.0, 0.0, -1.0]
 
 _ENUMS = {
     "integrator": (mujoco.mjtIntegrator, "mjINT_"),
@@ -189,12 +195,11 @@ def _strip(spec: mujoco.MjSpec) -> None:
 
 def _ensure_floor(spec: mujoco.MjSpec, robot_cfg: DictConfig) -> None:
     if spec.geom(FLOOR) is None:
-        floor = spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE)
-        floor.size = [0.0, 0.0, 0.05]  # infinite plane; 0.05 is only the rendered grid spacing
+        floor = spec.worldbody.add_geom(name=FLOOR, type=mujoco.mjtGeom.mjGEOM_PLANE, size=_FLOOR_SIZE)
         floor.rgba = list(robot_cfg.floor_rgba)
     if not spec.lights:
         spec.worldbody.add_light(
-            name="sun", pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+            name="sun", pos=_SUN_POS, dir=_SUN_DIR, type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
         )
 
 
@@ -252,7 +257,7 @@ def _add_payload(spec: mujoco.MjSpec, payload: DictConfig, contact: DictConfig) 
     ).tolist()
     geom = body.add_geom(name=PAYLOAD, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(payload.half_size))
     geom.rgba = list(payload.rgba)
-    geom.group = 1  # visible next to the robot's collision geoms (group 3) in the viewer
+    geom.group = _PAYLOAD_GROUP
     geom.contype, geom.conaffinity = _PAYLOAD_BIT, _WORLD_BIT
     _contact_params(geom, contact)
 
@@ -293,7 +298,7 @@ def _add_zone_sites(spec: mujoco.MjSpec, margin: float) -> None:
             type=mujoco.mjtGeom.mjGEOM_BOX,
             pos=((lo + hi) / 2).tolist(),
             size=((hi - lo) / 2).tolist(),
-            group=4,  # hidden by default in the viewer
+            group=_ZONE_GROUP,
         )
 
     box_site(TRUNK, "trunk_zone", *_body_aabb(probe, bid(TRUNK), margin))
@@ -306,7 +311,7 @@ def _add_zone_sites(spec: mujoco.MjSpec, margin: float) -> None:
             type=mujoco.mjtGeom.mjGEOM_SPHERE,
             pos=foot_pos.tolist(),
             size=[foot_r, 0, 0],
-            group=4,
+            group=_ZONE_GROUP,
         )
         box_site(f"{leg}_thigh", f"{leg}_thigh_zone", *_body_aabb(probe, bid(f"{leg}_thigh"), margin))
         lo, hi = _body_aabb(probe, bid(f"{leg}_calf"), margin, exclude=(foot,))

@@ -35,17 +35,6 @@ from ahc.envs.sim.base import SimParams, Simulator
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
-_OUTPUTS = (
-    "qpos",
-    "qvel",
-    "foot_pos",
-    "foot_vel",
-    "foot_force",
-    "trunk_force",
-    "leg_force",
-    "torque",
-    "power",
-)
 
 
 def resolve_threads(threads: int) -> int:
@@ -224,7 +213,7 @@ class MujocoCpuSim(Simulator):
         if self.device.type != "cpu":
             if rows is None:
                 for key, value in self._out.items():
-                    value.copy_(self._cpu32[key], non_blocking=True)
+                    value.copy_(self._cpu32[key])
             else:
                 idx = torch.from_numpy(rows)
                 for key, value in self._out.items():
