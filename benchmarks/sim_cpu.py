@@ -8,7 +8,7 @@ task. Columns are functions of (robot, sim_cfg, n, seconds), so more can be adde
 :func:`bare_rollout_steps_per_s`.
 
     python benchmarks/sim_cpu.py                       # N = 256, 1024, 4096
-    python benchmarks/sim_cpu.py --n 256 --seconds 5 --json bench.json
+    python benchmarks/sim_cpu.py --n 256,1024 --seconds 5 --json bench.json
     python benchmarks/sim_cpu.py robot=go2_menagerie sim.threads=1
 """
 
@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import pathlib
 import platform
 import time
@@ -109,7 +110,12 @@ def load_cfg(overrides: list[str]) -> DictConfig:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("overrides", nargs="*", help="robot=…, sim=…, or dotted keys (sim.threads=1)")
-    parser.add_argument("--n", type=int, nargs="+", default=[256, 1024, 4096], help="env counts")
+    parser.add_argument(
+        "--n",
+        type=lambda v: [int(x) for x in v.split(",")],
+        default=[256, 1024, 4096],
+        help="env counts, 256,1024",
+    )
     parser.add_argument("--seconds", type=float, default=5.0, help="timed seconds per row")
     parser.add_argument("--json", type=pathlib.Path, help="also write the results here")
     args = parser.parse_args(argv)
@@ -143,6 +149,9 @@ def main(argv: list[str] | None = None) -> dict:
         "sim": OmegaConf.to_container(cfg.sim),
         "mujoco": mujoco.__version__,
         "machine": platform.processor() or platform.machine(),
+        "cores": resolve_threads(0),
+        # Other processes on the same cores skew the numbers: record how busy the machine was.
+        "loadavg_1min_after": os.getloadavg()[0],
         "rows": rows,
     }
     if args.json:
