@@ -46,8 +46,8 @@ joint_vel_limits:
   calf: 15.7
 
 # Standing pose (rad), the PD targets at rest and the zero of the policy's actions. thigh 0.8,
-# calf −1.5 is the usual Go2 locomotion stance (legged_gym / Unitree RL configs; Menagerie's home
-# key crouches more, 0.9 / −1.8): the feet sit 1.6 cm behind the hips, the knee's lever arm on
+# calf −1.5 is the usual Go2 locomotion stance (Unitree's RL configs: thigh 0.8–1.0, calf −1.5;
+# Menagerie's home key crouches more, 0.9 / −1.8): the feet sit 1.6 cm behind the hips, the knee's lever arm on
 # the body weight is 0.14 m (0.17 m in the deeper crouch), which is what lets kp = 80 hold 20 kg.
 # Hip abduction 0: the feet under the hips, 0.142 m either side of the centre line.
 default_joint_pos:
@@ -62,9 +62,9 @@ init_height: 0.35
 # per env at every reset. Its geometry is only for contacts and looks; its inertia is a solid
 # box's of the current mass.
 payload:
-  # Half extents (m): 0.30 × 0.14 × 0.08 m holds 20 kg at ~6 g/cm³ (a steel plate stack), lies
-  # inside the trunk's footprint (0.376 × 0.094 m is the trunk box, the hips widen it) and
-  # keeps the centre of mass low.
+  # Half extents (m): 0.30 × 0.14 × 0.08 m holds 20 kg at ~6 g/cm³ (a steel plate stack). It is
+  # shorter than the 0.376 m trunk, wider than the 0.094 m trunk box but inside the hips (0.28 m
+  # apart), and flat, to keep the centre of mass low.
   half_size: [0.15, 0.07, 0.04]
   # Centre (m, trunk frame): right on the trunk's top face (z = 0.057) and above the trunk origin.
   pos: [0.0, 0.0, 0.097]
