@@ -25,6 +25,29 @@ OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
 
 
 @app.command(context_settings=OVERRIDES)
+def train(ctx: typer.Context) -> None:
+    """Train a Go2 policy; one run folder per job under runs/.
+
+    Overrides are Hydra's; so are its flags. Examples:
+
+      ahc train                                   # experiment=quick on CPU, =paper with CUDA + Warp
+
+      ahc train curriculum=grid gate=off seed=3   # the WTW baseline
+
+      ahc train -m seed=0,1,2 curriculum=elo,grid # a sweep (one folder per job)
+
+      ahc train -m hydra/launcher=joblib seed=0,1 # jobs in parallel
+
+      ahc train resume=runs/2026-12-13_10-00-00_elo_s0   # continue a killed run
+
+      ahc train --cfg job curriculum=grid         # print the job's config and exit
+    """
+    from ahc.hydra_app import launch
+
+    launch(ctx.args)
+
+
+@app.command(context_settings=OVERRIDES)
 def show(
     ctx: typer.Context,
     resolve: bool = typer.Option(False, "--resolve", help="Resolve ${...} interpolations."),
@@ -37,7 +60,9 @@ def show(
 
     from ahc.config import compose
 
-    cfg = compose(ctx.args)
+    from ahc.hydra_app import default_experiment
+
+    cfg = compose(default_experiment(ctx.args))
     typer.echo(OmegaConf.to_yaml(cfg, resolve=resolve), nl=False)
 
 
@@ -45,14 +70,20 @@ def show(
 def curriculum_demo(ctx: typer.Context) -> None:
     """Drive the Elo and grid curricula with a synthetic learner; write Fig 3 / Fig 7 analogues.
 
-    No simulator: a learner whose success probability falls with speed and rises with practice.
-    Examples: `ahc curriculum-demo`, `ahc curriculum-demo demo.iterations=3000 curriculum.elo.k=8`,
-    `ahc curriculum-demo demo.out=runs/demo-alpha curriculum.elo.alpha=2.5`.
+    No simulator: a learner whose success probability falls with speed and rises with practice
+    (`conf/demo/synthetic.yaml`). `curriculum.*` tunes the curriculum under test (elo by
+    default), `demo.baseline.*` the one it is compared with (grid), `demo.learner.*` the learner.
+    Examples: `ahc curriculum-demo`, `ahc curriculum-demo demo.iterations=1000 curriculum.k=8`,
+    `ahc curriculum-demo demo.out=runs/demo-alpha curriculum.alpha=2.5 curriculum.tau=0.1`.
     """
     from ahc.config import compose
     from ahc.curriculum.demo import run_demo
 
-    run_demo(compose(ctx.args))
+    # The demo group is not in the training defaults; select it unless the user picked one.
+    args = list(ctx.args)
+    if not any(a.lstrip("+~").startswith("demo=") for a in args):
+        args.insert(0, "+demo=synthetic")
+    run_demo(compose(args))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -62,6 +93,9 @@ def main(argv: list[str] | None = None) -> None:
     except AhcError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except KeyboardInterrupt:
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

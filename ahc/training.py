@@ -41,12 +41,14 @@ class Trainer:
     def __init__(self, cfg: DictConfig, run: RunDir):
         self.cfg, self.run = cfg, run.make()
         self.device = device = training_device(cfg)
+        torch.set_num_threads(int(cfg.torch_threads))
         torch.manual_seed(int(cfg.seed))
         n = int(cfg.env.num_envs)
         self.sim = make_simulator(cfg, n, device)
         self.velocity, self.payload, self.gate = build_curricula(cfg, num_envs=n, device=device)
         self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=int(cfg.seed))
-        self.ppo = PPO(cfg.algo, self.task.num_obs, self.task.num_priv, self.task.num_actions, n, device)
+        self.ppo = PPO(cfg.algo, self.task.num_obs, self.task.num_priv, self.task.num_actions, n, device,
+                       seed=int(cfg.seed))
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None

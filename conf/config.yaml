@@ -5,13 +5,24 @@ defaults:
   - curriculum: elo
   - payload: staged
   - gate: "on"        # quoted: YAML reads a bare `on` as true
+  - robot: go2
+  - sim: mujoco
+  - env: velocity
+  - algo: ppo
   - _self_
+  # Size presets (conf/experiment/): `quick` for a CPU, `paper` for a GPU. When none is named,
+  # `ahc train` / `ahc show` pick quick without CUDA + MuJoCo Warp and paper with them.
+  - experiment: null
 
 # Seed of every generator (curricula, simulator randomisation, PPO). Same seed, same run.
 seed: 0
 # Torch device of the curricula (and, with the later layers, env and learner): `auto` takes
 # cuda when it is available and the simulator runs there, else cpu.
 device: auto
+# Torch intra-op threads on CPU. 1: the simulator's threads own the cores, and on a 2-core
+# machine two torch threads made small tensor ops ~100x slower (7 ms for exp of 4k numbers,
+# measured) while big matmuls gained nothing. Raise it on machines with many cores.
+torch_threads: 1
 
 # The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A, SPEC §2).
 commands:
@@ -38,3 +49,32 @@ success:
   # (about 0.36 rad/s) since WTW's yaw tracking is looser than its forward tracking.
   gamma_v: 0.8
   gamma_w: 0.7
+
+# The training loop (SPEC §1, §5).
+train:
+  iterations: 1500
+  # Checkpoints (atomic) every K iterations and at the end; `latest.pt` always the newest.
+  checkpoint_every: 100
+  # Curriculum snapshots for Fig 3 / Fig 7: cheap (a few kB), so often.
+  snapshot_every: 10
+  # Log line / progress refresh period (iterations) when not on a terminal.
+  log_every: 10
+
+# `resume=RUN_DIR` continues a killed run from its latest checkpoint, in the same folder.
+resume: null
+# Where run folders go (relative to the working directory).
+run_root: runs
+
+hydra:
+  run:
+    dir: ${run_root}/${now:%Y-%m-%d_%H-%M-%S}_${curriculum.name}_gate-${gate.in_success}_s${seed}
+  sweep:
+    dir: ${run_root}/sweep_${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    # The log file is RUN/train.log (Hydra names it after the job).
+    name: train
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [resume, experiment, run_root, train.iterations]

@@ -13,7 +13,9 @@ SHARED_MENAGERIE = ROOT.parent / "shared" / "menagerie"
 if "MENAGERIE_ROOT" not in os.environ and SHARED_MENAGERIE.is_dir():
     os.environ["MENAGERIE_ROOT"] = str(SHARED_MENAGERIE)
 
-torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+# Intra-op threads make small torch ops ~100x slower on these 2-core machines (measured):
+# the simulator owns the cores, torch runs on one.
+torch.set_num_threads(1)
 
 
 @pytest.fixture

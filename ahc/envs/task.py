@@ -215,7 +215,7 @@ class VelocityTask:
 
     def _resample_commands(self, mask: torch.Tensor) -> None:
         n = self.num_envs
-        cell, cmd = self.velocity.sample(n, mask)
+        cell, cmd = self.velocity.sample(n)
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
         if self.use_nominal_behaviour:
@@ -228,6 +228,38 @@ class VelocityTask:
         self.behaviour = torch.where(mask[:, None], b, self.behaviour)
         self.segment_step = torch.where(mask, 0, self.segment_step)
         self.gate.reset(mask)
+
+    # ------------------------------------------------------------------ persistence
+    _BUFFERS = ("episode_step", "segment_step", "cell", "cmd", "behaviour", "action", "last_action",
+                "last_last_action", "last_dof_vel")
+
+    def state_dict(self) -> dict:
+        """Every buffer and generator the next step reads (the simulator saves its own state)."""
+        from dataclasses import asdict
+
+        return {
+            **{k: getattr(self, k).clone() for k in self._BUFFERS},
+            "params": {k: v.clone() for k, v in asdict(self.params).items()},
+            "gait_phase": self.gait.phase.clone(),
+            "history": self.obs.history.clone(),
+            "stats": self.stats.state_dict(),
+            "generator": self.generator.get_state(),
+            "started": self._started,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if tuple(state["history"].shape) != tuple(self.obs.history.shape):
+            raise ValueError(f"task state holds {tuple(state['history'].shape)} histories, "
+                             f"this task {tuple(self.obs.history.shape)}")
+        dev = self.device
+        for k in self._BUFFERS:
+            setattr(self, k, state[k].to(dev))
+        self.params = SimParams(**{k: v.to(dev) for k, v in state["params"].items()})
+        self.gait.phase = state["gait_phase"].to(dev)
+        self.obs.history = state["history"].to(dev)
+        self.stats.load_state_dict(state["stats"])
+        self.generator.set_state(state["generator"].cpu())
+        self._started = bool(state["started"])
 
     # ------------------------------------------------------------------ the step
     def step(self, action: torch.Tensor) -> StepResult:
@@ -244,10 +276,10 @@ class VelocityTask:
         sim = self.sim
         total_mass = sim.total_mass
         power = torch.nan_to_num(sim.power)
-        r_vx, r_wz, r_en = self.gate.step(
-            vx=s["lin_vel"][:, 0], vx_cmd=self.cmd[:, 0], wz=s["ang_vel"][:, 2], wz_cmd=self.cmd[:, 2],
-            power=power, total_mass=total_mass, valid=~blown,
-        )
+        # Eqs 11–12 per step, accumulated over the segment (blown envs are reset without a verdict).
+        gate_r = self.gate.step(s["lin_vel"][:, 0], s["ang_vel"][:, 2], self.cmd[:, 0], self.cmd[:, 2],
+                                power, total_mass)
+        r_en = gate_r[:, 2].float()
         inputs = RewardInputs(
             cmd=self.cmd, behaviour=self.behaviour, base_pos=s["base_pos"], base_quat=s["base_quat"],
             lin_vel=s["lin_vel"], ang_vel=s["ang_vel"], gravity=s["gravity"], dof_pos=s["dof_pos"],
@@ -277,7 +309,7 @@ class VelocityTask:
         segment_end = (done | (self.segment_step >= self.resample_steps)) & ~blown
 
         # A matchup ends at a resample, a time-out or a fall (a fall is a loss, SPEC §2).
-        success = self.gate.finish(segment_end, fell)
+        success, _ = self.gate.finish(segment_end, fell)
         self.velocity.record(self.cell, success, segment_end)
 
         self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt)
@@ -328,8 +360,24 @@ class EpisodeStats:
         self.totals = {k: torch.zeros((), device=device) for k in self.KEYS}
         self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
 
+    _PER_ENV = ("ret", "lin", "ang", "energy", "distance", "time", "mass_time")
+
+    def state_dict(self) -> dict:
+        return {
+            **{k: getattr(self, k).clone() for k in self._PER_ENV},
+            "totals": {k: v.clone() for k, v in self.totals.items()},
+            "step_sums": {k: v.clone() for k, v in self.step_sums.items()},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        dev = self.ret.device
+        for k in self._PER_ENV:
+            setattr(self, k, state[k].to(dev))
+        self.totals = {k: v.to(dev) for k, v in state["totals"].items()}
+        self.step_sums = {k: v.to(dev) for k, v in state["step_sums"].items()}
+
     def reset(self, mask: torch.Tensor) -> None:
-        for name in ("ret", "lin", "ang", "energy", "distance", "time", "mass_time"):
+        for name in self._PER_ENV:
             v = getattr(self, name)
             setattr(self, name, torch.where(mask, torch.zeros_like(v), v))
 
