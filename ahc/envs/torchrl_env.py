@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Composite, Unbounded
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from ahc.envs.task import VelocityTask
@@ -32,6 +32,8 @@ class VelocityEnv(EnvBase):
         )
         self.action_spec = Bounded(-clip, clip, shape=(n, task.num_actions), device=self.device)
         self.reward_spec = Unbounded(shape=(n, 1), device=self.device)
+        flag = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool, device=self.device)  # noqa: E731
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,))
         self._obs: torch.Tensor | None = None
         self._priv: torch.Tensor | None = None
 
@@ -55,7 +57,7 @@ class VelocityEnv(EnvBase):
         # TorchRL's convention for auto-resetting batched envs; the pre-reset one is kept too.
         return TensorDict(
             {"policy": r.obs, "privileged": r.priv, "reward": r.reward[:, None], "done": term | trunc,
-             "terminated": term, "truncated": trunc, "final_policy": r.final_obs},
+             "terminated": term, "truncated": trunc},
             batch_size=self.batch_size, device=self.device,
         )
 
