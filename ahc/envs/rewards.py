@@ -208,17 +208,32 @@ TERMS: dict[str, Callable[[RewardInputs], torch.Tensor]] = {
 }
 
 
-class RewardFunction:
-    """Weighted sum of the enabled terms, optionally in Ji et al.'s positive form (WTW)."""
+# Terms whose values are <= 0 (they carry a positive scale, as in WTW).
+NON_POSITIVE_TERMS = frozenset({"tracking_contacts_shaped_force", "tracking_contacts_shaped_vel"})
+COMBINATIONS = ("ji22", "clip", "sum")
 
-    def __init__(self, scales: dict[str, float], dt: float, *, only_positive: bool, sigma_neg: float):
+
+class RewardFunction:
+    """Weighted terms combined as WTW does (``ji22``), clipped at zero (``clip``), or summed.
+
+    ``ji22`` (Ji et al. 2022, WTW's default): r = r_pos · exp(r_neg / σ_neg), where r_neg
+    collects every term whose weighted value is ≤ 0 (penalties, and WTW's contact-schedule
+    terms) and r_pos the rest, so r ≥ 0 and ending an episode early never pays. WTW decides the
+    split from each term's batch sum; the sign is fixed by each term's definition, so it is
+    decided here once, without a host sync per step.
+    """
+
+    def __init__(self, scales: dict[str, float], dt: float, *, combine: str, sigma_neg: float):
+        from ahc.errors import ConfigError
+
         unknown = set(scales) - set(TERMS)
         if unknown:
-            from ahc.errors import ConfigError
-
             raise ConfigError(f"env.rewards.scales: unknown term(s) {', '.join(sorted(unknown))}")
+        if combine not in COMBINATIONS:
+            raise ConfigError(f"env.rewards.combine={combine!r}: must be one of {', '.join(COMBINATIONS)}")
         self.scales = {k: float(v) * dt for k, v in scales.items() if float(v) != 0.0}
-        self.only_positive, self.sigma_neg = only_positive, sigma_neg
+        self.negative = {k for k, s in self.scales.items() if (s < 0) != (k in NON_POSITIVE_TERMS)}
+        self.combine, self.sigma_neg = combine, sigma_neg
 
     def __call__(self, x: RewardInputs) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         pos = torch.zeros_like(x.cmd[:, 0])
@@ -227,9 +242,14 @@ class RewardFunction:
         for name, scale in self.scales.items():
             value = TERMS[name](x) * scale
             terms[name] = value
-            if scale > 0:
-                pos = pos + value
-            else:
+            if name in self.negative:
                 neg = neg + value
-        total = pos * torch.exp(neg / self.sigma_neg) if self.only_positive else pos + neg
+            else:
+                pos = pos + value
+        if self.combine == "ji22":
+            total = pos * torch.exp(neg / self.sigma_neg)
+        elif self.combine == "clip":
+            total = (pos + neg).clamp(min=0.0)
+        else:
+            total = pos + neg
         return total, terms

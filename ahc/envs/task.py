@@ -75,7 +75,7 @@ class VelocityTask:
         )
         self.obs = ObservationBuilder(env.observation, env.history, n, device, self.generator)
         self.reward_fn = RewardFunction(
-            self._reward_scales(cfg), self.dt, only_positive=env.rewards.only_positive,
+            self._reward_scales(cfg), self.dt, combine=env.rewards.combine,
             sigma_neg=env.rewards.sigma_neg,
         )
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)

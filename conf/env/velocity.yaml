@@ -69,9 +69,10 @@ rewards:
   # Gait-tracking kernels (WTW gait_force_sigma, gait_vel_sigma).
   gait_force_sigma: 100.0
   gait_vel_sigma: 10.0
-  # Ji et al. 2022 combination that WTW uses: r = r_pos · exp(r_neg / σ_neg), so penalties
-  # scale the reward down instead of making it negative (kills the incentive to fall early).
-  only_positive: true
+  # How terms combine. `ji22` (WTW's choice, Ji et al. 2022): r = r_pos · exp(r_neg / σ_neg),
+  # penalties scale the reward down instead of making it negative, so falling early never
+  # pays. `clip`: max(Σ terms, 0) (legged_gym's only_positive_rewards). `sum`: plain sum.
+  combine: ji22
   sigma_neg: 0.02
   # Joint limits soften at this fraction of the range (legged_gym soft_dof_pos_limit).
   soft_dof_pos_limit: 0.9
