@@ -59,7 +59,6 @@ def show(
     from omegaconf import OmegaConf
 
     from ahc.config import compose
-
     from ahc.hydra_app import default_experiment
 
     cfg = compose(default_experiment(ctx.args))

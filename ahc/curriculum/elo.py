@@ -104,13 +104,21 @@ def elo_update(
     return _elo_step(ratings, wins, games, everyone, k=k, tau=tau, delta=delta, policy_score=policy_score)
 
 
+# |x| beyond which log(1 + e^-|x|) < 2e-22, far below float64 resolution of any log-weight we
+# compare: clamping there keeps exp() out of subnormal numbers, which are ~100× slower on CPU.
+_LOG1P_EXP_CUTOFF = 50.0
+
+
+def log_sigmoid(x: Tensor) -> Tensor:
+    """log σ(x) = min(x, 0) − log(1 + e^−|x|), without subnormal intermediates."""
+    return torch.clamp(x, max=0.0) - torch.log1p(torch.exp(-x.abs().clamp(max=_LOG1P_EXP_CUTOFF)))
+
+
 def _pfsp_log_weights(task_ratings: Tensor, policy_rating: Tensor, alpha: float, beta: float) -> Tensor:
     # log f(e; α, β) up to log B(α, β), with log e and log(1 − e) as log-sigmoids of the rating
     # gap: exact where e itself would round to 0 or 1 (gaps beyond ~±6000 points in float64).
     x = (task_ratings.double() - policy_rating.double()) * _LN10_OVER_SCALE
-    return (alpha - 1.0) * torch.nn.functional.logsigmoid(x) + (beta - 1.0) * torch.nn.functional.logsigmoid(
-        -x
-    )
+    return (alpha - 1.0) * log_sigmoid(x) + (beta - 1.0) * log_sigmoid(-x)
 
 
 def _normalise_log(logw: Tensor, mask: Tensor) -> Tensor:

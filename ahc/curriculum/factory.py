@@ -268,10 +268,12 @@ def _validate_demo(cfg: DictConfig) -> None:
     positive(cfg, "demo.vx_bin")
     _validate_curriculum(cfg, "demo.baseline")
     learner = "demo.learner"
+    non_negative(cfg, f"{learner}.base_skill")
     for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
         positive(cfg, f"{learner}.{key}")
     in_range(cfg, f"{learner}.spill", 0.0, 1.0)
     in_range(cfg, f"{learner}.forgetting", 0.0, 1.0, open_hi=True)
+    _boolean(cfg, f"{learner}.informative_practice")
     get(cfg, "demo.out")
 
 

@@ -1,13 +1,16 @@
 # AHC: Elo-rated tasks and PFSP sampling (paper §III-A, Eqs 2–9).
 name: elo
 # K of Eq 6. ΔR_i = K·N·(S_i − E_i): S and E are O(1/N) per player, so K sets the per-
-# iteration move in rating points roughly independently of N. 16 lets a task that the policy
-# suddenly masters fall ~100 points within ten iterations, fast next to curriculum time
-# scales (hundreds of iterations) while one noisy batch moves a rating only a few points.
-k: 16.0
-# τ of Eq 4. Win rates lie in [0, 1]; τ = 0.2 makes the best/worst score ratio e^5 ≈ 150, so
-# scores separate mastered from unsolved tasks without collapsing onto the hardest one.
-tau: 0.2
+# iteration move in rating points roughly independently of N. One iteration aggregates
+# hundreds of matchups, not one game, so K is larger than chess's 16–32: 64 lets ratings follow
+# a learner whose skill on a cell changes within tens of iterations (`ahc curriculum-demo`:
+# K = 16 tracks visibly slower and spends more samples on mastered cells).
+k: 64.0
+# τ of Eq 4. For N + 1 = 2 the policy's score is S_p = σ((2 s − 1)/τ) (see ahc/curriculum/
+# elo.py); τ = 0.5 gives it slope 1 at s = 1/2, i.e. the classical Elo score to first order.
+# Smaller τ exaggerates win-rate differences (the demo's sampling gets erratic at 0.2), larger
+# τ compresses ratings so far that Eq 7's e_i no longer separates mastered from open tasks.
+tau: 0.5
 # δ of Eq 2: Laplace's rule of succession (δ = 1), so a task met once is neither a sure win
 # nor a sure loss.
 delta: 1.0
