@@ -41,6 +41,40 @@ def expected_score(r_i: Tensor, r_j: Tensor) -> Tensor:
     return torch.sigmoid((r_i - r_j) * _LN10_OVER_SCALE)
 
 
+def smoothed_win_rate(wins: Tensor, games: Tensor, delta: float) -> Tensor:
+    """Eq 2: s_i = (m_i + δ) / (n_i + 2δ), float64."""
+    return (wins.double() + delta) / (games.double() + 2.0 * delta)
+
+
+def actual_scores(s: Tensor, participants: Tensor, *, tau: float, policy_score: str) -> Tensor:
+    """Eqs 3–4: (N+1,) softmax scores S of the tasks (then the policy) from win rates s (N,).
+
+    q_i = 1 − s_i; q_p = mean over participants of s_i (``"mean_win"``) or of q_i (``"paper"``).
+    Non-participants score 0 and do not enter the softmax.
+    """
+    if policy_score not in POLICY_SCORES:
+        raise ValueError(f"policy_score={policy_score!r}: must be one of {', '.join(POLICY_SCORES)}")
+    m = participants.double()
+    q_task = 1.0 - s
+    basis = s if policy_score == "mean_win" else q_task
+    q_policy = (basis * m).sum() / m.sum().clamp(min=1.0)
+    q = torch.cat([q_task, q_policy[None]])
+    players = torch.cat([participants.bool(), participants.new_ones(1, dtype=torch.bool)])
+    return torch.softmax(torch.where(players, q / tau, torch.full_like(q, -math.inf)), dim=0)
+
+
+def expected_scores(ratings: Tensor, players: Tensor) -> Tensor:
+    """Eq 5: E_i = Σ_{j≠i} 1/(1 + 10^((R_j − R_i)/400)) / ((N+1)N/2) over the (N+1,) ``players``."""
+    r = ratings.double()
+    n_players = players.double().sum()
+    pair = players[:, None] & players[None, :]
+    pair.fill_diagonal_(False)
+    won = torch.where(
+        pair, expected_score(r[:, None], r[None, :]), torch.zeros((), dtype=r.dtype, device=r.device)
+    )
+    return won.sum(1) / (n_players * (n_players - 1.0) / 2.0).clamp(min=1.0)
+
+
 def _elo_step(
     ratings: Tensor,
     wins: Tensor,
@@ -56,27 +90,15 @@ def _elo_step(
 
     Masked rather than gathered so that the number of players never has to reach the host.
     """
-    if policy_score not in POLICY_SCORES:
-        raise ValueError(f"policy_score={policy_score!r}: must be one of {', '.join(POLICY_SCORES)}")
-    r = ratings.double()
-    m = participants.double()
-    n = m.sum()
-    s = (wins.double() + delta) / (games.double() + 2.0 * delta)  # Eq 2
-    q_task = 1.0 - s  # Eq 3
-    basis = s if policy_score == "mean_win" else q_task
-    q_policy = (basis * m).sum() / n.clamp(min=1.0)  # Eq 3 (q_p), see module doc (a)
-    q = torch.cat([q_task, q_policy[None]])
-    players = torch.cat([participants.bool(), participants.new_ones(1, dtype=torch.bool)])
-    score = torch.softmax(torch.where(players, q / tau, torch.full_like(q, -math.inf)), dim=0)  # Eq 4
-    pair = players[:, None] & players[None, :]
-    pair.fill_diagonal_(False)
-    won = torch.where(
-        pair, expected_score(r[:, None], r[None, :]), torch.zeros((), dtype=r.dtype, device=r.device)
+    n = participants.double().sum()
+    score = actual_scores(
+        smoothed_win_rate(wins, games, delta), participants, tau=tau, policy_score=policy_score
     )
-    expected = won.sum(1) / ((n + 1.0) * n / 2.0).clamp(min=1.0)  # Eq 5
+    players = torch.cat([participants.bool(), participants.new_ones(1, dtype=torch.bool)])
+    expected = expected_scores(ratings, players)
     # Eq 6. The factor N also makes a batch with no participant a no-op.
-    delta_r = torch.where(players, k * n * (score - expected), torch.zeros_like(r))
-    return (r + delta_r).to(ratings.dtype)
+    delta_r = torch.where(players, k * n * (score - expected), torch.zeros_like(score))
+    return (ratings.double() + delta_r).to(ratings.dtype)
 
 
 def elo_update(
