@@ -1,0 +1,88 @@
+"""Validation of commands/success/curriculum/payload/gate values: one clear line, exit 2 in the CLI."""
+
+import pytest
+
+from ahc.cli import main
+from ahc.config import compose
+from ahc.errors import ConfigError
+
+BAD = [
+    ("payload.stages.0.weights=[0.5]", "payload.stages.0.weights=[0.5]: shares must sum to 1"),
+    ("payload.stages.1.weights=[0.5,0.6]", "payload.stages.1.weights"),
+    ("payload.stages.1.weights=[1.0]", "one share per range"),
+    ("payload.stages.0.ranges=[[-1.0,4.0]]", "payload.stages.0.ranges.0=[-1, 4]: must lie inside"),
+    ("payload=fixed payload.range=[-2.0,3.0]", "payload.range"),
+    ("payload.advance.window=0", "payload.advance.window=0: must be a positive integer"),
+    ("payload.advance.win_rate=1.5", "payload.advance.win_rate=1.5: must be in [0, 1]"),
+    ("payload.name=heavy", "payload.name='heavy': must be one of staged, fixed, none"),
+    ("commands.resolution=[0.0,0.5]", "commands.resolution=[0.0, 0.5]: both entries must be > 0"),
+    ("commands.resolution=[-0.5,0.5]", "commands.resolution"),
+    ("commands.vx_limits=[-2.0,4.1]", "commands.vx_limits=[-2, 4.1]: must span a whole number"),
+    ("commands.vx_limits=[4.0,-2.0]", "low must be <= high"),
+    ("commands.initial_vx=[-1.0,9.0]", "commands.initial_vx"),
+    ("commands.initial_vx=[0.1,0.2]", "must contain the centre of at least one grid cell"),
+    ("curriculum.alpha=0", "curriculum.alpha=0: must be > 0"),
+    ("curriculum.beta=-1.0", "curriculum.beta=-1: must be > 0"),
+    ("curriculum.tau=0", "curriculum.tau=0: must be > 0"),
+    ("curriculum.k=-3", "curriculum.k"),
+    ("curriculum.delta=0", "curriculum.delta"),
+    ("curriculum.policy_score=median", "curriculum.policy_score='median': must be one of mean_win, paper"),
+    ("curriculum.participants=all", "curriculum.participants"),
+    ("curriculum.new_task_rating=zero", "curriculum.new_task_rating"),
+    ("curriculum.initial_rating=abc", "curriculum.initial_rating"),
+    ("curriculum=grid curriculum.increment=1.5", "curriculum.increment=1.5: must be in (0, 1]"),
+    ("success.gamma_v=0", "success.gamma_v=0: must be in (0, 1]"),
+    ("success.gamma_w=1.2", "success.gamma_w=1.2"),
+    ("success.sigma_x=0", "success.sigma_x=0: must be > 0"),
+    ("gate.gamma_en=0", "gate.gamma_en=0: must be in (0, 1]"),
+    ("gate.epsilon=0", "gate.epsilon=0: must be > 0"),
+    ("gate.gravity=-9.81", "gate.gravity"),
+    ("gate.in_success=maybe", "gate.in_success=maybe: expected true or false"),
+    ("gate.lambda_x=-1", "gate.lambda_x"),
+]
+
+
+@pytest.mark.parametrize(("override", "message"), BAD)
+def test_bad_values_are_one_line_config_errors(override, message):
+    with pytest.raises(ConfigError) as info:
+        compose(override.split())
+    text = str(info.value)
+    assert message in text
+    assert "\n" not in text
+
+
+def test_demo_values_are_validated():
+    with pytest.raises(ConfigError, match="demo.learner.temperature=0: must be > 0"):
+        compose(["+demo=synthetic", "demo.learner.temperature=0"])
+    with pytest.raises(ConfigError, match="demo.baseline.increment"):
+        compose(["+demo=synthetic", "demo.baseline.increment=0"])
+
+
+def test_defaults_and_variants_validate():
+    for overrides in (
+        [],
+        ["curriculum=grid"],
+        ["curriculum=uniform"],
+        ["payload=fixed"],
+        ["payload=none"],
+        ["gate=off"],
+    ):
+        compose(overrides)
+    compose(["+demo=synthetic"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["show", "payload.stages.0.weights=[0.5]"], "payload.stages.0.weights=[0.5]: shares must sum to 1"),
+        (["show", "curriculum.beta=0"], "curriculum.beta=0: must be > 0"),
+        (["curriculum-demo", "curriculum.alpha=-1"], "curriculum.alpha=-1: must be > 0"),
+    ],
+)
+def test_cli_exits_2_with_one_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [err.strip()]
+    assert message in err and "Traceback" not in err

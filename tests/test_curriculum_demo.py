@@ -1,0 +1,54 @@
+"""`ahc curriculum-demo`: the Elo curriculum wastes fewer samples and grows the area as fast."""
+
+import csv
+import io
+
+import pytest
+from rich.console import Console
+
+from ahc.cli import main
+from ahc.config import compose
+from ahc.curriculum.demo import run_demo
+
+
+def test_elo_beats_grid_on_the_synthetic_learner(tmp_path):
+    # Half the default run (1500 iterations, ~3 s): the ordering below held for seeds 0–3
+    # with margins of 0.17–0.35 in share and 0.5–0.9 in mean area.
+    cfg = compose(["+demo=synthetic", "demo.iterations=1500", f"demo.out={tmp_path}"])
+    result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
+    rows = {r["curriculum"]: r for r in result.summary_rows()}
+    elo, grid = rows["elo"], rows["grid"]
+    assert elo["final_mastered_share"] < grid["final_mastered_share"]
+    # Area under the command-area curve (mean over iterations) and the final area.
+    assert elo["mean_area"] >= grid["mean_area"]
+    assert elo["final_area"] >= grid["final_area"]
+    t = result.traces["elo"]
+    assert len(t.area) == 1500 and all(b >= a for a, b in zip(t.area, t.area[1:], strict=False))
+
+
+def test_cli_writes_figures_and_csv(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:  # click's standalone mode exits, 0 on success
+        main(
+            [
+                "curriculum-demo",
+                "demo.iterations=40",
+                "demo.rows=10",
+                f"demo.out={tmp_path}",
+                "curriculum.k=8",
+            ]
+        )
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "share on" in out and "elo" in out and "grid" in out
+    for name in ("fig3_velocity_sampling.png", "fig7_command_area.png", "curves.csv", "vx_marginal.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+    with (tmp_path / "curves.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 80 and {r["curriculum"] for r in rows} == {"elo", "grid"}
+    with (tmp_path / "vx_marginal.csv").open() as f:
+        marginal = list(csv.DictReader(f))
+    for name in ("elo", "grid"):
+        first_block = [
+            float(r["share"]) for r in marginal if r["curriculum"] == name and r["iteration_start"] == "1"
+        ]
+        assert abs(sum(first_block) - 1.0) < 1e-9

@@ -1,0 +1,104 @@
+"""state_dict round trips (identical later samples) and devices."""
+
+import io
+
+import pytest
+import torch
+
+from ahc.config import compose
+from ahc.curriculum.factory import build_curricula, build_payload_curriculum, build_velocity_curriculum
+
+DEVICES = [
+    "cpu",
+    pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")),
+]
+
+
+def roundtrip(state):
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    buf.seek(0)
+    return torch.load(buf, weights_only=True)
+
+
+def drive(cur, iterations, seed=0):
+    g = torch.Generator(device=cur.device).manual_seed(seed)
+    for _ in range(iterations):
+        idx, cmd = cur.sample(64)
+        cur.record(idx, torch.rand(64, generator=g, device=cur.device) < torch.exp(-cmd[:, 0].abs()))
+        cur.update()
+
+
+@pytest.mark.parametrize("device", DEVICES)
+@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+def test_velocity_roundtrip_gives_identical_later_samples(name, device):
+    cfg = compose([f"curriculum={name}"])
+    a = build_velocity_curriculum(cfg, device)
+    drive(a, 10)
+    idx, _ = a.sample(16)  # a half-filled batch is part of the state too
+    a.record(idx, torch.ones(16, dtype=torch.bool, device=device))
+    state = roundtrip(a.state_dict())
+    b = build_velocity_curriculum(cfg, device)
+    b.load_state_dict(state)
+    for cur in (a, b):
+        drive(cur, 5, seed=1)
+    ia, ca = a.sample(100)
+    ib, cb = b.sample(100)
+    assert torch.equal(ia, ib) and torch.equal(ca, cb)
+    assert torch.equal(a.probabilities(), b.probabilities())
+    for key, value in a.summary().items():
+        assert torch.equal(value, b.summary()[key]) or (value.isnan() & b.summary()[key].isnan()).all(), key
+
+
+def test_payload_and_gate_roundtrip():
+    cfg = compose()
+    p = build_payload_curriculum(cfg, "cpu")
+    for _ in range(3):
+        p.step({"mean_win_rate": torch.tensor(0.9), "max_vx": torch.tensor(1.0)})
+    q = build_payload_curriculum(cfg, "cpu")
+    q.load_state_dict(roundtrip(p.state_dict()))
+    assert torch.equal(p.sample(50), q.sample(50)) and p.stage == q.stage
+    assert p.state_dict()["vmax_history"] == q.state_dict()["vmax_history"]
+
+    _, _, gate = build_curricula(cfg, num_envs=4, device="cpu")
+    gate.accumulate(torch.rand(4, 3, dtype=torch.float64))
+    _, _, other = build_curricula(cfg, num_envs=4, device="cpu")
+    other.load_state_dict(roundtrip(gate.state_dict()))
+    assert torch.equal(gate.means(), other.means())
+
+
+def test_mismatched_state_is_refused():
+    elo = build_velocity_curriculum(compose(), "cpu")
+    grid = build_velocity_curriculum(compose(["curriculum=grid"]), "cpu")
+    with pytest.raises(ValueError, match="elo"):
+        grid.load_state_dict(elo.state_dict())
+    wide = build_velocity_curriculum(compose(["commands.vx_limits=[-2.0,6.0]"]), "cpu")
+    with pytest.raises(ValueError, match="grid"):
+        wide.load_state_dict(elo.state_dict())
+
+
+def test_streams_are_independent_and_seeded():
+    a = build_curricula(compose(["seed=5"]), device="cpu")
+    b = build_curricula(compose(["seed=5"]), device="cpu")
+    c = build_curricula(compose(["seed=6"]), device="cpu")
+    assert torch.equal(a.velocity.sample(32)[1], b.velocity.sample(32)[1])
+    assert not torch.equal(a.velocity.sample(32)[1], c.velocity.sample(32)[1])
+    # The payload generator is not the velocity one replayed.
+    assert a.velocity.generator.initial_seed() != a.payload.generator.initial_seed()
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_everything_stays_on_the_device(device):
+    v, p, gate = build_curricula(compose(), num_envs=8, device=device)
+    idx, cmd = v.sample(8)
+    assert idx.device.type == device and cmd.device.type == device
+    v.record(idx, torch.ones(8, dtype=torch.bool, device=device))
+    out = v.update()
+    assert all(t.device.type == device for t in out.values())
+    assert all(t.device.type == device for t in v.summary().values())
+    assert v.probabilities().device.type == device
+    assert p.sample(8).device.type == device
+    gate.accumulate(torch.rand(8, 3, device=device))
+    success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device))
+    assert success.device.type == device and means.device.type == device
+    assert all(t.device.type == "cpu" for t in v.snapshot().values() if isinstance(t, torch.Tensor))
