@@ -34,6 +34,9 @@ NEW_TASK_RATINGS = ("parent", "policy", "initial")
 # The Elo logistic base and scale (the expectation 1 / (1 + 10^(ΔR/400))): part of Eqs 5 and 7.
 _ELO_SCALE = 400.0
 _LN10_OVER_SCALE = math.log(10.0) / _ELO_SCALE
+# |x| beyond which log(1 + e^-|x|) < 2e-22, far below float64 resolution of any log-weight we
+# compare: clamping there keeps exp() out of subnormal numbers, which are ~100× slower on CPU.
+_LOG1P_EXP_CUTOFF = 50.0
 
 
 def expected_score(r_i: Tensor, r_j: Tensor) -> Tensor:
@@ -64,15 +67,19 @@ def actual_scores(s: Tensor, participants: Tensor, *, tau: float, policy_score: 
 
 
 def expected_scores(ratings: Tensor, players: Tensor) -> Tensor:
-    """Eq 5: E_i = Σ_{j≠i} 1/(1 + 10^((R_j − R_i)/400)) / ((N+1)N/2) over the (N+1,) ``players``."""
-    r = ratings.double()
-    n_players = players.double().sum()
-    pair = players[:, None] & players[None, :]
-    pair.fill_diagonal_(False)
-    won = torch.where(
-        pair, expected_score(r[:, None], r[None, :]), torch.zeros((), dtype=r.dtype, device=r.device)
-    )
-    return won.sum(1) / (n_players * (n_players - 1.0) / 2.0).clamp(min=1.0)
+    """Eq 5: E_i = Σ_{j≠i} 1/(1 + 10^((R_j − R_i)/400)) / ((N+1)N/2) over the (N+1,) ``players``.
+
+    One float64 matrix-vector product: Σ_{j≠i} = Σ_j m_j σ(R_i − R_j) − σ(0) (for a player i).
+    The logits are clamped at ±50 (σ(−50) ≈ 2e-22, below float64 resolution next to 1): this
+    keeps exp() out of subnormal numbers for runaway ratings and keeps σ(x) + σ(−x) = 1, so
+    Σ E = 1 (zero-sum) still holds.
+    """
+    x = ratings.double() * _LN10_OVER_SCALE
+    m = players.double()
+    n_players = m.sum()
+    logits = (x[:, None] - x[None, :]).clamp_(-_LOG1P_EXP_CUTOFF, _LOG1P_EXP_CUTOFF)
+    won = torch.sigmoid_(logits) @ m - 0.5
+    return torch.where(players, won, 0.0) / (n_players * (n_players - 1.0) / 2.0).clamp(min=1.0)
 
 
 def _elo_step(
@@ -124,11 +131,6 @@ def elo_update(
         raise ValueError(f"ratings {tuple(ratings.shape)} must be (N+1,) for wins/games {tuple(wins.shape)}")
     everyone = torch.ones(wins.shape[0], dtype=torch.bool, device=wins.device)
     return _elo_step(ratings, wins, games, everyone, k=k, tau=tau, delta=delta, policy_score=policy_score)
-
-
-# |x| beyond which log(1 + e^-|x|) < 2e-22, far below float64 resolution of any log-weight we
-# compare: clamping there keeps exp() out of subnormal numbers, which are ~100× slower on CPU.
-_LOG1P_EXP_CUTOFF = 50.0
 
 
 def log_sigmoid(x: Tensor) -> Tensor:

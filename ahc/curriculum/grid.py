@@ -73,8 +73,9 @@ class CommandGrid:
         wz_c = 0.5 * (self.wz_edges[:-1] + self.wz_edges[1:])
         self.vx_centres, self.wz_centres = vx_c, wz_c
         gx, gz = torch.meshgrid(vx_c, wz_c, indexing="ij")
-        # (n_cells, 2) float64 [v_x, ω_z]: exact centres, cast at sampling time.
+        # (n_cells, 2) float64 [v_x, ω_z]: exact centres; a float32 copy for sampling.
         self.centres = torch.stack([gx.reshape(-1), gz.reshape(-1)], dim=1)
+        self._centres32 = self.centres.float()
 
         ix = torch.arange(self.n_vx, device=self.device).repeat_interleave(self.n_wz)
         iz = torch.arange(self.n_wz, device=self.device).repeat(self.n_vx)
@@ -132,17 +133,19 @@ class CommandGrid:
         """The v_x bin (grid column) of each cell index."""
         return torch.div(cell_idx, self.n_wz, rounding_mode="floor")
 
-    def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator, dtype=torch.float32) -> Tensor:
-        """(n, 3) commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform in vy_range."""
+    def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator) -> Tensor:
+        """(n, 3) float32 commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform
+        in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""
         n = cell_idx.shape[0]
-        u = torch.rand((n, 3), generator=generator, device=self.device, dtype=torch.float64)
-        centre = self.centres[cell_idx]
+        u = torch.rand((n, 3), generator=generator, device=self.device)
         vy_lo, vy_hi = self.spec.vy_range
-        cmd = torch.empty((n, 3), dtype=torch.float64, device=self.device)
-        cmd[:, 0] = centre[:, 0] + (u[:, 0] - 0.5) * self.res_vx
-        cmd[:, 1] = vy_lo + u[:, 1] * (vy_hi - vy_lo)
-        cmd[:, 2] = centre[:, 1] + (u[:, 2] - 0.5) * self.res_wz
-        return cmd.to(dtype)
+        lo = torch.tensor([-0.5 * self.res_vx, vy_lo, -0.5 * self.res_wz], device=self.device)
+        span = torch.tensor([self.res_vx, vy_hi - vy_lo, self.res_wz], device=self.device)
+        cmd = torch.addcmul(lo, u, span)
+        centre = self._centres32[cell_idx]
+        cmd[:, 0] += centre[:, 0]
+        cmd[:, 2] += centre[:, 1]
+        return cmd
 
     def __repr__(self) -> str:
         s = self.spec
