@@ -102,3 +102,22 @@ def test_everything_stays_on_the_device(device):
     success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device))
     assert success.device.type == device and means.device.type == device
     assert all(t.device.type == "cpu" for t in v.snapshot().values() if isinstance(t, torch.Tensor))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
+@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+def test_hot_path_never_synchronises_on_cuda(name):
+    v, _, gate = build_curricula(compose([f"curriculum={name}"]), num_envs=256, device="cuda")
+    v.sample(256)  # first call may allocate / initialise
+    torch.cuda.synchronize()
+    torch.cuda.set_sync_debug_mode("error")
+    try:
+        for _ in range(3):
+            idx, cmd = v.sample(256)
+            gate.accumulate(torch.rand(256, 3, device="cuda"))
+            success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5)
+            v.record(idx, success, mask=torch.rand(256, device="cuda") < 0.5)
+            v.update()
+            v.summary()
+    finally:
+        torch.cuda.set_sync_debug_mode("default")

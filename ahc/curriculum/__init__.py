@@ -1,1 +1,39 @@
-"""ahc.curriculum"""
+"""The curricula of AHC (paper §III): velocity (``elo``, ``grid``, ``uniform``), payload and gate.
+
+Pure torch, no simulator. Start from :func:`build_curricula`::
+
+    from ahc.curriculum import build_curricula
+    velocity, payload, gate = build_curricula(cfg, num_envs=4096, device="cuda")
+
+Names are loaded on first use, so that validating a config (which imports
+``ahc.curriculum.factory``) does not import torch.
+"""
+
+import importlib
+
+_EXPORTS = {
+    "VelocityCurriculum": "base",
+    "EloCurriculum": "elo",
+    "elo_update": "elo",
+    "pfsp_probabilities": "elo",
+    "Curricula": "factory",
+    "build_curricula": "factory",
+    "GateParams": "gate",
+    "SuccessGate": "gate",
+    "CommandGrid": "grid",
+    "GridSpec": "grid",
+    "PayloadCurriculum": "payload",
+    "StagedPayload": "payload",
+    "FixedPayload": "payload",
+    "NoPayload": "payload",
+    "UniformCurriculum": "uniform",
+    "GridCurriculum": "wtw",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'ahc.curriculum' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"ahc.curriculum.{_EXPORTS[name]}"), name)

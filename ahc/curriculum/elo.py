@@ -26,10 +26,7 @@ from torch import Tensor
 
 from ahc.curriculum.base import VelocityCurriculum
 from ahc.curriculum.grid import CommandGrid
-
-POLICY_SCORES = ("mean_win", "paper")
-PARTICIPANTS = ("played", "active")
-NEW_TASK_RATINGS = ("parent", "policy", "initial")
+from ahc.curriculum.options import NEW_TASK_RATINGS, PARTICIPANTS, POLICY_SCORES
 
 # The Elo logistic base and scale (the expectation 1 / (1 + 10^(ΔR/400))): part of Eqs 5 and 7.
 _ELO_SCALE = 400.0

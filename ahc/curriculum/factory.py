@@ -12,10 +12,8 @@ The validator registered here checks ``commands``, ``success``, ``curriculum``, 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import numpy as np
-import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import (
@@ -28,17 +26,25 @@ from ahc.config import (
     positive_int,
     register_validator,
 )
-from ahc.curriculum.base import VelocityCurriculum
-from ahc.curriculum.elo import NEW_TASK_RATINGS, PARTICIPANTS, POLICY_SCORES, EloCurriculum
-from ahc.curriculum.gate import GateParams, SuccessGate
-from ahc.curriculum.grid import CommandGrid, GridSpec, cells_along
-from ahc.curriculum.payload import FixedPayload, NoPayload, PayloadCurriculum, StagedPayload
-from ahc.curriculum.uniform import UniformCurriculum
-from ahc.curriculum.wtw import GridCurriculum
+from ahc.curriculum.options import (
+    NEW_TASK_RATINGS,
+    PARTICIPANTS,
+    PAYLOAD_CURRICULA,
+    POLICY_SCORES,
+    VELOCITY_CURRICULA,
+    cells_along,
+    centres_in,
+)
 from ahc.errors import ConfigError
 
-VELOCITY_CURRICULA = ("elo", "grid", "uniform")
-PAYLOAD_CURRICULA = ("staged", "fixed", "none")
+# torch is imported by the builders only: validating a config (`ahc show`) stays torch-free.
+if TYPE_CHECKING:
+    import torch
+
+    from ahc.curriculum.base import VelocityCurriculum
+    from ahc.curriculum.gate import SuccessGate
+    from ahc.curriculum.grid import CommandGrid
+    from ahc.curriculum.payload import PayloadCurriculum
 
 # Independent random streams derived from the one `seed`: identifiers, not tunables. Equal
 # seeds on two generators would give the command and payload draws the same numbers.
@@ -59,6 +65,8 @@ class Curricula(NamedTuple):
 
 def resolve_device(device: str | torch.device | None) -> torch.device:
     """``auto`` (or None) → cuda when available, else cpu; anything else as torch reads it."""
+    import torch
+
     if device is None or str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(device)
@@ -66,16 +74,24 @@ def resolve_device(device: str | torch.device | None) -> torch.device:
 
 def stream_seed(seed: int, stream: int) -> int:
     """A 63-bit seed for one random stream of the run (NumPy's SeedSequence mixing)."""
+    import numpy as np
+
     hi, lo = np.random.SeedSequence([int(seed), int(stream)]).generate_state(2)
     return int((int(hi) << 32 | int(lo)) >> 1)
 
 
 def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> CommandGrid:
+    from ahc.curriculum.grid import CommandGrid, GridSpec
+
     return CommandGrid(GridSpec.from_cfg(cfg.commands), device=resolve_device(device or cfg.get("device")))
 
 
 def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) -> VelocityCurriculum:
     """A velocity curriculum from one ``curriculum`` group node (also used by the demo)."""
+    from ahc.curriculum.elo import EloCurriculum
+    from ahc.curriculum.uniform import UniformCurriculum
+    from ahc.curriculum.wtw import GridCurriculum
+
     name, dev = node.name, grid.device
     if name == "elo":
         return EloCurriculum(
@@ -107,6 +123,8 @@ def build_velocity_curriculum(
 
 
 def build_payload_curriculum(cfg: DictConfig, device: str | torch.device | None = None) -> PayloadCurriculum:
+    from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
+
     p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
     seed = stream_seed(cfg.seed, PAYLOAD_STREAM)
     if p.name == "staged":
@@ -123,6 +141,8 @@ def build_payload_curriculum(cfg: DictConfig, device: str | torch.device | None 
 
 
 def build_gate(cfg: DictConfig, num_envs: int = 0, device: str | torch.device | None = None) -> SuccessGate:
+    from ahc.curriculum.gate import GateParams, SuccessGate
+
     return SuccessGate(GateParams.from_cfg(cfg), num_envs, device=resolve_device(device or cfg.get("device")))
 
 
@@ -187,8 +207,10 @@ def _validate_commands(cfg: DictConfig) -> None:
     interval(cfg, "commands.initial_vx", lo=vx[0], hi=vx[1])
     interval(cfg, "commands.initial_wz", lo=wz[0], hi=wz[1])
     interval(cfg, "commands.vy_range")
-    grid = CommandGrid(GridSpec.from_cfg(cfg.commands))
-    if not bool(grid.initial_active.any()):
+    c = cfg.commands
+    inside_vx = centres_in(vx[0], vx[1], res[0], tuple(c.initial_vx))
+    inside_wz = centres_in(wz[0], wz[1], res[1], tuple(c.initial_wz))
+    if not inside_vx or not inside_wz:
         raise ConfigError(
             f"commands.initial_vx={_fmt(cfg.commands.initial_vx)}, commands.initial_wz={_fmt(cfg.commands.initial_wz)}: "
             "must contain the centre of at least one grid cell"

@@ -11,18 +11,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-# A grid extent must be a whole number of cells; this tolerance only absorbs the float error
-# of configs like [-1.05, 1.05] / 0.1, never a real remainder.
-_WHOLE_CELLS_RTOL = 1e-6
-
-
-def cells_along(lo: float, hi: float, resolution: float) -> int:
-    """Number of cells of ``resolution`` in ``[lo, hi]``; ValueError if it is not whole."""
-    count = (hi - lo) / resolution
-    n = round(count)
-    if n < 1 or abs(count - n) > _WHOLE_CELLS_RTOL * max(1.0, count):
-        raise ValueError(f"[{lo:g}, {hi:g}] is not a whole number of {resolution:g} cells")
-    return n
+from ahc.curriculum.options import WHOLE_CELLS_RTOL, cells_along
 
 
 @dataclass(frozen=True)
@@ -100,7 +89,7 @@ class CommandGrid:
         A centre test rather than "fully inside" so that a box that cuts cells in half (e.g.
         |v_x| <= 1 on a grid with edges at ±0.75, ±1.25) still selects the cells it mostly covers.
         """
-        tol = _WHOLE_CELLS_RTOL * max(self.res_vx, self.res_wz)
+        tol = WHOLE_CELLS_RTOL * max(self.res_vx, self.res_wz)
         c = self.centres
         return (
             (c[:, 0] >= vx[0] - tol)

@@ -9,8 +9,10 @@ stages:
     weights: [0.333333333333, 0.666666666667]
   - ranges: [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]]
     weights: [0.166666666667, 0.333333333333, 0.5]
-# Eq 10: advance when the mean win rate over active tasks exceeds c AND the largest sampled
-# v_x grew by less than ε m/s per iteration over the last ΔT iterations.
+# Eq 10, exactly (ahc/curriculum/payload.py): with ΔT iterations gathered in the current stage,
+# advance when the mean over those iterations of (1/N) Σ m_i/n_i (active tasks played in the
+# iteration; iterations without matchups skipped) exceeds c AND (v_max[t] − v_max[t − ΔT]) / ΔT
+# < ε, v_max being the largest v_x sampled so far. Advancing clears the window.
 advance:
   # c = 0.6: most of the active area is tracked, which the Beta sampler (mode ≈ 0.17 expected
   # task score) keeps from reaching 0.8+, since it keeps sampling hard tasks.

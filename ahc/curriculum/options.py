@@ -1,0 +1,32 @@
+"""Torch-free pieces shared by the config validators and the curricula.
+
+Kept apart so that validating a config (``ahc show``) does not import torch.
+"""
+
+from __future__ import annotations
+
+VELOCITY_CURRICULA = ("elo", "grid", "uniform")
+PAYLOAD_CURRICULA = ("staged", "fixed", "none")
+POLICY_SCORES = ("mean_win", "paper")
+PARTICIPANTS = ("played", "active")
+NEW_TASK_RATINGS = ("parent", "policy", "initial")
+
+# A grid extent must be a whole number of cells; this tolerance only absorbs the float error
+# of configs like [-1.05, 1.05] / 0.1, never a real remainder.
+WHOLE_CELLS_RTOL = 1e-6
+
+
+def cells_along(lo: float, hi: float, resolution: float) -> int:
+    """Number of cells of ``resolution`` in ``[lo, hi]``; ValueError if it is not whole."""
+    count = (hi - lo) / resolution
+    n = round(count)
+    if n < 1 or abs(count - n) > WHOLE_CELLS_RTOL * max(1.0, count):
+        raise ValueError(f"[{lo:g}, {hi:g}] is not a whole number of {resolution:g} cells")
+    return n
+
+
+def centres_in(lo: float, hi: float, resolution: float, box: tuple[float, float]) -> list[float]:
+    """Centres of the cells along one axis that lie inside ``box`` (the initial-cell rule)."""
+    tol = WHOLE_CELLS_RTOL * resolution
+    centres = (lo + (i + 0.5) * resolution for i in range(cells_along(lo, hi, resolution)))
+    return [c for c in centres if box[0] - tol <= c <= box[1] + tol]
