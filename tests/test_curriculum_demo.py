@@ -13,7 +13,7 @@ from ahc.curriculum.demo import run_demo
 
 def test_elo_beats_grid_on_the_synthetic_learner(tmp_path):
     # Half the default run (1500 iterations, ~3 s): the ordering below held for seeds 0–3
-    # with margins of 0.17–0.35 in share and 0.5–0.9 in mean area.
+    # with margins of 0.26–0.36 in share and 0.7–1.0 in mean area (m/s·rad/s).
     cfg = compose(["+demo=synthetic", "demo.iterations=1500", f"demo.out={tmp_path}"])
     result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
     rows = {r["curriculum"]: r for r in result.summary_rows()}

@@ -14,6 +14,13 @@ Two points the paper leaves open (SPEC §2), both options of ``conf/curriculum/e
     won or lost game as τ, δ → 0).
 (b) ``participants``. ``"played"`` (default): tasks with matchups in this batch; ``"active"``:
     every active task, unplayed ones at s = δ/2δ = 1/2 (Eq 2 with m = n = 0).
+
+A property of Eqs 4–6 worth knowing when reading ratings: E_i <= 2/(N+1) (a player above
+everyone expects N of the (N+1)N/2 pair scores), while S_i can be anything up to 1. A player
+whose S_i stays above 2/(N+1) — with τ = 0.5, one whose q exceeds the players' typical q by
+about τ·ln 2 ≈ 0.35, e.g. the policy when it wins most matchups — gains rating every iteration
+without bound. Only differences matter (Eqs 5, 7), so this is a drift, not an error; ratings
+stay finite floats and Eq 5's logits are clamped (see :func:`expected_scores`).
 """
 
 from __future__ import annotations
@@ -246,7 +253,9 @@ class EloCurriculum(VelocityCurriculum):
             g = self.grid
             parent_of = (seeds[:, None] & g.block_mask).reshape(-1).double()
             r_sum = torch.zeros(g.n_cells, dtype=torch.float64, device=self.device)
-            r_sum.index_add_(0, g.block.reshape(-1), parent_of * self.task_ratings.repeat_interleave(9))
+            r_sum.index_add_(
+                0, g.block.reshape(-1), parent_of * self.task_ratings.repeat_interleave(g.block.shape[1])
+            )
             count = torch.zeros_like(r_sum).index_add_(0, g.block.reshape(-1), parent_of)
             fresh = r_sum / count.clamp(min=1.0)
         elif self.new_task_rating == "policy":

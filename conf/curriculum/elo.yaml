@@ -20,8 +20,8 @@ alpha: 1.8
 beta: 5.0
 # Every player starts at 1000 (the usual Elo origin; only differences matter).
 initial_rating: 1000.0
-# Rating of a task when neighbour expansion activates it: `parent` copies the rating of the
-# task whose success activated it (neighbours are about as hard, and the new task then enters
+# Rating of a task when neighbour expansion activates it: `parent` takes the mean rating of the
+# tasks whose success activated it (neighbours are about as hard, and the new task then enters
 # near the frontier that PFSP favours), `policy` the policy's rating (e = 0.5), `initial` 1000.
 new_task_rating: parent
 # SPEC §2 open point (a). `mean_win`: q_p = (1/N) Σ s_i, the policy's mean win rate, the
