@@ -59,7 +59,12 @@ def bench(name: str, device: torch.device, envs: int, cells: int, repeats: int, 
         sync(device)
         t3 = time.perf_counter()
         if i >= warmup:
-            for key, dt in (("record", t1 - t0), ("update", t2 - t1), ("sample", t3 - t2), ("total", t3 - t0)):
+            for key, dt in (
+                ("record", t1 - t0),
+                ("update", t2 - t1),
+                ("sample", t3 - t2),
+                ("total", t3 - t0),
+            ):
                 parts[key].append(dt * 1e3)
     row = {"curriculum": name, "device": str(device), "envs": envs, "cells": cells * cells}
     for key, values in parts.items():
@@ -85,10 +90,25 @@ def main() -> None:
     from rich.table import Table
 
     devices = [torch.device(d) for d in args.devices.split(",") if d != "cuda" or torch.cuda.is_available()]
-    rows = [bench(n, d, args.envs, args.cells, args.repeats, args.warmup) for d in devices for n in ("elo", "grid")]
+    rows = [
+        bench(n, d, args.envs, args.cells, args.repeats, args.warmup)
+        for d in devices
+        for n in ("elo", "grid")
+    ]
 
-    table = Table(title=f"curriculum record + update + sample, {args.envs} envs, {args.cells}×{args.cells} cells (median ms)")
-    for col in ("curriculum", "device", "record", "update", "sample", "total", "total p90", f"< {TARGET_MS:g} ms"):
+    table = Table(
+        title=f"curriculum record + update + sample, {args.envs} envs, {args.cells}×{args.cells} cells (median ms)"
+    )
+    for col in (
+        "curriculum",
+        "device",
+        "record",
+        "update",
+        "sample",
+        "total",
+        "total p90",
+        f"< {TARGET_MS:g} ms",
+    ):
         table.add_column(col, justify="left" if col in ("curriculum", "device") else "right")
     for r in rows:
         ok = r["total_ms_median"] < TARGET_MS
