@@ -89,6 +89,10 @@ class Trainer:
         state = self.state_dict()
         if periodic:
             atomic_save(state, self.run.checkpoint_path(self.iteration))
+            keep = int(self.cfg.train.keep_checkpoints)
+            old = sorted(self.run.checkpoints.glob("iter_*.pt"))[:-keep] if keep > 0 else []
+            for path in old:
+                path.unlink(missing_ok=True)
         atomic_save(state, self.run.checkpoint_path("latest"))
 
     # ------------------------------------------------------------------ the loop

@@ -55,6 +55,9 @@ train:
   iterations: 1500
   # Checkpoints (atomic) every K iterations and at the end; `latest.pt` always the newest.
   checkpoint_every: 100
+  # Periodic checkpoints kept (oldest deleted first); 0 keeps all. A paper-size checkpoint is
+  # ~30 MB (networks + Adam state), so a 30k-iteration run would otherwise fill gigabytes.
+  keep_checkpoints: 5
   # Curriculum snapshots for Fig 3 / Fig 7: cheap (a few kB), so often.
   snapshot_every: 10
   # Log line / progress refresh period (iterations) when not on a terminal.
