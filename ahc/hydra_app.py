@@ -20,10 +20,33 @@ from ahc.errors import AhcError, ConfigError, RunDirError
 log = logging.getLogger("ahc")
 
 # Hydra's own command-line flags (everything else is an override).
-HYDRA_FLAGS_WITH_VALUE = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
-                          "--config-dir", "-cd", "--experimental-rerun"}
-HYDRA_FLAGS = {"-m", "--multirun", "--resolve", "--info", "-i", "--hydra-help", "--help", "-h", "--run", "-r",
-               "--shell-completion", "-sc"}
+HYDRA_FLAGS_WITH_VALUE = {
+    "--cfg",
+    "-c",
+    "--package",
+    "-p",
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--config-dir",
+    "-cd",
+    "--experimental-rerun",
+}
+HYDRA_FLAGS = {
+    "-m",
+    "--multirun",
+    "--resolve",
+    "--info",
+    "-i",
+    "--hydra-help",
+    "--help",
+    "-h",
+    "--run",
+    "-r",
+    "--shell-completion",
+    "-sc",
+}
 # Keys a resumed run must not take from its saved overrides (they are set anew).
 RESUME_KEYS = ("resume", "hydra.run.dir", "experiment")
 # A sweep larger than this is validated on the first value of each swept key only.

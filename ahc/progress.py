@@ -18,8 +18,16 @@ class Progress:
     live so that log lines (still written to train.log) do not tear it.
     """
 
-    def __init__(self, total: int, description: str, *, start: int = 0, log_every: int = 10,
-                 fields: tuple[str, ...] = (), force_plain: bool = False):
+    def __init__(
+        self,
+        total: int,
+        description: str,
+        *,
+        start: int = 0,
+        log_every: int = 10,
+        fields: tuple[str, ...] = (),
+        force_plain: bool = False,
+    ):
         self.total, self.description, self.start = total, description, start
         self.log_every, self.fields = max(1, log_every), fields
         self.live = sys.stdout.isatty() and not force_plain
@@ -29,9 +37,14 @@ class Progress:
 
     def __enter__(self) -> Progress:
         if self.live:
-            from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
             from rich.progress import Progress as RichProgress
-            from rich.progress import TimeRemainingColumn
 
             self._bar = RichProgress(
                 TextColumn("[bold]{task.description}"),

@@ -1,13 +1,13 @@
 """The run directory (SPEC §5): its layout, atomic checkpoints and the per-iteration metrics CSV.
 
-    RUN/
-      .hydra/            composed config, overrides (written by Hydra)
-      train.log          log lines (Hydra's job logging)
-      metrics.csv        one row per iteration
-      tb/                TensorBoard events
-      curriculum/        snapshots of the curriculum state over training
-      checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
-      eval/              `ahc eval` results
+RUN/
+  .hydra/            composed config, overrides (written by Hydra)
+  train.log          log lines (Hydra's job logging)
+  metrics.csv        one row per iteration
+  tb/                TensorBoard events
+  curriculum/        snapshots of the curriculum state over training
+  checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
+  eval/              `ahc eval` results
 """
 
 from __future__ import annotations
@@ -77,11 +77,15 @@ def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") ->
         raise RunDirError(f"{run.root}: no such run folder")
     path = run.checkpoint_path(name)
     if not path.is_file():
-        raise RunDirError(f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/")
+        raise RunDirError(
+            f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/"
+        )
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=False)
     except Exception as exc:  # torch raises many types for a torn or foreign file
-        raise RunDirError(f"{path}: corrupt checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})") from None
+        raise RunDirError(
+            f"{path}: corrupt checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})"
+        ) from None
     if not isinstance(ckpt, dict) or "iteration" not in ckpt:
         raise RunDirError(f"{path}: not an ahc checkpoint")
     return ckpt

@@ -47,8 +47,15 @@ class Trainer:
         self.sim = make_simulator(cfg, n, device)
         self.velocity, self.payload, self.gate = build_curricula(cfg, num_envs=n, device=device)
         self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=int(cfg.seed))
-        self.ppo = PPO(cfg.algo, self.task.num_obs, self.task.num_priv, self.task.num_actions, n, device,
-                       seed=int(cfg.seed))
+        self.ppo = PPO(
+            cfg.algo,
+            self.task.num_obs,
+            self.task.num_priv,
+            self.task.num_actions,
+            n,
+            device,
+            seed=int(cfg.seed),
+        )
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None
@@ -109,7 +116,9 @@ class Trainer:
         total = int(tc.iterations)
         fields = ("steps/s", "reward", "area", "rating", "stage")
         try:
-            with Progress(total, "train", start=self.iteration, log_every=int(tc.log_every), fields=fields) as bar:
+            with Progress(
+                total, "train", start=self.iteration, log_every=int(tc.log_every), fields=fields
+            ) as bar:
                 while self.iteration < total:
                     row = self._iteration(steps)
                     metrics.write(row)
@@ -119,15 +128,24 @@ class Trainer:
                         atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
-                    bar.update(it, {
-                        "steps/s": row["steps_per_s"], "reward": row["episode_return"],
-                        "area": row["active_area"], "rating": row["policy_rating"], "stage": row["payload_stage"],
-                    })
+                    bar.update(
+                        it,
+                        {
+                            "steps/s": row["steps_per_s"],
+                            "reward": row["episode_return"],
+                            "area": row["active_area"],
+                            "rating": row["policy_rating"],
+                            "stage": row["payload_stage"],
+                        },
+                    )
         except KeyboardInterrupt:
             # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here.
             self.save_checkpoint(periodic=False)
-            log.warning("interrupted at iteration %d: checkpoint saved to %s", self.iteration,
-                        self.run.checkpoint_path("latest"))
+            log.warning(
+                "interrupted at iteration %d: checkpoint saved to %s",
+                self.iteration,
+                self.run.checkpoint_path("latest"),
+            )
             raise
         finally:
             if writer is not None:
@@ -139,8 +157,19 @@ class Trainer:
         for t in range(steps):
             action, log_prob, value = self.ppo.act(obs, priv)
             r = self.task.step(action)
-            self.ppo.store(t, obs, priv, action, log_prob, value, r.reward, r.terminated, r.truncated,
-                           r.final_obs, r.final_priv)
+            self.ppo.store(
+                t,
+                obs,
+                priv,
+                action,
+                log_prob,
+                value,
+                r.reward,
+                r.terminated,
+                r.truncated,
+                r.final_obs,
+                r.final_priv,
+            )
             obs, priv = r.obs, r.priv
         self.obs, self.priv = obs, priv
         t_collect = time.perf_counter() - t0

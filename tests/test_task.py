@@ -56,14 +56,37 @@ def _inputs(**kw):
     n = 2
     z = lambda *s: torch.zeros(n, *s)  # noqa: E731
     base = dict(
-        cmd=z(3), behaviour=torch.tensor([[0.0, 3.0, 0.0, 0.0, 0.08, 0.4, 0.25]] * n),
-        base_pos=torch.tensor([[0.0, 0.0, 0.30]] * n), base_quat=torch.tensor([[1.0, 0, 0, 0]] * n),
-        lin_vel=z(3), ang_vel=z(3), gravity=torch.tensor([[0.0, 0.0, -1.0]] * n), dof_pos=z(12),
-        dof_vel=z(12), last_dof_vel=z(12), torque=z(12), action=z(12), last_action=z(12),
-        last_last_action=z(12), foot_pos=z(4, 3), foot_vel=z(4, 3), foot_force=z(4), leg_force=z(8),
-        foot_phase=z(4), desired_contact=torch.ones(n, 4), r_en=z(), dt=0.02, tracking_sigma=0.25,
-        gait_force_sigma=100.0, gait_vel_sigma=10.0, base_height_target=0.30, contact_force=1.0,
-        collision_force=0.1, foot_radius=0.022, dof_lower=-torch.ones(12), dof_upper=torch.ones(12),
+        cmd=z(3),
+        behaviour=torch.tensor([[0.0, 3.0, 0.0, 0.0, 0.08, 0.4, 0.25]] * n),
+        base_pos=torch.tensor([[0.0, 0.0, 0.30]] * n),
+        base_quat=torch.tensor([[1.0, 0, 0, 0]] * n),
+        lin_vel=z(3),
+        ang_vel=z(3),
+        gravity=torch.tensor([[0.0, 0.0, -1.0]] * n),
+        dof_pos=z(12),
+        dof_vel=z(12),
+        last_dof_vel=z(12),
+        torque=z(12),
+        action=z(12),
+        last_action=z(12),
+        last_last_action=z(12),
+        foot_pos=z(4, 3),
+        foot_vel=z(4, 3),
+        foot_force=z(4),
+        leg_force=z(8),
+        foot_phase=z(4),
+        desired_contact=torch.ones(n, 4),
+        r_en=z(),
+        dt=0.02,
+        tracking_sigma=0.25,
+        gait_force_sigma=100.0,
+        gait_vel_sigma=10.0,
+        base_height_target=0.30,
+        contact_force=1.0,
+        collision_force=0.1,
+        foot_radius=0.022,
+        dof_lower=-torch.ones(12),
+        dof_upper=torch.ones(12),
     )
     base.update(kw)
     return RewardInputs(**base)
@@ -138,7 +161,9 @@ def test_nan_in_one_env_resets_it_and_leaves_the_others():
     bad_q[1, 7] = float("nan")
     hit.sim.reset(mask, bad_q, hit.sim.qvel.clone())
     r_ref, r_hit = ref.step(acts[4]), hit.step(acts[4])
-    assert bool(r_hit.terminated[1]) and torch.isfinite(r_hit.obs).all() and torch.isfinite(r_hit.reward).all()
+    assert (
+        bool(r_hit.terminated[1]) and torch.isfinite(r_hit.obs).all() and torch.isfinite(r_hit.reward).all()
+    )
     assert r_hit.reward[1] == 0
     assert hit.stats.totals["blowups"] == 1
     others = ~mask

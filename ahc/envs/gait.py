@@ -12,8 +12,16 @@ import torch
 class GaitClock:
     """Per-env gait phase advanced at the commanded step frequency."""
 
-    def __init__(self, num_envs: int, device: torch.device, *, dt: float, trot_offset: float,
-                 duration: float, kappa: float):
+    def __init__(
+        self,
+        num_envs: int,
+        device: torch.device,
+        *,
+        dt: float,
+        trot_offset: float,
+        duration: float,
+        kappa: float,
+    ):
         self.dt, self.duration, self.kappa = dt, duration, kappa
         # Foot order FL, FR, RL, RR: FL/RR lead by the trot offset (WTW's `phases`).
         self.offsets = torch.tensor([trot_offset, 0.0, 0.0, trot_offset], device=device)

@@ -70,12 +70,18 @@ class VelocityTask:
         self.soft_lower, self.soft_upper = mid - half, mid + half
 
         self.gait = GaitClock(
-            n, device, dt=self.dt, trot_offset=env.gait.trot_offset, duration=env.gait.duration,
+            n,
+            device,
+            dt=self.dt,
+            trot_offset=env.gait.trot_offset,
+            duration=env.gait.duration,
             kappa=env.gait.kappa,
         )
         self.obs = ObservationBuilder(env.observation, env.history, n, device, self.generator)
         self.reward_fn = RewardFunction(
-            self._reward_scales(cfg), self.dt, combine=env.rewards.combine,
+            self._reward_scales(cfg),
+            self.dt,
+            combine=env.rewards.combine,
             sigma_neg=env.rewards.sigma_neg,
         )
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
@@ -90,8 +96,12 @@ class VelocityTask:
         self.action, self.last_action, self.last_last_action = zeros(n, 12), zeros(n, 12), zeros(n, 12)
         self.last_dof_vel = zeros(n, 12)
         self.params = SimParams(
-            payload_mass=zeros(n), payload_com=zeros(n, 3), friction=zeros(n), contact_damping=zeros(n),
-            kp_factor=torch.ones(n, device=device), kd_factor=torch.ones(n, device=device),
+            payload_mass=zeros(n),
+            payload_com=zeros(n, 3),
+            friction=zeros(n),
+            contact_damping=zeros(n),
+            kp_factor=torch.ones(n, device=device),
+            kd_factor=torch.ones(n, device=device),
             motor_strength=torch.ones(n, 12, device=device),
         )
         # Fixed commands (evaluation): when set, resampling keeps these instead of the curriculum's.
@@ -147,8 +157,13 @@ class VelocityTask:
 
     def _observe(self, s) -> torch.Tensor:
         return self.obs.build(
-            gravity=s["gravity"], cmd=self.cmd, behaviour=self.behaviour, dof_pos_rel=s["dof_pos"] - self.default_q,
-            dof_vel=s["dof_vel"], last_action=self.action, clock=self.gait.clock(),
+            gravity=s["gravity"],
+            cmd=self.cmd,
+            behaviour=self.behaviour,
+            dof_pos_rel=s["dof_pos"] - self.default_q,
+            dof_vel=s["dof_vel"],
+            last_action=self.action,
+            clock=self.gait.clock(),
         )
 
     # ------------------------------------------------------------------ resets
@@ -186,9 +201,13 @@ class VelocityTask:
         else:
             mid = lambda r: torch.full((n,), sum(map(float, r)) / 2, device=dev)  # noqa: E731
             new = SimParams(
-                payload_mass=mass, payload_com=torch.zeros(n, 3, device=dev), friction=mid(rnd.friction),
-                contact_damping=mid(rnd.contact_damping), kp_factor=torch.ones(n, device=dev),
-                kd_factor=torch.ones(n, device=dev), motor_strength=torch.ones(n, 12, device=dev),
+                payload_mass=mass,
+                payload_com=torch.zeros(n, 3, device=dev),
+                friction=mid(rnd.friction),
+                contact_damping=mid(rnd.contact_damping),
+                kp_factor=torch.ones(n, device=dev),
+                kd_factor=torch.ones(n, device=dev),
+                motor_strength=torch.ones(n, 12, device=dev),
             )
         self.params = _where_params(mask, new, self.params)
         self.sim.set_params(mask, self.params)
@@ -230,8 +249,17 @@ class VelocityTask:
         self.gate.reset(mask)
 
     # ------------------------------------------------------------------ persistence
-    _BUFFERS = ("episode_step", "segment_step", "cell", "cmd", "behaviour", "action", "last_action",
-                "last_last_action", "last_dof_vel")
+    _BUFFERS = (
+        "episode_step",
+        "segment_step",
+        "cell",
+        "cmd",
+        "behaviour",
+        "action",
+        "last_action",
+        "last_last_action",
+        "last_dof_vel",
+    )
 
     def state_dict(self) -> dict:
         """Every buffer and generator the next step reads (the simulator saves its own state)."""
@@ -249,8 +277,10 @@ class VelocityTask:
 
     def load_state_dict(self, state: dict) -> None:
         if tuple(state["history"].shape) != tuple(self.obs.history.shape):
-            raise ValueError(f"task state holds {tuple(state['history'].shape)} histories, "
-                             f"this task {tuple(self.obs.history.shape)}")
+            raise ValueError(
+                f"task state holds {tuple(state['history'].shape)} histories, "
+                f"this task {tuple(self.obs.history.shape)}"
+            )
         dev = self.device
         for k in self._BUFFERS:
             setattr(self, k, state[k].to(dev))
@@ -277,21 +307,42 @@ class VelocityTask:
         total_mass = sim.total_mass
         power = torch.nan_to_num(sim.power)
         # Eqs 11–12 per step, accumulated over the segment (blown envs are reset without a verdict).
-        gate_r = self.gate.step(s["lin_vel"][:, 0], s["ang_vel"][:, 2], self.cmd[:, 0], self.cmd[:, 2],
-                                power, total_mass)
+        gate_r = self.gate.step(
+            s["lin_vel"][:, 0], s["ang_vel"][:, 2], self.cmd[:, 0], self.cmd[:, 2], power, total_mass
+        )
         r_en = gate_r[:, 2].float()
         inputs = RewardInputs(
-            cmd=self.cmd, behaviour=self.behaviour, base_pos=s["base_pos"], base_quat=s["base_quat"],
-            lin_vel=s["lin_vel"], ang_vel=s["ang_vel"], gravity=s["gravity"], dof_pos=s["dof_pos"],
-            dof_vel=s["dof_vel"], last_dof_vel=self.last_dof_vel, torque=torch.nan_to_num(sim.torque),
-            action=self.action, last_action=self.last_action, last_last_action=self.last_last_action,
-            foot_pos=torch.nan_to_num(sim.foot_pos), foot_vel=torch.nan_to_num(sim.foot_vel),
-            foot_force=torch.nan_to_num(sim.foot_force), leg_force=torch.nan_to_num(sim.leg_force),
-            foot_phase=self.gait.foot_phase, desired_contact=self.gait.desired_contact(), r_en=r_en, dt=self.dt,
-            tracking_sigma=env.rewards.tracking_sigma, gait_force_sigma=env.rewards.gait_force_sigma,
-            gait_vel_sigma=env.rewards.gait_vel_sigma, base_height_target=env.base_height_target,
-            contact_force=env.rewards.contact_force, collision_force=env.rewards.collision_force,
-            foot_radius=sim.robot.foot_radius, dof_lower=self.soft_lower, dof_upper=self.soft_upper,
+            cmd=self.cmd,
+            behaviour=self.behaviour,
+            base_pos=s["base_pos"],
+            base_quat=s["base_quat"],
+            lin_vel=s["lin_vel"],
+            ang_vel=s["ang_vel"],
+            gravity=s["gravity"],
+            dof_pos=s["dof_pos"],
+            dof_vel=s["dof_vel"],
+            last_dof_vel=self.last_dof_vel,
+            torque=torch.nan_to_num(sim.torque),
+            action=self.action,
+            last_action=self.last_action,
+            last_last_action=self.last_last_action,
+            foot_pos=torch.nan_to_num(sim.foot_pos),
+            foot_vel=torch.nan_to_num(sim.foot_vel),
+            foot_force=torch.nan_to_num(sim.foot_force),
+            leg_force=torch.nan_to_num(sim.leg_force),
+            foot_phase=self.gait.foot_phase,
+            desired_contact=self.gait.desired_contact(),
+            r_en=r_en,
+            dt=self.dt,
+            tracking_sigma=env.rewards.tracking_sigma,
+            gait_force_sigma=env.rewards.gait_force_sigma,
+            gait_vel_sigma=env.rewards.gait_vel_sigma,
+            base_height_target=env.base_height_target,
+            contact_force=env.rewards.contact_force,
+            collision_force=env.rewards.collision_force,
+            foot_radius=sim.robot.foot_radius,
+            dof_lower=self.soft_lower,
+            dof_upper=self.soft_upper,
         )
         reward, terms = self.reward_fn(inputs)
         reward = torch.where(blown, torch.zeros_like(reward), reward)
@@ -321,8 +372,12 @@ class VelocityTask:
         # Pushes: a random planar base velocity every push interval (not on a reset step).
         if self.randomize and env.randomize.push_max_vel > 0:
             push = (torch.remainder(self.episode_step, self.push_steps) == 0) & ~done
-            kick = _uniform((-env.randomize.push_max_vel, env.randomize.push_max_vel), (self.num_envs, 2),
-                            self.device, self.generator)
+            kick = _uniform(
+                (-env.randomize.push_max_vel, env.randomize.push_max_vel),
+                (self.num_envs, 2),
+                self.device,
+                self.generator,
+            )
             qvel_push = sim.qvel.clone()
             qvel_push[:, :2] += kick
             sim.reset(push, sim.qpos.clone(), qvel_push)
@@ -333,8 +388,15 @@ class VelocityTask:
         s_new = self._state()
         obs = self.obs.refill(self._observe(s_new), done)
         priv = torch.where(done[:, None], self._privileged(s_new), final_priv)
-        return StepResult(obs=obs, priv=priv, reward=reward, terminated=terminated, truncated=timeout,
-                          final_obs=final_obs, final_priv=final_priv)
+        return StepResult(
+            obs=obs,
+            priv=priv,
+            reward=reward,
+            terminated=terminated,
+            truncated=timeout,
+            final_obs=final_obs,
+            final_priv=final_priv,
+        )
 
 
 def _where_params(mask: torch.Tensor, new: SimParams, old: SimParams) -> SimParams:

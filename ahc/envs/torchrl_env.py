@@ -44,9 +44,15 @@ class VelocityEnv(EnvBase):
         n = self.task.num_envs
         false = torch.zeros(n, 1, dtype=torch.bool, device=self.device)
         return TensorDict(
-            {"policy": self._obs, "privileged": self._priv, "done": false, "terminated": false.clone(),
-             "truncated": false.clone()},
-            batch_size=self.batch_size, device=self.device,
+            {
+                "policy": self._obs,
+                "privileged": self._priv,
+                "done": false,
+                "terminated": false.clone(),
+                "truncated": false.clone(),
+            },
+            batch_size=self.batch_size,
+            device=self.device,
         )
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -56,9 +62,16 @@ class VelocityEnv(EnvBase):
         # The returned observation is the one the next action sees (post-reset for ended envs),
         # TorchRL's convention for auto-resetting batched envs; the pre-reset one is kept too.
         return TensorDict(
-            {"policy": r.obs, "privileged": r.priv, "reward": r.reward[:, None], "done": term | trunc,
-             "terminated": term, "truncated": trunc},
-            batch_size=self.batch_size, device=self.device,
+            {
+                "policy": r.obs,
+                "privileged": r.priv,
+                "reward": r.reward[:, None],
+                "done": term | trunc,
+                "terminated": term,
+                "truncated": trunc,
+            },
+            batch_size=self.batch_size,
+            device=self.device,
         )
 
     def _set_seed(self, seed: int | None) -> None:

@@ -1,0 +1,84 @@
+"""Validators of the task (`env`) and training-loop (`train`) config sections."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from ahc.config import (
+    get,
+    in_range,
+    interval,
+    non_negative,
+    one_of,
+    positive,
+    positive_int,
+    register_validator,
+)
+from ahc.envs.observations import BEHAVIOUR_KEYS
+from ahc.envs.rewards import COMBINATIONS, TERMS
+from ahc.errors import ConfigError
+
+
+@register_validator
+def validate_env(cfg: DictConfig) -> None:
+    if "env" not in cfg:
+        return
+    positive_int(cfg, "env.num_envs")
+    positive(cfg, "env.episode_length_s")
+    positive(cfg, "env.resample_s")
+    positive_int(cfg, "env.history")
+    positive(cfg, "env.action.scale")
+    positive(cfg, "env.action.hip_scale_factor")
+    positive(cfg, "env.action.clip")
+    in_range(cfg, "env.gait.trot_offset", 0.0, 1.0)
+    in_range(cfg, "env.gait.duration", 0.0, 1.0, open_lo=True, open_hi=True)
+    positive(cfg, "env.gait.kappa")
+    for key in BEHAVIOUR_KEYS:
+        interval(cfg, f"env.behaviour.{key}")
+    nominal = get(cfg, "env.behaviour.nominal")
+    if len(nominal) != len(BEHAVIOUR_KEYS):
+        raise ConfigError(
+            f"env.behaviour.nominal: expected {len(BEHAVIOUR_KEYS)} values ({', '.join(BEHAVIOUR_KEYS)})"
+        )
+    interval(cfg, "env.behaviour.step_frequency", lo=1e-6)
+    positive(cfg, "env.base_height_target")
+    non_negative(cfg, "env.observation.noise.level")
+    for key in ("tracking_sigma", "gait_force_sigma", "gait_vel_sigma", "sigma_neg"):
+        positive(cfg, f"env.rewards.{key}")
+    one_of(cfg, "env.rewards.combine", COMBINATIONS)
+    in_range(cfg, "env.rewards.soft_dof_pos_limit", 0.0, 1.0, open_lo=True)
+    unknown = set(get(cfg, "env.rewards.scales")) - set(TERMS)
+    if unknown:
+        raise ConfigError(
+            f"env.rewards.scales: unknown term(s) {', '.join(sorted(unknown))}; known: {', '.join(TERMS)}"
+        )
+    positive(cfg, "env.termination.min_base_height")
+    in_range(cfg, "env.termination.max_tilt", 0.0, 3.1416, open_lo=True)
+    positive(cfg, "env.termination.max_base_speed")
+    positive(cfg, "env.termination.max_joint_speed")
+    r = "env.randomize"
+    interval(cfg, f"{r}.friction", lo=1e-6)
+    interval(cfg, f"{r}.contact_damping", lo=1e-6)
+    for key in ("kp_factor", "kd_factor", "motor_strength"):
+        interval(cfg, f"{r}.{key}", lo=0.0)
+    com = get(cfg, f"{r}.payload_com")
+    if len(com) != 3 or any(float(c) < 0 for c in com):
+        raise ConfigError(f"{r}.payload_com={list(com)!r}: expected 3 non-negative half-ranges (m)")
+    positive(cfg, f"{r}.push_interval_s")
+    for key in ("push_max_vel", "init_joint_noise", "init_base_vel"):
+        non_negative(cfg, f"{r}.{key}")
+
+
+@register_validator
+def validate_train(cfg: DictConfig) -> None:
+    if "train" not in cfg:
+        return
+    for key in ("iterations", "checkpoint_every", "snapshot_every", "log_every"):
+        positive_int(cfg, f"train.{key}")
+    keep = get(cfg, "train.keep_checkpoints")
+    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 0:
+        raise ConfigError(f"train.keep_checkpoints={keep!r}: must be a non-negative integer (0 keeps all)")
+    positive_int(cfg, "torch_threads")
+    device = str(get(cfg, "device"))
+    if device not in ("auto", "cpu") and not device.startswith("cuda"):
+        raise ConfigError(f"device={device!r}: must be auto, cpu or cuda[:N]")
