@@ -214,9 +214,21 @@ def test_entropy_override_matches_torchrl():
 
 
 def test_import_is_warning_free():
-    code = "import ahc.rl.ppo, ahc.rl.toy"
-    out = subprocess.run([sys.executable, "-W", "always", "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0 and out.stderr == "", out.stderr
+    # As installed, and as on torch 2.11 (the GPU image), where TorchRL warns at import that
+    # support for torch<2.13 is deprecated: ahc.rl drops exactly that message.
+    codes = ["import ahc.rl.ppo, ahc.rl.toy", "import torch; torch.__version__ = '2.11.0'; import ahc.rl.ppo"]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-W", "always", "-c", c],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for c in codes
+    ]
+    for proc in procs:
+        _, err = proc.communicate()
+        assert proc.returncode == 0 and err == "", err
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")

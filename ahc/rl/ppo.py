@@ -46,13 +46,16 @@ import logging
 import torch
 import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
-from tensordict import TensorDict
-from tensordict.nn import ProbabilisticTensorDictModule
-from torchrl.modules import IndependentNormal, ValueOperator
-from torchrl.objectives import ClipPPOLoss
-from torchrl.objectives.value.functional import generalized_advantage_estimate
 
 from ahc.errors import ConfigError
+from ahc.rl._torchrl import (
+    ClipPPOLoss,
+    IndependentNormal,
+    ProbabilisticTensorDictModule,
+    TensorDict,
+    ValueOperator,
+    generalized_advantage_estimate,
+)
 from ahc.rl.config import check_ppo
 from ahc.rl.networks import ActorCritic, PolicyInference
 
@@ -192,7 +195,7 @@ class PPO:
         self.minibatch_size = batch // cfg.num_minibatches
         # Without a seed, draw one from the global torch RNG (which the caller seeded): runs with
         # different global seeds still get different initialisations and noise.
-        self.seed = int(torch.randint(2**62, ()).item()) if seed is None else int(seed)
+        self.seed = int(torch.randint(torch.iinfo(torch.int64).max, ()).item()) if seed is None else int(seed)
 
         # Initialise from the seed without touching the caller's global RNG.
         with torch.random.fork_rng(devices=[]):

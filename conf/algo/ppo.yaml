@@ -36,6 +36,7 @@ normalize_advantage: true
 max_grad_norm: 1.0
 
 # --- learning rate: Adam, adapted to a KL target (rsl_rl's "adaptive" schedule) ---
+# The starting lr of rsl_rl / WTW; the schedule below moves it within a few iterations.
 learning_rate: 1.0e-3
 # `adaptive`: after each minibatch's forward pass, KL(π_old ‖ π) (analytic, Gaussian) is
 # compared with desired_kl: kl > kl_high·desired_kl → lr /= lr_factor; 0 < kl < kl_low·
