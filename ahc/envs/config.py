@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from omegaconf import DictConfig
 
 from ahc.config import get, non_negative, one_of, positive, positive_int, register_validator
@@ -12,6 +14,7 @@ SIM_NAMES = ("mujoco", "warp")
 INTEGRATORS = ("euler", "implicitfast", "implicit", "rk4")
 SOLVERS = ("newton", "cg")  # the ones MuJoCo Warp implements too
 CONES = ("pyramidal", "elliptic")
+OVERFLOW_ACTIONS = ("warn", "raise")  # sim=warp: what WarpSim.check() does on a capacity overflow
 PARTS = ("hip", "thigh", "calf")
 
 
@@ -70,9 +73,27 @@ def validate_robot(cfg: DictConfig) -> None:
     positive(cfg, "robot.contact_zone_margin")
 
 
+def _validate_warp(cfg: DictConfig) -> None:
+    """sim=warp: device, capacities, graph capture and the overflow check."""
+    device = get(cfg, "sim.device")
+    if not isinstance(device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise ConfigError(f"sim.device={device!r}: must be cuda, cuda:N or cpu")
+    positive_int(cfg, "sim.nconmax")
+    positive_int(cfg, "sim.njmax")
+    every = get(cfg, "sim.overflow_check_every")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise ConfigError(
+            f"sim.overflow_check_every={every!r}: must be an integer >= 0 (0: only explicit checks)"
+        )
+    one_of(cfg, "sim.on_overflow", OVERFLOW_ACTIONS)
+    _boolean(cfg, "sim.graph")
+    _boolean(cfg, "sim.verbose")
+
+
 @register_validator
 def validate_sim(cfg: DictConfig) -> None:
-    """conf/sim: backend name, time step, decimation, threads, solver and contact settings."""
+    """conf/sim: backend name, time step, decimation, threads (mujoco) or device and capacities (warp),
+    solver and contact settings."""
     if "sim" not in cfg:
         return
     name = one_of(cfg, "sim.name", SIM_NAMES)
@@ -82,6 +103,8 @@ def validate_sim(cfg: DictConfig) -> None:
         threads = get(cfg, "sim.threads")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
             raise ConfigError(f"sim.threads={threads!r}: must be an integer >= 0 (0: every core)")
+    else:
+        _validate_warp(cfg)
     one_of(cfg, "sim.integrator", INTEGRATORS)
     one_of(cfg, "sim.solver", SOLVERS)
     one_of(cfg, "sim.cone", CONES)

@@ -1,0 +1,696 @@
+"""``sim=warp``: N Go2 envs in MuJoCo Warp, one batched model and data, state shared with torch.
+
+One ``mujoco_warp`` model holds every env ("world"). The per-env physical parameters are model
+fields with a leading nworld dimension (``put_model(batch_sizes=…)``): the payload's
+``body_mass`` / ``body_inertia`` / ``body_ipos``, ``geom_friction`` of the feet and floor,
+``geom_solref`` of every robot geom and the floor, ``actuator_gainprm`` / ``actuator_biasprm``
+(PD gains × motor strength), as in the CPU backend; and the constants MuJoCo derives from the
+masses (``body_subtreemass``, ``body_invweight0``, ``dof_invweight0``: what ``mj_setConst``
+recomputes on the CPU), computed here in torch from the closed form of a payload welded to the
+free trunk (:class:`_PayloadInertia`), since ``mujoco_warp.set_const`` costs hundreds of launches.
+
+State, controls and outputs are torch views of Warp arrays (``wp.to_torch``, no copies). One
+control step is one replay of a captured graph (a CUDA graph on CUDA; Warp's CPU graphs replay
+in C++): ``decimation`` × ``mujoco_warp.step``, each followed by two small kernels (Eq 13 power
+accumulated from the actuatorfrc × jointvel sensors; the capacity guard), then one kernel that
+writes the float32 outputs. PD control runs in MuJoCo's actuators at the physics rate.
+
+Resets and parameter changes take a bool mask (N,) with N-row tensors and merge with
+``torch.where``: no host round trip. Sensor outputs of reset envs (feet, contacts, torque,
+power) are recomputed lazily, by one batched ``forward`` when one of them is next read: the
+task reads only ``qpos`` / ``qvel`` after a reset, so its steps never pay for it. Their values
+are those of the CPU backend: the new state, held by the last targets.
+
+Capacities (contacts, constraint rows per world) are fixed at construction. A world whose step
+overflowed one of them has wrong physics: the guard kernel sets its state to NaN, so the task
+resets it as a blow-up (the CPU backend treats an env stopped by a full contact buffer the same
+way), and records which capacity overflowed. :meth:`WarpSim.check` reads the record (one host
+sync) and logs a warning or raises; ``step`` calls it every ``sim.overflow_check_every`` steps.
+
+Differences from the CPU backend: float32 physics; the solver's warmstart is carried across
+control steps (the CPU's rollout restarts it from zero each control step); MuJoCo Warp raises
+the solver tolerance to at least 1e-6; the contact order (and so the float rounding) of a CUDA
+run is not deterministic.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+from contextlib import ExitStack
+from dataclasses import fields
+
+import mujoco
+import mujoco_warp as mjw
+import numpy as np
+import torch
+import warp as wp
+from omegaconf import DictConfig
+
+from ahc.envs.robots.builder import RobotModel
+from ahc.envs.sim.base import SimParams, Simulator
+from ahc.errors import AhcError, ConfigError
+
+log = logging.getLogger("ahc.sim.warp")
+
+# Model fields with one row per world; every other field is shared by all worlds.
+BATCHED_FIELDS = (
+    "body_mass",
+    "body_inertia",
+    "body_ipos",
+    "body_subtreemass",
+    "body_invweight0",
+    "dof_invweight0",
+    "geom_friction",
+    "geom_solref",
+    "actuator_gainprm",
+    "actuator_biasprm",
+)
+# Overflows that make a world's physics wrong: dropped constraint rows or contacts.
+ROW_BITS = int(mjw.OverflowType.NEFC | mjw.OverflowType.NJMAX_NNZ)
+CONTACT_BITS = int(mjw.OverflowType.BROADPHASE | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.CCD)
+CAPACITY_BITS = ROW_BITS | CONTACT_BITS
+ITERATION_BIT = int(mjw.OverflowType.ITERATIONS)  # the solver stopped at its cap: expected, counted
+# Slots of the guard's statistics array.
+_PEAK_NEFC, _PEAK_NACON, _PEAK_NCOLLISION, _ITER_CAPPED = range(4)
+
+# Output columns (one packed float32 array; the properties are views of it).
+_OUT = {
+    "torque": (12,),
+    "foot_pos": (4, 3),
+    "foot_vel": (4, 3),
+    "foot_force": (4,),
+    "leg_force": (8,),
+    "trunk_force": (),
+    "power": (),
+}
+
+
+class SimulationError(AhcError):
+    """The simulation cannot go on as configured (e.g. a contact capacity overflowed)."""
+
+
+# ---------------------------------------------------------------------------------- kernels
+
+
+@wp.kernel
+def _accumulate_power(
+    sensordata: wp.array2d(dtype=wp.float32),
+    tau_adr: int,
+    vel_adr: int,
+    nu: int,
+    first: int,
+    acc: wp.array(dtype=wp.float32),
+):
+    """Eq 13 of one substep, P = Σ_i max(τ_i q̇_i, 0), summed over the control step (NaN stays NaN)."""
+    w = wp.tid()
+    p = float(0.0)  # noqa: UP018 (Warp: a variable mutated in a loop is declared by its type)
+    for j in range(nu):
+        x = sensordata[w, tau_adr + j] * sensordata[w, vel_adr + j]
+        if not (x <= 0.0):  # positive or NaN
+            p += x
+    if first != 0:
+        acc[w] = p
+    else:
+        acc[w] = acc[w] + p
+
+
+@wp.kernel
+def _guard(
+    overflow: wp.array(dtype=wp.int32),
+    nefc: wp.array(dtype=wp.int32),
+    nacon: wp.array(dtype=wp.int32),
+    ncollision: wp.array(dtype=wp.int32),
+    capacity_bits: int,
+    iteration_bit: int,
+    qpos: wp.array2d(dtype=wp.float32),
+    qvel: wp.array2d(dtype=wp.float32),
+    sticky: wp.array(dtype=wp.int32),
+    stats: wp.array(dtype=wp.int32),
+):
+    """After a substep: NaN the worlds whose capacities overflowed, record peaks, clear the bits."""
+    w = wp.tid()
+    bits = overflow[w]
+    lost = bits & capacity_bits
+    if lost != 0:
+        sticky[w] = sticky[w] | lost
+        for i in range(qpos.shape[1]):
+            qpos[w, i] = wp.nan
+        for i in range(qvel.shape[1]):
+            qvel[w, i] = wp.nan
+    if (bits & iteration_bit) != 0:
+        wp.atomic_add(stats, 3, 1)
+    overflow[w] = 0
+    wp.atomic_max(stats, 0, nefc[w])
+    if w == 0:
+        wp.atomic_max(stats, 1, nacon[0])
+        wp.atomic_max(stats, 2, ncollision[0])
+
+
+@wp.kernel
+def _publish(
+    sensordata: wp.array2d(dtype=wp.float32),
+    gather: wp.array(dtype=wp.int32),
+    trunk_adr: int,
+    payload_adr: int,
+    tau_adr: int,
+    vel_adr: int,
+    nu: int,
+    power_acc: wp.array(dtype=wp.float32),
+    inv_decimation: float,
+    only_stale: int,
+    stale: wp.array(dtype=wp.bool),
+    out: wp.array2d(dtype=wp.float32),
+):
+    """Sensor readings → the output columns (all worlds after a step, the stale ones after a reset).
+
+    Columns: ``gather`` (torque, foot pos/vel/force, leg forces), then trunk force, then power.
+    """
+    w = wp.tid()
+    if only_stale != 0 and not stale[w]:
+        return
+    ng = gather.shape[0]
+    for j in range(ng):
+        out[w, j] = sensordata[w, gather[j]]
+    out[w, ng] = sensordata[w, trunk_adr] + sensordata[w, payload_adr]
+    if only_stale != 0:
+        # A reset state has one sensor evaluation: its Eq 13 is the control step's mean.
+        p = float(0.0)  # noqa: UP018 (Warp: a variable mutated in a loop is declared by its type)
+        for j in range(nu):
+            x = sensordata[w, tau_adr + j] * sensordata[w, vel_adr + j]
+            if not (x <= 0.0):
+                p += x
+        out[w, ng + 1] = p
+    else:
+        out[w, ng + 1] = power_acc[w] * inv_decimation
+    stale[w] = False
+
+
+# ---------------------------------------------------------------------------------- inertia
+
+
+def _skew(v: torch.Tensor) -> torch.Tensor:
+    """(…, 3) → (…, 3, 3) with skew(v) @ u = v × u."""
+    z = torch.zeros_like(v[..., 0])
+    x, y, w = v.unbind(-1)
+    return torch.stack([z, -w, y, w, z, -x, -y, x, z], dim=-1).unflatten(-1, (3, 3))
+
+
+class _PayloadInertia:
+    """``mj_setConst``'s mass-derived constants as a function of the payload, batched in torch.
+
+    MuJoCo evaluates them at qpos0: ``dof_invweight0`` from diag(M⁻¹) (a free joint's 3
+    translations and 3 rotations averaged), ``body_invweight0`` from diag(J M⁻¹ Jᵀ) at each body's
+    centre of mass (translation and rotation rows averaged), ``body_subtreemass``. They set the
+    contacts' and joint limits' softness (the constraint regularisation scales with invweight0),
+    so they must follow the payload, as ``mj_setConst`` makes them do in the CPU backend.
+
+    The payload is welded to the trunk, whose free joint owns dofs 0–5, so it only adds a 6×6
+    block to the mass matrix at qpos0: M = [[A + ΔA, B], [Bᵀ, C]], ΔA = Gᵀ diag(m I, I_c) G with
+    G = [[I, −[r]× R], [0, R]] (r: trunk origin → payload CoM, R: trunk orientation, I_c: the
+    payload's rotational inertia in the world frame). With the Schur complement S = A + ΔA − B C⁻¹ Bᵀ
+    (6×6 per env) everything follows from S⁻¹ and constants; G is also the payload's Jacobian.
+    """
+
+    def __init__(self, robot: RobotModel, device: torch.device):
+        m = robot.model
+        pid, tid = robot.payload_body_id, robot.trunk_body_id
+        model = copy.copy(m)
+        model.body_mass[pid] = 0.0
+        model.body_inertia[pid] = 0.0
+        d = mujoco.MjData(model)
+        d.qpos[:] = model.qpos0
+        mujoco.mj_forward(model, d)
+        nv = model.nv
+        full = np.zeros((nv, nv))
+        mujoco.mj_fullM(model, d, full)
+        A, B, C = full[:6, :6], full[:6, 6:], full[6:, 6:]
+        c_inv = np.linalg.inv(C)
+        K = B @ c_inv  # (6, nv-6)
+
+        # Body Jacobians at their CoMs (qpos0; none depends on the payload but the payload's own).
+        jac = np.zeros((model.nbody, 6, nv))
+        jp, jr = np.zeros((3, nv)), np.zeros((3, nv))
+        for b in range(1, model.nbody):
+            mujoco.mj_jacBodyCom(model, d, jp, jr, b)
+            jac[b, :3], jac[b, 3:] = jp, jr
+        ja, jc = jac[:, :, :6], jac[:, :, 6:]
+        u = ja - jc @ K.T  # (nbody, 6, 6)
+        e = np.einsum("bkj,jl,bkl->bk", jc, c_inv, jc)  # (nbody, 6)
+        # Bodies without dofs of their own path to the world (the world, static bodies): weight 0.
+        static = model.body_weldid == 0
+
+        f64 = dict(device=device, dtype=torch.float64)
+        t = lambda x: torch.tensor(np.asarray(x, dtype=np.float64), **f64)  # noqa: E731
+        self.s0 = t(A - K @ B.T)
+        self.k = t(K)
+        self.c_inv_diag = t(np.diag(c_inv))
+        self.u, self.e = t(u), t(e)
+        self.static = torch.as_tensor(static, device=device)
+        self.pid = pid
+        self.rot = t(d.xmat[tid].reshape(3, 3))
+        self.xpos_rel = t(d.xpos[pid] - d.xpos[tid])  # payload frame origin, from the trunk origin
+        self.xmat_p = t(d.xmat[pid].reshape(3, 3))
+        imat = np.zeros(9)
+        mujoco.mju_quat2Mat(imat, model.body_iquat[pid])
+        self.rot_i = t(d.xmat[pid].reshape(3, 3) @ imat.reshape(3, 3))  # payload inertia frame
+        self.ipos0 = t(m.body_ipos[pid])
+        self.half_size = t(robot.payload_half_size)
+        ancestors, b = [], pid
+        while True:
+            ancestors.append(b)
+            if b == 0:
+                break
+            b = int(model.body_parentid[b])
+        self.subtree_base = t(model.body_subtreemass)
+        self.subtree_step = torch.zeros(model.nbody, **f64)
+        self.subtree_step[ancestors] = 1.0
+        jnt_type = model.jnt_type[model.dof_jntid]
+        self.free_dofs = [int(i) for i in np.flatnonzero(jnt_type == mujoco.mjtJoint.mjJNT_FREE)]
+        if self.free_dofs != list(range(6)) or int(model.body_weldid[pid]) != tid:
+            raise ConfigError("sim=warp expects the payload welded to a trunk whose free joint owns dofs 0-5")
+
+    def box_inertia(self, mass: torch.Tensor) -> torch.Tensor:
+        a2 = (2.0 * self.half_size) ** 2
+        return mass[:, None] / 12.0 * torch.stack([a2[1] + a2[2], a2[0] + a2[2], a2[0] + a2[1]])
+
+    def __call__(self, mass: torch.Tensor, com: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Per-env (N,) mass and (N, 3) CoM offset → inertia, ipos and the derived constants."""
+        mass, com = mass.to(torch.float64), com.to(torch.float64)
+        n = mass.shape[0]
+        inertia = self.box_inertia(mass)
+        ipos = self.ipos0 + com
+        r = self.xpos_rel + ipos @ self.xmat_p.T  # (N, 3) trunk origin → payload CoM, world frame
+        ic = self.rot_i @ torch.diag_embed(inertia) @ self.rot_i.T  # (N, 3, 3)
+        g = torch.zeros(n, 6, 6, dtype=torch.float64, device=mass.device)
+        g[:, :3, :3] = torch.eye(3, dtype=torch.float64, device=mass.device)
+        g[:, :3, 3:] = -_skew(r) @ self.rot
+        g[:, 3:, 3:] = self.rot
+        inner = torch.zeros_like(g)
+        inner[:, :3, :3] = mass[:, None, None] * torch.eye(3, dtype=torch.float64, device=mass.device)
+        inner[:, 3:, 3:] = ic
+        s = self.s0 + g.transpose(1, 2) @ inner @ g
+        s_inv, _ = torch.linalg.inv_ex(s)  # _ex: no error check, hence no host sync
+        s_inv = 0.5 * (s_inv + s_inv.transpose(1, 2))
+
+        diag_a = torch.diagonal(s_inv, dim1=1, dim2=2)  # (N, 6)
+        diag_c = self.c_inv_diag + torch.einsum("ij,nik,kj->nj", self.k, s_inv, self.k)
+        trans, rot = diag_a[:, :3].mean(1, keepdim=True), diag_a[:, 3:].mean(1, keepdim=True)
+        dof = torch.cat([trans.expand(n, 3), rot.expand(n, 3), diag_c], dim=1)
+
+        body = self.e + torch.einsum("bkj,njl,bkl->nbk", self.u, s_inv, self.u)  # (N, nbody, 6)
+        body_p = torch.einsum("nkj,njl,nkl->nk", g, s_inv, g)  # the payload's own Jacobian is G
+        body = body.clone()
+        body[:, self.pid] = body_p
+        body_w = torch.stack([body[..., :3].mean(-1), body[..., 3:].mean(-1)], dim=-1)
+        body_w = torch.where(self.static[None, :, None], torch.zeros_like(body_w), body_w)
+        subtree = self.subtree_base + mass[:, None] * self.subtree_step
+        return {"inertia": inertia, "ipos": ipos, "dof_invweight0": dof, "body_invweight0": body_w,
+                "body_subtreemass": subtree}  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------- backend
+
+
+def resolve_device(sim_device: str, device: torch.device | str) -> torch.device:
+    """The torch device of the envs; it must be the Warp device (arrays are shared, not copied)."""
+    dev = torch.device(device)
+    want = torch.device(str(sim_device))
+    if want.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(
+            f"sim.device={sim_device}: CUDA is not available (sim.device=cpu runs MuJoCo Warp on the CPU, slowly)"
+        )
+    if dev.type == "cuda" and dev.index is None:
+        dev = torch.device("cuda", torch.cuda.current_device())
+    if want.type == "cuda" and want.index is None:
+        want = torch.device("cuda", dev.index if dev.type == "cuda" else torch.cuda.current_device())
+    if dev != want:
+        raise ConfigError(
+            f"sim.device={sim_device} but the envs live on {device}: MuJoCo Warp shares its arrays with "
+            "torch without copies, so set device= and sim.device= to the same device"
+        )
+    return dev
+
+
+class WarpSim(Simulator):
+    """The MuJoCo Warp backend. Outputs are float32 torch tensors on ``device`` (views, no copies)."""
+
+    def __init__(
+        self, robot: RobotModel, sim_cfg: DictConfig, num_envs: int, device: torch.device | str = "cuda"
+    ):
+        self.robot = robot
+        self.num_envs = n = int(num_envs)
+        self.device = resolve_device(str(sim_cfg.device), device)
+        self.dt = float(sim_cfg.dt)
+        self.decimation = int(sim_cfg.decimation)
+        self.check_every = int(sim_cfg.overflow_check_every)
+        self.on_overflow = str(sim_cfg.on_overflow)
+        if not bool(sim_cfg.verbose):
+            wp.config.log_level = wp.LOG_WARNING  # no line per compiled kernel module
+        wp.init()  # before wp.stream_from_torch
+        self._wp_device = wp.get_device(str(self.device))
+
+        mjm = robot.model  # compiled with sim_cfg's options (build_robot), timestep included
+        self.nconmax, self.njmax = int(sim_cfg.nconmax), int(sim_cfg.njmax)
+        with wp.ScopedDevice(self._wp_device):
+            self.model = mjw.put_model(mjm, batch_sizes={f: n for f in BATCHED_FIELDS})
+            # We report overflows ourselves (check()); kernel printf per world and step would flood.
+            self.model.opt.warn_overflow = 0
+            self.data = mjw.make_data(mjm, nworld=n, nconmax=self.nconmax, njmax=self.njmax)
+            self._power_acc = wp.zeros(n, dtype=wp.float32)
+            self._sticky = wp.zeros(n, dtype=wp.int32)
+            self._stats = wp.zeros(4, dtype=wp.int32)
+            self._stale = wp.zeros(n, dtype=wp.bool)
+            self._ncols = sum(int(np.prod(s)) for s in _OUT.values())
+            self._out = wp.zeros((n, self._ncols), dtype=wp.float32)
+            self._gather = wp.array(self._gather_index(), dtype=wp.int32)
+
+        d, mw = self.data, self.model
+        view = wp.to_torch
+        self._qpos, self._qvel, self._ctrl = view(d.qpos), view(d.qvel), view(d.ctrl)
+        self._warm, self._time, self._act = view(d.qacc_warmstart), view(d.time), view(d.act)
+        self._stale_t, self._out_t = view(self._stale), view(self._out)
+        self._outputs, col = {}, 0
+        for name, shape in _OUT.items():
+            k = int(np.prod(shape))
+            v = self._out_t[:, col : col + k]
+            self._outputs[name] = v.unflatten(1, shape) if len(shape) > 1 else (v if shape else v[:, 0])
+            col += k
+        self._m = {f: view(getattr(mw, f)) for f in BATCHED_FIELDS}
+
+        pid = robot.payload_body_id
+        self._pid = pid
+        self._friction_geoms = torch.as_tensor(
+            np.append(robot.foot_geom_ids, robot.floor_geom_id), device=self.device
+        )
+        self._solref_geoms = torch.as_tensor(
+            np.append(robot.robot_geom_ids, robot.floor_geom_id), device=self.device
+        )
+        self._inertia = _PayloadInertia(robot, self.device)
+        self._total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
+        self.params = SimParams(
+            payload_mass=torch.full((n,), float(mjm.body_mass[pid]), device=self.device),
+            payload_com=torch.zeros(n, 3, device=self.device),
+            friction=torch.full((n,), float(mjm.geom_friction[robot.floor_geom_id, 0]), device=self.device),
+            contact_damping=torch.full(
+                (n,), float(mjm.geom_solref[robot.floor_geom_id, 1]), device=self.device
+            ),
+            kp_factor=torch.ones(n, device=self.device),
+            kd_factor=torch.ones(n, device=self.device),
+            motor_strength=torch.ones(n, mjm.nu, device=self.device),
+        )
+        self._maybe_stale = False
+        self._steps = 0
+        everyone = torch.ones(n, dtype=torch.bool, device=self.device)
+        self.set_params(everyone, self.params)
+        self._ctrl.copy_(torch.as_tensor(robot.default_joint_pos, dtype=torch.float32))
+        qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float32, device=self.device).expand(n, -1)
+        self.reset(everyone, qpos, torch.zeros(n, mjm.nv, device=self.device))
+
+        self.use_graph = bool(sim_cfg.graph)
+        self._step_graph = self._refresh_graph = None
+        if self.use_graph:
+            self._capture()
+
+    # ------------------------------------------------------------------ warp plumbing
+    def _gather_index(self) -> np.ndarray:
+        sl = self.robot.sensor_slices
+        groups = ("actuator_force", "foot_pos", "foot_vel", "foot_touch", "thigh_touch", "calf_touch")
+        idx = np.concatenate([np.arange(sl[g].start, sl[g].stop) for g in groups])
+        if idx.size + 2 != sum(int(np.prod(s)) for s in _OUT.values()):
+            raise AssertionError("output layout and sensor groups disagree")
+        return idx.astype(np.int32)
+
+    def _scope(self):
+        """Warp launches on this device and on torch's current stream (ordered with torch's ops)."""
+        stack = ExitStack()
+        stack.enter_context(wp.ScopedDevice(self._wp_device))
+        if self.device.type == "cuda":
+            stack.enter_context(wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device))))
+        return stack
+
+    def _launch_publish(self, only_stale: bool) -> None:
+        sl = self.robot.sensor_slices
+        wp.launch(
+            _publish,
+            dim=self.num_envs,
+            inputs=[
+                self.data.sensordata, self._gather, sl["trunk_touch"].start, sl["payload_touch"].start,
+                sl["actuator_force"].start, sl["joint_vel"].start, self.robot.model.nu, self._power_acc,
+                1.0 / self.decimation, int(only_stale), self._stale,
+            ],
+            outputs=[self._out],
+        )  # fmt: skip
+
+    def _substeps(self) -> None:
+        """One control step of Warp work: what the step graph holds."""
+        d, m, sl = self.data, self.model, self.robot.sensor_slices
+        for k in range(self.decimation):
+            mjw.step(m, d)
+            wp.launch(
+                _accumulate_power,
+                dim=self.num_envs,
+                inputs=[d.sensordata, sl["actuator_force"].start, sl["joint_vel"].start, m.nu, int(k == 0)],
+                outputs=[self._power_acc],
+            )
+            wp.launch(
+                _guard,
+                dim=self.num_envs,
+                inputs=[d.overflow, d.nefc, d.nacon, d.ncollision, CAPACITY_BITS, ITERATION_BIT],
+                outputs=[d.qpos, d.qvel, self._sticky, self._stats],
+            )
+        self._launch_publish(only_stale=False)
+
+    def _refresh_work(self) -> None:
+        mjw.forward(self.model, self.data)
+        self._launch_publish(only_stale=True)
+
+    def _capture(self) -> None:
+        """Record the step and refresh work as graphs; plain launches if this device cannot."""
+        try:
+            self._step_graph = self._record(self._substeps)
+            self._refresh_graph = self._record(self._refresh_work)
+        except Exception as exc:  # e.g. CUDA without memory pools: mujoco_warp allocates in step
+            log.warning(
+                "MuJoCo Warp: graph capture failed on %s (%s); using plain launches", self.device, exc
+            )
+            self.use_graph = False
+            self._step_graph = self._refresh_graph = None
+
+    def _record(self, fn):
+        if self.device.type == "cuda":
+            # CUDA cannot capture on the legacy default stream: record on a side stream; the graph
+            # is then launched on torch's current stream.
+            side = torch.cuda.Stream(self.device)
+            side.wait_stream(torch.cuda.current_stream(self.device))
+            with torch.cuda.stream(side), wp.ScopedDevice(self._wp_device):
+                with wp.ScopedStream(wp.stream_from_torch(side)), wp.ScopedCapture() as cap:
+                    fn()
+            torch.cuda.current_stream(self.device).wait_stream(side)
+        else:
+            with wp.ScopedDevice(self._wp_device), wp.ScopedCapture() as cap:
+                fn()
+        return cap.graph
+
+    def _run(self, graph, fn) -> None:
+        with self._scope():
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                fn()
+
+    def _refresh(self) -> None:
+        """Sensor outputs of the envs reset since the last step (one batched forward)."""
+        if self._maybe_stale:
+            self._run(self._refresh_graph, self._refresh_work)
+            self._maybe_stale = False
+
+    # ------------------------------------------------------------------ env_ids helpers
+    def _mask_rows(self, env_ids: torch.Tensor, value: torch.Tensor, current: torch.Tensor):
+        """(mask (N,), N rows) from a mask with N rows, or ids / a mask with one row per env."""
+        env_ids = torch.as_tensor(env_ids, device=self.device)
+        value = torch.as_tensor(value).detach().to(self.device, current.dtype)
+        n = self.num_envs
+        if env_ids.dtype == torch.bool:
+            if value.shape[0] == n:
+                return env_ids, value
+            env_ids = env_ids.nonzero().flatten()  # k rows for a mask: a host sync, never in the task
+        ids = env_ids.to(torch.int64).flatten()
+        if value.shape[0] != ids.numel():
+            raise ValueError(f"expected {ids.numel()} rows (or {n} with a mask), got {value.shape[0]}")
+        mask = torch.zeros(n, dtype=torch.bool, device=self.device)
+        mask[ids] = True
+        full = current.clone()
+        full[ids] = value
+        return mask, full
+
+    @staticmethod
+    def _merge(mask: torch.Tensor, new: torch.Tensor, dst: torch.Tensor) -> None:
+        """dst[mask] = new[mask], in place (dst is a view of a Warp array the graphs read)."""
+        dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), new, dst))
+
+    # ------------------------------------------------------------------ parameters
+    def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
+        mask = None
+        for f in fields(SimParams):
+            cur = getattr(self.params, f.name)
+            m, full = self._mask_rows(env_ids, getattr(params, f.name), cur)
+            mask = m
+            setattr(self.params, f.name, torch.where(m.view(-1, *([1] * (cur.dim() - 1))), full, cur))
+        p, robot, fm, pid = self.params, self.robot, self._m, self._pid
+        derived = self._inertia(p.payload_mass, p.payload_com)
+        f32 = lambda x: x.to(torch.float32)  # noqa: E731
+        self._merge(mask, f32(p.payload_mass), fm["body_mass"][:, pid])
+        self._merge(mask, f32(derived["inertia"]), fm["body_inertia"][:, pid])
+        self._merge(mask, f32(derived["ipos"]), fm["body_ipos"][:, pid])
+        self._merge(mask, f32(derived["body_subtreemass"]), fm["body_subtreemass"])
+        self._merge(mask, f32(derived["body_invweight0"]), fm["body_invweight0"])
+        self._merge(mask, f32(derived["dof_invweight0"]), fm["dof_invweight0"])
+        for key, geoms, col, value in (("geom_friction", self._friction_geoms, 0, p.friction),
+                                       ("geom_solref", self._solref_geoms, 1, p.contact_damping)):  # fmt: skip
+            old = fm[key][:, geoms, col]  # a copy (index list): merged, then written back
+            fm[key][:, geoms, col] = torch.where(mask[:, None], value[:, None], old)
+        # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
+        kp = robot.kp * p.kp_factor[:, None] * p.motor_strength
+        kd = robot.kd * p.kd_factor[:, None] * p.motor_strength
+        self._merge(mask, kp, fm["actuator_gainprm"][:, :, 0])
+        self._merge(mask, -kp, fm["actuator_biasprm"][:, :, 1])
+        self._merge(mask, -kd, fm["actuator_biasprm"][:, :, 2])
+        self._total_mass.copy_(robot.robot_mass + p.payload_mass)
+
+    # ------------------------------------------------------------------ state
+    def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        mask, qpos = self._mask_rows(env_ids, qpos, self._qpos)
+        _, qvel = self._mask_rows(env_ids, qvel, self._qvel)
+        self._merge(mask, qpos, self._qpos)
+        self._merge(mask, qvel, self._qvel)
+        # Nothing of a diverged world's solver or clock survives its reset (as on the CPU).
+        for buf in (self._warm, self._time, self._act):
+            if buf.numel():
+                self._merge(mask, torch.zeros_like(buf), buf)
+        self._stale_t.logical_or_(mask)
+        self._maybe_stale = True
+
+    def step(self, q_target: torch.Tensor) -> None:
+        self._ctrl.copy_(q_target.detach())
+        self._run(self._step_graph, self._substeps)
+        self._maybe_stale = False  # the publish kernel rewrote every world's outputs
+        self._steps += 1
+        if self.check_every and self._steps % self.check_every == 0:
+            self.check()
+
+    # ------------------------------------------------------------------ overflow
+    def check(self) -> dict:
+        """Read (one host sync) and clear the overflow record since the last check.
+
+        Returns counts: worlds NaN-ed per overflowed capacity, peak contacts / broadphase pairs
+        (all worlds) and constraint rows (one world) against their capacities, and the number of
+        world-substeps whose solver stopped at ``iterations`` (normal with a small cap). Logs a
+        warning, or raises :class:`SimulationError` with ``sim.on_overflow=raise``, on an overflow.
+        """
+        with self._scope():
+            sticky = self._sticky.numpy().copy()  # CPU arrays: numpy() is a view, zeroed below
+            stats = self._stats.numpy().copy()
+            self._sticky.zero_()
+            self._stats.zero_()
+        report = {
+            "worlds_nefc_overflow": int(((sticky & ROW_BITS) != 0).sum()),
+            "worlds_contact_overflow": int(((sticky & CONTACT_BITS) != 0).sum()),
+            "peak_nefc": int(stats[_PEAK_NEFC]),
+            "njmax": self.njmax,
+            "peak_contacts": int(stats[_PEAK_NACON]),
+            "peak_broadphase_pairs": int(stats[_PEAK_NCOLLISION]),
+            "naconmax": int(self.data.naconmax),
+            "iteration_capped_substeps": int(stats[_ITER_CAPPED]),
+        }
+        if report["worlds_nefc_overflow"] or report["worlds_contact_overflow"]:
+            msg = (
+                f"MuJoCo Warp capacity overflow, the affected envs were reset as blow-ups: "
+                f"{report['worlds_nefc_overflow']} envs over sim.njmax={self.njmax} constraint rows "
+                f"(peak {report['peak_nefc']}), {report['worlds_contact_overflow']} envs lost contacts "
+                f"(peak {report['peak_contacts']} contacts / {report['peak_broadphase_pairs']} broadphase "
+                f"pairs of {report['naconmax']} = sim.nconmax={self.nconmax} × {self.num_envs} envs); "
+                "raise sim.njmax / sim.nconmax"
+            )
+            if self.on_overflow == "raise":
+                raise SimulationError(msg)
+            log.warning(msg)
+        return report
+
+    # ------------------------------------------------------------------ persistence
+    def state_dict(self) -> dict:
+        """Physics state, solver warmstart, controls, outputs and per-env parameters (tensors)."""
+        return {
+            "qpos": self._qpos.clone(),
+            "qvel": self._qvel.clone(),
+            "act": self._act.clone(),
+            "qacc_warmstart": self._warm.clone(),
+            "time": self._time.clone(),
+            "ctrl": self._ctrl.clone(),
+            "outputs": self._out_t.clone(),
+            "stale": self._stale_t.clone(),
+            "params": {f.name: getattr(self.params, f.name).clone() for f in fields(SimParams)},
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        everyone = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
+        self.set_params(everyone, SimParams(**state["params"]))
+        for key, dst in (("qpos", self._qpos), ("qvel", self._qvel), ("act", self._act),
+                         ("qacc_warmstart", self._warm), ("time", self._time), ("ctrl", self._ctrl),
+                         ("outputs", self._out_t), ("stale", self._stale_t)):  # fmt: skip
+            src = state[key]
+            if tuple(src.shape) != tuple(dst.shape):
+                raise ValueError(
+                    f"sim state {key!r} holds {tuple(src.shape)}, this simulator {tuple(dst.shape)}"
+                )
+            dst.copy_(src.to(self.device))
+        self._maybe_stale = True  # conservative: recomputes only the envs marked stale
+
+    # ------------------------------------------------------------------ outputs
+    @property
+    def qpos(self) -> torch.Tensor:
+        return self._qpos
+
+    @property
+    def qvel(self) -> torch.Tensor:
+        return self._qvel
+
+    def _output(self, name: str) -> torch.Tensor:
+        self._refresh()
+        return self._outputs[name]
+
+    @property
+    def foot_pos(self) -> torch.Tensor:
+        return self._output("foot_pos")
+
+    @property
+    def foot_vel(self) -> torch.Tensor:
+        return self._output("foot_vel")
+
+    @property
+    def foot_force(self) -> torch.Tensor:
+        return self._output("foot_force")
+
+    @property
+    def trunk_force(self) -> torch.Tensor:
+        """Trunk and payload contacts: the payload touching the ground is a fall too."""
+        return self._output("trunk_force")
+
+    @property
+    def leg_force(self) -> torch.Tensor:
+        return self._output("leg_force")
+
+    @property
+    def torque(self) -> torch.Tensor:
+        return self._output("torque")
+
+    @property
+    def power(self) -> torch.Tensor:
+        return self._output("power")
+
+    @property
+    def total_mass(self) -> torch.Tensor:
+        return self._total_mass
+
+    def close(self) -> None:
+        """Nothing to stop (the CPU backend's has a thread pool); for interface symmetry."""
