@@ -116,9 +116,12 @@ class Trainer:
         total = int(tc.iterations)
         fields = ("steps/s", "reward", "area", "rating", "stage")
         try:
-            with Progress(
-                total, "train", start=self.iteration, log_every=int(tc.log_every), fields=fields
-            ) as bar:
+            with (
+                _GracefulInterrupt() as stop,
+                Progress(
+                    total, "train", start=self.iteration, log_every=int(tc.log_every), fields=fields
+                ) as bar,
+            ):
                 while self.iteration < total:
                     row = self._iteration(steps)
                     metrics.write(row)
@@ -128,6 +131,8 @@ class Trainer:
                         atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
+                    if stop.requested:
+                        raise KeyboardInterrupt
                     bar.update(
                         it,
                         {
@@ -139,19 +144,25 @@ class Trainer:
                         },
                     )
         except KeyboardInterrupt:
-            # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here.
-            self.save_checkpoint(periodic=False)
-            log.warning(
-                "interrupted at iteration %d: checkpoint saved to %s",
-                self.iteration,
-                self.run.checkpoint_path("latest"),
-            )
+            # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here. The first
+            # Ctrl-C lets the iteration finish, so the checkpoint sits on an iteration boundary and
+            # a resumed run continues exactly; a second one stops at once, and the last checkpoint
+            # written on a boundary stays the one to resume from.
+            latest = self.run.checkpoint_path("latest")
+            if self._boundary:
+                self.save_checkpoint(periodic=False)
+                log.warning("interrupted after iteration %d: checkpoint saved to %s", self.iteration, latest)
+            else:
+                log.warning("stopped mid-iteration %d: resume from %s", self.iteration + 1, latest)
             raise
         finally:
             if writer is not None:
                 writer.close()
 
+    _boundary = True  # False while an iteration is half done (its state is not checkpointable)
+
     def _iteration(self, steps: int) -> dict[str, float]:
+        self._boundary = False
         t0 = time.perf_counter()
         obs, priv = self.obs, self.priv
         for t in range(steps):
@@ -206,6 +217,7 @@ class Trainer:
             "payload_stage": int(self.payload.stage),
             "payload_advanced": int(bool(advanced)),
         }
+        self._boundary = True
         return row
 
     def _snapshot(self) -> dict:
@@ -213,6 +225,36 @@ class Trainer:
         snap["payload_stage"] = int(self.payload.stage)
         snap["env_steps"] = self.env_steps
         return snap
+
+
+class _GracefulInterrupt:
+    """The first SIGINT sets ``requested`` (the loop stops after the iteration); the second
+    raises KeyboardInterrupt at once. Only in the main thread (Hydra launchers may run jobs
+    elsewhere), otherwise a no-op."""
+
+    def __init__(self):
+        self.requested = False
+        self._old = None
+
+    def __enter__(self) -> _GracefulInterrupt:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("Ctrl-C: stopping after this iteration (Ctrl-C again to stop now)")
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
 
 
 def _item(v) -> float:

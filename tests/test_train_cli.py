@@ -1,0 +1,175 @@
+"""`ahc train` through the real CLI: artefacts, resume equivalence, Ctrl-C, atomic checkpoints, errors."""
+
+import csv
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from ahc.rundir import RunDir, atomic_save, load_checkpoint
+
+TINY = [
+    "experiment=quick",
+    "env.num_envs=6",
+    "env.history=2",
+    "algo.networks.actor_hidden=[32]",
+    "algo.networks.critic_hidden=[32]",
+    "algo.networks.adaptation_hidden=[16]",
+    "algo.num_steps=8",
+    "algo.num_minibatches=2",
+    "train.checkpoint_every=2",
+    "train.snapshot_every=1",
+    "train.log_every=1",
+    "sim.threads=1",
+]
+# Timing columns differ between any two runs; everything else must match on resume.
+TIMING = {"steps_per_s", "collect_s", "curriculum_s", "learn_s"}
+
+
+def ahc(*args, cwd, check=True, timeout=600):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.run([sys.executable, "-m", "ahc.cli", *args], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def only_run(root: pathlib.Path) -> pathlib.Path:
+    runs = [p for p in root.iterdir() if p.is_dir()]
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+def rows(run: pathlib.Path) -> list[dict[str, str]]:
+    with (run / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def assert_rows_match(a, b):
+    assert [r["iteration"] for r in a] == [r["iteration"] for r in b]
+    for ra, rb in zip(a, b, strict=True):
+        for k in ra:
+            if k in TIMING:
+                continue
+            x, y = float(ra[k]), float(rb[k])
+            assert (x != x and y != y) or x == pytest.approx(y, rel=1e-5, abs=1e-6), (ra["iteration"], k, x, y)
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    """An uninterrupted 4-iteration run, the reference of the resume tests."""
+    root = tmp_path_factory.mktemp("straight")
+    ahc("train", *TINY, "train.iterations=4", f"run_root={root}", cwd=root)
+    return only_run(root)
+
+
+def test_train_writes_every_artefact(straight):
+    run = straight
+    assert (run / ".hydra" / "config.yaml").is_file() and (run / ".hydra" / "overrides.yaml").is_file()
+    assert (run / "train.log").stat().st_size > 0
+    r = rows(run)
+    assert [int(x["iteration"]) for x in r] == [1, 2, 3, 4]
+    for key in ("steps_per_s", "episode_return", "policy_loss", "approx_kl", "lr", "active_area",
+                "policy_rating", "payload_stage", "mean_win_rate", "power", "vx_abs_err"):
+        assert key in r[0], key
+    assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
+    assert sorted(p.name for p in (run / "curriculum").iterdir()) == [f"iter_{i:06d}.pt" for i in range(1, 5)]
+    snap = torch.load(run / "curriculum" / "iter_000004.pt", weights_only=False)
+    assert snap["probabilities"].shape == snap["active"].shape and "vx_counts_iteration" in snap
+    ckpts = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert ckpts == ["iter_000002.pt", "iter_000004.pt", "latest.pt"]
+    assert load_checkpoint(RunDir(run))["iteration"] == 4
+
+
+def test_resume_continues_exactly(straight, tmp_path):
+    ahc("train", *TINY, "train.iterations=2", f"run_root={tmp_path}", cwd=tmp_path)
+    run = only_run(tmp_path)
+    assert load_checkpoint(RunDir(run))["iteration"] == 2
+    ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
+    assert only_run(tmp_path) == run, "resume writes into the same folder"
+    assert_rows_match(rows(run), rows(straight))
+
+
+def test_ctrl_c_checkpoints_on_an_iteration_boundary(straight, tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "ahc.cli", "train", *TINY, "train.iterations=50",
+                             f"run_root={tmp_path}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+        if runs and (runs[0] / "metrics.csv").is_file() and len(rows(runs[0])) >= 1:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 130, out
+    assert "Traceback" not in out
+    run = only_run(tmp_path)
+    stopped = load_checkpoint(RunDir(run))["iteration"]
+    assert 1 <= stopped < 50 and len(rows(run)) == stopped
+    if stopped < 4:
+        ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
+    assert_rows_match(rows(run)[:4], rows(straight))
+
+
+def test_interrupted_write_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
+    run = RunDir(tmp_path).make()
+    atomic_save({"iteration": 1, "payload": "old"}, run.checkpoint_path("latest"))
+
+    def torn_save(obj, f, *a, **k):
+        f.write(b"half a checkpoint")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(torch, "save", torn_save)
+    with pytest.raises(OSError):
+        atomic_save({"iteration": 2}, run.checkpoint_path("latest"))
+    monkeypatch.undo()
+    assert load_checkpoint(run)["payload"] == "old"
+    assert [p.name for p in run.checkpoints.iterdir()] == ["latest.pt"], "no temp file left behind"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["curriculum=nope"], "curriculum/nope"),
+        (["nosuch.key=1"], "nosuch.key"),
+        (["env.num_envs=0"], "env.num_envs"),
+        (["payload.stages.1.weights=[0.5,0.4]"], "payload.stages"),
+        (["curriculum.alpha=-1"], "curriculum.alpha"),
+    ],
+)
+def test_bad_overrides_are_one_line_and_exit_2(tmp_path, args, message):
+    proc = ahc("train", *args, f"run_root={tmp_path}", cwd=tmp_path, check=False)
+    assert proc.returncode == 2, proc.stderr
+    err = proc.stderr.strip()
+    assert err.startswith("error:") and "\n" not in err and message in err, err
+    assert list(tmp_path.iterdir()) == [], "a rejected command creates no run folder"
+
+
+def test_resume_errors_leave_the_folder_untouched(straight, tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    proc = ahc("train", f"resume={empty}", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "no checkpoint" in proc.stderr and "\n" not in proc.stderr.strip()
+    assert list(empty.iterdir()) == []
+
+    proc = ahc("train", f"resume={tmp_path / 'missing'}", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "no such run folder" in proc.stderr
+
+    # A corrupt latest.pt: one line, exit 2, and every file of the run left as it was.
+    import shutil
+
+    run = tmp_path / "corrupt"
+    shutil.copytree(straight, run)
+    (run / "checkpoints" / "latest.pt").write_bytes(b"not a checkpoint")
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    proc = ahc("train", f"resume={run}", cwd=tmp_path, check=False)
+    assert proc.returncode == 2 and "corrupt checkpoint" in proc.stderr and "\n" not in proc.stderr.strip()
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
