@@ -96,7 +96,10 @@ class VelocityCurriculum:
     # --- API -------------------------------------------------------------------------------
 
     def probabilities(self) -> Tensor:
-        """(n_cells,) float64 sampling probability of each cell (zero outside the active set)."""
+        """(n_cells,) float64 sampling probability of each cell (zero outside the active set).
+
+        Cached until the next :meth:`update`; treat it as read-only.
+        """
         if self._probs is None:
             self._probs = self._probabilities()
         return self._probs
