@@ -104,19 +104,27 @@ class VelocityCurriculum:
             self._probs = self._probabilities()
         return self._probs
 
-    def sample(self, n: int) -> tuple[Tensor, Tensor]:
+    def sample(self, n: int, mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """Draw ``n`` commands: ``(cell_idx (n,) long, cmd (n, 3) float32 [v_x, v_y, ω_z])``.
 
         A cell with probability :meth:`probabilities`, then a command uniform inside it and v_y
-        uniform in ``commands.vy_range``.
+        uniform in ``commands.vy_range``. ``mask`` (n,) bool, optional, names the draws that are
+        used (the envs that start a segment): only those count in the sampling statistics (Fig 3
+        histograms, ``max_vx``), so a caller can draw for every env without boolean indexing,
+        which would synchronise on CUDA.
         """
         if n == 0:
             empty = torch.empty(0, dtype=torch.long, device=self.device)
             return empty, torch.empty((0, 3), dtype=torch.float32, device=self.device)
         cell_idx = torch.multinomial(self.probabilities(), n, replacement=True, generator=self.generator)
         cmd = self.grid.sample_in_cells(cell_idx, self.generator)
-        self._sampled.index_add_(0, cell_idx, torch.ones(n, dtype=torch.float64, device=self.device))
-        self._max_vx = torch.maximum(self._max_vx, cmd[:, 0].max().double())
+        used = torch.ones(n, dtype=torch.float64, device=self.device)
+        vx = cmd[:, 0].double()
+        if mask is not None:
+            used = mask.to(device=self.device, dtype=torch.float64)
+            vx = torch.where(mask.to(self.device), vx, torch.full_like(vx, -math.inf))
+        self._sampled.index_add_(0, cell_idx, used)
+        self._max_vx = torch.maximum(self._max_vx, vx.max())
         return cell_idx, cmd
 
     def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:

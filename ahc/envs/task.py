@@ -234,7 +234,7 @@ class VelocityTask:
 
     def _resample_commands(self, mask: torch.Tensor) -> None:
         n = self.num_envs
-        cell, cmd = self.velocity.sample(n)
+        cell, cmd = self.velocity.sample(n, mask)
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
         if self.use_nominal_behaviour:
