@@ -52,9 +52,11 @@ lr_min: 1.0e-5
 lr_max: 1.0e-2
 
 # --- policy distribution ---
-# Initial std of the state-independent Gaussian (learned as log std): 1.0 as rsl_rl / WTW,
-# wide exploration in action units (actions are scaled offsets of the joint targets).
-init_noise_std: 1.0
+# Initial std of the state-independent Gaussian (learned as log std). rsl_rl / WTW use 1.0 with
+# a soft PD (Go1, kp 20); our Go2 PD is 4× stiffer (kp 80, so that it holds 20 kg), and std 1.0
+# turned into 20 N·m of torque noise: every episode ended in a fall and nothing was learned in
+# 80 iterations (256 envs, measured). 0.5 kept falls rare and tracking reward rose from the start.
+init_noise_std: 0.5
 
 # --- networks (SPEC §4; paper Fig 4): ELU MLPs ---
 networks:
