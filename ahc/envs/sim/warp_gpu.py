@@ -364,6 +364,9 @@ class WarpSim(Simulator):
             self._ncols = sum(int(np.prod(s)) for s in _OUT.values())
             self._out = wp.zeros((n, self._ncols), dtype=wp.float32)
             self._gather = wp.array(self._gather_index(), dtype=wp.int32)
+        # Those arrays were filled on Warp's own stream; from here on, Warp runs on torch's.
+        wp.synchronize_device(self._wp_device)
+        self._streams: dict[int, wp.Stream] = {}
 
         d, mw = self.data, self.model
         view = wp.to_torch
@@ -426,8 +429,16 @@ class WarpSim(Simulator):
         stack = ExitStack()
         stack.enter_context(wp.ScopedDevice(self._wp_device))
         if self.device.type == "cuda":
-            stack.enter_context(wp.ScopedStream(wp.stream_from_torch(torch.cuda.current_stream(self.device))))
+            stack.enter_context(wp.ScopedStream(self._warp_stream(torch.cuda.current_stream(self.device)),
+                                                sync_enter=False))  # fmt: skip
         return stack
+
+    def _warp_stream(self, stream: torch.cuda.Stream) -> wp.Stream:
+        """Warp's handle on a torch stream (cached: one per stream the caller uses)."""
+        key = stream.cuda_stream
+        if key not in self._streams:
+            self._streams[key] = wp.stream_from_torch(stream)
+        return self._streams[key]
 
     def _launch_publish(self, only_stale: bool) -> None:
         sl = self.robot.sensor_slices
@@ -484,7 +495,7 @@ class WarpSim(Simulator):
             side = torch.cuda.Stream(self.device)
             side.wait_stream(torch.cuda.current_stream(self.device))
             with torch.cuda.stream(side), wp.ScopedDevice(self._wp_device):
-                with wp.ScopedStream(wp.stream_from_torch(side)), wp.ScopedCapture() as cap:
+                with wp.ScopedStream(wp.stream_from_torch(side), sync_enter=False), wp.ScopedCapture() as cap:
                     fn()
             torch.cuda.current_stream(self.device).wait_stream(side)
         else:

@@ -1,0 +1,358 @@
+"""MuJoCo Warp throughput at 4096 and 8192 envs (SPEC §8, GPU): bare physics → WarpSim → task → training.
+
+Columns per env count, each its own try/except (a failure is reported, the others still run),
+each timed for ``--seconds`` after warm-up steps (graph capture, first replays) out of timing:
+
+- ``raw``: bare ``mujoco_warp`` physics of the same model (the Go2 + payload, the per-world
+  batched fields of ``WarpSim``, the configured solver): a graph-captured loop of
+  ``decimation`` × ``mjw.step`` per control step, controls written by one torch op, nothing
+  else. Also at each ``--raw-iterations`` (solver iterations cap), to price the accuracy.
+- ``sim``: ``WarpSim.step`` alone (its output / power / overflow kernels, in the graph).
+- ``task``: ``VelocityTask.step`` with the curricula and the PPO actor's ``act`` (inference).
+- ``train``: PPO iterations end to end (``Trainer._iteration``: 24 steps of collection + storage,
+  curriculum update, PPO update), in a temporary run folder.
+
+Env steps/s = envs × control steps / s (physics steps/s = that × decimation). The first Warp
+step of a fresh machine compiles the kernels (~70 s on an H100): that happens in the first
+column's warm-up, outside any timing (its ``wall_s`` includes it). ``sim`` also reports the peak
+contact / constraint-row use against the capacities and how often the solver hit its cap.
+
+    python benchmarks/sim_gpu.py --json runs/bench/sim_gpu.json          # on the GPU machine
+    python benchmarks/sim_gpu.py --device cpu --n 8 --seconds 2          # the logic, on a CPU
+    python benchmarks/sim_gpu.py sim.cone=pyramidal sim.impratio=1       # any config override
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import math
+import pathlib
+import platform
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from rich.console import Console
+from rich.table import Table
+
+from ahc.config import compose
+
+# A payload mid-way through the curriculum's range, so contacts carry a realistic load.
+BENCH_PAYLOAD_KG = 8.0
+# Joint-target wiggle (rad) around the default pose at this frequency: feet make and break contact.
+WIGGLE_RAD, WIGGLE_HZ = 0.15, 1.5
+# Control steps (raw / sim / task) or PPO iterations (train) run before the clock starts.
+WARMUP_STEPS, WARMUP_ITERATIONS = 20, 1
+COLUMNS = ("raw", "sim", "task", "train")
+
+
+def sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def config(n: int, device: str, overrides: list[str]):
+    return compose(["sim=warp", f"sim.device={device}", f"device={device}", f"env.num_envs={n}", *overrides])
+
+
+def timed(
+    step: Callable[[int], None], device: torch.device, seconds: float, warmup: int
+) -> tuple[int, float]:
+    """Run ``step(k)`` ``warmup`` times, then as often as fits in ``seconds``; (count, elapsed)."""
+    for k in range(warmup):
+        step(k)
+    sync(device)
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds or count == 0:
+        step(warmup + count)
+        count += 1
+        if count % 10 == 0:
+            sync(device)  # keep the clock honest: queued GPU work is finished before it is read
+    sync(device)
+    return count, time.perf_counter() - start
+
+
+def wiggle(robot, n: int, device: torch.device) -> Callable[[int], torch.Tensor]:
+    q0 = torch.as_tensor(robot.default_joint_pos, dtype=torch.float32, device=device)
+    phase = torch.rand(n, q0.numel(), generator=torch.Generator().manual_seed(0)).to(device) * 2 * math.pi
+    w = 2 * math.pi * WIGGLE_HZ * 0.02
+
+    def targets(k: int) -> torch.Tensor:
+        return q0 + WIGGLE_RAD * torch.sin(phase + w * k)
+
+    return targets
+
+
+def bench_payload(sim) -> None:
+    from ahc.envs.sim.base import SimParams
+
+    n, dev = sim.num_envs, sim.device
+    ones = torch.ones(n, device=dev)
+    sim.set_params(
+        torch.ones(n, dtype=torch.bool, device=dev),
+        SimParams(payload_mass=BENCH_PAYLOAD_KG * ones, payload_com=torch.zeros(n, 3, device=dev),
+                  friction=ones, contact_damping=ones, kp_factor=ones, kd_factor=ones,
+                  motor_strength=torch.ones(n, 12, device=dev)),
+    )  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- columns
+
+
+def raw_physics(cfg, n: int, seconds: float, iterations: int | None = None) -> dict:
+    """Graph-captured ``decimation`` × ``mjw.step``: the model and fields of WarpSim, no task logic."""
+    import mujoco_warp as mjw
+    import warp as wp
+
+    from ahc.envs.robots import build_robot
+    from ahc.envs.sim.warp_gpu import BATCHED_FIELDS, WarpSim
+
+    sim_cfg = cfg.sim if iterations is None else OmegaConf.merge(cfg.sim, {"iterations": iterations})
+    # WarpSim sets the payload fields and mass-derived constants exactly; its model and data are
+    # then stepped by a bare loop of mjw.step (WarpSim's own graphs and kernels are not used).
+    sim = WarpSim(
+        build_robot(cfg.robot, sim_cfg), OmegaConf.merge(sim_cfg, {"graph": False}), n, cfg.sim.device
+    )
+    bench_payload(sim)
+    assert all(getattr(sim.model, f).shape[0] == n for f in BATCHED_FIELDS)
+    dev, dec = sim.device, sim.decimation
+    m, d = sim.model, sim.data
+    ctrl = sim._ctrl
+    targets = wiggle(sim.robot, n, dev)
+
+    def substeps() -> None:
+        for _ in range(dec):
+            mjw.step(m, d)
+
+    graph = sim._record(substeps) if bool(cfg.sim.graph) else None
+
+    def control_step(k: int) -> None:
+        ctrl.copy_(targets(k))
+        with sim._scope():
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                substeps()
+
+    count, elapsed = timed(control_step, dev, seconds, WARMUP_STEPS)
+    finite = bool(torch.isfinite(sim.qpos).all())
+    env = count * n / elapsed
+    out = {"env_steps_per_s": env, "physics_steps_per_s": env * dec, "ms_per_step": 1e3 * elapsed / count,
+           "steps": count, "graph": graph is not None, "finite": finite,
+           "solver_iterations": int(sim_cfg.iterations)}  # fmt: skip
+    return out
+
+
+def sim_step(cfg, n: int, seconds: float) -> dict:
+    """``WarpSim.step`` on wiggle targets (its graph: physics + power / guard / output kernels)."""
+    from ahc.envs.sim import make_simulator
+
+    sim = make_simulator(cfg, n, cfg.sim.device)
+    bench_payload(sim)
+    targets = wiggle(sim.robot, n, sim.device)
+    sim.check_every = 0  # one check below, outside the timing
+
+    count, elapsed = timed(lambda k: sim.step(targets(k)), sim.device, seconds, WARMUP_STEPS)
+    report = sim.check()
+    env = count * n / elapsed
+    return {"env_steps_per_s": env, "physics_steps_per_s": env * sim.decimation,
+            "ms_per_step": 1e3 * elapsed / count, "steps": count, "graph": sim.use_graph,
+            "finite": bool(torch.isfinite(sim.qpos).all()), **_usage(report, n, (WARMUP_STEPS + count) * sim.decimation)}  # fmt: skip
+
+
+def task_step(cfg, n: int, seconds: float) -> dict:
+    """``VelocityTask.step`` with curricula, resets, rewards, and the PPO actor choosing actions."""
+    from ahc.curriculum.factory import build_curricula
+    from ahc.envs.sim import make_simulator
+    from ahc.envs.task import VelocityTask
+    from ahc.rl.ppo import PPO
+
+    dev = torch.device(cfg.sim.device)
+    sim = make_simulator(cfg, n, dev)
+    velocity, payload, gate = build_curricula(cfg, num_envs=n, device=dev)
+    task = VelocityTask(cfg, sim, velocity, payload, gate, seed=int(cfg.seed))
+    ppo = PPO(cfg.algo, task.num_obs, task.num_priv, task.num_actions, n, dev, seed=int(cfg.seed))
+    state = {"obs": None, "priv": None}
+    state["obs"], state["priv"] = task.reset()
+
+    def control_step(k: int) -> None:
+        action, _, _ = ppo.act(state["obs"], state["priv"])
+        r = task.step(action)
+        state["obs"], state["priv"] = r.obs, r.priv
+
+    count, elapsed = timed(control_step, dev, seconds, WARMUP_STEPS)
+    stats = task.stats.pop()
+    env = count * n / elapsed
+    return {"env_steps_per_s": env, "ms_per_step": 1e3 * elapsed / count, "steps": count,
+            "episodes_ended": stats["episodes"], "blowups": stats["blowups"]}  # fmt: skip
+
+
+def train_iterations(cfg, n: int, seconds: float) -> dict:
+    """PPO iterations end to end, as ``ahc train`` runs them (no checkpoint or log writes)."""
+    from ahc.rundir import RunDir
+    from ahc.training import Trainer
+
+    with tempfile.TemporaryDirectory(prefix="ahc-bench-") as tmp:
+        trainer = Trainer(cfg, RunDir(tmp))
+        trainer.obs, trainer.priv = trainer.task.reset()
+        steps = int(cfg.algo.num_steps)
+        rows = []
+        count, elapsed = timed(lambda k: rows.append(trainer._iteration(steps)), trainer.device, seconds,
+                               WARMUP_ITERATIONS)  # fmt: skip
+        timed_rows = rows[WARMUP_ITERATIONS:]
+        samples = count * steps * n
+        parts = {
+            k: float(np.mean([r[k] for r in timed_rows])) for k in ("collect_s", "curriculum_s", "learn_s")
+        }
+        return {"env_steps_per_s": samples / elapsed, "s_per_iteration": elapsed / count, "iterations": count,
+                "samples_per_iteration": steps * n, **parts}  # fmt: skip
+
+
+def _usage(report: dict, n: int, substeps: int) -> dict:
+    """Capacity use over the timed steps (WarpSim.check()), to size sim.nconmax / sim.njmax."""
+    return {
+        "peak_contacts": report["peak_contacts"],
+        "peak_broadphase_pairs": report["peak_broadphase_pairs"],
+        "peak_pairs_per_world": report["peak_broadphase_pairs"] / n,
+        "naconmax": report["naconmax"],
+        "peak_nefc": report["peak_nefc"],
+        "njmax": report["njmax"],
+        "iteration_capped_fraction": report["iteration_capped_substeps"] / max(1, substeps * n),
+        "overflowed_worlds": report["worlds_contact_overflow"] + report["worlds_nefc_overflow"],
+    }
+
+
+# ----------------------------------------------------------------------------- driver
+
+
+def run_column(name: str, fn: Callable[[], dict], console: Console) -> dict:
+    start = time.perf_counter()
+    try:
+        out = fn()
+    except Exception as exc:  # report and carry on: one failure must not hide the others
+        console.print(f"[red]{name} failed:[/red] {type(exc).__name__}: {exc}")
+        out = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=8)}
+    out["wall_s"] = time.perf_counter() - start
+    gc.collect()
+    if torch.cuda.is_available():
+        torch.cuda.empty_cache()
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("overrides", nargs="*", help="config overrides, e.g. sim.iterations=4 sim.cone=pyramidal")
+    p.add_argument("--n", type=lambda v: [int(x) for x in v.split(",")], default=[4096, 8192],
+                   help="env counts, comma-separated (default 4096,8192)")  # fmt: skip
+    p.add_argument("--device", default="cuda", help="cuda (default), cuda:N or cpu (Warp's CPU device)")
+    p.add_argument("--seconds", type=float, default=10.0, help="timed seconds per measurement")
+    p.add_argument("--raw-iterations", type=lambda v: [int(x) for x in v.split(",") if x], default=[4],
+                   help="extra solver-iteration caps for the raw physics column (default 4; '' for none)")  # fmt: skip
+    p.add_argument("--columns", type=lambda v: v.split(","), default=list(COLUMNS),
+                   help=f"subset of {','.join(COLUMNS)}")  # fmt: skip
+    p.add_argument("--json", type=pathlib.Path, help="also write the results here")
+    args = p.parse_args(argv)
+    # A wide table when the output is a log file (rich wraps at 80 columns there).
+    console = Console(width=None if sys.stdout.isatty() else 150)
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        sys.exit("--device cuda: CUDA is not available (use --device cpu to check the script's logic)")
+
+    started = time.perf_counter()
+    # As the trainer does: on a CPU, torch's intra-op threads would fight the simulator's.
+    torch.set_num_threads(int(config(args.n[0], args.device, args.overrides).torch_threads))
+    first = True
+    rows = []
+    for n in args.n:
+        cfg = config(n, args.device, args.overrides)
+        row: dict = {"n": n}
+        jobs: list[tuple[str, Callable[[], dict]]] = []
+        if "raw" in args.columns:
+            jobs.append(("raw", lambda cfg=cfg, n=n: raw_physics(cfg, n, args.seconds)))
+            for it in args.raw_iterations:
+                if it != int(cfg.sim.iterations):
+                    jobs.append(
+                        (f"raw_it{it}", lambda cfg=cfg, n=n, it=it: raw_physics(cfg, n, args.seconds, it))
+                    )
+        for name, fn in (("sim", sim_step), ("task", task_step), ("train", train_iterations)):
+            if name in args.columns:
+                jobs.append((name, lambda cfg=cfg, n=n, fn=fn: fn(cfg, n, args.seconds)))
+        for name, fn in jobs:
+            console.print(f"n={n} {name} …")
+            row[name] = run_column(name, fn, console)
+            if first and "error" not in row[name]:
+                row[name]["includes_first_compile"] = True
+                first = False
+        rows.append(row)
+
+    device_name = torch.cuda.get_device_name(torch.device(args.device)) if args.device.startswith("cuda") else (
+        platform.processor() or platform.machine())  # fmt: skip
+    _print_table(console, rows, device_name, cfg)
+    import mujoco_warp
+    import warp
+
+    result = {
+        "benchmark": "sim_gpu",
+        "device": args.device,
+        "device_name": device_name,
+        "argv": sys.argv[1:] if argv is None else argv,
+        "sim": OmegaConf.to_container(cfg.sim),
+        "versions": {
+            "warp": warp.__version__,
+            "mujoco_warp": mujoco_warp.__version__,
+            "torch": torch.__version__,
+        },
+        "seconds_per_measurement": args.seconds,
+        "total_s": time.perf_counter() - started,
+        "rows": rows,
+    }
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _fmt(cell: dict | None, key: str = "env_steps_per_s") -> str:
+    if cell is None:
+        return "–"
+    if "error" in cell:
+        return "[red]error[/red]"
+    return f"{cell[key]:,.0f}"
+
+
+def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> None:
+    s = cfg.sim
+    title = (f"MuJoCo Warp on {device_name}: env steps/s (physics steps/s = × {s.decimation}); "
+             f"{s.solver} {s.iterations} it / {s.ls_iterations} ls, {s.cone} cone")  # fmt: skip
+    raw_extra = sorted({k for r in rows for k in r if k.startswith("raw_it")})
+    table = Table(title=title)
+    for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "sim", "task+π",
+                "task/raw", "train", "pairs", "nefc", "capped"):  # fmt: skip
+        table.add_column(col, justify="right")
+    for r in rows:
+        raw, sim, task = r.get("raw"), r.get("sim"), r.get("task")
+        ok = raw and task and "error" not in raw and "error" not in task
+        ratio = f"{task['env_steps_per_s'] / raw['env_steps_per_s']:.2f}" if ok else "–"
+        usage = sim if sim and "error" not in sim else None
+        table.add_row(
+            str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt(sim), _fmt(task), ratio,
+            _fmt(r.get("train")),
+            f"{usage['peak_broadphase_pairs']:,} / {usage['naconmax']:,}" if usage else "–",
+            f"{usage['peak_nefc']} / {usage['njmax']}" if usage else "–",
+            f"{100 * usage['iteration_capped_fraction']:.1f} %" if usage else "–",
+        )  # fmt: skip
+    console.print(table)
+    console.print("raw: bare mujoco_warp physics at N solver iterations · sim: WarpSim.step · task+π: task "
+                  "and policy inference · train: PPO iterations end to end · pairs: peak broadphase pairs / "
+                  "contact capacity (all worlds) · nefc: peak constraint rows / njmax (one world) · capped: "
+                  "substeps whose solver stopped at its iteration cap")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
