@@ -28,9 +28,11 @@ way), and records which capacity overflowed. :meth:`WarpSim.check` reads the rec
 sync) and logs a warning or raises; ``step`` calls it every ``sim.overflow_check_every`` steps.
 
 Differences from the CPU backend: float32 physics; the solver's warmstart is carried across
-control steps (the CPU's rollout restarts it from zero each control step); MuJoCo Warp raises
-the solver tolerance to at least 1e-6; the contact order (and so the float rounding) of a CUDA
-run is not deterministic.
+control steps (the CPU's rollout restarts it from zero each control step), so fewer Newton
+iterations converge; MuJoCo Warp raises the solver tolerance to at least 1e-6; an absurd state
+(e.g. 1e12 rad/s) stays finite instead of turning into NaN (the task's speed limit catches it),
+and a NaN world's quaternion is renormalised to a finite one; the contact order (and so the
+float rounding) of a CUDA run is not deterministic.
 """
 
 from __future__ import annotations
@@ -644,6 +646,11 @@ class WarpSim(Simulator):
         }
 
     def load_state_dict(self, state: dict) -> None:
+        missing = {"qpos", "qvel", "qacc_warmstart", "ctrl", "params"} - set(state)
+        if missing:
+            raise ValueError(
+                f"not a sim=warp state (missing {', '.join(sorted(missing))}): resume with the sim it was saved from"
+            )
         everyone = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
         self.set_params(everyone, SimParams(**state["params"]))
         for key, dst in (("qpos", self._qpos), ("qvel", self._qvel), ("act", self._act),
