@@ -129,7 +129,7 @@ def test_step_computes_rewards_and_checks_shapes():
 
 
 def test_gate_off_ignores_energy():
-    on, off = build_gate(compose(["gate=on"]), 1), build_gate(compose(["gate=off"]), 1)
+    on, off = build_gate(compose(["gate=on"]), 1, "cpu"), build_gate(compose(["gate=off"]), 1, "cpu")
     wasteful = torch.tensor([[0.95, 0.95, 0.01]], dtype=torch.float64)
     for g in (on, off):
         g.accumulate(wasteful)

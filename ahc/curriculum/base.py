@@ -68,6 +68,7 @@ class VelocityCurriculum:
         self._last_wins, self._last_games = zeros(), zeros()
         self._sampled, self._last_sampled, self._sampled_total = zeros(), zeros(), zeros()
         self._max_vx = torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
+        self._nan = torch.tensor(math.nan, dtype=torch.float64, device=self.device)
         self.iteration = 0
         self._probs: Tensor | None = None
 
@@ -91,7 +92,7 @@ class VelocityCurriculum:
     @property
     def policy_rating(self) -> Tensor:
         """The policy's Elo rating; nan for curricula without ratings."""
-        return torch.tensor(math.nan, dtype=torch.float64, device=self.device)
+        return self._nan.clone()
 
     # --- API -------------------------------------------------------------------------------
 

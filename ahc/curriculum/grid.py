@@ -65,6 +65,11 @@ class CommandGrid:
         # (n_cells, 2) float64 [v_x, ω_z]: exact centres; a float32 copy for sampling.
         self.centres = torch.stack([gx.reshape(-1), gz.reshape(-1)], dim=1)
         self._centres32 = self.centres.float()
+        # In-cell offsets [v_x, v_y, ω_z] = lo + u · span, built once (a host-to-device copy per
+        # sample would synchronise on CUDA).
+        vy_lo, vy_hi = spec.vy_range
+        self._offset_lo = torch.tensor([-0.5 * self.res_vx, vy_lo, -0.5 * self.res_wz], device=self.device)
+        self._offset_span = torch.tensor([self.res_vx, vy_hi - vy_lo, self.res_wz], device=self.device)
 
         ix = torch.arange(self.n_vx, device=self.device).repeat_interleave(self.n_wz)
         iz = torch.arange(self.n_wz, device=self.device).repeat(self.n_vx)
@@ -127,10 +132,7 @@ class CommandGrid:
         in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""
         n = cell_idx.shape[0]
         u = torch.rand((n, 3), generator=generator, device=self.device)
-        vy_lo, vy_hi = self.spec.vy_range
-        lo = torch.tensor([-0.5 * self.res_vx, vy_lo, -0.5 * self.res_wz], device=self.device)
-        span = torch.tensor([self.res_vx, vy_hi - vy_lo, self.res_wz], device=self.device)
-        cmd = torch.addcmul(lo, u, span)
+        cmd = torch.addcmul(self._offset_lo, u, self._offset_span)
         centre = self._centres32[cell_idx]
         cmd[:, 0] += centre[:, 0]
         cmd[:, 2] += centre[:, 1]
