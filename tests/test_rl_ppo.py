@@ -17,11 +17,15 @@ DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
 
 def small_cfg(**overrides):
-    """conf/algo/ppo.yaml with networks small enough for CPU tests (everything else as shipped)."""
+    """conf/algo/ppo.yaml with what the toy task needs; everything else as shipped."""
     cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
+    # Networks small enough for CPU tests.
     cfg.networks.actor_hidden = [64, 64]
     cfg.networks.critic_hidden = [64, 64]
     cfg.networks.adaptation_hidden = [64]
+    # Exploration scaled to the toy's action range [-1, 1] (the shipped value is tuned for the
+    # Go2's PD targets); it also excites the dynamics enough for the hidden gain to show.
+    cfg.init_noise_std = 1.0
     for key, value in overrides.items():
         OmegaConf.update(cfg, key, value)
     return cfg

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+from types import SimpleNamespace
 
 import torch
 import torch.nn.functional as F
@@ -104,11 +105,12 @@ def gaussian_kl(loc_old, std_old, loc, std) -> torch.Tensor:
     ).sum(-1)
 
 
-def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, cfg: DictConfig) -> torch.Tensor:
+def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, cfg) -> torch.Tensor:
     """rsl_rl's adaptive schedule (``PPO.update``, schedule="adaptive"), as device tensor ops.
 
     kl > kl_high·desired → lr / factor (floored at lr_min); 0 < kl < kl_low·desired →
-    lr · factor (capped at lr_max); otherwise unchanged.
+    lr · factor (capped at lr_max); otherwise unchanged. ``cfg``: the ``algo`` settings
+    (``desired_kl``, ``kl_high``, ``kl_low``, ``lr_factor``, ``lr_min``, ``lr_max``).
     """
     target = cfg.desired_kl
     down = kl > target * cfg.kl_high
@@ -151,6 +153,13 @@ def gae(
     return adv.squeeze(-1), target.squeeze(-1)
 
 
+def _namespace(node):
+    """Plain attributes for the hot loop: an OmegaConf lookup costs ~µs, ~250 per update."""
+    if isinstance(node, dict):
+        return SimpleNamespace(**{k: _namespace(v) for k, v in node.items()})
+    return node
+
+
 def _algo_cfg(cfg) -> DictConfig:
     """Accept the ``algo`` node or a plain mapping; validate it (one-line ConfigError)."""
     node = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
@@ -183,7 +192,9 @@ class PPO:
         *,
         seed: int | None = None,
     ):
-        self.cfg = cfg = _algo_cfg(cfg)
+        self.cfg = _algo_cfg(cfg)
+        # The same values as plain attributes (read every minibatch).
+        self.hp = cfg = _namespace(OmegaConf.to_container(self.cfg, resolve=True))
         self.device = torch.device(device)
         self.num_envs, self.num_steps = int(num_envs), int(cfg.num_steps)
         batch = self.num_envs * self.num_steps
@@ -224,7 +235,7 @@ class PPO:
         # fused Adam reads it on the device.
         return torch.tensor(float(value), device=self.device)
 
-    def _make_loss(self, cfg: DictConfig) -> ClipPPOLoss:
+    def _make_loss(self, cfg) -> ClipPPOLoss:
         # The actor forward (normalise → adapt → MLP) runs in update(), which needs its mean for
         # the KL and ẑ_p for the adaptation loss; the loss gets the distribution head only and
         # builds the Gaussian from the ``loc``/``scale`` entries it is given.
@@ -385,8 +396,8 @@ class PPO:
             s["terminated"],
             s["truncated"],
             self._bootstrap_values(),
-            float(self.cfg.gamma),
-            float(self.cfg.lam),
+            float(self.hp.gamma),
+            float(self.hp.lam),
         )
 
     def update(self, last_obs: torch.Tensor, last_priv: torch.Tensor) -> dict[str, float]:
@@ -396,7 +407,7 @@ class PPO:
         the last value). Returns the mean statistics over minibatches (:data:`STATS`) plus
         ``lr`` (after the update) and ``action_std`` (mean std, after the update).
         """
-        cfg, ac = self.cfg, self.ac
+        cfg, ac = self.hp, self.ac
         last_value = self.value(last_obs, last_priv)
         adv, target = self.compute_advantages(last_value)
         if cfg.normalize_advantage:
@@ -428,7 +439,7 @@ class PPO:
 
     def _optimise(self, data: TensorDict) -> torch.Tensor:
         """num_epochs passes of num_minibatches steps over the flat rollout; mean stats (device)."""
-        cfg = self.cfg
+        cfg = self.hp
         # The behaviour std: parameters have not moved since the rollout was collected.
         std_old = self.ac.actor.std.detach().clone()
         params = self.ac.trained_parameters()
@@ -443,7 +454,7 @@ class PPO:
 
     def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
         """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
-        cfg, ac = self.cfg, self.ac
+        cfg, ac = self.hp, self.ac
         obs_n, priv_n = ac.obs_norm(mb["obs"]), ac.priv_norm(mb["priv"])
         with self._autocast():
             z_hat = ac.adaptation(obs_n)
