@@ -44,7 +44,19 @@ def _collect(ppo: PPO, obs, priv, gen) -> None:
         ppo.store(t, obs, priv, action, log_prob, value, reward, ends[0], ends[1])
 
 
-def run(device: str, num_envs: int, repeats: int, amp: bool) -> dict:
+def _profile(ppo: PPO, obs, priv, gen) -> None:
+    """Print the ops of one update by device (or CPU) time: where an update's time goes."""
+    from torch.profiler import ProfilerActivity, profile
+
+    _collect(ppo, obs, priv, gen)
+    acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if ppo.device.type == "cuda" else [])
+    with profile(activities=acts) as prof:
+        ppo.update(obs, priv)
+    key = "self_cuda_time_total" if ppo.device.type == "cuda" else "self_cpu_time_total"
+    print(prof.key_averages().table(sort_by=key, row_limit=15))
+
+
+def run(device: str, num_envs: int, repeats: int, amp: bool, profile: bool = False) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
     cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
@@ -68,6 +80,8 @@ def run(device: str, num_envs: int, repeats: int, amp: bool) -> dict:
         if i:  # the first round warms up allocators and kernels
             act_times.append((t1 - t0) / ppo.num_steps)
             update_times.append(t2 - t1)
+    if profile:
+        _profile(ppo, obs, priv, gen)
     update_s = statistics.median(update_times)
     samples = num_envs * ppo.num_steps
     return {
@@ -97,6 +111,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--amp", action="store_true", help="bf16 autocast (CUDA only)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
+    p.add_argument("--profile", action="store_true", help="also print a profile of one update")
     args = p.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -112,7 +127,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"{'device':<6} {'envs':>6} {'samples':>8} {'update ms':>10} {'samples/s':>11} {'act+store ms':>13}"
     )
     for device in devices:
-        r = run(device, args.num_envs or DEFAULT_ENVS[device], args.repeats, args.amp)
+        r = run(device, args.num_envs or DEFAULT_ENVS[device], args.repeats, args.amp, args.profile)
         results.append(r)
         print(
             f"{device:<6} {r['num_envs']:>6} {r['samples']:>8} {r['update_ms']:>10.1f} "
