@@ -27,7 +27,13 @@ def register_validator(fn: Callable[[DictConfig], None]) -> Callable[[DictConfig
 
 
 # Modules whose import registers validators for the config groups they read.
-VALIDATOR_MODULES = ("ahc.curriculum.factory", "ahc.envs.config", "ahc.envs.task_config", "ahc.rl.config")
+VALIDATOR_MODULES = (
+    "ahc.curriculum.factory",
+    "ahc.envs.config",
+    "ahc.envs.task_config",
+    "ahc.rl.config",
+    "ahc.eval.config",
+)
 
 
 def _load_validators() -> None:

@@ -9,6 +9,8 @@ defaults:
   - sim: mujoco
   - env: velocity
   - algo: ppo
+  # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
+  - eval: default
   - _self_
   # Size presets (conf/experiment/): `quick` for a CPU, `paper` for a GPU. When none is named,
   # `ahc train` / `ahc show` pick quick without CUDA + MuJoCo Warp and paper with them.

@@ -1,0 +1,113 @@
+# Evaluation protocols of `ahc eval RUN` (SPEC §6, after the paper's §IV-B metrics and §V).
+# `ahc eval` composes the run's own config (RUN/.hydra/config.yaml) with this group and the
+# command-line overrides, e.g. `ahc eval RUN eval.trials=20 eval.protocols=[tracking]`.
+#
+# Every trial is one env; all conditions × trials of a protocol run as one batch of envs, in
+# parallel, with the deterministic policy (the action mean). Commands are v_y = ω_z = 0 and the
+# behaviour command b at env.behaviour.nominal. A fall (trunk contact, too low or too tilted, as
+# in training, or a physics blow-up) ends the measurement of that trial: the metrics use the
+# steps before it and the trial is marked fell / failed.
+# Results: RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json.
+
+# Protocols to run, in this order: max_speed, tracking, energy, max_payload. [] with
+# video.enabled=true renders only the video.
+protocols: [max_speed, tracking, energy, max_payload]
+
+# latest, an iteration number (checkpoints/iter_XXXXXX.pt) or a file name in RUN/checkpoints/.
+# `checkpoint=` on the command line is short for `eval.checkpoint=`.
+checkpoint: latest
+
+# Trials per condition. `auto`: trials_cuda when the evaluation runs on CUDA, else trials_cpu.
+# The paper averages 100 trials; on a 2-core CPU 8 trials keep a full `ahc eval` of the
+# quick preset to about a minute (measured: see the README), and 8 trials already give the
+# mean to a few cm/s since trials differ only by the initial state and sensor noise.
+trials: auto
+trials_cuda: 100
+trials_cpu: 8
+# Seed of the trial randomness (initial states, observation noise, randomisation when on).
+seed: 0
+
+# What differs between trials. With all four false every trial of a condition is identical.
+# Training's domain randomisation (friction, contact damping, PD gain factors, motor strength,
+# payload CoM offset); false: their nominal values (mid-range friction and damping, factors 1,
+# CoM offset 0).
+domain_randomization: false
+# Training's random pushes; false: none.
+pushes: false
+# Training's initial-state noise (joint offsets, planar base velocity, random heading): what
+# makes two trials of one condition differ.
+init_noise: true
+# Training's observation noise (env.observation.noise); false: clean observations.
+observation_noise: true
+
+# Max forward velocity per payload (Fig 5 top): v_x^cmd ramps from vx_start to vx_stop at
+# ramp_rate, then holds vx_stop for hold_s. max_speed = the largest mean of the measured
+# base-frame v_x over any window_s window that ends before a fall (0 when the robot falls
+# before the first full window).
+max_speed:
+  trials: ${..trials}
+  payloads_kg: [0, 5, 10, 15, 20, 25]
+  vx_start: 0.0     # m/s
+  vx_stop: 4.0      # m/s: the top of the training command grid (commands.vx_limits)
+  ramp_rate: 0.5    # m/s²: 8 s to 4 m/s, slow next to the policy's ~1 s speed response
+  hold_s: 2.0       # s at vx_stop: time to reach the last commanded speed
+  window_s: 1.0     # s: 2-4 gait cycles at 2-4 Hz, so one stride's surge does not count
+
+# Tracking RMSE (Eq 15) over a (v_x^cmd, payload) grid (Fig 5 bottom): a constant command from
+# the start; Eq 15 over measure_s after settle_s (standing start → steady gait).
+tracking:
+  trials: ${..trials}
+  vx_cmd: [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]   # m/s
+  payloads_kg: [0, 5, 10, 15, 20]
+  settle_s: 3.0     # s: the standing start and the velocity transient are over well before
+  measure_s: 5.0    # s: 10-20 gait cycles
+
+# Power (Eq 13) and cost of transport (Eq 14) at 1 and 2 m/s per payload (Fig 6), over
+# measure_s after settle_s. CoT = ∫P dt / (m g d) with m = robot + payload (the mass being
+# carried, as in Eq 12), g from the MuJoCo model, d the base's planar path length.
+energy:
+  trials: ${..trials}
+  vx_cmd: [1.0, 2.0]                 # m/s
+  payloads_kg: [0, 5, 10, 15, 20]
+  settle_s: 3.0     # s
+  measure_s: 5.0    # s
+
+# Max payload capacity (Table II): a v_x^cmd = vx_cmd course of course_s. mean_speed is the
+# mean measured v_x after settle_s. A trial fails when the robot falls, or after settle_s
+# advances less than min_progress × vx_cmd × (course_s − settle_s) along its initial
+# heading, or strays more than max_lateral_m sideways from that line (WTW's failure in §V).
+max_payload:
+  trials: ${..trials}
+  payloads_kg: [13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24]
+  vx_cmd: 1.0       # m/s, the paper's command
+  settle_s: 2.0     # s
+  course_s: 12.0    # s: a 10 m course at the commanded speed
+  min_progress: 0.5 # fraction of the commanded distance
+  max_lateral_m: 1.0
+  # The terminal summary names the capacity: the largest payload below which every payload
+  # succeeded in at least this fraction of its trials.
+  capacity_success_rate: 0.5
+
+# `video=true` (short for eval.video.enabled=true) also renders RUN/eval/video_*.mp4: one
+# robot at a constant command and payload, camera tracking the trunk, command and measured
+# speed written on the frames. Needs the `video` extra (pip install -e ".[video]") and
+# offscreen OpenGL (see the README's "Headless video").
+video:
+  enabled: false
+  vx: 2.0           # m/s
+  payload_kg: 10.0
+  seconds: 8.0
+  fps: 25           # frames per second; at most the control rate (a frame every k steps)
+  width: 640        # pixels, even (H.264 with 4:2:0 chroma)
+  height: 480
+  # Tracking camera: distance (m) from the trunk, azimuth and elevation (degrees).
+  distance: 2.0
+  azimuth: 135.0
+  elevation: -20.0
+  font_size: 18     # pixels
+  # The measured speed on the frames: the mean v_x over this window (a trot surges each step).
+  speed_window_s: 0.5
+  # MuJoCo's OpenGL backend when MUJOCO_GL is unset: auto = glfw with a DISPLAY, else egl.
+  gl: auto
+  # Also write the middle frame as video_*.png (a poster image; quick to check).
+  poster: true
