@@ -33,6 +33,7 @@ VALIDATOR_MODULES = (
     "ahc.envs.task_config",
     "ahc.rl.config",
     "ahc.eval.config",
+    "ahc.report.settings",
 )
 
 

@@ -1,0 +1,66 @@
+"""The `report` config section (conf/report/default.yaml) as a typed, validated object.
+
+Torch-free, so that validating a config (``ahc show``) stays fast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.config import get, in_range, positive, positive_int, register_validator
+from ahc.errors import ConfigError
+
+# `ahc report` ignores these when it names variants, whatever `ablate.settings` says: they
+# configure Hydra itself (launcher, sweep folders) or pick the variant file that is expanded
+# into the groups it sets.
+ALWAYS_IGNORED = ("hydra", "variant")
+
+
+@dataclass(frozen=True)
+class ReportSettings:
+    """What `ahc report` needs from the config; the defaults mirror conf/report/default.yaml."""
+
+    failure_fraction: float = 0.5
+    require_complete: bool = True
+    energy_speeds: tuple[float, ...] = (1.0, 2.0)
+    reward_column: str = "episode_return"
+    area_column: str = "active_area"
+    dpi: int = 150
+    out: str = "report"
+    # Keys (and dotted prefixes) that size or place a run, not what is compared (ablate.settings).
+    ignore_keys: tuple[str, ...] = field(default_factory=tuple)
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig) -> ReportSettings:
+        r = cfg.report
+        return cls(
+            failure_fraction=float(r.failure_fraction),
+            require_complete=bool(r.require_complete),
+            energy_speeds=tuple(float(v) for v in r.energy_speeds),
+            reward_column=str(r.reward_column),
+            area_column=str(r.area_column),
+            dpi=int(r.dpi),
+            out=str(r.out),
+            ignore_keys=tuple(str(k) for k in cfg.ablate.settings),
+        )
+
+
+@register_validator
+def validate_config(cfg: DictConfig) -> None:
+    if "report" not in cfg:
+        return
+    in_range(cfg, "report.failure_fraction", 0.0, 1.0, open_hi=True)
+    positive_int(cfg, "report.dpi")
+    if not isinstance(get(cfg, "report.require_complete"), bool):
+        raise ConfigError(f"report.require_complete={cfg.report.require_complete!r}: must be true or false")
+    speeds = get(cfg, "report.energy_speeds")
+    if not OmegaConf.is_list(speeds) or len(speeds) == 0:
+        raise ConfigError(f"report.energy_speeds={speeds!r}: expected a non-empty list of speeds (m/s)")
+    for i in range(len(speeds)):
+        positive(cfg, f"report.energy_speeds.{i}")
+    for key in ("report.reward_column", "report.area_column", "report.out"):
+        value = get(cfg, key)
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{key}={value!r}: expected a non-empty name")

@@ -1,0 +1,43 @@
+# `ahc ablate [OVERRIDES…]`: the default AHC configuration and each variant the overrides name,
+# times `seeds`, as one Hydra multirun; every job trains, then evaluates; then `ahc report`.
+#
+#   ahc ablate gate=off                          # {AHC, gate=off}: the energy-gate ablation
+#   ahc ablate curriculum=grid,elo gate=on,off   # the cross product (the default is in it)
+#   ahc ablate paper                             # the paper's study: variant=ahc,ahc_wo_gate,wtw
+#
+# A swept key (`k=a,b`) or a config group named with one option (`gate=off`) is an axis, and
+# its default value joins it; the jobs are the cross product of the axes. A plain `key=value`
+# applies to every job; `key=a,b` ablates it.
+
+# The seeds every variant trains with (the `seed` key of each job); mean ± std over them.
+seeds: [0, 1, 2]
+# The sweep folder (Hydra's sweep dir): one subfolder per job, and report/ beside them.
+# null: RUN_ROOT/ablate_<date>_<time> (a plain value, so a saved config resolves anywhere).
+dir: null
+# Keys and key prefixes that size or place a run (how long, how many envs, which simulator,
+# where it is written) rather than define what is compared: `ahc ablate` applies them to every
+# job (sweeping one is an error), and `ahc report` ignores them when it names variants. They are
+# what the experiment presets (conf/experiment/) set, plus batch sizes and bookkeeping.
+settings:
+  - seed
+  - run_root
+  - resume
+  - device
+  - torch_threads
+  - experiment
+  - sim
+  - train
+  - eval
+  - ablate
+  - report
+  - env.num_envs
+  - env.history
+  - algo.networks
+  - algo.num_steps
+  - algo.num_minibatches
+  - payload.advance.window
+# Named studies: `ahc ablate NAME` sweeps these variants (conf/variant/) instead of naming them.
+studies:
+  paper: [ahc, ahc_wo_gate, wtw]   # the paper's AHC, AHC w/o (§V-B) and WTW baseline
+# Evaluate each job after training (`ahc eval`'s protocols, conf/eval/).
+evaluate: true

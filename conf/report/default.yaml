@@ -1,0 +1,24 @@
+# `ahc report RUNS_DIR [OVERRIDES…]` (SPEC §7): how a folder of runs becomes tables and figures.
+#
+# Trials are averaged inside a run first (metrics over the trials that did not fall), then runs
+# of one variant are aggregated over seeds: mean ± sample std (ddof=1, blank with one seed).
+
+# A condition (a payload; a (v_x^cmd, payload) cell) is a failure, × in the tables, when more
+# than this fraction of its trials fell (max_payload: failed the course), averaged over the
+# seeds: "most trials". A policy that falls in one trial of two cannot carry that load;
+# set 0.99 to call a failure only where (almost) every trial failed.
+failure_fraction: 0.5
+# Eval results of a run that stopped before its train.iterations are not aggregated (its policy
+# is not the final one of the variant); its training curves still are. false: aggregate them.
+require_complete: true
+# Commanded speeds (m/s) of the energy comparison: Fig 6 and the gate's average power saving
+# are at the paper's 1 and 2 m/s.
+energy_speeds: [1.0, 2.0]
+# metrics.csv columns behind Fig 7 and training.csv: the mean episode return and the command
+# area (active cells × cell area, m/s·rad/s, the paper's "command area").
+reward_column: episode_return
+area_column: active_area
+# PNG resolution: 150 dpi is sharp on screen and at column width in a PDF.
+dpi: 150
+# Folder inside RUNS_DIR that receives the CSVs, PNGs and report.md.
+out: report
