@@ -1,11 +1,12 @@
-"""Bare MuJoCo CPU physics throughput: ``mujoco.rollout`` on the project's Go2, no task logic.
+"""MuJoCo CPU throughput (SPEC §8): env steps/s with the policy in the loop against bare physics.
 
-The reference for SPEC §8's ratio (env steps/s with the policy in the loop / bare physics steps/s
-of the same model, timestep, decimation and threads). Each row times one control step =
-``decimation`` physics steps for N envs, with per-env model copies, the same controls layout
-and sensors as :class:`ahc.envs.sim.mujoco_cpu.MujocoCpuSim`, but no torch, no resets, no
-task. Columns are functions of (robot, sim_cfg, n, seconds), so more can be added beside
-:func:`bare_rollout_steps_per_s`.
+Two columns per env count, measured in the same run: ``bare`` is ``mujoco.rollout`` on the
+project's Go2 with per-env model copies, the same controls layout and sensors as
+:class:`ahc.envs.sim.mujoco_cpu.MujocoCpuSim`, but no torch, no resets, no task; ``env`` is the
+full :class:`ahc.envs.task.VelocityTask` step (rewards, gate, curricula, resets) plus the policy
+(the SPEC-size adaptation module and actor on the H-step history, i.e. what is deployed:
+``PPO.policy_inference()`` plus the Gaussian noise of training). The ratio env/bare is SPEC §8's
+figure (target ≥ 0.6 at N = 1024). Training adds the critic's forward pass and the update on top.
 
     python benchmarks/sim_cpu.py                       # N = 256, 1024, 4096
     python benchmarks/sim_cpu.py --n 256,1024 --seconds 5 --json bench.json
@@ -88,23 +89,49 @@ def bare_rollout_steps_per_s(
     return {"control_steps_per_s": control, "physics_steps_per_s": control * dec, "threads": nthread}
 
 
+def env_steps_per_s(cfg: DictConfig, n: int, seconds: float) -> dict[str, float]:
+    """Control steps per second of the task with the policy in the loop (no learning)."""
+    import torch
+
+    from ahc.curriculum.factory import build_curricula
+    from ahc.envs.sim import make_simulator
+    from ahc.envs.task import VelocityTask
+    from ahc.rl.ppo import PPO
+
+    torch.set_num_threads(int(cfg.torch_threads))
+    sim = make_simulator(cfg, n, "cpu")
+    velocity, payload, gate = build_curricula(cfg, num_envs=n, device="cpu")
+    task = VelocityTask(cfg, sim, velocity, payload, gate, seed=0)
+    ppo = PPO(cfg.algo, task.num_obs, task.num_priv, task.num_actions, n, "cpu", seed=0)
+    policy = ppo.policy_inference()
+    std = ppo.ac.actor.std.detach()
+    obs, _ = task.reset()
+
+    def control_step(obs):
+        action = policy(obs)
+        return task.step(action + std * torch.randn_like(action)).obs
+
+    with torch.inference_mode():
+        for _ in range(WARMUP_STEPS):
+            obs = control_step(obs)
+        steps, start = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < seconds:
+            obs = control_step(obs)
+            steps += 1
+    sim.close()
+    return {"control_steps_per_s": steps * n / elapsed, "history": int(cfg.env.history)}
+
+
 COLUMNS: dict[str, Callable[[RobotModel, DictConfig, int, float], dict[str, float]]] = {
     "bare": bare_rollout_steps_per_s,
 }
 
 
 def load_cfg(overrides: list[str]) -> DictConfig:
-    """conf/robot + conf/sim (robot=…, sim=… pick the files; other overrides are dotted keys)."""
-    picks = {"robot": "go2", "sim": "mujoco"}
-    dotted = []
-    for o in overrides:
-        key, _, value = o.partition("=")
-        if key in picks:
-            picks[key] = value
-        else:
-            dotted.append(o)
-    cfg = OmegaConf.create({g: OmegaConf.load(CONF / g / f"{name}.yaml") for g, name in picks.items()})
-    return OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotted))
+    """The composed config (Hydra overrides: robot=…, sim.threads=1, env.history=5, …)."""
+    from ahc.config import compose
+
+    return compose(overrides)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -118,6 +145,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     parser.add_argument("--seconds", type=float, default=5.0, help="timed seconds per row")
     parser.add_argument("--json", type=pathlib.Path, help="also write the results here")
+    parser.add_argument("--bare-only", action="store_true", help="skip the env-with-policy column")
     args = parser.parse_args(argv)
 
     cfg = load_cfg(args.overrides)
@@ -132,15 +160,21 @@ def main(argv: list[str] | None = None) -> dict:
                     for k, v in fn(robot, cfg.sim, n, args.seconds).items()
                 }
             )
+        if not args.bare_only:
+            row.update({f"env_{k}": v for k, v in env_steps_per_s(cfg, n, args.seconds).items()})
+            row["ratio"] = row["env_control_steps_per_s"] / row["bare_control_steps_per_s"]
         rows.append(row)
 
     table = Table(title=f"MuJoCo CPU, {cfg.robot.name}, dt={cfg.sim.dt} s × {cfg.sim.decimation}")
-    for col in ("envs", "threads", "physics steps/s", "control steps/s"):
+    cols = ("envs", "threads", "bare physics steps/s", "bare control steps/s", "env+policy steps/s", "ratio")
+    for col in cols:
         table.add_column(col, justify="right")
     for row in rows:
+        env = row.get("env_control_steps_per_s")
         table.add_row(
             str(row["n"]), str(row["threads"]),
             f"{row['bare_physics_steps_per_s']:,.0f}", f"{row['bare_control_steps_per_s']:,.0f}",
+            "-" if env is None else f"{env:,.0f}", "-" if env is None else f"{row['ratio']:.2f}",
         )  # fmt: skip
     Console().print(table)
 
