@@ -65,6 +65,30 @@ def show(
     typer.echo(OmegaConf.to_yaml(cfg, resolve=resolve), nl=False)
 
 
+@app.command(context_settings=OVERRIDES)
+def report(
+    ctx: typer.Context,
+    runs_dir: str = typer.Argument(..., help="A folder of runs (searched recursively)."),
+) -> None:
+    """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables, PNG figures, report.md.
+
+    Runs are grouped into variants by the overrides that differ between them (seed and sizing
+    keys aside; the paper's AHC, AHC w/o and WTW by name) and aggregated over seeds. Partial or
+    corrupt runs are listed as skipped, with the reason. Settings: `report.*`
+    (conf/report/default.yaml). Examples:
+
+      ahc report runs/ablate_2026-12-13_10-00-00
+
+      ahc report runs report.failure_fraction=0.9 report.out=report_strict
+    """
+    from ahc.config import compose
+    from ahc.report.build import build_report, print_summary
+    from ahc.report.settings import ReportSettings
+
+    cfg = compose(ctx.args)
+    print_summary(build_report(runs_dir, ReportSettings.from_config(cfg), defaults=compose([], check=False)))
+
+
 @app.command("curriculum-demo", context_settings=OVERRIDES)
 def curriculum_demo(ctx: typer.Context) -> None:
     """Drive the Elo and grid curricula with a synthetic learner; write Fig 3 / Fig 7 analogues.
@@ -83,6 +107,40 @@ def curriculum_demo(ctx: typer.Context) -> None:
     if not any(a.lstrip("+~").startswith("demo=") for a in args):
         args.insert(0, "+demo=synthetic")
     run_demo(compose(args))
+
+
+@app.command("eval", context_settings=OVERRIDES)
+def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
+    """Evaluate a run's checkpoint (SPEC §6): max speed, tracking RMSE, power/CoT, max payload.
+
+    Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are in
+    conf/eval/default.yaml (`eval.*`), on top of the run's own config. Examples:
+
+      ahc eval runs/<run>                                   # every protocol, latest checkpoint
+
+      ahc eval runs/<run> checkpoint=300 eval.trials=20     # iteration 300, 20 trials each
+
+      ahc eval runs/<run> eval.protocols=[tracking,energy] device=cuda sim=warp
+
+      ahc eval runs/<run> video=true eval.protocols=[] eval.video.vx=3 eval.video.payload_kg=15
+    """
+    from ahc.eval.runner import evaluate
+
+    evaluate(run, ctx.args)
+
+
+@app.command(context_settings=OVERRIDES)
+def export(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
+    """Export a run's policy for deployment into RUN/export/: policy.pt, policy.onnx, deploy.json.
+
+    The exported module maps the raw observation history (oldest first, H·D numbers) to the
+    action mean, normalisation included. ONNX needs the `onnx` package (pip install -e
+    ".[export]"); without it only TorchScript is written. Examples: `ahc export runs/<run>`,
+    `ahc export runs/<run> checkpoint=300`.
+    """
+    from ahc.eval.export import export_run
+
+    export_run(run, ctx.args)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -159,6 +159,10 @@ def validate_eval(cfg: DictConfig) -> None:
     one_of(cfg, f"{v}.gl", GL_BACKENDS)
     _boolean(cfg, f"{v}.poster")
 
+    positive_int(cfg, "eval.export.onnx_opset")
+    positive_int(cfg, "eval.export.check_samples")
+    positive(cfg, "eval.export.check_tolerance")
+
 
 def resolve_trials(value, cfg: DictConfig, device_type: str) -> int:
     """``auto`` → trials_cuda on CUDA, trials_cpu elsewhere."""

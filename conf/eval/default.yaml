@@ -64,7 +64,8 @@ tracking:
 
 # Power (Eq 13) and cost of transport (Eq 14) at 1 and 2 m/s per payload (Fig 6), over
 # measure_s after settle_s. CoT = ∫P dt / (m g d) with m = robot + payload (the mass being
-# carried, as in Eq 12), g from the MuJoCo model, d the base's planar path length.
+# carried, as in Eq 12), g from the MuJoCo model, d the base's net planar displacement over
+# the window (path length would count the trot's sway and a standing robot's jitter as travel).
 energy:
   trials: ${..trials}
   vx_cmd: [1.0, 2.0]                 # m/s
@@ -111,3 +112,13 @@ video:
   gl: auto
   # Also write the middle frame as video_*.png (a poster image; quick to check).
   poster: true
+
+# `ahc export RUN`: RUN/export/policy.pt (TorchScript), policy.onnx (when the `onnx` package is
+# installed: pip install -e ".[export]") and deploy.json. Each file is reloaded and checked
+# against the in-process policy on random histories before the export reports success.
+export:
+  onnx_opset: 18         # ONNX opset of policy.onnx (18: onnxruntime ≥ 1.14, TensorRT ≥ 8.6)
+  check_samples: 256     # random histories of the self-check
+  # Max |difference| allowed between an exported file's actions and the in-process policy's:
+  # float32 rounding of the same ops in another order stays near 1e-6.
+  check_tolerance: 1.0e-4

@@ -1,0 +1,93 @@
+"""The paper's evaluation metrics (§IV-B, Eqs 13–15) as pure functions of recorded time series.
+
+Series are (T, N) tensors: T control steps of N envs. ``valid`` (T, N) bool marks the samples
+that count (inside the measurement window and before a fall); a metric over no valid sample is
+NaN. ``dt`` is the control period (s).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def _count(valid: torch.Tensor) -> torch.Tensor:
+    return valid.sum(0).to(torch.float64)
+
+
+def masked_mean(x: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Mean over time of the valid samples, (N,); NaN where none is valid."""
+    n = _count(valid)
+    s = torch.where(valid, x, torch.zeros_like(x)).to(torch.float64).sum(0)
+    return torch.where(n > 0, s / n.clamp(min=1), torch.full_like(s, math.nan))
+
+
+def mean_power(power: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Eq 13 averaged over the window (W). ``power`` is the simulator's per-step P = Σ_i max(τ_i q̇_i, 0),
+    evaluated at every physics substep and averaged over the control step (``Simulator.power``)."""
+    return masked_mean(power, valid)
+
+
+def energy(power: torch.Tensor, valid: torch.Tensor, dt: float) -> torch.Tensor:
+    """∫ P dt (J) over the valid samples, the numerator of Eq 14."""
+    return torch.where(valid, power, torch.zeros_like(power)).to(torch.float64).sum(0) * dt
+
+
+def displacement(xy: torch.Tensor, start: int, end: torch.Tensor) -> torch.Tensor:
+    """d of Eq 14: the planar distance (m) from position ``xy[start]`` to ``xy[end_n]`` of each env.
+
+    ``xy`` is (T + 1, N, 2), positions before the first step and after each step. The net
+    displacement, not the path length: a robot that jitters in place moves nothing, and its CoT
+    is as large as its energy per metre really is.
+    """
+    idx = end.to(torch.long).clamp(0, xy.shape[0] - 1)
+    stop = xy.gather(0, idx[None, :, None].expand(1, -1, xy.shape[2]))[0]
+    return torch.linalg.vector_norm((stop - xy[start]).to(torch.float64), dim=-1)
+
+
+def cost_of_transport(
+    energy_j: torch.Tensor, mass_kg: torch.Tensor, distance_m: torch.Tensor, gravity: float
+) -> torch.Tensor:
+    """Eq 14: CoT = ∫P dt / (m · g · d), dimensionless; +inf for energy spent without moving."""
+    e, m, d = (torch.as_tensor(x, dtype=torch.float64) for x in (energy_j, mass_kg, distance_m))
+    denom = m * float(gravity) * d
+    return torch.where(denom > 0, e / torch.where(denom > 0, denom, torch.ones_like(denom)), math.inf)
+
+
+def rmse(cmd: torch.Tensor, measured: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """Eq 15: sqrt(1/T Σ_t (v_x,t^cmd − v_x,t)²) over the valid samples, (N,)."""
+    err2 = (cmd.to(torch.float64) - measured.to(torch.float64)) ** 2
+    return masked_mean(err2, valid).sqrt()
+
+
+def max_windowed_mean(
+    x: torch.Tensor, valid: torch.Tensor, window: int, *, empty: float = 0.0
+) -> torch.Tensor:
+    """The largest mean of ``x`` over ``window`` consecutive samples that are all valid, (N,).
+
+    The max forward velocity of Fig 5: a speed counts only if it is held for the whole window,
+    so one stride's surge does not. ``empty`` where no full valid window exists.
+    """
+    T, n = x.shape
+    if window > T:
+        return torch.full((n,), float(empty), dtype=torch.float64, device=x.device)
+    z = torch.zeros(1, n, dtype=torch.float64, device=x.device)
+    xs = torch.cat([z, torch.where(valid, x, torch.zeros_like(x)).to(torch.float64).cumsum(0)])
+    vs = torch.cat([z, valid.to(torch.float64).cumsum(0)])
+    means = (xs[window:] - xs[:-window]) / window  # (T − window + 1, N): window ending at t
+    full = (vs[window:] - vs[:-window]) == window
+    best = torch.where(full, means, torch.full_like(means, -math.inf)).amax(0)
+    return torch.where(torch.isfinite(best), best, torch.full_like(best, float(empty)))
+
+
+def first_true(x: torch.Tensor) -> torch.Tensor:
+    """Index of the first True along time, (N,); T where there is none."""
+    T = x.shape[0]
+    idx = torch.arange(T, device=x.device)[:, None].expand_as(x)
+    return torch.where(x, idx, torch.full_like(idx, T)).amin(0)
+
+
+def before(step: torch.Tensor, T: int) -> torch.Tensor:
+    """(T, N) bool: sample t comes before ``step`` (N,), e.g. before each env's fall."""
+    return torch.arange(T, device=step.device)[:, None] < step[None, :]

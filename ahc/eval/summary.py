@@ -1,0 +1,96 @@
+"""Terminal summaries of the protocols: one rich table each, means over trials per condition."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+
+from omegaconf import DictConfig
+
+
+def _mean_std(values: Sequence[float]) -> tuple[float, float]:
+    vals = [v for v in values if math.isfinite(v)]
+    if not vals:
+        return math.nan, math.nan
+    m = sum(vals) / len(vals)
+    return m, math.sqrt(sum((v - m) ** 2 for v in vals) / len(vals))
+
+
+def _ms(values: Sequence[float], digits: int = 2) -> str:
+    m, s = _mean_std(values)
+    return "—" if math.isnan(m) else f"{m:.{digits}f} ± {s:.{digits}f}"
+
+
+def _group(rows: Sequence[dict], keys: Sequence[str]) -> dict[tuple, list[dict]]:
+    out: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        out[tuple(r[k] for k in keys)].append(r)
+    return out
+
+
+def capacity(rows: Sequence[dict], success_rate: float) -> float | None:
+    """Largest payload such that it and every lighter one listed succeed in ≥ success_rate of trials."""
+    best = None
+    for (p,), group in sorted(_group(rows, ["payload_kg"]).items()):
+        ok = sum(1 - r["failed"] for r in group) / len(group)
+        if ok < success_rate:
+            break
+        best = p
+    return best
+
+
+def print_table(console, name: str, rows: Sequence[dict], pcfg: DictConfig, wall_s: float) -> None:
+    from rich.table import Table
+
+    k = 1 + max((r["trial"] for r in rows), default=0)
+    title = f"{name}: means ± std over {k} trials ({wall_s:.1f} s)"
+    table = Table(title=title, title_justify="left", min_width=len(title))
+    if name == "max_speed":
+        for col in ("payload (kg)", "max speed (m/s)", "falls"):
+            table.add_column(col, justify="right")
+        for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
+            table.add_row(f"{p:g}", _ms([r["max_speed"] for r in g]), _falls(g, "fell"))
+    elif name == "tracking":
+        payloads = sorted({r["payload_kg"] for r in rows})
+        table.add_column("v_x cmd (m/s)", justify="right")
+        for p in payloads:
+            table.add_column(f"RMSE {p:g} kg", justify="right")
+        groups = _group(rows, ["vx_cmd", "payload_kg"])
+        for v in sorted({r["vx_cmd"] for r in rows}):
+            cells = []
+            for p in payloads:
+                g = groups[(v, p)]
+                m, _ = _mean_std([r["rmse"] for r in g])
+                falls = sum(r["fell"] for r in g)
+                cells.append(("—" if math.isnan(m) else f"{m:.2f}") + (f" ({falls}✗)" if falls else ""))
+            table.add_row(f"{v:g}", *cells)
+    elif name == "energy":
+        for col in ("v_x cmd (m/s)", "payload (kg)", "power (W)", "CoT", "mean speed (m/s)", "falls"):
+            table.add_column(col, justify="right")
+        for (v, p), g in sorted(_group(rows, ["vx_cmd", "payload_kg"]).items()):
+            table.add_row(
+                f"{v:g}",
+                f"{p:g}",
+                _ms([r["power_w"] for r in g], 0),
+                _ms([r["cot"] for r in g]),
+                _ms([r["mean_speed"] for r in g]),
+                _falls(g, "fell"),
+            )
+    elif name == "max_payload":
+        rate = float(pcfg.capacity_success_rate)
+        for col in ("payload (kg)", "mean speed (m/s)", "failures", f"≥ {rate:g} success"):
+            table.add_column(col, justify="right")
+        for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
+            ok = sum(1 - r["failed"] for r in g) / len(g)
+            table.add_row(
+                f"{p:g}", _ms([r["mean_speed"] for r in g]), _falls(g, "failed"), "✓" if ok >= rate else "×"
+            )
+        cap = capacity(rows, rate)
+        lightest = min(r["payload_kg"] for r in rows)
+        table.caption = f"max payload capacity: {f'{cap:g} kg' if cap is not None else f'< {lightest:g} kg'}"
+    console.print(table)
+
+
+def _falls(group: Sequence[dict], key: str) -> str:
+    return f"{sum(r[key] for r in group)}/{len(group)}"
