@@ -87,6 +87,8 @@ def _inputs(**kw):
         foot_radius=0.022,
         dof_lower=-torch.ones(12),
         dof_upper=torch.ones(12),
+        front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0]),
+        left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0]),
     )
     base.update(kw)
     return RewardInputs(**base)

@@ -58,6 +58,8 @@ class ObservationBuilder:
         noise[sl["dof_pos"]] = n.dof_pos * self.dof_pos_scale
         noise[sl["dof_vel"]] = n.dof_vel * self.dof_vel_scale
         self.noise = noise * float(n.level)
+        # Decided once: `if tensor.any()` every step would wait for the GPU.
+        self.has_noise = bool(self.noise.any())
         self.generator = generator
         self.history = torch.zeros(num_envs, history, OBS_DIM, device=device)
 
@@ -74,7 +76,7 @@ class ObservationBuilder:
             ],
             dim=1,
         )
-        if self.noise.any():
+        if self.has_noise:
             u = torch.rand(obs.shape, device=obs.device, generator=self.generator)
             obs = obs + (2.0 * u - 1.0) * self.noise
         return obs

@@ -51,6 +51,8 @@ class RewardInputs:
     foot_radius: float
     dof_lower: torch.Tensor  # (12,) soft limits
     dof_upper: torch.Tensor  # (12,)
+    front_sign: torch.Tensor  # (4,) +1 for front feet, -1 for hind (FL, FR, RL, RR)
+    left_sign: torch.Tensor  # (4,) +1 for left feet, -1 for right
 
 
 def tracking_lin_vel(x: RewardInputs) -> torch.Tensor:
@@ -95,7 +97,8 @@ def orientation_control(x: RewardInputs) -> torch.Tensor:
     """Projected gravity against the one the commanded pitch and roll give (WTW)."""
     pitch, roll = x.behaviour[:, 2], x.behaviour[:, 3]
     desired = _quat_mul(_axis_quat(-roll, 0), _axis_quat(-pitch, 1))
-    down = torch.tensor([0.0, 0.0, -1.0], device=pitch.device).expand(pitch.shape[0], 3)
+    down = torch.zeros_like(desired[:, 1:])
+    down[:, 2] = -1.0
     g_des = rotate_inverse(desired, down)
     return torch.sum(torch.square(x.gravity[:, :2] - g_des[:, :2]), dim=1)
 
@@ -157,8 +160,7 @@ def raibert_heuristic(x: RewardInputs) -> torch.Tensor:
     heading = yaw_quat(yaw(x.base_quat))[:, None, :].expand(-1, 4, -1)
     feet = rotate_inverse(heading, rel)
     length, width, freq = x.behaviour[:, 5:6], x.behaviour[:, 6:7], x.behaviour[:, 1:2]
-    sign_x = torch.tensor([1.0, 1.0, -1.0, -1.0], device=feet.device)
-    sign_y = torch.tensor([1.0, -1.0, 1.0, -1.0], device=feet.device)
+    sign_x, sign_y = x.front_sign, x.left_sign
     phases = torch.abs(1.0 - 2.0 * x.foot_phase) - 0.5
     y_vel = x.cmd[:, 2:3] * length / 2.0
     x_off = phases * x.cmd[:, 0:1] * (0.5 / freq)

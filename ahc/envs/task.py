@@ -87,6 +87,11 @@ class VelocityTask:
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
         self.behaviour_hi = torch.tensor([env.behaviour[k][1] for k in BEHAVIOUR_KEYS], device=device)
         self.behaviour_nominal = torch.tensor(list(env.behaviour.nominal), device=device)
+        # Constants built once: a torch.tensor(...) per step is a host-to-device copy on a GPU.
+        self._down = torch.tensor(GRAVITY_DOWN, device=device).expand(n, 3)
+        self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
+        self._front_sign = torch.tensor([1.0, 1.0, -1.0, -1.0], device=device)  # FL, FR, RL, RR
+        self._left_sign = torch.tensor([1.0, -1.0, 1.0, -1.0], device=device)
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         self.episode_step = torch.zeros(n, dtype=torch.long, device=device)
@@ -137,7 +142,7 @@ class VelocityTask:
         blown |= torch.nan_to_num(qvel[:, 6:], nan=0.0).abs().amax(1) > term.max_joint_speed
         qpos, qvel = torch.nan_to_num(qpos), torch.nan_to_num(qvel)
         quat = qpos[:, 3:7]
-        down = torch.tensor(GRAVITY_DOWN, device=self.device).expand(self.num_envs, 3)
+        down = self._down
         return {
             "blown": blown,
             "base_pos": qpos[:, :3],
@@ -187,7 +192,7 @@ class VelocityTask:
         rnd = self.cfg.randomize
         # Payload from the payload curriculum, physics from the randomisation ranges.
         mass = self.payload.sample(n) if self.fixed_payload is None else self.fixed_payload.expand(n)
-        com_half = torch.tensor(list(rnd.payload_com), device=dev)
+        com_half = self._com_half
         if self.randomize:
             new = SimParams(
                 payload_mass=mass,
@@ -343,6 +348,8 @@ class VelocityTask:
             foot_radius=sim.robot.foot_radius,
             dof_lower=self.soft_lower,
             dof_upper=self.soft_upper,
+            front_sign=self._front_sign,
+            left_sign=self._left_sign,
         )
         reward, terms = self.reward_fn(inputs)
         reward = torch.where(blown, torch.zeros_like(reward), reward)
