@@ -155,6 +155,12 @@ def validate_eval(cfg: DictConfig) -> None:
     _number(cfg, f"{v}.azimuth")
     in_range(cfg, f"{v}.elevation", -90.0, 90.0)
     positive_int(cfg, f"{v}.font_size")
+    grid = positive(cfg, f"{v}.grid_m")
+    extent = positive(cfg, f"{v}.grid_extent_m")
+    if extent < grid:
+        raise ConfigError(f"{v}.grid_extent_m={extent:g}: must be >= grid_m={grid:g}")
+    in_range(cfg, f"{v}.headlight_ambient", 0.0, 1.0)
+    in_range(cfg, f"{v}.headlight_diffuse", 0.0, 1.0)
     positive(cfg, f"{v}.speed_window_s")
     one_of(cfg, f"{v}.gl", GL_BACKENDS)
     _boolean(cfg, f"{v}.poster")

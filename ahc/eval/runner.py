@@ -221,6 +221,13 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
     names = protocol_names(cfg)
+    if cfg.eval.video.enabled:
+        from ahc.eval.video import configure_gl, require_encoder
+
+        # Before any simulator is built: mujoco reads MUJOCO_GL when it is first imported, and
+        # a missing encoder should fail now, not after the protocols.
+        require_encoder()
+        configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
     ckpt = load_checkpoint(run, ckpt_name, map_location="cpu")
     device = eval_device(cfg)

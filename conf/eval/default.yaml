@@ -106,6 +106,12 @@ video:
   azimuth: 135.0
   elevation: -20.0
   font_size: 18     # pixels
+  # Floor lines every grid_m within grid_extent_m of the robot: the plain floor shows no motion.
+  grid_m: 0.5
+  grid_extent_m: 6.0
+  # The camera's headlight (0-1 per RGB channel): the model's own light hangs above the origin.
+  headlight_ambient: 0.4
+  headlight_diffuse: 0.7
   # The measured speed on the frames: the mean v_x over this window (a trot surges each step).
   speed_window_s: 0.5
   # MuJoCo's OpenGL backend when MUJOCO_GL is unset: auto = glfw with a DISPLAY, else egl.
