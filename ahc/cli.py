@@ -65,6 +65,30 @@ def show(
     typer.echo(OmegaConf.to_yaml(cfg, resolve=resolve), nl=False)
 
 
+@app.command(context_settings=OVERRIDES)
+def report(
+    ctx: typer.Context,
+    runs_dir: str = typer.Argument(..., help="A folder of runs (searched recursively)."),
+) -> None:
+    """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables, PNG figures, report.md.
+
+    Runs are grouped into variants by the overrides that differ between them (seed and sizing
+    keys aside; the paper's AHC, AHC w/o and WTW by name) and aggregated over seeds. Partial or
+    corrupt runs are listed as skipped, with the reason. Settings: `report.*`
+    (conf/report/default.yaml). Examples:
+
+      ahc report runs/ablate_2026-12-13_10-00-00
+
+      ahc report runs report.failure_fraction=0.9 report.out=report_strict
+    """
+    from ahc.config import compose
+    from ahc.report.build import build_report, print_summary
+    from ahc.report.settings import ReportSettings
+
+    cfg = compose(ctx.args)
+    print_summary(build_report(runs_dir, ReportSettings.from_config(cfg), defaults=compose([], check=False)))
+
+
 @app.command("curriculum-demo", context_settings=OVERRIDES)
 def curriculum_demo(ctx: typer.Context) -> None:
     """Drive the Elo and grid curricula with a synthetic learner; write Fig 3 / Fig 7 analogues.

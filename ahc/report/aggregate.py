@@ -1,0 +1,274 @@
+"""The report's tables: eval protocols and training curves aggregated over seeds (pandas).
+
+Two levels, the same for every eval protocol:
+1. inside a run, per condition (payload, or (v_x^cmd, payload)): each metric is the mean over
+   the trials that did not fail (fell; max_payload: did not finish the course; max_speed: fell
+   before sustaining any speed, see :class:`~ahc.report.discovery.Protocol`), and
+   ``failure_rate`` is the fraction of trials that did (max_speed also has ``fell_rate``, the
+   fraction that fell at any time);
+2. over the runs (seeds) of a variant: ``<metric>_mean`` and ``<metric>_std`` (sample std,
+   ddof=1, empty with one seed) of the per-run means, ``failure_rate`` the mean of the per-run
+   rates, and ``failed`` = ``failure_rate > report.failure_fraction`` (most trials failed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ahc.report.discovery import PROTOCOLS, Protocol
+from ahc.report.variants import Variant, gate_twin
+
+# Condition values (kg, m/s) are rounded before grouping: the same payload written by two runs
+# may differ in its last float digits after a CSV round trip. 1e-6 is far below any grid step.
+KEY_DECIMALS = 6
+
+
+def _per_run(df: pd.DataFrame, proto: Protocol) -> pd.DataFrame:
+    df = df.copy()
+    for k in proto.keys:
+        df[k] = df[k].round(KEY_DECIMALS)
+    df["_failed"] = proto.failed(df).astype(float)
+    ok = df["_failed"] == 0
+    g = df.groupby(list(proto.keys), sort=True)
+    out = pd.DataFrame(
+        {
+            "failure_rate": g["_failed"].mean(),
+            "fall_rate": g[proto.fail].mean(),
+            "n_trials": g[proto.fail].size(),
+        }
+    )
+    for m in proto.metrics:
+        out[m] = df[m].where(ok).groupby([df[k] for k in proto.keys]).mean()
+    return out.reset_index()
+
+
+def protocol_table(variants: list[Variant], name: str, failure_fraction: float) -> pd.DataFrame:
+    """One eval protocol over every variant: one row per (variant, condition)."""
+    proto = PROTOCOLS[name]
+    per_run = [
+        _per_run(run.eval[name], proto).assign(variant=v.name)
+        for v in variants
+        for run in v.runs
+        if name in run.eval
+    ]
+    cols = ["variant", *proto.keys]
+    for m in proto.metrics:
+        cols += [f"{m}_mean", f"{m}_std"]
+    cols += [
+        "failure_rate",
+        *(["fell_rate"] if proto.fall_ends_measurement else []),
+        "failed",
+        "n_runs",
+        "n_trials",
+    ]
+    if not per_run:
+        return pd.DataFrame(columns=cols)
+    df = pd.concat(per_run, ignore_index=True)
+    g = df.groupby(["variant", *proto.keys], sort=False)
+    agg = {}
+    for m in proto.metrics:
+        agg[f"{m}_mean"] = g[m].mean()
+        agg[f"{m}_std"] = g[m].std(ddof=1)
+    agg["failure_rate"] = g["failure_rate"].mean()
+    agg["fell_rate"] = g["fall_rate"].mean()
+    agg["n_runs"] = g["failure_rate"].size()
+    agg["n_trials"] = g["n_trials"].sum()
+    out = pd.DataFrame(agg).reset_index()
+    out["failed"] = out["failure_rate"] > failure_fraction
+    order = {v.name: i for i, v in enumerate(variants)}
+    out = out.sort_values(["variant", *proto.keys], key=lambda s: s.map(order) if s.name == "variant" else s)
+    return out[cols].reset_index(drop=True)
+
+
+def capacity(table: pd.DataFrame) -> float:
+    """The heaviest payload before the first failed one, going up from the lightest (nan if the
+    lightest fails): a policy that carries 19 kg but not 18 kg has a capacity of 17 kg."""
+    last = math.nan
+    for _, row in table.sort_values("payload_kg").iterrows():
+        if row["failed"]:
+            break
+        last = float(row["payload_kg"])
+    return last
+
+
+def run_capacities(variant: Variant, failure_fraction: float) -> list[tuple[float, bool]]:
+    """Per run of ``variant``: (capacity from max_speed.csv, whether the heaviest tested payload
+    was still carried, i.e. the capacity is only a lower bound)."""
+    proto = PROTOCOLS["max_speed"]
+    out = []
+    for run in variant.runs:
+        if "max_speed" not in run.eval:
+            continue
+        t = _per_run(run.eval["max_speed"], proto)
+        t["failed"] = t["failure_rate"] > failure_fraction
+        cap = capacity(t)
+        out.append((cap, bool(not t["failed"].any())))
+    return out
+
+
+def add_gate_saving(energy: pd.DataFrame, variants: list[Variant]) -> pd.DataFrame:
+    """``power_vs_gate_off_pct``: a gated variant's power relative to its twin without the gate
+    (AHC vs AHC w/o) at the same (v_x^cmd, payload), in %, where neither failed."""
+    energy = energy.copy()
+    energy["power_vs_gate_off_pct"] = np.nan
+    if energy.empty:
+        return energy
+    keys = ["vx_cmd", "payload_kg"]
+    for v in variants:
+        twin = gate_twin(v, variants)
+        if twin is None:
+            continue
+        mine = energy[energy["variant"] == v.name].set_index(keys)
+        other = energy[energy["variant"] == twin.name].set_index(keys)
+        both = mine.index.intersection(other.index)
+        ok = ~mine.loc[both, "failed"].to_numpy() & ~other.loc[both, "failed"].to_numpy()
+        pct = (mine.loc[both, "power_w_mean"] / other.loc[both, "power_w_mean"] - 1.0) * 100.0
+        pct = pct[ok]
+        idx = energy.index[energy["variant"] == v.name]
+        lookup = energy.loc[idx].set_index(keys).index
+        energy.loc[idx, "power_vs_gate_off_pct"] = pct.reindex(lookup).to_numpy()
+    return energy
+
+
+@dataclass
+class Saving:
+    variant: str
+    baseline: str
+    average_pct: float
+    peak_pct: float
+    n_conditions: int
+
+
+def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds) -> list[Saving]:
+    """The paper's "average energy saving" of the gate (-20.5 %): the mean of
+    ``power_vs_gate_off_pct`` over the payloads at the energy speeds, and its most negative."""
+    out = []
+    if energy.empty:
+        return out
+    at = np.zeros(len(energy), dtype=bool)
+    for s in speeds:
+        at |= np.isclose(energy["vx_cmd"].to_numpy(dtype=float), s, rtol=0.0, atol=10.0**-KEY_DECIMALS)
+    for v in variants:
+        twin = gate_twin(v, variants)
+        if twin is None:
+            continue
+        pct = energy.loc[at & (energy["variant"] == v.name), "power_vs_gate_off_pct"].dropna()
+        if len(pct):
+            out.append(Saving(v.name, twin.name, float(pct.mean()), float(pct.min()), len(pct)))
+    return out
+
+
+def training_table(variants: list[Variant], reward: str, area: str) -> pd.DataFrame:
+    """Reward and command area per iteration, mean ± std over the runs of each variant."""
+    parts = [
+        run.metrics[["iteration", reward, area]]
+        .rename(columns={reward: "reward", area: "command_area"})
+        .assign(variant=v.name)
+        for v in variants
+        for run in v.runs
+        if run.metrics is not None
+    ]
+    cols = [
+        "variant",
+        "iteration",
+        "reward_mean",
+        "reward_std",
+        "command_area_mean",
+        "command_area_std",
+        "n_runs",
+    ]
+    if not parts:
+        return pd.DataFrame(columns=cols)
+    df = pd.concat(parts, ignore_index=True)
+    g = df.groupby(["variant", "iteration"], sort=False)
+    out = pd.DataFrame(
+        {
+            "reward_mean": g["reward"].mean(),
+            "reward_std": g["reward"].std(ddof=1),
+            "command_area_mean": g["command_area"].mean(),
+            "command_area_std": g["command_area"].std(ddof=1),
+            "n_runs": g["reward"].size(),
+        }
+    ).reset_index()
+    order = {v.name: i for i, v in enumerate(variants)}
+    out = out.sort_values(["variant", "iteration"], key=lambda s: s.map(order) if s.name == "variant" else s)
+    return out[cols].reset_index(drop=True)
+
+
+def sampling_heatmap(variant: Variant) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, list] | None:
+    """Fig 3 data of one variant: (iteration edges, v_x edges, share of samples [window, v_x
+    column], windows without samples, windows in all, runs left out for another grid).
+
+    Each snapshot's window is the iterations since the previous one; its histogram is the
+    difference of the running totals (``vx_counts_total``), normalised to sum to 1. A window
+    with no sampled command (tiny runs) shows the sampling distribution (``vx_marginal``)
+    instead. Runs are averaged per window.
+    """
+    runs = [r for r in variant.runs if r.snapshots]
+    if not runs:
+        return None
+    edges = runs[0].snapshots[0]["vx_edges"]
+    rows: dict[int, list[np.ndarray]] = {}
+    empty = total = 0
+    other_grid = []
+    for run in runs:
+        if any(
+            s["vx_edges"].shape != edges.shape or not np.allclose(s["vx_edges"], edges) for s in run.snapshots
+        ):
+            other_grid.append(run.name)
+            continue
+        prev = np.zeros_like(edges[:-1])
+        for s in run.snapshots:
+            counts = s["vx_counts_total"] - prev
+            prev = s["vx_counts_total"]
+            total += 1
+            if counts.sum() > 0 and (counts >= 0).all():
+                share = counts / counts.sum()
+            else:
+                empty += 1
+                m = s["vx_marginal"]
+                share = m / m.sum() if m.sum() > 0 else np.full_like(m, np.nan)
+            rows.setdefault(s["iteration"], []).append(share)
+    if not rows:
+        return None
+    iters = np.array(sorted(rows))
+    share = np.stack([np.nanmean(np.stack(rows[i]), axis=0) for i in iters])
+    it_edges = np.concatenate([[0], iters])
+    return it_edges, edges, share, empty, total, other_grid
+
+
+def stage_changes(variant: Variant) -> dict[int, float]:
+    """Payload stage -> median over runs of the iteration it began at: the start of the first
+    snapshot window that ends at that stage (the change happened inside that window)."""
+    firsts: dict[int, list[int]] = {}
+    for run in variant.runs:
+        seen, prev = set(), 0
+        for s in run.snapshots:
+            st = s.get("payload_stage")
+            if st is not None and st > 1 and st not in seen:
+                seen.add(st)
+                firsts.setdefault(st, []).append(prev)
+            prev = s["iteration"]
+    return {st: float(np.median(v)) for st, v in sorted(firsts.items())}
+
+
+def sampling_summary(heatmap) -> dict[str, float | int]:
+    """The last window of a Fig 3 heatmap in two numbers: its mean sampled v_x and its
+    evenness, the normalised entropy over the v_x columns the variant ever sampled (1 = uniform
+    over them, as WTW's distribution becomes; low = concentrated, as AHC's frontier focus)."""
+    _, vx_edges, share, empty, total, _ = heatmap
+    centres = 0.5 * (vx_edges[1:] + vx_edges[:-1])
+    last = share[-1]
+    ever = np.nansum(share, axis=0) > 0
+    p = np.where(np.isfinite(last), last, 0.0)[ever]
+    mean_vx = float((centres[ever] * p).sum() / p.sum()) if p.sum() > 0 else math.nan
+    if ever.sum() > 1 and p.sum() > 0:
+        q = p[p > 0] / p.sum()
+        evenness = float(-(q * np.log(q)).sum() / math.log(ever.sum()))
+    else:
+        evenness = math.nan
+    return {"mean_vx": mean_vx, "evenness": evenness, "empty": empty, "windows": total}

@@ -1,0 +1,257 @@
+"""Finding run folders under a directory and loading what the report reads from each.
+
+Nothing here raises on a bad run: every problem becomes an :class:`Issue` (what was left out
+and why), and a run whose config or metrics cannot be read is returned as skipped.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pathlib
+from dataclasses import dataclass, field
+
+import pandas as pd
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+# The marker `ahc ablate` writes into a job folder whose training or evaluation raised.
+FAILED_MARKER = "FAILED"
+# Keys of a curriculum snapshot that Fig 3 reads (ahc.curriculum.base.VelocityCurriculum.snapshot).
+SNAPSHOT_KEYS = ("iteration", "vx_edges", "vx_marginal", "vx_counts_total")
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """One eval CSV of `ahc eval` (SPEC §6): its condition keys, metrics and failure flag.
+
+    A trial *failed* when its flag is 1, except with ``fall_ends_measurement``: max_speed is
+    the fastest window sustained before a fall (the ramp to the top of the command grid may
+    well end in one), so there a trial failed only if it fell before sustaining any speed
+    (max_speed 0, as `ahc eval` writes it).
+    """
+
+    file: str
+    keys: tuple[str, ...]
+    metrics: tuple[str, ...]
+    fail: str
+    fall_ends_measurement: bool = False
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return (*self.keys, "trial", *self.metrics, self.fail)
+
+    def failed(self, df: pd.DataFrame) -> pd.Series:
+        bad = df[self.fail] == 1
+        if self.fall_ends_measurement:
+            bad &= df[self.metrics[0]] <= 0
+        return bad
+
+
+PROTOCOLS = {
+    "max_speed": Protocol(
+        "max_speed.csv", ("payload_kg",), ("max_speed",), "fell", fall_ends_measurement=True
+    ),
+    "tracking": Protocol("tracking.csv", ("vx_cmd", "payload_kg"), ("rmse",), "fell"),
+    "energy": Protocol("energy.csv", ("vx_cmd", "payload_kg"), ("power_w", "cot", "mean_speed"), "fell"),
+    "max_payload": Protocol("max_payload.csv", ("payload_kg",), ("mean_speed",), "failed"),
+}
+
+
+@dataclass
+class Issue:
+    """Something the report left out: ``scope`` is "run" (the whole run) or the part skipped."""
+
+    run: str
+    scope: str
+    reason: str
+
+
+@dataclass
+class Run:
+    """One run folder, loaded. ``metrics`` is None for a skipped run."""
+
+    path: pathlib.Path
+    name: str
+    config: DictConfig | None = None
+    overrides: list[str] = field(default_factory=list)
+    choices: dict[str, str] | None = None  # Hydra's group choices (.hydra/hydra.yaml), if saved
+    metrics: pd.DataFrame | None = None
+    snapshots: list[dict] = field(default_factory=list)
+    eval: dict[str, pd.DataFrame] = field(default_factory=dict)
+    failed: str | None = None  # FAILED marker's reason
+    planned_iterations: int | None = None
+
+    @property
+    def seed(self):
+        return OmegaConf.select(self.config, "seed", default=None) if self.config is not None else None
+
+    @property
+    def iterations(self) -> int:
+        return int(self.metrics["iteration"].max()) if self.metrics is not None and len(self.metrics) else 0
+
+    @property
+    def complete(self) -> bool:
+        return self.planned_iterations is None or self.iterations >= self.planned_iterations
+
+
+def find_runs(root: pathlib.Path, *, exclude: pathlib.Path | None = None) -> list[pathlib.Path]:
+    """Folders under ``root`` (itself included) holding ``.hydra/config.yaml``, sorted.
+
+    A run's own subfolders are not searched (runs do not nest), nor hidden folders, nor
+    ``exclude`` (the report's output folder).
+    """
+    found = []
+    for dirpath, dirnames, _ in os.walk(root):
+        here = pathlib.Path(dirpath)
+        if (here / ".hydra" / "config.yaml").is_file():
+            found.append(here)
+            dirnames[:] = []
+            continue
+        dirnames[:] = sorted(
+            d for d in dirnames if not d.startswith(".") and (exclude is None or here / d != exclude)
+        )
+    return sorted(found)
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0][:160]}" if text else type(exc).__name__
+
+
+def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issue]) -> Run:
+    """Load one run; append what was skipped to ``issues``. ``metrics`` stays None if skipped."""
+    name = str(path.relative_to(root)) if path != root else path.name
+    run = Run(path=path, name=name)
+
+    def skip(scope: str, reason: str) -> None:
+        issues.append(Issue(name, scope, reason))
+
+    marker = path / FAILED_MARKER
+    if marker.is_file():
+        try:
+            lines = marker.read_text(errors="replace").strip().splitlines()
+        except OSError as exc:
+            lines = [_first_line(exc)]
+        run.failed = lines[0] if lines else "failed (no reason recorded)"
+        skip("job", f"job failed: {run.failed}")
+
+    try:
+        cfg = OmegaConf.load(path / ".hydra" / "config.yaml")
+        if not isinstance(cfg, DictConfig):
+            raise ValueError("not a mapping")
+        run.config = cfg
+    except Exception as exc:
+        skip("run", f".hydra/config.yaml unreadable ({_first_line(exc)})")
+        return run
+    try:
+        ov = OmegaConf.load(path / ".hydra" / "overrides.yaml")
+        if not isinstance(ov, ListConfig) or not all(isinstance(o, str) for o in ov):
+            raise ValueError("not a list of overrides")
+        run.overrides = [str(o) for o in ov]
+    except Exception as exc:
+        skip("run", f".hydra/overrides.yaml unreadable ({_first_line(exc)})")
+        return run
+    run.choices = _hydra_choices(path / ".hydra" / "hydra.yaml")
+    planned = OmegaConf.select(cfg, "train.iterations", default=None)
+    run.planned_iterations = (
+        int(planned) if isinstance(planned, int) and not isinstance(planned, bool) else None
+    )
+
+    metrics = path / "metrics.csv"
+    if not metrics.is_file():
+        skip("run", "no metrics.csv (training never finished an iteration)")
+        return run
+    try:
+        df = pd.read_csv(metrics)
+        if "iteration" not in df.columns:
+            raise ValueError("no 'iteration' column")
+        df["iteration"] = pd.to_numeric(df["iteration"], errors="raise")
+    except Exception as exc:
+        skip("run", f"metrics.csv unreadable ({_first_line(exc)})")
+        return run
+    if df.empty:
+        skip("run", "metrics.csv has no iterations yet")
+        return run
+    for col in (settings.reward_column, settings.area_column):
+        if col not in df.columns:
+            skip("training", f"metrics.csv has no column {col!r}; its curve is blank")
+            df[col] = math.nan
+        df[col] = pd.to_numeric(df[col], errors="coerce")
+    run.metrics = df
+    if not run.complete:
+        skip("partial", f"trained {run.iterations}/{run.planned_iterations} iterations")
+
+    run.snapshots = _load_snapshots(path / "curriculum", skip)
+    _load_eval(run, settings, skip)
+    return run
+
+
+def _hydra_choices(path: pathlib.Path) -> dict[str, str] | None:
+    """Hydra's final config-group choices (``hydra.runtime.choices``), or None."""
+    if not path.is_file():
+        return None
+    try:
+        choices = OmegaConf.select(OmegaConf.load(path), "hydra.runtime.choices", default=None)
+        return {str(k): str(v) for k, v in choices.items()} if choices is not None else None
+    except Exception:
+        return None  # then the choices are recomposed from overrides.yaml
+
+
+def _load_snapshots(folder: pathlib.Path, skip) -> list[dict]:
+    import torch
+
+    files = sorted(folder.glob("iter_*.pt")) if folder.is_dir() else []
+    if not files:
+        skip("fig3", "no curriculum snapshots")
+        return []
+    snaps, bad = [], []
+    for f in files:
+        try:
+            s = torch.load(f, map_location="cpu", weights_only=True)
+            missing = [k for k in SNAPSHOT_KEYS if not isinstance(s, dict) or k not in s]
+            if missing:
+                raise ValueError(f"no {', '.join(missing)}")
+            snaps.append(
+                {
+                    "iteration": int(s["iteration"]),
+                    "vx_edges": s["vx_edges"].double().numpy(),
+                    "vx_marginal": s["vx_marginal"].double().numpy(),
+                    "vx_counts_total": s["vx_counts_total"].double().numpy(),
+                    "payload_stage": int(s["payload_stage"]) if "payload_stage" in s else None,
+                }
+            )
+        except Exception as exc:
+            bad.append(f"{f.name}: {_first_line(exc)}")
+    if bad:
+        more = f" (+{len(bad) - 1} more)" if len(bad) > 1 else ""
+        skip("fig3", f"{len(bad)} unreadable snapshot(s) left out: {bad[0]}{more}")
+    return sorted(snaps, key=lambda s: s["iteration"])
+
+
+def _load_eval(run: Run, settings, skip) -> None:
+    folder = run.path / "eval"
+    if not folder.is_dir():
+        skip("eval", "no eval/ (run `ahc eval RUN`); training curves only")
+        return
+    if settings.require_complete and not run.complete:
+        skip("eval", "eval of an unfinished run not aggregated (report.require_complete)")
+        return
+    for proto_name, proto in PROTOCOLS.items():
+        f = folder / proto.file
+        if not f.is_file():
+            skip("eval", f"no eval/{proto.file}")
+            continue
+        try:
+            df = pd.read_csv(f)
+            missing = [c for c in proto.columns if c not in df.columns]
+            if missing:
+                raise ValueError(f"missing column(s) {', '.join(missing)}")
+            df = df[list(proto.columns)].apply(pd.to_numeric, errors="raise")
+            if not df[proto.fail].isin([0, 1]).all():
+                raise ValueError(f"{proto.fail} must be 0 or 1")
+            if df.empty:
+                raise ValueError("no trials")
+        except Exception as exc:
+            skip("eval", f"eval/{proto.file} unreadable ({_first_line(exc)})")
+            continue
+        run.eval[proto_name] = df

@@ -1,0 +1,326 @@
+"""report.md: every table and figure of the report beside what the paper reports."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from ahc.report import paper
+
+SCOPE_LABELS = {
+    "run": "whole run",
+    "job": "(failed job)",
+    "partial": "nothing (unfinished run)",
+    "training": "part of its training curves",
+    "fig3": "its Fig 3 data",
+    "eval": "its eval results",
+}
+
+
+def pm(mean, std, fmt: str = ".2f", unit: str = "") -> str:
+    """``mean ± std`` (std left out when nan, one seed); ``–`` when there is no value."""
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "–"
+    text = f"{mean:{fmt}}"
+    if std is not None and not (isinstance(std, float) and math.isnan(std)):
+        text += f" ± {std:{fmt}}"
+    return text + unit
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
+    lines = ["| " + " | ".join(map(esc, header)) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(map(esc, r)) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _wide(
+    table: pd.DataFrame, metric: str, names: list[str], fmt: str = ".2f"
+) -> tuple[list[str], list[list[str]]]:
+    """Variants × payloads: ``mean ± std`` per cell, × where the condition failed."""
+    payloads = sorted(set(table["payload_kg"]))
+    rows = []
+    for name in names:
+        t = table[table["variant"] == name].set_index("payload_kg")
+        cells = []
+        for p in payloads:
+            if p not in t.index:
+                cells.append("")
+            elif t.loc[p, "failed"]:
+                cells.append("×")
+            else:
+                cells.append(pm(t.loc[p, f"{metric}_mean"], t.loc[p, f"{metric}_std"], fmt))
+        rows.append([name, *cells])
+    return ["variant", *(f"{p:g} kg" for p in payloads)], rows
+
+
+def render(rep) -> str:
+    """The markdown text of report ``rep`` (an :class:`ahc.report.build.Report`)."""
+    s, names = rep.settings, [v.name for v in rep.variants]
+    summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
+    out = [
+        f"# ahc report: `{rep.root}`",
+        "",
+        f"{len(rep.used)} run(s) in {len(rep.variants)} variant(s); "
+        f"{sum(1 for i in rep.issues if i.scope == 'run')} run(s) skipped. "
+        "Numbers are mean ± std over seeds (sample std; none with one seed) of per-run means; "
+        "a run's metric is the mean over its trials that did not fail. "
+        f"× marks a failure: more than {s.failure_fraction:.0%} of the trials failed "
+        "(`report.failure_fraction`): fell (max_speed: fell before sustaining any speed; "
+        "max_payload: did not finish the course). The paper's simulated numbers average 100 trials.",
+        "",
+        "## Runs",
+        "",
+        _table(
+            ["variant", "settings", "runs", "seeds", "iterations", "evaluated"],
+            [
+                [
+                    v.name,
+                    ", ".join(f"{k}={v.identity[k]}" for k in rep.differing) or "–",
+                    str(len(v.runs)),
+                    ", ".join(map(str, v.seeds)),
+                    span([r.iterations for r in v.runs]),
+                    f"{sum(1 for r in v.runs if r.eval)}/{len(v.runs)}",
+                ]
+                for v in rep.variants
+            ],
+        ),
+        "",
+    ]
+    if rep.issues:
+        out += [
+            "## Skipped or incomplete",
+            "",
+            _table(
+                ["run", "left out", "reason"],
+                [[i.run, SCOPE_LABELS.get(i.scope, i.scope), i.reason] for i in rep.issues],
+            ),
+            "",
+        ]
+    out += _headline(rep, summary)
+    out += _fig3(rep)
+    out += _fig5(rep, names)
+    out += _table2(rep, names)
+    out += _fig6(rep)
+    out += _fig7(rep, summary)
+    out += [
+        "## Files",
+        "",
+        *(f"- [`{f.name}`]({f.name})" for f in rep.files if f.name != "report.md"),
+        "",
+    ]
+    return "\n".join(out)
+
+
+def span(values: list[int]) -> str:
+    if not values:
+        return "–"
+    lo, hi = min(values), max(values)
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
+def _get(summary: pd.DataFrame, name: str, col: str) -> float:
+    return float(summary.loc[name, col]) if name in summary.index and col in summary.columns else math.nan
+
+
+def _headline(rep, summary) -> list[str]:
+    rows = []
+    for name in (paper.AHC, paper.WTW):
+        ours = pm(
+            _get(summary, name, "sim_max_payload_kg_mean"),
+            _get(summary, name, "sim_max_payload_kg_std"),
+            ".1f",
+            " kg",
+        )
+        if name in summary.index and bool(summary.loc[name, "sim_max_payload_lower_bound"]):
+            ours = f"≥ {ours} (no failure in the tested range)"
+        rows.append(
+            [f"max payload in simulation, {name} (Fig 5 top)", f"{paper.SIM_MAX_PAYLOAD_KG[name]:g} kg", ours]
+        )
+    saving = next((sv for sv in rep.savings if sv.variant == paper.AHC and sv.baseline == paper.AHC_WO), None)
+    rows.append(
+        [
+            "average power, AHC vs AHC w/o (Fig 6)",
+            f"{paper.POWER_SAVING_AVG_PCT:+.1f} %",
+            f"{saving.average_pct:+.1f} % over {saving.n_conditions} conditions"
+            if saving
+            else "– (needs AHC and AHC w/o energy results)",
+        ]
+    )
+    rows.append(
+        [
+            "largest power saving, AHC vs AHC w/o",
+            f"{paper.POWER_SAVING_PEAK_PCT:+.2f} %",
+            f"{saving.peak_pct:+.1f} %" if saving else "–",
+        ]
+    )
+    cond = f"{paper.REAL_ROBOT_VX_CMD:g} m/s command, {paper.REAL_ROBOT_PAYLOAD_KG:g} kg"
+    for name in (paper.AHC, paper.WTW):
+        speed = _get(summary, name, "real_robot_condition_mean_speed")
+        rmse = _get(summary, name, "real_robot_condition_rmse")
+        real = paper.REAL_ROBOT_MEAN_SPEED[name]
+        ours = []
+        if not math.isnan(speed):
+            ours.append(f"mean speed {speed:.2f} m/s")
+        if not math.isnan(rmse):
+            ours.append(f"RMSE {rmse:.2f} m/s")
+        rows.append(
+            [
+                f"{name} at {cond} (real robot in the paper, simulation here)",
+                f"mean speed {real:.2f} m/s (so RMSE ≥ {paper.REAL_ROBOT_VX_CMD - real:.2f} m/s)",
+                ", ".join(ours) or "– (condition not evaluated)",
+            ]
+        )
+    for name, caps in (
+        (paper.AHC, paper.TABLE2_MEAN_SPEED[paper.AHC]),
+        (paper.WTW, paper.TABLE2_MEAN_SPEED[paper.WTW]),
+    ):
+        theirs = _table2_capacity(caps)
+        ours = _get(summary, name, "table2_capacity_kg")
+        rows.append(
+            [
+                f"payload capacity at 1 m/s, {name} (Table II)",
+                f"{theirs:g} kg (real robot)",
+                pm(ours, None, ".0f", " kg"),
+            ]
+        )
+    return [
+        "## Headline numbers beside the paper's",
+        "",
+        "An RMSE is at least the mean tracking error, so the paper's mean speeds bound the RMSE it would report.",
+        "",
+        _table(["quantity", "paper", "this report"], rows),
+        "",
+    ]
+
+
+def _table2_capacity(speeds) -> float:
+    last = math.nan
+    for p, v in zip(paper.TABLE2_PAYLOADS_KG, speeds, strict=True):
+        if v is None:
+            break
+        last = p
+    return last
+
+
+def _fig3(rep) -> list[str]:
+    notes = []
+    for name, info in rep.sampling.items():
+        txt = (
+            f"{name}: last window's mean sampled v_x {info['mean_vx']:.2f} m/s, spread {info['evenness']:.2f}"
+        )
+        if info["empty"]:
+            txt += f"; {info['empty']}/{info['windows']} windows had no sampled command and show the sampling distribution instead"
+        notes.append(f"- {txt}.")
+    return [
+        "## Fig 3: sampled forward velocity over training",
+        "",
+        "![Fig 3](fig3_velocity_sampling.png)",
+        "",
+        f"**Paper:** {paper.FIGURE_CLAIMS['fig3']}",
+        "",
+        "**Here:** share of the commands sampled in each snapshot window (the iterations since the "
+        "previous snapshot), averaged over seeds; dashed lines mark payload stage changes. "
+        "Spread is the normalised entropy of the last window over the v_x columns the variant "
+        "ever sampled (1 = uniform, as WTW's should become; low = focused, as AHC's frontier).",
+        "",
+        *(notes or ["- no curriculum snapshots."]),
+        "",
+    ]
+
+
+def _fig5(rep, names) -> list[str]:
+    ms, tr = rep.tables["max_speed_vs_payload"], rep.tables["tracking_rmse"]
+    out = [
+        "## Fig 5: agility under payload",
+        "",
+        "![Fig 5](fig5_agility.png)",
+        "",
+        f"**Paper:** {paper.FIGURE_CLAIMS['fig5']}",
+        "",
+    ]
+    if len(ms):
+        header, rows = _wide(ms, "max_speed", [n for n in names if n in set(ms["variant"])])
+        out += ["Max forward speed (m/s), `max_speed_vs_payload.csv`:", "", _table(header, rows), ""]
+    if len(tr):
+        worst = tr[~tr["failed"]].sort_values("rmse_mean").groupby("variant", sort=False).tail(1)
+        lines = [
+            f"- {r.variant}: largest RMSE {r.rmse_mean:.2f} m/s at {r.vx_cmd:g} m/s, {r.payload_kg:g} kg"
+            for r in worst.itertuples()
+        ]
+        out += ["Tracking RMSE per (v_x^cmd, payload): `tracking_rmse.csv`.", "", *lines, ""]
+    return out
+
+
+def _table2(rep, names) -> list[str]:
+    t2 = rep.tables["table2_max_payload"]
+    out = [
+        "## Table II analogue: payload capacity",
+        "",
+        f"Mean speed (m/s) under a {paper.TABLE2_VX_CMD:g} m/s command, mean ± std over seeds; × where "
+        "most trials failed to finish the course (`table2_max_payload.csv`). The paper's Table II was "
+        "measured on the real robot; this one is simulated.",
+        "",
+    ]
+    if len(t2):
+        header, rows = _wide(t2, "mean_speed", [n for n in names if n in set(t2["variant"])])
+        out += ["This report:", "", _table(header, rows), ""]
+    else:
+        out += ["No `max_payload.csv` results.", ""]
+    paper_rows = [
+        [name, *("×" if v is None else f"{v:.2f}" for v in vals)]
+        for name, vals in paper.TABLE2_MEAN_SPEED.items()
+    ]
+    out += [
+        "Paper (real Go2):",
+        "",
+        _table(["variant", *(f"{p} kg" for p in paper.TABLE2_PAYLOADS_KG)], paper_rows),
+        "",
+    ]
+    return out
+
+
+def _fig6(rep) -> list[str]:
+    out = [
+        "## Fig 6: energy (the gate ablation)",
+        "",
+        "![Fig 6](fig6_energy.png)",
+        "",
+        f"**Paper:** {paper.FIGURE_CLAIMS['fig6']}",
+        "",
+        "**Here** (`energy.csv`; `power_vs_gate_off_pct` is each gated variant's power against the "
+        "same variant without the gate at the same speed and payload):",
+        "",
+    ]
+    if rep.savings:
+        out += [
+            f"- {sv.variant} vs {sv.baseline}: {sv.average_pct:+.1f} % power on average, "
+            f"{sv.peak_pct:+.1f} % at best, over {sv.n_conditions} (speed, payload) conditions."
+            for sv in rep.savings
+        ]
+    else:
+        out.append("- no gate-on/gate-off pair with energy results.")
+    return [*out, ""]
+
+
+def _fig7(rep, summary) -> list[str]:
+    lines = []
+    for v in rep.variants:
+        r = pm(_get(summary, v.name, "final_reward_mean"), _get(summary, v.name, "final_reward_std"))
+        a = pm(
+            _get(summary, v.name, "final_command_area_mean"), _get(summary, v.name, "final_command_area_std")
+        )
+        lines.append(f"- {v.name}: final mean episode return {r}, command area {a} m/s·rad/s.")
+    return [
+        "## Fig 7: training",
+        "",
+        "![Fig 7](fig7_training.png)",
+        "",
+        f"**Paper:** {paper.FIGURE_CLAIMS['fig7']}",
+        "",
+        "**Here** (`training.csv`, mean ± std over seeds per iteration; the last iteration of each run):",
+        "",
+        *lines,
+        "",
+    ]

@@ -1,0 +1,195 @@
+"""Grouping runs into variants from their overrides, and naming the variants.
+
+A run's identity is its config-group choices (Hydra's, from ``.hydra/hydra.yaml``, else
+recomposed from ``.hydra/overrides.yaml``) and its plain ``key=value`` overrides, less the keys
+that size or place a run (``ablate.settings``: seed, iterations, env counts, …) and Hydra's
+own. Runs with the same identity are seeds of one variant. A variant is named after the keys
+whose values differ between variants, leaving out those at their default value; the paper's
+three get its names (AHC, AHC w/o, WTW) where curriculum and gate match.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.report.discovery import Run
+from ahc.report.paper import PAPER_ORDER, PAPER_VARIANTS
+from ahc.report.settings import ALWAYS_IGNORED
+
+# The groups that the paper's names are about, shown first in a built name.
+NAMED_GROUPS = ("curriculum", "gate")
+# A key that a run's config does not have (e.g. an Elo key in a grid run).
+ABSENT = "-"
+
+
+@dataclass
+class Variant:
+    name: str
+    identity: dict[str, str]  # key -> displayed value, over every compared key
+    canon: dict[str, str]  # key -> comparable value
+    runs: list[Run] = field(default_factory=list)
+
+    @property
+    def seeds(self) -> list:
+        return sorted((r.seed for r in self.runs), key=str)
+
+
+def _matches(key: str, prefixes) -> bool:
+    return any(key == p or key.startswith(f"{p}.") or key.startswith(f"{p}/") for p in prefixes)
+
+
+def _split(override: str) -> tuple[str, str]:
+    key, _, value = override.partition("=")
+    return key.lstrip("+~"), (value if "=" in override else "<deleted>")
+
+
+def _canon(value) -> str:
+    """A comparable form of a value: ``16`` in one run's overrides equals ``16`` read from
+    another run's config, ``[32,16]`` equals ``[32, 16]``."""
+    if isinstance(value, str):
+        try:
+            from hydra.core.override_parser.overrides_parser import OverridesParser
+
+            value = OverridesParser.create().parse_override(f"k={value}").value()
+        except Exception:
+            return value
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value, resolve=False)
+    try:
+        return json.dumps(value, sort_keys=True)
+    except TypeError:
+        return str(value)
+
+
+def _display(value) -> str:
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value, resolve=False)
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list | dict):
+        return json.dumps(value).replace(" ", "")
+    return str(value)
+
+
+class Namer:
+    """Computes identities (composing configs where Hydra's choices were not saved)."""
+
+    def __init__(self, defaults: DictConfig, default_choices: dict[str, str], ignore: tuple[str, ...]):
+        self.defaults, self.default_choices = defaults, default_choices
+        self.ignore = (*ALWAYS_IGNORED, *ignore)
+        self._composed: dict[tuple[str, ...], dict[str, str]] = {}
+
+    def choices(self, run: Run) -> dict[str, str]:
+        if run.choices is not None:
+            return run.choices
+        # `group=option` (a `+group=` of an older conf/ would clash with today's default)
+        groups = tuple("=".join(kv) for kv in map(_split, run.overrides) if kv[0] in self.default_choices)
+        if groups not in self._composed:
+            try:
+                self._composed[groups] = compose_choices(list(groups))
+            except Exception:  # an option since removed from conf/: take the override literally
+                self._composed[groups] = {**self.default_choices, **dict(_split(o) for o in groups)}
+        return self._composed[groups]
+
+    def identity(self, run: Run) -> dict[str, tuple[str, str]]:
+        """key -> (canonical, displayed) over the compared groups and plain overrides."""
+        out = {}
+        choices = self.choices(run)
+        for group, choice in choices.items():
+            if not _matches(group, self.ignore):
+                out[group] = (choice, choice)
+        for o in run.overrides:
+            key, value = _split(o)
+            if key in choices or "/" in key or _matches(key, self.ignore):
+                continue
+            out[key] = (_canon(value), value)
+        return out
+
+    def default(self, key: str) -> str | None:
+        if key in self.default_choices:
+            return self.default_choices[key]
+        value = OmegaConf.select(self.defaults, key, default=None)
+        return None if value is None else _canon(value)
+
+
+def compose_choices(overrides: list[str]) -> dict[str, str]:
+    """Hydra's group choices for ``overrides`` composed with the current ``conf/``."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ahc.config import CONFIG_MODULE, CONFIG_NAME
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+            cfg = compose(config_name=CONFIG_NAME, overrides=overrides, return_hydra_config=True)
+    finally:
+        GlobalHydra.instance().clear()
+    return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()}
+
+
+def group_variants(runs: list[Run], namer: Namer) -> list[Variant]:
+    """Variants (with their runs), the paper's first in its order, then by name."""
+    idents = [namer.identity(r) for r in runs]
+    keys = list(dict.fromkeys(k for ident in idents for k in ident))
+    for run, ident in zip(runs, idents, strict=True):
+        for key in keys:  # a key another run overrides: this run's value from its config
+            if key not in ident:
+                value = OmegaConf.select(run.config, key, default=None)
+                ident[key] = (ABSENT, ABSENT) if value is None else (_canon(value), _display(value))
+    groups: dict[tuple, list[int]] = {}
+    for i, ident in enumerate(idents):
+        groups.setdefault(tuple((k, ident[k][0]) for k in keys), []).append(i)
+    reps = [idents[members[0]] for members in groups.values()]
+    differing = differing_keys([{k: v[0] for k, v in rep.items()} for rep in reps])
+
+    variants = []
+    for members, rep in zip(groups.values(), reps, strict=True):
+        name = _name(rep, differing, namer)
+        shown, canon = {k: rep[k][1] for k in keys}, {k: rep[k][0] for k in keys}
+        variants.append(Variant(name, shown, canon, [runs[i] for i in members]))
+    _dedupe(variants, differing)
+    order = {n: i for i, n in enumerate(PAPER_ORDER)}
+    variants.sort(key=lambda v: (order.get(v.name, len(order)), v.name))
+    return variants
+
+
+def differing_keys(canons: list[dict[str, str]]) -> list[str]:
+    """Keys whose values are not the same in every variant; curriculum and gate first."""
+    keys = list(dict.fromkeys(k for c in canons for k in c))
+    out = [k for k in keys if len({c.get(k) for c in canons}) > 1]
+    return sorted(out, key=lambda k: (NAMED_GROUPS.index(k) if k in NAMED_GROUPS else len(NAMED_GROUPS), k))
+
+
+def _name(rep: dict[str, tuple[str, str]], differing: list[str], namer: Namer) -> str:
+    paper = PAPER_VARIANTS.get(tuple(rep.get(g, (None,))[0] for g in NAMED_GROUPS))
+    # Keys at their default, or absent from this run's config (an Elo key of a grid run), are
+    # not what sets this variant apart.
+    shown = [k for k in differing if rep[k][0] not in (namer.default(k), ABSENT)]
+    if paper is not None:
+        extra = [k for k in shown if k not in NAMED_GROUPS]
+        return paper + (f" ({', '.join(f'{k}={rep[k][1]}' for k in extra)})" if extra else "")
+    if not shown:  # not a paper variant and nothing differs from the default: say what it is
+        shown = [g for g in NAMED_GROUPS if g in rep]
+    return ", ".join(f"{k}={rep[k][1]}" for k in shown)
+
+
+def _dedupe(variants: list[Variant], differing: list[str]) -> None:
+    """Two variants can only share a name if values display alike; spell those out in full."""
+    seen: dict[str, int] = {}
+    for v in variants:
+        seen[v.name] = seen.get(v.name, 0) + 1
+    for v in variants:
+        if seen[v.name] > 1:
+            v.name = ", ".join(f"{k}={v.identity[k]}" for k in differing) or v.name
+
+
+def gate_twin(variant: Variant, variants: list[Variant]) -> Variant | None:
+    """The variant identical to ``variant`` but with the energy gate off (its ablation)."""
+    if variant.canon.get("gate") != "on":
+        return None
+    want = {**variant.canon, "gate": "off"}
+    return next((v for v in variants if v.canon == want), None)

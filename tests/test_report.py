@@ -1,0 +1,422 @@
+"""`ahc report` on synthetic run folders with known metrics: tables by hand, figures, skipped runs."""
+
+import math
+import pathlib
+import shutil
+import struct
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+import yaml
+
+from ahc.config import compose
+from ahc.report import build_report
+from ahc.report.settings import ReportSettings
+
+# Keys every synthetic run carries that `ahc report` must ignore (they size or place runs).
+SIZING = ["experiment=quick", "env.num_envs=6", "train.iterations=3", "run_root=/elsewhere"]
+VX_EDGES = [-1.0, 0.0, 1.0, 2.0]
+
+
+@pytest.fixture(scope="module")
+def defaults():
+    return compose([], check=False)
+
+
+@pytest.fixture(scope="module")
+def settings(defaults):
+    return ReportSettings.from_config(defaults)
+
+
+def write_run(
+    root, name, overrides, *, seed, curriculum="elo", iterations=3, metrics=None, snapshots=None, eval=None
+):
+    """A run folder as `ahc train` + `ahc eval` leave it (no .hydra/hydra.yaml: the report must
+    recompose the group choices from overrides.yaml)."""
+    run = pathlib.Path(root) / name
+    (run / ".hydra").mkdir(parents=True)
+    cfg = {"seed": seed, "train": {"iterations": iterations}, "curriculum": {"name": curriculum}}
+    if curriculum == "elo":
+        cfg["curriculum"]["k"] = 64.0
+    (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump(cfg))
+    (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([*SIZING, f"seed={seed}", *overrides]))
+    pd.DataFrame(metrics).to_csv(run / "metrics.csv", index=False)
+    (run / "curriculum").mkdir()
+    for it, totals, stage in snapshots or []:
+        snap = {
+            "name": curriculum,
+            "iteration": it,
+            "vx_edges": torch.tensor(VX_EDGES, dtype=torch.float64),
+            "wz_edges": torch.tensor([-1.0, 0.0, 1.0], dtype=torch.float64),
+            "active": torch.ones(3, 2, dtype=torch.bool),
+            "probabilities": torch.full((3, 2), 1 / 6, dtype=torch.float64),
+            "vx_marginal": torch.tensor([0.25, 0.5, 0.25], dtype=torch.float64),
+            "vx_counts_iteration": torch.zeros(3, dtype=torch.float64),
+            "vx_counts_total": torch.tensor(totals, dtype=torch.float64),
+            "wins": torch.zeros(3, 2, dtype=torch.float64),
+            "games": torch.zeros(3, 2, dtype=torch.float64),
+            "active_area": torch.tensor(1.5, dtype=torch.float64),
+            "policy_rating": torch.tensor(1000.0, dtype=torch.float64),
+            "mean_win_rate": torch.tensor(0.5, dtype=torch.float64),
+            "max_vx": torch.tensor(1.9, dtype=torch.float64),
+            "payload_stage": stage,
+            "env_steps": 48 * it,
+        }
+        torch.save(snap, run / "curriculum" / f"iter_{it:06d}.pt")
+    if eval is not None:
+        (run / "eval").mkdir()
+        for file, rows in eval.items():
+            pd.DataFrame(rows).to_csv(run / "eval" / file, index=False)
+        (run / "eval" / "eval.json").write_text("{}")
+    return run
+
+
+def max_speed(rows):
+    """rows: {payload: ([max_speed per trial], [fell per trial])}."""
+    return [
+        {"payload_kg": p, "trial": t, "max_speed": s, "fell": f}
+        for p, (speeds, fells) in rows.items()
+        for t, (s, f) in enumerate(zip(speeds, fells, strict=True))
+    ]
+
+
+def per_cell(rows, metric_cols, fail="fell"):
+    """rows: {(vx, payload): [(metrics..., fail) per trial]}."""
+    out = []
+    for (vx, p), trials in rows.items():
+        for t, values in enumerate(trials):
+            out.append(
+                {
+                    "vx_cmd": vx,
+                    "payload_kg": p,
+                    "trial": t,
+                    **dict(zip(metric_cols, values[:-1], strict=True)),
+                    fail: values[-1],
+                }
+            )
+    return out
+
+
+def max_payload(rows):
+    return [
+        {"payload_kg": p, "trial": t, "mean_speed": s, "failed": f}
+        for p, (speeds, fails) in rows.items()
+        for t, (s, f) in enumerate(zip(speeds, fails, strict=True))
+    ]
+
+
+def energy_rows(powers):
+    """powers: {(vx, payload): W} -> two identical trials, CoT = P / 100, speed 0.9 vx."""
+    return per_cell(
+        {k: [(w, w / 100, 0.9 * k[0], 0)] * 2 for k, w in powers.items()}, ["power_w", "cot", "mean_speed"]
+    )
+
+
+GATE_OFF_POWER = {
+    0: {(1, 0): 100, (1, 10): 150, (2, 0): 200, (2, 10): 300},
+    1: {(1, 0): 120, (1, 10): 170, (2, 0): 220, (2, 10): 320},
+}
+# AHC draws 80 % of AHC w/o's power but for one cell (2 m/s, 10 kg) where it draws about half.
+GATE_ON_POWER = {
+    0: {(1, 0): 80, (1, 10): 120, (2, 0): 160, (2, 10): 150},
+    1: {(1, 0): 96, (1, 10): 136, (2, 0): 176, (2, 10): 166},
+}
+
+
+def ahc_like_eval(seed, power):
+    speeds = {
+        0: {0: ([2.0, 2.2], [0, 0]), 10: ([1.4, 1.6], [0, 1]), 20: ([0.0, 0.0], [1, 1])},
+        1: {0: ([2.4, 2.6], [0, 0]), 10: ([1.8, 2.0], [0, 0]), 20: ([0.0, 1.0], [1, 0])},
+    }[seed]
+    rmse = 0.1 if seed == 0 else 0.2
+    return {
+        "max_speed.csv": max_speed(speeds),
+        "tracking.csv": per_cell({(v, p): [(rmse, 0)] * 2 for v in (1, 2) for p in (0, 10)}, ["rmse"]),
+        "energy.csv": energy_rows(power),
+        "max_payload.csv": max_payload(
+            {
+                13: ([0.9 - 0.1 * seed] * 2, [0, 0]),
+                14: ([0.9 - 0.1 * seed] * 2, [0, 0]),
+                15: ([0.9 - 0.1 * seed] * 2, [0, 0]),
+            }
+        ),
+    }
+
+
+def wtw_eval(seed):
+    p0 = [1.0, 1.2] if seed == 0 else [1.4, 1.6]
+    track = {(v, p): [(0.3, 0)] * 2 for v in (1, 2) for p in (0, 10)}
+    track[(2, 10)] = [(0.9, 1), (0.5, 0)] if seed == 0 else [(0.7, 1), (0.7, 1)]
+    mp14 = ([0.1, 0.7], [1, 0]) if seed == 0 else ([0.0, 0.0], [1, 1])
+    return {
+        "max_speed.csv": max_speed({0: (p0, [0, 0]), 10: ([0.0, 0.0], [1, 1]), 20: ([0.0, 0.0], [1, 1])}),
+        "tracking.csv": per_cell(track, ["rmse"]),
+        "energy.csv": energy_rows(GATE_OFF_POWER[seed]),
+        "max_payload.csv": max_payload({13: ([0.8, 0.8], [0, 0]), 14: mp14, 15: ([0.0, 0.0], [1, 1])}),
+    }
+
+
+def metrics(rewards, areas):
+    return {
+        "iteration": [1, 2, 3],
+        "env_steps": [48, 96, 144],
+        "episode_return": rewards,
+        "active_area": areas,
+    }
+
+
+SNAPS = [(1, [0, 10, 0], 1), (2, [0, 15, 5], 1), (3, [2, 20, 10], 2)]
+# WTW: no command sampled in the second window: that column falls back to vx_marginal.
+SNAPS_EMPTY = [(1, [0, 10, 0], 1), (2, [0, 10, 0], 1), (3, [2, 20, 10], 1)]
+
+
+def make_study(root):
+    """AHC, AHC w/o and WTW (once by its groups, once as variant=wtw), two seeds each."""
+    for seed in (0, 1):
+        r = [1.0, 2.0, 3.0] if seed == 0 else [3.0, 4.0, 5.0]
+        a = [4.0, 4.0, 6.0] if seed == 0 else [4.0, 6.0, 8.0]
+        write_run(
+            root,
+            f"ahc_s{seed}",
+            [],
+            seed=seed,
+            metrics=metrics(r, a),
+            snapshots=SNAPS,
+            eval=ahc_like_eval(seed, GATE_ON_POWER[seed]),
+        )
+        write_run(
+            root,
+            f"nested/wo_s{seed}",
+            ["gate=off"],
+            seed=seed,
+            metrics=metrics(r, a),
+            snapshots=SNAPS,
+            eval=ahc_like_eval(seed, GATE_OFF_POWER[seed]),
+        )
+    wtw = {0: ["curriculum=grid", "gate=off"], 1: ["variant=wtw"]}
+    for seed in (0, 1):
+        write_run(
+            root,
+            f"wtw_s{seed}",
+            wtw[seed],
+            seed=seed,
+            curriculum="grid",
+            metrics=metrics([0.0, 1.0, 1.0], [4.0, 4.0, 4.0]),
+            snapshots=SNAPS_EMPTY,
+            eval=wtw_eval(seed),
+        )
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, settings, defaults):
+    root = tmp_path_factory.mktemp("study")
+    make_study(root)
+    return build_report(root, settings, defaults=defaults)
+
+
+def csv(rep, name):
+    return pd.read_csv(rep.out / f"{name}.csv")
+
+
+def test_variants_are_named_from_the_overrides_that_differ(study):
+    assert [v.name for v in study.variants] == ["AHC", "AHC w/o", "WTW"]
+    assert [len(v.runs) for v in study.variants] == [2, 2, 2]
+    assert [v.seeds for v in study.variants] == [[0, 1]] * 3
+    assert study.differing == ["curriculum", "gate"], "seed, sizing keys and run_root are ignored"
+    assert not study.issues
+
+
+def test_max_speed_table_by_hand(study):
+    t = csv(study, "max_speed_vs_payload")
+    s = math.sqrt(0.08)  # sample std of two per-run means 0.4 apart
+    expected = pd.DataFrame(
+        {
+            "variant": ["AHC"] * 3 + ["AHC w/o"] * 3 + ["WTW"] * 3,
+            "payload_kg": [0, 10, 20] * 3,
+            # AHC at 20 kg: seed 0 failed both trials (fell at 0 m/s), seed 1 one: only its 1.0 m/s counts.
+            "max_speed_mean": [2.3, 1.7, 1.0] * 2 + [1.3, np.nan, np.nan],
+            "max_speed_std": [s, s, np.nan] * 2 + [s, np.nan, np.nan],
+            "failure_rate": [0.0, 0.0, 0.75] * 2 + [0.0, 1.0, 1.0],
+            "fell_rate": [0.0, 0.25, 0.75] * 2 + [0.0, 1.0, 1.0],
+            "failed": [False, False, True] * 2 + [False, True, True],
+            "n_runs": [2] * 9,
+            "n_trials": [4] * 9,
+        }
+    )
+    pd.testing.assert_frame_equal(t, expected, check_dtype=False, atol=1e-6)
+
+
+def test_table2_by_hand_with_the_failure_rule(study):
+    t = csv(study, "table2_max_payload")
+    ahc = t[t.variant == "AHC"]
+    assert ahc.mean_speed_mean.tolist() == pytest.approx([0.85] * 3)
+    assert ahc.mean_speed_std.tolist() == pytest.approx([math.sqrt(0.005)] * 3)
+    assert not ahc.failed.any()
+    wtw = t[t.variant == "WTW"].set_index("payload_kg")
+    # 14 kg: seed 0 finished one trial of two (0.7 m/s), seed 1 none: failure rate 0.75 > 0.5.
+    assert wtw.loc[14, "failure_rate"] == pytest.approx(0.75) and wtw.loc[14, "failed"]
+    assert wtw.loc[14, "mean_speed_mean"] == pytest.approx(0.7) and math.isnan(wtw.loc[14, "mean_speed_std"])
+    assert wtw.loc[13, "mean_speed_mean"] == pytest.approx(0.8) and not wtw.loc[13, "failed"]
+    summary = csv(study, "summary").set_index("variant")
+    assert summary.loc["AHC", "table2_capacity_kg"] == 15 and summary.loc["WTW", "table2_capacity_kg"] == 13
+
+
+def test_tracking_table_by_hand(study):
+    t = csv(study, "tracking_rmse").set_index(["variant", "vx_cmd", "payload_kg"])
+    assert t.loc[("AHC", 1, 0), "rmse_mean"] == pytest.approx(0.15)
+    assert t.loc[("AHC", 1, 0), "rmse_std"] == pytest.approx(math.sqrt(0.005))
+    cell = t.loc[("WTW", 2, 10)]
+    assert cell.rmse_mean == pytest.approx(0.5) and cell.failure_rate == pytest.approx(0.75) and cell.failed
+    assert t.loc[("WTW", 1, 0), "rmse_std"] == pytest.approx(0.0)
+
+
+def test_energy_and_the_gates_power_saving_by_hand(study):
+    t = csv(study, "energy").set_index(["variant", "vx_cmd", "payload_kg"])
+    assert t.loc[("AHC w/o", 1, 0), "power_w_mean"] == pytest.approx(110)
+    assert t.loc[("AHC w/o", 1, 0), "power_w_std"] == pytest.approx(math.sqrt(200))
+    assert t.loc[("AHC", 1, 0), "cot_mean"] == pytest.approx(0.88)
+    assert t.loc[("AHC", 2, 10), "power_vs_gate_off_pct"] == pytest.approx((158 / 310 - 1) * 100)
+    assert t.loc[("AHC", 1, 10), "power_vs_gate_off_pct"] == pytest.approx(-20.0)
+    assert t.loc["AHC w/o", "power_vs_gate_off_pct"].isna().all(), "only a gated variant has a gate-off twin"
+    (saving,) = study.savings
+    assert (saving.variant, saving.baseline, saving.n_conditions) == ("AHC", "AHC w/o", 4)
+    assert saving.average_pct == pytest.approx((3 * -20.0 + (158 / 310 - 1) * 100) / 4)
+    assert saving.peak_pct == pytest.approx((158 / 310 - 1) * 100)
+
+
+def test_training_table_by_hand(study):
+    t = csv(study, "training").set_index(["variant", "iteration"])
+    row = t.loc[("AHC", 1)]
+    assert (row.reward_mean, row.command_area_mean, row.command_area_std, row.n_runs) == pytest.approx(
+        (2.0, 4.0, 0.0, 2)
+    )
+    assert row.reward_std == pytest.approx(math.sqrt(2))
+    assert t.loc[("AHC", 3), "command_area_mean"] == pytest.approx(7.0)
+    summary = csv(study, "summary").set_index("variant")
+    assert summary.loc["AHC", "final_reward_mean"] == pytest.approx(4.0)
+    # max_speed capacities: seed 0 fails at 20 kg (10 kg), seed 1 never fails (20 kg, a lower bound).
+    assert summary.loc["AHC", "sim_max_payload_kg_mean"] == pytest.approx(15.0)
+    assert summary.loc["AHC", "sim_max_payload_kg_std"] == pytest.approx(math.sqrt(50))
+    assert summary.loc["AHC", "sim_max_payload_lower_bound"]
+    assert summary.loc["WTW", "sim_max_payload_kg_mean"] == pytest.approx(0.0)
+
+
+def test_fig3_windows_from_the_snapshot_totals(study):
+    # Last window [2, 5, 5] of 12 samples; v_x column centres -0.5, 0.5, 1.5.
+    assert study.sampling["AHC"]["mean_vx"] == pytest.approx((-0.5 * 2 + 0.5 * 5 + 1.5 * 5) / 12)
+    assert study.sampling["AHC"]["empty"] == 0
+    assert (study.sampling["WTW"]["empty"], study.sampling["WTW"]["windows"]) == (2, 6)
+
+
+def _png_size(path: pathlib.Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path.name} is not a PNG"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_every_figure_and_table_is_written(study):
+    for name in ("fig3_velocity_sampling", "fig5_agility", "fig6_energy", "fig7_training"):
+        w, h = _png_size(study.out / f"{name}.png")
+        assert w > 300 and h > 200, name
+    for name in (
+        "table2_max_payload",
+        "max_speed_vs_payload",
+        "tracking_rmse",
+        "energy",
+        "training",
+        "summary",
+    ):
+        assert len(csv(study, name)) > 0, name
+    md = (study.out / "report.md").read_text()
+    for fig in ("fig3_velocity_sampling.png", "fig5_agility.png", "fig6_energy.png", "fig7_training.png"):
+        assert f"]({fig})" in md
+    assert "21 kg" in md and "-20.5 %" in md and "2.20 m/s" in md and "1.53 m/s" in md
+    assert "| AHC | 0.88 | 0.88 | 0.90 | 0.87 | 0.90 | 0.84 | 0.88 | × |" in md, (
+        "Table II as the paper gives it"
+    )
+    assert "-27.3 %" in md, "the gate's average power change"
+
+
+@pytest.fixture(scope="module")
+def broken(tmp_path_factory, settings, defaults, study):
+    """The study plus runs that are corrupt or partial, each in its own way."""
+    root = tmp_path_factory.mktemp("broken")
+    shutil.copytree(study.root, root, dirs_exist_ok=True, ignore=shutil.ignore_patterns("report"))
+    m = metrics([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+    bad = write_run(root, "bad_metrics", ["curriculum.k=16"], seed=5, metrics=m)
+    (bad / "metrics.csv").write_bytes(b"\x00\xff garbage\n\x01")
+    bad = write_run(root, "bad_yaml", ["curriculum.k=16"], seed=6, metrics=m)
+    (bad / ".hydra" / "config.yaml").write_text("seed: [unclosed\n")
+    bad = write_run(root, "bad_snapshot", ["curriculum.k=16"], seed=7, metrics=m, snapshots=SNAPS)
+    (bad / "curriculum" / "iter_000002.pt").write_bytes(b"torn")
+    bad = write_run(
+        root, "bad_eval", ["curriculum.k=16"], seed=8, metrics=m, eval=ahc_like_eval(0, GATE_ON_POWER[0])
+    )
+    (bad / "eval" / "energy.csv").write_text("vx_cmd,payload_kg\n1,0\n")
+    write_run(
+        root,
+        "partial",
+        ["curriculum.k=16"],
+        seed=9,
+        iterations=450,
+        metrics=m,
+        eval=ahc_like_eval(0, GATE_ON_POWER[0]),
+    )
+    failed = write_run(root, "failed_job", ["curriculum.k=16"], seed=10, metrics=m)
+    (failed / "FAILED").write_text("RuntimeError: simulated failure\n\ntraceback…\n")
+    empty = write_run(root, "no_iterations", ["curriculum.k=16"], seed=11, metrics={"iteration": []})
+    (empty / "metrics.csv").write_text("iteration,episode_return\n")
+    return build_report(root, settings, defaults=defaults)
+
+
+def test_corrupt_and_partial_runs_are_listed_not_fatal(broken, study):
+    issues = {(i.run, i.scope): i.reason for i in broken.issues}
+    assert "metrics.csv unreadable" in issues[("bad_metrics", "run")]
+    assert ".hydra/config.yaml unreadable" in issues[("bad_yaml", "run")]
+    assert "no metrics.csv" not in str(issues) and "has no iterations" in issues[("no_iterations", "run")]
+    assert "iter_000002.pt" in issues[("bad_snapshot", "fig3")]
+    assert (
+        "eval/energy.csv unreadable" in issues[("bad_eval", "eval")]
+        and "missing column" in issues[("bad_eval", "eval")]
+    )
+    assert issues[("partial", "partial")] == "trained 3/450 iterations"
+    assert "unfinished" in issues[("partial", "eval")]
+    assert issues[("failed_job", "job")] == "job failed: RuntimeError: simulated failure"
+    md = (broken.out / "report.md").read_text()
+    for run, reason in (("bad_metrics", "metrics.csv unreadable"), ("failed_job", "simulated failure")):
+        assert any(run in line and reason in line for line in md.splitlines()), run
+    # The readable parts still count: k=16 runs form one more variant with their training curves.
+    names = [v.name for v in broken.variants]
+    assert names == ["AHC", "AHC w/o", "WTW", "AHC (curriculum.k=16)"]
+    k16 = broken.variants[-1]
+    assert sorted(r.name for r in k16.runs) == ["bad_eval", "bad_snapshot", "failed_job", "partial"]
+    # ... and nothing of the broken runs leaks into the study's numbers.
+    for name in ("max_speed_vs_payload", "tracking_rmse", "training"):
+        t = csv(broken, name)
+        pd.testing.assert_frame_equal(
+            t[t.variant.isin(["AHC", "AHC w/o", "WTW"])].reset_index(drop=True), csv(study, name)
+        )
+    t2 = csv(broken, "table2_max_payload")
+    assert set(t2[t2.variant == "AHC (curriculum.k=16)"].n_runs) == {1}, (
+        "bad_eval's table2 counts, partial's does not"
+    )
+    energy = csv(broken, "energy")
+    assert "AHC (curriculum.k=16)" not in set(energy.variant)
+
+
+def test_report_cli_prints_a_summary_and_exits_2_on_a_bad_folder(study, tmp_path, capsys):
+    from ahc.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["report", str(study.root), "report.out=report_cli"])
+    assert exc.value.code in (0, None)
+    out = capsys.readouterr().out
+    assert "AHC w/o" in out and "report_cli" in out
+    assert (study.root / "report_cli" / "report.md").is_file()
+    with pytest.raises(SystemExit) as exc:
+        main(["report", str(tmp_path / "nothing")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
