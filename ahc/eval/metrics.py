@@ -34,22 +34,21 @@ def energy(power: torch.Tensor, valid: torch.Tensor, dt: float) -> torch.Tensor:
     return torch.where(valid, power, torch.zeros_like(power)).to(torch.float64).sum(0) * dt
 
 
-def displacement(xy: torch.Tensor, start: int, end: torch.Tensor) -> torch.Tensor:
-    """d of Eq 14: the planar distance (m) from position ``xy[start]`` to ``xy[end_n]`` of each env.
+def distance(v: torch.Tensor, valid: torch.Tensor, dt: float) -> torch.Tensor:
+    """Signed distance (m) covered along one base-frame axis, Σ_t v_t dt over the valid samples.
 
-    ``xy`` is (T + 1, N, 2), positions before the first step and after each step. The net
-    displacement, not the path length: a robot that jitters in place moves nothing, and its CoT
-    is as large as its energy per metre really is.
+    With v = v_x it is d of Eq 14: the forward distance the robot carried its load, which
+    follows the path when the heading drifts and, unlike a path length, does not count the
+    trot's sway or a standing robot's jitter as travel.
     """
-    idx = end.to(torch.long).clamp(0, xy.shape[0] - 1)
-    stop = xy.gather(0, idx[None, :, None].expand(1, -1, xy.shape[2]))[0]
-    return torch.linalg.vector_norm((stop - xy[start]).to(torch.float64), dim=-1)
+    return torch.where(valid, v, torch.zeros_like(v)).to(torch.float64).sum(0) * dt
 
 
 def cost_of_transport(
     energy_j: torch.Tensor, mass_kg: torch.Tensor, distance_m: torch.Tensor, gravity: float
 ) -> torch.Tensor:
-    """Eq 14: CoT = ∫P dt / (m · g · d), dimensionless; +inf for energy spent without moving."""
+    """Eq 14: CoT = ∫P dt / (m · g · d), dimensionless; +inf for energy spent without moving
+    forward (d <= 0)."""
     e, m, d = (torch.as_tensor(x, dtype=torch.float64) for x in (energy_j, mass_kg, distance_m))
     denom = m * float(gravity) * d
     return torch.where(denom > 0, e / torch.where(denom > 0, denom, torch.ones_like(denom)), math.inf)

@@ -82,7 +82,7 @@ def run_tracking(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
 
 
 def run_energy(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
-    """Fig 6: Eq 13 mean power and Eq 14 CoT (m = robot + payload, d = net planar displacement)."""
+    """Fig 6: Eq 13 mean power and Eq 14 CoT (m = robot + payload, d = forward distance ∫ v_x dt)."""
     settle = ev.steps(pcfg.settle_s)
     T = settle + max(1, ev.steps(pcfg.measure_s))
     vx, payload, labels = _grid(ev, pcfg, list(pcfg.vx_cmd), list(pcfg.payloads_kg))
@@ -90,8 +90,7 @@ def run_energy(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     valid = _windows(rec, settle)
     power = metrics.mean_power(rec.power, valid)
     e = metrics.energy(rec.power, valid, rec.dt)
-    # The window's steps are settle … min(T, fall) − 1: from xy[settle] to xy[min(T, fall)].
-    d = metrics.displacement(rec.xy, settle, rec.fell_at.clamp(max=T))
+    d = metrics.distance(rec.vx, valid, rec.dt)
     cot = metrics.cost_of_transport(e, rec.mass, d, rec.gravity)
     # No valid sample (a fall before the window): no energy figure either.
     cot = torch.where(valid.any(0), cot, torch.full_like(cot, float("nan")))
@@ -104,19 +103,14 @@ def run_energy(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
 
 
 def course_failures(rec: Recording, settle: int, vx_cmd: float, min_progress: float, max_lateral: float):
-    """Table II failures: a fall, too little progress along the initial heading after ``settle``,
-    or a lateral excursion from the start line beyond ``max_lateral``. Returns (failed, progress,
-    lateral) per env."""
-    h = rec.heading0
-    fwd = torch.stack([torch.cos(h), torch.sin(h)], -1)  # (N, 2)
-    side = torch.stack([-torch.sin(h), torch.cos(h)], -1)
-    rel = rec.xy - rec.xy[0]  # (T + 1, N, 2)
-    progress = ((rec.xy[-1] - rec.xy[settle]) * fwd).sum(-1)
-    # xy[t + 1] is the state after step t: valid before the fall, plus the start.
-    alive = torch.cat(
-        [torch.ones_like(rec.fell_at[None], dtype=torch.bool), metrics.before(rec.fell_at, rec.steps)]
-    )
-    lateral = torch.where(alive, (rel * side).sum(-1).abs(), torch.zeros_like(rel[..., 0])).amax(0)
+    """Table II failures over the course after ``settle`` steps: a fall, a forward distance
+    ∫ v_x dt short of ``min_progress`` of the commanded one, or a sideways drift |∫ v_y dt|
+    beyond ``max_lateral`` (WTW's failure in §V). Both in the robot's frame: a heading drift
+    under ω_z^cmd = 0 is a yaw-tracking error, not a failure to carry the load. Returns
+    (failed, progress, lateral) per env."""
+    valid = _windows(rec, settle)
+    progress = metrics.distance(rec.vx, valid, rec.dt)
+    lateral = metrics.distance(rec.vy, valid, rec.dt).abs()
     required = min_progress * vx_cmd * (rec.steps - settle) * rec.dt
     failed = rec.fell | (progress < required) | (lateral > max_lateral)
     return failed, progress, lateral
@@ -164,14 +158,14 @@ PROTOCOLS = {
         "energy.csv",
         ("vx_cmd", "payload_kg", "trial", "power_w", "cot", "mean_speed", "fell"),
         "constant v_x^cmd; over measure_s after settle_s: power_w = mean Eq 13 P, cot = Eq 14 "
-        "∫P dt / (m g d) with m = robot + payload and d = the planar displacement of the base, mean_speed = mean v_x",
+        "∫P dt / (m g d) with m = robot + payload and d = ∫ v_x dt, the base-frame forward distance, mean_speed = mean v_x",
     ),
     "max_payload": Protocol(
         "max_payload",
         "max_payload.csv",
         ("payload_kg", "trial", "mean_speed", "failed"),
         "v_x^cmd = vx_cmd for course_s; mean_speed = mean v_x after settle_s; failed = a fall, or "
-        "progress along the initial heading after settle_s < min_progress × vx_cmd × (course_s − settle_s), "
-        "or a lateral excursion > max_lateral_m",
+        "forward distance ∫ v_x dt after settle_s < min_progress × vx_cmd × (course_s − settle_s), "
+        "or sideways drift |∫ v_y dt| after settle_s > max_lateral_m (base frame)",
     ),
 }

@@ -38,10 +38,9 @@ class Recording:
     """What one batched rollout recorded, per control step t (after it) and env n."""
 
     vx: torch.Tensor  # (T, N) measured base-frame forward velocity (m/s), before any reset
+    vy: torch.Tensor  # (T, N) measured base-frame lateral velocity (m/s)
     cmd_vx: torch.Tensor  # (T, N) v_x^cmd in force during step t
     power: torch.Tensor  # (T, N) Eq 13 (W), the simulator's substep average
-    xy: torch.Tensor  # (T + 1, N, 2) base position in the world plane; xy[0] at the start
-    heading0: torch.Tensor  # (N,) initial heading (rad)
     fell_at: torch.Tensor  # (N,) step of the first fall or blow-up; T if none
     mass: torch.Tensor  # (N,) robot + payload (kg)
     dt: float  # control period (s)
@@ -153,27 +152,24 @@ class Evaluator:
     def rollout(self, payload_kg: torch.Tensor, cmd_vx: torch.Tensor, *, label: str) -> Recording:
         """Step N envs for T steps; ``cmd_vx`` (T, N) is v_x^cmd during each step (v_y = ω_z = 0)."""
         from ahc.envs.observations import PRIVILEGED_KEYS
-        from ahc.envs.rotations import yaw
 
         T, n = cmd_vx.shape
         dev = self.device
         cmd_vx = cmd_vx.to(dev, torch.float32)
         sim, task = self.build(payload_kg, cmd_vx[0], T)
         try:
-            ivx = PRIVILEGED_KEYS.index("v_x")
+            ivx, ivy = PRIVILEGED_KEYS.index("v_x"), PRIVILEGED_KEYS.index("v_y")
             obs, _ = task.reset()
             rec = Recording(
                 vx=torch.zeros(T, n, device=dev),
+                vy=torch.zeros(T, n, device=dev),
                 cmd_vx=cmd_vx,
                 power=torch.zeros(T, n, device=dev),
-                xy=torch.zeros(T + 1, n, 2, device=dev),
-                heading0=yaw(sim.qpos[:, 3:7]).clone(),
                 fell_at=torch.full((n,), T, dtype=torch.long, device=dev),
                 mass=sim.total_mass.clone(),
                 dt=self.dt,
                 gravity=float(torch.linalg.vector_norm(torch.as_tensor(sim.robot.model.opt.gravity))),
             )
-            rec.xy[0] = sim.qpos[:, :2]
             zeros = torch.zeros(n, device=dev)
             refresh = max(1, T // 100)
             with self._progress(T, label) as bar:
@@ -182,8 +178,8 @@ class Evaluator:
                     r = task.step(self.policy(obs))
                     # final_priv holds the state this step reached, before a fallen env's reset.
                     rec.vx[t] = r.final_priv[:, ivx]
+                    rec.vy[t] = r.final_priv[:, ivy]
                     rec.power[t] = sim.power
-                    rec.xy[t + 1] = sim.qpos[:, :2]
                     first = r.terminated & (rec.fell_at == T)
                     rec.fell_at = torch.where(first, t, rec.fell_at)
                     obs = r.obs

@@ -18,12 +18,12 @@ protocols: [max_speed, tracking, energy, max_payload]
 checkpoint: latest
 
 # Trials per condition. `auto`: trials_cuda when the evaluation runs on CUDA, else trials_cpu.
-# The paper averages 100 trials; on a 2-core CPU 8 trials keep a full `ahc eval` of the
-# quick preset to about a minute (measured: see the README), and 8 trials already give the
-# mean to a few cm/s since trials differ only by the initial state and sensor noise.
+# The paper averages 100 trials. On a 2-core CPU a full `ahc eval` of a quick-preset run took
+# 42 s with 16 trials (30 s with 8; measured): the speeds' spread over trials is ~0.02 m/s (the
+# trials differ only by initial state and sensor noise), so 16 is for the fall rates.
 trials: auto
 trials_cuda: 100
-trials_cpu: 8
+trials_cpu: 16
 # Seed of the trial randomness (initial states, observation noise, randomisation when on).
 seed: 0
 
@@ -64,8 +64,9 @@ tracking:
 
 # Power (Eq 13) and cost of transport (Eq 14) at 1 and 2 m/s per payload (Fig 6), over
 # measure_s after settle_s. CoT = ∫P dt / (m g d) with m = robot + payload (the mass being
-# carried, as in Eq 12), g from the MuJoCo model, d the base's net planar displacement over
-# the window (path length would count the trot's sway and a standing robot's jitter as travel).
+# carried, as in Eq 12), g from the MuJoCo model, d = ∫ v_x dt the base-frame forward distance
+# over the window (a path length would count the trot's sway and a standing robot's jitter as
+# travel; a net displacement would shorten a path curved by heading drift).
 energy:
   trials: ${..trials}
   vx_cmd: [1.0, 2.0]                 # m/s
@@ -75,8 +76,10 @@ energy:
 
 # Max payload capacity (Table II): a v_x^cmd = vx_cmd course of course_s. mean_speed is the
 # mean measured v_x after settle_s. A trial fails when the robot falls, or after settle_s
-# advances less than min_progress × vx_cmd × (course_s − settle_s) along its initial
-# heading, or strays more than max_lateral_m sideways from that line (WTW's failure in §V).
+# covers a forward distance ∫ v_x dt under min_progress × vx_cmd × (course_s − settle_s), or
+# drifts sideways |∫ v_y dt| more than max_lateral_m (WTW's failure in §V). Both in the
+# robot's frame: with ω_z^cmd = 0 and no operator steering, a heading drift is a yaw-tracking
+# error (the quick preset's policy curves 5-10 m off a 10 m line), not a failed carry.
 max_payload:
   trials: ${..trials}
   payloads_kg: [13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24]
