@@ -80,13 +80,6 @@ def max_windowed_mean(
     return torch.where(torch.isfinite(best), best, torch.full_like(best, float(empty)))
 
 
-def first_true(x: torch.Tensor) -> torch.Tensor:
-    """Index of the first True along time, (N,); T where there is none."""
-    T = x.shape[0]
-    idx = torch.arange(T, device=x.device)[:, None].expand_as(x)
-    return torch.where(x, idx, torch.full_like(idx, T)).amin(0)
-
-
 def before(step: torch.Tensor, T: int) -> torch.Tensor:
     """(T, N) bool: sample t comes before ``step`` (N,), e.g. before each env's fall."""
     return torch.arange(T, device=step.device)[:, None] < step[None, :]

@@ -1,0 +1,240 @@
+"""The four protocols on real batched envs with a scripted stand-still policy, and their definitions on
+synthetic recordings (ahc.eval.protocols, ahc.eval.runner)."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from ahc.config import compose
+from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, obs_slices
+from ahc.envs.robots import build_robot
+from ahc.eval.protocols import PROTOCOLS
+from ahc.eval.runner import Evaluator, Recording, eval_physics
+
+SMALL = [
+    "experiment=quick",
+    "env.history=2",
+    "algo.networks.actor_hidden=[32]",
+    "algo.networks.critic_hidden=[32]",
+    "algo.networks.adaptation_hidden=[16]",
+    "sim.threads=1",
+    "eval.trials=2",
+    # ~1 s per protocol: enough for a 200 kg load to crush the stance, short enough for CI.
+    "eval.max_speed.vx_stop=0.5",
+    "eval.max_speed.ramp_rate=1.0",
+    "eval.max_speed.hold_s=0.5",
+    "eval.max_speed.window_s=0.5",
+    "eval.tracking.settle_s=0.4",
+    "eval.tracking.measure_s=0.6",
+    "eval.energy.settle_s=0.4",
+    "eval.energy.measure_s=0.6",
+    "eval.max_payload.settle_s=0.4",
+    "eval.max_payload.course_s=1.0",
+]
+# A load no Go2 stands under: a trial that must fall.
+CRUSHING_KG = 200.0
+
+
+class StandStill(nn.Module):
+    """Zero actions: the PD holds the default pose."""
+
+    def forward(self, history: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(history.shape[0], 12)
+
+
+class Spy(StandStill):
+    """Stands still and keeps every observation it was given."""
+
+    def __init__(self):
+        super().__init__()
+        self.seen: list[torch.Tensor] = []
+
+    def forward(self, history):
+        self.seen.append(history.clone())
+        return super().forward(history)
+
+
+def config(*extra):
+    return compose([*SMALL, *extra])
+
+
+def run(cfg, name, policy=None):
+    return PROTOCOLS[name].run(Evaluator(cfg, policy or StandStill(), "cpu"), cfg.eval[name])
+
+
+def by(rows, **key):
+    return [r for r in rows if all(r[k] == v for k, v in key.items())]
+
+
+def test_max_speed_stand_still_is_zero_and_a_crushing_load_falls():
+    cfg = config(f"eval.max_speed.payloads_kg=[0,10,{CRUSHING_KG}]")
+    rows = run(cfg, "max_speed")
+    assert all(tuple(r) == PROTOCOLS["max_speed"].columns for r in rows)
+    assert [(r["payload_kg"], r["trial"]) for r in rows] == [
+        (p, k) for p in (0.0, 10.0, CRUSHING_KG) for k in (0, 1)
+    ]
+    for r in by(rows, payload_kg=0.0) + by(rows, payload_kg=10.0):
+        assert abs(r["max_speed"]) < 0.1 and r["fell"] == 0
+    assert all(r["fell"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+
+
+def test_tracking_rmse_of_a_standing_robot_is_the_command():
+    cfg = config("eval.tracking.vx_cmd=[0.5,1.5]", f"eval.tracking.payloads_kg=[0,{CRUSHING_KG}]")
+    rows = run(cfg, "tracking")
+    assert all(tuple(r) == PROTOCOLS["tracking"].columns for r in rows)
+    assert len(rows) == 2 * 2 * 2
+    for r in by(rows, payload_kg=0.0):
+        assert r["rmse"] == pytest.approx(r["vx_cmd"], abs=0.05) and r["fell"] == 0
+    assert all(r["fell"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+
+
+def test_energy_of_a_standing_robot():
+    cfg = config("eval.energy.vx_cmd=[1.0]", f"eval.energy.payloads_kg=[5,{CRUSHING_KG}]")
+    rows = run(cfg, "energy")
+    assert all(tuple(r) == PROTOCOLS["energy"].columns for r in rows)
+    robot = build_robot(cfg.robot, cfg.sim)
+    g = float(np.linalg.norm(robot.model.opt.gravity))
+    for r in by(rows, payload_kg=5.0):
+        assert r["fell"] == 0
+        assert 0.0 < r["power_w"] < 100.0  # holding a pose costs little positive work
+        assert abs(r["mean_speed"]) < 0.05
+        # Eq 14 over one window: ∫P dt / (m g ∫v_x dt) = P̄ / (m g v̄), m = robot + payload.
+        m = robot.robot_mass + 5.0
+        expected = r["power_w"] / (m * g * r["mean_speed"]) if r["mean_speed"] > 0 else math.inf
+        assert r["cot"] == pytest.approx(expected, rel=1e-4)
+    assert all(r["fell"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+
+
+def test_max_payload_standing_still_fails_the_course_and_a_fall_fails_too():
+    cfg = config(f"eval.max_payload.payloads_kg=[13,{CRUSHING_KG}]")
+    rows = run(cfg, "max_payload")
+    assert all(tuple(r) == PROTOCOLS["max_payload"].columns for r in rows)
+    for r in by(rows, payload_kg=13.0):
+        assert abs(r["mean_speed"]) < 0.05
+        assert r["failed"] == 1  # it never covers half the commanded distance
+    assert all(r["failed"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+
+
+def test_the_policy_sees_the_ramp_nominal_behaviour_and_zero_lateral_commands():
+    cfg = config("eval.max_speed.payloads_kg=[0]", "eval.trials=1")
+    spy = Spy()
+    run(cfg, "max_speed", spy)
+    sl = obs_slices()
+    latest = [h.view(h.shape[0], -1, OBS_DIM)[:, -1] for h in spy.seen]  # o_t, the newest step
+    s = cfg.env.observation.scales
+    cmd = torch.stack([o[0, sl["command"]] for o in latest]) / torch.tensor([s.lin_vel, s.lin_vel, s.ang_vel])
+    ev = cfg.eval.max_speed
+    dt = cfg.sim.dt * cfg.sim.decimation
+    # The action of step t sees the command of step t − 1 (the ramp value reached at its end);
+    # the first one, the reset's, that of step 0.
+    expected = [min(ev.vx_start + ev.ramp_rate * dt * max(t, 1), ev.vx_stop) for t in range(len(latest))]
+    assert cmd[:, 0].tolist() == pytest.approx(expected, abs=1e-5)
+    assert cmd[:, 1:].abs().max().item() == 0.0
+    behaviour = torch.stack([o[0, sl["behaviour"]] for o in latest])
+    nominal = torch.tensor(list(cfg.env.behaviour.nominal)) * torch.tensor([s[k] for k in BEHAVIOUR_KEYS])
+    assert torch.allclose(behaviour, nominal.expand_as(behaviour), atol=1e-6)
+
+
+def test_trials_differ_by_initial_state_and_match_without_noise():
+    noisy = run(
+        config("eval.tracking.vx_cmd=[1.0]", "eval.tracking.payloads_kg=[0]", "eval.trials=3"), "tracking"
+    )
+    assert len({round(r["rmse"], 9) for r in noisy}) == 3
+    still = config(
+        "eval.tracking.vx_cmd=[1.0]",
+        "eval.tracking.payloads_kg=[0]",
+        "eval.trials=3",
+        "eval.init_noise=false",
+        "eval.observation_noise=false",
+    )
+    assert len({r["rmse"] for r in run(still, "tracking")}) == 1
+
+
+def test_eval_physics_switches_off_randomisation_without_touching_the_config():
+    cfg = config()
+    before = list(cfg.env.randomize.friction)
+    off = eval_physics(config("eval.pushes=false", "eval.init_noise=false", "eval.observation_noise=false"))
+    r = off.env.randomize
+    mid = sum(before) / 2
+    assert (
+        list(r.friction) == [mid, mid]
+        and list(r.kp_factor) == [1.0, 1.0]
+        and list(r.payload_com) == [0, 0, 0]
+    )
+    assert r.push_max_vel == 0 and r.init_joint_noise == 0 and r.init_base_vel == 0 and not r.init_random_yaw
+    assert off.env.observation.noise.level == 0 and off.env.random_initial_episode_time is False
+    assert list(cfg.env.randomize.friction) == before, "the caller's config is left as it was"
+    on = eval_physics(config("eval.domain_randomization=true", "eval.pushes=true"))
+    assert list(on.env.randomize.friction) == before and on.env.randomize.push_max_vel > 0
+
+
+# ---------------------------------------------------------------- definitions on synthetic data
+
+
+class Scripted:
+    """An Evaluator stand-in whose rollout returns a scripted recording of the commands it gets."""
+
+    dt = 0.02
+
+    def __init__(self, script, gravity=9.81, robot_kg=15.0, trials=1):
+        self.script, self.gravity, self.robot_kg, self.k = script, gravity, robot_kg, trials
+
+    def trials(self, pcfg):
+        return self.k
+
+    def steps(self, seconds):
+        return max(0, round(float(seconds) / self.dt))
+
+    def rollout(self, payload_kg, cmd_vx, *, label):
+        vx, vy, power, fell_at = self.script(cmd_vx)
+        return Recording(vx, vy, cmd_vx, power, fell_at, self.robot_kg + payload_kg, self.dt, self.gravity)
+
+
+def test_max_speed_counts_windows_before_the_fall_only():
+    cfg = config(
+        "eval.max_speed.payloads_kg=[0,5]",
+        "eval.max_speed.window_s=0.2",
+        "eval.max_speed.vx_stop=2.0",
+        "eval.max_speed.hold_s=0",
+    )
+
+    def script(cmd):  # tracks the ramp exactly; env 1 falls at step 30
+        T, n = cmd.shape
+        return cmd.clone(), torch.zeros(T, n), torch.zeros(T, n), torch.tensor([T, 30])
+
+    rows = PROTOCOLS["max_speed"].run(Scripted(script), cfg.eval.max_speed)
+    # Windows of 10 steps over a 1 m/s² ramp, v_t = 0.02 (t + 1): env 0's best is its last,
+    # steps 90-99, mean 0.02 · 95.5; env 1's last full window before its fall, steps 20-29.
+    assert rows[0]["max_speed"] == pytest.approx(0.02 * 95.5) and rows[0]["fell"] == 0
+    assert rows[1]["max_speed"] == pytest.approx(0.02 * 25.5) and rows[1]["fell"] == 1
+
+
+def test_energy_definitions_on_a_scripted_walk():
+    cfg = config("eval.energy.vx_cmd=[1.0]", "eval.energy.payloads_kg=[5]")
+
+    def script(cmd):
+        T, n = cmd.shape
+        return torch.full((T, n), 0.8), torch.zeros(T, n), torch.full((T, n), 120.0), torch.full((n,), T)
+
+    (r,) = PROTOCOLS["energy"].run(Scripted(script), cfg.eval.energy)
+    assert r["power_w"] == pytest.approx(120.0) and r["mean_speed"] == pytest.approx(0.8)
+    # Eq 14 over the 0.6 s window: 120 W / ((15 + 5) kg · 9.81 · 0.8 m/s).
+    assert r["cot"] == pytest.approx(120.0 / (20.0 * 9.81 * 0.8)) and r["fell"] == 0
+
+
+def test_max_payload_course_failures():
+    cfg = config("eval.max_payload.payloads_kg=[13,14,15,16]", "eval.max_payload.max_lateral_m=0.1")
+
+    def script(cmd):  # a good walk, a slow one, a sideways drift, a fall
+        T, n = cmd.shape
+        vx = torch.tensor([1.0, 0.3, 1.0, 1.0]).expand(T, n).clone()
+        vy = torch.tensor([0.0, 0.0, 0.5, 0.0]).expand(T, n).clone()
+        return vx, vy, torch.zeros(T, n), torch.tensor([T, T, T, T - 1])
+
+    rows = PROTOCOLS["max_payload"].run(Scripted(script), cfg.eval.max_payload)
+    assert [r["failed"] for r in rows] == [0, 1, 1, 1]
+    assert [r["mean_speed"] for r in rows] == pytest.approx([1.0, 0.3, 1.0, 1.0])
+    assert not any(math.isnan(r["mean_speed"]) for r in rows)
