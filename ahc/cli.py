@@ -89,6 +89,31 @@ def report(
     print_summary(build_report(runs_dir, ReportSettings.from_config(cfg), defaults=compose([], check=False)))
 
 
+@app.command(context_settings=OVERRIDES)
+def ablate(ctx: typer.Context) -> None:
+    """Train and evaluate the default AHC config and each variant the overrides name, over
+    ablate.seeds, as one Hydra multirun; then report on its sweep folder.
+
+    An override of a setting (ablate.settings: experiment, env.num_envs, train.*, eval.*, …) or
+    of Hydra applies to every job; any other override is a variant axis, its default value
+    included; the jobs are the cross product of the axes × the seeds. A failed job leaves a
+    FAILED marker and the others go on; the exit code is then 1. Examples:
+
+      ahc ablate gate=off                              # AHC vs AHC w/o (the energy-gate ablation)
+
+      ahc ablate paper                                 # AHC, AHC w/o, WTW: variant=ahc,ahc_wo_gate,wtw
+
+      ahc ablate curriculum=grid,elo gate=on,off       # the cross product (4 variants)
+
+      ahc ablate paper ablate.seeds=[0,1,2,3,4] hydra/launcher=joblib   # parallel, 5 seeds
+
+      ahc ablate paper experiment=paper hydra/launcher=submitit_slurm hydra.launcher.partition=gpu
+    """
+    from ahc.ablate import launch_ablate
+
+    launch_ablate(ctx.args)
+
+
 @app.command("curriculum-demo", context_settings=OVERRIDES)
 def curriculum_demo(ctx: typer.Context) -> None:
     """Drive the Elo and grid curricula with a synthetic learner; write Fig 3 / Fig 7 analogues.

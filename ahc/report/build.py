@@ -185,15 +185,12 @@ def print_summary(rep: Report, console=None) -> None:
     summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
     for v in rep.variants:
         row = summary.loc[v.name]
-        cap = markdown.pm(row["sim_max_payload_kg_mean"], row["sim_max_payload_kg_std"], ".1f")
-        if row["sim_max_payload_lower_bound"]:
-            cap = f"≥ {cap}"
         t.add_row(
             v.name,
             f"{int(row['evaluated_runs'])}/{len(v.runs)}",
             markdown.span([r.iterations for r in v.runs]),
-            cap,
-            markdown.pm(row["table2_capacity_kg"], None, ".0f"),
+            markdown.capacity_text(rep, v.name, "sim"),
+            markdown.capacity_text(rep, v.name, "table2"),
             markdown.pm(row["power_vs_gate_off_avg_pct"], None, "+.1f", " %"),
             markdown.pm(row["final_command_area_mean"], row["final_command_area_std"], ".1f"),
         )

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
-# The marker `ahc ablate` writes into a job folder whose training or evaluation raised.
-FAILED_MARKER = "FAILED"
+from ahc.report.settings import FAILED_MARKER
+
 # Keys of a curriculum snapshot that Fig 3 reads (ahc.curriculum.base.VelocityCurriculum.snapshot).
 SNAPSHOT_KEYS = ("iteration", "vx_edges", "vx_marginal", "vx_counts_total")
 

@@ -127,14 +127,9 @@ def _get(summary: pd.DataFrame, name: str, col: str) -> float:
 def _headline(rep, summary) -> list[str]:
     rows = []
     for name in (paper.AHC, paper.WTW):
-        ours = pm(
-            _get(summary, name, "sim_max_payload_kg_mean"),
-            _get(summary, name, "sim_max_payload_kg_std"),
-            ".1f",
-            " kg",
-        )
-        if name in summary.index and bool(summary.loc[name, "sim_max_payload_lower_bound"]):
-            ours = f"≥ {ours} (no failure in the tested range)"
+        ours = capacity_text(rep, name, "sim", " kg")
+        if ours.startswith("≥"):
+            ours += " (no failure in the tested range)"
         rows.append(
             [f"max payload in simulation, {name} (Fig 5 top)", f"{paper.SIM_MAX_PAYLOAD_KG[name]:g} kg", ours]
         )
@@ -177,12 +172,11 @@ def _headline(rep, summary) -> list[str]:
         (paper.WTW, paper.TABLE2_MEAN_SPEED[paper.WTW]),
     ):
         theirs = _table2_capacity(caps)
-        ours = _get(summary, name, "table2_capacity_kg")
         rows.append(
             [
                 f"payload capacity at 1 m/s, {name} (Table II)",
                 f"{theirs:g} kg (real robot)",
-                pm(ours, None, ".0f", " kg"),
+                capacity_text(rep, name, "table2", " kg"),
             ]
         )
     return [
@@ -193,6 +187,26 @@ def _headline(rep, summary) -> list[str]:
         _table(["quantity", "paper", "this report"], rows),
         "",
     ]
+
+
+def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
+    """A variant's payload capacity as text: from max_speed ("sim", mean ± std over seeds, "≥"
+    when some seed never failed) or Table II ("table2"); "< lightest" when the lightest fails."""
+    summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
+    if which == "sim":
+        value, std = (
+            _get(summary, name, "sim_max_payload_kg_mean"),
+            _get(summary, name, "sim_max_payload_kg_std"),
+        )
+        table = rep.tables["max_speed_vs_payload"]
+    else:
+        value, std = _get(summary, name, "table2_capacity_kg"), math.nan
+        table = rep.tables["table2_max_payload"]
+    if not math.isnan(value):
+        bound = which == "sim" and bool(summary.loc[name, "sim_max_payload_lower_bound"])
+        return ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
+    t = table[table["variant"] == name] if len(table) else table
+    return f"< {t['payload_kg'].min():g}{unit}" if len(t) else "–"
 
 
 def _table2_capacity(speeds) -> float:

@@ -64,3 +64,52 @@ def validate_config(cfg: DictConfig) -> None:
         value = get(cfg, key)
         if not isinstance(value, str) or not value:
             raise ConfigError(f"{key}={value!r}: expected a non-empty name")
+
+
+# The marker `ahc ablate` writes into a job folder whose training or evaluation raised: its
+# first line is the reason (the report lists it), the traceback follows.
+FAILED_MARKER = "FAILED"
+
+
+def variant_names() -> list[str]:
+    """The options of the `variant` group (conf/variant/*.yaml)."""
+    import importlib.resources
+
+    from ahc.config import CONFIG_MODULE
+
+    folder = importlib.resources.files(CONFIG_MODULE).joinpath("variant")
+    return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+@register_validator
+def validate_ablate(cfg: DictConfig) -> None:
+    if "ablate" not in cfg:
+        return
+    seeds = get(cfg, "ablate.seeds")
+    if (
+        not OmegaConf.is_list(seeds)
+        or len(seeds) == 0
+        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
+        or len(set(seeds)) != len(seeds)
+    ):
+        raise ConfigError(f"ablate.seeds={seeds!r}: expected a non-empty list of distinct integers >= 0")
+    settings = get(cfg, "ablate.settings")
+    if not OmegaConf.is_list(settings) or not all(isinstance(k, str) and k for k in settings):
+        raise ConfigError(f"ablate.settings={settings!r}: expected a list of config keys")
+    studies = get(cfg, "ablate.studies")
+    if not OmegaConf.is_dict(studies):
+        raise ConfigError(f"ablate.studies={studies!r}: expected a mapping of names to variant lists")
+    known = variant_names()
+    for name, variants in studies.items():
+        if not OmegaConf.is_list(variants) or len(variants) == 0:
+            raise ConfigError(f"ablate.studies.{name}={variants!r}: expected a non-empty list of variants")
+        for v in variants:
+            if v not in known:
+                raise ConfigError(
+                    f"ablate.studies.{name}: unknown variant {v!r} (conf/variant/: {', '.join(known)})"
+                )
+    if not isinstance(get(cfg, "ablate.evaluate"), bool):
+        raise ConfigError(f"ablate.evaluate={cfg.ablate.evaluate!r}: must be true or false")
+    d = get(cfg, "ablate.dir")
+    if d is not None and (not isinstance(d, str) or not d):
+        raise ConfigError(f"ablate.dir={d!r}: expected a folder or null")

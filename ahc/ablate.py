@@ -1,0 +1,318 @@
+"""`ahc ablate [OVERRIDES…]`: the default AHC configuration and each variant the overrides name,
+times ``ablate.seeds``, as one Hydra multirun in one sweep folder; each job trains, then
+evaluates; then `ahc report` on the folder.
+
+Which override is what (conf/ablate/default.yaml):
+- a key in ``ablate.settings`` (sizes, places or schedules runs: ``experiment``, ``env.num_envs``,
+  ``train.*``, ``eval.*``, …) and Hydra's own (``hydra/launcher=joblib``, ``hydra.launcher.*``)
+  apply to every job, one value each;
+- any other override is an axis: its values and the default value (``gate=off`` sweeps
+  ``gate=on,off``); the jobs are the cross product of the axes, times the seeds;
+- a bare word names a study (``ablate.studies``): ``paper`` is ``variant=ahc,ahc_wo_gate,wtw``.
+
+Every job's config is composed and validated before anything is launched (exit 2 on bad
+input). A job that raises writes a ``FAILED`` marker into its folder (first line: the reason)
+and the sweep goes on; at the end the failed jobs are listed and the exit code is 1.
+"""
+
+from __future__ import annotations
+
+import datetime
+import itertools
+import logging
+import pathlib
+import sys
+import traceback
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.config import compose, one_line
+from ahc.errors import AhcError, ConfigError
+from ahc.hydra_app import default_experiment, split_args
+from ahc.report.settings import FAILED_MARKER
+
+log = logging.getLogger("ahc.ablate")
+
+# Exit code when every input was fine but some jobs failed (2 stays "bad input").
+EXIT_JOBS_FAILED = 1
+# The sweep folder when ablate.dir is null: beside `ahc train`'s runs, named by the start time.
+SWEEP_DIR_FORMAT = "ablate_%Y-%m-%d_%H-%M-%S"
+# Flags that only print something: Hydra runs no job, so there is nothing to report on.
+INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
+
+
+@dataclass
+class Plan:
+    """What `ahc ablate` will launch."""
+
+    sweep_dir: pathlib.Path
+    fixed: list[str]  # overrides of every job
+    axes: list[tuple[str, list[str]]]  # (key, values), the default first
+    seeds: list[int]
+    hydra: list[str]  # Hydra's overrides (launcher, its settings, the sweep folder)
+    flags: list[str]
+    settings: DictConfig  # the composed base config (ablate.*, report.*)
+
+    @property
+    def variants(self) -> list[list[str]]:
+        return [list(c) for c in itertools.product(*([f"{k}={v}" for v in vals] for k, vals in self.axes))]
+
+    def argv(self) -> list[str]:
+        sweeps = [f"{k}={','.join(vals)}" for k, vals in self.axes]
+        return [
+            "-m",
+            *self.flags,
+            *self.fixed,
+            *sweeps,
+            f"seed={','.join(map(str, self.seeds))}",
+            *self.hydra,
+        ]
+
+
+def _parse(override: str):
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        return OverridesParser.create().parse_override(override)
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+
+
+def _matches(key: str, prefixes) -> bool:
+    return any(key == p or key.startswith(f"{p}.") or key.startswith(f"{p}/") for p in prefixes)
+
+
+def _hydra_compose(overrides: Sequence[str]) -> DictConfig:
+    """Compose with Hydra's own config (launcher, sweep settings): checks ``hydra/…`` overrides."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ahc.config import CONFIG_MODULE, CONFIG_NAME
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+            return hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides), return_hydra_config=True)
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
+def _as_override(value) -> str:
+    """A config value written back as a Hydra override value."""
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value, resolve=True)
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list):
+        return "[" + ",".join(_as_override(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{k}:{_as_override(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, str):
+        return value if value.replace("_", "").replace("-", "").replace(".", "").isalnum() else repr(value)
+    return repr(value)
+
+
+def _same(key: str, a: str, b: str) -> bool:
+    """Do two override values mean the same (``1`` and ``1.0`` are different strings, one value)?"""
+    if a == b:
+        return True
+    pa, pb = _parse(f"{key}={a}"), _parse(f"{key}={b}")
+    return pa.value() == pb.value()
+
+
+def plan(args: Sequence[str], *, now: datetime.datetime | None = None) -> Plan:
+    """Sort the command line into settings, axes, seeds and Hydra overrides; validate every job."""
+    flags, overrides = split_args(args)
+    flags = [f for f in flags if f not in ("-m", "--multirun")]
+    words = [o for o in overrides if "=" not in o and not o.startswith("~")]
+    overrides = [o for o in overrides if o not in words]
+    hydra = [o for o in overrides if _parse(o).key_or_group.startswith("hydra")]
+    rest = [o for o in overrides if o not in hydra]
+
+    # The settings list, studies and seeds are config: compose them with the user's ablate.*.
+    own = [o for o in rest if _parse(o).key_or_group.startswith("ablate.")]
+    settings_keys = list(compose(default_experiment(own)).ablate.settings)
+    fixed, swept = [], []
+    for o in rest:
+        p = _parse(o)
+        key = p.key_or_group
+        if key == "seed":
+            raise ConfigError(f"{o}: the seeds of an ablation are ablate.seeds (e.g. ablate.seeds=[0,1,2])")
+        if _matches(key, settings_keys):
+            if p.is_sweep_override():
+                raise ConfigError(
+                    f"{o}: {key} is a setting every job shares (ablate.settings); give it one value "
+                    "(or sweep it with `ahc train -m`)"
+                )
+            fixed.append(o)
+        else:
+            swept.append(p)
+    fixed = default_experiment(fixed)
+    base = compose(fixed)
+    studies = base.ablate.studies
+    for w in words:
+        if w not in studies:
+            known = ", ".join(studies) or "none"
+            raise ConfigError(f"{w}: not a study (ablate.studies: {known}) nor a key=value override")
+        swept.append(_parse(f"variant={','.join(studies[w])}"))
+
+    hydra_base = _hydra_compose([*fixed, *hydra])
+    choices = {str(k): str(v) for k, v in hydra_base.hydra.runtime.choices.items()}
+    axes: list[tuple[str, list[str]]] = []
+    for p in swept:
+        key = p.key_or_group
+        if p.is_delete():
+            raise ConfigError(
+                f"{p.input_line}: a deletion is not a variant; name the value to compare instead"
+            )
+        values = list(p.sweep_string_iterator()) if p.is_sweep_override() else [p.get_value_element_as_str()]
+        if key in choices:
+            default = choices[key]
+        else:
+            found = OmegaConf.select(base, key, default=_ABSENT)
+            if found is _ABSENT or p.is_add():
+                raise ConfigError(
+                    f"{p.input_line}: {key} is not in the default config, so there is no default to compare with"
+                )
+            default = _as_override(found)
+        if any(k == key for k, _ in axes):
+            raise ConfigError(f"{p.input_line}: {key} is named twice (a study and an override?)")
+        merged = [default]
+        for v in values:
+            if not any(_same(key, v, m) for m in merged):
+                merged.append(v)
+        axes.append((key, merged))
+
+    seeds = [int(s) for s in base.ablate.seeds]
+    root = pathlib.Path(
+        base.ablate.dir
+        or pathlib.Path(str(base.run_root)) / (now or datetime.datetime.now()).strftime(SWEEP_DIR_FORMAT)
+    )
+    if root.exists() and any(root.iterdir()):
+        raise ConfigError(f"{root}: the sweep folder already holds files; choose another ablate.dir")
+    exclude = [*hydra_base.hydra.job.config.override_dirname.exclude_keys]
+    exclude += [_parse(o).key_or_group for o in fixed if _parse(o).key_or_group not in exclude]
+    sweep = [
+        f"hydra.sweep.dir={root}",
+        f"hydra.job.config.override_dirname.exclude_keys=[{','.join(exclude)}]",
+    ]
+    result = Plan(root, fixed, axes, seeds, [*hydra, *sweep], flags, base)
+    _validate(result)
+    return result
+
+
+_ABSENT = object()
+
+
+def _validate(p: Plan) -> None:
+    """Compose every job: each variant with the first seed, each seed with the first variant
+    (a seed only sets ``seed``), and Hydra's config with the launcher overrides."""
+    for combo in p.variants:
+        compose([*p.fixed, *combo, f"seed={p.seeds[0]}"])
+    for seed in p.seeds[1:]:
+        compose([*p.fixed, *p.variants[0], f"seed={seed}"])
+    _hydra_compose([*p.fixed, *p.variants[0], *p.hydra])
+
+
+def print_plan(p: Plan, console) -> None:
+    from rich.table import Table
+
+    n, s = len(p.variants), len(p.seeds)
+    console.print(
+        f"[bold]ahc ablate[/bold]: {n} variant(s) × {s} seed(s) = {n * s} job(s) in {p.sweep_dir}/",
+        soft_wrap=True,
+    )
+    t = Table()
+    t.add_column("variant", justify="right")
+    t.add_column("overrides")
+    for i, combo in enumerate(p.variants):
+        t.add_row(str(i), " ".join(combo) or "(the default)")
+    console.print(t)
+    console.print(f"seeds {p.seeds}; every job: {' '.join(p.fixed)}", soft_wrap=True)
+
+
+def launch_ablate(args: Sequence[str]) -> None:
+    """Plan, validate, run the multirun, report; exit 1 if a job failed."""
+    from rich.console import Console
+
+    console = Console()
+    p = plan(args)
+    if any(f in p.flags for f in INFORMATIONAL):
+        _run_hydra(p.argv())
+        return
+    print_plan(p, console)
+    _run_hydra(p.argv())
+    failed = failures(
+        p.sweep_dir, expected=len(p.variants) * len(p.seeds), evaluated=bool(p.settings.ablate.evaluate)
+    )
+    from ahc.report.build import build_report, print_summary
+    from ahc.report.settings import ReportSettings
+
+    try:
+        print_summary(build_report(p.sweep_dir, ReportSettings.from_config(p.settings)), console)
+    except AhcError as exc:
+        console.print(f"report: {exc}")
+    if failed:
+        console.print(f"[bold red]{len(failed)} job(s) failed[/bold red] in {p.sweep_dir}:")
+        for name, reason in failed:
+            console.print(f"  {name}: {reason}", soft_wrap=True)
+        raise SystemExit(EXIT_JOBS_FAILED)
+
+
+def failures(sweep_dir: pathlib.Path, *, expected: int, evaluated: bool) -> list[tuple[str, str]]:
+    """(job folder, reason) of each job that failed or did not finish."""
+    jobs = sorted(d for d in sweep_dir.iterdir() if (d / ".hydra").is_dir()) if sweep_dir.is_dir() else []
+    out = []
+    for d in jobs:
+        marker = d / FAILED_MARKER
+        if marker.is_file():
+            lines = marker.read_text(errors="replace").splitlines()
+            out.append((d.name, lines[0] if lines else "failed"))
+        elif not (d / "metrics.csv").is_file() or (evaluated and not (d / "eval" / "eval.json").is_file()):
+            out.append((d.name, "did not finish (no FAILED marker: killed?)"))
+    if len(jobs) < expected:
+        out.append((str(sweep_dir), f"{expected - len(jobs)} of {expected} job(s) never started"))
+    return out
+
+
+def _job(cfg: DictConfig) -> None:
+    """One job: train into Hydra's job folder, then evaluate; an exception becomes FAILED."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from ahc.rundir import RunDir
+    from ahc.training import Trainer
+
+    out = pathlib.Path(HydraConfig.get().runtime.output_dir)
+    try:
+        Trainer(cfg, RunDir(out)).train()
+        if cfg.ablate.evaluate:
+            from ahc.eval.runner import evaluate
+
+            evaluate(out)  # the job's config (eval.* included) is the run's saved config
+    except Exception as exc:
+        reason = str(exc) if isinstance(exc, AhcError) else f"{type(exc).__name__}: {one_line(exc)}"
+        reason = reason.splitlines()[0] if reason.strip() else type(exc).__name__
+        (out / FAILED_MARKER).write_text(f"{reason}\n\n{traceback.format_exc()}")
+        log.error("job failed: %s", reason)
+
+
+def _run_hydra(argv: Sequence[str]) -> None:
+    import hydra
+
+    @hydra.main(version_base="1.3", config_path="pkg://ahc.conf", config_name="config")
+    def app(cfg) -> None:
+        _job(cfg)
+
+    old = sys.argv
+    sys.argv = ["ahc ablate", *argv]
+    try:
+        app()
+    finally:
+        sys.argv = old
