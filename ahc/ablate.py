@@ -39,7 +39,7 @@ log = logging.getLogger("ahc.ablate")
 EXIT_JOBS_FAILED = 1
 # The sweep folder when ablate.dir is null: beside `ahc train`'s runs, named by the start time.
 SWEEP_DIR_FORMAT = "ablate_%Y-%m-%d_%H-%M-%S"
-# Flags that only print something: Hydra runs no job, so there is nothing to report on.
+# Flags that only print something (the first job's config): no job runs, nothing to report on.
 INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
 
 
@@ -245,7 +245,8 @@ def launch_ablate(args: Sequence[str]) -> None:
     console = Console()
     p = plan(args)
     if any(f in p.flags for f in INFORMATIONAL):
-        _run_hydra(p.argv())
+        # Hydra takes no -m with --cfg/--info: show the first job (the default variant, first seed).
+        _run_hydra([*p.flags, *p.fixed, *p.variants[0], f"seed={p.seeds[0]}", *p.hydra])
         return
     print_plan(p, console)
     _run_hydra(p.argv())

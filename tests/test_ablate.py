@@ -184,3 +184,12 @@ def test_a_failing_job_does_not_stop_the_sweep(tmp_path, monkeypatch, capsys):
     md = (sweep / "report" / "report.md").read_text()
     assert "2_seed=0,variant=wtw" in md and "job failed: RuntimeError: injected failure" in md
     assert pd.read_csv(sweep / "report" / "summary.csv").variant.tolist() == ["AHC", "AHC w/o"]
+
+
+def test_cfg_job_prints_the_first_job_and_runs_nothing(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["ablate", "gate=off", "--cfg", "job", f"run_root={tmp_path}"])
+    assert exc.value.code in (0, None)
+    out = capsys.readouterr().out
+    assert "in_success: true" in out and "ablate:" in out
+    assert list(tmp_path.iterdir()) == []
