@@ -14,7 +14,7 @@ command reports it written.
 from __future__ import annotations
 
 import copy
-import importlib.util
+import importlib
 import json
 import logging
 import os
@@ -140,10 +140,12 @@ def export_onnx(
     tol: float,
 ) -> str | None:
     """Write ``path`` (batch size dynamic); a note instead when ONNX export is not available."""
-    if importlib.util.find_spec("onnx") is None:
+    onnx = _optional("onnx")
+    if onnx is None:
         return 'policy.onnx skipped: the onnx package is not installed (pip install -e ".[export]")'
     example = torch.zeros(1, obs_dim)
-    dynamo = importlib.util.find_spec("onnxscript") is not None
+    # torch's default (dynamo) exporter needs onnxscript; without it, the TorchScript-based one.
+    dynamo = _optional("onnxscript") is not None
 
     def write(p: pathlib.Path) -> None:
         with warnings.catch_warnings(), _quiet_onnx_logs():
@@ -179,16 +181,21 @@ def export_onnx(
     except Exception as exc:  # the exporters raise many types; the TorchScript file stands
         msg = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
         return f"policy.onnx skipped: ONNX export failed ({type(exc).__name__}: {msg})"
-    import onnx
-
     onnx.checker.check_model(onnx.load(str(path)))
-    if importlib.util.find_spec("onnxruntime") is not None:
-        import onnxruntime
-
+    onnxruntime = _optional("onnxruntime")
+    if onnxruntime is not None:
         session = onnxruntime.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         got = torch.from_numpy(session.run([OUTPUT], {INPUT: probe.numpy()})[0])
         _check(POLICY_ONNX, got, expected, tol)
     return None
+
+
+def _optional(name: str):
+    """The module, or None when it is not installed (or cannot be imported)."""
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        return None
 
 
 class _quiet_onnx_logs:

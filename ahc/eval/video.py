@@ -165,7 +165,10 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
     name = video_name(vcfg)
     path, poster = out_dir / f"{name}.mp4", out_dir / f"{name}.png"
     tmp = out_dir / f".{name}.tmp.mp4"  # ffmpeg picks the container from the extension
-    writer = ffmpeg.write_frames(str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p")
+    # macro_block_size 2: keep the requested (even) size; the default 16 would rescale 120 to 128.
+    writer = ffmpeg.write_frames(
+        str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2
+    )
     writer.send(None)  # start the encoder
     frames, falls, recent = 0, 0, []
     poster_frame = None

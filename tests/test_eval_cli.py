@@ -1,0 +1,224 @@
+"""`ahc eval` through the CLI: the CSVs and eval.json on a tiny trained run, checkpoint choice, the video,
+and one-line errors with exit code 2."""
+
+import csv
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from ahc.cli import main
+
+TINY = [
+    "experiment=quick",
+    "env.num_envs=6",
+    "env.history=2",
+    "algo.networks.actor_hidden=[32]",
+    "algo.networks.critic_hidden=[32]",
+    "algo.networks.adaptation_hidden=[16]",
+    "algo.num_steps=8",
+    "algo.num_minibatches=2",
+    "train.checkpoint_every=1",
+    "sim.threads=1",
+]
+# Every protocol, one trial, about a second of simulated time each.
+FAST = [
+    "eval.trials=1",
+    "eval.max_speed.payloads_kg=[0,10]",
+    "eval.max_speed.vx_stop=0.5",
+    "eval.max_speed.ramp_rate=1.0",
+    "eval.max_speed.hold_s=0.2",
+    "eval.max_speed.window_s=0.2",
+    "eval.tracking.vx_cmd=[0.5,1.0]",
+    "eval.tracking.payloads_kg=[0,5]",
+    "eval.tracking.settle_s=0.2",
+    "eval.tracking.measure_s=0.4",
+    "eval.energy.payloads_kg=[0]",
+    "eval.energy.settle_s=0.2",
+    "eval.energy.measure_s=0.4",
+    "eval.max_payload.payloads_kg=[13,14]",
+    "eval.max_payload.settle_s=0.2",
+    "eval.max_payload.course_s=0.6",
+]
+COLUMNS = {
+    "max_speed.csv": ["payload_kg", "trial", "max_speed", "fell"],
+    "tracking.csv": ["vx_cmd", "payload_kg", "trial", "rmse", "fell"],
+    "energy.csv": ["vx_cmd", "payload_kg", "trial", "power_w", "cot", "mean_speed", "fell"],
+    "max_payload.csv": ["payload_kg", "trial", "mean_speed", "failed"],
+}
+
+
+def ahc(*args, cwd, env=None, check=True):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+    proc = subprocess.run(
+        [sys.executable, "-m", "ahc.cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> pathlib.Path:
+    """A 2-iteration run with checkpoints at iterations 1 and 2."""
+    root = tmp_path_factory.mktemp("evalrun")
+    ahc("train", *TINY, "train.iterations=2", f"run_root={root}", cwd=root)
+    (run,) = [p for p in root.iterdir() if p.is_dir()]
+    return run
+
+
+def read_csv(path: pathlib.Path):
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        return header, list(reader)
+
+
+def test_eval_writes_every_csv_with_exact_columns_and_eval_json(run_dir, tmp_path):
+    proc = ahc("eval", str(run_dir), *FAST, cwd=tmp_path)
+    out = run_dir / "eval"
+    assert sorted(p.name for p in out.iterdir()) == sorted([*COLUMNS, "eval.json"])
+    n_rows = {"max_speed.csv": 2, "tracking.csv": 4, "energy.csv": 2, "max_payload.csv": 2}
+    for name, columns in COLUMNS.items():
+        header, rows = read_csv(out / name)
+        assert header == columns, name
+        assert len(rows) == n_rows[name], name
+        for row in rows:
+            values = dict(zip(header, row, strict=True))
+            assert values.get("fell", values.get("failed")) in ("0", "1")
+            float(values[columns[-2]])  # the metric column parses (nan / inf included)
+    info = json.loads((out / "eval.json").read_text())
+    assert info["checkpoint"] == "latest" and info["checkpoint_iteration"] == 2
+    assert info["device"] == "cpu" and info["sim"] == "mujoco" and info["wall_time_s"] > 0
+    assert set(info["protocols"]) == {"max_speed", "tracking", "energy", "max_payload"}
+    assert info["protocols"]["tracking"]["settings"]["vx_cmd"] == [0.5, 1.0]
+    assert info["protocols"]["max_speed"]["settings"]["trials"] == 1
+    assert info["physics"] == {
+        "domain_randomization": False,
+        "pushes": False,
+        "init_noise": True,
+        "observation_noise": True,
+    }
+    # A summary table per protocol; plain progress lines off a terminal; no traceback.
+    for title in ("max_speed: means", "tracking: means", "energy: means", "max_payload: means", "capacity"):
+        assert title in proc.stdout, title
+    assert "eval tracking" in proc.stdout and "Traceback" not in proc.stderr
+
+
+def test_named_checkpoint_and_protocol_subset(run_dir):
+    main_ok([str(run_dir), "checkpoint=1", "eval.protocols=[max_speed]", *FAST])
+    info = json.loads((run_dir / "eval" / "eval.json").read_text())
+    assert info["protocols"]["max_speed"]["checkpoint_iteration"] == 1
+    assert info["checkpoint"] == "1" and info["eval"]["protocols"] == ["max_speed"]
+
+
+def main_ok(args):
+    try:
+        main(["eval", *args])
+    except SystemExit as exc:
+        assert exc.code in (0, None), exc.code
+
+
+def one_line_error(capsys, *args) -> str:
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+def test_a_run_without_checkpoint_is_one_line(run_dir, tmp_path, capsys):
+    bare = tmp_path / "bare"
+    shutil.copytree(run_dir / ".hydra", bare / ".hydra")
+    assert "no checkpoint latest.pt" in one_line_error(capsys, "eval", str(bare))
+    assert "no checkpoint iter_000007.pt" in one_line_error(capsys, "eval", str(run_dir), "checkpoint=7")
+    assert "no such run folder" in one_line_error(capsys, "eval", str(tmp_path / "nowhere"))
+    assert "not a run folder" in one_line_error(capsys, "eval", str(tmp_path))
+    assert "no checkpoint" in one_line_error(capsys, "export", str(bare))
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ("eval.protocols=[max_speed,sprint]", "unknown protocol 'sprint'"),
+        ("eval.protocols=[]", "nothing to do"),
+        ("eval.trials=0", "eval.trials=0"),
+        ("eval.tracking.trials=-3", "eval.tracking.trials=-3"),
+        ("eval.max_speed.ramp_rate=-1", "eval.max_speed.ramp_rate=-1: must be > 0"),
+        ("eval.max_speed.payloads_kg=[0,-5]", "must be >= 0"),
+        ("eval.max_payload.course_s=1", "must be > settle_s"),
+        ("eval.video.width=641", "must be even"),
+        ("eval.video.fps=500", "at most the control rate"),
+        ("eval.nope=1", "eval.nope"),
+        ("checkpoint=../x.pt", "not a path"),
+    ],
+)
+def test_bad_eval_values_are_one_line(run_dir, capsys, override, expected):
+    assert expected in one_line_error(capsys, "eval", str(run_dir), override)
+
+
+def test_errors_through_the_real_cli_have_no_traceback(run_dir, tmp_path):
+    proc = ahc("eval", str(run_dir), "eval.protocols=[fly]", cwd=tmp_path, check=False)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "error: eval.protocols: unknown protocol 'fly'; known: max_speed, tracking, energy, max_payload"
+    ]
+
+
+def test_video_is_an_mp4_with_the_requested_frames(run_dir, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    args = [
+        "eval",
+        str(run_dir),
+        "video=true",
+        "eval.protocols=[]",
+        "eval.video.seconds=0.4",
+        "eval.video.fps=10",
+        "eval.video.width=160",
+        "eval.video.height=120",
+        "eval.video.vx=1.5",
+        "eval.video.payload_kg=12",
+    ]
+    proc = subprocess.run(
+        [sys.executable, "-m", "ahc.cli", *args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    if proc.returncode == 2 and "could not render" in proc.stderr:
+        pytest.skip(f"no offscreen OpenGL here: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    mp4 = run_dir / "eval" / "video_vx1.5_p12kg.mp4"
+    assert (run_dir / "eval" / "video_vx1.5_p12kg.png").is_file()
+    import imageio_ffmpeg
+
+    frames = imageio_ffmpeg.read_frames(str(mp4))
+    meta = next(frames)
+    assert tuple(meta["size"]) == (160, 120) and meta["fps"] == pytest.approx(10.0)
+    assert sum(1 for _ in frames) == 4  # 0.4 s at 10 frames/s
+    info = json.loads((run_dir / "eval" / "eval.json").read_text())
+    assert info["video"]["files"] == [mp4.name, "video_vx1.5_p12kg.png"]
+
+
+def test_video_without_the_encoder_says_what_to_install(run_dir, tmp_path):
+    # Shadow imageio_ffmpeg with a package that fails to import, as on an install without [video].
+    block = tmp_path / "block" / "imageio_ffmpeg"
+    block.mkdir(parents=True)
+    (block / "__init__.py").write_text("raise ImportError('not installed (test)')\n")
+    env = {"PYTHONPATH": os.pathsep.join([str(block.parent), os.environ.get("PYTHONPATH", "")])}
+    proc = ahc("eval", str(run_dir), "video=true", cwd=tmp_path, env=env, check=False)
+    assert proc.returncode == 2
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith("error: video=true needs an mp4 encoder") and ".[video]" in line
