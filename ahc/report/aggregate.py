@@ -199,9 +199,20 @@ def training_table(variants: list[Variant], reward: str, area: str) -> pd.DataFr
     return out[cols].reset_index(drop=True)
 
 
-def sampling_heatmap(variant: Variant) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int, list] | None:
-    """Fig 3 data of one variant: (iteration edges, v_x edges, share of samples [window, v_x
-    column], windows without samples, windows in all, runs left out for another grid).
+@dataclass
+class Heatmap:
+    """Fig 3 data of one variant."""
+
+    it_edges: np.ndarray  # (windows + 1,) iteration edges of the snapshot windows
+    vx_edges: np.ndarray  # (columns + 1,) v_x edges of the command grid (m/s)
+    share: np.ndarray  # (windows, columns) share of the window's sampled commands per column
+    empty: int  # windows (over runs) without a sampled command
+    windows: int  # windows over runs
+    other_grid: list[str]  # runs left out: their v_x grid differs from the first run's
+
+
+def sampling_heatmap(variant: Variant) -> Heatmap | None:
+    """Fig 3 data of one variant, or None without snapshots.
 
     Each snapshot's window is the iterations since the previous one; its histogram is the
     difference of the running totals (``vx_counts_total``), normalised to sum to 1. A window
@@ -237,8 +248,7 @@ def sampling_heatmap(variant: Variant) -> tuple[np.ndarray, np.ndarray, np.ndarr
         return None
     iters = np.array(sorted(rows))
     share = np.stack([np.nanmean(np.stack(rows[i]), axis=0) for i in iters])
-    it_edges = np.concatenate([[0], iters])
-    return it_edges, edges, share, empty, total, other_grid
+    return Heatmap(np.concatenate([[0], iters]), edges, share, empty, total, other_grid)
 
 
 def stage_changes(variant: Variant) -> dict[int, float]:
@@ -256,11 +266,11 @@ def stage_changes(variant: Variant) -> dict[int, float]:
     return {st: float(np.median(v)) for st, v in sorted(firsts.items())}
 
 
-def sampling_summary(heatmap) -> dict[str, float | int]:
+def sampling_summary(heatmap: Heatmap) -> dict[str, float | int]:
     """The last window of a Fig 3 heatmap in two numbers: its mean sampled v_x and its
     evenness, the normalised entropy over the v_x columns the variant ever sampled (1 = uniform
     over them, as WTW's distribution becomes; low = concentrated, as AHC's frontier focus)."""
-    _, vx_edges, share, empty, total, _ = heatmap
+    vx_edges, share = heatmap.vx_edges, heatmap.share
     centres = 0.5 * (vx_edges[1:] + vx_edges[:-1])
     last = share[-1]
     ever = np.nansum(share, axis=0) > 0
@@ -271,4 +281,4 @@ def sampling_summary(heatmap) -> dict[str, float | int]:
         evenness = float(-(q * np.log(q)).sum() / math.log(ever.sum()))
     else:
         evenness = math.nan
-    return {"mean_vx": mean_vx, "evenness": evenness, "empty": empty, "windows": total}
+    return {"mean_vx": mean_vx, "evenness": evenness, "empty": heatmap.empty, "windows": heatmap.windows}

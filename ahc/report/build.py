@@ -76,7 +76,7 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
         hm = aggregate.sampling_heatmap(v)
         if hm is not None:
             rep.sampling[v.name] = aggregate.sampling_summary(hm)
-            for run_name in hm[5]:
+            for run_name in hm.other_grid:
                 issues.append(Issue(run_name, "fig3", f"a different v_x grid from {v.name}'s other runs"))
 
     for name, table in rep.tables.items():

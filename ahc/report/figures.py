@@ -83,27 +83,26 @@ def _save(fig: Figure, path: pathlib.Path, dpi: int) -> None:
 
 
 @_with_style
-def fig3_velocity_sampling(
-    variants: list[Variant], path: pathlib.Path, dpi: int
-) -> dict[str, tuple[int, int]]:
-    """Share of sampled v_x per training window, one heatmap per variant (paper Fig 3).
-    Returns, per variant, (windows without samples, windows)."""
+def fig3_velocity_sampling(variants: list[Variant], path: pathlib.Path, dpi: int) -> None:
+    """Share of sampled v_x per training window, one heatmap per variant (paper Fig 3)."""
     data = {v.name: aggregate.sampling_heatmap(v) for v in variants}
     data = {k: d for k, d in data.items() if d is not None}
     fig = _fig(PANEL_W * 1.6, max(1, len(data)) * PANEL_H * 0.9)
     if not data:
         _no_data(fig.add_subplot(), "no curriculum snapshots found")
         _save(fig, path, dpi)
-        return {}
+        return
     axes = fig.subplots(len(data), 1, sharex=True, squeeze=False)[:, 0]
     # One colour scale for all panels, topped at a high percentile: the first windows sample one
     # or two cells and would otherwise wash out the rest of the picture.
-    shares = np.concatenate([d[2].ravel() for d in data.values()])
+    shares = np.concatenate([d.share.ravel() for d in data.values()])
     vmax = float(np.nanpercentile(shares, SHARE_PERCENTILE)) if np.isfinite(shares).any() else 1.0
     vmax = vmax if vmax > 0 else 1.0
-    stats = {}
-    for ax, (name, (it_edges, vx_edges, share, empty, total, _)) in zip(axes, data.items(), strict=True):
-        mesh = ax.pcolormesh(it_edges, vx_edges, share.T, cmap="magma", vmin=0.0, vmax=vmax, shading="flat")
+    for ax, (name, hm) in zip(axes, data.items(), strict=True):
+        vx_edges = hm.vx_edges
+        mesh = ax.pcolormesh(
+            hm.it_edges, vx_edges, hm.share.T, cmap="magma", vmin=0.0, vmax=vmax, shading="flat"
+        )
         variant = next(v for v in variants if v.name == name)
         for stage, it in aggregate.stage_changes(variant).items():
             ax.axvline(it, color="white", ls="--", lw=0.9, alpha=0.8)
@@ -121,11 +120,9 @@ def fig3_velocity_sampling(
         ax.set_title(f"{name}  ({len(variant.runs)} run{'s' * (len(variant.runs) > 1)})", loc="left")
         ax.set_ylabel(r"$v_x^{cmd}$ (m/s)")
         ax.grid(False)
-        stats[name] = (empty, total)
     axes[-1].set_xlabel("training iteration")
     fig.colorbar(mesh, ax=list(axes), label="share of sampled commands", shrink=0.9, extend="max")
     _save(fig, path, dpi)
-    return stats
 
 
 def _fail_marks(ax, x, colour, slot: int = 0, slots: int = 1) -> None:

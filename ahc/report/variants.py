@@ -10,6 +10,7 @@ three get its names (AHC, AHC w/o, WTW) where curriculum and gate match.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 
@@ -46,14 +47,19 @@ def _split(override: str) -> tuple[str, str]:
     return key.lstrip("+~"), (value if "=" in override else "<deleted>")
 
 
+@functools.cache
+def _parser():
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create()
+
+
 def _canon(value) -> str:
     """A comparable form of a value: ``16`` in one run's overrides equals ``16`` read from
     another run's config, ``[32,16]`` equals ``[32, 16]``."""
     if isinstance(value, str):
         try:
-            from hydra.core.override_parser.overrides_parser import OverridesParser
-
-            value = OverridesParser.create().parse_override(f"k={value}").value()
+            value = _parser().parse_override(f"k={value}").value()
         except Exception:
             return value
     if OmegaConf.is_config(value):
