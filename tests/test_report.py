@@ -114,15 +114,20 @@ def energy_rows(powers):
     )
 
 
+# (3 m/s, 12 kg), the paper's real-robot condition, is outside report.energy_speeds: it gives a
+# mean speed for the headline table but must not enter the gate's average saving.
 GATE_OFF_POWER = {
-    0: {(1, 0): 100, (1, 10): 150, (2, 0): 200, (2, 10): 300},
-    1: {(1, 0): 120, (1, 10): 170, (2, 0): 220, (2, 10): 320},
+    0: {(1, 0): 100, (1, 10): 150, (2, 0): 200, (2, 10): 300, (3, 12): 400},
+    1: {(1, 0): 120, (1, 10): 170, (2, 0): 220, (2, 10): 320, (3, 12): 400},
 }
 # AHC draws 80 % of AHC w/o's power but for one cell (2 m/s, 10 kg) where it draws about half.
 GATE_ON_POWER = {
-    0: {(1, 0): 80, (1, 10): 120, (2, 0): 160, (2, 10): 150},
-    1: {(1, 0): 96, (1, 10): 136, (2, 0): 176, (2, 10): 166},
+    0: {(1, 0): 80, (1, 10): 120, (2, 0): 160, (2, 10): 150, (3, 12): 100},
+    1: {(1, 0): 96, (1, 10): 136, (2, 0): 176, (2, 10): 166, (3, 12): 100},
 }
+
+
+TRACK_CELLS = [(1, 0), (1, 10), (2, 0), (2, 10), (3, 12)]
 
 
 def ahc_like_eval(seed, power):
@@ -133,7 +138,7 @@ def ahc_like_eval(seed, power):
     rmse = 0.1 if seed == 0 else 0.2
     return {
         "max_speed.csv": max_speed(speeds),
-        "tracking.csv": per_cell({(v, p): [(rmse, 0)] * 2 for v in (1, 2) for p in (0, 10)}, ["rmse"]),
+        "tracking.csv": per_cell({(v, p): [(rmse, 0)] * 2 for v, p in TRACK_CELLS}, ["rmse"]),
         "energy.csv": energy_rows(power),
         "max_payload.csv": max_payload(
             {
@@ -284,6 +289,13 @@ def test_energy_and_the_gates_power_saving_by_hand(study):
     assert (saving.variant, saving.baseline, saving.n_conditions) == ("AHC", "AHC w/o", 4)
     assert saving.average_pct == pytest.approx((3 * -20.0 + (158 / 310 - 1) * 100) / 4)
     assert saving.peak_pct == pytest.approx((158 / 310 - 1) * 100)
+    assert t.loc[("AHC", 3, 12), "power_vs_gate_off_pct"] == pytest.approx(-75.0), (
+        "in the CSV, not the average"
+    )
+    summary = csv(study, "summary").set_index("variant")
+    assert summary.loc["AHC", "real_robot_condition_mean_speed"] == pytest.approx(2.7)
+    assert summary.loc["AHC", "real_robot_condition_rmse"] == pytest.approx(0.15)
+    assert math.isnan(summary.loc["WTW", "real_robot_condition_rmse"]), "WTW's tracking has no (3 m/s, 12 kg)"
 
 
 def test_training_table_by_hand(study):

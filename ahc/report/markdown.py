@@ -164,7 +164,9 @@ def _headline(rep, summary) -> list[str]:
             [
                 f"{name} at {cond} (real robot in the paper, simulation here)",
                 f"mean speed {real:.2f} m/s (so RMSE ≥ {paper.REAL_ROBOT_VX_CMD - real:.2f} m/s)",
-                ", ".join(ours) or "– (condition not evaluated)",
+                ", ".join(ours)
+                or f"– (not evaluated: add {paper.REAL_ROBOT_PAYLOAD_KG:g} to eval.tracking.payloads_kg"
+                f" and eval.energy.payloads_kg, {paper.REAL_ROBOT_VX_CMD:g} to eval.energy.vx_cmd)",
             ]
         )
     for name, caps in (
