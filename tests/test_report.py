@@ -328,10 +328,19 @@ def _png_size(path: pathlib.Path) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+def _inked(path: pathlib.Path) -> float:
+    """Fraction of pixels that are not (near) white: a "no data" placeholder is < 1 %."""
+    import matplotlib.image
+
+    rgb = matplotlib.image.imread(path)[..., :3]
+    return float((rgb.min(axis=2) < 0.9).mean())
+
+
 def test_every_figure_and_table_is_written(study):
     for name in ("fig3_velocity_sampling", "fig5_agility", "fig6_energy", "fig7_training"):
         w, h = _png_size(study.out / f"{name}.png")
         assert w > 300 and h > 200, name
+        assert _inked(study.out / f"{name}.png") > 0.02, f"{name} drew no data"
     for name in (
         "table2_max_payload",
         "max_speed_vs_payload",
@@ -432,3 +441,23 @@ def test_report_cli_prints_a_summary_and_exits_2_on_a_bad_folder(study, tmp_path
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_figures_without_eval_are_still_written(tmp_path, settings, defaults):
+    write_run(
+        tmp_path,
+        "only_training",
+        [],
+        seed=0,
+        metrics=metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0]),
+        snapshots=SNAPS,
+    )
+    rep = build_report(tmp_path, settings, defaults=defaults)
+    assert [(i.scope, i.reason) for i in rep.issues] == [
+        ("eval", "no eval/ (run `ahc eval RUN`); training curves only")
+    ]
+    for name in ("fig5_agility", "fig6_energy"):
+        _png_size(rep.out / f"{name}.png")
+        assert _inked(rep.out / f"{name}.png") < 0.02, "a placeholder saying what is missing"
+    assert _inked(rep.out / "fig7_training.png") > 0.02
+    assert len(csv(rep, "training")) == 3 and csv(rep, "energy").empty

@@ -224,7 +224,7 @@ def fig6_energy(variants: list[Variant], energy: pd.DataFrame, speeds, path: pat
     col = colours(variants)
     present = sorted(set(energy["vx_cmd"].round(aggregate.KEY_DECIMALS))) if len(energy) else []
     cols = [s for s in speeds if any(np.isclose(s, present))] or present
-    fig = _fig(PANEL_W * max(1, len(cols)) * 0.85, PANEL_H * 1.9)
+    fig = _fig(PANEL_W * max(1, len(cols) or len(speeds)) * 0.85, PANEL_H * 1.9)
     if not cols:
         _no_data(fig.add_subplot(), "no energy.csv results (run `ahc eval`)")
         _save(fig, path, dpi)
