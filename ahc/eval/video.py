@@ -8,6 +8,7 @@ matplotlib's bundled DejaVu font), encoded to H.264 mp4 by the ffmpeg binary tha
 
 from __future__ import annotations
 
+import math
 import os
 import pathlib
 
@@ -119,6 +120,7 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
     import mujoco
 
     from ahc.envs.observations import PRIVILEGED_KEYS
+    from ahc.envs.rotations import yaw
 
     steps = max(1, ev.steps(vcfg.seconds))
     rate_hz = 1.0 / ev.dt
@@ -174,6 +176,9 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
     poster_frame = None
     try:
         obs, _ = task.reset()
+        # The azimuth is relative to the robot's initial heading (random when init_noise is on).
+        heading = math.degrees(float(yaw(sim.qpos[:1, 3:7])[0]))
+        cam.azimuth = float(vcfg.azimuth) + heading
         for t in range(steps):
             r = task.step(ev.policy(obs))
             obs = r.obs

@@ -106,7 +106,8 @@ video:
   fps: 25           # frames per second; at most the control rate (a frame every k steps)
   width: 640        # pixels, even (H.264 with 4:2:0 chroma)
   height: 480
-  # Tracking camera: distance (m) from the trunk, azimuth and elevation (degrees).
+  # Tracking camera: distance (m) from the trunk, azimuth (degrees, from the robot's initial
+  # heading: 180 looks at its back, 90 at its left side) and elevation (degrees).
   distance: 2.0
   azimuth: 135.0
   elevation: -20.0
