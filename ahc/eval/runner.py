@@ -31,6 +31,9 @@ log = logging.getLogger("ahc.eval")
 
 Policy = Callable[[torch.Tensor], torch.Tensor]
 EVAL_JSON = "eval.json"
+# Progress display per rollout: bar refreshes (each counts falls: one host sync on a GPU) and,
+# off a terminal, log lines.
+PROGRESS_UPDATES, PROGRESS_LOG_LINES = 100, 10
 
 
 @dataclass
@@ -171,7 +174,7 @@ class Evaluator:
                 gravity=float(torch.linalg.vector_norm(torch.as_tensor(sim.robot.model.opt.gravity))),
             )
             zeros = torch.zeros(n, device=dev)
-            refresh = max(1, T // 100)
+            refresh = max(1, T // PROGRESS_UPDATES)
             with self._progress(T, label) as bar:
                 for t in range(T):
                     task.cmd = torch.stack([cmd_vx[t], zeros, zeros], 1)
@@ -206,7 +209,7 @@ class Evaluator:
 def _progress_factory(total: int, label: str):
     from ahc.progress import Progress
 
-    return Progress(total, label, log_every=max(1, total // 10))
+    return Progress(total, label, log_every=max(1, total // PROGRESS_LOG_LINES))
 
 
 def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
