@@ -145,7 +145,7 @@ def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder 
 
       ahc eval runs/<run> checkpoint=300 eval.trials=20     # iteration 300, 20 trials each
 
-      ahc eval runs/<run> eval.protocols=[tracking,energy] device=cuda sim=warp
+      ahc eval runs/<run> eval.protocols=\\[tracking,energy] device=cuda sim=warp
 
       ahc eval runs/<run> video=true eval.protocols=[] eval.video.vx=3 eval.video.payload_kg=15
     """
