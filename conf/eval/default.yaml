@@ -90,8 +90,8 @@ max_payload:
   # "Severe" sideways drift: a fifth of the course. A quick-preset policy that walks the course
   # drifts 0.8-1.0 m at 13-21 kg (measured); a 1 m limit turned that into coin-flip failures.
   max_lateral_m: 2.0
-  # The terminal summary names the capacity: the largest payload below which every payload
-  # succeeded in at least this fraction of its trials.
+  # The terminal summary names the capacity: the largest listed payload that, with every
+  # lighter one listed, succeeded in at least this fraction of its trials.
   capacity_success_rate: 0.5
 
 # `video=true` (short for eval.video.enabled=true) also renders RUN/eval/video_*.mp4: one
