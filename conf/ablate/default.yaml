@@ -5,9 +5,11 @@
 #   ahc ablate curriculum=grid,elo gate=on,off   # the cross product (the default is in it)
 #   ahc ablate paper                             # the paper's study: variant=ahc,ahc_wo_gate,wtw
 #
-# A swept key (`k=a,b`) or a config group named with one option (`gate=off`) is an axis, and
-# its default value joins it; the jobs are the cross product of the axes. A plain `key=value`
-# applies to every job; `key=a,b` ablates it.
+# An override of a key in `settings` below, or of Hydra (`hydra/launcher=joblib`), applies to
+# every job. Any other override is an axis, and its default value joins it (`gate=off` sweeps
+# gate=on,off; `curriculum.k=16` sweeps 64.0,16); the jobs are the cross product of the axes,
+# times the seeds. Every job's config is validated first; a job that raises leaves FAILED in its
+# folder (first line: the reason), the others go on, and the command then exits with code 1.
 
 # The seeds every variant trains with (the `seed` key of each job); mean ± std over them.
 seeds: [0, 1, 2]
