@@ -70,12 +70,13 @@ def report(
     ctx: typer.Context,
     runs_dir: str = typer.Argument(..., help="A folder of runs (searched recursively)."),
 ) -> None:
-    """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables, PNG figures, report.md.
+    """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables,
+    PNG figures and report.md.
 
-    Runs are grouped into variants by the overrides that differ between them (seed and sizing
-    keys aside; the paper's AHC, AHC w/o and WTW by name) and aggregated over seeds. Partial or
-    corrupt runs are listed as skipped, with the reason. Settings: `report.*`
-    (conf/report/default.yaml). Examples:
+    Runs are grouped into variants by the overrides that differ between them
+    (seed and sizing keys aside; the paper's AHC, AHC w/o and WTW by name) and
+    aggregated over seeds. Partial or corrupt runs are listed as skipped, with
+    the reason. Settings: report.* (conf/report/default.yaml). Examples:
 
       ahc report runs/ablate_2026-12-13_10-00-00
 
@@ -91,23 +92,24 @@ def report(
 
 @app.command(context_settings=OVERRIDES)
 def ablate(ctx: typer.Context) -> None:
-    """Train and evaluate the default AHC config and each variant the overrides name, over
-    ablate.seeds, as one Hydra multirun; then report on its sweep folder.
+    """Train and evaluate the default AHC config and the variants the
+    overrides name, over ablate.seeds, as one Hydra multirun; then report.
 
-    An override of a setting (ablate.settings: experiment, env.num_envs, train.*, eval.*, …) or
-    of Hydra applies to every job; any other override is a variant axis, its default value
-    included; the jobs are the cross product of the axes × the seeds. A failed job leaves a
-    FAILED marker and the others go on; the exit code is then 1. Examples:
+    A setting (ablate.settings: experiment, env.num_envs, train.*, eval.*, …)
+    or a Hydra override applies to every job. Any other override is a variant
+    axis with its default value added; the jobs are the cross product of the
+    axes × the seeds. A failed job leaves FAILED in its folder, the others go
+    on, and the exit code is then 1. Examples:
 
-      ahc ablate gate=off                              # AHC vs AHC w/o (the energy-gate ablation)
+      ahc ablate gate=off                         # AHC vs AHC w/o
 
-      ahc ablate paper                                 # AHC, AHC w/o, WTW: variant=ahc,ahc_wo_gate,wtw
+      ahc ablate paper                            # AHC, AHC w/o, WTW
 
-      ahc ablate curriculum=grid,elo gate=on,off       # the cross product (4 variants)
+      ahc ablate curriculum=grid,elo gate=on,off  # 4 variants
 
-      ahc ablate paper ablate.seeds=[0,1,2,3,4] hydra/launcher=joblib   # parallel, 5 seeds
+      ahc ablate paper ablate.seeds=\\[0,1,2,3,4] hydra/launcher=joblib
 
-      ahc ablate paper experiment=paper hydra/launcher=submitit_slurm hydra.launcher.partition=gpu
+      ahc ablate paper experiment=paper hydra/launcher=submitit_slurm
     """
     from ahc.ablate import launch_ablate
 
