@@ -128,6 +128,13 @@ def positive_int(cfg: DictConfig, key: str) -> int:
     return v
 
 
+def boolean(cfg: DictConfig, key: str) -> bool:
+    v = get(cfg, key)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key}={v!r}: must be true or false")
+    return v
+
+
 def one_of(cfg: DictConfig, key: str, choices: Iterable[str]) -> str:
     v = get(cfg, key)
     choices = tuple(choices)
@@ -136,7 +143,9 @@ def one_of(cfg: DictConfig, key: str, choices: Iterable[str]) -> str:
     return v
 
 
-def interval(cfg: DictConfig, key: str, *, lo: float = -math.inf, hi: float = math.inf) -> tuple[float, float]:
+def interval(
+    cfg: DictConfig, key: str, *, lo: float = -math.inf, hi: float = math.inf
+) -> tuple[float, float]:
     """A ``[low, high]`` pair with low <= high inside [lo, hi]."""
     v = get(cfg, key)
     try:

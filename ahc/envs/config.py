@@ -6,7 +6,7 @@ import re
 
 from omegaconf import DictConfig
 
-from ahc.config import get, non_negative, one_of, positive, positive_int, register_validator
+from ahc.config import boolean, get, non_negative, one_of, positive, positive_int, register_validator
 from ahc.errors import ConfigError
 
 ROBOT_SOURCES = ("embedded", "menagerie")
@@ -27,13 +27,6 @@ def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
     if len(out) != n:
         raise ConfigError(f"{key}={v!r}: expected {n} numbers, got {len(out)}")
     return out
-
-
-def _boolean(cfg: DictConfig, key: str) -> bool:
-    v = get(cfg, key)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r}: must be true or false")
-    return v
 
 
 @register_validator
@@ -86,8 +79,8 @@ def _validate_warp(cfg: DictConfig) -> None:
             f"sim.overflow_check_every={every!r}: must be an integer >= 0 (0: only explicit checks)"
         )
     one_of(cfg, "sim.on_overflow", OVERFLOW_ACTIONS)
-    _boolean(cfg, "sim.graph")
-    _boolean(cfg, "sim.verbose")
+    boolean(cfg, "sim.graph")
+    boolean(cfg, "sim.verbose")
 
 
 @register_validator
@@ -129,4 +122,4 @@ def validate_sim(cfg: DictConfig) -> None:
     if not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
         raise ConfigError(f"sim.contact.solimp={solimp}: need 0 < dmin, dmax < 1 and width > 0")
     non_negative(cfg, "sim.contact.margin")
-    _boolean(cfg, "sim.contact.self_collision")
+    boolean(cfg, "sim.contact.self_collision")

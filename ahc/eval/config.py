@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ahc.config import (
+    boolean,
     compose,
     get,
     in_range,
@@ -32,13 +33,6 @@ GL_BACKENDS = ("auto", "egl", "osmesa", "glfw")
 AUTO = "auto"
 # Command-line shorthands of `ahc eval` / `ahc export`.
 ALIASES = {"checkpoint": "eval.checkpoint", "video": "eval.video.enabled"}
-
-
-def _boolean(cfg: DictConfig, key: str) -> bool:
-    v = get(cfg, key)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r}: must be true or false")
-    return v
 
 
 def _number(cfg: DictConfig, key: str) -> float:
@@ -102,7 +96,7 @@ def validate_eval(cfg: DictConfig) -> None:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"eval.seed={seed!r}: must be a non-negative integer")
     for key in ("domain_randomization", "pushes", "init_noise", "observation_noise"):
-        _boolean(cfg, f"eval.{key}")
+        boolean(cfg, f"eval.{key}")
 
     p = "eval.max_speed"
     _trials(cfg, f"{p}.trials")
@@ -137,7 +131,7 @@ def validate_eval(cfg: DictConfig) -> None:
     in_range(cfg, f"{p}.capacity_success_rate", 0.0, 1.0)
 
     v = "eval.video"
-    enabled = _boolean(cfg, f"{v}.enabled")
+    enabled = boolean(cfg, f"{v}.enabled")
     if not names and not enabled:
         raise ConfigError("eval.protocols=[]: nothing to do (name a protocol or set video=true)")
     _number(cfg, f"{v}.vx")
@@ -163,7 +157,7 @@ def validate_eval(cfg: DictConfig) -> None:
     in_range(cfg, f"{v}.headlight_diffuse", 0.0, 1.0)
     positive(cfg, f"{v}.speed_window_s")
     one_of(cfg, f"{v}.gl", GL_BACKENDS)
-    _boolean(cfg, f"{v}.poster")
+    boolean(cfg, f"{v}.poster")
 
     positive_int(cfg, "eval.export.onnx_opset")
     positive_int(cfg, "eval.export.check_samples")
