@@ -461,3 +461,21 @@ def test_figures_without_eval_are_still_written(tmp_path, settings, defaults):
         assert _inked(rep.out / f"{name}.png") < 0.02, "a placeholder saying what is missing"
     assert _inked(rep.out / "fig7_training.png") > 0.02
     assert len(csv(rep, "training")) == 3 and csv(rep, "energy").empty
+
+
+def test_max_speed_failure_needs_motion_not_just_standing():
+    import pandas as pd
+
+    from ahc.report.discovery import PROTOCOLS
+
+    df = pd.DataFrame(
+        {
+            "payload_kg": [20.0] * 4,
+            "trial": [0, 1, 2, 3],
+            # stood still; fell before moving; moved then fell at the top of the ramp; moved
+            "max_speed": [0.05, 0.0, 0.9, 1.2],
+            "fell": [0, 1, 1, 0],
+        }
+    )
+    failed = PROTOCOLS["max_speed"].failed(df, min_speed=0.2)
+    assert failed.tolist() == [True, True, False, False]

@@ -2,8 +2,8 @@
 
 Two levels, the same for every eval protocol:
 1. inside a run, per condition (payload, or (v_x^cmd, payload)): each metric is the mean over
-   the trials that did not fail (fell; max_payload: did not finish the course; max_speed: fell
-   before sustaining any speed, see :class:`~ahc.report.discovery.Protocol`), and
+   the trials that did not fail (fell; max_payload: did not finish the course; max_speed: did
+   not sustain ``report.moving_speed``, see :class:`~ahc.report.discovery.Protocol`), and
    ``failure_rate`` is the fraction of trials that did (max_speed also has ``fell_rate``, the
    fraction that fell at any time);
 2. over the runs (seeds) of a variant: ``<metric>_mean`` and ``<metric>_std`` (sample std,
@@ -27,11 +27,11 @@ from ahc.report.variants import Variant, gate_twin
 KEY_DECIMALS = 6
 
 
-def _per_run(df: pd.DataFrame, proto: Protocol) -> pd.DataFrame:
+def _per_run(df: pd.DataFrame, proto: Protocol, min_speed: float) -> pd.DataFrame:
     df = df.copy()
     for k in proto.keys:
         df[k] = df[k].round(KEY_DECIMALS)
-    df["_failed"] = proto.failed(df).astype(float)
+    df["_failed"] = proto.failed(df, min_speed).astype(float)
     ok = df["_failed"] == 0
     g = df.groupby(list(proto.keys), sort=True)
     out = pd.DataFrame(
@@ -46,11 +46,13 @@ def _per_run(df: pd.DataFrame, proto: Protocol) -> pd.DataFrame:
     return out.reset_index()
 
 
-def protocol_table(variants: list[Variant], name: str, failure_fraction: float) -> pd.DataFrame:
+def protocol_table(
+    variants: list[Variant], name: str, failure_fraction: float, min_speed: float = 0.0
+) -> pd.DataFrame:
     """One eval protocol over every variant: one row per (variant, condition)."""
     proto = PROTOCOLS[name]
     per_run = [
-        _per_run(run.eval[name], proto).assign(variant=v.name)
+        _per_run(run.eval[name], proto, min_speed).assign(variant=v.name)
         for v in variants
         for run in v.runs
         if name in run.eval
@@ -95,7 +97,9 @@ def capacity(table: pd.DataFrame) -> float:
     return last
 
 
-def run_capacities(variant: Variant, failure_fraction: float) -> list[tuple[float, bool]]:
+def run_capacities(
+    variant: Variant, failure_fraction: float, min_speed: float = 0.0
+) -> list[tuple[float, bool]]:
     """Per run of ``variant``: (capacity from max_speed.csv, whether the heaviest tested payload
     was still carried, i.e. the capacity is only a lower bound)."""
     proto = PROTOCOLS["max_speed"]
@@ -103,7 +107,7 @@ def run_capacities(variant: Variant, failure_fraction: float) -> list[tuple[floa
     for run in variant.runs:
         if "max_speed" not in run.eval:
             continue
-        t = _per_run(run.eval["max_speed"], proto)
+        t = _per_run(run.eval["max_speed"], proto, min_speed)
         t["failed"] = t["failure_rate"] > failure_fraction
         cap = capacity(t)
         out.append((cap, bool(not t["failed"].any())))

@@ -67,7 +67,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     out.mkdir(parents=True, exist_ok=True)
 
     for name, proto in TABLES.items():
-        rep.tables[name] = aggregate.protocol_table(variants, proto, settings.failure_fraction)
+        rep.tables[name] = aggregate.protocol_table(
+            variants, proto, settings.failure_fraction, settings.moving_speed
+        )
     rep.tables["energy"] = aggregate.add_gate_saving(rep.tables["energy"], variants)
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
@@ -133,7 +135,7 @@ def _summary(rep: Report) -> pd.DataFrame:
     rows = []
     cond = {"vx_cmd": paper.REAL_ROBOT_VX_CMD, "payload_kg": paper.REAL_ROBOT_PAYLOAD_KG}
     for v in rep.variants:
-        caps = aggregate.run_capacities(v, s.failure_fraction)
+        caps = aggregate.run_capacities(v, s.failure_fraction, s.moving_speed)
         cap = pd.Series([c for c, _ in caps], dtype=float)
         t2 = rep.tables["table2_max_payload"]
         t2v = t2[t2["variant"] == v.name] if len(t2) else t2

@@ -26,8 +26,9 @@ class Protocol:
 
     A trial *failed* when its flag is 1, except with ``fall_ends_measurement``: max_speed is
     the fastest window sustained before a fall (the ramp to the top of the command grid may
-    well end in one), so there a trial failed only if it fell before sustaining any speed
-    (max_speed 0, as `ahc eval` writes it).
+    well end in one), so there a trial failed when its best sustained speed stayed below
+    ``min_speed`` (``report.moving_speed``), whether it fell or not: a robot that only stands
+    under a payload, or falls before moving, has not carried it.
     """
 
     file: str
@@ -40,11 +41,10 @@ class Protocol:
     def columns(self) -> tuple[str, ...]:
         return (*self.keys, "trial", *self.metrics, self.fail)
 
-    def failed(self, df: pd.DataFrame) -> pd.Series:
-        bad = df[self.fail] == 1
+    def failed(self, df: pd.DataFrame, min_speed: float = 0.0) -> pd.Series:
         if self.fall_ends_measurement:
-            bad &= df[self.metrics[0]] <= 0
-        return bad
+            return df[self.metrics[0]] < min_speed
+        return df[self.fail] == 1
 
 
 PROTOCOLS = {

@@ -67,7 +67,7 @@ def render(rep) -> str:
         "Numbers are mean ± std over seeds (sample std; none with one seed) of per-run means; "
         "a run's metric is the mean over its trials that did not fail. "
         f"× marks a failure: more than {s.failure_fraction:.0%} of the trials failed "
-        "(`report.failure_fraction`): fell (max_speed: fell before sustaining any speed; "
+        "(`report.failure_fraction`): fell (max_speed: never sustained `report.moving_speed`; "
         "max_payload: did not finish the course). The paper's simulated numbers average 100 trials.",
         "",
         "## Runs",

@@ -23,6 +23,7 @@ class ReportSettings:
     """What `ahc report` needs from the config; the defaults mirror conf/report/default.yaml."""
 
     failure_fraction: float = 0.5
+    moving_speed: float = 0.2
     require_complete: bool = True
     energy_speeds: tuple[float, ...] = (1.0, 2.0)
     reward_column: str = "episode_return"
@@ -37,6 +38,7 @@ class ReportSettings:
         r = cfg.report
         return cls(
             failure_fraction=float(r.failure_fraction),
+            moving_speed=float(r.moving_speed),
             require_complete=bool(r.require_complete),
             energy_speeds=tuple(float(v) for v in r.energy_speeds),
             reward_column=str(r.reward_column),
@@ -53,6 +55,7 @@ def validate_config(cfg: DictConfig) -> None:
         return
     in_range(cfg, "report.failure_fraction", 0.0, 1.0, open_hi=True)
     positive_int(cfg, "report.dpi")
+    positive(cfg, "report.moving_speed")
     if not isinstance(get(cfg, "report.require_complete"), bool):
         raise ConfigError(f"report.require_complete={cfg.report.require_complete!r}: must be true or false")
     speeds = get(cfg, "report.energy_speeds")

@@ -8,6 +8,11 @@
 # seeds: "most trials". A policy that falls in one trial of two cannot carry that load;
 # set 0.99 to call a failure only where (almost) every trial failed.
 failure_fraction: 0.5
+# max_speed: a trial carried its payload when its best sustained forward speed (before any
+# fall) reached this (m/s). 0.2 m/s is a slow walk, well above the drift of a robot that only
+# stands (|v_x| of a few cm/s, measured on a 30-iteration policy): standing still under 25 kg
+# is not carrying it (the paper's 21 kg vs 17 kg come from the max-velocity trials).
+moving_speed: 0.2
 # Eval results of a run that stopped before its train.iterations are not aggregated (its policy
 # is not the final one of the variant); its training curves still are. false: aggregate them.
 require_complete: true
