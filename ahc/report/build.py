@@ -92,6 +92,7 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
         rep.tables["tracking_rmse"],
         out / f"{FIGURES[1]}.png",
         dpi,
+        settings.moving_speed,
     )
     figures.fig6_energy(
         variants, rep.tables["energy"], settings.energy_speeds, out / f"{FIGURES[2]}.png", dpi

@@ -136,9 +136,15 @@ def _fail_marks(ax, x, colour, slot: int = 0, slots: int = 1) -> None:
 
 @_with_style
 def fig5_agility(
-    variants: list[Variant], max_speed: pd.DataFrame, tracking: pd.DataFrame, path: pathlib.Path, dpi: int
+    variants: list[Variant],
+    max_speed: pd.DataFrame,
+    tracking: pd.DataFrame,
+    path: pathlib.Path,
+    dpi: int,
+    moving_speed: float,
 ) -> None:
-    """Top: max forward speed vs payload (mean ± std over seeds, × where most trials fell).
+    """Top: max forward speed vs payload (mean ± std over seeds, × where most trials did not
+    sustain ``moving_speed``).
     Bottom: tracking RMSE over (v_x^cmd, payload), one heatmap per variant (paper Fig 5)."""
     col = colours(variants)
     names = [v.name for v in variants if v.name in set(tracking["variant"])]
@@ -170,7 +176,7 @@ def fig5_agility(
         ax.set_ylim(bottom=0)
         ax.legend(frameon=False, ncol=min(4, len(variants)))
         ax.set_title(
-            "Maximum forward velocity  (×: most trials fell before sustaining any speed)", loc="left"
+            f"Maximum forward velocity  (×: most trials never sustained {moving_speed:g} m/s)", loc="left"
         )
     if not names:
         _no_data(bottom.subplots(), "no tracking.csv results (run `ahc eval`)")
