@@ -33,8 +33,14 @@ TIMING = {"steps_per_s", "collect_s", "curriculum_s", "learn_s"}
 
 def ahc(*args, cwd, check=True, timeout=600):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.run([sys.executable, "-m", "ahc.cli", *args], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ahc.cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
     if check and proc.returncode != 0:
         raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
     return proc
@@ -58,7 +64,12 @@ def assert_rows_match(a, b):
             if k in TIMING:
                 continue
             x, y = float(ra[k]), float(rb[k])
-            assert (x != x and y != y) or x == pytest.approx(y, rel=1e-5, abs=1e-6), (ra["iteration"], k, x, y)
+            assert (x != x and y != y) or x == pytest.approx(y, rel=1e-5, abs=1e-6), (
+                ra["iteration"],
+                k,
+                x,
+                y,
+            )
 
 
 @pytest.fixture(scope="module")
@@ -75,8 +86,19 @@ def test_train_writes_every_artefact(straight):
     assert (run / "train.log").stat().st_size > 0
     r = rows(run)
     assert [int(x["iteration"]) for x in r] == [1, 2, 3, 4]
-    for key in ("steps_per_s", "episode_return", "policy_loss", "approx_kl", "lr", "active_area",
-                "policy_rating", "payload_stage", "mean_win_rate", "power", "vx_abs_err"):
+    for key in (
+        "steps_per_s",
+        "episode_return",
+        "policy_loss",
+        "approx_kl",
+        "lr",
+        "active_area",
+        "policy_rating",
+        "payload_stage",
+        "mean_win_rate",
+        "power",
+        "vx_abs_err",
+    ):
         assert key in r[0], key
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     assert sorted(p.name for p in (run / "curriculum").iterdir()) == [f"iter_{i:06d}.pt" for i in range(1, 5)]
@@ -98,9 +120,14 @@ def test_resume_continues_exactly(straight, tmp_path):
 
 def test_ctrl_c_checkpoints_on_an_iteration_boundary(straight, tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "ahc.cli", "train", *TINY, "train.iterations=50",
-                             f"run_root={tmp_path}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ahc.cli", "train", *TINY, "train.iterations=50", f"run_root={tmp_path}"],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     deadline = time.time() + 300
     while time.time() < deadline:
         runs = [p for p in tmp_path.iterdir() if p.is_dir()]
