@@ -1,28 +1,20 @@
 """`ahc ablate`: how overrides become variants × seeds, bad input, a tiny sweep end to end, a failing job."""
 
 import datetime
-import os
-import subprocess
-import sys
 
 import pandas as pd
 import pytest
+from cli_helpers import TINY as BASE
+from cli_helpers import run_ahc
 
 from ahc.ablate import plan
 from ahc.cli import main
 from ahc.errors import ConfigError
 
 TINY = [
-    "experiment=quick",
-    "env.num_envs=6",
+    *BASE,
     "env.history=2",
-    "algo.networks.actor_hidden=[32]",
-    "algo.networks.critic_hidden=[32]",
-    "algo.networks.adaptation_hidden=[16]",
-    "algo.num_steps=8",
-    "algo.num_minibatches=2",
     "train.iterations=2",
-    "sim.threads=1",
 ]
 # Every protocol, one trial, a fraction of a second each (conf/eval/default.yaml).
 TINY_EVAL = [
@@ -124,15 +116,10 @@ def jobs(root):
 
 
 def test_two_variants_two_seeds_train_evaluate_and_report(tmp_path):
-    cmd = [sys.executable, "-m", "ahc.cli", "ablate", "gate=off", *TINY, *TINY_EVAL, "ablate.seeds=[0,1]"]
-    proc = subprocess.run(
-        [*cmd, f"run_root={tmp_path}"],
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    proc = run_ahc(
+        "ablate", "gate=off", *TINY, *TINY_EVAL, "ablate.seeds=[0,1]", f"run_root={tmp_path}", cwd=tmp_path,
+        check=False,
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     sweep, done = jobs(tmp_path)
     assert [d.name for d in done] == [

@@ -10,20 +10,15 @@ import subprocess
 import sys
 
 import pytest
+from cli_helpers import TINY as BASE
+from cli_helpers import run_ahc as ahc
 
 from ahc.cli import main
 
 TINY = [
-    "experiment=quick",
-    "env.num_envs=6",
+    *BASE,
     "env.history=2",
-    "algo.networks.actor_hidden=[32]",
-    "algo.networks.critic_hidden=[32]",
-    "algo.networks.adaptation_hidden=[16]",
-    "algo.num_steps=8",
-    "algo.num_minibatches=2",
     "train.checkpoint_every=1",
-    "sim.threads=1",
 ]
 # Every protocol, one trial, about a second of simulated time each.
 FAST = [
@@ -50,21 +45,6 @@ COLUMNS = {
     "energy.csv": ["vx_cmd", "payload_kg", "trial", "power_w", "cot", "mean_speed", "fell"],
     "max_payload.csv": ["payload_kg", "trial", "mean_speed", "failed"],
 }
-
-
-def ahc(*args, cwd, env=None, check=True):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    proc = subprocess.run(
-        [sys.executable, "-m", "ahc.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
-    return proc
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,8 @@ import textwrap
 
 import pytest
 import torch
+from cli_helpers import TINY as BASE
+from cli_helpers import run_ahc as ahc
 
 from ahc.cli import main
 from ahc.envs.observations import LAYOUT, OBS_DIM
@@ -19,32 +21,10 @@ from ahc.eval.runner import load_policy
 from ahc.rundir import RunDir, load_checkpoint
 
 TINY = [
-    "experiment=quick",
-    "env.num_envs=6",
+    *BASE,
     "env.history=3",
-    "algo.networks.actor_hidden=[32]",
-    "algo.networks.critic_hidden=[32]",
-    "algo.networks.adaptation_hidden=[16]",
-    "algo.num_steps=8",
-    "algo.num_minibatches=2",
-    "sim.threads=1",
 ]
 H = 3
-
-
-def ahc(*args, cwd, env=None, check=True):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
-    proc = subprocess.run(
-        [sys.executable, "-m", "ahc.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
-    return proc
 
 
 @pytest.fixture(scope="module")

@@ -10,40 +10,20 @@ import time
 
 import pytest
 import torch
+from cli_helpers import TINY as BASE
+from cli_helpers import run_ahc as ahc
 
 from ahc.rundir import RunDir, atomic_save, load_checkpoint
 
 TINY = [
-    "experiment=quick",
-    "env.num_envs=6",
+    *BASE,
     "env.history=2",
-    "algo.networks.actor_hidden=[32]",
-    "algo.networks.critic_hidden=[32]",
-    "algo.networks.adaptation_hidden=[16]",
-    "algo.num_steps=8",
-    "algo.num_minibatches=2",
     "train.checkpoint_every=2",
     "train.snapshot_every=1",
     "train.log_every=1",
-    "sim.threads=1",
 ]
 # Timing columns differ between any two runs; everything else must match on resume.
 TIMING = {"steps_per_s", "collect_s", "curriculum_s", "learn_s"}
-
-
-def ahc(*args, cwd, check=True, timeout=600):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "ahc.cli", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    if check and proc.returncode != 0:
-        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
-    return proc
 
 
 def only_run(root: pathlib.Path) -> pathlib.Path:

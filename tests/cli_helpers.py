@@ -1,0 +1,30 @@
+"""What the CLI tests share: a tiny training config and a subprocess runner for `ahc`."""
+
+import os
+import subprocess
+import sys
+
+# A run of seconds on a 2-core CPU: a handful of envs, one-layer networks, short rollouts.
+# Each test adds its own history length and train.* sizes.
+TINY = [
+    "experiment=quick",
+    "env.num_envs=6",
+    "algo.networks.actor_hidden=[32]",
+    "algo.networks.critic_hidden=[32]",
+    "algo.networks.adaptation_hidden=[16]",
+    "algo.num_steps=8",
+    "algo.num_minibatches=2",
+    "sim.threads=1",
+]
+
+
+def run_ahc(*args, cwd, env=None, check=True, timeout=600) -> subprocess.CompletedProcess:
+    """``python -m ahc.cli ARGS`` in ``cwd``; with ``check``, a non-zero exit fails with its output."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+    proc = subprocess.run(
+        [sys.executable, "-m", "ahc.cli", *args], cwd=cwd, env=env, capture_output=True, text=True,
+        timeout=timeout,
+    )  # fmt: skip
+    if check and proc.returncode != 0:
+        raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+    return proc
