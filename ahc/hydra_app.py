@@ -48,7 +48,7 @@ HYDRA_FLAGS = {
     "-sc",
 }
 # Keys a resumed run must not take from its saved overrides (they are set anew).
-RESUME_KEYS = ("resume", "hydra.run.dir", "experiment")
+RESUME_KEYS = ("resume", "hydra.run.dir")
 # A sweep larger than this is validated on the first value of each swept key only.
 MAX_VALIDATED_COMBINATIONS = 64
 
@@ -132,9 +132,8 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
     except Exception:
         raise RunDirError(f"{saved}: unreadable") from None
     keep = [o for o in previous if o.split("=", 1)[0].lstrip("+~") not in RESUME_KEYS]
-    experiment = [o for o in previous if o.split("=", 1)[0] == "experiment"]
     root = str(pathlib.Path(run_dir).resolve())
-    return [*keep, *experiment, *extra, f"resume={root}", f"hydra.run.dir={root}"]
+    return [*keep, *extra, f"resume={root}", f"hydra.run.dir={root}"]
 
 
 def launch(argv: Sequence[str]) -> None:

@@ -13,7 +13,7 @@ log = logging.getLogger("ahc")
 class Progress:
     """``with Progress(total, "train") as p: p.update(i, {"reward": …})``.
 
-    On a terminal, a rich bar with the given fields; otherwise one log line every
+    On a terminal, a rich bar with the ``info`` given to :meth:`update`; otherwise one log line every
     ``log_every`` updates (and at the end). Console log handlers are quieted while the bar is
     live so that log lines (still written to train.log) do not tear it.
     """
@@ -25,11 +25,10 @@ class Progress:
         *,
         start: int = 0,
         log_every: int = 10,
-        fields: tuple[str, ...] = (),
         force_plain: bool = False,
     ):
         self.total, self.description, self.start = total, description, start
-        self.log_every, self.fields = max(1, log_every), fields
+        self.log_every = max(1, log_every)
         self.live = sys.stdout.isatty() and not force_plain
         self._bar = None
         self._quieted: list[tuple[logging.Handler, int]] = []

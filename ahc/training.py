@@ -114,13 +114,10 @@ class Trainer:
         writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
-        fields = ("steps/s", "reward", "area", "rating", "stage")
         try:
             with (
                 _GracefulInterrupt() as stop,
-                Progress(
-                    total, "train", start=self.iteration, log_every=int(tc.log_every), fields=fields
-                ) as bar,
+                Progress(total, "train", start=self.iteration, log_every=int(tc.log_every)) as bar,
             ):
                 while self.iteration < total:
                     row = self._iteration(steps)

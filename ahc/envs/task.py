@@ -8,7 +8,7 @@ step never waits for the host.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import torch
 
@@ -268,11 +268,9 @@ class VelocityTask:
 
     def state_dict(self) -> dict:
         """Every buffer and generator the next step reads (the simulator saves its own state)."""
-        from dataclasses import asdict
-
         return {
             **{k: getattr(self, k).clone() for k in self._BUFFERS},
-            "params": {k: v.clone() for k, v in asdict(self.params).items()},
+            "params": {f.name: getattr(self.params, f.name).clone() for f in fields(SimParams)},
             "gait_phase": self.gait.phase.clone(),
             "history": self.obs.history.clone(),
             "stats": self.stats.state_dict(),
@@ -407,8 +405,6 @@ class VelocityTask:
 
 
 def _where_params(mask: torch.Tensor, new: SimParams, old: SimParams) -> SimParams:
-    from dataclasses import fields
-
     out = {}
     for f in fields(SimParams):
         a, b = getattr(new, f.name), getattr(old, f.name)
