@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
+from sim_helpers import random_params
 
 from ahc.envs.config import validate_robot, validate_sim
 from ahc.envs.robots import build_robot
 from ahc.envs.sim import make_simulator
-from ahc.envs.sim.base import SimParams
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
 from ahc.errors import ConfigError
 
@@ -37,23 +37,6 @@ def cfg():
 @pytest.fixture(scope="module")
 def robot(cfg):
     return build_robot(cfg.robot, cfg.sim)
-
-
-def random_params(n: int, seed: int) -> SimParams:
-    g = torch.Generator().manual_seed(seed)
-
-    def u(lo, hi, *shape):
-        return lo + (hi - lo) * torch.rand(*shape, generator=g)
-
-    return SimParams(
-        payload_mass=u(0.0, 15.0, n),
-        payload_com=u(-0.03, 0.03, n, 3),
-        friction=u(0.5, 1.5, n),
-        contact_damping=u(0.8, 1.2, n),
-        kp_factor=u(0.9, 1.1, n),
-        kd_factor=u(0.9, 1.1, n),
-        motor_strength=u(0.9, 1.1, n, 12),
-    )
 
 
 def targets(robot, steps: int, n: int = N, seed: int = 0) -> list[torch.Tensor]:
