@@ -64,7 +64,7 @@ def test_sampled_cells_follow_probabilities(make):
 @pytest.mark.parametrize("stage", [1, 2, 3])
 def test_table1_stage_mixtures(stage):
     payload = build_payload_curriculum(compose(["payload=staged"]), "cpu")
-    payload._stage = stage - 1  # stage selection itself is tested in test_curriculum_payload
+    payload._set_stage(stage - 1)  # stage selection itself is tested in test_curriculum_payload
     m = payload.sample(60000).double()
     assert payload.stage == stage
     # Table I: the share of each range per stage.

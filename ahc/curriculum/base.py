@@ -40,6 +40,19 @@ def load_generator_state(g: torch.Generator, state: dict[str, Any], fallback_see
         g.manual_seed(int(fallback_seed))
 
 
+def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Tensor:
+    """``n`` draws (long) from the categorical ``probs`` by inverting its CDF.
+
+    Unlike ``torch.multinomial`` it has no data-dependent host checks, so it can be captured
+    in a CUDA graph; cells of probability 0 are never drawn.
+    """
+    cdf = probs.cumsum(0)
+    u = torch.rand(n, dtype=cdf.dtype, device=cdf.device, generator=generator) * cdf[-1]
+    # u·total may round up to the total: cap at the last cell of positive probability (argmax
+    # of the CDF is the first index reaching the total).
+    return torch.minimum(torch.searchsorted(cdf, u, right=True), cdf.argmax())
+
+
 class VelocityCurriculum:
     """Common state and API of the (v_x, ω_z) curricula.
 
@@ -70,7 +83,10 @@ class VelocityCurriculum:
         self._max_vx = torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
         self._nan = torch.tensor(math.nan, dtype=torch.float64, device=self.device)
         self.iteration = 0
-        self._probs: Tensor | None = None
+        # The sampling distribution lives in one persistent buffer refreshed in place: a
+        # captured CUDA graph (the training step on a GPU) reads it by address.
+        self._probs = torch.zeros(c, dtype=torch.float64, device=self.device)
+        self._probs_stale = True
 
     # --- hooks -----------------------------------------------------------------------------
 
@@ -101,8 +117,9 @@ class VelocityCurriculum:
 
         Cached until the next :meth:`update`; treat it as read-only.
         """
-        if self._probs is None:
-            self._probs = self._probabilities()
+        if self._probs_stale:
+            self._probs.copy_(self._probabilities())
+            self._probs_stale = False
         return self._probs
 
     def sample(self, n: int, mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
@@ -117,7 +134,7 @@ class VelocityCurriculum:
         if n == 0:
             empty = torch.empty(0, dtype=torch.long, device=self.device)
             return empty, torch.empty((0, 3), dtype=torch.float32, device=self.device)
-        cell_idx = torch.multinomial(self.probabilities(), n, replacement=True, generator=self.generator)
+        cell_idx = sample_categorical(self.probabilities(), n, self.generator)
         cmd = self.grid.sample_in_cells(cell_idx, self.generator)
         used = torch.ones(n, dtype=torch.float64, device=self.device)
         vx = cmd[:, 0].double()
@@ -125,7 +142,7 @@ class VelocityCurriculum:
             used = mask.to(device=self.device, dtype=torch.float64)
             vx = torch.where(mask.to(self.device), vx, torch.full_like(vx, -math.inf))
         self._sampled.index_add_(0, cell_idx, used)
-        self._max_vx = torch.maximum(self._max_vx, vx.max())
+        torch.maximum(self._max_vx, vx.max(), out=self._max_vx)
         return cell_idx, cmd
 
     def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:
@@ -146,12 +163,14 @@ class VelocityCurriculum:
     def update(self) -> dict[str, Tensor]:
         """Once per training iteration: apply this iteration's matchups, then clear the batch."""
         out = self._apply_batch(self._wins, self._games)
-        self._last_wins, self._wins = self._wins, torch.zeros_like(self._wins)
-        self._last_games, self._games = self._games, torch.zeros_like(self._games)
-        self._last_sampled, self._sampled = self._sampled, torch.zeros_like(self._sampled)
+        # In place: record() and sample() may run inside a captured graph holding these addresses.
+        for last, batch in ((self._last_wins, self._wins), (self._last_games, self._games),
+                            (self._last_sampled, self._sampled)):  # fmt: skip
+            last.copy_(batch)
+            batch.zero_()
         self._sampled_total += self._last_sampled
         self.iteration += 1
-        self._probs = None
+        self._refresh_probabilities()
         out["matchups"] = self._last_games.sum()
         return out
 
@@ -240,16 +259,23 @@ class VelocityCurriculum:
             raise ValueError(
                 f"curriculum state has a {state.get('grid_shape')} grid, config has [{g.n_vx}, {g.n_wz}]"
             )
-        dev = lambda key: state[key].to(self.device)  # noqa: E731
         self.iteration = int(state["iteration"])
         load_generator_state(self.generator, state["generator"], self.seed + self.iteration)
-        self.active = dev("active").bool()
-        self._wins, self._games = dev("wins"), dev("games")
-        self._last_wins, self._last_games = dev("last_wins"), dev("last_games")
-        self._sampled, self._last_sampled = dev("sampled"), dev("last_sampled")
-        self._sampled_total, self._max_vx = dev("sampled_total"), dev("max_vx")
+        self.active = state["active"].to(self.device).bool()
+        for key, dst in (("wins", self._wins), ("games", self._games), ("last_wins", self._last_wins),
+                         ("last_games", self._last_games), ("sampled", self._sampled),
+                         ("last_sampled", self._last_sampled), ("sampled_total", self._sampled_total),
+                         ("max_vx", self._max_vx)):  # fmt: skip
+            if tuple(state[key].shape) != tuple(dst.shape):
+                raise ValueError(f"curriculum state {key!r} has shape {tuple(state[key].shape)}, expected {tuple(dst.shape)}")
+            dst.copy_(state[key])
         self._load_extra_state(state)
-        self._probs = None
+        self._refresh_probabilities()
+
+    def _refresh_probabilities(self) -> None:
+        """Recompute the sampling distribution now (after the state it depends on changed)."""
+        self._probs_stale = True
+        self.probabilities()
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.grid!r}, device={self.device})"

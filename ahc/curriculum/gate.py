@@ -182,8 +182,8 @@ class SuccessGate:
             raise ValueError(
                 f"gate state is for {state['sums'].shape[0]} envs, this gate has {self.num_envs}"
             )
-        self.sums = state["sums"].to(device=self.device, dtype=torch.float64)
-        self.steps = state["steps"].to(device=self.device, dtype=torch.long)
+        self.sums.copy_(state["sums"])
+        self.steps.copy_(state["steps"])
 
     def __repr__(self) -> str:
         return f"SuccessGate({self.params}, num_envs={self.num_envs}, device={self.device})"

@@ -15,7 +15,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ahc.curriculum.base import generator_state, load_generator_state, make_generator
+from ahc.curriculum.base import generator_state, load_generator_state, make_generator, sample_categorical
 
 
 def _as_float(x: Tensor | float) -> float:
@@ -36,7 +36,18 @@ class PayloadCurriculum:
         f64 = dict(dtype=torch.float64, device=self.device)
         self._ranges = [torch.tensor([list(map(float, r)) for r in ranges], **f64) for ranges, _ in stages]
         self._weights = [torch.tensor(list(map(float, w)), **f64) for _, w in stages]
-        self._stage = 0  # 0-based internally
+        # The current stage's ranges and weights, padded to the widest stage with zero weight, in
+        # persistent buffers changed in place: a captured CUDA graph samples from their addresses.
+        k = max(len(w) for w in self._weights)
+        self._cur_ranges = torch.zeros((k, 2), **f64)
+        self._cur_weights = torch.zeros(k, **f64)
+        self._set_stage(0)  # 0-based internally
+
+    def _set_stage(self, stage: int) -> None:
+        self._stage = stage
+        ranges, weights = self._ranges[stage], self._weights[stage]
+        self._cur_ranges.zero_()[: len(weights)] = ranges
+        self._cur_weights.zero_()[: len(weights)] = weights
 
     @property
     def stage(self) -> int:
@@ -54,12 +65,11 @@ class PayloadCurriculum:
 
     def sample(self, n: int) -> Tensor:
         """(n,) float32 payload masses (kg): a range with its stage weight, then uniform in it."""
-        ranges, weights = self.ranges()
         if n == 0:
             return torch.empty(0, dtype=torch.float32, device=self.device)
-        pick = torch.multinomial(weights, n, replacement=True, generator=self.generator)
+        pick = sample_categorical(self._cur_weights, n, self.generator)
         u = torch.rand(n, generator=self.generator, dtype=torch.float64, device=self.device)
-        lo, hi = ranges[pick, 0], ranges[pick, 1]
+        lo, hi = self._cur_ranges[pick, 0], self._cur_ranges[pick, 1]
         return (lo + u * (hi - lo)).float()
 
     def step(self, summary: Mapping[str, Tensor]) -> bool:
@@ -77,7 +87,7 @@ class PayloadCurriculum:
         stage = int(state["stage"])
         if not 0 <= stage < self.num_stages:
             raise ValueError(f"payload state is at stage {stage + 1}, config has {self.num_stages}")
-        self._stage = stage
+        self._set_stage(stage)
         load_generator_state(self.generator, state["generator"], self.seed + stage)
 
     def __repr__(self) -> str:
@@ -122,7 +132,7 @@ class StagedPayload(PayloadCurriculum):
         self._vmax_hist.append(_as_float(summary["max_vx"]))
         if self._stage + 1 >= self.num_stages or not all(self.saturated()):
             return False
-        self._stage += 1
+        self._set_stage(self._stage + 1)
         self._win_hist.clear()
         self._vmax_hist.clear()
         return True
