@@ -287,12 +287,11 @@ def _job(cfg: DictConfig) -> None:
     """One job: train into Hydra's job folder, then evaluate; an exception becomes FAILED."""
     from hydra.core.hydra_config import HydraConfig
 
-    from ahc.rundir import RunDir
-    from ahc.training import Trainer
+    from ahc.training import run
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     try:
-        Trainer(cfg, RunDir(out)).train()
+        run(cfg, out)  # distributed=true: as ranks on this node's (or this job's) GPUs
         if cfg.ablate.evaluate:
             from ahc.eval.runner import evaluate
 

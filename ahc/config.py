@@ -34,6 +34,7 @@ VALIDATOR_MODULES = (
     "ahc.rl.config",
     "ahc.eval.config",
     "ahc.report.settings",
+    "ahc.distributed",
 )
 
 

@@ -14,6 +14,7 @@ import pathlib
 import sys
 from collections.abc import Sequence
 
+from ahc import distributed, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
 from ahc.config import compose
 from ahc.errors import AhcError, ConfigError, RunDirError
 
@@ -123,7 +124,8 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
     from ahc.rundir import RunDir, load_checkpoint
 
     run = RunDir(run_dir)
-    load_checkpoint(run)  # a missing or corrupt checkpoint fails here, before anything is written
+    ckpt = load_checkpoint(run)  # a missing or corrupt checkpoint fails here, before anything is written
+    ranks = int(ckpt.get("world_size", 1))
     saved = run.hydra / "overrides.yaml"
     if not saved.is_file():
         raise RunDirError(f"{run.root}: no .hydra/overrides.yaml (not a run folder of ahc train)")
@@ -132,8 +134,13 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
     except Exception:
         raise RunDirError(f"{saved}: unreadable") from None
     keep = [o for o in previous if o.split("=", 1)[0].lstrip("+~") not in RESUME_KEYS]
+    # A run trained by K ranks under torchrun resumes as K ranks (started here), unless this
+    # process is a rank already or the command line says otherwise.
+    ranks_again = []
+    if ranks > 1 and not distributed.launched() and not _names([*keep, *extra], ("distributed",)):
+        ranks_again = ["distributed=true", f"nproc_per_node={ranks}"]
     root = str(pathlib.Path(run_dir).resolve())
-    return [*keep, *extra, f"resume={root}", f"hydra.run.dir={root}"]
+    return [*keep, *ranks_again, *extra, f"resume={root}", f"hydra.run.dir={root}"]
 
 
 def launch(argv: Sequence[str]) -> None:
@@ -153,6 +160,21 @@ def launch(argv: Sequence[str]) -> None:
     informational = any(f in flags for f in ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help"))
     if not informational:
         validate_overrides([o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun)
+        if multirun and distributed.launched():
+            raise ConfigError(
+                "-m under torchrun: one training per torchrun; sweep with distributed=true and "
+                "hydra/launcher=joblib_gpu or slurm_gpu instead"
+            )
+        if (
+            not multirun
+            and not distributed.launched()
+            and _names(overrides, ("distributed", "nproc_per_node"))
+        ):
+            _check_spawn(overrides)
+        if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
+            _check_launcher(overrides)
+        if distributed.launched():
+            overrides = rank_overrides(overrides)
     old_argv = sys.argv
     sys.argv = ["ahc train", *flags, *overrides]
     try:
@@ -161,15 +183,83 @@ def launch(argv: Sequence[str]) -> None:
         sys.argv = old_argv
 
 
+def _names(overrides: Sequence[str], keys: Sequence[str]) -> bool:
+    return any(o.split("=", 1)[0].lstrip("+~") in keys for o in overrides)
+
+
+def _check_spawn(overrides: Sequence[str]) -> None:
+    """``distributed=true`` outside torchrun: fail before Hydra makes a run folder when the ranks
+    cannot be started (no GPU to count, env.num_envs not divisible by their number)."""
+    cfg = compose([o for o in overrides if not o.startswith("hydra.")])
+    if cfg.get("distributed"):
+        distributed.check_divisible(int(cfg.env.num_envs), distributed.resolve_nproc(cfg))
+
+
+def rank_overrides(overrides: Sequence[str]) -> list[str]:
+    """Under torchrun: one run folder for all ranks (rank 0 resolves ``hydra.run.dir``, e.g. its
+    timestamp, and sends it to the others), and on ranks > 0 no ``.hydra/`` and no train.log
+    (their log lines go to the console, warnings and errors only: ``hydra/job_logging=rank``)."""
+    distributed.init()
+    given = [o for o in overrides if o.startswith("hydra.run.dir=")]
+    rest = [o for o in overrides if not o.startswith("hydra.run.dir=")]
+    run_dir = None
+    if distributed.is_main():
+        run_dir = given[-1].split("=", 1)[1] if given else distributed.quote(_resolve_run_dir(rest))
+    run_dir = distributed.broadcast_object(run_dir)
+    out = [*rest, f"hydra.run.dir={run_dir}"]
+    if not distributed.is_main():
+        out += ["hydra.output_subdir=null", "hydra/job_logging=rank"]
+    return out
+
+
+def _check_launcher(overrides: Sequence[str]) -> None:
+    """Resolve the launcher's settings (e.g. joblib_gpu's n_jobs: the GPU slots) before the sweep
+    starts, so that a launcher that cannot run is one error line."""
+    from omegaconf import OmegaConf
+
+    from ahc.config import one_line
+
+    cfg = _compose_with_hydra([o for o in overrides if "," not in o])
+    try:
+        OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
+        OmegaConf.to_container(cfg.hydra.callbacks, resolve=True)
+    except Exception as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, ConfigError) else exc
+        raise ConfigError(one_line(cause)) from None
+
+
+def _resolve_run_dir(overrides: Sequence[str]) -> str:
+    from omegaconf import OmegaConf
+
+    return str(OmegaConf.select(_compose_with_hydra(overrides), "hydra.run.dir"))
+
+
+def _compose_with_hydra(overrides: Sequence[str]):
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    from ahc.config import CONFIG_MODULE, CONFIG_NAME, one_line
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+            return hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides), return_hydra_config=True)
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
 def _job(cfg) -> None:
-    """One Hydra job: train into Hydra's output folder (or continue ``resume=RUN``)."""
+    """One Hydra job: train into Hydra's output folder (or continue ``resume=RUN``); with
+    ``distributed=true`` outside torchrun, as ranks started here (:func:`ahc.training.run`)."""
     from hydra.core.hydra_config import HydraConfig
 
-    from ahc.rundir import RunDir
-    from ahc.training import Trainer
+    from ahc.training import run
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
-    Trainer(cfg, RunDir(out)).train(resume=cfg.get("resume") is not None)
+    run(cfg, out, resume=cfg.get("resume") is not None)
 
 
 def _make_app():
@@ -179,6 +269,10 @@ def _make_app():
     def app(cfg) -> None:
         try:
             _job(cfg)
+        except distributed.RanksFailed as exc:
+            # Each failed rank has printed its own error line already.
+            log.error("%s", exc)
+            sys.exit(exc.exit_code)
         except AhcError as exc:
             # One line for the user (and train.log); Hydra would print a traceback otherwise.
             log.error("%s", exc)

@@ -4,22 +4,37 @@ Env, curricula and learner share one device; collection never synchronises with 
 (the per-iteration log row is the one sync). A checkpoint holds everything a resumed run needs
 to continue as if never stopped: networks, optimiser, normalisers, curricula, the simulator's
 and the task's state, and every random generator.
+
+Data-parallel (several ranks, :mod:`ahc.distributed`): each rank steps its share of the envs;
+the curricula's matchup counts and the episode totals are summed over ranks before they are
+used, PPO averages gradients, and rank 0 alone writes the run folder. A checkpoint holds the
+shared state once and every rank's own (envs, simulator, random streams) beside it.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
 import time
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.curriculum.factory import build_curricula, resolve_device
+from ahc import distributed
+from ahc.curriculum.factory import (
+    PAYLOAD_STREAM,
+    VELOCITY_STREAM,
+    build_curricula,
+    resolve_device,
+    stream_seed,
+)
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
+from ahc.errors import ConfigError
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
+from ahc.rl.rollout import RolloutStep
 from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint
 
 log = logging.getLogger("ahc.train")
@@ -28,25 +43,69 @@ CHECKPOINT_VERSION = 1
 
 
 def training_device(cfg: DictConfig) -> torch.device:
-    """``device=auto``: cuda when CUDA is present and the simulator runs there (sim=warp)."""
+    """``device=auto``: cuda when CUDA is present and the simulator runs there (sim=warp).
+
+    A rank of a data-parallel run trains on its own GPU, ``cuda:LOCAL_RANK``.
+    """
     if str(cfg.device) == "auto":
         use_cuda = torch.cuda.is_available() and cfg.sim.name == "warp"
-        return torch.device("cuda" if use_cuda else "cpu")
-    return resolve_device(cfg.device)
+        dev = torch.device("cuda" if use_cuda else "cpu")
+    else:
+        dev = resolve_device(cfg.device)
+    if dev.type == "cuda" and dev.index is None and distributed.world_size() > 1:
+        dev = torch.device("cuda", distributed.local_rank())
+    return dev
+
+
+def run(cfg: DictConfig, out, *, resume: bool = False) -> None:
+    """Train one Hydra job into ``out``: here, or, with ``distributed=true`` outside torchrun, as
+    ``nproc_per_node`` ranks started on this node that write into ``out`` (they re-compose the
+    job's overrides; rank 0 rewrites ``.hydra/`` with the same content)."""
+    import pathlib
+
+    out = pathlib.Path(out)
+    if bool(cfg.get("distributed", False)) and not distributed.launched():
+        from hydra.core.hydra_config import HydraConfig
+
+        if int(os.environ.get("SLURM_NTASKS", "1")) > 1 and "SLURM_STEP_ID" in os.environ:
+            raise ConfigError(
+                "distributed=true in a Slurm step of several tasks: run one task per node "
+                "(hydra.launcher.tasks_per_node=1) with its GPUs; ahc starts one rank per GPU"
+            )
+
+        nproc = distributed.resolve_nproc(cfg)
+        distributed.check_divisible(int(cfg.env.num_envs), nproc)
+        overrides = [str(o) for o in HydraConfig.get().overrides.task]
+        keep = [o for o in overrides if not o.split("=", 1)[0].lstrip("+~").startswith("hydra.")]
+        distributed.spawn([*keep, f"hydra.run.dir={distributed.quote(str(out.resolve()))}"], nproc)
+        return
+    Trainer(cfg, RunDir(out)).train(resume=resume)
 
 
 class Trainer:
     """Builds the env, curricula and learner from a composed config and trains them."""
 
     def __init__(self, cfg: DictConfig, run: RunDir):
-        self.cfg, self.run = cfg, run.make()
+        if bool(cfg.get("distributed", False)) and not distributed.launched():
+            raise ConfigError(
+                "distributed=true: this process is not a rank; start the ranks with "
+                "`ahc train distributed=true ...` or `torchrun --nproc_per_node=K -m ahc.cli train ...`"
+            )
+        distributed.init()
+        self.rank, self.world = distributed.rank(), distributed.world_size()
+        self.main = self.rank == 0
+        # Rank 0 alone creates and writes the run folder.
+        self.cfg, self.run = cfg, (run.make() if self.main else run)
         self.device = device = training_device(cfg)
         torch.set_num_threads(int(cfg.torch_threads))
-        torch.manual_seed(int(cfg.seed))
-        n = int(cfg.env.num_envs)
+        # Each rank its own random streams (rank 0: `seed`, as a one-process run).
+        self.seed = distributed.rank_seed(int(cfg.seed), self.rank)
+        torch.manual_seed(self.seed)
+        n = distributed.local_num_envs(int(cfg.env.num_envs))
         self.sim = make_simulator(cfg, n, device)
         self.velocity, self.payload, self.gate = build_curricula(cfg, num_envs=n, device=device)
-        self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=int(cfg.seed))
+        self._seed_curricula()
+        self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=self.seed)
         self.ppo = PPO(
             cfg.algo,
             self.task.num_obs,
@@ -54,20 +113,30 @@ class Trainer:
             self.task.num_actions,
             n,
             device,
-            seed=int(cfg.seed),
+            seed=self.seed,
         )
+        # One network on every rank: rank 0's initialisation.
+        distributed.broadcast_module_(self.ppo.ac)
+        tc = cfg.train
+        self.rollout = RolloutStep(self.ppo, self.task, mode=tc.cuda_graph, warmup=int(tc.cuda_graph_warmup))
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None
 
+    def _seed_curricula(self) -> None:
+        """Ranks > 0 draw commands and payloads from their own streams (the curricula's state,
+        not their draws, is what all ranks share)."""
+        if self.rank == 0:
+            return
+        for cur, stream in ((self.velocity, VELOCITY_STREAM), (self.payload, PAYLOAD_STREAM)):
+            cur.seed = stream_seed(self.seed, stream)
+            cur.generator.manual_seed(cur.seed)
+
     # ------------------------------------------------------------------ persistence
-    def state_dict(self) -> dict:
+    def _local_state(self) -> dict:
+        """What differs between ranks: envs, simulator, gate sums, curricula (their generators
+        and any batch in progress) and the random streams."""
         return {
-            "version": CHECKPOINT_VERSION,
-            "iteration": self.iteration,
-            "env_steps": self.env_steps,
-            "config": OmegaConf.to_container(self.cfg, resolve=True),
-            "ppo": self.ppo.state_dict(),
             "velocity": self.velocity.state_dict(),
             "payload": self.payload.state_dict(),
             "gate": self.gate.state_dict(),
@@ -77,23 +146,74 @@ class Trainer:
             "priv": self.priv,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+            "ppo_generator": self.ppo.state_dict()["generator"],
+            # What every rank must agree on (curricula, networks): equal across ranks' entries.
+            "shared_fingerprint": distributed.fingerprint(self.velocity, self.payload, self.ppo.ac).cpu(),
         }
+
+    def state_dict(self) -> dict:
+        """The checkpoint. Collective in data-parallel training (every rank calls it; rank 0's
+        result holds every rank's local state: its own at the top level, as in a one-process
+        checkpoint, the others' in ``ranks``)."""
+        local = self._local_state()
+        state = {
+            "version": CHECKPOINT_VERSION,
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "config": OmegaConf.to_container(self.cfg, resolve=True),
+            "ppo": self.ppo.state_dict(),
+            "world_size": self.world,
+            **{k: v for k, v in local.items() if k != "ppo_generator"},
+        }
+        if self.world > 1:
+            gathered = distributed.gather_to_main(distributed.to_cpu(local))
+            if gathered is not None:
+                state["ranks"] = gathered[1:]
+        return state
 
     def load_state_dict(self, ckpt: dict) -> None:
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
         self.ppo.load_state_dict(ckpt["ppo"])
+        saved_world = int(ckpt.get("world_size", 1))
+        if saved_world == self.world:
+            local = ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]
+            self._load_local(local)
+            if self.rank > 0:
+                self.ppo.load_state_dict({**ckpt["ppo"], "generator": local["ppo_generator"]})
+            return
+        # Another number of ranks: the shared state (networks, optimiser, curricula) carries
+        # over; every rank's envs start afresh from its own streams, re-seeded for this iteration.
+        log.warning(
+            "checkpoint of %d rank(s) resumed with %d: networks, optimiser and curricula restored, "
+            "envs reset (the run continues, not bit for bit)",
+            saved_world,
+            self.world,
+        )
         self.velocity.load_state_dict(ckpt["velocity"])
         self.payload.load_state_dict(ckpt["payload"])
-        self.gate.load_state_dict(ckpt["gate"])
-        self.sim.load_state_dict(ckpt["sim"])
-        self.task.load_state_dict(ckpt["task"])
-        self.obs, self.priv = ckpt["obs"].to(self.device), ckpt["priv"].to(self.device)
-        torch.set_rng_state(ckpt["torch_rng"])
-        if ckpt.get("cuda_rng") is not None and torch.cuda.is_available():
-            torch.cuda.set_rng_state_all(ckpt["cuda_rng"])
+        self.seed = distributed.rank_seed(int(self.cfg.seed) + self.iteration, self.rank)
+        torch.manual_seed(self.seed)
+        self._seed_curricula()
+        self.task.generator.manual_seed(self.seed)
+        self.ppo.generator.manual_seed(self.seed)
+        self.obs, self.priv = self.task.reset()
+
+    def _load_local(self, local: dict) -> None:
+        self.velocity.load_state_dict(local["velocity"])
+        self.payload.load_state_dict(local["payload"])
+        self.gate.load_state_dict(local["gate"])
+        self.sim.load_state_dict(local["sim"])
+        self.task.load_state_dict(local["task"])
+        self.obs, self.priv = local["obs"].to(self.device), local["priv"].to(self.device)
+        torch.set_rng_state(local["torch_rng"])
+        if local.get("cuda_rng") is not None and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(local["cuda_rng"])
 
     def save_checkpoint(self, *, periodic: bool) -> None:
+        """Collective in data-parallel training; rank 0 writes."""
         state = self.state_dict()
+        if not self.main:
+            return
         if periodic:
             atomic_save(state, self.run.checkpoint_path(self.iteration))
             keep = int(self.cfg.train.keep_checkpoints)
@@ -110,25 +230,35 @@ class Trainer:
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
-        metrics = MetricsCSV(self.run.metrics, resume_from=self.iteration if resume else None)
-        writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
+        metrics = writer = None
+        if self.main:
+            metrics = MetricsCSV(self.run.metrics, resume_from=self.iteration if resume else None)
+            writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
         try:
             with (
                 _GracefulInterrupt() as stop,
-                Progress(total, "train", start=self.iteration, log_every=int(tc.log_every)) as bar,
+                _progress(self.main, total, start=self.iteration, log_every=int(tc.log_every)) as bar,
             ):
                 while self.iteration < total:
                     row = self._iteration(steps)
-                    metrics.write(row)
-                    _write_tb(writer, row)
+                    if self.main:
+                        metrics.write(row)
+                        _write_tb(writer, row)
                     it = self.iteration
                     if it % int(tc.snapshot_every) == 0 or it == total:
-                        atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
+                        # Data-parallel: stop at once if the ranks' shared state ever diverged.
+                        distributed.check_same(
+                            distributed.fingerprint(self.velocity, self.payload, self.ppo.ac),
+                            "the curricula and networks",
+                        )
+                        if self.main:
+                            atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
-                    if stop.requested:
+                    # Every rank stops after the same iteration (a Ctrl-C may reach one first).
+                    if distributed.any_rank(stop.requested):
                         raise KeyboardInterrupt
                     bar.update(
                         it,
@@ -148,6 +278,8 @@ class Trainer:
             latest = self.run.checkpoint_path("latest")
             if self._boundary:
                 self.save_checkpoint(periodic=False)
+                if not self.main:
+                    raise
                 log.warning("interrupted after iteration %d: checkpoint saved to %s", self.iteration, latest)
             else:
                 log.warning("stopped mid-iteration %d: resume from %s", self.iteration + 1, latest)
@@ -162,9 +294,9 @@ class Trainer:
         self._boundary = False
         t0 = time.perf_counter()
         obs, priv = self.obs, self.priv
+        self.rollout.check()
         for t in range(steps):
-            action, log_prob, value = self.ppo.act(obs, priv)
-            r = self.task.step(action)
+            action, log_prob, value, r = self.rollout(obs, priv)
             self.ppo.store(
                 t,
                 obs,
@@ -183,6 +315,8 @@ class Trainer:
         t_collect = time.perf_counter() - t0
 
         t1 = time.perf_counter()
+        # Data-parallel: every rank updates the curricula from all ranks' matchups.
+        distributed.sync_curriculum(self.velocity, self.payload)
         cur = self.velocity.update()
         summary = self.velocity.summary()
         advanced = self.payload.step(summary)
@@ -193,8 +327,9 @@ class Trainer:
         t_learn = time.perf_counter() - t2
 
         self.iteration += 1
-        n_steps = steps * self.task.num_envs
+        n_steps = steps * self.task.num_envs * self.world  # over all ranks
         self.env_steps += n_steps
+        distributed.sync_episode_stats(self.task.stats)
         env = self.task.stats.pop()
         dt = time.perf_counter() - t0
         row = {
@@ -222,6 +357,23 @@ class Trainer:
         snap["payload_stage"] = int(self.payload.stage)
         snap["env_steps"] = self.env_steps
         return snap
+
+
+class _Silent:
+    """The progress display of ranks > 0: nothing (rank 0 shows and logs the run)."""
+
+    def __enter__(self) -> _Silent:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def update(self, done: int, info) -> None:
+        pass
+
+
+def _progress(main: bool, total: int, *, start: int, log_every: int):
+    return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
 
 
 class _GracefulInterrupt:

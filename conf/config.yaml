@@ -70,6 +70,32 @@ train:
   snapshot_every: 10
   # Log line / progress refresh period (iterations) when not on a terminal.
   log_every: 10
+  # Replay each collection step (the policy's act + the task's step, physics included) as one
+  # captured CUDA graph. Eager PyTorch launches the task's ~700 small kernels one by one
+  # (~16 ms per step at 4096 envs on an H100, docs/benchmarks.md) while the GPU waits; a replay
+  # launches them at once. auto: on when the simulator can be recorded (sim=warp on CUDA);
+  # false: eager (for debugging); true: required (an error where it cannot be).
+  cuda_graph: auto
+  # Eager steps before the capture (lazy initialisation, e.g. cuBLAS handles, happens there).
+  cuda_graph_warmup: 3
+
+# Data-parallel training over the GPUs of a node (torch.distributed; README "Multi-GPU and
+# sweeps"). `distributed=true` starts `nproc_per_node` ranks itself (torch.distributed.run,
+# standalone) from the run folder's job; `torchrun --nproc_per_node=K -m ahc.cli train ...`
+# makes every process a rank whatever this says. `env.num_envs` is the total over ranks (each
+# rank steps num_envs / K envs, which must divide). Ranks are seeded apart (rank 0 keeps `seed`)
+# and share one network (rank 0's initialisation, gradients averaged), one normaliser and one
+# curriculum (matchup counts summed over ranks before every update); rank 0 alone writes the
+# run folder. A checkpoint holds every rank's env, simulator and random state (rank 0's at its
+# top level, the others' under `ranks`), so `resume=` with the same number of ranks continues
+# exactly; with another number, networks, optimiser and curricula are restored and the envs
+# start afresh. NCCL carries CUDA tensors, gloo CPU ones (and every collective on a CPU-only
+# machine, e.g. CI's 2-process test).
+distributed: false
+# Ranks `distributed=true` starts: auto = the CUDA devices this process sees (a Slurm job's
+# allocation, a pinned sweep job's CUDA_VISIBLE_DEVICES); an integer N on a CPU runs N
+# gloo processes.
+nproc_per_node: auto
 
 # `resume=RUN_DIR` continues a killed run from its latest checkpoint, in the same folder.
 resume: null
@@ -88,4 +114,4 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [resume, experiment, run_root, train.iterations]
+        exclude_keys: [resume, experiment, run_root, train.iterations, distributed, nproc_per_node]

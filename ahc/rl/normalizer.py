@@ -44,16 +44,29 @@ class RunningNormalizer(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         """Merge a batch ``x`` of shape (..., dim) into the statistics (no host synchronisation)."""
+        moments = self.moments(x)
+        if moments is not None:
+            self.merge(*moments)
+
+    @torch.no_grad()
+    def moments(self, x: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor] | None:
+        """(count, mean, M2) of a batch, float64; None when disabled or empty. Data-parallel
+        training pools these over ranks (:func:`ahc.distributed.combine_moments`) before
+        :meth:`merge`, so every rank's statistics stay identical."""
         if not self.enabled:
-            return
+            return None
         x = x.reshape(-1, self.dim)
         n_b = x.shape[0]
         if n_b == 0:
-            return
+            return None
         # The batch moments in the input dtype: var_mean is a Welford reduction on CPU and CUDA,
         # accurate in float32 for one batch and free of a float64 copy of a large rollout.
         var_b, mean_b = torch.var_mean(x, dim=0, correction=0)
-        mean_b, m2_b = mean_b.double(), var_b.double() * n_b
+        return n_b, mean_b.double(), var_b.double() * n_b
+
+    @torch.no_grad()
+    def merge(self, n_b: int | torch.Tensor, mean_b: torch.Tensor, m2_b: torch.Tensor) -> None:
+        """Merge batch moments into the statistics (Chan et al.), every buffer in place."""
         n_a = self.count
         n = n_a + n_b
         delta = mean_b - self.mean64

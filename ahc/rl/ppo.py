@@ -48,6 +48,7 @@ import torch
 import torch.nn.functional as F
 from omegaconf import DictConfig, OmegaConf
 
+from ahc import distributed
 from ahc.errors import ConfigError
 from ahc.rl._torchrl import (
     ClipPPOLoss,
@@ -411,7 +412,9 @@ class PPO:
         last_value = self.value(last_obs, last_priv)
         adv, target = self.compute_advantages(last_value)
         if cfg.normalize_advantage:
-            adv = (adv - adv.mean()) / (adv.std() + torch.finfo(adv.dtype).eps)
+            # Over every rank's rollout in data-parallel training (adv.mean(), adv.std() in one process).
+            mean, std = distributed.mean_std(adv)
+            adv = (adv - mean) / (std + torch.finfo(adv.dtype).eps)
 
         s = self.storage
         data = TensorDict(
@@ -429,10 +432,15 @@ class PPO:
         ).reshape(-1)
         acc = self._optimise(data)
 
-        # Merge this rollout into the normalisers (used from the next rollout on).
-        ac.obs_norm.update(s["obs"])
-        ac.priv_norm.update(s["priv"])
+        # Merge this rollout into the normalisers (used from the next rollout on); in
+        # data-parallel training the batch moments are pooled over ranks first.
+        distributed.update_normalizer(ac.obs_norm, s["obs"])
+        distributed.update_normalizer(ac.priv_norm, s["priv"])
 
+        if distributed.active():
+            # The logged losses and statistics: means over ranks (one all-reduce per update).
+            distributed.all_reduce_sum_(acc)
+            acc /= distributed.world_size()
         extra = torch.stack([self.lr.float(), ac.actor.std.detach().mean()])
         values = torch.cat([acc, extra]).tolist()  # the update's one host sync
         return dict(zip((*STATS, "lr", "action_std"), values, strict=True))
@@ -482,12 +490,16 @@ class PPO:
         loss = loss + cfg.adaptation.loss_coef * adaptation_mse
 
         kl = gaussian_kl(mb["loc_old"], std_old, loc.detach(), std.detach()).mean()
-        if cfg.schedule == "adaptive":
-            # rsl_rl adapts on the KL of this minibatch's forward pass, before its step.
-            self.lr.copy_(adapt_lr(self.lr, kl, cfg))
 
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if distributed.active():
+            # Data-parallel: gradients and the KL averaged over ranks in one flattened all-reduce,
+            # so every rank clips, adapts the lr and steps identically.
+            (kl,) = distributed.average_gradients(params, kl)
+        if cfg.schedule == "adaptive":
+            # rsl_rl adapts on the KL of this minibatch's forward pass, before its step.
+            self.lr.copy_(adapt_lr(self.lr, kl, cfg))
         grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
         self.optimizer.step()
 

@@ -26,6 +26,8 @@ settings:
   - resume
   - device
   - torch_threads
+  - distributed
+  - nproc_per_node
   - experiment
   - sim
   - train

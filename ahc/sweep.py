@@ -1,0 +1,159 @@
+"""One GPU (or a few) per local sweep job: ``hydra/launcher=joblib_gpu`` (conf/hydra/launcher/).
+
+joblib runs the jobs of a sweep in a pool of worker processes, each job after another in the
+same worker; a CUDA context, once a job made one, stays on its GPU for the worker's life. So the
+GPUs are pinned per worker, not per job number: the first job a worker runs claims a free slot
+(an exclusive ``flock`` on ``slot<i>.lock`` in a folder of this sweep, held until the worker
+exits, so a worker that dies frees its slot) and sets ``CUDA_VISIBLE_DEVICES`` to that slot's
+GPUs before anything in the worker touches CUDA; its later jobs keep the slot. With
+``n_jobs`` = the number of slots (the config's default) no two running jobs share a GPU.
+
+Slot i holds GPUs ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``): a job with k > 1 GPUs trains on
+all of them with ``distributed=true`` (:mod:`ahc.distributed`).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from typing import Any
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.errors import ConfigError
+
+log = logging.getLogger("ahc.sweep")
+
+CUDA_VISIBLE_DEVICES = "CUDA_VISIBLE_DEVICES"
+RESOLVER = "ahc_gpu_slots"
+
+# This process's claim: (lock folder, slot, open file descriptor holding the lock).
+_claim: tuple[str, int, int] | None = None
+
+
+def visible_gpus() -> list[str]:
+    """The GPUs this process may use: ``CUDA_VISIBLE_DEVICES`` when set, else every CUDA device."""
+    env = os.environ.get(CUDA_VISIBLE_DEVICES)
+    if env is not None:
+        return [g.strip() for g in env.split(",") if g.strip() and g.strip() != "-1"]
+    try:
+        import torch
+
+        return [str(i) for i in range(torch.cuda.device_count())] if torch.cuda.is_available() else []
+    except Exception:
+        return []
+
+
+def _gpu_list(gpus: Any) -> list[str]:
+    if gpus is None:
+        return visible_gpus()
+    if OmegaConf.is_config(gpus):
+        gpus = OmegaConf.to_container(gpus)
+    if isinstance(gpus, int | str):
+        gpus = [gpus]
+    return [str(g) for g in gpus]
+
+
+def slot_gpus(gpus: Sequence[str], gpus_per_job: int) -> list[list[str]]:
+    """The GPU groups of the slots (a ConfigError when there is not even one)."""
+    k = int(gpus_per_job)
+    if k < 1:
+        raise ConfigError(f"hydra.callbacks.pin_gpus.gpus_per_job={gpus_per_job}: must be >= 1")
+    slots = [list(gpus[i * k : (i + 1) * k]) for i in range(len(gpus) // k)]
+    if not slots:
+        raise ConfigError(
+            f"hydra/launcher=joblib_gpu: {len(gpus)} GPU(s) visible, {k} per job: no job can run "
+            "(set hydra.callbacks.pin_gpus.gpus=[0,1,...] or run on a machine with CUDA devices)"
+        )
+    return slots
+
+
+def gpu_slots(gpus: Any = None, gpus_per_job: Any = 1) -> int:
+    """How many jobs can run at once (the OmegaConf resolver behind joblib_gpu's ``n_jobs``)."""
+    return len(slot_gpus(_gpu_list(gpus), int(gpus_per_job)))
+
+
+if not OmegaConf.has_resolver(RESOLVER):
+    OmegaConf.register_new_resolver(RESOLVER, gpu_slots)
+
+
+def claim_slot(lock_dir: str, n_slots: int) -> int:
+    """The slot this process holds in ``lock_dir`` (claimed on the first call, then kept)."""
+    global _claim
+    import fcntl
+
+    if _claim is not None:
+        if _claim[0] == lock_dir:
+            return _claim[1]
+        os.close(_claim[2])  # a worker reused by another sweep: give the old slot back
+        _claim = None
+    os.makedirs(lock_dir, exist_ok=True)
+    for i in range(n_slots):
+        fd = os.open(os.path.join(lock_dir, f"slot{i}.lock"), os.O_CREAT | os.O_RDWR, 0o600)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        _claim = (lock_dir, i, fd)
+        return i
+    raise RuntimeError(
+        f"more concurrent jobs than the {n_slots} GPU slot(s): set hydra.launcher.n_jobs <= {n_slots}"
+    )
+
+
+def pin(lock_dir: str, slots: Sequence[Sequence[str]]) -> str:
+    """Claim a slot for this process and set ``CUDA_VISIBLE_DEVICES`` to its GPUs; returns them."""
+    slot = claim_slot(lock_dir, len(slots))
+    value = ",".join(slots[slot])
+    os.environ[CUDA_VISIBLE_DEVICES] = value
+    try:
+        import torch
+
+        if torch.cuda.is_initialized():
+            log.warning("CUDA was initialised in this process before pinning: %s=%s may not apply",
+                        CUDA_VISIBLE_DEVICES, value)  # fmt: skip
+    except ImportError:
+        pass
+    return value
+
+
+class PinGpus(Callback):
+    """Hydra callback of ``hydra/launcher=joblib_gpu``: pins each sweep job's worker to its GPUs.
+
+    ``gpus``: the GPU ids to hand out (null: ``CUDA_VISIBLE_DEVICES`` of the launching process,
+    else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``).
+    Only multiruns are pinned (a single run uses what it is given).
+    """
+
+    def __init__(self, gpus: Any = None, gpus_per_job: int = 1):
+        self.gpus = gpus if gpus is None else _gpu_list(gpus)
+        self.gpus_per_job = int(gpus_per_job)
+        self.lock_dir: str | None = None
+        self.slots: list[list[str]] | None = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        # In the launching process, before the jobs (and this object) go to the workers.
+        self.slots = slot_gpus(_gpu_list(self.gpus), self.gpus_per_job)
+        self.lock_dir = tempfile.mkdtemp(prefix="ahc-gpu-slots-")
+        log.info("GPU slots of this sweep: %s", "; ".join(",".join(s) for s in self.slots))
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if self.lock_dir is None or self.slots is None:
+            return
+        value = pin(self.lock_dir, self.slots)
+        log.info(
+            "job %s: %s=%s (worker pid %d)",
+            config.hydra.job.get("num"),
+            CUDA_VISIBLE_DEVICES,
+            value,
+            os.getpid(),
+        )
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        if self.lock_dir is not None:
+            shutil.rmtree(self.lock_dir, ignore_errors=True)
