@@ -405,3 +405,19 @@ def test_task_runs_on_warp_and_make_simulator_dispatches():
         assert torch.isfinite(r.obs).all() and torch.isfinite(r.reward).all()
     assert torch.equal(sim.params.payload_mass, task.params.payload_mass)
     assert torch.allclose(sim.total_mass, sim.robot.robot_mass + task.params.payload_mass)
+
+
+def test_spd_inverse_matches_linalg():
+    """The graph-safe 6×6 inverse of the payload constants against LAPACK, well and badly scaled."""
+    from ahc.envs.sim.warp_gpu import _spd_inverse
+
+    g = torch.Generator().manual_seed(3)
+    x = torch.randn(64, 6, 6, generator=g, dtype=torch.float64)
+    scale = torch.logspace(-3, 2, 6, dtype=torch.float64)  # inertias ~1e-3 next to masses ~1e2
+    a = scale[:, None] * (x @ x.transpose(1, 2) + 0.05 * torch.eye(6, dtype=torch.float64)) * scale
+    ref = torch.linalg.inv(a)
+    err = (_spd_inverse(a) - ref).abs().amax((1, 2)) / ref.abs().amax((1, 2))
+    assert err.max() < 1e-9
+    with pytest.raises(AssertionError):  # the check has teeth: a perturbed inverse fails it
+        bad = _spd_inverse(a + 1e-6 * torch.eye(6, dtype=torch.float64))
+        assert ((bad - ref).abs().amax((1, 2)) / ref.abs().amax((1, 2))).max() < 1e-9

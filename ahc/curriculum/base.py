@@ -261,8 +261,7 @@ class VelocityCurriculum:
             )
         self.iteration = int(state["iteration"])
         load_generator_state(self.generator, state["generator"], self.seed + self.iteration)
-        self.active = state["active"].to(self.device).bool()
-        for key, dst in (("wins", self._wins), ("games", self._games), ("last_wins", self._last_wins),
+        for key, dst in (("active", self.active), ("wins", self._wins), ("games", self._games), ("last_wins", self._last_wins),
                          ("last_games", self._last_games), ("sampled", self._sampled),
                          ("last_sampled", self._last_sampled), ("sampled_total", self._sampled_total),
                          ("max_vx", self._max_vx)):  # fmt: skip

@@ -235,8 +235,8 @@ class EloCurriculum(VelocityCurriculum):
 
     def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
         players = self.active & (games > 0) if self.participants == "played" else self.active.clone()
-        before = self.ratings[-1]
-        self.ratings = _elo_step(
+        before = self.ratings[-1].clone()
+        new_ratings = _elo_step(
             self.ratings,
             wins,
             games,
@@ -246,6 +246,7 @@ class EloCurriculum(VelocityCurriculum):
             delta=self.delta,
             policy_score=self.policy_score,
         )
+        self.ratings.copy_(new_ratings)
         seeds = self.active & (wins > 0)
         grown = self.grid.expand(seeds)
         new = grown & ~self.active
@@ -263,7 +264,7 @@ class EloCurriculum(VelocityCurriculum):
         else:
             fresh = torch.full_like(self.task_ratings, self.initial_rating)
         self.ratings[:-1] = torch.where(new, fresh, self.task_ratings)
-        self.active = self.active | grown
+        self.active |= grown
         return {
             "participants": players.sum(),
             "new_tasks": new.sum(),
@@ -287,4 +288,4 @@ class EloCurriculum(VelocityCurriculum):
         return {"ratings": self.ratings.clone()}
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.ratings = state["ratings"].to(device=self.device, dtype=torch.float64)
+        self.ratings.copy_(state["ratings"])

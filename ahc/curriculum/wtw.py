@@ -34,9 +34,9 @@ class GridCurriculum(VelocityCurriculum):
 
     def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
         touched = self.grid.expand(self.active & (wins > 0))
-        before = self.active
-        self.weights = torch.where(touched, (self.weights + self.increment).clamp(max=1.0), self.weights)
-        self.active = self.weights > 0
+        before = self.active.clone()
+        self.weights.copy_(torch.where(touched, (self.weights + self.increment).clamp(max=1.0), self.weights))
+        torch.gt(self.weights, 0, out=self.active)
         return {"touched_cells": touched.sum(), "new_tasks": (self.active & ~before).sum()}
 
     def _snapshot_extra(self) -> dict[str, Tensor]:
@@ -46,4 +46,4 @@ class GridCurriculum(VelocityCurriculum):
         return {"weights": self.weights.clone()}
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.weights = state["weights"].to(device=self.device, dtype=torch.float64)
+        self.weights.copy_(state["weights"])

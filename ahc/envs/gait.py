@@ -28,10 +28,10 @@ class GaitClock:
         self.phase = torch.zeros(num_envs, device=device)
 
     def advance(self, frequency: torch.Tensor) -> None:
-        self.phase = torch.remainder(self.phase + self.dt * frequency, 1.0)
+        torch.remainder(self.phase + self.dt * frequency, 1.0, out=self.phase)
 
     def reset(self, mask: torch.Tensor) -> None:
-        self.phase = torch.where(mask, torch.zeros_like(self.phase), self.phase)
+        self.phase.masked_fill_(mask, 0.0)
 
     @property
     def foot_phase(self) -> torch.Tensor:

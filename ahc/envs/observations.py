@@ -83,14 +83,15 @@ class ObservationBuilder:
 
     def push(self, obs: torch.Tensor) -> torch.Tensor:
         """Append o_t to every env's history; returns the flattened history."""
-        self.history = torch.cat([self.history[:, 1:], obs[:, None]], dim=1)
+        self.history.copy_(torch.cat([self.history[:, 1:], obs[:, None]], dim=1))
         return self.flat()
 
     def refill(self, obs: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """Envs in ``mask`` (just reset) restart with a history of H copies of ``obs``."""
         filled = obs[:, None].expand_as(self.history)
-        self.history = torch.where(mask[:, None, None], filled, self.history)
+        self.history.copy_(torch.where(mask[:, None, None], filled, self.history))
         return self.flat()
 
     def flat(self) -> torch.Tensor:
-        return self.history.reshape(self.history.shape[0], -1)
+        """(N, H·D) copy of the history (a copy: the history itself changes in place)."""
+        return self.history.reshape(self.history.shape[0], -1).clone()

@@ -3,7 +3,8 @@
 One control step: PD targets from the action → simulator → state → rewards, success-gate signals,
 terminations → finished command segments handed to the curriculum → observations → resets of
 the envs that ended. Everything is masked over all envs (no index lists), so that on a GPU the
-step never waits for the host.
+step never waits for the host, and every state tensor is updated in place (``copy_``, never
+reassigned), so that the step can be captured in a CUDA graph and replayed (``ahc.rl.rollout``).
 """
 
 from __future__ import annotations
@@ -178,10 +179,8 @@ class VelocityTask:
         self._reset_envs(everyone)
         if not self._started and self.cfg.random_initial_episode_time:
             # Spread episode ends over the first episode so matchups don't arrive in waves.
-            self.episode_step = torch.randint(
-                0, self.max_episode_steps, (self.num_envs,), device=self.device, generator=self.generator
-            )
-            self.segment_step = torch.remainder(self.episode_step, self.resample_steps)
+            self.episode_step.random_(0, self.max_episode_steps, generator=self.generator)
+            torch.remainder(self.episode_step, self.resample_steps, out=self.segment_step)
         self._started = True
         s = self._state()
         self.obs.refill(self._observe(s), everyone)
@@ -214,7 +213,7 @@ class VelocityTask:
                 kd_factor=torch.ones(n, device=dev),
                 motor_strength=torch.ones(n, 12, device=dev),
             )
-        self.params = _where_params(mask, new, self.params)
+        _merge_params(mask, new, self.params)
         self.sim.set_params(mask, self.params)
 
         qpos = self.default_qpos.expand(n, -1).clone()
@@ -227,13 +226,10 @@ class VelocityTask:
         self.sim.reset(mask, qpos, qvel)
 
         self._resample_commands(mask)
-        zero = torch.zeros_like(self.action)
         m2 = mask[:, None]
-        self.action = torch.where(m2, zero, self.action)
-        self.last_action = torch.where(m2, zero, self.last_action)
-        self.last_last_action = torch.where(m2, zero, self.last_last_action)
-        self.last_dof_vel = torch.where(m2, zero, self.last_dof_vel)
-        self.episode_step = torch.where(mask, 0, self.episode_step)
+        for buf in (self.action, self.last_action, self.last_last_action, self.last_dof_vel):
+            buf.masked_fill_(m2, 0.0)
+        self.episode_step.masked_fill_(mask, 0)
         self.gait.reset(mask)
         self.stats.reset(mask)
 
@@ -247,10 +243,10 @@ class VelocityTask:
         else:
             u = torch.rand(n, 7, device=self.device, generator=self.generator)
             b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u
-        self.cell = torch.where(mask, cell, self.cell)
-        self.cmd = torch.where(mask[:, None], cmd, self.cmd)
-        self.behaviour = torch.where(mask[:, None], b, self.behaviour)
-        self.segment_step = torch.where(mask, 0, self.segment_step)
+        _put(self.cell, mask, cell)
+        _put(self.cmd, mask, cmd)
+        _put(self.behaviour, mask, b)
+        self.segment_step.masked_fill_(mask, 0)
         self.gate.reset(mask)
 
     # ------------------------------------------------------------------ persistence
@@ -284,12 +280,12 @@ class VelocityTask:
                 f"task state holds {tuple(state['history'].shape)} histories, "
                 f"this task {tuple(self.obs.history.shape)}"
             )
-        dev = self.device
         for k in self._BUFFERS:
-            setattr(self, k, state[k].to(dev))
-        self.params = SimParams(**{k: v.to(dev) for k, v in state["params"].items()})
-        self.gait.phase = state["gait_phase"].to(dev)
-        self.obs.history = state["history"].to(dev)
+            _load_into(getattr(self, k), state[k], k)
+        for f in fields(SimParams):
+            _load_into(getattr(self.params, f.name), state["params"][f.name], f"params.{f.name}")
+        _load_into(self.gait.phase, state["gait_phase"], "gait_phase")
+        _load_into(self.obs.history, state["history"], "history")
         self.stats.load_state_dict(state["stats"])
         self.generator.set_state(state["generator"].cpu())
         self._started = bool(state["started"])
@@ -297,8 +293,9 @@ class VelocityTask:
     # ------------------------------------------------------------------ the step
     def step(self, action: torch.Tensor) -> StepResult:
         env = self.cfg
-        self.last_last_action, self.last_action = self.last_action, self.action
-        self.action = action.clamp(-env.action.clip, env.action.clip)
+        self.last_last_action.copy_(self.last_action)
+        self.last_action.copy_(self.action)
+        self.action.copy_(action.clamp(-env.action.clip, env.action.clip))
         self.sim.step(self.default_q + self.action * self.action_scale)
         self.episode_step += 1
         self.segment_step += 1
@@ -351,7 +348,7 @@ class VelocityTask:
         )
         reward, terms = self.reward_fn(inputs)
         reward = torch.where(blown, torch.zeros_like(reward), reward)
-        self.last_dof_vel = s["dof_vel"]
+        self.last_dof_vel.copy_(s["dof_vel"])
 
         term = env.termination
         fell = s["base_pos"][:, 2] < term.min_base_height
@@ -404,13 +401,20 @@ class VelocityTask:
         )
 
 
-def _where_params(mask: torch.Tensor, new: SimParams, old: SimParams) -> SimParams:
-    out = {}
+def _put(dst: torch.Tensor, mask: torch.Tensor, src: torch.Tensor) -> None:
+    """dst[mask] = src[mask] over the leading (env) dimension, in place and without indexing."""
+    dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), src, dst))
+
+
+def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
     for f in fields(SimParams):
-        a, b = getattr(new, f.name), getattr(old, f.name)
-        m = mask.view(-1, *([1] * (a.dim() - 1)))
-        out[f.name] = torch.where(m, a, b)
-    return SimParams(**out)
+        _put(getattr(dst, f.name), mask, getattr(new, f.name))
+
+
+def _load_into(dst: torch.Tensor, src: torch.Tensor, name: str) -> None:
+    if tuple(src.shape) != tuple(dst.shape):
+        raise ValueError(f"task state {name!r} holds {tuple(src.shape)}, this task {tuple(dst.shape)}")
+    dst.copy_(src)
 
 
 class EpisodeStats:
@@ -435,16 +439,15 @@ class EpisodeStats:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        dev = self.ret.device
         for k in self._PER_ENV:
-            setattr(self, k, state[k].to(dev))
-        self.totals = {k: v.to(dev) for k, v in state["totals"].items()}
-        self.step_sums = {k: v.to(dev) for k, v in state["step_sums"].items()}
+            _load_into(getattr(self, k), state[k], f"stats.{k}")
+        for group, dst in (("totals", self.totals), ("step_sums", self.step_sums)):
+            for k, v in dst.items():
+                _load_into(v, state[group][k], f"stats.{group}.{k}")
 
     def reset(self, mask: torch.Tensor) -> None:
         for name in self._PER_ENV:
-            v = getattr(self, name)
-            setattr(self, name, torch.where(mask, torch.zeros_like(v), v))
+            getattr(self, name).masked_fill_(mask, 0.0)
 
     def add(self, reward, terms, s, cmd, power, total_mass, dt) -> None:
         self.ret += reward

@@ -71,6 +71,16 @@ class Simulator(ABC):
     def step(self, q_target: torch.Tensor) -> None:
         """Advance every env by one control step towards joint targets ``q_target`` (N, 12)."""
 
+    @property
+    def capturable(self) -> bool:
+        """Whether :meth:`step`, :meth:`reset` and :meth:`set_params` may be recorded into a torch
+        CUDA graph (device work only, state updated in place); then :meth:`after_replay` must be
+        called once per replay of a recorded step."""
+        return False
+
+    def after_replay(self) -> None:
+        """Host-side bookkeeping of a control step run by replaying a recorded graph."""
+
     @abstractmethod
     def state_dict(self) -> dict:
         """Physics state and per-env parameters (tensors), for checkpoints."""

@@ -198,6 +198,21 @@ def _skew(v: torch.Tensor) -> torch.Tensor:
     return torch.stack([z, -w, y, w, z, -x, -y, x, z], dim=-1).unflatten(-1, (3, 3))
 
 
+def _spd_inverse(a: torch.Tensor) -> torch.Tensor:
+    """Inverse of a batch (…, n, n) of symmetric positive definite matrices by Gauss-Jordan
+    elimination without pivoting (SPD pivots are positive). Plain tensor ops: unlike
+    torch.linalg, which may call a solver library that synchronises, it can be recorded in a
+    CUDA graph, and for 6×6 it is as accurate."""
+    n = a.shape[-1]
+    eye = torch.eye(n, dtype=a.dtype, device=a.device).expand_as(a)
+    m = torch.cat([a, eye], dim=-1)
+    for k in range(n):
+        row = m[..., k : k + 1, :] / m[..., k : k + 1, k : k + 1]
+        m = m - m[..., :, k : k + 1] * row
+        m[..., k : k + 1, :] = row
+    return m[..., n:]
+
+
 class _PayloadInertia:
     """``mj_setConst``'s mass-derived constants as a function of the payload, batched in torch.
 
@@ -292,7 +307,7 @@ class _PayloadInertia:
         inner[:, :3, :3] = mass[:, None, None] * torch.eye(3, dtype=torch.float64, device=mass.device)
         inner[:, 3:, 3:] = ic
         s = self.s0 + g.transpose(1, 2) @ inner @ g
-        s_inv, _ = torch.linalg.inv_ex(s)  # _ex: no error check, hence no host sync
+        s_inv = _spd_inverse(s)
         s_inv = 0.5 * (s_inv + s_inv.transpose(1, 2))
 
         diag_a = torch.diagonal(s_inv, dim1=1, dim2=2)  # (N, 6)
@@ -412,6 +427,7 @@ class WarpSim(Simulator):
         qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float32, device=self.device).expand(n, -1)
         self.reset(everyone, qpos, torch.zeros(n, mjm.nv, device=self.device))
 
+        self._external_graphs: list = []  # Warp's records of captures into torch graphs
         self.use_graph = bool(sim_cfg.graph)
         self._step_graph = self._refresh_graph = None
         if self.use_graph:
@@ -507,10 +523,23 @@ class WarpSim(Simulator):
 
     def _run(self, graph, fn) -> None:
         with self._scope():
-            if graph is not None:
+            if self.device.type == "cuda" and torch.cuda.is_current_stream_capturing():
+                self._run_in_torch_capture(fn)
+            elif graph is not None:
                 wp.capture_launch(graph)
             else:
                 fn()
+
+    def _run_in_torch_capture(self, fn) -> None:
+        """The caller is recording a torch CUDA graph (the whole training step, ahc.rl.rollout):
+        issue the plain launches into it, with Warp told of the external capture so that its
+        allocations are capture-safe. The Warp graph object keeps those allocations alive."""
+        stream = self._warp_stream(torch.cuda.current_stream(self.device))
+        wp.capture_begin(stream=stream, external=True)
+        try:
+            fn()
+        finally:
+            self._external_graphs.append(wp.capture_end(stream=stream))
 
     def _refresh(self) -> None:
         """Sensor outputs of the envs reset since the last step (one batched forward)."""
@@ -549,7 +578,7 @@ class WarpSim(Simulator):
             cur = getattr(self.params, f.name)
             m, full = self._mask_rows(env_ids, getattr(params, f.name), cur)
             mask = m
-            setattr(self.params, f.name, torch.where(m.view(-1, *([1] * (cur.dim() - 1))), full, cur))
+            cur.copy_(torch.where(m.view(-1, *([1] * (cur.dim() - 1))), full, cur))
         p, robot, fm, pid = self.params, self.robot, self._m, self._pid
         derived = self._inertia(p.payload_mass, p.payload_com)
         f32 = lambda x: x.to(torch.float32)  # noqa: E731
@@ -588,6 +617,17 @@ class WarpSim(Simulator):
         self._ctrl.copy_(q_target.detach())
         self._run(self._step_graph, self._substeps)
         self._maybe_stale = False  # the publish kernel rewrote every world's outputs
+        if not (self.device.type == "cuda" and torch.cuda.is_current_stream_capturing()):
+            self.after_replay()
+
+    @property
+    def capturable(self) -> bool:
+        return self.device.type == "cuda"
+
+    def after_replay(self) -> None:
+        """Host-side bookkeeping of one control step: counts it and, every
+        ``overflow_check_every`` steps, checks the overflow record. :meth:`step` calls it; a
+        caller replaying a captured step calls it once per replay."""
         self._steps += 1
         if self.check_every and self._steps % self.check_every == 0:
             self.check()

@@ -1,0 +1,180 @@
+"""One collection step, the policy's act then the task's step: eager, or replayed as a CUDA graph.
+
+On a GPU an eager step is bound by kernel launches, not arithmetic: the task's rewards,
+observations, curricula and resets are hundreds of small kernels, each launched from Python
+while the GPU idles (docs/benchmarks.md). Recorded once into a CUDA graph, physics included
+(the simulator issues its launches into the same capture), the step is one launch.
+
+Replaying is only correct while every tensor the step reads and writes keeps its address: the
+task, curricula, simulator and networks update their state in place for this. The addresses
+are fingerprinted when recording; :meth:`RolloutStep.check` (once per iteration) compares them
+and re-records, with a warning, rather than replay a graph that reads replaced tensors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Iterator
+
+import torch
+
+from ahc.errors import AhcError
+
+log = logging.getLogger("ahc.rollout")
+
+
+def _state_owners(ppo, task) -> list:
+    """The objects whose tensors a step reads or writes."""
+    return [
+        task,
+        task.gait,
+        task.obs,
+        task.stats,
+        task.gate,
+        task.velocity,
+        task.payload,
+        task.params,
+        task.sim,
+        task.sim.params,
+        ppo.ac,
+    ]
+
+
+def _tensors(obj) -> Iterator[tuple[str, torch.Tensor]]:
+    if isinstance(obj, torch.nn.Module):
+        yield from obj.named_parameters()
+        yield from obj.named_buffers()
+        return
+    items = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else vars(obj)
+    for name, value in items.items():
+        if isinstance(value, torch.Tensor):
+            yield name, value
+        elif isinstance(value, dict):
+            for key, v in value.items():
+                if isinstance(v, torch.Tensor):
+                    yield f"{name}.{key}", v
+
+
+def state_addresses(ppo, task) -> dict[str, int]:
+    """``{owner.attribute: data_ptr}`` of every tensor the step may touch (a cheap host walk)."""
+    out = {}
+    for i, owner in enumerate(_state_owners(ppo, task)):
+        for name, t in _tensors(owner):
+            out[f"{i}:{type(owner).__name__}.{name}"] = t.data_ptr()
+    return out
+
+
+def _generators(ppo, task) -> list[torch.Generator]:
+    found = {}
+    for owner in (task, task.velocity, task.payload, task.obs, ppo):
+        for value in vars(owner).values():
+            if isinstance(value, torch.Generator):
+                found[id(value)] = value
+    return list(found.values())
+
+
+def graph_wanted(mode, task) -> bool:
+    """``train.cuda_graph``: auto (when the simulator can be recorded), true (required) or false."""
+    if mode is False:
+        return False
+    able = task.device.type == "cuda" and task.sim.capturable
+    if mode is True and not able:
+        raise AhcError(
+            f"train.cuda_graph=true needs a simulator that can be recorded on CUDA (sim=warp on a GPU); "
+            f"this run has {type(task.sim).__name__} on {task.device}: use train.cuda_graph=auto or false"
+        )
+    return able
+
+
+class RolloutStep:
+    """``step(obs, priv) -> (action, log_prob, value, StepResult)`` for the training loop.
+
+    With the graph on, the first ``warmup`` calls run eagerly (on the stream the graph is
+    recorded on, so lazy initialisation happens outside the capture), the next one records and
+    every later one replays. Outputs of a replay are the graph's own tensors: valid until the
+    next call (the trainer copies them into the rollout storage at once).
+    """
+
+    def __init__(self, ppo, task, *, mode="auto", warmup: int = 3):
+        self.ppo, self.task = ppo, task
+        self.required = mode is True
+        self.use_graph = graph_wanted(mode, task)
+        self.warmup = int(warmup)
+        self._graph = None
+        self._eager_steps = 0
+        self._stream = torch.cuda.Stream(task.device) if self.use_graph else None
+
+    @property
+    def recorded(self) -> bool:
+        return self._graph is not None
+
+    def _eager(self, obs, priv):
+        action, log_prob, value = self.ppo.act(obs, priv)
+        return action, log_prob, value, self.task.step(action)
+
+    def __call__(self, obs: torch.Tensor, priv: torch.Tensor):
+        if not self.use_graph:
+            return self._eager(obs, priv)
+        if self._graph is None:
+            if self._eager_steps < self.warmup:
+                self._eager_steps += 1
+                return self._on_side_stream(lambda: self._eager(obs, priv))
+            if not self._record(obs, priv):
+                return self._eager(obs, priv)
+        if obs.data_ptr() != self._obs_in.data_ptr():
+            self._obs_in.copy_(obs)
+        if priv.data_ptr() != self._priv_in.data_ptr():
+            self._priv_in.copy_(priv)
+        self._graph.replay()
+        self.task.sim.after_replay()
+        action, log_prob, value, loc, result = self._out
+        self.ppo._act_loc = loc  # what act() leaves for store(): the replay stands for act()
+        return action, log_prob, value, result
+
+    def _on_side_stream(self, fn):
+        current = torch.cuda.current_stream(self.task.device)
+        self._stream.wait_stream(current)
+        with torch.cuda.stream(self._stream):
+            out = fn()
+        current.wait_stream(self._stream)
+        return out
+
+    def _record(self, obs, priv) -> bool:
+        """Record one step into a CUDA graph (nothing runs); False (eager from now) if it fails."""
+        dev = self.task.device
+        self._obs_in, self._priv_in = obs.clone(), priv.clone()
+        graph = torch.cuda.CUDAGraph()
+        try:
+            for g in _generators(self.ppo, self.task):
+                if g.device.type == "cuda":
+                    graph.register_generator_state(g)
+            torch.cuda.synchronize(dev)
+            with torch.cuda.graph(graph, stream=self._stream, capture_error_mode="thread_local"):
+                action, log_prob, value = self.ppo.act(self._obs_in, self._priv_in)
+                loc = self.ppo._act_loc
+                result = self.task.step(action)
+        except Exception as exc:
+            if self.required:
+                raise AhcError(f"train.cuda_graph=true: recording the collection step failed: {exc}") from exc
+            log.warning("recording the collection step as a CUDA graph failed (%s); stepping eagerly", exc)
+            self.use_graph = False
+            return False
+        self._graph = graph
+        self._out = (action, log_prob, value, loc, result)
+        self._addresses = state_addresses(self.ppo, self.task)
+        log.info("collection step recorded as a CUDA graph (%d envs)", self.task.num_envs)
+        return True
+
+    def check(self) -> None:
+        """Once per iteration: re-record if a state tensor was replaced since the recording."""
+        if self._graph is None:
+            return
+        now = state_addresses(self.ppo, self.task)
+        if now != self._addresses:
+            moved = sorted(k.split(":", 1)[1] for k in now.keys() | self._addresses.keys()
+                           if now.get(k) != self._addresses.get(k))  # fmt: skip
+            log.warning("state tensors replaced since the CUDA graph was recorded (%s): re-recording",
+                        ", ".join(moved[:6]))  # fmt: skip
+            self._graph = None
+            self._eager_steps = self.warmup  # warm already: record at the next step
