@@ -7,6 +7,7 @@ an update's cost does not depend on what the numbers mean.
 
     python benchmarks/ppo.py                    # N=1024 on CPU, and N=8192 on CUDA when present
     python benchmarks/ppo.py --device cuda --num-envs 4096 --amp --json runs/bench/ppo.json
+    python benchmarks/ppo.py --device cuda --matmul-precision highest   # true float32 matmuls
 """
 
 from __future__ import annotations
@@ -56,11 +57,15 @@ def _profile(ppo: PPO, obs, priv, gen) -> None:
     print(prof.key_averages().table(sort_by=key, row_limit=15))
 
 
-def run(device: str, num_envs: int, repeats: int, amp: bool, profile: bool = False) -> dict:
+def run(
+    device: str, num_envs: int, repeats: int, amp: bool, profile: bool = False, precision: str | None = None
+) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
     cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
     cfg.amp = amp
+    if precision is not None:
+        cfg.matmul_precision = precision
     obs_dim = HISTORY * STEP_OBS
     ppo = PPO(cfg, obs_dim, PRIV, ACTIONS, num_envs, dev, seed=0)
     gen = torch.Generator(device=dev).manual_seed(0)
@@ -90,6 +95,7 @@ def run(device: str, num_envs: int, repeats: int, amp: bool, profile: bool = Fal
         "device_name": torch.cuda.get_device_name(dev) if dev.type == "cuda" else "cpu",
         "threads": torch.get_num_threads(),
         "amp": bool(ppo.amp),
+        "matmul_precision": torch.get_float32_matmul_precision(),
         "num_envs": num_envs,
         "samples": samples,
         "obs_dim": obs_dim,
@@ -109,6 +115,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--num-envs", type=int, help="default: 1024 on cpu, 8192 on cuda")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--amp", action="store_true", help="bf16 autocast (CUDA only)")
+    p.add_argument("--matmul-precision", choices=("highest", "high", "medium"),
+                   help="float32 matmuls on CUDA (default: algo.matmul_precision; high = TF32)")  # fmt: skip
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
     p.add_argument("--profile", action="store_true", help="also print a profile of one update")
@@ -127,7 +135,14 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"{'device':<6} {'envs':>6} {'samples':>8} {'update ms':>10} {'samples/s':>11} {'act+store ms':>13}"
     )
     for device in devices:
-        r = run(device, args.num_envs or DEFAULT_ENVS[device], args.repeats, args.amp, args.profile)
+        r = run(
+            device,
+            args.num_envs or DEFAULT_ENVS[device],
+            args.repeats,
+            args.amp,
+            args.profile,
+            args.matmul_precision,
+        )
         results.append(r)
         print(
             f"{device:<6} {r['num_envs']:>6} {r['samples']:>8} {r['update_ms']:>10.1f} "

@@ -8,7 +8,9 @@ each timed for ``--seconds`` after warm-up steps (graph capture, first replays) 
   ``decimation`` × ``mjw.step`` per control step, controls written by one torch op, nothing
   else. Also at each ``--raw-iterations`` (solver iterations cap), to price the accuracy.
 - ``sim``: ``WarpSim.step`` alone (its output / power / overflow kernels, in the graph).
-- ``task``: ``VelocityTask.step`` with the curricula and the PPO actor's ``act`` (inference).
+- ``task``: ``VelocityTask.step`` with the curricula and the PPO actor's ``act`` (inference), as
+  the trainer runs it (``ahc.rl.rollout``: replayed as one CUDA graph under
+  ``train.cuda_graph=auto``); ``task_eager``: the same step launched op by op.
 - ``train``: PPO iterations end to end (``Trainer._iteration``: 24 steps of collection + storage,
   curriculum update, PPO update), in a temporary run folder.
 
@@ -50,7 +52,7 @@ BENCH_PAYLOAD_KG = 8.0
 WIGGLE_RAD, WIGGLE_HZ = 0.15, 1.5
 # Control steps (raw / sim / task) or PPO iterations (train) run before the clock starts.
 WARMUP_STEPS, WARMUP_ITERATIONS = 20, 1
-COLUMNS = ("raw", "sim", "task", "train")
+COLUMNS = ("raw", "sim", "task", "task_eager", "train")
 
 
 def sync(device: torch.device) -> None:
@@ -167,12 +169,14 @@ def sim_step(cfg, n: int, seconds: float) -> dict:
             "finite": bool(torch.isfinite(sim.qpos).all()), **_usage(report, n, (WARMUP_STEPS + count) * sim.decimation)}  # fmt: skip
 
 
-def task_step(cfg, n: int, seconds: float) -> dict:
-    """``VelocityTask.step`` with curricula, resets, rewards, and the PPO actor choosing actions."""
+def task_step(cfg, n: int, seconds: float, graph=None) -> dict:
+    """``VelocityTask.step`` with curricula, resets, rewards, and the PPO actor choosing actions;
+    ``graph``: ``train.cuda_graph`` (default: the config's)."""
     from ahc.curriculum.factory import build_curricula
     from ahc.envs.sim import make_simulator
     from ahc.envs.task import VelocityTask
     from ahc.rl.ppo import PPO
+    from ahc.rl.rollout import RolloutStep
 
     dev = torch.device(cfg.sim.device)
     sim = make_simulator(cfg, n, dev)
@@ -181,17 +185,19 @@ def task_step(cfg, n: int, seconds: float) -> dict:
     ppo = PPO(cfg.algo, task.num_obs, task.num_priv, task.num_actions, n, dev, seed=int(cfg.seed))
     state = {"obs": None, "priv": None}
     state["obs"], state["priv"] = task.reset()
+    mode = cfg.train.cuda_graph if graph is None else graph
+    rollout = RolloutStep(ppo, task, mode=mode, warmup=int(cfg.train.cuda_graph_warmup))
 
     def control_step(k: int) -> None:
-        action, _, _ = ppo.act(state["obs"], state["priv"])
-        r = task.step(action)
+        _, _, _, r = rollout(state["obs"], state["priv"])
         state["obs"], state["priv"] = r.obs, r.priv
 
     count, elapsed = timed(control_step, dev, seconds, WARMUP_STEPS)
     stats = task.stats.pop()
     env = count * n / elapsed
     return {"env_steps_per_s": env, "ms_per_step": 1e3 * elapsed / count, "steps": count,
-            "episodes_ended": stats["episodes"], "blowups": stats["blowups"]}  # fmt: skip
+            "cuda_graph": rollout.recorded, "episodes_ended": stats["episodes"],
+            "blowups": stats["blowups"]}  # fmt: skip
 
 
 def train_iterations(cfg, n: int, seconds: float) -> dict:
@@ -280,7 +286,9 @@ def main(argv: list[str] | None = None) -> dict:
                     jobs.append(
                         (f"raw_it{it}", lambda cfg=cfg, n=n, it=it: raw_physics(cfg, n, args.seconds, it))
                     )
-        for name, fn in (("sim", sim_step), ("task", task_step), ("train", train_iterations)):
+        eager = lambda cfg, n, seconds: task_step(cfg, n, seconds, graph=False)  # noqa: E731
+        for name, fn in (("sim", sim_step), ("task", task_step), ("task_eager", eager),
+                         ("train", train_iterations)):  # fmt: skip
             if name in args.columns:
                 jobs.append((name, lambda cfg=cfg, n=n, fn=fn: fn(cfg, n, args.seconds)))
         for name, fn in jobs:
@@ -333,7 +341,7 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
     raw_extra = sorted({k for r in rows for k in r if k.startswith("raw_it")})
     table = Table(title=title)
     for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "sim", "task+π",
-                "task/raw", "train", "pairs", "nefc", "capped"):  # fmt: skip
+                "task/raw", "eager", "train", "pairs", "nefc", "capped"):  # fmt: skip
         table.add_column(col, justify="right")
     for r in rows:
         raw, sim, task = r.get("raw"), r.get("sim"), r.get("task")
@@ -342,14 +350,15 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
         usage = sim if sim and "error" not in sim else None
         table.add_row(
             str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt(sim), _fmt(task), ratio,
-            _fmt(r.get("train")),
+            _fmt(r.get("task_eager")), _fmt(r.get("train")),
             f"{usage['peak_broadphase_pairs']:,} / {usage['naconmax']:,}" if usage else "–",
             f"{usage['peak_nefc']} / {usage['njmax']}" if usage else "–",
             f"{100 * usage['iteration_capped_fraction']:.1f} %" if usage else "–",
         )  # fmt: skip
     console.print(table)
     console.print("raw: bare mujoco_warp physics at N solver iterations · sim: WarpSim.step · task+π: task "
-                  "and policy inference · train: PPO iterations end to end · pairs: peak broadphase pairs / "
+                  "and policy inference (one CUDA graph where the trainer records one) · eager: the same, op by "
+                  "op · train: PPO iterations end to end · pairs: peak broadphase pairs / "
                   "contact capacity (all worlds) · nefc: peak constraint rows / njmax (one world) · capped: "
                   "substeps whose solver stopped at its iteration cap")  # fmt: skip
 

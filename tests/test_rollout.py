@@ -19,10 +19,10 @@ from ahc.rl.rollout import RolloutStep, graph_wanted, state_addresses  # noqa: E
 SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
 
 
-def build(device: str, n: int = 4, seed: int = 0):
+def build(device: str, n: int = 4, seed: int = 0, solver=SOLVER):
     cfg = compose(["sim=warp", f"sim.device={device}", f"env.num_envs={n}", "payload=staged",
                    "algo.num_steps=8", "algo.networks.actor_hidden=[32]", "algo.networks.critic_hidden=[32]",
-                   "algo.networks.adaptation_hidden=[16]", *SOLVER])  # fmt: skip
+                   "algo.networks.adaptation_hidden=[16]", *solver])  # fmt: skip
     sim = make_simulator(cfg, n, device)
     v, p, g = build_curricula(cfg, num_envs=n, device=device)
     task = VelocityTask(cfg, sim, v, p, g, seed=seed)
@@ -76,8 +76,9 @@ def test_cuda_graph_mode_switch():
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
 def test_graph_replay_matches_eager_and_never_synchronises():
     n, steps = 64, 40
-    _, eager_task, eager_ppo = build("cuda", n=n)
-    _, graph_task, graph_ppo = build("cuda", n=n)
+    # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
+    _, eager_task, eager_ppo = build("cuda", n=n, solver=())
+    _, graph_task, graph_ppo = build("cuda", n=n, solver=())
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)
     eo, ep = eager_task.reset()

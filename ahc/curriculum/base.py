@@ -266,7 +266,9 @@ class VelocityCurriculum:
                          ("last_sampled", self._last_sampled), ("sampled_total", self._sampled_total),
                          ("max_vx", self._max_vx)):  # fmt: skip
             if tuple(state[key].shape) != tuple(dst.shape):
-                raise ValueError(f"curriculum state {key!r} has shape {tuple(state[key].shape)}, expected {tuple(dst.shape)}")
+                raise ValueError(
+                    f"curriculum state {key!r} has shape {tuple(state[key].shape)}, expected {tuple(dst.shape)}"
+                )
             dst.copy_(state[key])
         self._load_extra_state(state)
         self._refresh_probabilities()

@@ -68,6 +68,7 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     positive(cfg, k + "normalization.clip")
     positive(cfg, k + "normalization.eps")
     _bool(cfg, k + "amp")
+    one_of(cfg, k + "matmul_precision", ("highest", "high", "medium"))
 
 
 @register_validator

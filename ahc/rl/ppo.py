@@ -218,6 +218,9 @@ class PPO:
         self.generator.manual_seed(self.seed)
 
         self.amp = bool(cfg.amp) and self.device.type == "cuda"
+        if self.device.type == "cuda":
+            # Process-wide (torch has no per-module switch); only float32 CUDA matmuls change.
+            torch.set_float32_matmul_precision(str(cfg.matmul_precision))
         if cfg.amp and not self.amp:
             log.warning("algo.amp=true is ignored on %s: bf16 autocast is used on CUDA only", self.device)
 

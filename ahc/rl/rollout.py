@@ -46,7 +46,11 @@ def _tensors(obj) -> Iterator[tuple[str, torch.Tensor]]:
         yield from obj.named_parameters()
         yield from obj.named_buffers()
         return
-    items = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)} if dataclasses.is_dataclass(obj) else vars(obj)
+    items = (
+        {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+        if dataclasses.is_dataclass(obj)
+        else vars(obj)
+    )
     for name, value in items.items():
         if isinstance(value, torch.Tensor):
             yield name, value

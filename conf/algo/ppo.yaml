@@ -93,3 +93,9 @@ normalization:
 # the normalisers stay float32. Off by default: the SPEC networks are small and fp32 is the
 # reference; turn on for large env counts on an H100. Ignored (with a warning) on CPU.
 amp: false
+# float32 matmuls on CUDA (torch.set_float32_matmul_precision): `high` lets them run on TF32
+# tensor cores (10-bit mantissa products, float32 accumulation). The first layers of the SPEC
+# networks take the 30-step history (1590 inputs) of 8192 × 24 samples, so an update is
+# ~16 TFLOP: TF32 makes it several times faster on an H100 (benchmarks/ppo.py), and PPO's
+# gradient noise dwarfs TF32's rounding. `highest`: true float32 (the CPU always is).
+matmul_precision: high

@@ -80,6 +80,7 @@ class Simulator(ABC):
 
     def after_replay(self) -> None:
         """Host-side bookkeeping of a control step run by replaying a recorded graph."""
+        return None  # nothing by default (a simulator that counts steps on the host overrides it)
 
     @abstractmethod
     def state_dict(self) -> dict:
