@@ -449,12 +449,11 @@ def spawn(train_args: Sequence[str], nproc: int) -> None:
     standalone rendezvous on a free local port) and wait; raise :class:`RanksFailed` if any rank
     failed (each has printed its own error line)."""
     from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
-    from torch.distributed.launcher.api import elastic_launch
-    from torch.distributed.run import config_from_args, get_args_parser
+    from torch.distributed.run import get_args_parser
+    from torch.distributed.run import run as torchrun
 
     argv = ["--standalone", f"--nproc_per_node={nproc}", "--module", "ahc.cli", "train", *train_args]
     args = get_args_parser().parse_args(argv)
-    config, cmd, cmd_args = config_from_args(args)
     log.info(
         "starting %d ranks: torchrun --standalone --nproc_per_node=%d -m ahc.cli train %s",
         nproc,
@@ -462,7 +461,7 @@ def spawn(train_args: Sequence[str], nproc: int) -> None:
         " ".join(train_args),
     )
     try:
-        elastic_launch(config=config, entrypoint=cmd)(*cmd_args)
+        torchrun(args)
     except ChildFailedError as exc:
         codes = sorted({f.exitcode for f in exc.failures.values()}, key=lambda c: (c < 0, -abs(c)))
         code = next((c for c in codes if c > 0), 1)

@@ -215,17 +215,31 @@ def rank_overrides(overrides: Sequence[str]) -> list[str]:
 def _check_launcher(overrides: Sequence[str]) -> None:
     """Resolve the launcher's settings (e.g. joblib_gpu's n_jobs: the GPU slots) before the sweep
     starts, so that a launcher that cannot run is one error line."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
     from omegaconf import OmegaConf
 
     from ahc.config import one_line
 
-    cfg = _compose_with_hydra([o for o in overrides if "," not in o])
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+    # The first job's values (the launcher's settings are the same for every job).
+    first = [
+        f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}"
+        if o.is_sweep_override()
+        else o.input_line
+        for o in parsed
+    ]
+    cfg = _compose_with_hydra(first)
     try:
         OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
         OmegaConf.to_container(cfg.hydra.callbacks, resolve=True)
     except Exception as exc:
-        cause = exc.__cause__ if isinstance(exc.__cause__, ConfigError) else exc
-        raise ConfigError(one_line(cause)) from None
+        cause = exc
+        while cause is not None and not isinstance(cause, ConfigError):
+            cause = cause.__cause__ or cause.__context__
+        raise ConfigError(str(cause) if cause is not None else one_line(exc)) from None
 
 
 def _resolve_run_dir(overrides: Sequence[str]) -> str:

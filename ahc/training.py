@@ -75,9 +75,13 @@ def run(cfg: DictConfig, out, *, resume: bool = False) -> None:
 
         nproc = distributed.resolve_nproc(cfg)
         distributed.check_divisible(int(cfg.env.num_envs), nproc)
-        overrides = [str(o) for o in HydraConfig.get().overrides.task]
-        keep = [o for o in overrides if not o.split("=", 1)[0].lstrip("+~").startswith("hydra.")]
-        distributed.spawn([*keep, f"hydra.run.dir={distributed.quote(str(out.resolve()))}"], nproc)
+        folder = distributed.quote(str(out.resolve()))
+        if resume:
+            # The ranks recompose the run from its .hydra/overrides.yaml (this job just wrote it).
+            args = [f"resume={folder}"]
+        else:
+            args = [str(o) for o in HydraConfig.get().overrides.task]
+        distributed.spawn([*args, f"hydra.run.dir={folder}"], nproc)
         return
     Trainer(cfg, RunDir(out)).train(resume=resume)
 

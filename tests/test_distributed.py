@@ -1,0 +1,395 @@
+"""Data-parallel training on CPU with gloo and 2 processes (ahc.distributed), and the GPU pinning
+of local sweep jobs (ahc.sweep, hydra/launcher=joblib_gpu)."""
+
+import csv
+import os
+import pathlib
+import re
+import socket
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import torch
+import torch.multiprocessing as mp
+from cli_helpers import TINY as BASE
+from cli_helpers import run_ahc as ahc
+
+from ahc import distributed, sweep
+from ahc.rundir import RunDir, load_checkpoint
+
+# 6 envs = 3 per rank; short command segments so that matchups finish (and ratings move) within
+# the few iterations of a test.
+TINY = [
+    *BASE,
+    "env.history=2",
+    "env.resample_s=0.1",
+    "train.checkpoint_every=2",
+    "train.snapshot_every=1",
+    "train.log_every=1",
+]
+ENV = {"OMP_NUM_THREADS": "1", "CUDA_VISIBLE_DEVICES": ""}
+TIMING = {"steps_per_s", "collect_s", "curriculum_s", "learn_s"}
+
+
+def torchrun(*args, cwd, nproc=2):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **ENV}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={nproc}"]
+    proc = subprocess.run(
+        [*cmd, "-m", "ahc.cli", "train", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
+    )
+    if proc.returncode != 0:
+        raise AssertionError(f"torchrun exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
+    return proc
+
+
+def only_run(root: pathlib.Path) -> pathlib.Path:
+    runs = [p for p in root.iterdir() if p.is_dir()]
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+def rows(run: pathlib.Path) -> list[dict[str, str]]:
+    with (run / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+# --- the collectives, 2 gloo processes --------------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+CURRICULUM_OVERRIDES = [
+    "experiment=quick",
+    "payload.advance.window=1",
+    "payload.advance.win_rate=0.5",
+    "payload.advance.epsilon=100",
+]
+
+
+def _collectives(rank: int, world: int, port: int, out: str) -> None:
+    os.environ.update(
+        MASTER_ADDR="127.0.0.1",
+        MASTER_PORT=str(port),
+        RANK=str(rank),
+        WORLD_SIZE=str(world),
+        LOCAL_RANK=str(rank),
+    )
+    torch.set_num_threads(1)
+    from ahc.config import compose
+    from ahc.curriculum.factory import build_curricula
+    from ahc.rl.normalizer import RunningNormalizer
+
+    assert distributed.init() and distributed.world_size() == world and distributed.rank() == rank
+    res = {}
+    g = torch.Generator().manual_seed(100 + rank)
+
+    # Gradients (and an extra scalar) averaged; parameters made rank 0's first.
+    torch.manual_seed(rank)
+    lin = torch.nn.Linear(3, 2)
+    distributed.broadcast_module_(lin)
+    res["params"] = [p.detach().clone() for p in lin.parameters()]
+    lin(torch.randn(4, 3, generator=g)).square().sum().backward()
+    res["grad_local"] = [p.grad.clone() for p in lin.parameters()]
+    (kl,) = distributed.average_gradients(list(lin.parameters()), torch.tensor(float(rank + 1)))
+    res["grad"] = [p.grad.clone() for p in lin.parameters()]
+    res["kl"] = kl
+
+    # Moments, mean/std and a normaliser pooled over ranks (unequal batch sizes).
+    x = torch.randn(5 + 3 * rank, 4, generator=g) * (rank + 1) + rank
+    res["x"] = x
+    res["mean_std"] = distributed.mean_std(x[:, 0])
+    norm = RunningNormalizer(4, clip=5.0, eps=1e-2)
+    distributed.update_normalizer(norm, x)
+    distributed.update_normalizer(norm, x * 2)
+    res["norm"] = {k: v.clone() for k, v in norm.state_dict().items()}
+
+    # The curricula: different matchups and samples on each rank, then sync → update → step.
+    cfg = compose(CURRICULUM_OVERRIDES)
+    velocity, payload, _ = build_curricula(cfg, num_envs=0, device="cpu")
+    velocity.generator.manual_seed(7 + rank)  # ranks draw apart (as the trainer seeds them)
+    res["iterations"] = []
+    for _ in range(3):
+        cells, _ = velocity.sample(10)
+        success = torch.rand(10, generator=g) < 0.9
+        velocity.record(cells, success)
+        local = {
+            k: getattr(velocity, k).clone()
+            for k in (*distributed.CURRICULUM_SUMS, distributed.CURRICULUM_MAX)
+        }
+        distributed.sync_curriculum(velocity, payload)
+        synced = {k: getattr(velocity, k).clone() for k in local}
+        velocity.update()
+        payload.step(velocity.summary())
+        res["iterations"].append(
+            {
+                "cells": cells,
+                "success": success,
+                "local": local,
+                "synced": synced,
+                "ratings": velocity.ratings.clone(),
+                "active": velocity.active.clone(),
+                "stage": payload.stage,
+            }
+        )
+
+    # Episode totals summed; a flag raised on one rank seen on all; divergence detected.
+    class Stats:
+        totals = {"episodes": torch.tensor(float(rank + 1))}
+        step_sums = {"steps": torch.tensor(10.0 * (rank + 1)), "power": torch.tensor(0.5)}
+
+    distributed.sync_episode_stats(Stats)
+    res["stats"] = {k: float(v) for k, v in {**Stats.totals, **Stats.step_sums}.items()}
+    res["any"] = distributed.any_rank(rank == 1)
+    distributed.check_same(torch.tensor([1.0, 2.0], dtype=torch.float64), "equal values")
+    try:
+        distributed.check_same(torch.tensor([float(rank)], dtype=torch.float64), "rank ids")
+        res["diverged_detected"] = False
+    except RuntimeError:
+        res["diverged_detected"] = True
+    torch.save(res, pathlib.Path(out) / f"rank{rank}.pt")
+    distributed.destroy()
+
+
+@pytest.fixture(scope="module")
+def collectives(tmp_path_factory):
+    out = tmp_path_factory.mktemp("collectives")
+    mp.spawn(_collectives, args=(2, _free_port(), str(out)), nprocs=2, join=True)
+    return [torch.load(out / f"rank{r}.pt", weights_only=False) for r in range(2)]
+
+
+def test_gradients_averaged_in_place(collectives):
+    r0, r1 = collectives
+    for a, b in zip(r0["params"], r1["params"], strict=True):
+        assert torch.equal(a, b), "rank 0's initialisation is broadcast"
+    for g0, g1, l0, l1 in zip(r0["grad"], r1["grad"], r0["grad_local"], r1["grad_local"], strict=True):
+        assert not torch.allclose(l0, l1), "the ranks' batches differ"
+        assert torch.equal(g0, g1)
+        torch.testing.assert_close(g0, (l0 + l1) / 2)
+    assert float(r0["kl"]) == float(r1["kl"]) == pytest.approx(1.5)
+
+
+def test_moments_pooled_over_ranks(collectives):
+    r0, r1 = collectives
+    both = torch.cat([r0["x"], r1["x"]])
+    for r in (r0, r1):
+        mean, std = r["mean_std"]
+        assert float(mean) == pytest.approx(float(both[:, 0].mean()), rel=1e-5)
+        assert float(std) == pytest.approx(float(both[:, 0].std()), rel=1e-5)
+    from ahc.rl.normalizer import RunningNormalizer
+
+    ref = RunningNormalizer(4, clip=5.0, eps=1e-2)
+    ref.update(both)
+    ref.update(both * 2)
+    for k, v in ref.state_dict().items():
+        assert torch.equal(r0["norm"][k], r1["norm"][k]), k
+        torch.testing.assert_close(r0["norm"][k], v, rtol=1e-6, atol=1e-9)
+
+
+def test_curriculum_counts_summed_and_states_identical(collectives):
+    r0, r1 = collectives
+    from ahc.config import compose
+    from ahc.curriculum.factory import build_curricula
+
+    # The reference: one curriculum that saw both ranks' matchups and samples.
+    velocity, payload, _ = build_curricula(compose(CURRICULUM_OVERRIDES), num_envs=0, device="cpu")
+    for i0, i1 in zip(r0["iterations"], r1["iterations"], strict=True):
+        for k in distributed.CURRICULUM_SUMS:
+            assert torch.equal(i0["synced"][k], i0["local"][k] + i1["local"][k]), k
+            assert torch.equal(i1["synced"][k], i0["synced"][k]), k
+        vmax = torch.maximum(i0["local"]["_max_vx"], i1["local"]["_max_vx"])
+        assert torch.equal(i0["synced"]["_max_vx"], vmax) and torch.equal(i1["synced"]["_max_vx"], vmax)
+        assert torch.equal(i0["ratings"], i1["ratings"]) and torch.equal(i0["active"], i1["active"])
+        assert i0["stage"] == i1["stage"]
+        for i in (i0, i1):
+            velocity.record(i["cells"], i["success"])
+        velocity._sampled.copy_(i0["synced"]["_sampled"])
+        velocity._max_vx.copy_(vmax)
+        velocity.update()
+        payload.step(velocity.summary())
+        torch.testing.assert_close(i0["ratings"], velocity.ratings, rtol=0, atol=1e-9)
+        assert torch.equal(i0["active"], velocity.active) and i0["stage"] == payload.stage
+    assert not torch.all(velocity.ratings == velocity.ratings[0]), "the ratings moved"
+    assert payload.stage > 1, "the payload stage advanced (together on both ranks)"
+
+
+def test_episode_stats_flags_and_divergence(collectives):
+    for r in collectives:
+        assert r["stats"] == {"episodes": 3.0, "steps": 30.0, "power": 1.0}
+        assert r["any"] is True
+        assert r["diverged_detected"] is True
+
+
+def test_rank_seeds():
+    seeds = [distributed.rank_seed(0, r) for r in range(4)]
+    assert seeds[0] == 0 and len(set(seeds)) == 4
+    assert distributed.rank_seed(1, 0) not in seeds, "seed 1 rank 0 is not seed 0 rank 1"
+
+
+# --- `ahc train` as 2 ranks ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def two_ranks(tmp_path_factory):
+    """4 iterations under torchrun with 2 gloo ranks: the reference of the resume test."""
+    root = tmp_path_factory.mktemp("two_ranks")
+    proc = torchrun(*TINY, "train.iterations=4", f"run_root={root}", cwd=root)
+    return only_run(root), proc
+
+
+def test_two_ranks_write_one_run_folder(two_ranks):
+    run, proc = two_ranks
+    assert sorted(p.name for p in run.iterdir()) == [
+        ".hydra",
+        "checkpoints",
+        "curriculum",
+        "metrics.csv",
+        "tb",
+        "train.log",
+    ]
+    r = rows(run)
+    assert [int(x["iteration"]) for x in r] == [1, 2, 3, 4]
+    # Global counts: 6 envs (3 per rank) × 8 steps per iteration.
+    assert [int(x["env_steps"]) for x in r] == [48, 96, 144, 192]
+    assert sum(float(x["matchups"]) for x in r) > 0
+    log = (run / "train.log").read_text()
+    assert log.count("train 4/4") == 1, "one rank logs the run"
+    assert len(list((run / "tb").iterdir())) == 1
+    assert "Traceback" not in proc.stderr
+
+
+def test_two_ranks_hold_identical_curricula_and_networks(two_ranks):
+    run, _ = two_ranks
+    ckpt = load_checkpoint(RunDir(run))
+    assert ckpt["world_size"] == 2 and len(ckpt["ranks"]) == 1
+    other = ckpt["ranks"][0]
+    v0, v1 = ckpt["velocity"], other["velocity"]
+    for key in ("ratings", "active", "last_wins", "last_games", "last_sampled", "sampled_total", "max_vx"):
+        assert torch.equal(v0[key], v1[key]), key
+    assert v0["iteration"] == v1["iteration"] == 4
+    assert (v0["last_games"].sum() > 0) or (v0["sampled_total"].sum() > 0)
+    assert not torch.all(v0["ratings"] == v0["ratings"][0]), "ratings moved: the check compares something"
+    p0, p1 = ckpt["payload"], other["payload"]
+    assert p0["stage"] == p1["stage"] and p0["win_history"] == p1["win_history"]
+    assert p0["vmax_history"] == p1["vmax_history"]
+    # Networks and normalisers: rank 1's fingerprint equals rank 0's.
+    assert torch.equal(ckpt["shared_fingerprint"], other["shared_fingerprint"])
+    # ... while each rank has its own envs and random streams.
+    assert not torch.equal(v0["generator"]["state"], v1["generator"]["state"])
+    assert not torch.equal(ckpt["task"]["generator"], other["task"]["generator"])
+    assert not torch.equal(ckpt["ppo"]["generator"]["state"], other["ppo_generator"]["state"])
+    assert ckpt["task"]["history"].shape[0] == other["task"]["history"].shape[0] == 3
+
+
+def test_two_ranks_resume_continues_exactly(two_ranks, tmp_path):
+    straight, _ = two_ranks
+    # distributed=true starts the 2 ranks itself; resume= starts them again (the checkpoint says 2).
+    ahc("train", *TINY, "distributed=true", "nproc_per_node=2", "train.iterations=2", f"run_root={tmp_path}",
+        cwd=tmp_path, env=ENV)  # fmt: skip
+    run = only_run(tmp_path)
+    assert load_checkpoint(RunDir(run))["iteration"] == 2
+    ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path, env=ENV)
+    assert only_run(tmp_path) == run
+    a, b = rows(run), rows(straight)
+    assert [r["iteration"] for r in a] == [r["iteration"] for r in b] == ["1", "2", "3", "4"]
+    for ra, rb in zip(a, b, strict=True):
+        for k in ra:
+            if k not in TIMING:
+                x, y = float(ra[k]), float(rb[k])
+                assert (x != x and y != y) or x == pytest.approx(y, rel=1e-5, abs=1e-6), (ra["iteration"], k)
+    ckpt = load_checkpoint(RunDir(run))
+    assert ckpt["world_size"] == 2 and torch.equal(
+        ckpt["shared_fingerprint"], ckpt["ranks"][0]["shared_fingerprint"]
+    )
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["distributed=true", "nproc_per_node=4"], "env.num_envs=6: not divisible by the 4 ranks"),
+        (["distributed=maybe"], "distributed='maybe': must be true or false"),
+        (["nproc_per_node=0"], "nproc_per_node=0"),
+        (["distributed=true"], "nproc_per_node=auto counts CUDA devices and sees none"),
+    ],
+)
+def test_bad_distributed_input_is_one_line(tmp_path, args, message):
+    proc = ahc("train", *TINY, *args, f"run_root={tmp_path}", cwd=tmp_path, env=ENV, check=False)
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], proc.stderr
+    assert not any(tmp_path.iterdir()), "no run folder for bad input"
+
+
+# --- GPU pinning of sweep jobs ---------------------------------------------------------------------
+
+HOLDER = textwrap.dedent(
+    """
+    import os, sys
+    from ahc import sweep
+    try:
+        print(sweep.pin(sys.argv[1], [["3"], ["5"]]), flush=True)
+    except RuntimeError as exc:
+        print("full:", exc, flush=True)
+        sys.exit(0)
+    sys.stdin.readline()  # hold the slot until told to exit
+    print(os.environ["CUDA_VISIBLE_DEVICES"], flush=True)
+    """
+)
+
+
+def test_each_concurrent_worker_gets_its_own_gpu(tmp_path):
+    def start():
+        return subprocess.Popen(
+            [sys.executable, "-c", HOLDER, str(tmp_path)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    a, b = start(), start()
+    ga, gb = a.stdout.readline().strip(), b.stdout.readline().strip()
+    assert {ga, gb} == {"3", "5"}, (ga, gb)
+    c = start()
+    assert c.stdout.readline().startswith("full:"), "a third concurrent worker finds no free slot"
+    c.wait(timeout=60)
+    out_a, _ = a.communicate("\n", timeout=60)
+    assert out_a.strip() == ga, "the variable stays set for the worker's later jobs"
+    d = start()
+    assert d.stdout.readline().strip() == ga, "a finished worker's slot is free again"
+    d.communicate("\n", timeout=60)
+    b.communicate("\n", timeout=60)
+
+
+def test_slots_of_several_gpus():
+    assert sweep.slot_gpus(["0", "1", "2", "3", "4"], 2) == [["0", "1"], ["2", "3"]]
+    assert sweep.gpu_slots([4, 6, 7], 1) == 3
+    with pytest.raises(Exception, match="no job can run"):
+        sweep.slot_gpus(["0"], 2)
+
+
+def test_joblib_gpu_sweep_pins_each_worker(tmp_path):
+    ahc("train", "-m", "hydra/launcher=joblib_gpu", "hydra.callbacks.pin_gpus.gpus=[3,5]", "seed=0,1,2",
+        *TINY, "train.iterations=1", f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.sweep.subdir=${hydra.job.num}", cwd=tmp_path, env=ENV)  # fmt: skip
+    jobs = sorted(d for d in (tmp_path / "sweep").iterdir() if d.is_dir() and (d / ".hydra").is_dir())
+    assert len(jobs) == 3
+    seen = {}
+    for job in jobs:
+        assert (job / "metrics.csv").is_file()
+        m = re.search(r"CUDA_VISIBLE_DEVICES=(\S+) \(worker pid (\d+)\)", (job / "train.log").read_text())
+        assert m, job
+        gpu, pid = m.group(1), int(m.group(2))
+        assert seen.setdefault(pid, gpu) == gpu, "a worker keeps its GPU"
+    assert sorted(seen.values()) == ["3", "5"], "two workers, two GPUs"
+
+
+def test_joblib_gpu_without_gpus_is_one_line(tmp_path):
+    proc = ahc("train", "-m", "hydra/launcher=joblib_gpu", "seed=0,1", *TINY, f"run_root={tmp_path}",
+               cwd=tmp_path, env=ENV, check=False)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "0 GPU(s) visible" in lines[0], proc.stderr
