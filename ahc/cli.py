@@ -40,6 +40,10 @@ def train(ctx: typer.Context) -> None:
 
       ahc train resume=runs/2026-12-13_10-00-00_elo_s0   # continue a killed run
 
+      ahc train distributed=true                  # one rank per GPU of the node
+
+      ahc train -m hydra/launcher=joblib_gpu seed=0,1  # a job per GPU
+
       ahc train --cfg job curriculum=grid         # print the job's config and exit
     """
     from ahc.hydra_app import launch
