@@ -448,6 +448,7 @@ def spawn(train_args: Sequence[str], nproc: int) -> None:
     """Run ``ahc train TRAIN_ARGS`` as ``nproc`` ranks on this node (torch.distributed.run,
     standalone rendezvous on a free local port) and wait; raise :class:`RanksFailed` if any rank
     failed (each has printed its own error line)."""
+    from torch.distributed.elastic.multiprocessing.api import SignalException
     from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
     from torch.distributed.run import get_args_parser
     from torch.distributed.run import run as torchrun
@@ -466,6 +467,11 @@ def spawn(train_args: Sequence[str], nproc: int) -> None:
         codes = sorted({f.exitcode for f in exc.failures.values()}, key=lambda c: (c < 0, -abs(c)))
         code = next((c for c in codes if c > 0), 1)
         raise RanksFailed(f"distributed training failed: rank exit codes {codes}", code) from None
+    except SignalException as exc:
+        # Ctrl-C (or SIGTERM): the launcher has passed it on to the ranks, which checkpointed on
+        # an iteration boundary and exited; stop like a one-process run.
+        log.warning("%s: ranks stopped", exc)
+        raise KeyboardInterrupt from None
     sys.stdout.flush()
 
 
