@@ -300,14 +300,15 @@ class Trainer:
         obs, priv = self.obs, self.priv
         self.rollout.check()
         for t in range(steps):
-            action, log_prob, value, r = self.rollout(obs, priv)
+            tr = self.rollout(obs, priv)
+            r = tr.result
             self.ppo.store(
                 t,
-                obs,
-                priv,
-                action,
-                log_prob,
-                value,
+                tr.obs,
+                tr.priv,
+                tr.action,
+                tr.log_prob,
+                tr.value,
                 r.reward,
                 r.terminated,
                 r.truncated,

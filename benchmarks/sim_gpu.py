@@ -189,7 +189,7 @@ def task_step(cfg, n: int, seconds: float, graph=None) -> dict:
     rollout = RolloutStep(ppo, task, mode=mode, warmup=int(cfg.train.cuda_graph_warmup))
 
     def control_step(k: int) -> None:
-        _, _, _, r = rollout(state["obs"], state["priv"])
+        r = rollout(state["obs"], state["priv"]).result
         state["obs"], state["priv"] = r.obs, r.priv
 
     count, elapsed = timed(control_step, dev, seconds, WARMUP_STEPS)

@@ -33,9 +33,10 @@ def build(device: str, n: int = 4, seed: int = 0, solver=SOLVER):
 def collect(rollout, ppo, obs, priv, steps):
     rewards = []
     for t in range(steps):
-        action, log_prob, value, r = rollout(obs, priv)
-        ppo.store(t, obs, priv, action, log_prob, value, r.reward, r.terminated, r.truncated,
-                  r.final_obs, r.final_priv)  # fmt: skip
+        tr = rollout(obs, priv)
+        r = tr.result
+        ppo.store(t, tr.obs, tr.priv, tr.action, tr.log_prob, tr.value, r.reward, r.terminated,
+                  r.truncated, r.final_obs, r.final_priv)  # fmt: skip
         rewards.append(r.reward.clone())
         obs, priv = r.obs, r.priv
     return obs, priv, torch.stack(rewards)

@@ -24,6 +24,20 @@ from ahc.errors import AhcError
 log = logging.getLogger("ahc.rollout")
 
 
+@dataclasses.dataclass
+class Transition:
+    """One collection step. ``obs``/``priv`` are what the action was taken from: with the graph
+    on, the graph's input buffers, and every tensor here is the graph's own, valid until the next
+    call (when the graph's last outputs are fed back in as its inputs)."""
+
+    obs: torch.Tensor
+    priv: torch.Tensor
+    action: torch.Tensor
+    log_prob: torch.Tensor
+    value: torch.Tensor
+    result: object  # the task's StepResult
+
+
 def _state_owners(ppo, task) -> list:
     """The objects whose tensors a step reads or writes."""
     return [
@@ -92,12 +106,14 @@ def graph_wanted(mode, task) -> bool:
 
 
 class RolloutStep:
-    """``step(obs, priv) -> (action, log_prob, value, StepResult)`` for the training loop.
+    """``step(obs, priv) -> Transition`` for the training loop.
 
     With the graph on, the first ``warmup`` calls run eagerly (on the stream the graph is
     recorded on, so lazy initialisation happens outside the capture), the next one records and
     every later one replays. Outputs of a replay are the graph's own tensors: valid until the
-    next call (the trainer copies them into the rollout storage at once).
+    next call (the trainer copies them into the rollout storage at once, from the Transition,
+    not from the ``obs`` it passed in: that tensor may be the previous replay's output, which
+    this replay has overwritten).
     """
 
     def __init__(self, ppo, task, *, mode="auto", warmup: int = 3):
@@ -113,11 +129,11 @@ class RolloutStep:
     def recorded(self) -> bool:
         return self._graph is not None
 
-    def _eager(self, obs, priv):
+    def _eager(self, obs, priv) -> Transition:
         action, log_prob, value = self.ppo.act(obs, priv)
-        return action, log_prob, value, self.task.step(action)
+        return Transition(obs, priv, action, log_prob, value, self.task.step(action))
 
-    def __call__(self, obs: torch.Tensor, priv: torch.Tensor):
+    def __call__(self, obs: torch.Tensor, priv: torch.Tensor) -> Transition:
         if not self.use_graph:
             return self._eager(obs, priv)
         if self._graph is None:
@@ -134,7 +150,7 @@ class RolloutStep:
         self.task.sim.after_replay()
         action, log_prob, value, loc, result = self._out
         self.ppo._act_loc = loc  # what act() leaves for store(): the replay stands for act()
-        return action, log_prob, value, result
+        return Transition(self._obs_in, self._priv_in, action, log_prob, value, result)
 
     def _on_side_stream(self, fn):
         current = torch.cuda.current_stream(self.task.device)
