@@ -1,0 +1,105 @@
+"""Where the GPU time of one collection step goes: torch.profiler over eager task steps.
+
+A replayed CUDA graph runs the same kernels as the eager step, so the eager step's per-op GPU
+time is the graph's too (minus launch gaps). Prints the ops with the most GPU time, each with
+the ``ahc`` source line that issued it, and the share of the step they take.
+
+    python benchmarks/profile_step.py --n 8192 --steps 10 --out runs/bench/profile.txt
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+from collections import defaultdict
+
+import torch
+from torch.profiler import ProfilerActivity, profile
+
+from ahc.config import compose
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("overrides", nargs="*")
+    p.add_argument("--n", type=int, default=8192)
+    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--top", type=int, default=40)
+    p.add_argument("--out", type=pathlib.Path)
+    p.add_argument(
+        "--device", default="cuda", help="cuda, or cpu (Warp's CPU device: CPU time, to check the script)"
+    )
+    args = p.parse_args(argv)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        sys.exit("--device cuda: CUDA is not available")
+    cuda = args.device == "cuda"
+    from ahc.curriculum.factory import build_curricula
+    from ahc.envs.sim import make_simulator
+    from ahc.envs.task import VelocityTask
+    from ahc.rl.ppo import PPO
+
+    cfg = compose(["sim=warp", f"sim.device={args.device}", f"device={args.device}", f"env.num_envs={args.n}",
+                   *args.overrides])  # fmt: skip
+    dev = torch.device(args.device)
+    sync = torch.cuda.synchronize if cuda else (lambda: None)
+    sim = make_simulator(cfg, args.n, dev)
+    v, pl, g = build_curricula(cfg, num_envs=args.n, device=dev)
+    task = VelocityTask(cfg, sim, v, pl, g, seed=0)
+    ppo = PPO(cfg.algo, task.num_obs, task.num_priv, task.num_actions, args.n, dev, seed=0)
+    obs, priv = task.reset()
+
+    def step(t: int):
+        nonlocal obs, priv
+        action, log_prob, value = ppo.act(obs, priv)
+        r = task.step(action)
+        ppo.store(t % ppo.num_steps, obs, priv, action, log_prob, value, r.reward, r.terminated,
+                  r.truncated, r.final_obs, r.final_priv)  # fmt: skip
+        obs, priv = r.obs, r.priv
+
+    for t in range(20):
+        step(t)
+    sync()
+    activities = [ProfilerActivity.CPU, *([ProfilerActivity.CUDA] if cuda else [])]
+    with profile(activities=activities, with_stack=True) as prof:
+        for t in range(args.steps):
+            step(t)
+        sync()
+
+    # Device time per (op, innermost ahc function above it in the Python call tree).
+    per_site: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])
+    total = 0.0
+    for e in prof.events():
+        t = e.self_device_time_total if cuda else e.self_cpu_time_total
+        if t <= 0 or (not cuda and ".py(" in e.name):
+            continue
+        site, parent = "(outside ahc)", e.cpu_parent
+        while parent is not None:
+            if "ahc/" in parent.name and "profile_step" not in parent.name:
+                site = parent.name.split("ahc/", 1)[1]
+                break
+            parent = parent.cpu_parent
+        per_site[(e.name, site)][0] += t
+        per_site[(e.name, site)][1] += 1
+        total += t
+    lines = [f"{args.n} envs, {args.steps} steps: GPU busy {total / 1e3 / args.steps:.2f} ms per step "
+             f"(ops' self device time)", f"{'ms/step':>8} {'share':>6} {'calls':>6}  op  @ site"]  # fmt: skip
+    for (key, site), (gpu, count) in sorted(per_site.items(), key=lambda kv: -kv[1][0])[: args.top]:
+        lines.append(
+            f"{gpu / 1e3 / args.steps:8.3f} {100 * gpu / total:5.1f}% {count // args.steps:6d}  {key}  @ {site}"
+        )
+    by_file: dict[str, float] = defaultdict(float)
+    for (_, site), (gpu, _) in per_site.items():
+        by_file[site.split("(")[0]] += gpu
+    lines.append("\nper source file:")
+    for f, gpu in sorted(by_file.items(), key=lambda kv: -kv[1]):
+        lines.append(f"{gpu / 1e3 / args.steps:8.3f} ms  {f}")
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
