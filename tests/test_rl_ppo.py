@@ -9,6 +9,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
+from ahc.errors import ConfigError
 from ahc.rl.ppo import PPO, STATS, _ClipPPOLoss
 from ahc.rl.toy import PointMassTask, collect
 
@@ -237,7 +238,8 @@ def test_import_is_warning_free():
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 def test_no_host_sync_in_act_store_and_minibatch_loop():
-    ppo, task = make(256, device="cuda")
+    # The eager minibatch loop (recording a graph synchronises once, by design).
+    ppo, task = make(256, device="cuda", cuda_graph=False)
     obs, priv = task.observe()
     torch.cuda.synchronize()
     optimise = ppo._optimise
@@ -264,6 +266,37 @@ def test_no_host_sync_in_act_store_and_minibatch_loop():
             torch.cuda.set_sync_debug_mode(0)
         obs, priv = nobs, npriv
     ppo.update(obs, priv)
+
+
+def test_update_graph_needs_cuda():
+    with pytest.raises(ConfigError, match="algo.cuda_graph=true needs CUDA"):
+        make(8, cuda_graph=True)
+    ppo, _ = make(8)  # auto: eager on a CPU
+    assert not ppo.use_update_graph
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_graphed_update_matches_eager_update():
+    """Three updates (warm-up, recording, replays) with the minibatch step as a CUDA graph give the
+    parameters, optimiser state, lr and statistics of the same updates stepped eagerly."""
+    runs = {}
+    for graph in (True, False):
+        ppo, task = make(256, device="cuda", cuda_graph=graph, matmul_precision="highest")
+        obs, priv = task.observe()
+        stats = []
+        for _ in range(3):
+            obs, priv = collect(ppo, task, obs, priv)
+            stats.append(ppo.update(obs, priv))
+        runs[graph] = (ppo, stats)
+    (g, g_stats), (e, e_stats) = runs[True], runs[False]
+    assert g._update_graph is not None and e._update_graph is None
+    for (name, a), (_, b) in zip(g.ac.state_dict().items(), e.ac.state_dict().items(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5, msg=name)
+    for a, b in zip(g_stats, e_stats, strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert a[k] == pytest.approx(b[k], rel=1e-3, abs=1e-5), k
+    assert float(g.lr) == pytest.approx(float(e.lr), rel=1e-6)
 
 
 def test_loss_terms_are_rsl_rl_formulas():

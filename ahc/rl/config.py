@@ -69,6 +69,9 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     positive(cfg, k + "normalization.eps")
     _bool(cfg, k + "amp")
     one_of(cfg, k + "matmul_precision", ("highest", "high", "medium"))
+    graph = get(cfg, k + "cuda_graph")
+    if graph != "auto" and not isinstance(graph, bool):
+        raise ConfigError(f"{k}cuda_graph={graph!r}: must be auto, true or false")
 
 
 @register_validator

@@ -168,6 +168,18 @@ def _algo_cfg(cfg) -> DictConfig:
     return node
 
 
+# Eager minibatch steps before the update graph is recorded (lazy allocations happen there:
+# gradients, the optimiser's moments, cuBLAS workspaces).
+GRAPH_WARMUP_STEPS = 3
+
+
+def _update_graph_wanted(mode, device: torch.device) -> bool:
+    """``algo.cuda_graph``: auto (on CUDA), true (required: an error elsewhere) or false."""
+    if mode is True and device.type != "cuda":
+        raise ConfigError(f"algo.cuda_graph=true needs CUDA; the learner is on {device}: use auto or false")
+    return device.type == "cuda" and mode is not False
+
+
 class PPO:
     """Clipped PPO + adaptation module, on one device, for a fixed number of envs.
 
@@ -224,9 +236,16 @@ class PPO:
         if cfg.amp and not self.amp:
             log.warning("algo.amp=true is ignored on %s: bf16 autocast is used on CUDA only", self.device)
 
+        self.use_update_graph = _update_graph_wanted(cfg.cuda_graph, self.device)
         self.optimizer = torch.optim.Adam(
-            self.ac.trained_parameters(), lr=self._lr_tensor(cfg.learning_rate), fused=True
+            self.ac.trained_parameters(),
+            lr=self._lr_tensor(cfg.learning_rate),
+            fused=True,
+            # Its step counters on the device, so that a CUDA graph can hold the step.
+            capturable=self.use_update_graph,
         )
+        self._graph_warm = 0
+        self._update_graph: torch.cuda.CUDAGraph | None = None
         self.loss = self._make_loss(cfg)
         self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
         self._act_loc: torch.Tensor | None = None
@@ -293,7 +312,8 @@ class PPO:
 
     def _autocast(self):
         if self.amp:
-            return torch.autocast(device_type="cuda", dtype=torch.bfloat16)
+            # No weight-cast cache: a CUDA graph must recompute the casts of the updated weights.
+            return torch.autocast(device_type="cuda", dtype=torch.bfloat16, cache_enabled=False)
         return contextlib.nullcontext()
 
     # --- collection ------------------------------------------------------------------------
@@ -456,12 +476,56 @@ class PPO:
         params = self.ac.trained_parameters()
         acc = torch.zeros(len(STATS), device=self.device)
         n_batch, size = data.shape[0], self.minibatch_size
+        graphed = self.use_update_graph and not distributed.active()
         for _ in range(cfg.num_epochs):
             # A fresh permutation each epoch (rsl_rl's mini_batch_generator).
             perm = torch.randperm(n_batch, generator=self.generator, device=self.device)
             for i in range(cfg.num_minibatches):
-                acc += self._step(data[perm[i * size : (i + 1) * size]], std_old, params)
+                idx = perm[i * size : (i + 1) * size]
+                if graphed:
+                    acc += self._graphed_step(data, idx, std_old, params)
+                else:
+                    acc += self._step(data[idx], std_old, params)
         return acc / (cfg.num_epochs * cfg.num_minibatches)
+
+    def _graphed_step(self, data: TensorDict, idx: torch.Tensor, std_old, params) -> torch.Tensor:
+        """:meth:`_step` replayed as a CUDA graph: the minibatch is gathered into fixed buffers
+        and one launch runs forward, backward, clipping and Adam. An eager minibatch launches
+        ~1000 small kernels from Python (TorchRL's loss, autograd, the optimiser), which is
+        most of an update's time on a GPU. Warm-up steps run eagerly on the recording stream;
+        a failed recording falls back to eager steps with a warning."""
+        if self._update_graph is None:
+            if self._graph_warm == 0:
+                self._graph_stream = torch.cuda.Stream(self.device)
+                self._mb = data[idx].clone()
+                self._std_old = std_old.clone()
+            current = torch.cuda.current_stream(self.device)
+            self._graph_stream.wait_stream(current)
+            with torch.cuda.stream(self._graph_stream):
+                if self._graph_warm < GRAPH_WARMUP_STEPS:
+                    self._graph_warm += 1
+                    out = self._step(data[idx], std_old, params)
+                    current.wait_stream(self._graph_stream)
+                    return out
+                graph = torch.cuda.CUDAGraph()
+                try:
+                    self.optimizer.zero_grad(set_to_none=True)
+                    with torch.cuda.graph(graph, stream=self._graph_stream):
+                        self._graph_stats = self._step(self._mb, self._std_old, params)
+                except Exception as exc:
+                    log.warning(
+                        "recording the PPO minibatch step as a CUDA graph failed (%s); stepping eagerly", exc
+                    )
+                    self.use_update_graph = False
+                    current.wait_stream(self._graph_stream)
+                    return self._step(data[idx], std_old, params)
+            current.wait_stream(self._graph_stream)
+            self._update_graph = graph
+        for key, buf in self._mb.items():
+            torch.index_select(data[key], 0, idx, out=buf)
+        self._std_old.copy_(std_old)
+        self._update_graph.replay()
+        return self._graph_stats
 
     def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
         """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
@@ -538,6 +602,8 @@ class PPO:
     def load_state_dict(self, state: dict) -> None:
         self.ac.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
+        # The optimiser's state and lr are new tensors now: a recorded update graph is stale.
+        self._update_graph, self._graph_warm = None, 0
         # load_state_dict replaced the lr tensor by the saved one (maybe on another device).
         for group in self.optimizer.param_groups:
             group["lr"] = self._lr_tensor(state["lr"])

@@ -99,3 +99,9 @@ amp: false
 # ~16 TFLOP: TF32 makes it several times faster on an H100 (benchmarks/ppo.py), and PPO's
 # gradient noise dwarfs TF32's rounding. `highest`: true float32 (the CPU always is).
 matmul_precision: high
+# Replay each minibatch step (forward, backward, gradient clipping, Adam) as one CUDA graph.
+# Eager, a minibatch is ~1000 small kernels launched from Python (TorchRL's loss, autograd, the
+# optimiser) and most of an update's time on a GPU goes to launching them. auto: on CUDA
+# (not under multi-GPU training, whose gradient all-reduce runs between backward and step);
+# false: eager.
+cuda_graph: auto
