@@ -58,7 +58,13 @@ def _profile(ppo: PPO, obs, priv, gen) -> None:
 
 
 def run(
-    device: str, num_envs: int, repeats: int, amp: bool, profile: bool = False, precision: str | None = None
+    device: str,
+    num_envs: int,
+    repeats: int,
+    amp: bool,
+    profile: bool = False,
+    precision: str | None = None,
+    graph: bool | None = None,
 ) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
@@ -66,6 +72,8 @@ def run(
     cfg.amp = amp
     if precision is not None:
         cfg.matmul_precision = precision
+    if graph is not None:
+        cfg.cuda_graph = graph
     obs_dim = HISTORY * STEP_OBS
     ppo = PPO(cfg, obs_dim, PRIV, ACTIONS, num_envs, dev, seed=0)
     gen = torch.Generator(device=dev).manual_seed(0)
@@ -96,6 +104,7 @@ def run(
         "threads": torch.get_num_threads(),
         "amp": bool(ppo.amp),
         "matmul_precision": torch.get_float32_matmul_precision(),
+        "cuda_graph": bool(ppo.use_update_graph),
         "num_envs": num_envs,
         "samples": samples,
         "obs_dim": obs_dim,
@@ -117,6 +126,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--amp", action="store_true", help="bf16 autocast (CUDA only)")
     p.add_argument("--matmul-precision", choices=("highest", "high", "medium"),
                    help="float32 matmuls on CUDA (default: algo.matmul_precision; high = TF32)")  # fmt: skip
+    p.add_argument(
+        "--eager", action="store_true", help="minibatch steps launched op by op (algo.cuda_graph=false)"
+    )
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
     p.add_argument("--profile", action="store_true", help="also print a profile of one update")
@@ -142,6 +154,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             args.amp,
             args.profile,
             args.matmul_precision,
+            False if args.eager else None,
         )
         results.append(r)
         print(
