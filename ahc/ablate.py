@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import compose, one_line
 from ahc.errors import AhcError, ConfigError
-from ahc.hydra_app import default_experiment, split_args
+from ahc.hydra_app import compose_with_hydra, default_experiment, split_args
 from ahc.report.settings import FAILED_MARKER
 
 log = logging.getLogger("ahc.ablate")
@@ -82,24 +82,6 @@ def _parse(override: str):
 
 def _matches(key: str, prefixes) -> bool:
     return any(key == p or key.startswith(f"{p}.") or key.startswith(f"{p}/") for p in prefixes)
-
-
-def _hydra_compose(overrides: Sequence[str]) -> DictConfig:
-    """Compose with Hydra's own config (launcher, sweep settings): checks ``hydra/…`` overrides."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-
-    from ahc.config import CONFIG_MODULE, CONFIG_NAME
-
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            return hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides), return_hydra_config=True)
-    except Exception as exc:
-        raise ConfigError(one_line(exc)) from None
-    finally:
-        GlobalHydra.instance().clear()
 
 
 def _as_override(value) -> str:
@@ -163,7 +145,7 @@ def plan(args: Sequence[str], *, now: datetime.datetime | None = None) -> Plan:
             raise ConfigError(f"{w}: not a study (ablate.studies: {known}) nor a key=value override")
         swept.append(_parse(f"variant={','.join(studies[w])}"))
 
-    hydra_base = _hydra_compose([*fixed, *hydra])
+    hydra_base = compose_with_hydra([*fixed, *hydra])
     choices = {str(k): str(v) for k, v in hydra_base.hydra.runtime.choices.items()}
     axes: list[tuple[str, list[str]]] = []
     for p in swept:
@@ -218,7 +200,7 @@ def _validate(p: Plan) -> None:
         compose([*p.fixed, *combo, f"seed={p.seeds[0]}"])
     for seed in p.seeds[1:]:
         compose([*p.fixed, *p.variants[0], f"seed={seed}"])
-    _hydra_compose([*p.fixed, *p.variants[0], *p.hydra])
+    compose_with_hydra([*p.fixed, *p.variants[0], *p.hydra])
 
 
 def print_plan(p: Plan, console) -> None:

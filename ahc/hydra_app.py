@@ -231,7 +231,7 @@ def _check_launcher(overrides: Sequence[str]) -> None:
         else o.input_line
         for o in parsed
     ]
-    cfg = _compose_with_hydra(first)
+    cfg = compose_with_hydra(first)
     try:
         OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
         OmegaConf.to_container(cfg.hydra.callbacks, resolve=True)
@@ -245,10 +245,12 @@ def _check_launcher(overrides: Sequence[str]) -> None:
 def _resolve_run_dir(overrides: Sequence[str]) -> str:
     from omegaconf import OmegaConf
 
-    return str(OmegaConf.select(_compose_with_hydra(overrides), "hydra.run.dir"))
+    return str(OmegaConf.select(compose_with_hydra(overrides), "hydra.run.dir"))
 
 
-def _compose_with_hydra(overrides: Sequence[str]):
+def compose_with_hydra(overrides: Sequence[str]):
+    """Compose with Hydra's own config (launcher, sweep settings, run dir): checks ``hydra/…``
+    overrides too (bad ones: one ConfigError line)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra

@@ -1,6 +1,8 @@
 """What the CLI tests share: a tiny training config and a subprocess runner for `ahc`."""
 
+import csv
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -28,3 +30,16 @@ def run_ahc(*args, cwd, env=None, check=True, timeout=600) -> subprocess.Complet
     if check and proc.returncode != 0:
         raise AssertionError(f"ahc {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
     return proc
+
+
+def only_run(root: pathlib.Path) -> pathlib.Path:
+    """The one run folder under ``root`` (asserts there is exactly one)."""
+    runs = [p for p in root.iterdir() if p.is_dir()]
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+def rows(run: pathlib.Path) -> list[dict[str, str]]:
+    """metrics.csv of a run folder, as dicts of strings."""
+    with (run / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))

@@ -1,7 +1,6 @@
 """Data-parallel training on CPU with gloo and 2 processes (ahc.distributed), and the GPU pinning
 of local sweep jobs (ahc.sweep, hydra/launcher=joblib_gpu)."""
 
-import csv
 import os
 import pathlib
 import re
@@ -14,6 +13,7 @@ import pytest
 import torch
 import torch.multiprocessing as mp
 from cli_helpers import TINY as BASE
+from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
 
 from ahc import distributed, sweep
@@ -42,17 +42,6 @@ def torchrun(*args, cwd, nproc=2):
     if proc.returncode != 0:
         raise AssertionError(f"torchrun exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr}")
     return proc
-
-
-def only_run(root: pathlib.Path) -> pathlib.Path:
-    runs = [p for p in root.iterdir() if p.is_dir()]
-    assert len(runs) == 1, runs
-    return runs[0]
-
-
-def rows(run: pathlib.Path) -> list[dict[str, str]]:
-    with (run / "metrics.csv").open() as f:
-        return list(csv.DictReader(f))
 
 
 # --- the collectives, 2 gloo processes --------------------------------------------------------------

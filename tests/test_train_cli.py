@@ -1,8 +1,6 @@
 """`ahc train` through the real CLI: artefacts, resume equivalence, Ctrl-C, atomic checkpoints, errors."""
 
-import csv
 import os
-import pathlib
 import signal
 import subprocess
 import sys
@@ -11,6 +9,7 @@ import time
 import pytest
 import torch
 from cli_helpers import TINY as BASE
+from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
 
 from ahc.rundir import RunDir, atomic_save, load_checkpoint
@@ -24,17 +23,6 @@ TINY = [
 ]
 # Timing columns differ between any two runs; everything else must match on resume.
 TIMING = {"steps_per_s", "collect_s", "curriculum_s", "learn_s"}
-
-
-def only_run(root: pathlib.Path) -> pathlib.Path:
-    runs = [p for p in root.iterdir() if p.is_dir()]
-    assert len(runs) == 1, runs
-    return runs[0]
-
-
-def rows(run: pathlib.Path) -> list[dict[str, str]]:
-    with (run / "metrics.csv").open() as f:
-        return list(csv.DictReader(f))
 
 
 def assert_rows_match(a, b):
