@@ -521,6 +521,7 @@ class PPO:
                     return self._step(data[idx], std_old, params)
             current.wait_stream(self._graph_stream)
             self._update_graph = graph
+            log.info("PPO minibatch step recorded as a CUDA graph (%d samples)", self.minibatch_size)
         for key, buf in self._mb.items():
             torch.index_select(data[key], 0, idx, out=buf)
         self._std_old.copy_(std_old)
