@@ -136,6 +136,14 @@ def boolean(cfg: DictConfig, key: str) -> bool:
     return v
 
 
+def auto_or_boolean(cfg: DictConfig, key: str) -> str | bool:
+    """A switch that is ``auto`` (decided at run time) or true / false."""
+    v = get(cfg, key)
+    if v != "auto" and not isinstance(v, bool):
+        raise ConfigError(f"{key}={v!r}: must be auto, true or false")
+    return v
+
+
 def one_of(cfg: DictConfig, key: str, choices: Iterable[str]) -> str:
     v = get(cfg, key)
     choices = tuple(choices)

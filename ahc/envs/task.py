@@ -17,7 +17,7 @@ from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
 from ahc.envs.rewards import RewardFunction, RewardInputs
 from ahc.envs.rotations import rotate_inverse, yaw_quat
-from ahc.envs.sim.base import SimParams, Simulator
+from ahc.envs.sim.base import SimParams, Simulator, masked_copy_
 
 GRAVITY_DOWN = (0.0, 0.0, -1.0)
 
@@ -243,9 +243,9 @@ class VelocityTask:
         else:
             u = torch.rand(n, 7, device=self.device, generator=self.generator)
             b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u
-        _put(self.cell, mask, cell)
-        _put(self.cmd, mask, cmd)
-        _put(self.behaviour, mask, b)
+        masked_copy_(self.cell, mask, cell)
+        masked_copy_(self.cmd, mask, cmd)
+        masked_copy_(self.behaviour, mask, b)
         self.segment_step.masked_fill_(mask, 0)
         self.gate.reset(mask)
 
@@ -401,14 +401,9 @@ class VelocityTask:
         )
 
 
-def _put(dst: torch.Tensor, mask: torch.Tensor, src: torch.Tensor) -> None:
-    """dst[mask] = src[mask] over the leading (env) dimension, in place and without indexing."""
-    dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), src, dst))
-
-
 def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
     for f in fields(SimParams):
-        _put(getattr(dst, f.name), mask, getattr(new, f.name))
+        masked_copy_(getattr(dst, f.name), mask, getattr(new, f.name))
 
 
 def _load_into(dst: torch.Tensor, src: torch.Tensor, name: str) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from ahc.config import (
+    auto_or_boolean,
     get,
     in_range,
     interval,
@@ -78,9 +79,7 @@ def validate_train(cfg: DictConfig) -> None:
     keep = get(cfg, "train.keep_checkpoints")
     if isinstance(keep, bool) or not isinstance(keep, int) or keep < 0:
         raise ConfigError(f"train.keep_checkpoints={keep!r}: must be a non-negative integer (0 keeps all)")
-    graph = get(cfg, "train.cuda_graph")
-    if graph != "auto" and not isinstance(graph, bool):
-        raise ConfigError(f"train.cuda_graph={graph!r}: must be auto, true or false")
+    auto_or_boolean(cfg, "train.cuda_graph")
     positive_int(cfg, "train.cuda_graph_warmup")
     positive_int(cfg, "torch_threads")
     device = str(get(cfg, "device"))

@@ -8,20 +8,23 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import get, in_range, non_negative, one_of, positive, positive_int, register_validator
+from ahc.config import (
+    auto_or_boolean,
+    boolean,
+    get,
+    in_range,
+    non_negative,
+    one_of,
+    positive,
+    positive_int,
+    register_validator,
+)
 from ahc.errors import ConfigError
 
 SCHEDULES = ("adaptive", "fixed")
 # Hidden-layer activations ahc.rl.networks knows (names only: this module must not import torch,
 # validation runs on every `ahc show`).
 ACTIVATIONS = ("elu", "relu", "tanh")
-
-
-def _bool(cfg: DictConfig, key: str) -> bool:
-    v = get(cfg, key)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r}: must be true or false")
-    return v
 
 
 def _widths(cfg: DictConfig, key: str) -> list[int]:
@@ -44,8 +47,8 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     non_negative(cfg, k + "entropy_coef")
     # A zero value loss would leave the critic untrained and GAE meaningless.
     positive(cfg, k + "value_loss_coef")
-    _bool(cfg, k + "clip_value_loss")
-    _bool(cfg, k + "normalize_advantage")
+    boolean(cfg, k + "clip_value_loss")
+    boolean(cfg, k + "normalize_advantage")
     positive(cfg, k + "max_grad_norm")
     lr_min, lr_max = positive(cfg, k + "lr_min"), positive(cfg, k + "lr_max")
     if lr_min > lr_max:
@@ -64,14 +67,12 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
         _widths(cfg, k + "networks." + key)
     one_of(cfg, k + "networks.activation", ACTIVATIONS)
     non_negative(cfg, k + "adaptation.loss_coef")
-    _bool(cfg, k + "normalization.enabled")
+    boolean(cfg, k + "normalization.enabled")
     positive(cfg, k + "normalization.clip")
     positive(cfg, k + "normalization.eps")
-    _bool(cfg, k + "amp")
+    boolean(cfg, k + "amp")
     one_of(cfg, k + "matmul_precision", ("highest", "high", "medium"))
-    graph = get(cfg, k + "cuda_graph")
-    if graph != "auto" and not isinstance(graph, bool):
-        raise ConfigError(f"{k}cuda_graph={graph!r}: must be auto, true or false")
+    auto_or_boolean(cfg, k + "cuda_graph")
 
 
 @register_validator

@@ -85,7 +85,7 @@ def state_addresses(ppo, task) -> dict[str, int]:
 
 def _generators(ppo, task) -> list[torch.Generator]:
     found = {}
-    for owner in (task, task.velocity, task.payload, task.obs, ppo):
+    for owner in (*_state_owners(ppo, task), ppo):
         for value in vars(owner).values():
             if isinstance(value, torch.Generator):
                 found[id(value)] = value

@@ -50,7 +50,7 @@ import warp as wp
 from omegaconf import DictConfig
 
 from ahc.envs.robots.builder import RobotModel
-from ahc.envs.sim.base import SimParams, Simulator
+from ahc.envs.sim.base import SimParams, Simulator, masked_copy_
 from ahc.errors import AhcError, ConfigError
 
 log = logging.getLogger("ahc.sim.warp")
@@ -523,12 +523,15 @@ class WarpSim(Simulator):
 
     def _run(self, graph, fn) -> None:
         with self._scope():
-            if self.device.type == "cuda" and torch.cuda.is_current_stream_capturing():
+            if self._torch_capturing():
                 self._run_in_torch_capture(fn)
             elif graph is not None:
                 wp.capture_launch(graph)
             else:
                 fn()
+
+    def _torch_capturing(self) -> bool:
+        return self.device.type == "cuda" and torch.cuda.is_current_stream_capturing()
 
     def _run_in_torch_capture(self, fn) -> None:
         """The caller is recording a torch CUDA graph (the whole training step, ahc.rl.rollout):
@@ -566,11 +569,6 @@ class WarpSim(Simulator):
         full[ids] = value
         return mask, full
 
-    @staticmethod
-    def _merge(mask: torch.Tensor, new: torch.Tensor, dst: torch.Tensor) -> None:
-        """dst[mask] = new[mask], in place (dst is a view of a Warp array the graphs read)."""
-        dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), new, dst))
-
     # ------------------------------------------------------------------ parameters
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
         mask = None
@@ -578,16 +576,16 @@ class WarpSim(Simulator):
             cur = getattr(self.params, f.name)
             m, full = self._mask_rows(env_ids, getattr(params, f.name), cur)
             mask = m
-            cur.copy_(torch.where(m.view(-1, *([1] * (cur.dim() - 1))), full, cur))
+            masked_copy_(cur, m, full)
         p, robot, fm, pid = self.params, self.robot, self._m, self._pid
         derived = self._inertia(p.payload_mass, p.payload_com)
         f32 = lambda x: x.to(torch.float32)  # noqa: E731
-        self._merge(mask, f32(p.payload_mass), fm["body_mass"][:, pid])
-        self._merge(mask, f32(derived["inertia"]), fm["body_inertia"][:, pid])
-        self._merge(mask, f32(derived["ipos"]), fm["body_ipos"][:, pid])
-        self._merge(mask, f32(derived["body_subtreemass"]), fm["body_subtreemass"])
-        self._merge(mask, f32(derived["body_invweight0"]), fm["body_invweight0"])
-        self._merge(mask, f32(derived["dof_invweight0"]), fm["dof_invweight0"])
+        masked_copy_(fm["body_mass"][:, pid], mask, f32(p.payload_mass))
+        masked_copy_(fm["body_inertia"][:, pid], mask, f32(derived["inertia"]))
+        masked_copy_(fm["body_ipos"][:, pid], mask, f32(derived["ipos"]))
+        masked_copy_(fm["body_subtreemass"], mask, f32(derived["body_subtreemass"]))
+        masked_copy_(fm["body_invweight0"], mask, f32(derived["body_invweight0"]))
+        masked_copy_(fm["dof_invweight0"], mask, f32(derived["dof_invweight0"]))
         for key, geoms, col, value in (("geom_friction", self._friction_geoms, 0, p.friction),
                                        ("geom_solref", self._solref_geoms, 1, p.contact_damping)):  # fmt: skip
             old = fm[key][:, geoms, col]  # a copy (index list): merged, then written back
@@ -595,21 +593,21 @@ class WarpSim(Simulator):
         # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
         kp = robot.kp * p.kp_factor[:, None] * p.motor_strength
         kd = robot.kd * p.kd_factor[:, None] * p.motor_strength
-        self._merge(mask, kp, fm["actuator_gainprm"][:, :, 0])
-        self._merge(mask, -kp, fm["actuator_biasprm"][:, :, 1])
-        self._merge(mask, -kd, fm["actuator_biasprm"][:, :, 2])
+        masked_copy_(fm["actuator_gainprm"][:, :, 0], mask, kp)
+        masked_copy_(fm["actuator_biasprm"][:, :, 1], mask, -kp)
+        masked_copy_(fm["actuator_biasprm"][:, :, 2], mask, -kd)
         self._total_mass.copy_(robot.robot_mass + p.payload_mass)
 
     # ------------------------------------------------------------------ state
     def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         mask, qpos = self._mask_rows(env_ids, qpos, self._qpos)
         _, qvel = self._mask_rows(env_ids, qvel, self._qvel)
-        self._merge(mask, qpos, self._qpos)
-        self._merge(mask, qvel, self._qvel)
+        masked_copy_(self._qpos, mask, qpos)
+        masked_copy_(self._qvel, mask, qvel)
         # Nothing of a diverged world's solver or clock survives its reset (as on the CPU).
         for buf in (self._warm, self._time, self._act):
             if buf.numel():
-                self._merge(mask, torch.zeros_like(buf), buf)
+                masked_copy_(buf, mask, torch.zeros_like(buf))
         self._stale_t.logical_or_(mask)
         self._maybe_stale = True
 
@@ -617,7 +615,7 @@ class WarpSim(Simulator):
         self._ctrl.copy_(q_target.detach())
         self._run(self._step_graph, self._substeps)
         self._maybe_stale = False  # the publish kernel rewrote every world's outputs
-        if not (self.device.type == "cuda" and torch.cuda.is_current_stream_capturing()):
+        if not self._torch_capturing():
             self.after_replay()
 
     @property
