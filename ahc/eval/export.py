@@ -147,34 +147,19 @@ def export_onnx(
     # torch's default (dynamo) exporter needs onnxscript; without it, the TorchScript-based one.
     dynamo = _optional("onnxscript") is not None
 
+    if dynamo:
+        exporter = dict(dynamic_shapes={INPUT: {0: torch.export.Dim("batch")}}, dynamo=True,
+                        external_data=False, verbose=False)  # fmt: skip
+    else:  # onnx without onnxscript: the TorchScript-based exporter still works
+        exporter = dict(dynamic_axes={INPUT: {0: "batch"}, OUTPUT: {0: "batch"}}, dynamo=False)
+
     def write(p: pathlib.Path) -> None:
         with warnings.catch_warnings(), _quiet_onnx_logs():
             warnings.simplefilter("ignore")
-            if dynamo:
-                batch = torch.export.Dim("batch")
-                torch.onnx.export(
-                    module,
-                    (example,),
-                    str(p),
-                    input_names=[INPUT],
-                    output_names=[OUTPUT],
-                    dynamic_shapes={INPUT: {0: batch}},
-                    opset_version=opset,
-                    dynamo=True,
-                    external_data=False,
-                    verbose=False,
-                )
-            else:  # onnx without onnxscript: the TorchScript-based exporter still works
-                torch.onnx.export(
-                    module,
-                    (example,),
-                    str(p),
-                    input_names=[INPUT],
-                    output_names=[OUTPUT],
-                    dynamic_axes={INPUT: {0: "batch"}, OUTPUT: {0: "batch"}},
-                    opset_version=opset,
-                    dynamo=False,
-                )
+            torch.onnx.export(
+                module, (example,), str(p), input_names=[INPUT], output_names=[OUTPUT],
+                opset_version=opset, **exporter,
+            )  # fmt: skip
 
     try:
         atomic_write(path, write)
