@@ -37,7 +37,7 @@ BAD = [
     ("gate.gamma_en=0", "gate.gamma_en=0: must be in (0, 1]"),
     ("gate.epsilon=0", "gate.epsilon=0: must be > 0"),
     ("gate.gravity=-9.81", "gate.gravity"),
-    ("gate.in_success=maybe", "gate.in_success=maybe: expected true or false"),
+    ("gate.in_success=maybe", "gate.in_success='maybe': must be true or false"),
     ("gate.lambda_x=-1", "gate.lambda_x"),
 ]
 

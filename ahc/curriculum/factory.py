@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import (
+    boolean,
     get,
     in_range,
     interval,
@@ -172,13 +173,6 @@ def _fmt(value) -> str:
     return repr(value).replace("'", "")
 
 
-def _boolean(cfg: DictConfig, key: str) -> bool:
-    v = get(cfg, key)
-    if not isinstance(v, bool):
-        raise ConfigError(f"{key}={_fmt(v)}: expected true or false")
-    return v
-
-
 def _number_list(cfg: DictConfig, key: str, length: int | None = None) -> list[float]:
     v = get(cfg, key)
     ok = OmegaConf.is_list(v) and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
@@ -270,8 +264,8 @@ def _validate_payload(cfg: DictConfig) -> None:
 
 
 def _validate_gate(cfg: DictConfig) -> None:
-    _boolean(cfg, "gate.in_success")
-    _boolean(cfg, "gate.in_reward")
+    boolean(cfg, "gate.in_success")
+    boolean(cfg, "gate.in_reward")
     non_negative(cfg, "gate.reward_weight")
     non_negative(cfg, "gate.lambda_x")
     non_negative(cfg, "gate.lambda_z")
@@ -295,7 +289,7 @@ def _validate_demo(cfg: DictConfig) -> None:
         positive(cfg, f"{learner}.{key}")
     in_range(cfg, f"{learner}.spill", 0.0, 1.0)
     in_range(cfg, f"{learner}.forgetting", 0.0, 1.0, open_hi=True)
-    _boolean(cfg, f"{learner}.informative_practice")
+    boolean(cfg, f"{learner}.informative_practice")
     get(cfg, "demo.out")
 
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import get, in_range, positive, positive_int, register_validator
+from ahc.config import boolean, get, in_range, positive, positive_int, register_validator
 from ahc.errors import ConfigError
 
 # `ahc report` ignores these when it names variants, whatever `ablate.settings` says: they
@@ -56,8 +56,7 @@ def validate_config(cfg: DictConfig) -> None:
     in_range(cfg, "report.failure_fraction", 0.0, 1.0, open_hi=True)
     positive_int(cfg, "report.dpi")
     positive(cfg, "report.moving_speed")
-    if not isinstance(get(cfg, "report.require_complete"), bool):
-        raise ConfigError(f"report.require_complete={cfg.report.require_complete!r}: must be true or false")
+    boolean(cfg, "report.require_complete")
     speeds = get(cfg, "report.energy_speeds")
     if not OmegaConf.is_list(speeds) or len(speeds) == 0:
         raise ConfigError(f"report.energy_speeds={speeds!r}: expected a non-empty list of speeds (m/s)")
@@ -111,8 +110,7 @@ def validate_ablate(cfg: DictConfig) -> None:
                 raise ConfigError(
                     f"ablate.studies.{name}: unknown variant {v!r} (conf/variant/: {', '.join(known)})"
                 )
-    if not isinstance(get(cfg, "ablate.evaluate"), bool):
-        raise ConfigError(f"ablate.evaluate={cfg.ablate.evaluate!r}: must be true or false")
+    boolean(cfg, "ablate.evaluate")
     d = get(cfg, "ablate.dir")
     if d is not None and (not isinstance(d, str) or not d):
         raise ConfigError(f"ablate.dir={d!r}: expected a folder or null")
