@@ -67,13 +67,20 @@ def run_max_speed(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     ]
 
 
-def run_tracking(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
-    """Fig 5 bottom: Eq 15 over ``measure_s`` after ``settle_s`` at a constant v_x^cmd."""
+def _settle_and_measure(ev: Evaluator, pcfg: DictConfig, name: str):
+    """Constant v_x^cmd per condition for ``settle_s`` + ``measure_s``: the recording, the
+    (T, N) samples measured (after settling, before a fall) and the condition labels."""
     settle = ev.steps(pcfg.settle_s)
     T = settle + max(1, ev.steps(pcfg.measure_s))
     vx, payload, labels = _grid(ev, pcfg, list(pcfg.vx_cmd), list(pcfg.payloads_kg))
-    rec = ev.rollout(payload, vx[None].expand(T, -1), label="eval tracking")
-    err = metrics.rmse(rec.cmd_vx, rec.vx, _windows(rec, settle))
+    rec = ev.rollout(payload, vx[None].expand(T, -1), label=f"eval {name}")
+    return rec, _windows(rec, settle), labels
+
+
+def run_tracking(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
+    """Fig 5 bottom: Eq 15 over ``measure_s`` after ``settle_s`` at a constant v_x^cmd."""
+    rec, valid, labels = _settle_and_measure(ev, pcfg, "tracking")
+    err = metrics.rmse(rec.cmd_vx, rec.vx, valid)
     fell = rec.fell.tolist()
     return [
         {"vx_cmd": v, "payload_kg": p, "trial": k, "rmse": e, "fell": int(f)}
@@ -83,11 +90,7 @@ def run_tracking(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
 
 def run_energy(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     """Fig 6: Eq 13 mean power and Eq 14 CoT (m = robot + payload, d = forward distance ∫ v_x dt)."""
-    settle = ev.steps(pcfg.settle_s)
-    T = settle + max(1, ev.steps(pcfg.measure_s))
-    vx, payload, labels = _grid(ev, pcfg, list(pcfg.vx_cmd), list(pcfg.payloads_kg))
-    rec = ev.rollout(payload, vx[None].expand(T, -1), label="eval energy")
-    valid = _windows(rec, settle)
+    rec, valid, labels = _settle_and_measure(ev, pcfg, "energy")
     power = metrics.mean_power(rec.power, valid)
     e = metrics.energy(rec.power, valid, rec.dt)
     d = metrics.distance(rec.vx, valid, rec.dt)
