@@ -15,6 +15,7 @@ import torch
 from torch import Tensor
 
 from ahc.curriculum.grid import CommandGrid
+from ahc.inplace import load_into
 
 STATE_VERSION = 1
 
@@ -265,11 +266,7 @@ class VelocityCurriculum:
                          ("last_games", self._last_games), ("sampled", self._sampled),
                          ("last_sampled", self._last_sampled), ("sampled_total", self._sampled_total),
                          ("max_vx", self._max_vx)):  # fmt: skip
-            if tuple(state[key].shape) != tuple(dst.shape):
-                raise ValueError(
-                    f"curriculum state {key!r} has shape {tuple(state[key].shape)}, expected {tuple(dst.shape)}"
-                )
-            dst.copy_(state[key])
+            load_into(dst, state[key], f"curriculum state {key!r}")
         self._load_extra_state(state)
         self._refresh_probabilities()
 

@@ -17,7 +17,8 @@ from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
 from ahc.envs.rewards import RewardFunction, RewardInputs
 from ahc.envs.rotations import rotate_inverse, yaw_quat
-from ahc.envs.sim.base import SimParams, Simulator, masked_copy_
+from ahc.envs.sim.base import SimParams, Simulator
+from ahc.inplace import load_into, masked_copy_
 
 GRAVITY_DOWN = (0.0, 0.0, -1.0)
 
@@ -281,11 +282,11 @@ class VelocityTask:
                 f"this task {tuple(self.obs.history.shape)}"
             )
         for k in self._BUFFERS:
-            _load_into(getattr(self, k), state[k], k)
+            load_into(getattr(self, k), state[k], f"task state {k!r}")
         for f in fields(SimParams):
-            _load_into(getattr(self.params, f.name), state["params"][f.name], f"params.{f.name}")
-        _load_into(self.gait.phase, state["gait_phase"], "gait_phase")
-        _load_into(self.obs.history, state["history"], "history")
+            load_into(getattr(self.params, f.name), state["params"][f.name], f"task state 'params.{f.name}'")
+        load_into(self.gait.phase, state["gait_phase"], "task state 'gait_phase'")
+        load_into(self.obs.history, state["history"], "task state 'history'")
         self.stats.load_state_dict(state["stats"])
         self.generator.set_state(state["generator"].cpu())
         self._started = bool(state["started"])
@@ -406,12 +407,6 @@ def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
         masked_copy_(getattr(dst, f.name), mask, getattr(new, f.name))
 
 
-def _load_into(dst: torch.Tensor, src: torch.Tensor, name: str) -> None:
-    if tuple(src.shape) != tuple(dst.shape):
-        raise ValueError(f"task state {name!r} holds {tuple(src.shape)}, this task {tuple(dst.shape)}")
-    dst.copy_(src)
-
-
 class EpisodeStats:
     """Per-env running sums and the per-iteration totals the trainer logs (one host sync)."""
 
@@ -435,10 +430,10 @@ class EpisodeStats:
 
     def load_state_dict(self, state: dict) -> None:
         for k in self._PER_ENV:
-            _load_into(getattr(self, k), state[k], f"stats.{k}")
+            load_into(getattr(self, k), state[k], f"task state 'stats.{k}'")
         for group, dst in (("totals", self.totals), ("step_sums", self.step_sums)):
             for k, v in dst.items():
-                _load_into(v, state[group][k], f"stats.{group}.{k}")
+                load_into(v, state[group][k], f"task state 'stats.{group}.{k}'")
 
     def reset(self, mask: torch.Tensor) -> None:
         for name in self._PER_ENV:

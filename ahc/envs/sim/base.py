@@ -50,13 +50,6 @@ class SimParams:
         return SimParams(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
 
 
-def masked_copy_(dst: torch.Tensor, mask: torch.Tensor, src: torch.Tensor) -> None:
-    """``dst[mask] = src[mask]`` over the leading (env) dimension, in place and without boolean
-    indexing (which would synchronise on CUDA): buffers a captured CUDA graph reads keep their
-    address."""
-    dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), src, dst))
-
-
 class Simulator(ABC):
     """N parallel copies of one robot, stepped ``decimation`` physics steps per control step."""
 

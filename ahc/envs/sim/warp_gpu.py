@@ -50,8 +50,9 @@ import warp as wp
 from omegaconf import DictConfig
 
 from ahc.envs.robots.builder import RobotModel
-from ahc.envs.sim.base import SimParams, Simulator, masked_copy_
+from ahc.envs.sim.base import SimParams, Simulator
 from ahc.errors import AhcError, ConfigError
+from ahc.inplace import masked_copy_
 
 log = logging.getLogger("ahc.sim.warp")
 
