@@ -47,7 +47,7 @@ def _per_run(df: pd.DataFrame, proto: Protocol, min_speed: float) -> pd.DataFram
 
 
 def protocol_table(
-    variants: list[Variant], name: str, failure_fraction: float, min_speed: float = 0.0
+    variants: list[Variant], name: str, failure_fraction: float, min_speed: float
 ) -> pd.DataFrame:
     """One eval protocol over every variant: one row per (variant, condition)."""
     proto = PROTOCOLS[name]
@@ -97,9 +97,7 @@ def capacity(table: pd.DataFrame) -> float:
     return last
 
 
-def run_capacities(
-    variant: Variant, failure_fraction: float, min_speed: float = 0.0
-) -> list[tuple[float, bool]]:
+def run_capacities(variant: Variant, failure_fraction: float, min_speed: float) -> list[tuple[float, bool]]:
     """Per run of ``variant``: (capacity from max_speed.csv, whether the heaviest tested payload
     was still carried, i.e. the capacity is only a lower bound)."""
     proto = PROTOCOLS["max_speed"]

@@ -41,7 +41,7 @@ class Protocol:
     def columns(self) -> tuple[str, ...]:
         return (*self.keys, "trial", *self.metrics, self.fail)
 
-    def failed(self, df: pd.DataFrame, min_speed: float = 0.0) -> pd.Series:
+    def failed(self, df: pd.DataFrame, min_speed: float) -> pd.Series:
         if self.fall_ends_measurement:
             return df[self.metrics[0]] < min_speed
         return df[self.fail] == 1
