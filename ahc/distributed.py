@@ -200,11 +200,6 @@ def active() -> bool:
     return initialized() and world_size() > 1
 
 
-def barrier() -> None:
-    if active():
-        _dist().barrier()
-
-
 def rank_seed(seed: int, rank_: int) -> int:
     """The seed of rank ``rank_``'s random streams: ``seed`` itself on rank 0."""
     if rank_ == 0:
@@ -243,13 +238,18 @@ def sum_in_place_(tensors: Sequence[Tensor]) -> None:
         return
     import torch
 
-    flat = torch.cat([t.reshape(-1) for t in tensors])
-    all_reduce_sum_(flat)
+    flat = all_reduce_sum_(torch.cat([t.reshape(-1) for t in tensors]))
+    _unflatten_into(flat, tensors)
+
+
+def _unflatten_into(flat: Tensor, tensors: Sequence[Tensor]) -> int:
+    """Copy consecutive slices of ``flat`` back into ``tensors``; returns the elements used."""
     offset = 0
     for t in tensors:
         n = t.numel()
         t.copy_(flat[offset : offset + n].view_as(t))
         offset += n
+    return offset
 
 
 def average_gradients(params: Iterable[torch.nn.Parameter], *extra: Tensor) -> list[Tensor]:
@@ -268,11 +268,7 @@ def average_gradients(params: Iterable[torch.nn.Parameter], *extra: Tensor) -> l
     flat = torch.cat([g.reshape(-1) for g in grads] + [e.detach().reshape(1).to(dtype) for e in extra])
     all_reduce_sum_(flat)
     flat /= world_size()
-    offset = 0
-    for g in grads:
-        n = g.numel()
-        g.copy_(flat[offset : offset + n].view_as(g))
-        offset += n
+    offset = _unflatten_into(flat, grads)
     return [flat[offset + i].to(e.dtype) for i, e in enumerate(extra)]
 
 
@@ -336,7 +332,7 @@ def update_normalizer(norm, x: Tensor) -> None:
     norm.merge(*combine_moments(*moments))
 
 
-def sync_curriculum(velocity, payload=None) -> None:
+def sync_curriculum(velocity) -> None:
     """Before ``velocity.update()``: sum this iteration's matchup and sampling counts over ranks
     and take the largest sampled v_x, in place.
 
@@ -346,10 +342,8 @@ def sync_curriculum(velocity, payload=None) -> None:
     identical on every rank by construction. The payload curriculum keeps no counts of its own:
     its Eq 10 window is fed by ``velocity.summary()`` (mean win rate over the last batch, max v_x),
     which is then the same on every rank, so ``payload.step(summary)`` advances every rank's
-    stage together. ``payload`` is accepted so that the call site names both curricula; nothing
-    of it is communicated.
+    stage together: nothing of it is communicated.
     """
-    del payload
     if not active():
         return
     sum_in_place_([getattr(velocity, k) for k in CURRICULUM_SUMS])

@@ -137,9 +137,9 @@ class Trainer:
             cur.generator.manual_seed(cur.seed)
 
     # ------------------------------------------------------------------ persistence
-    def _local_state(self) -> dict:
+    def _local_state(self, ppo_generator: dict) -> dict:
         """What differs between ranks: envs, simulator, gate sums, curricula (their generators
-        and any batch in progress) and the random streams."""
+        and any batch in progress) and the random streams (``ppo_generator``: the learner's)."""
         return {
             "velocity": self.velocity.state_dict(),
             "payload": self.payload.state_dict(),
@@ -150,7 +150,7 @@ class Trainer:
             "priv": self.priv,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-            "ppo_generator": self.ppo.state_dict()["generator"],
+            "ppo_generator": ppo_generator,
             # What every rank must agree on (curricula, networks): equal across ranks' entries.
             "shared_fingerprint": distributed.fingerprint(self.velocity, self.payload, self.ppo.ac).cpu(),
         }
@@ -159,13 +159,14 @@ class Trainer:
         """The checkpoint. Collective in data-parallel training (every rank calls it; rank 0's
         result holds every rank's local state: its own at the top level, as in a one-process
         checkpoint, the others' in ``ranks``)."""
-        local = self._local_state()
+        ppo = self.ppo.state_dict()
+        local = self._local_state(ppo["generator"])
         state = {
             "version": CHECKPOINT_VERSION,
             "iteration": self.iteration,
             "env_steps": self.env_steps,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
-            "ppo": self.ppo.state_dict(),
+            "ppo": ppo,
             "world_size": self.world,
             **{k: v for k, v in local.items() if k != "ppo_generator"},
         }
@@ -177,13 +178,15 @@ class Trainer:
 
     def load_state_dict(self, ckpt: dict) -> None:
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
-        self.ppo.load_state_dict(ckpt["ppo"])
         saved_world = int(ckpt.get("world_size", 1))
-        if saved_world == self.world:
-            local = ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]
+        same = saved_world == self.world
+        local = (ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]) if same else None
+        ppo = ckpt["ppo"]
+        if local is not None and self.rank > 0:  # a rank > 0 keeps its own noise/shuffle stream
+            ppo = {**ppo, "generator": local["ppo_generator"]}
+        self.ppo.load_state_dict(ppo)
+        if same:
             self._load_local(local)
-            if self.rank > 0:
-                self.ppo.load_state_dict({**ckpt["ppo"], "generator": local["ppo_generator"]})
             return
         # Another number of ranks: the shared state (networks, optimiser, curricula) carries
         # over; every rank's envs start afresh from its own streams, re-seeded for this iteration.
@@ -320,8 +323,9 @@ class Trainer:
         t_collect = time.perf_counter() - t0
 
         t1 = time.perf_counter()
-        # Data-parallel: every rank updates the curricula from all ranks' matchups.
-        distributed.sync_curriculum(self.velocity, self.payload)
+        # Data-parallel: every rank updates the curricula from all ranks' matchups (the payload
+        # curriculum steps from the velocity summary, then the same on every rank).
+        distributed.sync_curriculum(self.velocity)
         cur = self.velocity.update()
         summary = self.velocity.summary()
         advanced = self.payload.step(summary)

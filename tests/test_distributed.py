@@ -111,7 +111,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
             k: getattr(velocity, k).clone()
             for k in (*distributed.CURRICULUM_SUMS, distributed.CURRICULUM_MAX)
         }
-        distributed.sync_curriculum(velocity, payload)
+        distributed.sync_curriculum(velocity)
         synced = {k: getattr(velocity, k).clone() for k in local}
         velocity.update()
         payload.step(velocity.summary())
