@@ -77,9 +77,11 @@ def test_cuda_graph_mode_switch():
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
 def test_graph_replay_matches_eager_and_never_synchronises():
     n, steps = 64, 40
-    # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
-    _, eager_task, eager_ppo = build("cuda", n=n, solver=())
-    _, graph_task, graph_ppo = build("cuda", n=n, solver=())
+    # The shipped solver settings, deterministic: without it the contact order of a CUDA run, and
+    # so the rounding, differs between two sims (seen on an H100: 2 of 512 rewards 3e-4 apart).
+    solver = ("sim.deterministic=true",)
+    _, eager_task, eager_ppo = build("cuda", n=n, solver=solver)
+    _, graph_task, graph_ppo = build("cuda", n=n, solver=solver)
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)
     eo, ep = eager_task.reset()

@@ -144,6 +144,7 @@ def test_mass_derived_constants_match_mj_setconst(robot_name):
         ("sim.overflow_check_every", -1, "sim.overflow_check_every"),
         ("sim.on_overflow", "ignore", "sim.on_overflow"),
         ("sim.graph", "yes", "sim.graph"),
+        ("sim.deterministic", 1, "sim.deterministic"),
         ("sim.cone", "round", "sim.cone"),
     ],
 )
@@ -336,6 +337,23 @@ def test_graph_replay_matches_plain_launches(cfg, robot):
                 s.reset(torch.tensor([False, True, False]), s.qpos.clone(), torch.zeros(N, robot.nv))
     for name in ("qpos", "qvel", *OUTPUTS):
         assert torch.equal(getattr(graph, name), getattr(plain, name)), name
+
+
+def test_deterministic_mode_sorts_and_keeps_the_physics(cfg, robot):
+    """sim.deterministic turns on every MuJoCo Warp determinism mode; it reorders contacts and
+    constraint rows (float rounding) but is the same physics, and repeats itself exactly."""
+    import mujoco_warp as mjw
+
+    plain = make_sim(robot, cfg)
+    a, b = make_sim(robot, cfg, deterministic=True), make_sim(robot, cfg, deterministic=True)
+    assert plain.model.opt.deterministic == 0
+    assert a.model.opt.deterministic == int(mjw.DeterminismType.ALL)
+    for q in targets(robot, 25):
+        for s in (plain, a, b):
+            s.step(q)
+    assert torch.equal(a.qpos, b.qpos) and torch.equal(a.qvel, b.qvel)
+    assert int(a.data.nacon.numpy()[0]) > 0  # feet on the ground: the contact sort had work
+    torch.testing.assert_close(a.qpos, plain.qpos, rtol=0, atol=1e-4)
 
 
 def test_contact_overflow_nans_the_worlds_and_is_reported(cfg, robot, caplog):

@@ -610,7 +610,7 @@ class PPO:
             group["lr"] = self._lr_tensor(state["lr"])
         gen = state["generator"]
         if gen["device"] == self.device.type:
-            self.generator.set_state(gen["state"])
+            self.generator.set_state(gen["state"].cpu())
         else:
             # CPU and CUDA generator states are not interchangeable: a checkpoint moved between
             # devices resumes with fresh noise (still seeded), not bit-identically.

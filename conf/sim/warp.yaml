@@ -59,6 +59,14 @@ njmax: 128
 # 14× faster than plain launches). false: plain launches (also the fallback, with a warning,
 # when capture fails).
 graph: true
+# MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
+# rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on
+# CUDA the contact order, and so the float rounding, then differs from run to run (two resumes of
+# one checkpoint on an H100 drifted apart within 6 iterations: docs/benchmarks.md), which costs
+# nothing in learning, while the sorting costs time (`benchmarks/sim_gpu.py sim.deterministic=true`).
+# true: bit-reproducible physics on one GPU, for debugging and exact resume checks. Torch's own
+# CUDA kernels (e.g. index_add_) may still round differently.
+deterministic: false
 # Every N control steps, read the overflow record (one host sync) and log a warning with the
 # peak contact / constraint counts, or raise with on_overflow: raise. 250 steps = 5 s at 50 Hz.
 # 0: only when WarpSim.check() is called.

@@ -31,8 +31,8 @@ Differences from the CPU backend: float32 physics; the solver's warmstart is car
 control steps (the CPU's rollout restarts it from zero each control step), so fewer Newton
 iterations converge; MuJoCo Warp raises the solver tolerance to at least 1e-6; an absurd state
 (e.g. 1e12 rad/s) stays finite instead of turning into NaN (the task's speed limit catches it),
-and a NaN world's quaternion is renormalised to a finite one; the contact order (and so the
-float rounding) of a CUDA run is not deterministic.
+and a NaN world's quaternion is renormalised to a finite one; unless ``sim.deterministic``, the
+contact order (and so the float rounding) of a CUDA run differs from run to run.
 """
 
 from __future__ import annotations
@@ -374,6 +374,8 @@ class WarpSim(Simulator):
             self.model = mjw.put_model(mjm, batch_sizes={f: n for f in BATCHED_FIELDS})
             # We report overflows ourselves (check()); kernel printf per world and step would flood.
             self.model.opt.warn_overflow = 0
+            # Stable contact and constraint order and order-invariant atomics (sim.deterministic).
+            self.model.opt.deterministic = bool(sim_cfg.deterministic)
             self.data = mjw.make_data(mjm, nworld=n, nconmax=self.nconmax, njmax=self.njmax)
             self._power_acc = wp.zeros(n, dtype=wp.float32)
             self._sticky = wp.zeros(n, dtype=wp.int32)
