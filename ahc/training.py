@@ -32,6 +32,7 @@ from ahc.curriculum.factory import (
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError
+from ahc.phase_clock import PhaseClock
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
@@ -123,6 +124,7 @@ class Trainer:
         distributed.broadcast_module_(self.ppo.ac)
         tc = cfg.train
         self.rollout = RolloutStep(self.ppo, self.task, mode=tc.cuda_graph, warmup=int(tc.cuda_graph_warmup))
+        self._clock = PhaseClock(device)
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None
@@ -302,6 +304,7 @@ class Trainer:
     def _iteration(self, steps: int) -> dict[str, float]:
         self._boundary = False
         t0 = time.perf_counter()
+        self._clock.start()
         obs, priv = self.obs, self.priv
         self.rollout.check()
         for t in range(steps):
@@ -322,20 +325,17 @@ class Trainer:
             )
             obs, priv = r.obs, r.priv
         self.obs, self.priv = obs, priv
-        t_collect = time.perf_counter() - t0
-
-        t1 = time.perf_counter()
+        self._clock.mark()
         # Data-parallel: every rank updates the curricula from all ranks' matchups (the payload
         # curriculum steps from the velocity summary, then the same on every rank).
         distributed.sync_curriculum(self.velocity)
         cur = self.velocity.update()
         summary = self.velocity.summary()
         advanced = self.payload.step(summary)
-        t_curriculum = time.perf_counter() - t1
-
-        t2 = time.perf_counter()
+        self._clock.mark()
         learn = self.ppo.update(obs, priv)
-        t_learn = time.perf_counter() - t2
+        self._clock.mark()
+        t_collect, t_curriculum, t_learn = self._clock.durations()
 
         self.iteration += 1
         n_steps = steps * self.task.num_envs * self.world  # over all ranks

@@ -6,6 +6,7 @@ python benchmarks/device/plot_training.py RUN/metrics.csv docs/img/gpu_training.
 from __future__ import annotations
 
 import argparse
+import pathlib
 
 import matplotlib
 
@@ -44,12 +45,13 @@ def main() -> None:
         ax.set(xlabel="env steps (M)", ylabel=unit, title=title)
         ax.grid(alpha=0.3)
     fig.tight_layout()
+    pathlib.Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out)
     rows = sorted({0, len(m) // 4, len(m) // 2, 3 * len(m) // 4, len(m) - 1})
     print(m[[c for c in SUMMARY if c in m.columns]].iloc[rows].to_string(index=False))
     print(
-        f"steps/s: median {m.steps_per_s.median():,.0f}, wall {m.collect_s.add(m.learn_s).sum():,.0f} s "
-        f"of collection + learning over {len(m)} iterations"
+        f"steps/s: median {m.steps_per_s.median():,.0f}, wall {m[['collect_s', 'curriculum_s', 'learn_s']].sum().sum():,.0f} s "
+        f"of collection, curriculum and learning over {len(m)} iterations"
     )
 
 
