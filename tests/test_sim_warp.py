@@ -340,8 +340,8 @@ def test_graph_replay_matches_plain_launches(cfg, robot):
 
 
 def test_deterministic_mode_sorts_and_keeps_the_physics(cfg, robot):
-    """sim.deterministic turns on every MuJoCo Warp determinism mode; it reorders contacts and
-    constraint rows (float rounding) but is the same physics, and repeats itself exactly."""
+    """sim.deterministic turns on every MuJoCo Warp determinism mode: the contact and constraint
+    sorts run (and repeat exactly), and the physics is the same as without them."""
     import mujoco_warp as mjw
 
     plain = make_sim(robot, cfg)

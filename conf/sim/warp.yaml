@@ -60,12 +60,14 @@ njmax: 128
 # when capture fails).
 graph: true
 # MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
-# rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on
-# CUDA the contact order, and so the float rounding, then differs from run to run (two resumes of
-# one checkpoint on an H100 drifted apart within 6 iterations: docs/benchmarks.md), which costs
-# nothing in learning, while the sorting costs time (`benchmarks/sim_gpu.py sim.deterministic=true`).
-# true: bit-reproducible physics on one GPU, for debugging and exact resume checks. Torch's own
-# CUDA kernels (e.g. index_add_) may still round differently.
+# rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: it
+# is slow. Measured on an H100 at 8192 envs in one run of benchmarks/sim_gpu.py
+# (`sim.deterministic=true`): WarpSim.step 20,274 env steps/s against 964,978 without it, and
+# training 19,826 (one iteration in the 4 s) against 405,545: 48x and 20x slower. Without it a
+# CUDA run is not reproducible bit for bit: two resumes of one checkpoint on an H100 drifted
+# apart within 6 iterations (docs/benchmarks.md). Which kernels round differently (MuJoCo Warp's
+# atomics, torch's) was not isolated, and whether this switch alone makes such resumes identical
+# has not been measured. true: for debugging physics on one GPU.
 deterministic: false
 # Every N control steps, read the overflow record (one host sync) and log a warning with the
 # peak contact / constraint counts, or raise with on_overflow: raise. 250 steps = 5 s at 50 Hz.
