@@ -214,9 +214,8 @@ class Trainer:
         self.sim.load_state_dict(local["sim"])
         self.task.load_state_dict(local["task"])
         self.obs, self.priv = local["obs"].to(self.device), local["priv"].to(self.device)
-        torch.set_rng_state(
-            local["torch_rng"].cpu()
-        )  # map_location moves it; RNG states must be CPU byte tensors
+        # map_location moved the RNG states to the device; they are set from CPU byte tensors.
+        torch.set_rng_state(local["torch_rng"].cpu())
         if local.get("cuda_rng") is not None and torch.cuda.is_available():
             torch.cuda.set_rng_state_all([s.cpu() for s in local["cuda_rng"]])
 

@@ -18,7 +18,7 @@ import torch
 from omegaconf import OmegaConf
 from sim_helpers import random_params
 
-pytest.importorskip("mujoco_warp")
+mujoco_warp = pytest.importorskip("mujoco_warp")
 
 from ahc.config import compose  # noqa: E402
 from ahc.curriculum.factory import build_curricula  # noqa: E402
@@ -342,12 +342,10 @@ def test_graph_replay_matches_plain_launches(cfg, robot):
 def test_deterministic_mode_sorts_and_keeps_the_physics(cfg, robot):
     """sim.deterministic turns on every MuJoCo Warp determinism mode: the contact and constraint
     sorts run (and repeat exactly), and the physics is the same as without them."""
-    import mujoco_warp as mjw
-
     plain = make_sim(robot, cfg)
     a, b = make_sim(robot, cfg, deterministic=True), make_sim(robot, cfg, deterministic=True)
     assert plain.model.opt.deterministic == 0
-    assert a.model.opt.deterministic == int(mjw.DeterminismType.ALL)
+    assert a.model.opt.deterministic == int(mujoco_warp.DeterminismType.ALL)
     for q in targets(robot, 25):
         for s in (plain, a, b):
             s.step(q)

@@ -15,30 +15,10 @@ import torch
 from torch import Tensor
 
 from ahc.curriculum.grid import CommandGrid
+from ahc.generators import generator_state, load_generator_state, make_generator
 from ahc.inplace import load_into
 
 STATE_VERSION = 1
-
-
-def make_generator(seed: int, device: torch.device) -> torch.Generator:
-    """A generator on ``device`` seeded with ``seed`` (each stateful object owns one)."""
-    g = torch.Generator(device=device)
-    g.manual_seed(int(seed))
-    return g
-
-
-def generator_state(g: torch.Generator) -> dict[str, Any]:
-    return {"device": g.device.type, "state": g.get_state()}
-
-
-def load_generator_state(g: torch.Generator, state: dict[str, Any], fallback_seed: int) -> None:
-    """Restore ``g``; a state saved on another device type (CPU vs CUDA layouts differ) cannot
-    be restored, so the generator is re-seeded from ``fallback_seed``: the run resumes with the
-    right curriculum, only its later draws differ from an uninterrupted run."""
-    if state["device"] == g.device.type:
-        g.set_state(state["state"].cpu())
-    else:
-        g.manual_seed(int(fallback_seed))
 
 
 def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Tensor:

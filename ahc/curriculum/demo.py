@@ -17,9 +17,10 @@ import torch
 from omegaconf import DictConfig
 from torch import Tensor
 
-from ahc.curriculum.base import VelocityCurriculum, make_generator
+from ahc.curriculum.base import VelocityCurriculum
 from ahc.curriculum.factory import VELOCITY_STREAM, build_grid, stream_seed, velocity_curriculum_from
 from ahc.curriculum.grid import CommandGrid
+from ahc.generators import make_generator
 
 # The learner's generator gets its own stream of the run's seed.
 LEARNER_STREAM = 2

@@ -15,7 +15,8 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ahc.curriculum.base import generator_state, load_generator_state, make_generator, sample_categorical
+from ahc.curriculum.base import sample_categorical
+from ahc.generators import generator_state, load_generator_state, make_generator
 
 
 def _as_float(x: Tensor | float) -> float:

@@ -18,6 +18,7 @@ from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, Obse
 from ahc.envs.rewards import RewardFunction, RewardInputs
 from ahc.envs.rotations import rotate_inverse, yaw_quat
 from ahc.envs.sim.base import SimParams, Simulator
+from ahc.generators import make_generator
 from ahc.inplace import load_into, masked_copy_
 
 GRAVITY_DOWN = (0.0, 0.0, -1.0)
@@ -54,8 +55,7 @@ class VelocityTask:
         env = cfg.env
         self.device = device = sim.device
         self.num_envs = n = sim.num_envs
-        self.generator = torch.Generator(device=device)
-        self.generator.manual_seed(int(seed))
+        self.generator = make_generator(seed, device)
         self.dt = sim.dt * sim.decimation
         self.max_episode_steps = max(1, round(env.episode_length_s / self.dt))
         self.resample_steps = max(1, round(env.resample_s / self.dt))

@@ -50,6 +50,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ahc import distributed
 from ahc.errors import ConfigError
+from ahc.generators import generator_state, load_generator_state, make_generator
 from ahc.rl._torchrl import (
     ClipPPOLoss,
     IndependentNormal,
@@ -226,8 +227,7 @@ class PPO:
             torch.manual_seed(self.seed)
             self.ac = ActorCritic(cfg, obs_dim, priv_dim, action_dim)
         self.ac.to(self.device)
-        self.generator = torch.Generator(device=self.device)
-        self.generator.manual_seed(self.seed)
+        self.generator = make_generator(self.seed, self.device)
 
         self.amp = bool(cfg.amp) and self.device.type == "cuda"
         if self.device.type == "cuda":
@@ -597,7 +597,7 @@ class PPO:
             "model": self.ac.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "lr": float(self.lr),
-            "generator": {"device": self.device.type, "state": self.generator.get_state()},
+            "generator": generator_state(self.generator),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -608,12 +608,12 @@ class PPO:
         # load_state_dict replaced the lr tensor by the saved one (maybe on another device).
         for group in self.optimizer.param_groups:
             group["lr"] = self._lr_tensor(state["lr"])
-        gen = state["generator"]
-        if gen["device"] == self.device.type:
-            self.generator.set_state(gen["state"].cpu())
-        else:
+        if not load_generator_state(self.generator, state["generator"], self.seed):
             # CPU and CUDA generator states are not interchangeable: a checkpoint moved between
             # devices resumes with fresh noise (still seeded), not bit-identically.
-            log.warning("checkpoint generator is for %s, not %s: re-seeding", gen["device"], self.device.type)
-            self.generator.manual_seed(self.seed)
+            log.warning(
+                "checkpoint generator is for %s, not %s: re-seeding",
+                state["generator"]["device"],
+                self.device.type,
+            )
         self._act_loc = None
