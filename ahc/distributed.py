@@ -178,6 +178,17 @@ def destroy() -> None:
         _dist().destroy_process_group()
 
 
+def finish() -> None:
+    """End the process group of a run every rank has finished (or stopped on the same iteration):
+    a barrier, then the destroy. Without the barrier a rank that leaves first tears its gloo pairs
+    down while a peer still finishes its last collective, and the C++ side can abort at exit
+    ("terminate called without an active exception"). The ``atexit`` destroy stays for the
+    failure paths, where a barrier would wait for a rank that is gone."""
+    if active():
+        _dist().barrier()
+    destroy()
+
+
 def world_size() -> int:
     return _dist().get_world_size() if initialized() else 1
 

@@ -280,6 +280,7 @@ class Trainer:
                             "stage": row["payload_stage"],
                         },
                     )
+            distributed.finish()
         except KeyboardInterrupt:
             # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here. The first
             # Ctrl-C lets the iteration finish, so the checkpoint sits on an iteration boundary and
@@ -288,6 +289,7 @@ class Trainer:
             latest = self.run.checkpoint_path("latest")
             if self._boundary:
                 self.save_checkpoint(periodic=False)
+                distributed.finish()
                 if not self.main:
                     raise
                 log.warning("interrupted after iteration %d: checkpoint saved to %s", self.iteration, latest)
