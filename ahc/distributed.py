@@ -30,6 +30,9 @@ What each rank owns and what all ranks share (the trainer, :mod:`ahc.training`):
   distribution and summary, and the payload curriculum, which steps from that summary, the same
   stage.
 
+A finished run ends every rank together (:func:`finish`: a barrier, then the group destroyed), and
+a rank leaves without the C++ libraries' exit-time teardown (:func:`exit_rank`).
+
 Every helper here is a no-op (or the one-process computation) when no process group with more
 than one rank is running.
 """
@@ -187,6 +190,22 @@ def finish() -> None:
     if active():
         _dist().barrier()
     destroy()
+
+
+def exit_rank() -> None:
+    """Leave a rank whose run has finished (every file closed, the group destroyed) at once:
+    flush the logs and streams, then ``os._exit(0)``. The C++ side of gloo and torch tears down
+    in static destructors after Python's exit, and there a rank has aborted ("terminate called
+    without an active exception", exit -6, the run complete), which torchrun reports as a failed
+    run. A rank has nothing left to do then, so it skips that teardown."""
+    destroy()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):  # os._exit drops what sits in their buffers
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken pipe: nothing to flush into
+            pass
+    os._exit(0)
 
 
 def world_size() -> int:

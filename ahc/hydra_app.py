@@ -181,6 +181,8 @@ def launch(argv: Sequence[str]) -> None:
         _train_app()
     finally:
         sys.argv = old_argv
+    if distributed.launched():
+        distributed.exit_rank()
 
 
 def _names(overrides: Sequence[str], keys: Sequence[str]) -> bool:

@@ -231,6 +231,22 @@ def two_ranks(tmp_path_factory):
     return only_run(root), proc
 
 
+def test_a_finished_rank_exits_zero_with_its_output_flushed():
+    """exit_rank skips the C++ teardown (os._exit) but not the buffered output: piped stdout is
+    block-buffered, so an unflushed os._exit would lose both lines."""
+    code = (
+        "import logging, sys; from ahc import distributed; "
+        "logging.basicConfig(stream=sys.stderr, format='%(message)s'); "
+        "print('a line'); sys.stdout.write('no newline'); logging.getLogger('x').warning('logged'); "
+        "distributed.exit_rank(); print('after')"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == "a line\nno newline"
+    assert proc.stderr.strip() == "logged"
+
+
 def test_two_ranks_write_one_run_folder(two_ranks):
     run, proc = two_ranks
     assert sorted(p.name for p in run.iterdir()) == [
