@@ -183,9 +183,9 @@ def destroy() -> None:
 
 def finish() -> None:
     """End the process group of a run every rank has finished (or stopped on the same iteration):
-    a barrier, then the destroy. Without the barrier a rank that leaves first tears its gloo pairs
-    down while a peer still finishes its last collective, and the C++ side can abort at exit
-    ("terminate called without an active exception"). The ``atexit`` destroy stays for the
+    a barrier, then the destroy, so that no rank closes its gloo pairs while a peer may still be in
+    its last collective (a rank of a finished run aborted at exit in CI, "terminate called without
+    an active exception"; the cause was not isolated). The ``atexit`` destroy stays for the
     failure paths, where a barrier would wait for a rank that is gone."""
     if active():
         _dist().barrier()

@@ -9,16 +9,10 @@ if [ "${TESTS:-1}" = 1 ]; then
   timeout 240 python3 -m pytest -q -rs tests/test_curriculum_state.py tests/test_phase_clock.py \
     tests/test_rl_ppo.py tests/test_rollout.py > $OUT/pytest.log 2>&1; echo "pytest rc=$?"; tail -4 $OUT/pytest.log
 fi
-R=/tmp/pair_$DET; rm -rf $R
+R=/tmp/base_$DET; rm -rf $R
 args="experiment=paper curriculum=elo env.num_envs=$ENVS sim.deterministic=$DET"
 timeout 200 python3 -m ahc.cli train $args train.iterations=4 train.checkpoint_every=4 run_root=$R/base \
   > $OUT/pair_${DET}_base.log 2>&1; echo "base rc=$?"
 d=$(ls -d $R/base/*/ | head -1); d=${d%/}
 [ -n "$d" ] || { tail -5 $OUT/pair_${DET}_base.log; exit 7; }
-for r in A B; do
-  cp -r $d $R/$r
-  timeout 150 python3 -m ahc.cli train resume=$R/$r train.iterations=8 > $OUT/pair_${DET}_$r.log 2>&1; echo "resume $r rc=$?"
-  cp $R/$r/metrics.csv $OUT/pair_${DET}_$r.csv
-done
-python3 benchmarks/device/compare_resumes.py $R/A/metrics.csv $R/B/metrics.csv 4 > $OUT/pair_${DET}_cmp.txt 2>&1
-cat $OUT/pair_${DET}_cmp.txt
+bash benchmarks/device/resume_pair.sh $d pair_$DET 4
