@@ -369,10 +369,10 @@ def sync_curriculum(velocity) -> None:
     ``_wins``, ``_games`` (per task) and ``_sampled`` (per cell) are float64 counts (exact sums);
     ``_max_vx`` is a running max. Everything else the curricula keep is either computed from
     these in ``update()`` (ratings, weights, active set, sampling distribution, summary) or is
-    identical on every rank by construction. The payload curriculum keeps no counts of its own:
-    its Eq 10 window is fed by ``velocity.summary()`` (mean win rate over the last batch, max v_x),
-    which is then the same on every rank, so ``payload.step(summary)`` advances every rank's
-    stage together: nothing of it is communicated.
+    identical on every rank by construction. The payload curriculum's Eq 10 test is fed by
+    ``velocity.summary()`` and ``velocity.last_batch()`` (the synced counts), which are then the
+    same on every rank, so ``payload.step(summary, batch)`` keeps the same smoothed counts and
+    advances every rank's stage together: nothing of it is communicated.
     """
     if not active():
         return

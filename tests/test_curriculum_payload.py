@@ -12,8 +12,10 @@ from ahc.curriculum.payload import StagedPayload
 STAGES = [([[0.0, 4.0]], [1.0]), ([[0.0, 4.0], [4.0, 8.0]], [0.5, 0.5]), ([[8.0, 9.0]], [1.0])]
 
 
-def staged(window=4, win_rate=0.6, epsilon=0.01):
-    return StagedPayload(STAGES, win_rate=win_rate, window=window, epsilon=epsilon, seed=0, device="cpu")
+def staged(window=4, win_rate=0.6, epsilon=0.01, statistic="eq10"):
+    return StagedPayload(
+        STAGES, win_rate=win_rate, window=window, epsilon=epsilon, statistic=statistic, seed=0, device="cpu"
+    )
 
 
 def feed(p, win, vmax):
@@ -64,6 +66,97 @@ def test_all_nan_or_no_samples_never_advance():
     assert not any(feed(p, math.nan, 1.0) for _ in range(5))
     p = staged(window=2)
     assert not any(feed(p, 0.9, -math.inf) for _ in range(5))
+
+
+def batch(wins, games, active=None):
+    wins = torch.tensor(wins, dtype=torch.float64)
+    games = torch.tensor(games, dtype=torch.float64)
+    active = torch.ones_like(wins, dtype=torch.bool) if active is None else torch.tensor(active)
+    return {"wins": wins, "games": games, "active": active}
+
+
+def smoothed_step(p, wins, games, active=None, vmax=1.0):
+    summary = {"mean_win_rate": torch.tensor(math.nan), "max_vx": torch.tensor(vmax, dtype=torch.float64)}
+    return p.step(summary, batch(wins, games, active))
+
+
+def test_smoothed_statistic_keeps_a_task_that_is_no_longer_played():
+    # Task 0 mastered (10/10), task 1 lost (0/10); then only task 1 is played. Eq 10 per batch
+    # would read 0 in the second iteration; the smoothed statistic still counts task 0 at 1.0.
+    p = staged(window=2, statistic="smoothed")
+    smoothed_step(p, [10, 0], [10, 10])
+    assert p.win_statistic() == pytest.approx(0.5)
+    smoothed_step(p, [0, 0], [0, 10])
+    assert p.win_statistic() == pytest.approx(0.5)
+
+
+def test_smoothed_statistic_weights_past_iterations_by_one_minus_one_over_window():
+    # ΔT = 2: weight 1/2 per iteration of age. 0/4 then 4/4: (0·½ + 4) / (4·½ + 4) = 2/3.
+    p = staged(window=2, statistic="smoothed")
+    smoothed_step(p, [0.0], [4.0])
+    smoothed_step(p, [4.0], [4.0])
+    assert p.win_statistic() == pytest.approx(2 / 3)
+
+
+def test_smoothed_statistic_ignores_inactive_and_unplayed_tasks():
+    p = staged(window=2, statistic="smoothed")
+    smoothed_step(p, [1, 0, 0], [1, 5, 0], active=[True, False, True])
+    # Task 1 is inactive, task 2 has never been played: only task 0 counts.
+    assert p.win_statistic() == pytest.approx(1.0)
+    p = staged(window=2, statistic="smoothed")
+    smoothed_step(p, [0, 0], [0, 0])
+    assert math.isnan(p.win_statistic())
+
+
+def test_smoothed_statistic_advances_and_survives_a_state_round_trip():
+    p = staged(window=3, statistic="smoothed")
+    results = [smoothed_step(p, [8, 1], [10, 1]) for _ in range(4)]
+    assert results == [False, False, False, True] and p.stage == 2
+    q = staged(window=3, statistic="smoothed")
+    q.load_state_dict(p.state_dict())
+    assert q.win_statistic() == p.win_statistic() and q.stage == 2
+    for _ in range(4):
+        assert smoothed_step(p, [0, 1], [10, 1]) == smoothed_step(q, [0, 1], [10, 1])
+    assert q.win_statistic() == pytest.approx(p.win_statistic())
+
+
+def test_smoothed_statistic_needs_the_batch():
+    p = staged(statistic="smoothed")
+    with pytest.raises(ValueError, match="last batch"):
+        feed(p, 0.9, 1.0)
+
+
+@pytest.mark.parametrize("matchups", [50, 400, 1600])
+@pytest.mark.parametrize("curriculum", ["elo", "grid"])
+def test_both_curricula_reach_every_stage_at_any_matchup_count(curriculum, matchups):
+    """The default saturation test, driven by the synthetic learner (payloads cost it speed):
+    stage 3 within 3000 iterations at 50, 400 and 1600 matchups per iteration."""
+    from ahc.curriculum.demo import SyntheticLearner, simulate
+    from ahc.curriculum.factory import build_grid, velocity_curriculum_from
+
+    cfg = compose(
+        [
+            "+demo=synthetic",
+            f"curriculum={curriculum}",
+            f"demo.envs_per_iteration={matchups}",
+            "demo.iterations=3000",
+            "payload.advance.window=200",
+        ]
+    )
+    assert cfg.payload.advance.statistic == "smoothed"
+    grid = build_grid(cfg, "cpu")
+    velocity = velocity_curriculum_from(cfg.curriculum, grid, seed=1)
+    payload = build_payload_curriculum(cfg, "cpu")
+    learner = SyntheticLearner(grid, cfg.demo.learner, seed=2)
+    edges = torch.linspace(-2.0, 4.0, 7, dtype=torch.float64)
+    trace = simulate(velocity, learner, cfg.demo, edges, curriculum, lambda: None, payload)
+    stages = trace.payload_stage
+    first = {s: stages.index(s) + 1 for s in (2, 3) if s in stages}
+    assert set(first) == {2, 3}, f"stages reached: {sorted(set(stages))}"
+    # Each stage shows its own ΔT iterations of saturation before the next.
+    assert first[3] - first[2] >= 200
+    # Advancing needed a stalled frontier and a held area, not just time.
+    assert trace.payload_win_stat[first[2] - 1] > 0.6
 
 
 def test_stage_masses_follow_the_stage():

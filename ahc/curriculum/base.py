@@ -155,6 +155,11 @@ class VelocityCurriculum:
         out["matchups"] = self._last_games.sum()
         return out
 
+    def last_batch(self) -> dict[str, Tensor]:
+        """The last update's per-task ``wins`` and ``games`` and the ``active`` set (n_cells,),
+        read-only views: what the payload curriculum's saturation test smooths over time."""
+        return {"wins": self._last_wins, "games": self._last_games, "active": self.active}
+
     def mean_win_rate(self) -> Tensor:
         """Eq 10's (1/N) Σ m_i / n_i over the active tasks played in the last update (nan if none)."""
         played = self.active & (self._last_games > 0)

@@ -18,8 +18,15 @@ from omegaconf import DictConfig
 from torch import Tensor
 
 from ahc.curriculum.base import VelocityCurriculum
-from ahc.curriculum.factory import VELOCITY_STREAM, build_grid, stream_seed, velocity_curriculum_from
+from ahc.curriculum.factory import (
+    VELOCITY_STREAM,
+    build_grid,
+    build_payload_curriculum,
+    stream_seed,
+    velocity_curriculum_from,
+)
 from ahc.curriculum.grid import CommandGrid
+from ahc.curriculum.payload import PayloadCurriculum
 from ahc.generators import make_generator
 
 # The learner's generator gets its own stream of the run's seed.
@@ -35,7 +42,8 @@ class SyntheticLearner:
 
     ``x_c`` is the practice of cell c: its matchups plus ``spill`` of each neighbour's, each
     weighted by 4p(1 − p) when ``informative_practice`` is on, decayed by ``forgetting`` per
-    iteration. Difficulty d_c = |v_x|/D_x + |ω_z|/D_z at the cell centre.
+    iteration. Difficulty d_c = |v_x|/D_x + |ω_z|/D_z at the cell centre, plus
+    ``payload_cost`` per kg of the matchup's payload.
     """
 
     def __init__(self, grid: CommandGrid, learner: DictConfig, *, seed: int):
@@ -45,6 +53,7 @@ class SyntheticLearner:
         self.base, self.gain = float(learner.base_skill), float(learner.learning_gain)
         self.scale, self.temperature = float(learner.practice_scale), float(learner.temperature)
         self.spill, self.forgetting = float(learner.spill), float(learner.forgetting)
+        self.payload_cost = float(learner.payload_cost)
         self.informative = bool(learner.informative_practice)
         self.practice = torch.zeros(grid.n_cells, dtype=torch.float64, device=grid.device)
         self.generator = make_generator(seed, grid.device)
@@ -53,13 +62,19 @@ class SyntheticLearner:
         centre[:, grid.block_mask.shape[1] // 2] = True
         self._spread = torch.where(centre, 1.0, self.spill).double() * grid.block_mask
 
-    def success_probability(self) -> Tensor:
+    def success_probability(self, payload_kg: Tensor | float = 0.0) -> Tensor:
+        """(n_cells,) success probability at one payload, or (n,) per cell of ``cell_idx``."""
         skill = self.base + self.gain * torch.log1p(self.practice / self.scale)
-        return torch.special.ndtr((skill - self.difficulty) / self.temperature)
+        return torch.special.ndtr(
+            (skill - self.difficulty - self.payload_cost * payload_kg) / self.temperature
+        )
 
-    def play(self, cell_idx: Tensor) -> tuple[Tensor, Tensor]:
-        """One matchup per entry: (success (n,) bool, the success probability each had)."""
-        p = self.success_probability()[cell_idx]
+    def play(self, cell_idx: Tensor, payload_kg: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """One matchup per entry (each with its payload, kg): (success (n,) bool, the success
+        probability each had)."""
+        skill = self.base + self.gain * torch.log1p(self.practice[cell_idx] / self.scale)
+        load = 0.0 if payload_kg is None else self.payload_cost * payload_kg.double()
+        p = torch.special.ndtr((skill - self.difficulty[cell_idx] - load) / self.temperature)
         won = torch.rand(p.shape, generator=self.generator, dtype=torch.float64, device=p.device) < p
         return won, p
 
@@ -85,6 +100,8 @@ class Trace:
     mean_win_rate: list[float] = field(default_factory=list)
     policy_rating: list[float] = field(default_factory=list)
     max_vx: list[float] = field(default_factory=list)
+    payload_stage: list[int] = field(default_factory=list)
+    payload_win_stat: list[float] = field(default_factory=list)
 
     def final_mastered_share(self, fraction: float) -> float:
         tail = max(1, round(len(self.mastered_share) * fraction))
@@ -122,18 +139,29 @@ def _label(cur: VelocityCurriculum, taken: set[str]) -> str:
 
 
 def simulate(
-    cur: VelocityCurriculum, learner: SyntheticLearner, demo: DictConfig, edges: Tensor, label: str, tick
+    cur: VelocityCurriculum,
+    learner: SyntheticLearner,
+    demo: DictConfig,
+    edges: Tensor,
+    label: str,
+    tick,
+    payload: PayloadCurriculum | None = None,
 ) -> Trace:
-    """Drive one curriculum with its learner for ``demo.iterations`` iterations."""
+    """Drive one curriculum with its learner for ``demo.iterations`` iterations; ``payload``
+    draws each matchup's payload and steps from the curriculum's saturation (Eq 10)."""
     trace = Trace(label)
     n, cell_area, threshold = int(demo.envs_per_iteration), cur.grid.cell_area, float(demo.mastered)
     for _ in range(int(demo.iterations)):
         idx, cmd = cur.sample(n)
-        won, p = learner.play(idx)
+        won, p = learner.play(idx, None if payload is None else payload.sample(n))
         cur.record(idx, won)
         learner.learn(idx, p)
         cur.update()
         s = cur.summary()
+        if payload is not None:
+            payload.step(s, cur.last_batch())
+            trace.payload_stage.append(payload.stage)
+            trace.payload_win_stat.append(payload.status()["payload_win_stat"])
         bins = (torch.bucketize(cmd[:, 0].double().cpu(), edges, right=True) - 1).clamp_(0, len(edges) - 2)
         trace.vx_counts.append(torch.bincount(bins, minlength=len(edges) - 1).double())
         trace.area.append(float(s["active_area"]))
@@ -162,9 +190,12 @@ def _write_csv(
                 "mean_win_rate",
                 "policy_rating",
                 "max_vx",
+                "payload_stage",
+                "payload_win_stat",
             ]
         )
         for t in traces.values():
+            staged = len(t.payload_stage) == len(t.area)
             for i in range(len(t.area)):
                 w.writerow(
                     [
@@ -176,6 +207,8 @@ def _write_csv(
                         t.mean_win_rate[i],
                         t.policy_rating[i],
                         t.max_vx[i],
+                        t.payload_stage[i] if staged else "",
+                        t.payload_win_stat[i] if staged else "",
                     ]
                 )
     marginal = out / "vx_marginal.csv"
@@ -260,6 +293,7 @@ def _plot(
 
         fig, (ax_a, ax_m) = plt.subplots(1, 2, figsize=(7.2, 2.8), constrained_layout=True)
         colours = dict(zip(traces, ("#c0392b", "#2c3e50", "#7f8c8d"), strict=False))
+        total = grid.n_cells * grid.cell_area
         for name, t in traces.items():
             it = range(1, len(t.area) + 1)
             ax_a.plot(it, t.area, color=colours[name], lw=1.6, label=f"{name}: command area")
@@ -269,7 +303,11 @@ def _plot(
             ax_m.plot(
                 it, _smooth(t.mastered_share, int(rows[1] - rows[0])), color=colours[name], lw=1.4, label=name
             )
-        total = grid.n_cells * grid.cell_area
+            # Payload stage changes (Eq 10 saturation), one dotted line each.
+            for i in range(1, len(t.payload_stage)):
+                if t.payload_stage[i] != t.payload_stage[i - 1]:
+                    ax_a.axvline(i + 1, color=colours[name], lw=0.8, ls=":")
+                    ax_a.text(i + 1, total * 0.02, f" {t.payload_stage[i]}", color=colours[name], fontsize=6)
         ax_a.axhline(total, color="0.6", lw=0.8, ls=":")
         ax_a.set(
             xlabel="iteration",
@@ -342,7 +380,8 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
             label = _label(cur, taken)
             task = bar.add_task(label, total=iterations)
             learner = SyntheticLearner(grid, demo.learner, seed=stream_seed(cfg.seed, LEARNER_STREAM))
-            traces[label] = simulate(cur, learner, demo, edges, label, lambda t=task: bar.advance(t))
+            payload = build_payload_curriculum(cfg, "cpu")
+            traces[label] = simulate(cur, learner, demo, edges, label, lambda t=task: bar.advance(t), payload)
 
     files = _write_csv(out, traces, edges, rows) + _plot(out, traces, edges, rows, demo, grid)
     result = DemoResult(traces, out, files, float(demo.final_fraction))

@@ -1,7 +1,8 @@
 """Payload curricula (paper §III-B, Table I, Eq 10): ``staged``, ``fixed`` and ``none``.
 
-API: ``sample(n) -> (n,) float32`` masses in kg (one per reset env), ``step(summary) -> bool``
-once per iteration with the velocity curriculum's :meth:`summary`, the 1-based ``stage``
+API: ``sample(n) -> (n,) float32`` masses in kg (one per reset env), ``step(summary, batch)
+-> bool`` once per iteration with the velocity curriculum's :meth:`summary` and
+:meth:`last_batch`, ``status()`` (the saturation figures, for logging), the 1-based ``stage``
 property, ``state_dict()`` / ``load_state_dict()``.
 """
 
@@ -16,6 +17,7 @@ import torch
 from torch import Tensor
 
 from ahc.curriculum.base import sample_categorical
+from ahc.curriculum.options import STAGE_STATISTICS
 from ahc.generators import generator_state, load_generator_state, make_generator
 
 
@@ -73,9 +75,13 @@ class PayloadCurriculum:
         lo, hi = self._cur_ranges[pick, 0], self._cur_ranges[pick, 1]
         return (lo + u * (hi - lo)).float()
 
-    def step(self, summary: Mapping[str, Tensor]) -> bool:
+    def step(self, summary: Mapping[str, Tensor], batch: Mapping[str, Tensor] | None = None) -> bool:
         """Once per iteration; True when the stage advanced. Only ``staged`` ever advances."""
         return False
+
+    def status(self) -> dict[str, float]:
+        """The saturation test's current figures, for logging (nan where there is no test)."""
+        return {"payload_win_stat": math.nan, "payload_vmax_growth": math.nan}
 
     def state_dict(self) -> dict[str, Any]:
         return {"name": self.name, "stage": self._stage, "generator": generator_state(self.generator)}
@@ -98,37 +104,99 @@ class PayloadCurriculum:
 class StagedPayload(PayloadCurriculum):
     """Table I stages; advance when the velocity curriculum saturates (Eq 10).
 
-    Exactly: after each iteration's :meth:`step` the last ΔT + 1 values of the summary's
-    ``max_vx`` (largest sampled v_x so far) and the last ΔT of ``mean_win_rate`` (Eq 10's
-    (1/N) Σ m_i/n_i over the active tasks played that iteration) are kept. The stage advances
-    when, with a full window gathered in the current stage,
+    After each iteration's :meth:`step` the last ΔT + 1 values of ``max_vx`` (largest sampled
+    v_x so far) are kept. The stage advances when, with ΔT iterations gathered in the current
+    stage, both hold:
 
-    - the mean of those ΔT win rates (iterations without matchups skipped) exceeds c, and
+    - the win-rate statistic exceeds c, and
     - (max_vx[t] − max_vx[t − ΔT]) / ΔT < ε (m/s per iteration).
 
-    The window is averaged because one iteration's win rate rests on a few matchups per task.
-    Advancing clears the window: each stage must show its own ΔT iterations of saturation.
+    The win-rate statistic is ``statistic``:
+
+    - ``smoothed`` (default): Eq 10's (1/N) Σ m_i/n_i with each task's m_i, n_i summed over
+      past iterations with weight (1 − 1/ΔT)^age, N the active tasks ever played. A task that
+      PFSP stops sampling (mastered) keeps the win rate it was last measured at, so the
+      statistic covers the whole active area whatever the matchups per iteration.
+    - ``eq10``: the literal batch statistic, (1/N) Σ m_i/n_i over the active tasks played in
+      one iteration, averaged over the ΔT iterations of the window. Under PFSP most of a
+      batch's tasks are the few the policy cannot yet win, each met a few times, so at 8192
+      envs it sits far below the policy's real win rate (``conf/payload/staged.yaml``).
+
+    Advancing clears the ΔT window (each stage shows its own ΔT iterations of saturation); the
+    smoothed per-task counts carry over, decaying, since the tasks are the same.
     """
 
     name = "staged"
 
-    def __init__(self, stages, *, win_rate: float, window: int, epsilon: float, seed: int, device):
+    def __init__(
+        self,
+        stages,
+        *,
+        win_rate: float,
+        window: int,
+        epsilon: float,
+        statistic: str = "smoothed",
+        seed: int,
+        device,
+    ):
         super().__init__(stages, seed=seed, device=device)
+        if statistic not in STAGE_STATISTICS:
+            raise ValueError(f"statistic={statistic!r}: must be one of {', '.join(STAGE_STATISTICS)}")
         self.win_rate, self.window, self.epsilon = float(win_rate), int(window), float(epsilon)
+        self.statistic = statistic
         self._win_hist: deque[float] = deque(maxlen=self.window)
         self._vmax_hist: deque[float] = deque(maxlen=self.window + 1)
+        # Smoothed per-task wins and games (sized by the first batch: the grid's cell count).
+        self._task_wins: Tensor | None = None
+        self._task_games: Tensor | None = None
+        self._held = math.nan
 
     def saturated(self) -> tuple[bool, bool]:
         """The two Eq 10 conditions on the current window: (win rate > c, v_max growth < ε)."""
         if len(self._vmax_hist) <= self.window:
             return False, False
-        rates = [w for w in self._win_hist if not math.isnan(w)]
-        wins_ok = bool(rates) and sum(rates) / len(rates) > self.win_rate
-        growth = (self._vmax_hist[-1] - self._vmax_hist[0]) / self.window
-        return wins_ok, math.isfinite(growth) and growth < self.epsilon
+        stat = self.win_statistic()
+        growth = self.vmax_growth()
+        return stat > self.win_rate, math.isfinite(growth) and growth < self.epsilon
 
-    def step(self, summary: Mapping[str, Tensor]) -> bool:
-        # One host sync per iteration: the stage decides the next resets' masses.
+    def win_statistic(self) -> float:
+        """The win-rate side of Eq 10 as ``statistic`` defines it (nan before any matchup)."""
+        if self.statistic == "smoothed":
+            return self._held
+        rates = [w for w in self._win_hist if not math.isnan(w)]
+        return sum(rates) / len(rates) if rates else math.nan
+
+    def vmax_growth(self) -> float:
+        """(max_vx[t] − max_vx[t − k]) / k over the k <= ΔT iterations gathered (nan before 2)."""
+        if len(self._vmax_hist) < 2:
+            return math.nan
+        return (self._vmax_hist[-1] - self._vmax_hist[0]) / (len(self._vmax_hist) - 1)
+
+    def status(self) -> dict[str, float]:
+        return {"payload_win_stat": self.win_statistic(), "payload_vmax_growth": self.vmax_growth()}
+
+    def _smooth(self, batch: Mapping[str, Tensor]) -> None:
+        wins, games = batch["wins"].double(), batch["games"].double()
+        if self._task_wins is None:
+            self._task_wins, self._task_games = torch.zeros_like(wins), torch.zeros_like(games)
+        keep = 1.0 - 1.0 / self.window
+        self._task_wins.mul_(keep).add_(wins)
+        self._task_games.mul_(keep).add_(games)
+        played = batch["active"] & (self._task_games > 0)
+        rate = self._task_wins / self._task_games.clamp(min=torch.finfo(torch.float64).tiny)
+        n = played.sum()
+        mean = torch.where(played, rate, 0.0).sum() / n.clamp(min=1)
+        self._held = math.nan if int(n) == 0 else float(mean)
+
+    def step(self, summary: Mapping[str, Tensor], batch: Mapping[str, Tensor] | None = None) -> bool:
+        """``summary``: the velocity curriculum's (``max_vx``, ``mean_win_rate``); ``batch``:
+        its :meth:`~ahc.curriculum.base.VelocityCurriculum.last_batch` (per-task wins, games and
+        the active set), which the ``smoothed`` statistic needs."""
+        # A few host syncs per iteration: the stage decides the next resets' masses.
+        if self.statistic == "smoothed":
+            if batch is None:
+                raise ValueError("the smoothed win-rate statistic needs the velocity curriculum's last batch")
+            self._smooth(batch)
         self._win_hist.append(_as_float(summary["mean_win_rate"]))
         self._vmax_hist.append(_as_float(summary["max_vx"]))
         if self._stage + 1 >= self.num_stages or not all(self.saturated()):
@@ -139,16 +207,27 @@ class StagedPayload(PayloadCurriculum):
         return True
 
     def state_dict(self) -> dict[str, Any]:
-        return {
+        state = {
             **super().state_dict(),
             "win_history": list(self._win_hist),
             "vmax_history": list(self._vmax_hist),
+            "held": self._held,
         }
+        if self._task_wins is not None:
+            state["task_wins"] = self._task_wins.clone()
+            state["task_games"] = self._task_games.clone()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
         self._win_hist = deque(map(float, state["win_history"]), maxlen=self.window)
         self._vmax_hist = deque(map(float, state["vmax_history"]), maxlen=self.window + 1)
+        self._held = float(state.get("held", math.nan))
+        if "task_wins" in state:
+            self._task_wins = state["task_wins"].to(self.device, torch.float64).clone()
+            self._task_games = state["task_games"].to(self.device, torch.float64).clone()
+        else:
+            self._task_wins = self._task_games = None
 
 
 class FixedPayload(PayloadCurriculum):

@@ -55,3 +55,8 @@ learner:
   # Per-iteration decay of practice (0: no forgetting). Raise it to see what neglecting
   # mastered cells costs.
   forgetting: 0.0
+  # Difficulty per kg of payload (each matchup draws its payload from the `payload` group, as
+  # training does): 12 kg costs 0.36 units, about a third of a m/s of top speed, so a payload
+  # stage change drops the success rates near the frontier for a while (paper Fig 3, ~15k
+  # iterations) instead of being invisible to the learner. 0 makes payloads free.
+  payload_cost: 0.03

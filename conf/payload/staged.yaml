@@ -9,13 +9,27 @@ stages:
     weights: [0.333333333333, 0.666666666667]
   - ranges: [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]]
     weights: [0.166666666667, 0.333333333333, 0.5]
-# Eq 10, exactly (ahc/curriculum/payload.py): with ΔT iterations gathered in the current stage,
-# advance when the mean over those iterations of (1/N) Σ m_i/n_i (active tasks played in the
-# iteration; iterations without matchups skipped) exceeds c AND (v_max[t] − v_max[t − ΔT]) / ΔT
-# < ε, v_max being the largest v_x sampled so far. Advancing clears the window.
+# Eq 10: with ΔT iterations gathered in the current stage, advance when the win-rate statistic
+# exceeds c AND (v_max[t] − v_max[t − ΔT]) / ΔT < ε, v_max being the largest v_x sampled so far
+# (ahc/curriculum/payload.py). Advancing clears the window.
 advance:
-  # c = 0.6: most of the active area is tracked, which the Beta sampler (mode ≈ 0.17 expected
-  # task score) keeps from reaching 0.8+, since it keeps sampling hard tasks.
+  # How "the mean win rate across all tasks" is measured.
+  # `smoothed` (default): (1/N) Σ m_i/n_i with each task's wins m_i and games n_i summed over
+  #   past iterations with weight (1 − 1/ΔT)^age, over the N active tasks ever played. A task
+  #   that PFSP no longer samples (mastered: e_i ≈ 0) keeps its last measured win rate.
+  # `eq10`: Eq 10 literally, per iteration over the tasks played in that batch, averaged over
+  #   the window. Why it is not the default: PFSP's Beta(1.8, 5) gives mastered tasks ~0
+  #   probability and keeps a few unwinnable frontier tasks in play, so a batch's tasks are mostly
+  #   those the policy loses. Synthetic learner (`ahc curriculum-demo`), 400 matchups per
+  #   iteration (what 8192 envs finish), Elo curriculum, after the frontier stopped moving
+  #   (iterations 1250–3000): `eq10` 0.12–0.46, never above c; `smoothed` 0.71–0.78; the
+  #   per-matchup win rate 0.83–0.88. The grid curriculum samples its active area uniformly, so
+  #   there the two agree (0.78–0.80). `smoothed` depends on the matchups per iteration only
+  #   through its noise: at 50 matchups it reaches 0.6 later (the learner learns slower per
+  #   iteration) and at the same level of mastery (tests/test_curriculum_payload.py).
+  statistic: smoothed
+  # c = 0.6: most of the active area is held. The active set always includes a ring of frontier
+  # cells that were opened by a win next door and are not yet winnable.
   win_rate: 0.6
   # ΔT = 500 iterations (~12 M env steps at 1024 envs × 24): long enough that a stalled
   # frontier is stalled, not a gap between expansions of a 0.5 m/s cell.
