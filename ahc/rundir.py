@@ -4,6 +4,7 @@ RUN/
   .hydra/            composed config, overrides (written by Hydra)
   train.log          log lines (Hydra's job logging)
   metrics.csv        one row per iteration
+  segments.pt        the last finished command segments (gate calibration), with each checkpoint
   tb/                TensorBoard events
   curriculum/        snapshots of the curriculum state over training
   checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
@@ -35,6 +36,7 @@ class RunDir:
     checkpoints = property(lambda self: self.root / "checkpoints")
     curriculum = property(lambda self: self.root / "curriculum")
     metrics = property(lambda self: self.root / "metrics.csv")
+    segments = property(lambda self: self.root / "segments.pt")
     tensorboard = property(lambda self: self.root / "tb")
     eval = property(lambda self: self.root / "eval")
     hydra = property(lambda self: self.root / ".hydra")

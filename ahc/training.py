@@ -231,6 +231,8 @@ class Trainer:
             for path in old:
                 path.unlink(missing_ok=True)
         atomic_save(state, self.run.checkpoint_path("latest"))
+        # Rank 0's finished segments, for calibrating the gate (small; a checkpoint is not).
+        atomic_save(self.task.segment_log.export(), self.run.segments)
 
     # ------------------------------------------------------------------ the loop
     def train(self, *, resume: bool = False) -> None:
@@ -332,7 +334,7 @@ class Trainer:
         distributed.sync_curriculum(self.velocity)
         cur = self.velocity.update()
         summary = self.velocity.summary()
-        advanced = self.payload.step(summary)
+        advanced = self.payload.step(summary, self.velocity.last_batch())
         self._clock.mark()
         learn = self.ppo.update(obs, priv)
         self._clock.mark()
@@ -360,6 +362,7 @@ class Trainer:
             "matchups": _item(cur.get("matchups", math.nan)),
             "payload_stage": int(self.payload.stage),
             "payload_advanced": int(bool(advanced)),
+            **self.payload.status(),
         }
         self._boundary = True
         return row
@@ -367,6 +370,10 @@ class Trainer:
     def _snapshot(self) -> dict:
         snap = self.velocity.snapshot()
         snap["payload_stage"] = int(self.payload.stage)
+        # The envs' payloads now, in 1 kg bins from 0: the stage's mixture as training sees it.
+        mass = self.task.params.payload_mass.float()
+        top = max(1, math.ceil(float(mass.max())) + 1)
+        snap["payload_kg_hist"] = torch.histc(mass, bins=top, min=0.0, max=float(top)).cpu()
         snap["env_steps"] = self.env_steps
         return snap
 

@@ -57,6 +57,18 @@ success:
   # (about 0.36 rad/s) since WTW's yaw tracking is looser than its forward tracking.
   gamma_v: 0.8
   gamma_w: 0.7
+  # Which test decides a matchup. `ahc`: Eq 11 on v_x and ω_z with γ_v, γ_ω above (and Eq 12
+  # when gate.in_success). `wtw`: Walk-These-Ways' own test (go1_gym RewardThresholdCurriculum,
+  # thresholds from its scripts/train.py): its Gaussian kernels on the v_xy and ω_z errors
+  # (env.rewards.tracking_sigma) and its two contact-schedule terms, each summed over the
+  # segment and divided by the nominal segment length, above the thresholds below. The `wtw`
+  # variant uses it, so that the baseline is WTW's curriculum as its authors ran it.
+  rule: ahc
+  wtw:
+    tracking_lin_vel: 0.8
+    tracking_ang_vel: 0.7
+    tracking_contacts_shaped_force: 0.9
+    tracking_contacts_shaped_vel: 0.9
 
 # The training loop (SPEC §1, §5).
 train:

@@ -9,6 +9,7 @@ import torch
 from ahc.config import compose
 from ahc.curriculum.factory import build_gate
 from ahc.curriculum.gate import (
+    SIGNALS,
     GateParams,
     SuccessGate,
     decide,
@@ -16,6 +17,13 @@ from ahc.curriculum.gate import (
     positive_power,
     tracking_reward,
 )
+
+
+def signals(rows) -> torch.Tensor:
+    """(n, len(SIGNALS)): the Eq 11–12 columns given, the others zero."""
+    r = torch.tensor(rows, dtype=torch.float64)
+    return torch.cat([r, torch.zeros(r.shape[0], len(SIGNALS) - r.shape[1], dtype=torch.float64)], dim=1)
+
 
 PARAMS = dict(
     sigma_x=1.0,
@@ -92,14 +100,14 @@ def test_thresholds_are_inclusive():
 
 def test_accumulator_means_finish_and_reset():
     gate = SuccessGate(GateParams(in_success=True, **PARAMS), num_envs=3)
-    good = torch.tensor([[0.9, 0.9, 0.5]] * 3, dtype=torch.float64)
-    bad = torch.tensor([[0.5, 0.9, 0.5]] * 3, dtype=torch.float64)
+    good = signals([[0.9, 0.9, 0.5]] * 3)
+    bad = signals([[0.5, 0.9, 0.5]] * 3)
     gate.accumulate(good)
     gate.accumulate(good)
     gate.accumulate(bad)  # env means: r_vx = (0.9 + 0.9 + 0.5)/3 = 0.7667 < 0.8 → loss
     success, means = gate.finish(torch.tensor([True, False, False]))
     assert success.tolist() == [False, False, False]
-    assert means[0].tolist() == pytest.approx([2.3 / 3, 0.9, 0.5])
+    assert means[0, :3].tolist() == pytest.approx([2.3 / 3, 0.9, 0.5])
     assert gate.steps.tolist() == [0, 3, 3]
     for _ in range(3):
         gate.accumulate(good)
@@ -125,12 +133,14 @@ def test_step_computes_rewards_and_checks_shapes():
     )  # fmt: skip
     assert r.shape == (2, 3) and r[0, 0].item() == 1.0 and r[1, 0].item() == pytest.approx(math.exp(-2.0))
     with pytest.raises(ValueError, match="expected"):
-        gate.accumulate(torch.zeros(3, 3))
+        gate.accumulate(torch.zeros(3, len(SIGNALS)))
+    # The step's signals: Eqs 11–12, then power and the measured |v_x|, |ω_z| Eq 12 divides by.
+    assert gate.sums[:, 3:6].tolist() == [[10.0, 1.0, 0.0], [10.0, 0.0, 0.0]]
 
 
 def test_gate_off_ignores_energy():
     on, off = build_gate(compose(["gate=on"]), 1, "cpu"), build_gate(compose(["gate=off"]), 1, "cpu")
-    wasteful = torch.tensor([[0.95, 0.95, 0.01]], dtype=torch.float64)
+    wasteful = signals([[0.95, 0.95, 0.01]])
     for g in (on, off):
         g.accumulate(wasteful)
     assert on.finish(torch.tensor([True]))[0].item() is False

@@ -53,15 +53,23 @@ def test_velocity_roundtrip_gives_identical_later_samples(name, device):
 def test_payload_and_gate_roundtrip():
     cfg = compose()
     p = build_payload_curriculum(cfg, "cpu")
+    batch = {
+        "wins": torch.rand(144).double(),
+        "games": torch.ones(144).double(),
+        "active": torch.rand(144) < 0.5,
+    }
     for _ in range(3):
-        p.step({"mean_win_rate": torch.tensor(0.9), "max_vx": torch.tensor(1.0)})
+        p.step({"mean_win_rate": torch.tensor(0.9), "max_vx": torch.tensor(1.0)}, batch)
     q = build_payload_curriculum(cfg, "cpu")
     q.load_state_dict(roundtrip(p.state_dict()))
     assert torch.equal(p.sample(50), q.sample(50)) and p.stage == q.stage
     assert p.state_dict()["vmax_history"] == q.state_dict()["vmax_history"]
+    assert p.win_statistic() == q.win_statistic() and torch.equal(
+        p.state_dict()["task_wins"], q.state_dict()["task_wins"]
+    )
 
     _, _, gate = build_curricula(cfg, num_envs=4, device="cpu")
-    gate.accumulate(torch.rand(4, 3, dtype=torch.float64))
+    gate.accumulate(torch.rand(gate.sums.shape, dtype=torch.float64))
     _, _, other = build_curricula(cfg, num_envs=4, device="cpu")
     other.load_state_dict(roundtrip(gate.state_dict()))
     assert torch.equal(gate.means(), other.means())
@@ -98,7 +106,7 @@ def test_everything_stays_on_the_device(device):
     assert all(t.device.type == device for t in v.summary().values())
     assert v.probabilities().device.type == device
     assert p.sample(8).device.type == device
-    gate.accumulate(torch.rand(8, 3, device=device))
+    gate.accumulate(torch.rand(gate.sums.shape, device=device))
     success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device))
     assert success.device.type == device and means.device.type == device
     assert all(t.device.type == "cpu" for t in v.snapshot().values() if isinstance(t, torch.Tensor))
@@ -114,7 +122,7 @@ def test_hot_path_never_synchronises_on_cuda(name):
     try:
         for _ in range(3):
             idx, cmd = v.sample(256)
-            gate.accumulate(torch.rand(256, 3, device="cuda"))
+            gate.accumulate(torch.rand(gate.sums.shape, device="cuda"))
             success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5)
             v.record(idx, success, mask=torch.rand(256, device="cuda") < 0.5)
             v.update()

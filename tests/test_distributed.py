@@ -114,7 +114,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
         distributed.sync_curriculum(velocity)
         synced = {k: getattr(velocity, k).clone() for k in local}
         velocity.update()
-        payload.step(velocity.summary())
+        payload.step(velocity.summary(), velocity.last_batch())
         res["iterations"].append(
             {
                 "cells": cells,
@@ -200,7 +200,7 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
         velocity._sampled.copy_(i0["synced"]["_sampled"])
         velocity._max_vx.copy_(vmax)
         velocity.update()
-        payload.step(velocity.summary())
+        payload.step(velocity.summary(), velocity.last_batch())
         torch.testing.assert_close(i0["ratings"], velocity.ratings, rtol=0, atol=1e-9)
         assert torch.equal(i0["active"], velocity.active) and i0["stage"] == payload.stage
     assert not torch.all(velocity.ratings == velocity.ratings[0]), "the ratings moved"
@@ -254,6 +254,7 @@ def test_two_ranks_write_one_run_folder(two_ranks):
         "checkpoints",
         "curriculum",
         "metrics.csv",
+        "segments.pt",
         "tb",
         "train.log",
     ]

@@ -32,6 +32,8 @@ from ahc.curriculum.options import (
     PARTICIPANTS,
     PAYLOAD_CURRICULA,
     POLICY_SCORES,
+    STAGE_STATISTICS,
+    SUCCESS_RULES,
     VELOCITY_CURRICULA,
     cells_along,
     centres_in,
@@ -132,7 +134,13 @@ def build_payload_curriculum(cfg: DictConfig, device: str | torch.device | None 
         stages = [(list(s.ranges), list(s.weights)) for s in p.stages]
         a = p.advance
         return StagedPayload(
-            stages, win_rate=a.win_rate, window=a.window, epsilon=a.epsilon, seed=seed, device=dev
+            stages,
+            win_rate=a.win_rate,
+            window=a.window,
+            epsilon=a.epsilon,
+            statistic=a.statistic,
+            seed=seed,
+            device=dev,
         )
     if p.name == "fixed":
         return FixedPayload(list(p.range), seed=seed, device=dev)
@@ -216,6 +224,14 @@ def _validate_success(cfg: DictConfig) -> None:
     positive(cfg, "success.sigma_z")
     in_range(cfg, "success.gamma_v", 0.0, 1.0, open_lo=True)
     in_range(cfg, "success.gamma_w", 0.0, 1.0, open_lo=True)
+    one_of(cfg, "success.rule", SUCCESS_RULES)
+    for key in (
+        "tracking_lin_vel",
+        "tracking_ang_vel",
+        "tracking_contacts_shaped_force",
+        "tracking_contacts_shaped_vel",
+    ):
+        in_range(cfg, f"success.wtw.{key}", 0.0, 1.0)
 
 
 def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
@@ -259,6 +275,7 @@ def _validate_payload(cfg: DictConfig) -> None:
                 f"{key}.weights={_fmt(weights)}: shares must sum to 1 (they sum to {sum(weights):g})"
             )
     in_range(cfg, "payload.advance.win_rate", 0.0, 1.0)
+    one_of(cfg, "payload.advance.statistic", STAGE_STATISTICS)
     positive_int(cfg, "payload.advance.window")
     positive(cfg, "payload.advance.epsilon")
 
@@ -287,6 +304,7 @@ def _validate_demo(cfg: DictConfig) -> None:
     non_negative(cfg, f"{learner}.base_skill")
     for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
         positive(cfg, f"{learner}.{key}")
+    non_negative(cfg, f"{learner}.payload_cost")
     in_range(cfg, f"{learner}.spill", 0.0, 1.0)
     in_range(cfg, f"{learner}.forgetting", 0.0, 1.0, open_hi=True)
     boolean(cfg, f"{learner}.informative_practice")

@@ -7,6 +7,10 @@ from __future__ import annotations
 
 VELOCITY_CURRICULA = ("elo", "grid", "uniform")
 PAYLOAD_CURRICULA = ("staged", "fixed", "none")
+# The win-rate statistic of the staged payload curriculum's saturation test (Eq 10).
+STAGE_STATISTICS = ("smoothed", "eq10")
+# The matchup success tests (ahc.curriculum.gate).
+SUCCESS_RULES = ("ahc", "wtw")
 POLICY_SCORES = ("mean_win", "paper")
 PARTICIPANTS = ("played", "active")
 NEW_TASK_RATINGS = ("parent", "policy", "initial")

@@ -237,12 +237,16 @@ class RewardFunction:
         self.negative = {k for k, s in self.scales.items() if (s < 0) != (k in NON_POSITIVE_TERMS)}
         self.combine, self.sigma_neg = combine, sigma_neg
 
-    def __call__(self, x: RewardInputs) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def __call__(
+        self, x: RewardInputs
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+        """(total, weighted terms, unweighted terms): the last for the WTW success test."""
         pos = torch.zeros_like(x.cmd[:, 0])
         neg = torch.zeros_like(pos)
-        terms = {}
+        terms, raw = {}, {}
         for name, scale in self.scales.items():
-            value = TERMS[name](x) * scale
+            raw[name] = TERMS[name](x)
+            value = raw[name] * scale
             terms[name] = value
             if name in self.negative:
                 neg = neg + value
@@ -254,4 +258,4 @@ class RewardFunction:
             total = (pos + neg).clamp(min=0.0)
         else:
             total = pos + neg
-        return total, terms
+        return total, terms, raw

@@ -13,6 +13,7 @@ from dataclasses import dataclass, fields
 
 import torch
 
+from ahc.curriculum.gate import SegmentLog
 from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
 from ahc.envs.rewards import RewardFunction, RewardInputs
@@ -117,6 +118,7 @@ class VelocityTask:
         self.use_nominal_behaviour = False
         self.randomize = True
         self.stats = EpisodeStats(n, device)
+        self.segment_log = SegmentLog(int(cfg.gate.log_segments), device)
         self._started = False
 
     # ------------------------------------------------------------------ config helpers
@@ -271,6 +273,7 @@ class VelocityTask:
             "gait_phase": self.gait.phase.clone(),
             "history": self.obs.history.clone(),
             "stats": self.stats.state_dict(),
+            "segment_log": self.segment_log.state_dict(),
             "generator": self.generator.get_state(),
             "started": self._started,
         }
@@ -288,6 +291,7 @@ class VelocityTask:
         load_into(self.gait.phase, state["gait_phase"], "task state 'gait_phase'")
         load_into(self.obs.history, state["history"], "task state 'history'")
         self.stats.load_state_dict(state["stats"])
+        self.segment_log.load_state_dict(state["segment_log"])
         self.generator.set_state(state["generator"].cpu())
         self._started = bool(state["started"])
 
@@ -307,10 +311,10 @@ class VelocityTask:
         sim = self.sim
         total_mass = sim.total_mass
         power = torch.nan_to_num(sim.power)
-        # Eqs 11–12 per step, accumulated over the segment (blown envs are reset without a verdict).
-        gate_r = self.gate.step(
-            s["lin_vel"][:, 0], s["ang_vel"][:, 2], self.cmd[:, 0], self.cmd[:, 2], power, total_mass
-        )
+        # Eqs 11–12 per step; the step's signals are added to the segment after the reward terms
+        # (blown envs are reset without a verdict).
+        vx, wz = s["lin_vel"][:, 0], s["ang_vel"][:, 2]
+        gate_r = self.gate.rewards(vx, wz, self.cmd[:, 0], self.cmd[:, 2], power, total_mass)
         r_en = gate_r[:, 2].float()
         inputs = RewardInputs(
             cmd=self.cmd,
@@ -347,7 +351,8 @@ class VelocityTask:
             front_sign=self._front_sign,
             left_sign=self._left_sign,
         )
-        reward, terms = self.reward_fn(inputs)
+        reward, terms, raw = self.reward_fn(inputs)
+        self.gate.accumulate(self.gate.signals(gate_r, power, vx, wz, raw))
         reward = torch.where(blown, torch.zeros_like(reward), reward)
         self.last_dof_vel.copy_(s["dof_vel"])
 
@@ -363,8 +368,10 @@ class VelocityTask:
         segment_end = (done | (self.segment_step >= self.resample_steps)) & ~blown
 
         # A matchup ends at a resample, a time-out or a fall (a fall is a loss, SPEC §2).
-        success, _ = self.gate.finish(segment_end, fell)
+        steps = self.gate.steps.clone()
+        success, means = self.gate.finish(segment_end, fell)
         self.velocity.record(self.cell, success, segment_end)
+        self.segment_log.record(segment_end, means, total_mass, self.cmd, success, fell, steps)
 
         self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt)
         self.stats.finish(done, fell, blown, self.episode_step)

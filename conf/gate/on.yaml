@@ -19,3 +19,7 @@ epsilon: 0.1
 gamma_en: 0.35
 # g of Eq 12 (m/s²): standard gravity, so the exponent is a cost of transport (dimensionless).
 gravity: 9.81
+# The last N finished segments' means (power, speeds, masses, r_vx, r_ωz, r_en, verdict) kept
+# on the device and written to RUN/segments.pt with every checkpoint: what γ_en, λ_x and λ_z
+# are calibrated from (docs/gate.md). 16384 rows × 12 floats (0.8 MB); 0 keeps none.
+log_segments: 16384
