@@ -6,7 +6,5 @@ d=$(ls -d /tmp/runs/*/ | head -1); d=${d%/}
 cp $d/metrics.csv $OUT/metrics_part1.csv
 timeout -s INT ${SECS:-240} python3 -m ahc.cli train resume=$d > $OUT/resume.log 2>&1
 echo "resume rc=$?" >> $OUT/resume.log
-cp $d/metrics.csv $OUT/
-ls -R $d > $OUT/rundir.txt
-c=$(ls $d/curriculum 2>/dev/null | tail -1); [ -n "$c" ] && cp $d/curriculum/$c $OUT/
+bash benchmarks/device/collect.sh $d
 tail -12 $OUT/resume.log

@@ -1,14 +1,12 @@
-# call 2: install, ~7.5 min of experiment=paper curriculum=elo, results to $OUT
+# call 2: install, a first stretch of `ahc train $ARGS` (default experiment=paper), results to $OUT
 source .device/b/install.sh || exit 9
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
+git rev-parse HEAD > $OUT/commit.txt 2>/dev/null
 export PYTHONUNBUFFERED=1
 mkdir -p /tmp/runs
 SECS=${SECS:-450}
-timeout -s INT $SECS python3 -m ahc.cli train experiment=paper curriculum=elo run_root=/tmp/runs > $OUT/train.log 2>&1
+timeout -s INT $SECS python3 -m ahc.cli train ${ARGS:-experiment=paper} run_root=/tmp/runs > $OUT/train.log 2>&1
 echo "train rc=$?" >> $OUT/train.log
 d=$(ls -d /tmp/runs/*/ | head -1)
-cp $d/metrics.csv $OUT/ 2>/dev/null
-cp $d/.hydra/config.yaml $OUT/config.yaml 2>/dev/null
-ls -R $d > $OUT/rundir.txt
-c=$(ls $d/curriculum 2>/dev/null | tail -1); [ -n "$c" ] && cp $d/curriculum/$c $OUT/
+bash benchmarks/device/collect.sh $d
 tail -25 $OUT/train.log
