@@ -376,7 +376,7 @@ def sync_curriculum(velocity) -> None:
     """
     if not active():
         return
-    sum_in_place_([getattr(velocity, k) for k in CURRICULUM_SUMS])
+    sum_in_place_(velocity.summed_over_ranks())
     all_reduce_max_(getattr(velocity, CURRICULUM_MAX))
 
 

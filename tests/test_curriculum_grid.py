@@ -96,7 +96,7 @@ def test_expand_is_exactly_the_3x3_blocks_inside_the_limits(cells):
 
 
 def test_grid_curriculum_eq1_sets_cell_and_neighbours_to_one(grid):
-    cur = GridCurriculum(grid, increment=1.0, seed=0, device="cpu")
+    cur = GridCurriculum(grid, increment=1.0, rule="once", seed=0, device="cpu")
     assert torch.equal(cur.weights > 0, grid.initial_active)
     cell = int(torch.nonzero(grid.initial_active)[0])
     cur.record(torch.tensor([cell]), torch.tensor([True]))
@@ -110,8 +110,9 @@ def test_grid_curriculum_eq1_sets_cell_and_neighbours_to_one(grid):
     )
 
 
-def test_grid_weights_never_decay(grid):
-    cur = GridCurriculum(grid, increment=1.0, seed=0, device="cpu")
+@pytest.mark.parametrize("rule", ["wtw", "once"])
+def test_grid_weights_never_decay(grid, rule):
+    cur = GridCurriculum(grid, increment=0.2, rule=rule, seed=0, device="cpu")
     before = cur.weights.clone()
     active = torch.nonzero(cur.active).squeeze(1)
     for _ in range(5):
@@ -120,19 +121,80 @@ def test_grid_weights_never_decay(grid):
     assert torch.equal(cur.weights, before)
 
 
-def test_wtw_increment_is_once_per_update_and_capped(grid):
-    cur = GridCurriculum(grid, increment=0.2, seed=0, device="cpu")
+def test_once_rule_adds_the_increment_once_per_update(grid):
+    cur = GridCurriculum(grid, increment=0.2, rule="once", seed=0, device="cpu")
     cell = int(torch.nonzero(grid.initial_active)[0])
     outside = [c for c in grid.neighbours(cell) if not grid.initial_active[c]][0]
-    # Three successes in one update still add 0.2 once (WTW's fancy-indexed +=).
     cur.record(torch.tensor([cell, cell, cell]), torch.tensor([True, True, True]))
     cur.update()
     assert cur.weights[outside].item() == pytest.approx(0.2)
-    for _ in range(6):
-        cur.record(torch.tensor([cell]), torch.tensor([True]))
+
+
+def edge_cell(grid):
+    """An initially active cell at the edge of the initial box and one of its outside neighbours."""
+    for cell in torch.nonzero(grid.initial_active).squeeze(1).tolist():
+        outside = [c for c in grid.neighbours(cell) if not grid.initial_active[c]]
+        if outside:
+            return cell, outside[0]
+    raise AssertionError("no edge cell")
+
+
+def test_wtw_rule_by_hand(grid):
+    """WTW's RewardThresholdCurriculum.update, worked by hand for the default 0.5 grid.
+
+    One resample step finishes three successful matchups on cell c (an edge cell of the initial
+    box, weight 1) and one failed one; o is an outside neighbour of c (weight 0). WTW first
+    raises the successful cells once (fancy-indexed: c → min(1 + 0.2, 1) = 1), then, per
+    successful matchup, raises c's 3×3 block: o → 0.2, 0.4, 0.6.
+    """
+    cur = GridCurriculum(grid, increment=0.2, rule="wtw", seed=0, device="cpu")
+    c, o = edge_cell(grid)
+    cur.record(torch.tensor([c, c, c, c]), torch.tensor([True, True, True, False]))
+    cur.update()
+    assert cur.weights[o].item() == pytest.approx(0.6) and cur.weights[c].item() == 1.0
+    assert cur.active[o]
+    # Next iteration two resample steps each finish one success on o (now weight 0.6). Per call
+    # o gets +0.2 (its own success) and +0.2 (its block): 0.6 → 1.0 after the first call, capped.
+    # A neighbour n of o outside everything (weight 0) gets +0.2 per success: 0.4.
+    n = next(x for x in grid.neighbours(o) if cur.weights[x] == 0)
+    for _ in range(2):
+        cur.record(torch.tensor([o]), torch.tensor([True]))
+    cur.update()
+    assert cur.weights[o].item() == 1.0
+    assert cur.weights[n].item() == pytest.approx(0.4)
+
+
+def wtw_reference(grid, weights, calls, increment=0.2):
+    """WTW's update applied call by call, sequentially (the original's order of additions)."""
+    w = weights.clone()
+    for cells, success in calls:
+        won = [c for c, s in zip(cells, success, strict=True) if s]
+        for c in set(won):  # fancy-indexed assignment: once per distinct successful cell
+            w[c] = min(w[c] + increment, 1.0)
+        for c in won:  # then once per successful matchup, over its 3×3 block
+            for x in [c, *grid.neighbours(c)]:
+                w[x] = min(w[x] + increment, 1.0)
+    return w
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 4))
+def test_wtw_rule_matches_the_call_by_call_reference(seed, n_iterations):
+    grid = default_grid()
+    cur = GridCurriculum(grid, increment=0.2, rule="wtw", seed=seed, device="cpu")
+    g = torch.Generator().manual_seed(seed)
+    for _ in range(n_iterations):
+        calls = []
+        for _ in range(3):  # three resample steps per iteration
+            cells, _ = cur.sample(6)
+            success = torch.rand(6, generator=g) < 0.4
+            mask = torch.rand(6, generator=g) < 0.8  # envs whose segment really ended
+            cur.record(cells, success, mask)
+            calls.append((cells[mask].tolist(), success[mask].tolist()))
+        want = wtw_reference(grid, cur.weights, calls)
         cur.update()
-    assert cur.weights[outside].item() == 1.0
-    assert cur.weights.max().item() == 1.0
+        torch.testing.assert_close(cur.weights, want, rtol=0, atol=1e-12)
+        assert torch.equal(cur.active, want > 0)
     p = cur.probabilities()
     assert p.sum().item() == pytest.approx(1.0)
     assert torch.allclose(p, cur.weights / cur.weights.sum())

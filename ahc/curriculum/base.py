@@ -155,6 +155,11 @@ class VelocityCurriculum:
         out["matchups"] = self._last_games.sum()
         return out
 
+    def summed_over_ranks(self) -> list[Tensor]:
+        """This iteration's counts that data-parallel ranks add up before :meth:`update` (in
+        place, float64, exact): wins, games and sampled cells per cell."""
+        return [self._wins, self._games, self._sampled]
+
     def last_batch(self) -> dict[str, Tensor]:
         """The last update's per-task ``wins`` and ``games`` and the ``active`` set (n_cells,),
         read-only views: what the payload curriculum's saturation test smooths over time."""

@@ -28,6 +28,7 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
+    GRID_RULES,
     NEW_TASK_RATINGS,
     PARTICIPANTS,
     PAYLOAD_CURRICULA,
@@ -112,7 +113,7 @@ def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) 
             device=dev,
         )
     if name == "grid":
-        return GridCurriculum(grid, increment=node.increment, seed=seed, device=dev)
+        return GridCurriculum(grid, increment=node.increment, rule=node.rule, seed=seed, device=dev)
     if name == "uniform":
         return UniformCurriculum(grid, seed=seed, device=dev)
     raise ConfigError(f"curriculum.name={name!r}: must be one of {', '.join(VELOCITY_CURRICULA)}")
@@ -247,6 +248,7 @@ def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
         one_of(cfg, f"{prefix}.participants", PARTICIPANTS)
     elif name == "grid":
         in_range(cfg, f"{prefix}.increment", 0.0, 1.0, open_lo=True)
+        one_of(cfg, f"{prefix}.rule", GRID_RULES)
 
 
 def _validate_payload(cfg: DictConfig) -> None:

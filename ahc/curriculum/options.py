@@ -14,6 +14,8 @@ SUCCESS_RULES = ("ahc", "wtw")
 POLICY_SCORES = ("mean_win", "paper")
 PARTICIPANTS = ("played", "active")
 NEW_TASK_RATINGS = ("parent", "policy", "initial")
+# How the grid curriculum's weights grow (ahc.curriculum.wtw).
+GRID_RULES = ("wtw", "once")
 
 # A grid extent must be a whole number of cells; this tolerance only absorbs the float error
 # of configs like [-1.05, 1.05] / 0.1, never a real remainder.
