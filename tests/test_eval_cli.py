@@ -32,6 +32,7 @@ FAST = [
     "eval.tracking.payloads_kg=[0,5]",
     "eval.tracking.settle_s=0.2",
     "eval.tracking.measure_s=0.4",
+    "eval.energy.vx_cmd=[1.0,2.0]",
     "eval.energy.payloads_kg=[0]",
     "eval.energy.settle_s=0.2",
     "eval.energy.measure_s=0.4",
@@ -89,8 +90,13 @@ def test_eval_writes_every_csv_with_exact_columns_and_eval_json(run_dir, tmp_pat
         "observation_noise": True,
     }
     # A summary table per protocol; plain progress lines off a terminal; no traceback.
-    for title in ("max_speed: means", "tracking: means", "energy: means", "max_payload: means", "capacity"):
+    for title in ("max_speed: means", "tracking: means", "energy: means", "max_payload: means"):
         assert title in proc.stdout, title
+    # Both capacities under one name each, in the tables and in eval.json.
+    for name in ("max payload (Fig 5)", "payload capacity at 1 m/s (Table II)"):
+        assert name in proc.stdout, name
+    caps = info["max_payload_kg"]
+    assert caps["max_speed"]["name"] == "max payload (Fig 5)" and caps["max_payload"]["kg"] is None
     assert "eval tracking" in proc.stdout and "Traceback" not in proc.stderr
 
 

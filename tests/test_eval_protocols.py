@@ -4,6 +4,7 @@ synthetic recordings (ahc.eval.protocols, ahc.eval.runner)."""
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 from torch import nn
@@ -119,7 +120,8 @@ def test_max_payload_standing_still_fails_the_course_and_a_fall_fails_too():
 
 
 def test_the_policy_sees_the_ramp_nominal_behaviour_and_zero_lateral_commands():
-    cfg = config("eval.max_speed.payloads_kg=[0]", "eval.trials=1")
+    # A lead of 100 m/s never caps the ramp: the open-loop ramp is what the policy sees.
+    cfg = config("eval.max_speed.payloads_kg=[0]", "eval.trials=1", "eval.max_speed.lead_mps=100")
     spy = Spy()
     run(cfg, "max_speed", spy)
     sl = obs_slices()
@@ -136,6 +138,22 @@ def test_the_policy_sees_the_ramp_nominal_behaviour_and_zero_lateral_commands():
     behaviour = torch.stack([o[0, sl["behaviour"]] for o in latest])
     nominal = torch.tensor(list(cfg.env.behaviour.nominal)) * torch.tensor([s[k] for k in BEHAVIOUR_KEYS])
     assert torch.allclose(behaviour, nominal.expand_as(behaviour), atol=1e-6)
+
+
+def test_max_speed_command_never_runs_more_than_the_lead_ahead_of_the_robot():
+    cfg = config(
+        "eval.max_speed.payloads_kg=[0]", "eval.max_speed.vx_stop=3.0", "eval.max_speed.ramp_rate=3.0"
+    )
+    ev = Evaluator(cfg, StandStill(), "cpu")
+    pcfg = cfg.eval.max_speed
+    T = ev.steps(1.5)
+    ramp = torch.linspace(0.0, 3.0, T)[:, None].expand(T, 2)
+    rec = ev.rollout(
+        torch.zeros(2), ramp, label="t", lead=float(pcfg.lead_mps), lead_window_s=float(pcfg.window_s)
+    )
+    # A robot that stands still is commanded at most the lead (plus its few cm/s of sway).
+    assert rec.cmd_vx.max().item() <= float(pcfg.lead_mps) + 0.05
+    assert rec.cmd_vx[: T // 10].tolist() == ramp[: T // 10].tolist()  # below the lead: the ramp itself
 
 
 def test_trials_differ_by_initial_state_and_match_without_noise():
@@ -188,9 +206,40 @@ class Scripted:
     def steps(self, seconds):
         return max(0, round(float(seconds) / self.dt))
 
-    def rollout(self, payload_kg, cmd_vx, *, label):
+    def rollout(self, payload_kg, cmd_vx, *, label, lead=None, lead_window_s=1.0):
         vx, vy, power, fell_at = self.script(cmd_vx)
         return Recording(vx, vy, cmd_vx, power, fell_at, self.robot_kg + payload_kg, self.dt, self.gravity)
+
+
+def test_max_payload_fig5_is_resolved_to_one_kg_and_a_fall_is_not_carried():
+    """A scripted robot that runs at 2 m/s up to 17.5 kg and falls (after running) above: the
+    default 1 kg grid and the shared definition give 17 kg, in `ahc eval` and `ahc report`."""
+    from ahc.eval.summary import capacity
+    from ahc.report.aggregate import _per_run
+    from ahc.report.aggregate import capacity as report_capacity
+    from ahc.report.discovery import PROTOCOLS as REPORT_PROTOCOLS
+
+    cfg = compose(["experiment=quick", "eval.trials=2"])
+
+    class ByPayload(Scripted):
+        def rollout(self, payload_kg, cmd_vx, *, label, lead=None, lead_window_s=1.0):
+            T, n = cmd_vx.shape
+            vx = cmd_vx.clamp(max=2.0)
+            fell_at = torch.where(payload_kg > 17.5, T - 5, T)
+            return Recording(
+                vx, torch.zeros(T, n), cmd_vx, torch.zeros(T, n), fell_at, 15.0 + payload_kg, self.dt, 9.81
+            )
+
+    rows = PROTOCOLS["max_speed"].run(ByPayload(None, trials=2), cfg.eval.max_speed)
+    assert sorted({r["payload_kg"] for r in rows}) == [float(p) for p in range(31)]
+    # The trials above 17.5 kg reached 2 m/s before falling: still not carried.
+    assert all(r["max_speed"] > 1.9 for r in rows)
+    r = cfg.report
+    assert capacity(rows, "max_speed", r.failure_fraction, r.moving_speed) == 17.0
+    df = pd.DataFrame(rows)
+    t = _per_run(df, REPORT_PROTOCOLS["max_speed"], r.moving_speed)
+    t["failed"] = t["failure_rate"] > r.failure_fraction
+    assert report_capacity(t) == 17.0
 
 
 def test_max_speed_counts_windows_before_the_fall_only():

@@ -240,10 +240,12 @@ def test_max_speed_table_by_hand(study):
         {
             "variant": ["AHC"] * 3 + ["AHC w/o"] * 3 + ["WTW"] * 3,
             "payload_kg": [0, 10, 20] * 3,
-            # AHC at 20 kg: seed 0 failed both trials (fell at 0 m/s), seed 1 one: only its 1.0 m/s counts.
-            "max_speed_mean": [2.3, 1.7, 1.0] * 2 + [1.3, np.nan, np.nan],
-            "max_speed_std": [s, s, np.nan] * 2 + [s, np.nan, np.nan],
-            "failure_rate": [0.0, 0.0, 0.75] * 2 + [0.0, 1.0, 1.0],
+            # AHC at 10 kg: seed 0's second trial fell after reaching 1.6 m/s, so it did not carry the
+            # load: seed 0 gives 1.4, seed 1 1.9. At 20 kg seed 0 failed both trials (fell at 0 m/s),
+            # seed 1 one: only its 1.0 m/s counts.
+            "max_speed_mean": [2.3, 1.65, 1.0] * 2 + [1.3, np.nan, np.nan],
+            "max_speed_std": [s, math.sqrt(0.125), np.nan] * 2 + [s, np.nan, np.nan],
+            "failure_rate": [0.0, 0.25, 0.75] * 2 + [0.0, 1.0, 1.0],
             "fell_rate": [0.0, 0.25, 0.75] * 2 + [0.0, 1.0, 1.0],
             "failed": [False, False, True] * 2 + [False, True, True],
             "n_runs": [2] * 9,
@@ -463,7 +465,7 @@ def test_figures_without_eval_are_still_written(tmp_path, settings, defaults):
     assert len(csv(rep, "training")) == 3 and csv(rep, "energy").empty
 
 
-def test_max_speed_failure_needs_motion_not_just_standing():
+def test_max_speed_failure_needs_motion_and_no_fall():
     import pandas as pd
 
     from ahc.report.discovery import PROTOCOLS
@@ -478,4 +480,4 @@ def test_max_speed_failure_needs_motion_not_just_standing():
         }
     )
     failed = PROTOCOLS["max_speed"].failed(df, min_speed=0.2)
-    assert failed.tolist() == [True, True, False, False]
+    assert failed.tolist() == [True, True, True, False]

@@ -108,6 +108,7 @@ def validate_eval(cfg: DictConfig) -> None:
     rate = positive(cfg, f"{p}.ramp_rate")
     hold = non_negative(cfg, f"{p}.hold_s")
     window = positive(cfg, f"{p}.window_s")
+    positive(cfg, f"{p}.lead_mps")
     if window > (stop - start) / rate + hold:
         raise ConfigError(f"{p}.window_s={window:g}: longer than the ramp and hold together")
 
@@ -128,7 +129,6 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError(f"{p}.course_s={course:g}: must be > settle_s={settle:g}")
     in_range(cfg, f"{p}.min_progress", 0.0, 1.0)
     positive(cfg, f"{p}.max_lateral_m")
-    in_range(cfg, f"{p}.capacity_success_rate", 0.0, 1.0)
 
     v = "eval.video"
     enabled = boolean(cfg, f"{v}.enabled")

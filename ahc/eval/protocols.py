@@ -51,13 +51,20 @@ def _f(x: torch.Tensor) -> list[float]:
 
 
 def run_max_speed(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
-    """Fig 5 top: ramp v_x^cmd, record the best ``window_s`` mean of measured v_x before a fall."""
+    """Fig 5 top: ramp v_x^cmd (never more than ``lead_mps`` ahead of the robot), record the best
+    ``window_s`` mean of measured v_x before a fall."""
     start, stop, rate = float(pcfg.vx_start), float(pcfg.vx_stop), float(pcfg.ramp_rate)
     T = ev.steps((stop - start) / rate + float(pcfg.hold_s))
     _, payload, labels = _grid(ev, pcfg, [start], list(pcfg.payloads_kg))
     # v_x^cmd during step t: the ramp reached at the end of that step, held at vx_stop.
     ramp = (start + rate * ev.dt * torch.arange(1, T + 1, dtype=torch.float32)).clamp(max=stop)
-    rec = ev.rollout(payload, ramp[:, None].expand(T, len(labels)), label="eval max_speed")
+    rec = ev.rollout(
+        payload,
+        ramp[:, None].expand(T, len(labels)),
+        label="eval max_speed",
+        lead=float(pcfg.lead_mps),
+        lead_window_s=float(pcfg.window_s),
+    )
     alive = metrics.before(rec.fell_at, T)
     best = metrics.max_windowed_mean(rec.vx, alive, max(1, ev.steps(pcfg.window_s)))
     fell = rec.fell.tolist()
@@ -146,8 +153,10 @@ PROTOCOLS = {
         "max_speed",
         "max_speed.csv",
         ("payload_kg", "trial", "max_speed", "fell"),
-        "v_x^cmd ramps vx_start→vx_stop at ramp_rate then holds hold_s; max_speed = max over time of the "
-        "window_s mean of measured base-frame v_x, windows ending before a fall (0 if none)",
+        "v_x^cmd ramps vx_start→vx_stop at ramp_rate then holds hold_s, never more than lead_mps above "
+        "the measured v_x (its exponential mean over window_s); max_speed = max over time of the "
+        "window_s mean of measured base-frame v_x, windows ending before a fall (0 if none); a trial "
+        "carried its payload when it did not fall and max_speed >= report.moving_speed",
     ),
     "tracking": Protocol(
         "tracking",

@@ -152,8 +152,21 @@ class Evaluator:
         return sim, task
 
     @torch.no_grad()
-    def rollout(self, payload_kg: torch.Tensor, cmd_vx: torch.Tensor, *, label: str) -> Recording:
-        """Step N envs for T steps; ``cmd_vx`` (T, N) is v_x^cmd during each step (v_y = ω_z = 0)."""
+    def rollout(
+        self,
+        payload_kg: torch.Tensor,
+        cmd_vx: torch.Tensor,
+        *,
+        label: str,
+        lead: float | None = None,
+        lead_window_s: float = 1.0,
+    ) -> Recording:
+        """Step N envs for T steps; ``cmd_vx`` (T, N) is v_x^cmd during each step (v_y = ω_z = 0).
+
+        ``lead`` (m/s): the command is held to at most the measured v_x (an exponential mean
+        over ``lead_window_s``) plus ``lead``, as an operator stops pushing the stick when the
+        robot stops speeding up; the recording holds the commands given.
+        """
         from ahc.envs.observations import PRIVILEGED_KEYS
 
         T, n = cmd_vx.shape
@@ -175,13 +188,21 @@ class Evaluator:
             )
             zeros = torch.zeros(n, device=dev)
             refresh = max(1, T // PROGRESS_UPDATES)
+            if lead is not None:
+                rec.cmd_vx = cmd_vx.clone()
+                followed = torch.zeros(n, device=dev)
+                alpha = min(1.0, self.dt / max(lead_window_s, self.dt))
             with self._progress(T, label) as bar:
                 for t in range(T):
-                    task.cmd = torch.stack([cmd_vx[t], zeros, zeros], 1)
+                    if lead is not None:
+                        rec.cmd_vx[t] = torch.minimum(cmd_vx[t], followed + lead)
+                    task.cmd = torch.stack([rec.cmd_vx[t], zeros, zeros], 1)
                     r = task.step(self.policy(obs))
                     # final_priv holds the state this step reached, before a fallen env's reset.
                     rec.vx[t] = r.final_priv[:, ivx]
                     rec.vy[t] = r.final_priv[:, ivy]
+                    if lead is not None:
+                        followed += alpha * (rec.vx[t] - followed)
                     rec.power[t] = sim.power
                     first = r.terminated & (rec.fell_at == T)
                     rec.fell_at = torch.where(first, t, rec.fell_at)
@@ -274,7 +295,16 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
             "num_envs": len(rows),
             "wall_time_s": round(wall, 3),
         }
-        summary.print_table(console, name, rows, pcfg, wall)
+        summary.print_table(console, name, rows, pcfg, wall, cfg.report)
+        if name in summary.CAPACITY_NAMES:
+            r = cfg.report
+            cap = summary.capacity(rows, name, float(r.failure_fraction), float(r.moving_speed))
+            info.setdefault("max_payload_kg", {})[name] = {
+                "name": summary.CAPACITY_NAMES[name],
+                "kg": cap,
+                "failure_fraction": float(r.failure_fraction),
+                "moving_speed": float(r.moving_speed),
+            }
     if cfg.eval.video.enabled:
         from ahc.eval.video import render_video
 

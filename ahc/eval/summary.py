@@ -29,28 +29,61 @@ def _group(rows: Sequence[dict], keys: Sequence[str]) -> dict[tuple, list[dict]]
     return out
 
 
-def capacity(rows: Sequence[dict], success_rate: float) -> float | None:
-    """Largest payload such that it and every lighter one listed succeed in ≥ success_rate of trials."""
+# The two payload capacities, one definition each, named alike in `ahc eval`'s tables, eval.json
+# (`max_payload_kg`) and `ahc report`.
+CAPACITY_NAMES = {
+    "max_speed": "max payload (Fig 5)",
+    "max_payload": "payload capacity at 1 m/s (Table II)",
+}
+
+
+def trial_failed(name: str, row: dict, moving_speed: float) -> bool:
+    """A trial that did not carry its payload: max_speed: it fell, or its best sustained speed
+    stayed under ``moving_speed`` (standing under a load is not carrying it); max_payload: it
+    failed the course."""
+    if name == "max_speed":
+        return bool(row["fell"]) or not row["max_speed"] >= moving_speed
+    return bool(row["failed"])
+
+
+def capacity(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> float | None:
+    """The heaviest payload listed such that it and every lighter one failed in at most
+    ``failure_fraction`` of their trials (None when the lightest already failed)."""
     best = None
     for (p,), group in sorted(_group(rows, ["payload_kg"]).items()):
-        ok = sum(1 - r["failed"] for r in group) / len(group)
-        if ok < success_rate:
+        failed = sum(trial_failed(name, r, moving_speed) for r in group) / len(group)
+        if failed > failure_fraction:
             break
         best = p
     return best
 
 
-def print_table(console, name: str, rows: Sequence[dict], pcfg: DictConfig, wall_s: float) -> None:
+def capacity_text(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> str:
+    cap = capacity(rows, name, failure_fraction, moving_speed)
+    lightest = min(r["payload_kg"] for r in rows)
+    return (
+        f"{CAPACITY_NAMES[name]}: {f'{cap:g} kg' if cap is not None else f'none (fails at {lightest:g} kg)'}"
+    )
+
+
+def print_table(
+    console, name: str, rows: Sequence[dict], pcfg: DictConfig, wall_s: float, report: DictConfig
+) -> None:
+    """``report``: the run's ``report`` group (``failure_fraction``, ``moving_speed``), which
+    defines a failed condition here as in ``ahc report``."""
     from rich.table import Table
 
+    frac, moving = float(report.failure_fraction), float(report.moving_speed)
     k = 1 + max((r["trial"] for r in rows), default=0)
     title = f"{name}: means ± std over {k} trials ({wall_s:.1f} s)"
     table = Table(title=title, title_justify="left", min_width=len(title))
     if name == "max_speed":
-        for col in ("payload (kg)", "max speed (m/s)", "falls"):
+        for col in ("payload (kg)", "max speed (m/s)", "falls", "not carried"):
             table.add_column(col, justify="right")
         for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
-            table.add_row(f"{p:g}", _ms([r["max_speed"] for r in g]), _falls(g, "fell"))
+            failed = sum(trial_failed(name, r, moving) for r in g)
+            table.add_row(f"{p:g}", _ms([r["max_speed"] for r in g]), _falls(g, "fell"), f"{failed}/{len(g)}")
+        table.caption = capacity_text(rows, name, frac, moving)
     elif name == "tracking":
         payloads = sorted({r["payload_kg"] for r in rows})
         table.add_column("v_x cmd (m/s)", justify="right")
@@ -78,17 +111,17 @@ def print_table(console, name: str, rows: Sequence[dict], pcfg: DictConfig, wall
                 _falls(g, "fell"),
             )
     elif name == "max_payload":
-        rate = float(pcfg.capacity_success_rate)
-        for col in ("payload (kg)", "mean speed (m/s)", "failures", f"≥ {rate:g} success"):
+        for col in ("payload (kg)", "mean speed (m/s)", "failures", "carried"):
             table.add_column(col, justify="right")
         for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
-            ok = sum(1 - r["failed"] for r in g) / len(g)
+            failed = sum(r["failed"] for r in g) / len(g)
             table.add_row(
-                f"{p:g}", _ms([r["mean_speed"] for r in g]), _falls(g, "failed"), "✓" if ok >= rate else "×"
+                f"{p:g}",
+                _ms([r["mean_speed"] for r in g]),
+                _falls(g, "failed"),
+                "✓" if failed <= frac else "×",
             )
-        cap = capacity(rows, rate)
-        lightest = min(r["payload_kg"] for r in rows)
-        table.caption = f"max payload capacity: {f'{cap:g} kg' if cap is not None else f'< {lightest:g} kg'}"
+        table.caption = capacity_text(rows, name, frac, moving)
     console.print(table)
 
 

@@ -62,7 +62,7 @@ def protocol_table(
         cols += [f"{m}_mean", f"{m}_std"]
     cols += [
         "failure_rate",
-        *(["fell_rate"] if proto.fall_ends_measurement else []),
+        *(["fell_rate"] if proto.min_speed_failure else []),
         "failed",
         "n_runs",
         "n_trials",

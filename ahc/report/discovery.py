@@ -24,33 +24,31 @@ SNAPSHOT_KEYS = ("iteration", "vx_edges", "vx_marginal", "vx_counts_total")
 class Protocol:
     """One eval CSV of `ahc eval` (SPEC §6): its condition keys, metrics and failure flag.
 
-    A trial *failed* when its flag is 1, except with ``fall_ends_measurement``: max_speed is
-    the fastest window sustained before a fall (the ramp to the top of the command grid may
-    well end in one), so there a trial failed when its best sustained speed stayed below
-    ``min_speed`` (``report.moving_speed``), whether it fell or not: a robot that only stands
-    under a payload, or falls before moving, has not carried it.
+    A trial *failed* when its flag is 1; with ``min_speed_failure`` (max_speed) also when its
+    best sustained speed stayed below ``min_speed`` (``report.moving_speed``): a robot that
+    falls has not carried its payload, nor one that only stands under it. The same rule as
+    ``ahc eval``'s (:func:`ahc.eval.summary.trial_failed`).
     """
 
     file: str
     keys: tuple[str, ...]
     metrics: tuple[str, ...]
     fail: str
-    fall_ends_measurement: bool = False
+    min_speed_failure: bool = False
 
     @property
     def columns(self) -> tuple[str, ...]:
         return (*self.keys, "trial", *self.metrics, self.fail)
 
     def failed(self, df: pd.DataFrame, min_speed: float) -> pd.Series:
-        if self.fall_ends_measurement:
-            return df[self.metrics[0]] < min_speed
-        return df[self.fail] == 1
+        failed = df[self.fail] == 1
+        if self.min_speed_failure:
+            failed |= ~(df[self.metrics[0]] >= min_speed)
+        return failed
 
 
 PROTOCOLS = {
-    "max_speed": Protocol(
-        "max_speed.csv", ("payload_kg",), ("max_speed",), "fell", fall_ends_measurement=True
-    ),
+    "max_speed": Protocol("max_speed.csv", ("payload_kg",), ("max_speed",), "fell", min_speed_failure=True),
     "tracking": Protocol("tracking.csv", ("vx_cmd", "payload_kg"), ("rmse",), "fell"),
     "energy": Protocol("energy.csv", ("vx_cmd", "payload_kg"), ("power_w", "cot", "mean_speed"), "fell"),
     "max_payload": Protocol("max_payload.csv", ("payload_kg",), ("mean_speed",), "failed"),

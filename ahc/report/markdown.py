@@ -6,6 +6,7 @@ import math
 
 import pandas as pd
 
+from ahc.eval.summary import CAPACITY_NAMES
 from ahc.report import paper
 
 SCOPE_LABELS = {
@@ -67,7 +68,7 @@ def render(rep) -> str:
         "Numbers are mean ± std over seeds (sample std; none with one seed) of per-run means; "
         "a run's metric is the mean over its trials that did not fail. "
         f"× marks a failure: more than {s.failure_fraction:.0%} of the trials failed "
-        "(`report.failure_fraction`): fell (max_speed: never sustained `report.moving_speed`; "
+        "(`report.failure_fraction`): fell (max_speed: fell or never sustained `report.moving_speed`; "
         "max_payload: did not finish the course). The paper's simulated numbers average 100 trials.",
         "",
         "## Runs",
@@ -131,7 +132,11 @@ def _headline(rep, summary) -> list[str]:
         if ours.startswith("≥"):
             ours += " (no failure in the tested range)"
         rows.append(
-            [f"max payload in simulation, {name} (Fig 5 top)", f"{paper.SIM_MAX_PAYLOAD_KG[name]:g} kg", ours]
+            [
+                f"{CAPACITY_NAMES['max_speed']}, {name} (simulation)",
+                f"{paper.SIM_MAX_PAYLOAD_KG[name]:g} kg",
+                ours,
+            ]
         )
     saving = next((sv for sv in rep.savings if sv.variant == paper.AHC and sv.baseline == paper.AHC_WO), None)
     rows.append(
@@ -176,7 +181,7 @@ def _headline(rep, summary) -> list[str]:
         theirs = _table2_capacity(caps)
         rows.append(
             [
-                f"payload capacity at 1 m/s, {name} (Table II)",
+                f"{CAPACITY_NAMES['max_payload']}, {name}",
                 f"{theirs:g} kg (real robot)",
                 capacity_text(rep, name, "table2", " kg"),
             ]
@@ -193,7 +198,7 @@ def _headline(rep, summary) -> list[str]:
 
 def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
     """A variant's payload capacity as text: from max_speed ("sim", mean ± std over seeds, "≥"
-    when some seed never failed) or Table II ("table2"); "< lightest" when the lightest fails."""
+    when some seed never failed) or Table II ("table2"); "none" when the lightest fails."""
     summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
     if which == "sim":
         value, std = (
@@ -208,7 +213,7 @@ def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
         bound = which == "sim" and bool(summary.loc[name, "sim_max_payload_lower_bound"])
         return ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
     t = table[table["variant"] == name] if len(table) else table
-    return f"< {t['payload_kg'].min():g}{unit}" if len(t) else "–"
+    return "none" if len(t) else "–"
 
 
 def _table2_capacity(speeds) -> float:
