@@ -1,5 +1,11 @@
 # Energy-aware gating (paper §III-C, Eq 12): r_en in the success test and in the reward.
-# The two uses switch separately (`gate.in_success`, `gate.in_reward`).
+# The two uses switch separately (`gate.in_success`, `gate.in_reward`). The paper's pair, the
+# default of `variant=ahc` / `variant=ahc_wo_gate`: AHC has both, AHC w/o neither (`gate=off`).
+# The paper calls Eq 12 "a CoT-like reward" used "as reward gating" and finds AHC w/o's power
+# "nearly identical" to WTW's, which has no energy term at all; so w/o drops Eq 12 entirely.
+# That pair cannot tell the gate's share of a saving from the reward's: `gate=reward_only`
+# keeps the reward term and drops the test, and `ahc ablate gate=on,reward_only` isolates the
+# gate (docs/gate.md).
 in_success: true
 in_reward: true
 # Weight of r_en among the reward terms: small next to velocity tracking (1.0), so it shapes
