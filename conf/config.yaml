@@ -11,13 +11,14 @@ defaults:
   - algo: ppo
   # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
   - eval: default
-  # Named variants (conf/variant/): `ahc`, the default, changes nothing; `ahc_wo_gate` and
-  # `wtw` are the paper's ablation and baseline, so `ahc ablate paper` can sweep them.
-  - variant: ahc
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default
   - report: default
   - _self_
+  # Named variants (conf/variant/): `ahc`, the default, changes nothing; `ahc_wo_gate` and
+  # `wtw` are the paper's ablation and baseline, so `ahc ablate paper` can sweep them. After
+  # _self_, so that a variant's values (wtw's success.rule) win over this file's.
+  - variant: ahc
   # Size presets (conf/experiment/): `quick` for a CPU, `paper` for a GPU. When none is named,
   # `ahc train` / `ahc show` pick quick without CUDA + MuJoCo Warp and paper with them.
   - experiment: null
