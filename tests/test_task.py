@@ -30,7 +30,7 @@ def random_actions(steps, n=N, seed=1):
 def test_standing_observation_layout():
     task = make_task("env.observation.noise.level=0", "env.random_initial_episode_time=false")
     task.randomize = False
-    task.use_nominal_behaviour = True
+    task.fixed_behaviour = task.behaviour_nominal
     task.fixed_command = torch.tensor([0.5, 0.0, 0.0])
     obs, priv = task.reset()
     assert obs.shape == (N, task.num_obs) and task.num_obs == 30 * OBS_DIM

@@ -111,10 +111,11 @@ class VelocityTask:
             kd_factor=torch.ones(n, device=device),
             motor_strength=torch.ones(n, 12, device=device),
         )
-        # Fixed commands (evaluation): when set, resampling keeps these instead of the curriculum's.
+        # Fixed commands (evaluation, play): when set, resampling keeps these instead of the
+        # curriculum's (command, payload) or the uniform draw (behaviour).
         self.fixed_command: torch.Tensor | None = None
         self.fixed_payload: torch.Tensor | None = None
-        self.use_nominal_behaviour = False
+        self.fixed_behaviour: torch.Tensor | None = None
         self.randomize = True
         self.stats = EpisodeStats(n, device)
         self._started = False
@@ -239,8 +240,8 @@ class VelocityTask:
         cell, cmd = self.velocity.sample(n, mask)
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
-        if self.use_nominal_behaviour:
-            b = self.behaviour_nominal.expand(n, 7)
+        if self.fixed_behaviour is not None:
+            b = self.fixed_behaviour.expand(n, 7)
         else:
             u = torch.rand(n, 7, device=self.device, generator=self.generator)
             b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u

@@ -148,7 +148,7 @@ class Evaluator:
         zeros = torch.zeros(n, device=self.device)
         task.fixed_command = torch.stack([vx_cmd.to(self.device, torch.float32), zeros, zeros], 1)
         task.fixed_payload = payload_kg.to(self.device, torch.float32)
-        task.use_nominal_behaviour = True
+        task.fixed_behaviour = task.behaviour_nominal
         return sim, task
 
     @torch.no_grad()
