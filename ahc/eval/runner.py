@@ -116,6 +116,16 @@ def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.M
     return ac.to(device).eval()
 
 
+def run_policy(run: RunDir, cfg: DictConfig) -> tuple[Policy, torch.device, int]:
+    """The deterministic policy of checkpoint ``eval.checkpoint`` on the run's device (``device=``),
+    and the checkpoint's iteration. Sets torch's thread count (``torch_threads``) on the way."""
+    ckpt = load_checkpoint(run, str(cfg.eval.checkpoint), map_location="cpu")
+    device = eval_device(cfg)
+    torch.set_num_threads(int(cfg.torch_threads))
+    ac = load_policy(cfg, ckpt, device)
+    return ac.policy_inference().eval(), device, int(ckpt["iteration"])
+
+
 class Evaluator:
     """Builds batched envs at evaluation settings and rolls the policy out in them."""
 
@@ -228,13 +238,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         require_encoder()
         configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
-    ckpt = load_checkpoint(run, ckpt_name, map_location="cpu")
-    device = eval_device(cfg)
-    torch.set_num_threads(int(cfg.torch_threads))
-    ac = load_policy(cfg, ckpt, device)
-    policy = ac.policy_inference().eval()
-    iteration = int(ckpt["iteration"])
-    del ckpt
+    policy, device, iteration = run_policy(run, cfg)
 
     if console is None:
         from rich.console import Console
