@@ -33,6 +33,7 @@ VALIDATOR_MODULES = (
     "ahc.envs.task_config",
     "ahc.rl.config",
     "ahc.eval.config",
+    "ahc.play.config",
     "ahc.report.settings",
     "ahc.distributed",
 )

@@ -11,6 +11,8 @@ defaults:
   - algo: ppo
   # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
   - eval: default
+  # Settings of `ahc play` (conf/play/: port, envs, slider ranges), not read by training.
+  - play: default
   # Named variants (conf/variant/): `ahc`, the default, changes nothing; `ahc_wo_gate` and
   # `wtw` are the paper's ablation and baseline, so `ahc ablate paper` can sweep them.
   - variant: ahc

@@ -32,6 +32,7 @@ settings:
   - sim
   - train
   - eval
+  - play
   - ablate
   - report
   - env.num_envs
