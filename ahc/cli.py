@@ -161,6 +161,27 @@ def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder 
 
 
 @app.command(context_settings=OVERRIDES)
+def play(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
+    """Watch and steer a run's policy live in the browser; prints the URL to open, Ctrl-C stops.
+
+    The envs (play.num_envs, default 1) run in real time on CPU MuJoCo (sim=mujoco, also for a
+    GPU run's checkpoint) with the deterministic policy; sliders set v_x, v_y, ω_z, the payload
+    (live) and the behaviour command; buttons pause, step, reset and push; the readouts show
+    commanded vs measured speed, power (Eq 13), the gait phase and falls. Needs the `play` extra
+    (pip install -e ".[play]": viser). Settings: play.* (conf/play/default.yaml). Examples:
+
+      ahc play runs/<run>                                   # http://127.0.0.1:8080
+
+      ahc play runs/<run> checkpoint=300 play.port=8081 play.num_envs=4
+
+      ahc play runs/<run> play.host=0.0.0.0 play.payload_kg=10 play.speed=0.5
+    """
+    from ahc.play.server import play as serve
+
+    serve(run, ctx.args)
+
+
+@app.command(context_settings=OVERRIDES)
 def export(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
     """Export a run's policy for deployment into RUN/export/: policy.pt, policy.onnx, deploy.json.
 
