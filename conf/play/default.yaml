@@ -17,7 +17,7 @@ run_overrides: [sim=mujoco, device=auto]
 # Envs stepped side by side; the readouts and the camera follow one of them (the GUI picks).
 num_envs: 1
 # Drawn this far apart (m) along y: each env is its own world at the origin.
-env_spacing: 1.0
+env_spacing: 2.0
 
 # Where the page is served. 127.0.0.1: this machine only (from a laptop, forward the port:
 # `ssh -L 8080:localhost:8080 SERVER`); 0.0.0.0: every network interface. Port 0: any free port
