@@ -1,0 +1,2 @@
+- experiment=quick
+- seed=0
