@@ -8,6 +8,7 @@ the sliders are read by the loop, so the envs are touched by one thread.
 
 from __future__ import annotations
 
+import errno
 import os
 import queue
 import socket
@@ -61,7 +62,7 @@ def check_port(host: str, port: int) -> None:
         try:
             s.bind(addr)
         except OSError as exc:
-            why = "in use" if exc.errno == 98 else (exc.strerror or type(exc).__name__)
+            why = "in use" if exc.errno == errno.EADDRINUSE else (exc.strerror or type(exc).__name__)
             raise AhcError(
                 f"play.port={port}: cannot listen on {host}:{port} ({why}); "
                 "choose another with play.port=N (0: any free port)"
