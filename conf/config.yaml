@@ -11,6 +11,8 @@ defaults:
   - algo: ppo
   # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
   - eval: default
+  # Settings of `ahc play` (conf/play/: port, envs, slider ranges), not read by training.
+  - play: default
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default
   - report: default
