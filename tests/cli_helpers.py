@@ -43,3 +43,17 @@ def rows(run: pathlib.Path) -> list[dict[str, str]]:
     """metrics.csv of a run folder, as dicts of strings."""
     with (run / "metrics.csv").open() as f:
         return list(csv.DictReader(f))
+
+
+def one_line_error(capsys, *args) -> str:
+    """``ahc ARGS`` in process must exit 2 with one ``error:`` line on stderr; returns it."""
+    import pytest
+
+    from ahc.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
+    return err

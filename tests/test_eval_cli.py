@@ -11,6 +11,7 @@ import sys
 
 import pytest
 from cli_helpers import TINY as BASE
+from cli_helpers import one_line_error
 from cli_helpers import run_ahc as ahc
 
 from ahc.cli import main
@@ -112,15 +113,6 @@ def main_ok(args):
         main(["eval", *args])
     except SystemExit as exc:
         assert exc.code in (0, None), exc.code
-
-
-def one_line_error(capsys, *args) -> str:
-    with pytest.raises(SystemExit) as exc:
-        main(list(args))
-    assert exc.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
-    return err
 
 
 def test_a_run_without_checkpoint_is_one_line(run_dir, tmp_path, capsys):

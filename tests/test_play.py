@@ -24,10 +24,10 @@ import time
 import numpy as np
 import pytest
 import torch
+from cli_helpers import one_line_error
 from cli_helpers import run_ahc as ahc
 from omegaconf import OmegaConf
 
-from ahc.cli import main
 from ahc.config import compose
 from ahc.envs.rotations import yaw
 from ahc.eval.runner import eval_device, run_policy
@@ -157,15 +157,6 @@ def test_a_gpu_runs_checkpoint_plays_on_cpu_mujoco(tmp_path):
 
 
 # ---------------------------------------------------------------- bad input
-
-
-def one_line_error(capsys, *args) -> str:
-    with pytest.raises(SystemExit) as exc:
-        main(list(args))
-    assert exc.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
-    return err
 
 
 def test_bad_input_is_one_line(tmp_path, capsys):
