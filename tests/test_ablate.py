@@ -117,7 +117,9 @@ def jobs(root):
 
 def test_two_variants_two_seeds_train_evaluate_and_report(tmp_path):
     proc = run_ahc(
-        "ablate", "gate=off", *TINY, *TINY_EVAL, "ablate.seeds=[0,1]", f"run_root={tmp_path}", cwd=tmp_path,
+        # Two-iteration policies stand: compare their power anyway (the pipeline is what is tested).
+        "ablate", "gate=off", *TINY, *TINY_EVAL, "ablate.seeds=[0,1]", "report.tracked_fraction=0",
+        f"run_root={tmp_path}", cwd=tmp_path,
         check=False,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]

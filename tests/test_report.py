@@ -279,6 +279,35 @@ def test_tracking_table_by_hand(study):
     assert t.loc[("WTW", 1, 0), "rmse_std"] == pytest.approx(0.0)
 
 
+def test_a_variant_that_does_not_track_saves_no_power():
+    """The gate's saving is compared only where both variants ran >= report.tracked_fraction of
+    the command: AHC drawing 40 % less at a condition where it stands is no saving."""
+    import pandas as pd
+
+    from ahc.report.aggregate import add_gate_saving
+    from ahc.report.variants import Variant
+
+    rows = []
+    for name, power, speed in (("AHC", 60.0, 0.1), ("AHC w/o", 100.0, 0.95)):
+        rows.append(
+            {
+                "variant": name,
+                "vx_cmd": 1.0,
+                "payload_kg": 10.0,
+                "power_w_mean": power,
+                "mean_speed_mean": speed,
+                "failed": False,
+            }
+        )
+    energy = pd.DataFrame(rows)
+    variants = [
+        Variant(n, {}, {"curriculum": "elo", "gate": g}) for n, g in (("AHC", "on"), ("AHC w/o", "off"))
+    ]
+    assert add_gate_saving(energy, variants, 0.8)["power_vs_gate_off_pct"].isna().all()
+    walking = energy.assign(mean_speed_mean=[0.9, 0.95])
+    assert add_gate_saving(walking, variants, 0.8).loc[0, "power_vs_gate_off_pct"] == pytest.approx(-40.0)
+
+
 def test_energy_and_the_gates_power_saving_by_hand(study):
     t = csv(study, "energy").set_index(["variant", "vx_cmd", "payload_kg"])
     assert t.loc[("AHC w/o", 1, 0), "power_w_mean"] == pytest.approx(110)

@@ -112,9 +112,13 @@ def run_capacities(variant: Variant, failure_fraction: float, min_speed: float) 
     return out
 
 
-def add_gate_saving(energy: pd.DataFrame, variants: list[Variant]) -> pd.DataFrame:
+def add_gate_saving(
+    energy: pd.DataFrame, variants: list[Variant], tracked_fraction: float = 0.0
+) -> pd.DataFrame:
     """``power_vs_gate_off_pct``: a gated variant's power relative to its twin without the gate
-    (AHC vs AHC w/o) at the same (v_x^cmd, payload), in %, where neither failed."""
+    (AHC vs AHC w/o) at the same (v_x^cmd, payload), in %, where neither failed and both ran at
+    least ``tracked_fraction`` of the commanded speed (0: no speed test): a robot that stands
+    draws less power without saving any."""
     energy = energy.copy()
     energy["power_vs_gate_off_pct"] = np.nan
     if energy.empty:
@@ -128,6 +132,10 @@ def add_gate_saving(energy: pd.DataFrame, variants: list[Variant]) -> pd.DataFra
         other = energy[energy["variant"] == twin.name].set_index(keys)
         both = mine.index.intersection(other.index)
         ok = ~mine.loc[both, "failed"].to_numpy() & ~other.loc[both, "failed"].to_numpy()
+        cmd = both.get_level_values("vx_cmd").to_numpy(dtype=float)
+        for side in (mine, other) if tracked_fraction > 0 else ():
+            speed = side.loc[both, "mean_speed_mean"].to_numpy(dtype=float)
+            ok &= speed >= tracked_fraction * cmd
         pct = (mine.loc[both, "power_w_mean"] / other.loc[both, "power_w_mean"] - 1.0) * 100.0
         pct = pct[ok]
         idx = energy.index[energy["variant"] == v.name]

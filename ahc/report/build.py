@@ -70,7 +70,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
         rep.tables[name] = aggregate.protocol_table(
             variants, proto, settings.failure_fraction, settings.moving_speed
         )
-    rep.tables["energy"] = aggregate.add_gate_saving(rep.tables["energy"], variants)
+    rep.tables["energy"] = aggregate.add_gate_saving(
+        rep.tables["energy"], variants, settings.tracked_fraction
+    )
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
     rep.summary = _summary(rep)

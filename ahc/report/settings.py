@@ -26,6 +26,7 @@ class ReportSettings:
     moving_speed: float = 0.2
     require_complete: bool = True
     energy_speeds: tuple[float, ...] = (1.0, 2.0)
+    tracked_fraction: float = 0.8
     reward_column: str = "episode_return"
     area_column: str = "active_area"
     dpi: int = 150
@@ -41,6 +42,7 @@ class ReportSettings:
             moving_speed=float(r.moving_speed),
             require_complete=bool(r.require_complete),
             energy_speeds=tuple(float(v) for v in r.energy_speeds),
+            tracked_fraction=float(r.tracked_fraction),
             reward_column=str(r.reward_column),
             area_column=str(r.area_column),
             dpi=int(r.dpi),
@@ -57,6 +59,7 @@ def validate_config(cfg: DictConfig) -> None:
     positive_int(cfg, "report.dpi")
     positive(cfg, "report.moving_speed")
     boolean(cfg, "report.require_complete")
+    in_range(cfg, "report.tracked_fraction", 0.0, 1.0)
     speeds = get(cfg, "report.energy_speeds")
     if not OmegaConf.is_list(speeds) or len(speeds) == 0:
         raise ConfigError(f"report.energy_speeds={speeds!r}: expected a non-empty list of speeds (m/s)")

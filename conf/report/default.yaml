@@ -19,6 +19,10 @@ require_complete: true
 # Commanded speeds (m/s) of the energy comparison: Fig 6 and the gate's average power saving
 # are at the paper's 1 and 2 m/s.
 energy_speeds: [1.0, 2.0]
+# The gate's power saving compares two variants at a condition only where both ran at least
+# this fraction of the commanded speed (mean measured v_x): a robot that stands or shuffles
+# draws less power without saving any. 0.8: within one fifth of the command.
+tracked_fraction: 0.8
 # metrics.csv columns behind Fig 7 and training.csv: the mean episode return and the command
 # area (active cells × cell area, m/s·rad/s, the paper's "command area").
 reward_column: episode_return
