@@ -510,3 +510,19 @@ def test_max_speed_failure_needs_motion_and_no_fall():
     )
     failed = PROTOCOLS["max_speed"].failed(df, min_speed=0.2)
     assert failed.tolist() == [True, True, True, False]
+
+
+def test_an_eval_folder_that_mixes_checkpoints_is_flagged(tmp_path, settings, defaults):
+    import json
+
+    run = write_run(
+        tmp_path, "mixed", [], seed=0, metrics=metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0]), snapshots=SNAPS,
+        eval=ahc_like_eval(0, GATE_ON_POWER[0]),
+    )  # fmt: skip
+    protocols = {n: {"checkpoint_iteration": 3} for n in ("max_speed", "tracking", "energy", "max_payload")}
+    (run / "eval" / "eval.json").write_text(json.dumps({"protocols": protocols}))
+    assert not build_report(tmp_path, settings, defaults=defaults).issues
+    protocols["tracking"]["checkpoint_iteration"] = 2
+    (run / "eval" / "eval.json").write_text(json.dumps({"protocols": protocols}))
+    (issue,) = build_report(tmp_path, settings, defaults=defaults).issues
+    assert issue.scope == "eval" and "mixes checkpoints" in issue.reason and "tracking at 2" in issue.reason

@@ -253,3 +253,19 @@ def _load_eval(run: Run, settings, skip) -> None:
             skip("eval", f"eval/{proto.file} unreadable ({_first_line(exc)})")
             continue
         run.eval[proto_name] = df
+    _check_one_checkpoint(run, folder / "eval.json", skip)
+
+
+def _check_one_checkpoint(run: Run, path: pathlib.Path, skip) -> None:
+    """Flag an eval/ whose protocols were run on different checkpoints (``ahc eval`` of one
+    protocol keeps the others' results): its tables would mix policies."""
+    import json
+
+    try:
+        protocols = json.loads(path.read_text()).get("protocols", {})
+        iters = {name: p.get("checkpoint_iteration") for name, p in protocols.items() if name in run.eval}
+    except (OSError, ValueError, AttributeError):
+        return
+    if len(set(iters.values())) > 1:
+        said = ", ".join(f"{n} at {i}" for n, i in sorted(iters.items()))
+        skip("eval", f"eval/ mixes checkpoints ({said}): rerun `ahc eval RUN` for one policy")
