@@ -30,7 +30,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import compose, one_line
 from ahc.errors import AhcError, ConfigError
-from ahc.hydra_app import compose_with_hydra, default_experiment, split_args
+from ahc.hydra_app import (
+    check_machine,
+    compose_with_hydra,
+    default_experiment,
+    requeued,
+    split_args,
+)
 from ahc.report.settings import FAILED_MARKER
 
 log = logging.getLogger("ahc.ablate")
@@ -230,6 +236,13 @@ def launch_ablate(args: Sequence[str]) -> None:
         # Hydra takes no -m with --cfg/--info: show the first job (the default variant, first seed).
         _run_hydra([*p.flags, *p.fixed, *p.variants[0], f"seed={p.seeds[0]}", *p.hydra])
         return
+    # Before the sweep folder exists: it can be written, and every variant runs on this machine.
+    check_machine(
+        [compose([*p.fixed, *combo, f"seed={p.seeds[0]}"]) for combo in p.variants],
+        [f"hydra.sweep.dir={p.sweep_dir}"],
+        multirun=True,
+        resume=False,
+    )
     print_plan(p, console)
     _run_hydra(p.argv())
     failed = failures(
@@ -273,7 +286,9 @@ def _job(cfg: DictConfig) -> None:
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     try:
-        run(cfg, out)  # distributed=true: as ranks on this node's (or this job's) GPUs
+        # distributed=true: as ranks on this node's (or this job's) GPUs; a job that submitit
+        # requeued after a pre-emption continues from its checkpoint.
+        run(cfg, out, resume=requeued(out))
         if cfg.ablate.evaluate:
             from ahc.eval.runner import evaluate
 

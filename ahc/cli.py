@@ -130,6 +130,7 @@ def curriculum_demo(ctx: typer.Context) -> None:
     Examples: `ahc curriculum-demo`, `ahc curriculum-demo demo.iterations=1000 curriculum.k=8`,
     `ahc curriculum-demo demo.out=runs/demo-alpha curriculum.alpha=2.5 curriculum.tau=0.1`.
     """
+    from ahc import preflight
     from ahc.config import compose
     from ahc.curriculum.demo import run_demo
 
@@ -137,7 +138,9 @@ def curriculum_demo(ctx: typer.Context) -> None:
     args = list(ctx.args)
     if not any(a.lstrip("+~").startswith("demo=") for a in args):
         args.insert(0, "+demo=synthetic")
-    run_demo(compose(args))
+    cfg = compose(args)
+    preflight.writable(str(cfg.demo.out), f"demo.out={cfg.demo.out}")
+    run_demo(cfg)
 
 
 @app.command("eval", context_settings=OVERRIDES)

@@ -55,7 +55,18 @@ def validate(cfg: DictConfig) -> DictConfig:
 
 
 def compose(overrides: Sequence[str] = (), *, check: bool = True) -> DictConfig:
-    """Compose ``conf/config.yaml`` with Hydra overrides, as ``ahc show`` would print it."""
+    """Compose ``conf/config.yaml`` with Hydra overrides, as ``ahc show`` would print it.
+
+    ``check``: refuse keys that ``conf/`` does not have (:func:`check_keys`) and run the validators.
+    """
+    cfg = _hydra_compose(overrides)
+    if check:
+        check_keys(cfg, overrides)
+        validate(cfg)
+    return cfg
+
+
+def _hydra_compose(overrides: Sequence[str]) -> DictConfig:
     from hydra import compose as hydra_compose
     from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
@@ -63,12 +74,93 @@ def compose(overrides: Sequence[str] = (), *, check: bool = True) -> DictConfig:
     GlobalHydra.instance().clear()
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            cfg = hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides))
+            return hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides))
     except Exception as exc:  # Hydra raises several types; all mean "bad override"
-        raise ConfigError(one_line(exc)) from None
+        message = one_line(exc)
     finally:
         GlobalHydra.instance().clear()
-    return validate(cfg) if check else cfg
+    raise ConfigError(missing_key_message(message, overrides))
+
+
+def missing_key_message(message: str, overrides: Sequence[str]) -> str:
+    """Hydra's "Could not override 'k'. To append to your config use +k=v" suggests a key that no
+    code reads: name the key and what the config has instead."""
+    import re
+
+    match = re.match(r"Could not override '([^']+)'\. To append to your config use \+", message)
+    if not match:
+        return message
+    key = match.group(1)
+    rest = [o for o in overrides if o.lstrip("+~").split("=", 1)[0] != key]
+    try:
+        schema = _hydra_compose(rest)
+    except ConfigError:
+        return message
+    return _unknown_key_message(key, schema)
+
+
+# Mappings whose entries the user names (validated by name where they are read): reward-term
+# scales (checked against the reward terms) and ablation studies.
+OPEN_KEYS = ("env.rewards.scales", "ablate.studies")
+
+
+def check_keys(cfg: DictConfig, overrides: Sequence[str]) -> None:
+    """Refuse a key that ``+key=value`` / ``++key=value`` added and no code reads.
+
+    The schema is ``conf/`` itself: the config composed with the same group choices but without
+    the added keys. Any key of ``cfg`` that it lacks (outside :data:`OPEN_KEYS` and ``hydra``)
+    is a typo or a leftover, which Hydra would otherwise accept silently.
+    """
+    added = [o for o in overrides if o.startswith("+") and not _is_group(o)]
+    if not added:
+        return
+    schema = _hydra_compose([o for o in overrides if o not in added])
+    for key in _keys(cfg):
+        if OmegaConf.select(schema, key, default=_MISSING) is _MISSING:
+            raise ConfigError(_unknown_key_message(key, schema))
+
+
+def _is_group(override: str) -> bool:
+    """``+demo=synthetic`` selects a config group (a folder of conf/), ``+train.foo=1`` adds a key."""
+    import importlib.resources
+
+    name = override.lstrip("+").split("=", 1)[0].split("@", 1)[0]
+    if name.startswith("hydra"):
+        return True  # Hydra's own settings are Hydra's to check
+    return importlib.resources.files(CONFIG_MODULE).joinpath(name).is_dir()
+
+
+def _keys(cfg: DictConfig, prefix: str = ""):
+    """Every dotted key of ``cfg`` (mappings only: list items are values)."""
+    for k in cfg.keys():
+        key = f"{prefix}{k}"
+        if key == "hydra" or key in OPEN_KEYS:
+            continue
+        yield key
+        node = cfg._get_node(k)
+        if isinstance(node, DictConfig) and not node._is_none() and not node._is_missing():
+            yield from _keys(node, f"{key}.")
+
+
+def _unknown_key_message(key: str, schema: DictConfig) -> str:
+    import difflib
+
+    # Name the first segment that is missing: `nosuch.key` is about `nosuch`.
+    parts = key.split(".")
+    depth = next((
+        i for i in range(1, len(parts) + 1)
+        if OmegaConf.select(schema, ".".join(parts[:i]), default=_MISSING) is _MISSING
+    ), len(parts))  # fmt: skip
+    key = ".".join(parts[:depth])
+    parent, _, leaf = key.rpartition(".")
+    node = OmegaConf.select(schema, parent) if parent else schema
+    siblings = [str(k) for k in node.keys()] if isinstance(node, DictConfig) else []
+    close = difflib.get_close_matches(leaf, siblings, n=1)
+    if close:
+        hint = f"did you mean {parent + '.' if parent else ''}{close[0]}?"
+    else:
+        hint = f"{parent + ' keys' if parent else 'top-level keys'}: {', '.join(siblings)}"
+    return f"{key}: no such key in conf/, nothing would read it ({hint})"
 
 
 def one_line(exc: BaseException) -> str:
@@ -166,3 +258,26 @@ def interval(
     if a < lo or b > hi:
         raise ConfigError(f"{key}=[{a:g}, {b:g}]: must lie inside [{lo:g}, {hi:g}]")
     return a, b
+
+
+# torch.Generator.manual_seed takes 64-bit seeds; 63 bits keep every seed a positive int64 too.
+SEED_LIMIT = 2**63
+
+
+def seed_value(cfg: DictConfig, key: str) -> int:
+    """A seed: an integer in [0, 2^63)."""
+    v = get(cfg, key)
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < SEED_LIMIT:
+        raise ConfigError(f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
+    return v
+
+
+@register_validator
+def validate_top_level(cfg: DictConfig) -> None:
+    """conf/config.yaml's own keys that no group validates: the seed and where runs go."""
+    if "seed" in cfg:
+        seed_value(cfg, "seed")
+    if "run_root" in cfg:
+        root = get(cfg, "run_root")
+        if not isinstance(root, str) or not root.strip():
+            raise ConfigError(f"run_root={root!r}: expected a folder (e.g. run_root=runs)")

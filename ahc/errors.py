@@ -11,3 +11,13 @@ class ConfigError(AhcError):
 
 class RunDirError(AhcError):
     """A run folder that is missing, partial or corrupt."""
+
+
+def brief(exc: BaseException) -> str:
+    """``Type: first line of the message``, for quoting a library's error inside ours.
+
+    The first non-empty line whole (what follows it is a traceback or a hint that spans lines):
+    a message cut to a width loses its end mid-word.
+    """
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__

@@ -54,17 +54,33 @@ RESUME_KEYS = ("resume", "hydra.run.dir")
 MAX_VALIDATED_COMBINATIONS = 64
 
 
+# `--info` takes an optional value; without one it is Hydra's `all` (an override after a bare
+# `--info` would otherwise be read as its value).
+INFO_FLAGS = ("--info", "-i")
+INFO_CHOICES = ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath")
+# Flags that print something and exit: no job runs.
+INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
+
+
 def split_args(args: Sequence[str]) -> tuple[list[str], list[str]]:
     """(Hydra flags with their values, overrides)."""
     flags, overrides = [], []
-    it = iter(args)
-    for a in it:
+    args = list(args)
+    i = 0
+    while i < len(args):
+        a = args[i]
         if a in HYDRA_FLAGS_WITH_VALUE:
-            flags += [a, next(it, "")]
+            flags += [a, args[i + 1] if i + 1 < len(args) else ""]
+            i += 1
+        elif a in INFO_FLAGS:
+            has_value = i + 1 < len(args) and args[i + 1] in INFO_CHOICES
+            flags += [a, args[i + 1] if has_value else "all"]
+            i += has_value
         elif a in HYDRA_FLAGS or a.startswith("--"):
             flags.append(a)
         else:
             overrides.append(a)
+        i += 1
     return flags, overrides
 
 
@@ -88,11 +104,10 @@ def _gpu_ready() -> bool:
     return True
 
 
-def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> None:
-    """Compose (and validate) every job a sweep would run; raise one-line ConfigErrors."""
+def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> list:
+    """Compose (and validate) every job a sweep would run (returned); raise one-line ConfigErrors."""
     if not multirun:
-        compose(overrides)
-        return
+        return [compose(overrides)]
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     try:
@@ -113,8 +128,7 @@ def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> None:
     combos = list(itertools.islice(itertools.product(*choices), MAX_VALIDATED_COMBINATIONS + 1))
     if len(combos) > MAX_VALIDATED_COMBINATIONS:
         combos = [tuple(c[0] for c in choices)]
-    for combo in combos:
-        compose(list(combo))
+    return [compose(list(combo)) for combo in combos]
 
 
 def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
@@ -146,6 +160,12 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
 def launch(argv: Sequence[str]) -> None:
     """Validate, then run the Hydra app with ``argv`` as its command line."""
     flags, overrides = split_args(argv)
+    if "--shell-completion" in flags or "-sc" in flags:
+        raise ConfigError("Hydra's --shell-completion does not apply to ahc: use `ahc --install-completion`")
+    if "--hydra-help" in flags:
+        # Hydra's own help composes Hydra's config alone: no override of ours applies to it.
+        _run_hydra(flags, [])
+        return
     multirun = "-m" in flags or "--multirun" in flags
     resume = [o for o in overrides if o.startswith("resume=")]
     if resume:
@@ -157,9 +177,13 @@ def launch(argv: Sequence[str]) -> None:
         overrides = resume_overrides(run_dir, [o for o in overrides if not o.startswith("resume=")])
     else:
         overrides = default_experiment(overrides)
-    informational = any(f in flags for f in ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help"))
-    if not informational:
-        validate_overrides([o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun)
+    if any(f in flags for f in INFORMATIONAL):
+        if not multirun:  # a bad override is one line here too, not Hydra's traceback
+            compose_with_hydra(overrides)
+    else:
+        configs = validate_overrides(
+            [o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun
+        )
         if multirun and distributed.launched():
             raise ConfigError(
                 "-m under torchrun: one training per torchrun; sweep with distributed=true and "
@@ -173,16 +197,84 @@ def launch(argv: Sequence[str]) -> None:
             _check_spawn(overrides)
         if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
             _check_launcher(overrides)
+        check_machine(configs, overrides, multirun=multirun, resume=bool(resume))
         if distributed.launched():
             overrides = rank_overrides(overrides)
+    _run_hydra(flags, overrides)
+    if distributed.launched():
+        distributed.exit_rank()
+
+
+def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
     old_argv = sys.argv
     sys.argv = ["ahc train", *flags, *overrides]
     try:
         _train_app()
     finally:
         sys.argv = old_argv
-    if distributed.launched():
-        distributed.exit_rank()
+
+
+def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool, resume: bool) -> None:
+    """Before Hydra makes a folder: the output folder is writable and every job's config can run
+    on this machine (:mod:`ahc.preflight`; each distinct set of needs checked once)."""
+    from ahc import preflight
+
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    given = [o.split("=", 1)[1] for o in overrides if o.startswith(f"{key}=")]
+    if given and "${" not in given[-1]:
+        preflight.writable(given[-1], f"{key}={given[-1]}" if not resume else f"resume={given[-1]}")
+    else:
+        root = str(configs[0].run_root)
+        preflight.writable(root, f"run_root={root}")
+    if multirun:
+        _check_job_folder_names(overrides)
+    seen = set()
+    for cfg in configs:
+        needs = (
+            str(cfg.device),
+            str(cfg.sim.name),
+            str(cfg.sim.get("device", "")),
+            str(cfg.robot.model.get("robot", cfg.robot.model.source)),
+            str(cfg.get("logger", {}).get("name", "")),
+        )
+        if needs not in seen:
+            seen.add(needs)
+            preflight.environment(cfg)
+
+
+# A folder name's limit on Linux and macOS file systems (ext4, xfs, btrfs, apfs): 255 bytes.
+NAME_MAX = 255
+
+
+def _check_job_folder_names(overrides: Sequence[str]) -> None:
+    """A sweep job's folder is named after its overrides (``hydra.sweep.subdir``); past the file
+    system's limit on a name, every job would fail as it starts. Checked on the longest values."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf, open_dict
+
+    from ahc.config import one_line
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(list(overrides))
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+    longest = [
+        f"{o.get_key_element()}={max(o.sweep_string_iterator(), key=len)}"
+        if o.is_sweep_override()
+        else o.input_line
+        for o in parsed
+    ]
+    cfg = compose_with_hydra(longest)
+    with open_dict(cfg):
+        cfg.hydra.job.num = 0
+    subdir = str(OmegaConf.select(cfg, "hydra.sweep.subdir"))
+    for part in pathlib.PurePath(subdir).parts:
+        if len(part.encode()) > NAME_MAX:
+            raise ConfigError(
+                f"hydra.sweep.subdir: a job folder would be named with {len(part.encode())} characters, "
+                f"over the {NAME_MAX} a file system allows (name the job folders by number: "
+                "hydra.sweep.subdir=\\${hydra.job.num})"
+            )
 
 
 def _names(overrides: Sequence[str], keys: Sequence[str]) -> bool:
@@ -257,27 +349,58 @@ def compose_with_hydra(overrides: Sequence[str]):
     from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
-    from ahc.config import CONFIG_MODULE, CONFIG_NAME, one_line
+    from ahc.config import CONFIG_MODULE, CONFIG_NAME, missing_key_message, one_line
 
     GlobalHydra.instance().clear()
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
             return hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides), return_hydra_config=True)
     except Exception as exc:
-        raise ConfigError(one_line(exc)) from None
+        message = one_line(exc)
     finally:
         GlobalHydra.instance().clear()
+    raise ConfigError(missing_key_message(message, overrides))
 
 
 def _job(cfg) -> None:
     """One Hydra job: train into Hydra's output folder (or continue ``resume=RUN``); with
-    ``distributed=true`` outside torchrun, as ranks started here (:func:`ahc.training.run`)."""
+    ``distributed=true`` outside torchrun, as ranks started here (:func:`ahc.training.run`).
+
+    A bad input found only now (the checks before Hydra missed it) leaves no stub folder: what
+    Hydra and the trainer made before the first iteration is removed again.
+    """
     from hydra.core.hydra_config import HydraConfig
 
+    from ahc.rundir import remove_stub
     from ahc.training import run
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
-    run(cfg, out, resume=cfg.get("resume") is not None)
+    resume = cfg.get("resume") is not None or requeued(out)
+    try:
+        run(cfg, out, resume=resume)
+    except AhcError:
+        if not resume and distributed.is_main():
+            remove_stub(out)
+        raise
+
+
+def requeued(out: pathlib.Path) -> bool:
+    """A job that submitit requeued after a pre-emption finds its own checkpoint in its folder."""
+    from ahc.rundir import RunDir
+
+    return _in_submitit_job() and RunDir(out).checkpoint_path("latest").is_file()
+
+
+def _in_submitit_job() -> bool:
+    if "submitit" not in sys.modules:  # the launcher imported it in the job's process
+        return False
+    import submitit
+
+    try:
+        submitit.JobEnvironment()
+    except RuntimeError:
+        return False
+    return True
 
 
 def _make_app():
@@ -289,15 +412,23 @@ def _make_app():
             _job(cfg)
         except distributed.RanksFailed as exc:
             # Each failed rank has printed its own error line already.
-            log.error("%s", exc)
+            log_to_file(f"error: {exc}")
             sys.exit(exc.exit_code)
         except AhcError as exc:
-            # One line for the user (and train.log); Hydra would print a traceback otherwise.
-            log.error("%s", exc)
+            # One line for the user; Hydra would print a traceback otherwise.
+            log_to_file(f"error: {exc}")
             print(f"error: {exc}", file=sys.stderr)
             sys.exit(2)
 
     return app
+
+
+def log_to_file(message: str) -> None:
+    """An error line into train.log only: the terminal gets it once, on stderr."""
+    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, message, None, None)
+    for handler in logging.getLogger().handlers:
+        if isinstance(handler, logging.FileHandler):
+            handler.handle(record)
 
 
 def _train_app() -> None:

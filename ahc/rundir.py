@@ -1,4 +1,4 @@
-"""The run directory (SPEC §5): its layout, atomic checkpoints and the per-iteration metrics CSV.
+"""The run directory: its layout, atomic checkpoints and the per-iteration metrics CSV.
 
 RUN/
   .hydra/            composed config, overrides (written by Hydra)
@@ -21,7 +21,7 @@ from collections.abc import Mapping
 
 import torch
 
-from ahc.errors import RunDirError
+from ahc.errors import RunDirError, brief
 
 LATEST = "latest.pt"
 
@@ -39,6 +39,16 @@ class RunDir:
     eval = property(lambda self: self.root / "eval")
     hydra = property(lambda self: self.root / ".hydra")
 
+    def require(self) -> RunDir:
+        """The folder exists and is a folder, or a one-line :class:`RunDirError`."""
+        if self.root.exists() and not self.root.is_dir():
+            raise RunDirError(
+                f"{self.root}: a file, not a run folder (the folder ahc train wrote: runs/<run>)"
+            )
+        if not self.root.is_dir():
+            raise RunDirError(f"{self.root}: no such run folder")
+        return self
+
     def make(self) -> RunDir:
         for d in (self.checkpoints, self.curriculum, self.tensorboard):
             d.mkdir(parents=True, exist_ok=True)
@@ -51,6 +61,32 @@ class RunDir:
         if str(name).isdigit():
             return self.checkpoints / f"iter_{int(name):06d}.pt"
         return self.checkpoints / str(name)
+
+
+# What Hydra and Trainer.__init__ put into a fresh run folder before the first iteration.
+STUB_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml", "train.log")
+STUB_DIRS = (".hydra", "checkpoints", "curriculum", "tb")
+
+
+def remove_stub(root: str | os.PathLike) -> None:
+    """Remove a run folder that a failed start left with nothing of a run in it.
+
+    Only a folder holding nothing but what a start makes (Hydra's files, train.log, empty folders,
+    an empty TensorBoard file) is removed; one with anything else, a user's file included, stays
+    as it is.
+    """
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        return
+    entries = sorted(root.rglob("*"), key=lambda p: len(p.parts), reverse=True)
+    for p in entries:
+        rel = p.relative_to(root).as_posix()
+        stub = rel in STUB_FILES or rel in STUB_DIRS or rel.startswith("tb/events.out.tfevents.")
+        if not stub:
+            return
+    for p in entries:  # deepest first: files, then the folders they emptied
+        p.rmdir() if p.is_dir() else p.unlink()
+    root.rmdir()
 
 
 def atomic_save(obj, path: pathlib.Path) -> None:
@@ -73,8 +109,7 @@ def atomic_save(obj, path: pathlib.Path) -> None:
 
 def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") -> dict:
     """Load a checkpoint of ``run`` or raise a one-line :class:`RunDirError`."""
-    if not run.root.is_dir():
-        raise RunDirError(f"{run.root}: no such run folder")
+    run.require()
     path = run.checkpoint_path(name)
     if not path.is_file():
         raise RunDirError(
@@ -83,9 +118,7 @@ def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") ->
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=False)
     except Exception as exc:  # torch raises many types for a torn or foreign file
-        raise RunDirError(
-            f"{path}: corrupt checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})"
-        ) from None
+        raise RunDirError(f"{path}: corrupt checkpoint ({brief(exc)})") from None
     if not isinstance(ckpt, dict) or "iteration" not in ckpt:
         raise RunDirError(f"{path}: not an ahc checkpoint")
     return ckpt

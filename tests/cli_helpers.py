@@ -43,3 +43,37 @@ def rows(run: pathlib.Path) -> list[dict[str, str]]:
     """metrics.csv of a run folder, as dicts of strings."""
     with (run / "metrics.csv").open() as f:
         return list(csv.DictReader(f))
+
+
+def one_line_error(capsys, *args) -> str:
+    """``ahc ARGS`` in this process: exit code 2 and a single ``error:`` line on stderr, returned."""
+    import pytest
+
+    from ahc.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    out = capsys.readouterr()
+    err = out.err.strip()
+    assert exc.value.code == 2, (exc.value.code, out.out, err)
+    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+def readonly_command(folder: pathlib.Path, *args) -> list[str] | None:
+    """A command line running ``ahc ARGS`` with ``folder`` read-only, or None where none can be made.
+
+    As root, permission bits stop nothing, so ``folder`` is bind-mounted read-only in a private
+    mount namespace (``unshare -m``), a real read-only mount; otherwise it loses its write bits.
+    """
+    import shutil
+
+    ahc_cmd = [sys.executable, "-m", "ahc.cli", *args]
+    if os.geteuid() != 0:
+        folder.chmod(0o555)
+        return ahc_cmd
+    if shutil.which("unshare") is None:
+        return None
+    mount = ["unshare", "-m", "sh", "-c", 'mount --bind -o ro "$0" "$0" && exec "$@"', str(folder)]
+    probe = subprocess.run([*mount, "true"], capture_output=True)
+    return [*mount, *ahc_cmd] if probe.returncode == 0 else None

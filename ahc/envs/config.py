@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import boolean, get, non_negative, one_of, positive, positive_int, register_validator
 from ahc.errors import ConfigError
@@ -60,6 +60,9 @@ def validate_robot(cfg: DictConfig) -> None:
         raise ConfigError(f"robot.payload.half_size={half}: every half extent must be > 0")
     _vector(cfg, "robot.payload.pos", 3)
     non_negative(cfg, "robot.payload.nominal_mass")
+    limit = positive(cfg, "robot.payload.max_mass")
+    if float(get(cfg, "robot.payload.nominal_mass")) > limit:
+        raise ConfigError(f"robot.payload.nominal_mass: above robot.payload.max_mass={limit:g} kg")
     rgba = _vector(cfg, "robot.payload.rgba", 4)
     if not all(0.0 <= c <= 1.0 for c in rgba):
         raise ConfigError(f"robot.payload.rgba={rgba}: components must be in [0, 1]")
@@ -124,3 +127,47 @@ def validate_sim(cfg: DictConfig) -> None:
         raise ConfigError(f"sim.contact.solimp={solimp}: need 0 < dmin, dmax < 1 and width > 0")
     non_negative(cfg, "sim.contact.margin")
     boolean(cfg, "sim.contact.self_collision")
+
+
+# Where a config names payload masses (kg): training's curricula and every evaluation setting.
+PAYLOAD_KEYS = (
+    "payload.range",
+    "eval.max_speed.payloads_kg",
+    "eval.tracking.payloads_kg",
+    "eval.energy.payloads_kg",
+    "eval.max_payload.payloads_kg",
+    "eval.video.payload_kg",
+)
+
+
+@register_validator
+def validate_payload_masses(cfg: DictConfig) -> None:
+    """No payload above robot.payload.max_mass (its comment says why): a mass of 500 kg on a 15 kg
+    robot trains and evaluates without complaint, and means nothing."""
+    if "robot" not in cfg or "payload" not in cfg:
+        return
+    limit = float(get(cfg, "robot.payload.max_mass"))
+    named = [(key, OmegaConf.select(cfg, key)) for key in PAYLOAD_KEYS]
+    stages = OmegaConf.select(cfg, "payload.stages")
+    if OmegaConf.is_list(stages):
+        named += [
+            (f"payload.stages.{i}.ranges", OmegaConf.select(cfg, f"payload.stages.{i}.ranges"))
+            for i in range(len(stages))
+        ]
+    for key, value in named:
+        masses = [m for m in _flatten(value) if isinstance(m, int | float) and not isinstance(m, bool)]
+        if masses and max(masses) > limit:
+            raise ConfigError(
+                f"{key}: {max(masses):g} kg is above robot.payload.max_mass={limit:g} kg "
+                f"(twice the robot's own mass; conf/robot/{get(cfg, 'robot.name')}.yaml says why)"
+            )
+
+
+def _flatten(value):
+    if OmegaConf.is_config(value):
+        value = OmegaConf.to_container(value)
+    if isinstance(value, list | tuple):
+        for v in value:
+            yield from _flatten(v)
+    elif value is not None:
+        yield value

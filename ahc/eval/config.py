@@ -14,6 +14,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ahc.config import (
     boolean,
+    check_keys,
     compose,
     get,
     in_range,
@@ -23,6 +24,7 @@ from ahc.config import (
     positive,
     positive_int,
     register_validator,
+    seed_value,
     validate,
 )
 from ahc.errors import ConfigError, RunDirError
@@ -92,9 +94,7 @@ def validate_eval(cfg: DictConfig) -> None:
     _trials(cfg, "eval.trials")
     positive_int(cfg, "eval.trials_cuda")
     positive_int(cfg, "eval.trials_cpu")
-    seed = get(cfg, "eval.seed")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"eval.seed={seed!r}: must be a non-negative integer")
+    seed_value(cfg, "eval.seed")
     for key in ("domain_randomization", "pushes", "init_noise", "observation_noise"):
         boolean(cfg, f"eval.{key}")
 
@@ -201,8 +201,7 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     A group override (``sim=warp``) replaces the whole group; a key override changes one value;
     both are parsed by Hydra (so ``eval.protocols=[tracking]`` means what it means in training).
     """
-    if not run.root.is_dir():
-        raise RunDirError(f"{run.root}: no such run folder")
+    run.require()
     saved_path = run.hydra / "config.yaml"
     if not saved_path.is_file():
         raise RunDirError(f"{run.root}: no .hydra/config.yaml (not a run folder of ahc train)")
@@ -216,6 +215,7 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     cfg = OmegaConf.merge(_unstruct(base), saved)
     if user:
         fresh = compose([*choices, *user], check=False)
+        check_keys(fresh, [*choices, *user])
         for key, delete in _override_keys(user):
             _apply(cfg, fresh, key, delete)
     return validate(cfg)

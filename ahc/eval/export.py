@@ -26,7 +26,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
-from ahc.errors import AhcError, ConfigError
+from ahc.errors import AhcError, ConfigError, brief
 from ahc.eval.files import atomic_write
 
 log = logging.getLogger("ahc.export")
@@ -75,8 +75,11 @@ def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, con
     bad = [o for o in expand_aliases(overrides) if not o.startswith("eval.checkpoint=")]
     if bad:
         raise ConfigError(f"{bad[0]}: ahc export takes only checkpoint=latest|N|file")
+    from ahc import preflight
+
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
+    preflight.writable(run.root / "export", str(run.root / "export"))
     name = str(cfg.eval.checkpoint)
     ckpt = load_checkpoint(run, name, map_location="cpu")
     ac = load_policy(cfg, ckpt, torch.device("cpu"))
@@ -164,8 +167,7 @@ def export_onnx(
     try:
         atomic_write(path, write)
     except Exception as exc:  # the exporters raise many types; the TorchScript file stands
-        msg = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
-        return f"policy.onnx skipped: ONNX export failed ({type(exc).__name__}: {msg})"
+        return f"policy.onnx skipped: ONNX export failed ({brief(exc)})"
     onnx.checker.check_model(onnx.load(str(path)))
     onnxruntime = _optional("onnxruntime")
     if onnxruntime is not None:

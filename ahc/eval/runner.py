@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.errors import ConfigError, RunDirError
+from ahc import preflight
+from ahc.errors import ConfigError, RunDirError, brief
 from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.files import atomic_write, atomic_write_text
 from ahc.rundir import RunDir, load_checkpoint
@@ -111,8 +112,7 @@ def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.M
     try:
         ac.load_state_dict(ckpt["ppo"]["model"])
     except (KeyError, TypeError, RuntimeError) as exc:
-        msg = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
-        raise RunDirError(f"checkpoint does not match the run's config: {msg}") from None
+        raise RunDirError(f"checkpoint does not match the run's config: {brief(exc)}") from None
     return ac.to(device).eval()
 
 
@@ -220,6 +220,9 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
     names = protocol_names(cfg)
+    # Before minutes of rollouts: the results can be written, and the run's setup runs here.
+    preflight.writable(run.eval, str(run.eval))
+    preflight.environment(cfg)
     if cfg.eval.video.enabled:
         from ahc.eval.video import configure_gl, require_encoder
 

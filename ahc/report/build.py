@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
+from ahc import preflight
 from ahc.errors import AhcError
 from ahc.report import aggregate, figures, markdown, paper
 from ahc.report.aggregate import Saving
@@ -51,15 +52,23 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     composed here when not given.
     """
     root = pathlib.Path(root)
+    if root.exists() and not root.is_dir():
+        raise AhcError(f"{root}: a file, not a folder of runs")
     if not root.is_dir():
         raise AhcError(f"{root}: no such folder")
     out = root / settings.out
+    preflight.writable(out, f"{root}: report.out={settings.out}")
     paths = find_runs(root, exclude=out)
     if not paths:
         raise AhcError(f"{root}: no runs found (a run is a folder with .hydra/config.yaml and metrics.csv)")
     issues: list[Issue] = []
     runs = [load_run(p, root, settings, issues) for p in paths]
     used = [r for r in runs if r.metrics is not None]
+    if not used:
+        # As with no runs at all: nothing to report, and no report folder of empty tables.
+        first = issues[0] if issues else None
+        why = f": {first.run}: {first.reason}" if first else ""
+        raise AhcError(f"{root}: none of its {len(runs)} run(s) is readable{why}")
     namer = _namer(settings, defaults)
     variants = group_variants(used, namer)
     differing = _differing(variants)

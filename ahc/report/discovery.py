@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from ahc.errors import brief
 from ahc.report.settings import FAILED_MARKER
 
 # Keys of a curriculum snapshot that Fig 3 reads (ahc.curriculum.base.VelocityCurriculum.snapshot).
@@ -114,8 +115,7 @@ def find_runs(root: pathlib.Path, *, exclude: pathlib.Path | None = None) -> lis
 
 
 def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0][:160]}" if text else type(exc).__name__
+    return brief(exc)
 
 
 def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issue]) -> Run:

@@ -76,6 +76,12 @@ payload:
   # Mass at compile time (kg). 0 is a valid payload: the body is welded, MuJoCo needs no mass
   # for it, and set_params writes the per-env mass.
   nominal_mass: 0.0
+  # The heaviest payload any setting may ask for (kg): payload.range and payload.stages for
+  # training, eval.*.payloads_kg and eval.video.payload_kg for evaluation. 30 kg is twice the
+  # robot's own 15.2 kg: the PD stance already kneels at 25 kg (table above), the paper's best
+  # policy carries 21 kg, and the box above could not hold more than ~38 kg even of lead
+  # (3.4 L × 11.3 kg/L). A larger value is a typo (500 for 5.00), not an experiment.
+  max_mass: 30.0
   rgba: [0.95, 0.55, 0.1, 1.0]  # orange, to tell it from the grey robot in renders
 
 # Touch zones (sites) around the feet, trunk, payload, thighs and calves are the bodies' collision

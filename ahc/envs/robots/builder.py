@@ -10,6 +10,7 @@ framelinvel sensors; plane/sphere/capsule/box geoms), so the GPU backend can loa
 
 from __future__ import annotations
 
+import pathlib
 from dataclasses import dataclass, field
 from importlib import resources
 
@@ -17,7 +18,7 @@ import mujoco
 import numpy as np
 from omegaconf import DictConfig
 
-from ahc.errors import ConfigError
+from ahc.errors import ConfigError, brief
 
 LEGS = ("FL", "FR", "RL", "RR")
 PARTS = ("hip", "thigh", "calf")
@@ -156,11 +157,31 @@ def _base_spec(robot_cfg: DictConfig) -> mujoco.MjSpec:
     if src.source == "menagerie":
         import mujoco_menagerie
 
+        menagerie_model(robot_cfg)
         try:
             return mujoco_menagerie.get(str(src.robot)).spec(str(src.entry))
         except mujoco_menagerie.MenagerieError as exc:
             raise ConfigError(f"robot={robot_cfg.name}: {exc}") from None
     raise ConfigError(f"robot.model.source={src.source!r}: must be one of embedded, menagerie")
+
+
+def menagerie_model(robot_cfg: DictConfig) -> pathlib.Path:
+    """The Menagerie model's folder: MENAGERIE_ROOT's copy, the cached download, or a download now.
+
+    Offline without a copy this is one line that says how to get one, before anything is built.
+    """
+    import mujoco_menagerie
+
+    name = str(robot_cfg.model.robot)
+    try:
+        return mujoco_menagerie.get(name).path()
+    except mujoco_menagerie.DownloadError as exc:
+        raise ConfigError(
+            f"robot={robot_cfg.name}: Menagerie's {name} is not cached and could not be downloaded "
+            f"({brief(exc)}); set MENAGERIE_ROOT to a local copy of mujoco_menagerie, or use robot=go2"
+        ) from None
+    except mujoco_menagerie.MenagerieError as exc:
+        raise ConfigError(f"robot={robot_cfg.name}: {brief(exc)}") from None
 
 
 def _canonical_names(spec: mujoco.MjSpec, robot_cfg: DictConfig) -> None:

@@ -337,7 +337,8 @@ def resolve_device(sim_device: str, device: torch.device | str) -> torch.device:
     want = torch.device(str(sim_device))
     if want.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError(
-            f"sim.device={sim_device}: CUDA is not available (sim.device=cpu runs MuJoCo Warp on the CPU, slowly)"
+            f"sim.device={sim_device}: CUDA is not available (sim=mujoco simulates on the CPU; sim.device=cpu "
+            "runs MuJoCo Warp there, slowly)"
         )
     if dev.type == "cuda" and dev.index is None:
         dev = torch.device("cuda", torch.cuda.current_device())
