@@ -34,6 +34,7 @@ from ahc.hydra_app import (
     check_machine,
     compose_with_hydra,
     default_experiment,
+    requeue_when_stopped,
     requeued,
     split_args,
 )
@@ -305,7 +306,8 @@ def _run_hydra(argv: Sequence[str]) -> None:
 
     @hydra.main(version_base="1.3", config_path="pkg://ahc.conf", config_name="config")
     def app(cfg) -> None:
-        _job(cfg)
+        with requeue_when_stopped():
+            _job(cfg)
 
     old = sys.argv
     sys.argv = ["ahc ablate", *argv]

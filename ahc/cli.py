@@ -6,6 +6,7 @@ composes ``conf/`` with them, so ``ahc show …`` prints exactly what a command 
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import typer
@@ -22,6 +23,18 @@ app = typer.Typer(
 
 # Hydra overrides look like unknown options/arguments to click; pass them through untouched.
 OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+
+@contextlib.contextmanager
+def _exit_code_of_stop_signals():
+    """A training stopped by a signal (its checkpoint written) exits with 128 + the signal, as a
+    shell reports a process the signal ended (Typer would turn every interrupt into 130)."""
+    from ahc.training import Interrupted
+
+    try:
+        yield
+    except Interrupted as exc:
+        sys.exit(128 + exc.signum)
 
 
 @app.command(context_settings=OVERRIDES)
@@ -48,7 +61,8 @@ def train(ctx: typer.Context) -> None:
     """
     from ahc.hydra_app import launch
 
-    launch(ctx.args)
+    with _exit_code_of_stop_signals():
+        launch(ctx.args)
 
 
 @app.command(context_settings=OVERRIDES)
@@ -117,7 +131,8 @@ def ablate(ctx: typer.Context) -> None:
     """
     from ahc.ablate import launch_ablate
 
-    launch_ablate(ctx.args)
+    with _exit_code_of_stop_signals():
+        launch_ablate(ctx.args)
 
 
 @app.command("curriculum-demo", context_settings=OVERRIDES)

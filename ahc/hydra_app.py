@@ -8,6 +8,7 @@ and exit code 2 and no run folder is created for it.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import logging
 import pathlib
@@ -377,7 +378,8 @@ def _job(cfg) -> None:
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     resume = cfg.get("resume") is not None or requeued(out)
     try:
-        run(cfg, out, resume=resume)
+        with requeue_when_stopped():
+            run(cfg, out, resume=resume)
     except AhcError:
         if not resume and distributed.is_main():
             remove_stub(out)
@@ -389,6 +391,30 @@ def requeued(out: pathlib.Path) -> bool:
     from ahc.rundir import RunDir
 
     return _in_submitit_job() and RunDir(out).checkpoint_path("latest").is_file()
+
+
+@contextlib.contextmanager
+def requeue_when_stopped():
+    """In a submitit job, a run stopped by a signal (its checkpoint written) is handed to
+    submitit's pre-emption handler, which pickles the job again, requeues it (Slurm: scontrol
+    requeue) and exits; the requeued job finds the checkpoint (:func:`requeued`) and resumes."""
+    from ahc.training import Interrupted
+
+    try:
+        yield
+    except Interrupted:
+        if _in_submitit_job():
+            import signal
+
+            import submitit
+
+            name = str(submitit.JobEnvironment.USR_SIG)
+            usr = getattr(signal, name if name.startswith("SIG") else f"SIG{name}")
+            handler = signal.getsignal(usr)
+            if callable(handler):
+                log.warning("requeueing the job through submitit; it resumes from its checkpoint")
+                handler(usr, None)  # exits
+        raise
 
 
 def _in_submitit_job() -> bool:

@@ -13,6 +13,7 @@ RUN/
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import pathlib
@@ -131,15 +132,13 @@ class MetricsCSV:
         self.path = path
         self.fields: list[str] | None = None
         if resume_from is not None and path.is_file():
-            with path.open(newline="") as f:
-                rows = list(csv.DictReader(f))
-            self.fields = list(rows[0].keys()) if rows else None
-            kept = [r for r in rows if int(float(r["iteration"])) <= resume_from]
+            header, kept = _complete_rows(path, resume_from)
+            self.fields = header
             tmp = path.with_suffix(".csv.tmp")
             with tmp.open("w", newline="") as f:
-                if self.fields:
-                    w = csv.DictWriter(f, fieldnames=self.fields)
-                    w.writeheader()
+                if header:
+                    w = csv.writer(f)
+                    w.writerow(header)
                     w.writerows(kept)
             os.replace(tmp, path)
         elif path.is_file():
@@ -154,6 +153,38 @@ class MetricsCSV:
             if new:
                 w.writeheader()
             w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
+
+
+def _complete_rows(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[list[str]]]:
+    """The header and the whole rows up to iteration ``last``, as written.
+
+    A process killed (``kill -9``, OOM, a node lost) while appending leaves a torn last line, and
+    rows after its last checkpoint: both go, so the resumed run appends to a well-formed file.
+    """
+    with path.open(newline="") as f:
+        text = f.read()
+    text = text[: text.rfind("\n") + 1]  # only lines the writer finished
+    rows = list(csv.reader(io.StringIO(text, newline="")))
+    if not rows or "iteration" not in rows[0]:
+        return None, []
+    header, col = rows[0], rows[0].index("iteration")
+    kept = []
+    for r in rows[1:]:
+        try:
+            whole = len(r) == len(header) and int(float(r[col])) <= last
+        except ValueError:
+            whole = False
+        if whole:
+            kept.append(r)
+    return header, kept
+
+
+def remove_temp_files(run: RunDir) -> None:
+    """Temp files of atomic writes that a killed process left (``.latest.pt.*.tmp``, …)."""
+    for folder in (run.checkpoints, run.curriculum):
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+    run.metrics.with_suffix(".csv.tmp").unlink(missing_ok=True)
 
 
 def _fmt(v) -> str:

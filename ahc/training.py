@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import signal
 import time
 
 import torch
@@ -36,7 +37,7 @@ from ahc.phase_clock import PhaseClock
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
-from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint
+from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint, remove_temp_files
 
 log = logging.getLogger("ahc.train")
 
@@ -242,6 +243,7 @@ class Trainer:
             self.obs, self.priv = self.task.reset()
         metrics = writer = None
         if self.main:
+            remove_temp_files(self.run)
             metrics = MetricsCSV(self.run.metrics, resume_from=self.iteration if resume else None)
             writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
         steps = int(self.cfg.algo.num_steps)
@@ -267,9 +269,9 @@ class Trainer:
                             atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
-                    # Every rank stops after the same iteration (a Ctrl-C may reach one first).
+                    # Every rank stops after the same iteration (a signal may reach one first).
                     if distributed.any_rank(stop.requested):
-                        raise KeyboardInterrupt
+                        raise Interrupted(stop.signum or signal.SIGINT)
                     bar.update(
                         it,
                         {
@@ -281,21 +283,26 @@ class Trainer:
                         },
                     )
             distributed.finish()
-        except KeyboardInterrupt:
-            # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here. The first
-            # Ctrl-C lets the iteration finish, so the checkpoint sits on an iteration boundary and
-            # a resumed run continues exactly; a second one stops at once, and the last checkpoint
-            # written on a boundary stays the one to resume from.
+        except KeyboardInterrupt as exc:
+            # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
+            # resume=RUN` continues from here. The first signal lets the iteration finish, so the
+            # checkpoint sits on an iteration boundary and a resumed run continues exactly; a second
+            # Ctrl-C stops at once, and the last checkpoint written on a boundary stays the one to
+            # resume from.
+            signum = getattr(exc, "signum", signal.SIGINT)
+            name = signal.Signals(signum).name
             latest = self.run.checkpoint_path("latest")
             if self._boundary:
                 self.save_checkpoint(periodic=False)
                 distributed.finish()
                 if not self.main:
-                    raise
-                log.warning("interrupted after iteration %d: checkpoint saved to %s", self.iteration, latest)
+                    raise Interrupted(signum) from None
+                log.warning(
+                    "%s: stopped after iteration %d, checkpoint saved to %s", name, self.iteration, latest
+                )
             else:
-                log.warning("stopped mid-iteration %d: resume from %s", self.iteration + 1, latest)
-            raise
+                log.warning("%s: stopped mid-iteration %d: resume from %s", name, self.iteration + 1, latest)
+            raise Interrupted(signum) from None
         finally:
             if writer is not None:
                 writer.close()
@@ -388,34 +395,54 @@ def _progress(main: bool, total: int, *, start: int, log_every: int):
     return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
 
 
+# Signals that stop a run at the next iteration boundary with a checkpoint: Ctrl-C; SIGTERM, how
+# Slurm (at pre-emption and at the time limit), Kubernetes and `timeout` stop a job; SIGUSR1 and
+# SIGUSR2, the warning Slurm's `--signal` sends before the time limit (submitit's is USR2).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a stop signal (``signum``); the exit code is 128 + signum, as a shell's."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
 class _GracefulInterrupt:
-    """The first SIGINT sets ``requested`` (the loop stops after the iteration); the second
-    raises KeyboardInterrupt at once. Only in the main thread (Hydra launchers may run jobs
-    elsewhere), otherwise a no-op."""
+    """The first stop signal sets ``requested`` (the loop stops after the iteration); a second
+    Ctrl-C raises at once (a second SIGTERM or USR signal changes nothing: the stop is on its way).
+    The previous handlers come back on exit (submitit's among them: it requeues the job). Only in
+    the main thread (Hydra launchers may run jobs elsewhere), otherwise a no-op."""
 
     def __init__(self):
         self.requested = False
-        self._old = None
+        self.signum: int | None = None
+        self._old: dict[int, object] = {}
 
     def __enter__(self) -> _GracefulInterrupt:
-        import signal
         import threading
 
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handle)
+            for sig in STOP_SIGNALS:
+                self._old[sig] = signal.signal(sig, self._handle)
         return self
 
     def _handle(self, signum, frame) -> None:
         if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        log.warning("Ctrl-C: stopping after this iteration (Ctrl-C again to stop now)")
+            if signum == signal.SIGINT:
+                raise Interrupted(signum)
+            log.warning("%s: already stopping after this iteration", signal.Signals(signum).name)
+            return
+        self.requested, self.signum = True, signum
+        again = " (Ctrl-C again to stop now)" if signum == signal.SIGINT else ""
+        log.warning(
+            "%s: stopping after this iteration with a checkpoint%s", signal.Signals(signum).name, again
+        )
 
     def __exit__(self, *exc) -> None:
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 def _item(v) -> float:

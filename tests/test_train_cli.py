@@ -1,6 +1,7 @@
 """`ahc train` through the real CLI: artefacts, resume equivalence, Ctrl-C, atomic checkpoints, errors."""
 
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -86,31 +87,114 @@ def test_resume_continues_exactly(straight, tmp_path):
     assert_rows_match(rows(run), rows(straight))
 
 
-def test_ctrl_c_checkpoints_on_an_iteration_boundary(straight, tmp_path):
+def start_training(root, *args):
+    """``ahc train TINY ARGS`` in the background, output piped."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ahc.cli", "train", *TINY, "train.iterations=50", f"run_root={tmp_path}"],
-        cwd=tmp_path,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    cmd = [sys.executable, "-m", "ahc.cli", "train", *TINY, *args, f"run_root={root}"]
+    return subprocess.Popen(
+        cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
+
+
+def wait_for_rows(root, n: int, *, pattern: str = "*/metrics.csv", proc=None):
+    """The run folder under ``root`` once its metrics.csv holds ``n`` rows."""
     deadline = time.time() + 300
     while time.time() < deadline:
-        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
-        if runs and (runs[0] / "metrics.csv").is_file() and len(rows(runs[0])) >= 1:
-            break
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"ahc exited {proc.returncode} early:\n{proc.communicate()[0]}")
+        for path in root.glob(pattern):
+            if len(path.read_text().splitlines()) > n:
+                return path.parent
+        time.sleep(0.1)
+    raise AssertionError(f"no run under {root} reached {n} rows")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2])
+def test_stop_signals_checkpoint_on_an_iteration_boundary(straight, tmp_path, sig):
+    """Ctrl-C; SIGTERM (Slurm, Kubernetes, `timeout`); SIGUSR1/2 (Slurm's --signal warning)."""
+    proc = start_training(tmp_path, "train.iterations=50")
+    wait_for_rows(tmp_path, 1, proc=proc)
+    proc.send_signal(sig)
     out, _ = proc.communicate(timeout=300)
-    assert proc.returncode == 130, out
-    assert "Traceback" not in out
+    assert proc.returncode == 128 + sig, out
+    assert "Traceback" not in out and f"{signal.Signals(sig).name}: stopped after iteration" in out, out
     run = only_run(tmp_path)
     stopped = load_checkpoint(RunDir(run))["iteration"]
     assert 1 <= stopped < 50 and len(rows(run)) == stopped
     if stopped < 4:
         ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
+    assert_rows_match(rows(run)[:4], rows(straight))
+
+
+def test_kill_9_loses_at_most_checkpoint_every_iterations(straight, tmp_path):
+    """A process killed without warning (OOM killer, lost node): the run resumes from its last
+    periodic checkpoint, and metrics.csv stays whole (no torn or duplicated rows)."""
+    proc = start_training(tmp_path, "train.iterations=50")
+    run = wait_for_rows(tmp_path, 3, proc=proc)
+    proc.kill()
+    proc.communicate(timeout=60)
+    written = len([ln for ln in (run / "metrics.csv").read_text().splitlines()[1:] if ln])
+    ckpt = load_checkpoint(RunDir(run))["iteration"]
+    every = 2  # TINY's train.checkpoint_every
+    assert 0 <= written - ckpt <= every, (written, ckpt)
+    ahc("train", f"resume={run}", f"train.iterations={max(4, ckpt + 1)}", cwd=tmp_path)
+    r = rows(run)
+    assert [int(x["iteration"]) for x in r] == list(range(1, max(4, ckpt + 1) + 1))
+    assert_rows_match(r[:4], rows(straight))
+    assert not list(run.glob("checkpoints/.*.tmp")), "temp files of a killed write are cleaned up"
+
+
+def test_a_torn_metrics_row_is_dropped_on_resume(tmp_path):
+    from ahc.rundir import MetricsCSV
+
+    path = tmp_path / "metrics.csv"
+    path.write_text("iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.2")  # killed mid-row 4
+    MetricsCSV(path, resume_from=3).write({"iteration": 4, "episode_return": 1.25})
+    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.25\n"
+    path.write_text("iteration,episode_return\n1,0.5\n2,0.7")  # torn inside the resumed row
+    MetricsCSV(path, resume_from=2).write({"iteration": 2, "episode_return": 0.75})
+    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n"
+
+
+def _children(pid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of every descendant of ``pid`` (Linux /proc)."""
+    found, parents = [], {pid}
+    for _ in range(3):
+        for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+            try:
+                ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+                cmd = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except (OSError, ValueError, IndexError):
+                continue
+            child = int(stat.parent.name)
+            if ppid in parents and child not in parents:
+                parents.add(child)
+                found.append((child, cmd))
+    return found
+
+
+@pytest.mark.skipif(not pathlib.Path("/proc/self/stat").is_file(), reason="needs Linux /proc")
+def test_submitit_requeues_a_preempted_job_and_it_resumes_from_its_folder(straight, tmp_path):
+    """submitit's local launcher as a stand-in for Slurm: USR2 (its pre-emption signal) reaches the
+    job, which checkpoints, is requeued by submitit and continues in the same folder."""
+    pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
+    # Job folders by number: TINY's overrides would name one past a file system's 255 bytes.
+    args = [
+        "-m",
+        "hydra/launcher=submitit_local",
+        "hydra.sweep.subdir=${hydra.job.num}",
+        "train.iterations=10",
+    ]
+    proc = start_training(tmp_path, *args, "seed=0")
+    run = wait_for_rows(tmp_path, 1, pattern="sweep_*/0/metrics.csv", proc=proc)
+    jobs = [pid for pid, cmd in _children(proc.pid) if "submitit.core._submit" in cmd]
+    assert jobs, _children(proc.pid)
+    os.kill(jobs[0], signal.SIGUSR2)
+    out, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, out
+    log = (run / "train.log").read_text()
+    assert "SIGUSR2: stopped after iteration" in log and "resumed" in log, log
+    assert [int(r["iteration"]) for r in rows(run)] == list(range(1, 11))
     assert_rows_match(rows(run)[:4], rows(straight))
 
 
