@@ -160,7 +160,7 @@ def curriculum_demo(ctx: typer.Context) -> None:
 
 @app.command("eval", context_settings=OVERRIDES)
 def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
-    """Evaluate a run's checkpoint (SPEC §6): max speed, tracking RMSE, power/CoT, max payload.
+    """Evaluate a run's checkpoint (paper Figs 5–6, Table II): max speed, tracking, power/CoT, max payload.
 
     Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are in
     conf/eval/default.yaml (`eval.*`), on top of the run's own config. Examples:

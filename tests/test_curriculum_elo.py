@@ -40,7 +40,7 @@ NEW_PAPER = [997.46929557, 1101.62821363, 1000.90249079]
 def test_eq2_smoothed_win_rate_by_hand():
     s = smoothed_win_rate(WINS, GAMES, delta=1.0)
     assert s.tolist() == pytest.approx([2 / 3, 1 / 4], abs=1e-15)
-    # An unplayed task sits at 1/2 for any δ > 0 (SPEC §2 (b)).
+    # An unplayed task sits at 1/2 for any δ > 0 (Eq 2 with no games).
     assert smoothed_win_rate(torch.zeros(1), torch.zeros(1), delta=0.3).item() == 0.5
 
 
@@ -136,7 +136,7 @@ def test_two_players_draw_and_low_temperature_win_are_classical_exactly():
 
 
 def test_paper_reading_credits_the_policy_a_draw_whatever_happens():
-    """SPEC §2 (a): with Eq 3 as printed and N = 1, q_p = q_1, so S_p = 1/2: a policy rated above
+    """Eq 3 as printed, with N = 1, q_p = q_1, so S_p = 1/2: a policy rated above
     the task loses rating after winning every game, the wrong way."""
     r = torch.tensor([1000.0, 1200.0], dtype=f64)
     games = torch.tensor([10.0], dtype=f64)

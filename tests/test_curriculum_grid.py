@@ -25,7 +25,7 @@ def grid():
 
 
 def test_default_grid_matches_spec(grid):
-    # SPEC §2: v_x ∈ [−2, 4], ω_z ∈ [−3, 3] at 0.5 × 0.5 → 12 × 12 cells; initially |v_x|, |ω_z| <= 1.
+    # conf/config.yaml commands: v_x ∈ [−2, 4], ω_z ∈ [−3, 3] at 0.5 × 0.5 → 12 × 12 cells; initially |v_x|, |ω_z| <= 1.
     assert (grid.n_vx, grid.n_wz, grid.n_cells) == (12, 12, 144)
     assert grid.cell_area == 0.25
     assert grid.vx_centres[0].item() == -1.75 and grid.vx_centres[-1].item() == 3.75

@@ -31,3 +31,32 @@ def test_conf_is_found_through_the_package():
     for group in ("curriculum", "payload", "gate", "robot", "sim", "env", "algo", "experiment"):
         assert conf.joinpath(group).is_dir(), group
     assert pathlib.Path(ahc.__file__).parent.name == "ahc"
+
+
+# Files that are not in this repository: no test and no message may send a reader to them.
+OUTSIDE = re.compile(r"\bSPEC\b|DEVELOPERS\.md")
+
+
+def test_no_test_or_message_refers_to_files_outside_the_repo():
+    import ast
+
+    hits = [
+        f"{p.relative_to(ROOT)}:{i}"
+        for p in sorted((ROOT / "tests").glob("*.py"))
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if OUTSIDE.search(line) and p.name != "test_repo.py"
+    ]
+    for p in sorted((ROOT / "ahc").rglob("*.py")):
+        tree = ast.parse(p.read_text())
+        # Docstrings are for readers of the code, except the CLI's: they are its --help.
+        docs = set()
+        if p.name != "cli.py":
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+                    if node.body and isinstance(node.body[0], ast.Expr):
+                        docs.add(id(node.body[0].value))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+                if OUTSIDE.search(node.value):
+                    hits.append(f"{p.relative_to(ROOT)}:{node.lineno}")
+    assert not hits, hits

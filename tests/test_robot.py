@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from menagerie import require_menagerie
 from omegaconf import OmegaConf
 
 from ahc.envs.robots import JOINT_NAMES, build_robot
@@ -22,13 +23,6 @@ def load_cfg(robot: str, **sim_overrides):
     sim = OmegaConf.load(CONF / "sim" / "mujoco.yaml")
     sim.merge_with(sim_overrides)
     return OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"), "sim": sim})
-
-
-def require_menagerie() -> None:
-    """The Menagerie path must load offline (conftest points MENAGERIE_ROOT at ../shared/menagerie)."""
-    root = os.environ.get("MENAGERIE_ROOT")
-    if not root or not pathlib.Path(root, "unitree_go2").is_dir():
-        pytest.fail("MENAGERIE_ROOT must point at an offline copy holding unitree_go2/ (../shared/menagerie)")
 
 
 def make_robot(name: str):

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from menagerie import require_menagerie
 from omegaconf import OmegaConf
 from sim_helpers import random_params
 
@@ -115,6 +116,8 @@ def model_fields(sim: WarpSim) -> dict[str, torch.Tensor]:
 @pytest.mark.parametrize("robot_name", ["go2", "go2_menagerie"])
 def test_mass_derived_constants_match_mj_setconst(robot_name):
     """body_invweight0 / dof_invweight0 / body_subtreemass of any payload, as mj_setConst gives."""
+    if robot_name == "go2_menagerie":
+        require_menagerie()
     c = load_cfg(robot_name)
     robot = build_robot(c.robot, c.sim)
     inertia = _PayloadInertia(robot, torch.device("cpu"))
