@@ -35,6 +35,7 @@ VALIDATOR_MODULES = (
     "ahc.eval.config",
     "ahc.report.settings",
     "ahc.distributed",
+    "ahc.loggers",
 )
 
 
@@ -145,14 +146,13 @@ def _keys(cfg: DictConfig, prefix: str = ""):
 def _unknown_key_message(key: str, schema: DictConfig) -> str:
     import difflib
 
-    # Name the first segment that is missing: `nosuch.key` is about `nosuch`.
+    # The hint is about the first segment that is missing: in `nosuch.key`, `nosuch`.
     parts = key.split(".")
-    depth = next((
-        i for i in range(1, len(parts) + 1)
-        if OmegaConf.select(schema, ".".join(parts[:i]), default=_MISSING) is _MISSING
-    ), len(parts))  # fmt: skip
-    key = ".".join(parts[:depth])
-    parent, _, leaf = key.rpartition(".")
+    depth = next(
+        (i for i in range(1, len(parts) + 1) if OmegaConf.select(schema, ".".join(parts[:i]), default=_MISSING) is _MISSING),
+        len(parts),
+    )  # fmt: skip
+    parent, leaf = ".".join(parts[: depth - 1]), parts[depth - 1]
     node = OmegaConf.select(schema, parent) if parent else schema
     siblings = [str(k) for k in node.keys()] if isinstance(node, DictConfig) else []
     close = difflib.get_close_matches(leaf, siblings, n=1)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import logging
+import os
 import pathlib
 import sys
 from collections.abc import Sequence
@@ -85,24 +86,38 @@ def split_args(args: Sequence[str]) -> tuple[list[str], list[str]]:
     return flags, overrides
 
 
+# Why the job runs the preset it runs, for its first lines (an environment variable reaches the
+# job in a launcher's worker process or a Slurm job too).
+PRESET_REASON = "AHC_PRESET_REASON"
+
+
 def default_experiment(overrides: Sequence[str]) -> list[str]:
     """Add ``experiment=quick`` (no CUDA) or ``experiment=paper`` (CUDA + MuJoCo Warp) unless the
     user chose one: the README's bare ``ahc train`` then does the right thing on either machine."""
     if any(o.split("=", 1)[0].lstrip("+~") == "experiment" for o in overrides):
+        os.environ[PRESET_REASON] = "named on the command line"
         return list(overrides)
-    return [*overrides, f"experiment={'paper' if _gpu_ready() else 'quick'}"]
+    missing = _gpu_missing()
+    if missing:
+        os.environ[PRESET_REASON] = (
+            f"picked for the CPU: {missing}; experiment=paper needs CUDA and MuJoCo Warp"
+        )
+    else:
+        os.environ[PRESET_REASON] = "picked for the GPU: CUDA and MuJoCo Warp are here"
+    return [*overrides, f"experiment={'quick' if missing else 'paper'}"]
 
 
-def _gpu_ready() -> bool:
+def _gpu_missing() -> str | None:
+    """What this machine lacks for experiment=paper, or None."""
     try:
         import torch
 
         if not torch.cuda.is_available():
-            return False
+            return "no CUDA device"
         import mujoco_warp  # noqa: F401
     except Exception:
-        return False
-    return True
+        return "no MuJoCo Warp"
+    return None
 
 
 def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> list:

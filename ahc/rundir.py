@@ -51,7 +51,7 @@ class RunDir:
         return self
 
     def make(self) -> RunDir:
-        for d in (self.checkpoints, self.curriculum, self.tensorboard):
+        for d in (self.checkpoints, self.curriculum):  # tb/ is the TensorBoard logger's
             d.mkdir(parents=True, exist_ok=True)
         return self
 

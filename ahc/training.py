@@ -13,6 +13,7 @@ shared state once and every rank's own (envs, simulator, random streams) beside 
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import os
@@ -33,6 +34,7 @@ from ahc.curriculum.factory import (
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError
+from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
@@ -85,7 +87,33 @@ def run(cfg: DictConfig, out, *, resume: bool = False) -> None:
             args = [str(o) for o in HydraConfig.get().overrides.task]
         distributed.spawn([*args, f"hydra.run.dir={folder}"], nproc)
         return
+    if distributed.rank() == 0:
+        _announce(cfg, out, resume)
     Trainer(cfg, RunDir(out)).train(resume=resume)
+
+
+def _announce(cfg: DictConfig, out, resume: bool) -> None:
+    """The first lines of a run: where it writes, which preset and why, where it runs."""
+    from hydra.core.hydra_config import HydraConfig
+
+    log.info("run folder %s%s", out, " (resuming)" if resume else "")
+    preset = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() else None
+    reason = "the run's own" if resume else os.environ.get("AHC_PRESET_REASON", "named on the command line")
+    log.info("preset experiment=%s (%s)", preset, reason) if preset else log.info(
+        "no preset (experiment=null)"
+    )
+    ranks = distributed.world_size()
+    sim = f"sim {cfg.sim.name}" + (f" on {cfg.sim.device}" if cfg.sim.name == "warp" else "")
+    log.info(
+        "device %s, %s, %d envs%s, %d iterations of %d steps, logger %s",
+        training_device(cfg),
+        sim,
+        int(cfg.env.num_envs),
+        f" over {ranks} ranks" if ranks > 1 else "",
+        int(cfg.train.iterations),
+        int(cfg.algo.num_steps),
+        cfg.logger.name,
+    )
 
 
 class Trainer:
@@ -129,6 +157,9 @@ class Trainer:
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None
+        self.episodes = RollingEpisodes(int(tc.reward_window))
+        self.logger = None
+        self._logger_saved: dict | None = None  # the checkpoint's logger entry, on resume
 
     def _seed_curricula(self) -> None:
         """Ranks > 0 draw commands and payloads from their own streams (the curricula's state,
@@ -171,6 +202,8 @@ class Trainer:
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "ppo": ppo,
             "world_size": self.world,
+            "episode_window": self.episodes.state_dict(),
+            "logger": logger_state(self.logger),
             **{k: v for k, v in local.items() if k != "ppo_generator"},
         }
         if self.world > 1:
@@ -181,6 +214,8 @@ class Trainer:
 
     def load_state_dict(self, ckpt: dict) -> None:
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
+        self.episodes.load_state_dict(ckpt.get("episode_window", []))
+        self._logger_saved = ckpt.get("logger")
         saved_world = int(ckpt.get("world_size", 1))
         same = saved_world == self.world
         local = (ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]) if same else None
@@ -241,11 +276,12 @@ class Trainer:
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
-        metrics = writer = None
+        metrics = self.logger = None
         if self.main:
             remove_temp_files(self.run)
-            metrics = MetricsCSV(self.run.metrics, resume_from=self.iteration if resume else None)
-            writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
+            start = self.iteration if resume else None
+            metrics = MetricsCSV(self.run.metrics, resume_from=start)
+            self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
         try:
@@ -255,9 +291,11 @@ class Trainer:
             ):
                 while self.iteration < total:
                     row = self._iteration(steps)
+                    row.update(self.episodes.add(row))
                     if self.main:
                         metrics.write(row)
-                        _write_tb(writer, row)
+                        if self.logger is not None:
+                            self.logger.log_metrics(grouped(row), step=int(row["iteration"]))
                     it = self.iteration
                     if it % int(tc.snapshot_every) == 0 or it == total:
                         # Data-parallel: stop at once if the ranks' shared state ever diverged.
@@ -276,7 +314,8 @@ class Trainer:
                         it,
                         {
                             "steps/s": row["steps_per_s"],
-                            "reward": row["episode_return"],
+                            # No episode has ended yet in the first iterations of a run.
+                            "reward": row["mean_reward"] if math.isfinite(row["mean_reward"]) else "—",
                             "area": row["active_area"],
                             "rating": row["policy_rating"],
                             "stage": row["payload_stage"],
@@ -304,8 +343,8 @@ class Trainer:
                 log.warning("%s: stopped mid-iteration %d: resume from %s", name, self.iteration + 1, latest)
             raise Interrupted(signum) from None
         finally:
-            if writer is not None:
-                writer.close()
+            if self.logger is not None:
+                self.logger.close()
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
 
@@ -449,20 +488,36 @@ def _item(v) -> float:
     return float(v.item()) if isinstance(v, torch.Tensor) else float(v)
 
 
-def _tensorboard(run: RunDir, purge_step: int | None):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is a dependency; tolerate a trimmed install
-        log.warning("tensorboard is not installed: no TensorBoard events")
-        return None
-    return SummaryWriter(log_dir=str(run.tensorboard), purge_step=purge_step)
+class RollingEpisodes:
+    """Mean return and length of the last ``window`` finished episodes (rsl_rl's reward buffer),
+    from each iteration's episode totals: a number, not NaN, once any episode has ended, and
+    steadier than one iteration's handful of episodes. Its window is in the checkpoint."""
 
+    def __init__(self, window: int):
+        self.window = window
+        self._iterations: collections.deque[tuple[float, float, float]] = collections.deque()
 
-def _write_tb(writer, row: dict[str, float]) -> None:
-    if writer is None:
-        return
-    step = int(row["env_steps"])
-    for k, v in row.items():
-        if k not in ("iteration", "env_steps") and isinstance(v, int | float) and math.isfinite(v):
-            writer.add_scalar(k, v, global_step=int(row["iteration"]))
-    writer.add_scalar("env_steps", step, global_step=int(row["iteration"]))
+    def add(self, row: dict[str, float]) -> dict[str, float]:
+        """Take an iteration's row; returns ``mean_reward`` and ``mean_episode_length``."""
+        n = float(row["episodes"])
+        if n > 0:
+            self._iterations.append((n, row["episode_return"] * n, row["episode_length"] * n))
+            # Keep the newest iterations that hold at least `window` episodes.
+            while len(self._iterations) > 1 and self._count() - self._iterations[0][0] >= self.window:
+                self._iterations.popleft()
+        count = self._count()
+        if count == 0:
+            return {"mean_reward": math.nan, "mean_episode_length": math.nan}
+        return {
+            "mean_reward": sum(r for _, r, _ in self._iterations) / count,
+            "mean_episode_length": sum(ln for _, _, ln in self._iterations) / count,
+        }
+
+    def _count(self) -> float:
+        return sum(n for n, _, _ in self._iterations)
+
+    def state_dict(self) -> list[tuple[float, float, float]]:
+        return list(self._iterations)
+
+    def load_state_dict(self, state) -> None:
+        self._iterations = collections.deque(tuple(map(float, t)) for t in state)

@@ -17,6 +17,9 @@ defaults:
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default
   - report: default
+  # Where training's scalars go besides metrics.csv (conf/logger/): tensorboard, csv, wandb,
+  # mlflow or none, through TorchRL's loggers.
+  - logger: tensorboard
   - _self_
   # Size presets (conf/experiment/): `quick` for a CPU, `paper` for a GPU. When none is named,
   # `ahc train` / `ahc show` pick quick without CUDA + MuJoCo Warp and paper with them.
@@ -70,6 +73,9 @@ train:
   snapshot_every: 10
   # Log line / progress refresh period (iterations) when not on a terminal.
   log_every: 10
+  # Finished episodes in the rolling mean reward (the progress bar, Train/mean_reward): rsl_rl's
+  # 100. A whole iteration's episodes count even past it (thousands of envs end more at once).
+  reward_window: 100
   # Replay each collection step (the policy's act + the task's step, physics included) as one
   # captured CUDA graph. Eager PyTorch launches the task's ~700 small kernels one by one
   # (~16 ms per step at 4096 envs on an H100, docs/benchmarks.md) while the GPU waits; a replay

@@ -70,6 +70,24 @@ def test_train_writes_every_artefact(straight):
     ):
         assert key in r[0], key
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
+    # Every reward term per episode, and TensorBoard's tags grouped as legged_gym / rsl_rl's.
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from ahc.envs.rewards import TERMS
+
+    assert all(f"rew_{t}" in r[0] for t in TERMS), sorted(r[0])
+    ea = EventAccumulator(str(run / "tb"))
+    ea.Reload()
+    tags = set(ea.Tags()["scalars"])
+    for t in (
+        "Curriculum/area",
+        "Curriculum/policy_rating",
+        "Curriculum/stage",
+        "Perf/total_fps",
+        "Loss/surrogate",
+    ):
+        assert t in tags, sorted(tags)
+    assert not any("/" not in t for t in tags), "every tag in a group"
     assert sorted(p.name for p in (run / "curriculum").iterdir()) == [f"iter_{i:06d}.pt" for i in range(1, 5)]
     snap = torch.load(run / "curriculum" / "iter_000004.pt", weights_only=False)
     assert snap["probabilities"].shape == snap["active"].shape and "vx_counts_iteration" in snap

@@ -9,6 +9,7 @@ reassigned), so that the step can be captured in a CUDA graph and replayed (``ah
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import torch
@@ -116,7 +117,7 @@ class VelocityTask:
         self.fixed_payload: torch.Tensor | None = None
         self.use_nominal_behaviour = False
         self.randomize = True
-        self.stats = EpisodeStats(n, device)
+        self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales))
         self._started = False
 
     # ------------------------------------------------------------------ config helpers
@@ -362,11 +363,11 @@ class VelocityTask:
         done = terminated | timeout
         segment_end = (done | (self.segment_step >= self.resample_steps)) & ~blown
 
-        # A matchup ends at a resample, a time-out or a fall (a fall is a loss, SPEC §2).
+        # A matchup ends at a resample, a time-out or a fall (a fall is a loss).
         success, _ = self.gate.finish(segment_end, fell)
         self.velocity.record(self.cell, success, segment_end)
 
-        self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt)
+        self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt, blown)
         self.stats.finish(done, fell, blown, self.episode_step)
 
         final_priv = self._privileged(s)
@@ -408,43 +409,65 @@ def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
 
 
 class EpisodeStats:
-    """Per-env running sums and the per-iteration totals the trainer logs (one host sync)."""
+    """Per-env running sums and the per-iteration totals the trainer logs (one host sync).
 
-    KEYS = ("episodes", "falls", "blowups", "return", "length", "tracking_lin_vel", "tracking_ang_vel")
+    ``terms`` are the reward function's weighted terms: each one's sum over an episode is logged
+    per finished episode (``rew_<term>``, as legged_gym and rsl_rl log ``Episode/rew_<term>``).
+    Like every task buffer, the sums are persistent tensors updated in place, so the step that
+    feeds them stays capturable in a CUDA graph.
+    """
 
-    def __init__(self, n: int, device: torch.device):
+    KEYS = ("episodes", "falls", "blowups", "return", "length", "terms")
+    # Logged whether or not their scale is zero (metrics.csv has always had these columns).
+    ALWAYS = ("tracking_lin_vel", "tracking_ang_vel")
+
+    def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS):
         z = lambda: torch.zeros(n, device=device)  # noqa: E731
-        self.ret, self.lin, self.ang = z(), z(), z()
+        self.term_names = tuple(terms)
+        self.ret = z()
         self.energy, self.distance, self.time, self.mass_time = z(), z(), z(), z()
+        self.term_sums = torch.zeros(n, len(self.term_names), device=device)
         self.totals = {k: torch.zeros((), device=device) for k in self.KEYS}
+        self.totals["terms"] = torch.zeros(len(self.term_names), device=device)
         self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
 
-    _PER_ENV = ("ret", "lin", "ang", "energy", "distance", "time", "mass_time")
+    _PER_ENV = ("ret", "energy", "distance", "time", "mass_time", "term_sums")
 
     def state_dict(self) -> dict:
         return {
             **{k: getattr(self, k).clone() for k in self._PER_ENV},
+            "term_names": list(self.term_names),
             "totals": {k: v.clone() for k, v in self.totals.items()},
             "step_sums": {k: v.clone() for k, v in self.step_sums.items()},
         }
 
     def load_state_dict(self, state: dict) -> None:
+        if list(state.get("term_names", self.term_names)) != list(self.term_names):
+            raise ValueError(
+                f"task state sums reward terms {state.get('term_names')}, this task {list(self.term_names)}"
+            )
         for k in self._PER_ENV:
-            load_into(getattr(self, k), state[k], f"task state 'stats.{k}'")
+            if k in state:  # checkpoints from before per-term sums lack them: those start at 0
+                load_into(getattr(self, k), state[k], f"task state 'stats.{k}'")
         for group, dst in (("totals", self.totals), ("step_sums", self.step_sums)):
             for k, v in dst.items():
-                load_into(v, state[group][k], f"task state 'stats.{group}.{k}'")
+                if k in state[group]:
+                    load_into(v, state[group][k], f"task state 'stats.{group}.{k}'")
 
     def reset(self, mask: torch.Tensor) -> None:
         for name in self._PER_ENV:
-            getattr(self, name).masked_fill_(mask, 0.0)
+            buf = getattr(self, name)
+            buf.masked_fill_(mask[:, None] if buf.dim() == 2 else mask, 0.0)
 
-    def add(self, reward, terms, s, cmd, power, total_mass, dt) -> None:
+    def add(self, reward, terms, s, cmd, power, total_mass, dt, blown=None) -> None:
         self.ret += reward
-        if "tracking_lin_vel" in terms:
-            self.lin += terms["tracking_lin_vel"]
-        if "tracking_ang_vel" in terms:
-            self.ang += terms["tracking_ang_vel"]
+        if self.term_names:
+            step = torch.stack(
+                [terms[k] if k in terms else torch.zeros_like(reward) for k in self.term_names], 1
+            )
+            if blown is not None:  # as the reward: a blown-up step counts nothing
+                step = step.masked_fill(blown[:, None], 0.0)
+            self.term_sums += step
         # Eq 14 accumulators: energy ∫P dt, distance travelled, mass·time for the mean weight.
         self.energy += power * dt
         self.distance += torch.linalg.vector_norm(s["lin_vel"][:, :2], dim=1) * dt
@@ -463,28 +486,32 @@ class EpisodeStats:
         t["blowups"] += blown.float().sum()
         t["return"] += (self.ret * d).sum()
         t["length"] += (episode_step.float() * d).sum()
-        t["tracking_lin_vel"] += (self.lin * d).sum()
-        t["tracking_ang_vel"] += (self.ang * d).sum()
+        t["terms"] += (self.term_sums * d[:, None]).sum(0)
 
     def pop(self) -> dict[str, float]:
         """Means over the episodes that ended since the last pop (NaN when none did)."""
-        vals = torch.stack([*self.totals.values(), *self.step_sums.values()]).tolist()
-        t = dict(zip([*self.totals, *self.step_sums], vals, strict=True))
-        for v in [*self.totals.values(), *self.step_sums.values()]:
+        parts = {**self.totals, **self.step_sums}
+        vals = torch.cat([v.reshape(-1) for v in parts.values()]).tolist()
+        for v in parts.values():
             v.zero_()
-        eps = t["episodes"]
+        names = [n for k in parts for n in ([f"term.{t}" for t in self.term_names] if k == "terms" else [k])]
+        flat = dict(zip(names, vals, strict=True))
+        eps = flat["episodes"]
         per_ep = (lambda x: x / eps) if eps > 0 else (lambda x: float("nan"))
-        steps = max(t["steps"], 1.0)
-        return {
+        steps = max(flat["steps"], 1.0)
+        out = {
             "episodes": eps,
-            "falls": t["falls"],
-            "blowups": t["blowups"],
-            "fall_rate": per_ep(t["falls"]),
-            "episode_return": per_ep(t["return"]),
-            "episode_length": per_ep(t["length"]),
-            "rew_tracking_lin_vel": per_ep(t["tracking_lin_vel"]),
-            "rew_tracking_ang_vel": per_ep(t["tracking_ang_vel"]),
-            "power": t["power"] / steps,
-            "vx_abs_err": t["vx_err"] / steps,
-            "wz_abs_err": t["wz_err"] / steps,
+            "falls": flat["falls"],
+            "blowups": flat["blowups"],
+            "fall_rate": per_ep(flat["falls"]),
+            "episode_return": per_ep(flat["return"]),
+            "episode_length": per_ep(flat["length"]),
         }
+        for name in dict.fromkeys([*self.ALWAYS, *self.term_names]):
+            out[f"rew_{name}"] = per_ep(flat.get(f"term.{name}", 0.0))
+        out.update(
+            power=flat["power"] / steps,
+            vx_abs_err=flat["vx_err"] / steps,
+            wz_abs_err=flat["wz_err"] / steps,
+        )
+        return out

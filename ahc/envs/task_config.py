@@ -74,7 +74,7 @@ def validate_env(cfg: DictConfig) -> None:
 def validate_train(cfg: DictConfig) -> None:
     if "train" not in cfg:
         return
-    for key in ("iterations", "checkpoint_every", "snapshot_every", "log_every"):
+    for key in ("iterations", "checkpoint_every", "snapshot_every", "log_every", "reward_window"):
         positive_int(cfg, f"train.{key}")
     keep = get(cfg, "train.keep_checkpoints")
     if isinstance(keep, bool) or not isinstance(keep, int) or keep < 0:

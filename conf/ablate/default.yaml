@@ -26,6 +26,7 @@ settings:
   - resume
   - device
   - torch_threads
+  - logger
   - distributed
   - nproc_per_node
   - experiment

@@ -1,0 +1,2 @@
+# No logger: metrics.csv (and train.log) only.
+name: none
