@@ -211,6 +211,7 @@ def _validate(p: Plan) -> None:
 
 
 def print_plan(p: Plan, console) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     n, s = len(p.variants), len(p.seeds)
@@ -222,9 +223,9 @@ def print_plan(p: Plan, console) -> None:
     t.add_column("variant", justify="right")
     t.add_column("overrides")
     for i, combo in enumerate(p.variants):
-        t.add_row(str(i), " ".join(combo) or "(the default)")
+        t.add_row(str(i), escape(" ".join(combo)) or "(the default)")
     console.print(t)
-    console.print(f"seeds {p.seeds}; every job: {' '.join(p.fixed)}", soft_wrap=True)
+    console.print(f"seeds {p.seeds}; every job: {' '.join(p.fixed)}", soft_wrap=True, markup=False)
 
 
 def launch_ablate(args: Sequence[str]) -> None:
@@ -255,11 +256,11 @@ def launch_ablate(args: Sequence[str]) -> None:
     try:
         print_summary(build_report(p.sweep_dir, ReportSettings.from_config(p.settings)), console)
     except AhcError as exc:
-        console.print(f"report: {exc}")
+        console.print(f"report: {exc}", markup=False)
     if failed:
         console.print(f"[bold red]{len(failed)} job(s) failed[/bold red] in {p.sweep_dir}:")
         for name, reason in failed:
-            console.print(f"  {name}: {reason}", soft_wrap=True)
+            console.print(f"  {name}: {reason}", soft_wrap=True, markup=False)
         raise SystemExit(EXIT_JOBS_FAILED)
 
 

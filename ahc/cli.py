@@ -17,7 +17,7 @@ app = typer.Typer(
     name="ahc",
     help="Agile Hauler Curriculum: train, evaluate and compare Unitree Go2 payload-locomotion policies.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 
@@ -72,7 +72,7 @@ def show(
 ) -> None:
     """Print the composed config.
 
-    Examples: `ahc show`, `ahc show curriculum=grid payload=fixed`, `ahc show curriculum.elo.k=16`.
+    Examples: `ahc show`, `ahc show curriculum=grid payload=fixed`, `ahc show curriculum.k=16`.
     """
     from omegaconf import OmegaConf
 
@@ -184,7 +184,7 @@ def export(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder
 
     The exported module maps the raw observation history (oldest first, H·D numbers) to the
     action mean, normalisation included. ONNX needs the `onnx` package (pip install -e
-    ".[export]"); without it only TorchScript is written. Examples: `ahc export runs/<run>`,
+    ".\\[export]"); without it only TorchScript is written. Examples: `ahc export runs/<run>`,
     `ahc export runs/<run> checkpoint=300`.
     """
     from ahc.eval.export import export_run

@@ -140,6 +140,7 @@ def test_without_onnx_only_torchscript_is_written_with_a_note(exported, tmp_path
     env = {"PYTHONPATH": os.pathsep.join([str(block.parent), os.environ.get("PYTHONPATH", "")])}
     proc = ahc("export", str(run), cwd=tmp_path, env=env)
     assert "policy.onnx skipped: the onnx package is not installed" in proc.stdout
+    assert 'pip install -e ".[export]"' in proc.stdout, "the extra's brackets survive rich's markup"
     assert sorted(p.name for p in (run / "export").iterdir()) == ["deploy.json", "policy.pt"]
 
 

@@ -123,13 +123,17 @@ def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, con
     atomic_write(out / DEPLOY_JSON, lambda p: p.write_text(json.dumps(deploy, indent=2) + "\n"))
     files.append(out / DEPLOY_JSON)
 
+    from rich.markup import escape
+
+    # Paths and notes are text, not markup: `pip install -e ".[export]"` keeps its brackets.
     console.print(
-        f"[bold]ahc export[/bold] {run.root}  checkpoint {name} (iteration {iteration})", soft_wrap=True
+        f"[bold]ahc export[/bold] {escape(str(run.root))}  checkpoint {escape(name)} (iteration {iteration})",
+        soft_wrap=True,
     )
     for p in files:
-        console.print(f"wrote {p}", soft_wrap=True)
+        console.print(f"wrote {p}", soft_wrap=True, markup=False)
     for n in notes:
-        console.print(f"note: {n}")
+        console.print(f"note: {n}", soft_wrap=True, markup=False)
     return {"files": [str(p) for p in files], "notes": notes, "iteration": iteration}
 
 

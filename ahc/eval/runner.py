@@ -243,8 +243,10 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         from rich.console import Console
 
         console = Console()
+    from rich.markup import escape
+
     console.print(
-        f"[bold]ahc eval[/bold] {run.root}  checkpoint {ckpt_name} (iteration {iteration})  "
+        f"[bold]ahc eval[/bold] {escape(str(run.root))}  checkpoint {escape(ckpt_name)} (iteration {iteration})  "
         f"device {device}  sim {cfg.sim.name}",
         soft_wrap=True,
     )
@@ -289,7 +291,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
             "wall_time_s": round(time.perf_counter() - t0, 3),
         }
         for p in out:
-            console.print(f"video: {p}", soft_wrap=True)
+            console.print(f"video: {p}", soft_wrap=True, markup=False)
     info.update(base)
     info["eval"] = {
         k: OmegaConf.to_container(cfg.eval, resolve=True)[k]
@@ -305,7 +307,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     info["wall_time_s"] = round(time.perf_counter() - t_start, 3)
     info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
-    console.print(f"wrote {run.eval}/ in {info['wall_time_s']:.1f} s", soft_wrap=True)
+    console.print(f"wrote {run.eval}/ in {info['wall_time_s']:.1f} s", soft_wrap=True, markup=False)
     return info
 
 
