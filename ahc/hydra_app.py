@@ -453,7 +453,7 @@ def _make_app():
             _job(cfg)
         except distributed.RanksFailed as exc:
             # Each failed rank has printed its own error line already.
-            log_to_file(f"error: {exc}")
+            log.error("%s", exc)
             sys.exit(exc.exit_code)
         except AhcError as exc:
             # One line for the user; Hydra would print a traceback otherwise.

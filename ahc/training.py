@@ -99,9 +99,10 @@ def _announce(cfg: DictConfig, out, resume: bool) -> None:
     log.info("run folder %s%s", out, " (resuming)" if resume else "")
     preset = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() else None
     reason = "the run's own" if resume else os.environ.get("AHC_PRESET_REASON", "named on the command line")
-    log.info("preset experiment=%s (%s)", preset, reason) if preset else log.info(
-        "no preset (experiment=null)"
-    )
+    if preset:
+        log.info("preset experiment=%s (%s)", preset, reason)
+    else:
+        log.info("no preset (experiment=null): conf/config.yaml's sizes")
     ranks = distributed.world_size()
     sim = f"sim {cfg.sim.name}" + (f" on {cfg.sim.device}" if cfg.sim.name == "warp" else "")
     log.info(
