@@ -37,11 +37,12 @@ def writable(path: str | os.PathLike, label: str) -> None:
         raise ConfigError(f"{label}: cannot write there: {exc.strerror}{where}") from None
 
 
-def environment(cfg: DictConfig) -> None:
-    """What the composed config needs from this machine: devices, simulator, robot model, logger."""
+def environment(cfg: DictConfig, *, logger: bool = True) -> None:
+    """What the composed config needs from this machine: devices, simulator, robot model and (for
+    training, ``logger``) the logger's package."""
     _devices(cfg)
     _robot(cfg)
-    if "logger" in cfg:
+    if logger and "logger" in cfg:
         from ahc.loggers import require_backend
 
         require_backend(cfg.logger)

@@ -222,7 +222,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     names = protocol_names(cfg)
     # Before minutes of rollouts: the results can be written, and the run's setup runs here.
     preflight.writable(run.eval, str(run.eval))
-    preflight.environment(cfg)
+    preflight.environment(cfg, logger=False)  # evaluation logs nothing to the run's logger
     if cfg.eval.video.enabled:
         from ahc.eval.video import configure_gl, require_encoder
 

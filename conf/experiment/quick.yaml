@@ -1,6 +1,7 @@
 # @package _global_
-# CPU preset (the default without CUDA): the README's `ahc train` on a 2-core machine in about
-# 10–15 minutes, long enough to see tracking reward rise and falls drop.
+# CPU preset (the default without CUDA): the README's `ahc train` on a 2-core machine in 8 to 16
+# minutes (8 min 11 s measured on an idle one, 16 min on one shared with other work), long
+# enough to see tracking reward rise and falls drop.
 #
 # A 2-core CPU steps ~10k Go2 control steps/s (4 physics substeps each), so the run sees a few
 # million steps: the policy learns to stand, step and start tracking, not to run. To make the
