@@ -58,7 +58,8 @@ class Spy(StandStill):
 
 
 def config(*extra):
-    return compose([*SMALL, *extra])
+    # A load no Go2 holds, past the bound a config may name: these tests want certain falls.
+    return compose([*SMALL, f"robot.payload.max_mass={CRUSHING_KG}", *extra])
 
 
 def run(cfg, name, policy=None):
