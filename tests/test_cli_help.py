@@ -3,6 +3,7 @@
 import os
 import pathlib
 import re
+import shutil
 import subprocess
 import sys
 
@@ -20,9 +21,12 @@ def help_text(capsys, *command) -> str:
 
 
 @pytest.mark.skipif(not AHC.is_file(), reason="the ahc console script is not installed")
+@pytest.mark.skipif(shutil.which("bash") is None, reason="needs bash")
 def test_install_completion_installs_typers_bash_completion(tmp_path):
-    env = {**os.environ, "HOME": str(tmp_path), "SHELL": "/bin/bash"}
-    proc = subprocess.run([AHC, "--install-completion"], env=env, capture_output=True, text=True, timeout=120)
+    # Typed at a bash prompt: Typer finds the shell among ahc's parent processes.
+    env = {**os.environ, "HOME": str(tmp_path)}
+    cmd = ["bash", "-c", f"'{AHC}' --install-completion; exit $?"]  # no exec: bash stays the parent
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     script = tmp_path / ".bash_completions" / "ahc.sh"
     assert script.is_file() and "source" in (tmp_path / ".bashrc").read_text()

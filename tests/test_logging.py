@@ -134,3 +134,18 @@ def test_tensorboard_resume_purges_the_steps_after_the_checkpoint(tmp_path):
     ea = EventAccumulator(str(tmp_path))
     ea.Reload()
     assert [(e.step, e.value) for e in ea.Scalars("Curriculum/area")] == [(1, 1.0), (2, 2.0), (3, 30.0)]
+
+
+def test_logger_mlflow_records_the_run_in_a_local_store(tmp_path):
+    pytest.importorskip("mlflow")
+    from mlflow.tracking import MlflowClient
+
+    runs = tmp_path / "runs"
+    ahc("train", *RUN, "logger=mlflow", f"run_root={runs}", cwd=tmp_path)
+    db = only_run(runs) / "mlflow.db"
+    client = MlflowClient(tracking_uri=f"sqlite:///{db}")
+    (exp,) = [e for e in client.search_experiments() if e.name == "ahc"]
+    (run,) = client.search_runs([exp.experiment_id])
+    history = client.get_metric_history(run.info.run_id, "Curriculum/area")
+    assert [m.step for m in history] == [1, 2, 3]
+    assert run.data.params["env.num_envs"] == "6"
