@@ -30,7 +30,14 @@ from omegaconf import DictConfig, OmegaConf
 
 from ahc.config import compose, one_line
 from ahc.errors import AhcError, ConfigError
-from ahc.hydra_app import compose_with_hydra, default_experiment, split_args
+from ahc.hydra_app import (
+    check_machine,
+    compose_with_hydra,
+    default_experiment,
+    requeue_when_stopped,
+    requeued,
+    split_args,
+)
 from ahc.report.settings import FAILED_MARKER
 
 log = logging.getLogger("ahc.ablate")
@@ -204,6 +211,7 @@ def _validate(p: Plan) -> None:
 
 
 def print_plan(p: Plan, console) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
     n, s = len(p.variants), len(p.seeds)
@@ -215,9 +223,9 @@ def print_plan(p: Plan, console) -> None:
     t.add_column("variant", justify="right")
     t.add_column("overrides")
     for i, combo in enumerate(p.variants):
-        t.add_row(str(i), " ".join(combo) or "(the default)")
+        t.add_row(str(i), escape(" ".join(combo)) or "(the default)")
     console.print(t)
-    console.print(f"seeds {p.seeds}; every job: {' '.join(p.fixed)}", soft_wrap=True)
+    console.print(f"seeds {p.seeds}; every job: {' '.join(p.fixed)}", soft_wrap=True, markup=False)
 
 
 def launch_ablate(args: Sequence[str]) -> None:
@@ -230,6 +238,13 @@ def launch_ablate(args: Sequence[str]) -> None:
         # Hydra takes no -m with --cfg/--info: show the first job (the default variant, first seed).
         _run_hydra([*p.flags, *p.fixed, *p.variants[0], f"seed={p.seeds[0]}", *p.hydra])
         return
+    # Before the sweep folder exists: it can be written, and every variant runs on this machine.
+    check_machine(
+        [compose([*p.fixed, *combo, f"seed={p.seeds[0]}"]) for combo in p.variants],
+        [f"hydra.sweep.dir={p.sweep_dir}"],
+        multirun=True,
+        resume=False,
+    )
     print_plan(p, console)
     _run_hydra(p.argv())
     failed = failures(
@@ -241,11 +256,11 @@ def launch_ablate(args: Sequence[str]) -> None:
     try:
         print_summary(build_report(p.sweep_dir, ReportSettings.from_config(p.settings)), console)
     except AhcError as exc:
-        console.print(f"report: {exc}")
+        console.print(f"report: {exc}", markup=False)
     if failed:
         console.print(f"[bold red]{len(failed)} job(s) failed[/bold red] in {p.sweep_dir}:")
         for name, reason in failed:
-            console.print(f"  {name}: {reason}", soft_wrap=True)
+            console.print(f"  {name}: {reason}", soft_wrap=True, markup=False)
         raise SystemExit(EXIT_JOBS_FAILED)
 
 
@@ -273,7 +288,9 @@ def _job(cfg: DictConfig) -> None:
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     try:
-        run(cfg, out)  # distributed=true: as ranks on this node's (or this job's) GPUs
+        # distributed=true: as ranks on this node's (or this job's) GPUs; a job that submitit
+        # requeued after a pre-emption continues from its checkpoint.
+        run(cfg, out, resume=requeued(out))
         if cfg.ablate.evaluate:
             from ahc.eval.runner import evaluate
 
@@ -290,7 +307,8 @@ def _run_hydra(argv: Sequence[str]) -> None:
 
     @hydra.main(version_base="1.3", config_path="pkg://ahc.conf", config_name="config")
     def app(cfg) -> None:
-        _job(cfg)
+        with requeue_when_stopped():
+            _job(cfg)
 
     old = sys.argv
     sys.argv = ["ahc ablate", *argv]

@@ -6,6 +6,7 @@ composes ``conf/`` with them, so ``ahc show …`` prints exactly what a command 
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 import typer
@@ -16,12 +17,24 @@ app = typer.Typer(
     name="ahc",
     help="Agile Hauler Curriculum: train, evaluate and compare Unitree Go2 payload-locomotion policies.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 
 # Hydra overrides look like unknown options/arguments to click; pass them through untouched.
 OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
+
+
+@contextlib.contextmanager
+def _exit_code_of_stop_signals():
+    """A training stopped by a signal (its checkpoint written) exits with 128 + the signal, as a
+    shell reports a process the signal ended (Typer would turn every interrupt into 130)."""
+    from ahc.training import Interrupted
+
+    try:
+        yield
+    except Interrupted as exc:
+        sys.exit(128 + exc.signum)
 
 
 @app.command(context_settings=OVERRIDES)
@@ -48,7 +61,8 @@ def train(ctx: typer.Context) -> None:
     """
     from ahc.hydra_app import launch
 
-    launch(ctx.args)
+    with _exit_code_of_stop_signals():
+        launch(ctx.args)
 
 
 @app.command(context_settings=OVERRIDES)
@@ -58,7 +72,7 @@ def show(
 ) -> None:
     """Print the composed config.
 
-    Examples: `ahc show`, `ahc show curriculum=grid payload=fixed`, `ahc show curriculum.elo.k=16`.
+    Examples: `ahc show`, `ahc show curriculum=grid payload=fixed`, `ahc show curriculum.k=16`.
     """
     from omegaconf import OmegaConf
 
@@ -117,7 +131,8 @@ def ablate(ctx: typer.Context) -> None:
     """
     from ahc.ablate import launch_ablate
 
-    launch_ablate(ctx.args)
+    with _exit_code_of_stop_signals():
+        launch_ablate(ctx.args)
 
 
 @app.command("curriculum-demo", context_settings=OVERRIDES)
@@ -130,6 +145,7 @@ def curriculum_demo(ctx: typer.Context) -> None:
     Examples: `ahc curriculum-demo`, `ahc curriculum-demo demo.iterations=1000 curriculum.k=8`,
     `ahc curriculum-demo demo.out=runs/demo-alpha curriculum.alpha=2.5 curriculum.tau=0.1`.
     """
+    from ahc import preflight
     from ahc.config import compose
     from ahc.curriculum.demo import run_demo
 
@@ -137,12 +153,14 @@ def curriculum_demo(ctx: typer.Context) -> None:
     args = list(ctx.args)
     if not any(a.lstrip("+~").startswith("demo=") for a in args):
         args.insert(0, "+demo=synthetic")
-    run_demo(compose(args))
+    cfg = compose(args)
+    preflight.writable(str(cfg.demo.out), f"demo.out={cfg.demo.out}")
+    run_demo(cfg)
 
 
 @app.command("eval", context_settings=OVERRIDES)
 def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
-    """Evaluate a run's checkpoint (SPEC §6): max speed, tracking RMSE, power/CoT, max payload.
+    """Evaluate a run's checkpoint (paper Figs 5–6, Table II): max speed, tracking, power/CoT, max payload.
 
     Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are in
     conf/eval/default.yaml (`eval.*`), on top of the run's own config. Examples:
@@ -187,7 +205,7 @@ def export(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder
 
     The exported module maps the raw observation history (oldest first, H·D numbers) to the
     action mean, normalisation included. ONNX needs the `onnx` package (pip install -e
-    ".[export]"); without it only TorchScript is written. Examples: `ahc export runs/<run>`,
+    ".\\[export]"); without it only TorchScript is written. Examples: `ahc export runs/<run>`,
     `ahc export runs/<run> checkpoint=300`.
     """
     from ahc.eval.export import export_run

@@ -1,4 +1,4 @@
-"""The run directory (SPEC §5): its layout, atomic checkpoints and the per-iteration metrics CSV.
+"""The run directory: its layout, atomic checkpoints and the per-iteration metrics CSV.
 
 RUN/
   .hydra/            composed config, overrides (written by Hydra)
@@ -14,6 +14,7 @@ RUN/
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import pathlib
@@ -22,7 +23,7 @@ from collections.abc import Mapping
 
 import torch
 
-from ahc.errors import RunDirError
+from ahc.errors import RunDirError, brief
 
 LATEST = "latest.pt"
 
@@ -41,8 +42,18 @@ class RunDir:
     eval = property(lambda self: self.root / "eval")
     hydra = property(lambda self: self.root / ".hydra")
 
+    def require(self) -> RunDir:
+        """The folder exists and is a folder, or a one-line :class:`RunDirError`."""
+        if self.root.exists() and not self.root.is_dir():
+            raise RunDirError(
+                f"{self.root}: a file, not a run folder (the folder ahc train wrote: runs/<run>)"
+            )
+        if not self.root.is_dir():
+            raise RunDirError(f"{self.root}: no such run folder")
+        return self
+
     def make(self) -> RunDir:
-        for d in (self.checkpoints, self.curriculum, self.tensorboard):
+        for d in (self.checkpoints, self.curriculum):  # tb/ is the TensorBoard logger's
             d.mkdir(parents=True, exist_ok=True)
         return self
 
@@ -53,6 +64,32 @@ class RunDir:
         if str(name).isdigit():
             return self.checkpoints / f"iter_{int(name):06d}.pt"
         return self.checkpoints / str(name)
+
+
+# What Hydra and Trainer.__init__ put into a fresh run folder before the first iteration.
+STUB_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml", "train.log")
+STUB_DIRS = (".hydra", "checkpoints", "curriculum", "tb")
+
+
+def remove_stub(root: str | os.PathLike) -> None:
+    """Remove a run folder that a failed start left with nothing of a run in it.
+
+    Only a folder holding nothing but what a start makes (Hydra's files, train.log, empty folders,
+    an empty TensorBoard file) is removed; one with anything else, a user's file included, stays
+    as it is.
+    """
+    root = pathlib.Path(root)
+    if not root.is_dir():
+        return
+    entries = sorted(root.rglob("*"), key=lambda p: len(p.parts), reverse=True)
+    for p in entries:
+        rel = p.relative_to(root).as_posix()
+        stub = rel in STUB_FILES or rel in STUB_DIRS or rel.startswith("tb/events.out.tfevents.")
+        if not stub:
+            return
+    for p in entries:  # deepest first: files, then the folders they emptied
+        p.rmdir() if p.is_dir() else p.unlink()
+    root.rmdir()
 
 
 def atomic_save(obj, path: pathlib.Path) -> None:
@@ -75,8 +112,7 @@ def atomic_save(obj, path: pathlib.Path) -> None:
 
 def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") -> dict:
     """Load a checkpoint of ``run`` or raise a one-line :class:`RunDirError`."""
-    if not run.root.is_dir():
-        raise RunDirError(f"{run.root}: no such run folder")
+    run.require()
     path = run.checkpoint_path(name)
     if not path.is_file():
         raise RunDirError(
@@ -85,9 +121,7 @@ def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") ->
     try:
         ckpt = torch.load(path, map_location=map_location, weights_only=False)
     except Exception as exc:  # torch raises many types for a torn or foreign file
-        raise RunDirError(
-            f"{path}: corrupt checkpoint ({type(exc).__name__}: {str(exc).splitlines()[0][:120]})"
-        ) from None
+        raise RunDirError(f"{path}: corrupt checkpoint ({brief(exc)})") from None
     if not isinstance(ckpt, dict) or "iteration" not in ckpt:
         raise RunDirError(f"{path}: not an ahc checkpoint")
     return ckpt
@@ -100,15 +134,13 @@ class MetricsCSV:
         self.path = path
         self.fields: list[str] | None = None
         if resume_from is not None and path.is_file():
-            with path.open(newline="") as f:
-                rows = list(csv.DictReader(f))
-            self.fields = list(rows[0].keys()) if rows else None
-            kept = [r for r in rows if int(float(r["iteration"])) <= resume_from]
+            header, kept = _complete_rows(path, resume_from)
+            self.fields = header
             tmp = path.with_suffix(".csv.tmp")
             with tmp.open("w", newline="") as f:
-                if self.fields:
-                    w = csv.DictWriter(f, fieldnames=self.fields)
-                    w.writeheader()
+                if header:
+                    w = csv.writer(f)
+                    w.writerow(header)
                     w.writerows(kept)
             os.replace(tmp, path)
         elif path.is_file():
@@ -123,6 +155,38 @@ class MetricsCSV:
             if new:
                 w.writeheader()
             w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
+
+
+def _complete_rows(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[list[str]]]:
+    """The header and the whole rows up to iteration ``last``, as written.
+
+    A process killed (``kill -9``, OOM, a node lost) while appending leaves a torn last line, and
+    rows after its last checkpoint: both go, so the resumed run appends to a well-formed file.
+    """
+    with path.open(newline="") as f:
+        text = f.read()
+    text = text[: text.rfind("\n") + 1]  # only lines the writer finished
+    rows = list(csv.reader(io.StringIO(text, newline="")))
+    if not rows or "iteration" not in rows[0]:
+        return None, []
+    header, col = rows[0], rows[0].index("iteration")
+    kept = []
+    for r in rows[1:]:
+        try:
+            whole = len(r) == len(header) and int(float(r[col])) <= last
+        except ValueError:
+            whole = False
+        if whole:
+            kept.append(r)
+    return header, kept
+
+
+def remove_temp_files(run: RunDir) -> None:
+    """Temp files of atomic writes that a killed process left (``.latest.pt.*.tmp``, …)."""
+    for folder in (run.checkpoints, run.curriculum):
+        for tmp in folder.glob(".*.tmp"):
+            tmp.unlink(missing_ok=True)
+    run.metrics.with_suffix(".csv.tmp").unlink(missing_ok=True)
 
 
 def _fmt(v) -> str:

@@ -13,9 +13,11 @@ shared state once and every rank's own (envs, simulator, random streams) beside 
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import os
+import signal
 import time
 
 import torch
@@ -32,11 +34,12 @@ from ahc.curriculum.factory import (
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError
+from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
-from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint
+from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint, remove_temp_files
 
 log = logging.getLogger("ahc.train")
 
@@ -84,7 +87,34 @@ def run(cfg: DictConfig, out, *, resume: bool = False) -> None:
             args = [str(o) for o in HydraConfig.get().overrides.task]
         distributed.spawn([*args, f"hydra.run.dir={folder}"], nproc)
         return
+    if distributed.rank() == 0:
+        _announce(cfg, out, resume)
     Trainer(cfg, RunDir(out)).train(resume=resume)
+
+
+def _announce(cfg: DictConfig, out, resume: bool) -> None:
+    """The first lines of a run: where it writes, which preset and why, where it runs."""
+    from hydra.core.hydra_config import HydraConfig
+
+    log.info("run folder %s%s", out, " (resuming)" if resume else "")
+    preset = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() else None
+    reason = "the run's own" if resume else os.environ.get("AHC_PRESET_REASON", "named on the command line")
+    if preset:
+        log.info("preset experiment=%s (%s)", preset, reason)
+    else:
+        log.info("no preset (experiment=null): conf/config.yaml's sizes")
+    ranks = distributed.world_size()
+    sim = f"sim {cfg.sim.name}" + (f" on {cfg.sim.device}" if cfg.sim.name == "warp" else "")
+    log.info(
+        "device %s, %s, %d envs%s, %d iterations of %d steps, logger %s",
+        training_device(cfg),
+        sim,
+        int(cfg.env.num_envs),
+        f" over {ranks} ranks" if ranks > 1 else "",
+        int(cfg.train.iterations),
+        int(cfg.algo.num_steps),
+        cfg.logger.name,
+    )
 
 
 class Trainer:
@@ -128,6 +158,9 @@ class Trainer:
         self.iteration = 0
         self.env_steps = 0
         self.obs = self.priv = None
+        self.episodes = RollingEpisodes(int(tc.reward_window))
+        self.logger = None
+        self._logger_saved: dict | None = None  # the checkpoint's logger entry, on resume
 
     def _seed_curricula(self) -> None:
         """Ranks > 0 draw commands and payloads from their own streams (the curricula's state,
@@ -170,6 +203,8 @@ class Trainer:
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "ppo": ppo,
             "world_size": self.world,
+            "episode_window": self.episodes.state_dict(),
+            "logger": logger_state(self.logger),
             **{k: v for k, v in local.items() if k != "ppo_generator"},
         }
         if self.world > 1:
@@ -180,6 +215,8 @@ class Trainer:
 
     def load_state_dict(self, ckpt: dict) -> None:
         self.iteration, self.env_steps = int(ckpt["iteration"]), int(ckpt["env_steps"])
+        self.episodes.load_state_dict(ckpt.get("episode_window", []))
+        self._logger_saved = ckpt.get("logger")
         saved_world = int(ckpt.get("world_size", 1))
         same = saved_world == self.world
         local = (ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]) if same else None
@@ -242,10 +279,12 @@ class Trainer:
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
-        metrics = writer = None
+        metrics = self.logger = None
         if self.main:
-            metrics = MetricsCSV(self.run.metrics, resume_from=self.iteration if resume else None)
-            writer = _tensorboard(self.run, purge_step=self.iteration if resume else None)
+            remove_temp_files(self.run)
+            start = self.iteration if resume else None
+            metrics = MetricsCSV(self.run.metrics, resume_from=start)
+            self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
         try:
@@ -255,9 +294,11 @@ class Trainer:
             ):
                 while self.iteration < total:
                     row = self._iteration(steps)
+                    row.update(self.episodes.add(row))
                     if self.main:
                         metrics.write(row)
-                        _write_tb(writer, row)
+                        if self.logger is not None:
+                            self.logger.log_metrics(grouped(row), step=int(row["iteration"]))
                     it = self.iteration
                     if it % int(tc.snapshot_every) == 0 or it == total:
                         # Data-parallel: stop at once if the ranks' shared state ever diverged.
@@ -269,38 +310,44 @@ class Trainer:
                             atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
-                    # Every rank stops after the same iteration (a Ctrl-C may reach one first).
+                    # Every rank stops after the same iteration (a signal may reach one first).
                     if distributed.any_rank(stop.requested):
-                        raise KeyboardInterrupt
+                        raise Interrupted(stop.signum or signal.SIGINT)
                     bar.update(
                         it,
                         {
                             "steps/s": row["steps_per_s"],
-                            "reward": row["episode_return"],
+                            # No episode has ended yet in the first iterations of a run.
+                            "reward": row["mean_reward"] if math.isfinite(row["mean_reward"]) else "—",
                             "area": row["active_area"],
                             "rating": row["policy_rating"],
                             "stage": row["payload_stage"],
                         },
                     )
             distributed.finish()
-        except KeyboardInterrupt:
-            # Ctrl-C: keep what was learned; `ahc train resume=RUN` continues from here. The first
-            # Ctrl-C lets the iteration finish, so the checkpoint sits on an iteration boundary and
-            # a resumed run continues exactly; a second one stops at once, and the last checkpoint
-            # written on a boundary stays the one to resume from.
+        except KeyboardInterrupt as exc:
+            # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
+            # resume=RUN` continues from here. The first signal lets the iteration finish, so the
+            # checkpoint sits on an iteration boundary and a resumed run continues exactly; a second
+            # Ctrl-C stops at once, and the last checkpoint written on a boundary stays the one to
+            # resume from.
+            signum = getattr(exc, "signum", signal.SIGINT)
+            name = signal.Signals(signum).name
             latest = self.run.checkpoint_path("latest")
             if self._boundary:
                 self.save_checkpoint(periodic=False)
                 distributed.finish()
                 if not self.main:
-                    raise
-                log.warning("interrupted after iteration %d: checkpoint saved to %s", self.iteration, latest)
+                    raise Interrupted(signum) from None
+                log.warning(
+                    "%s: stopped after iteration %d, checkpoint saved to %s", name, self.iteration, latest
+                )
             else:
-                log.warning("stopped mid-iteration %d: resume from %s", self.iteration + 1, latest)
-            raise
+                log.warning("%s: stopped mid-iteration %d: resume from %s", name, self.iteration + 1, latest)
+            raise Interrupted(signum) from None
         finally:
-            if writer is not None:
-                writer.close()
+            if self.logger is not None:
+                self.logger.close()
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
 
@@ -395,54 +442,90 @@ def _progress(main: bool, total: int, *, start: int, log_every: int):
     return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
 
 
+# Signals that stop a run at the next iteration boundary with a checkpoint: Ctrl-C; SIGTERM, how
+# Slurm (at pre-emption and at the time limit), Kubernetes and `timeout` stop a job; SIGUSR1 and
+# SIGUSR2, the warning Slurm's `--signal` sends before the time limit (submitit's is USR2).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a stop signal (``signum``); the exit code is 128 + signum, as a shell's."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+
 class _GracefulInterrupt:
-    """The first SIGINT sets ``requested`` (the loop stops after the iteration); the second
-    raises KeyboardInterrupt at once. Only in the main thread (Hydra launchers may run jobs
-    elsewhere), otherwise a no-op."""
+    """The first stop signal sets ``requested`` (the loop stops after the iteration); a second
+    Ctrl-C raises at once (a second SIGTERM or USR signal changes nothing: the stop is on its way).
+    The previous handlers come back on exit (submitit's among them: it requeues the job). Only in
+    the main thread (Hydra launchers may run jobs elsewhere), otherwise a no-op."""
 
     def __init__(self):
         self.requested = False
-        self._old = None
+        self.signum: int | None = None
+        self._old: dict[int, object] = {}
 
     def __enter__(self) -> _GracefulInterrupt:
-        import signal
         import threading
 
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._handle)
+            for sig in STOP_SIGNALS:
+                self._old[sig] = signal.signal(sig, self._handle)
         return self
 
     def _handle(self, signum, frame) -> None:
         if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
-        log.warning("Ctrl-C: stopping after this iteration (Ctrl-C again to stop now)")
+            if signum == signal.SIGINT:
+                raise Interrupted(signum)
+            log.warning("%s: already stopping after this iteration", signal.Signals(signum).name)
+            return
+        self.requested, self.signum = True, signum
+        again = " (Ctrl-C again to stop now)" if signum == signal.SIGINT else ""
+        log.warning(
+            "%s: stopping after this iteration with a checkpoint%s", signal.Signals(signum).name, again
+        )
 
     def __exit__(self, *exc) -> None:
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 def _item(v) -> float:
     return float(v.item()) if isinstance(v, torch.Tensor) else float(v)
 
 
-def _tensorboard(run: RunDir, purge_step: int | None):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is a dependency; tolerate a trimmed install
-        log.warning("tensorboard is not installed: no TensorBoard events")
-        return None
-    return SummaryWriter(log_dir=str(run.tensorboard), purge_step=purge_step)
+class RollingEpisodes:
+    """Mean return and length of the last ``window`` finished episodes (rsl_rl's reward buffer),
+    from each iteration's episode totals: a number, not NaN, once any episode has ended, and
+    steadier than one iteration's handful of episodes. Its window is in the checkpoint."""
 
+    def __init__(self, window: int):
+        self.window = window
+        self._iterations: collections.deque[tuple[float, float, float]] = collections.deque()
 
-def _write_tb(writer, row: dict[str, float]) -> None:
-    if writer is None:
-        return
-    step = int(row["env_steps"])
-    for k, v in row.items():
-        if k not in ("iteration", "env_steps") and isinstance(v, int | float) and math.isfinite(v):
-            writer.add_scalar(k, v, global_step=int(row["iteration"]))
-    writer.add_scalar("env_steps", step, global_step=int(row["iteration"]))
+    def add(self, row: dict[str, float]) -> dict[str, float]:
+        """Take an iteration's row; returns ``mean_reward`` and ``mean_episode_length``."""
+        n = float(row["episodes"])
+        if n > 0:
+            self._iterations.append((n, row["episode_return"] * n, row["episode_length"] * n))
+            # Keep the newest iterations that hold at least `window` episodes.
+            while len(self._iterations) > 1 and self._count() - self._iterations[0][0] >= self.window:
+                self._iterations.popleft()
+        count = self._count()
+        if count == 0:
+            return {"mean_reward": math.nan, "mean_episode_length": math.nan}
+        return {
+            "mean_reward": sum(r for _, r, _ in self._iterations) / count,
+            "mean_episode_length": sum(ln for _, _, ln in self._iterations) / count,
+        }
+
+    def _count(self) -> float:
+        return sum(n for n, _, _ in self._iterations)
+
+    def state_dict(self) -> list[tuple[float, float, float]]:
+        return list(self._iterations)
+
+    def load_state_dict(self, state) -> None:
+        self._iterations = collections.deque(tuple(map(float, t)) for t in state)

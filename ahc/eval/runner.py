@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.errors import ConfigError, RunDirError
+from ahc import preflight
+from ahc.errors import ConfigError, RunDirError, brief
 from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.files import atomic_write, atomic_write_text
 from ahc.rundir import RunDir, load_checkpoint
@@ -111,8 +112,7 @@ def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.M
     try:
         ac.load_state_dict(ckpt["ppo"]["model"])
     except (KeyError, TypeError, RuntimeError) as exc:
-        msg = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
-        raise RunDirError(f"checkpoint does not match the run's config: {msg}") from None
+        raise RunDirError(f"checkpoint does not match the run's config: {brief(exc)}") from None
     return ac.to(device).eval()
 
 
@@ -251,6 +251,9 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
     names = protocol_names(cfg)
+    # Before minutes of rollouts: the results can be written, and the run's setup runs here.
+    preflight.writable(run.eval, str(run.eval))
+    preflight.environment(cfg, logger=False)  # evaluation logs nothing to the run's logger
     if cfg.eval.video.enabled:
         from ahc.eval.video import configure_gl, require_encoder
 
@@ -265,8 +268,10 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         from rich.console import Console
 
         console = Console()
+    from rich.markup import escape
+
     console.print(
-        f"[bold]ahc eval[/bold] {run.root}  checkpoint {ckpt_name} (iteration {iteration})  "
+        f"[bold]ahc eval[/bold] {escape(str(run.root))}  checkpoint {escape(ckpt_name)} (iteration {iteration})  "
         f"device {device}  sim {cfg.sim.name}",
         soft_wrap=True,
     )
@@ -320,7 +325,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
             "wall_time_s": round(time.perf_counter() - t0, 3),
         }
         for p in out:
-            console.print(f"video: {p}", soft_wrap=True)
+            console.print(f"video: {p}", soft_wrap=True, markup=False)
     info.update(base)
     info["eval"] = {
         k: OmegaConf.to_container(cfg.eval, resolve=True)[k]
@@ -336,7 +341,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     info["wall_time_s"] = round(time.perf_counter() - t_start, 3)
     info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S")
     atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
-    console.print(f"wrote {run.eval}/ in {info['wall_time_s']:.1f} s", soft_wrap=True)
+    console.print(f"wrote {run.eval}/ in {info['wall_time_s']:.1f} s", soft_wrap=True, markup=False)
     return info
 
 
