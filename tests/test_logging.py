@@ -25,9 +25,9 @@ def test_every_reward_term_is_summed_per_episode():
     call = task.reward_fn.__call__
 
     def recording(x):
-        total, terms = call(x)
+        total, terms, raw = call(x)
         steps.append({k: v.clone() for k, v in terms.items()})
-        return total, terms
+        return total, terms, raw
 
     task.reward_fn = recording
     task.reset()
