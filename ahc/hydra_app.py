@@ -262,11 +262,10 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
 NAME_MAX = 255
 
 
-def _check_job_folder_names(overrides: Sequence[str]) -> None:
-    """A sweep job's folder is named after its overrides (``hydra.sweep.subdir``); past the file
-    system's limit on a name, every job would fail as it starts. Checked on the longest values."""
+def _one_job(overrides: Sequence[str], pick) -> list[str]:
+    """The overrides of one job of a sweep: each sweep override's value chosen by ``pick``
+    from its values (an iterator of strings), the other overrides as given."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
-    from omegaconf import OmegaConf, open_dict
 
     from ahc.config import one_line
 
@@ -274,13 +273,18 @@ def _check_job_folder_names(overrides: Sequence[str]) -> None:
         parsed = OverridesParser.create().parse_overrides(list(overrides))
     except Exception as exc:
         raise ConfigError(one_line(exc)) from None
-    longest = [
-        f"{o.get_key_element()}={max(o.sweep_string_iterator(), key=len)}"
-        if o.is_sweep_override()
-        else o.input_line
+    return [
+        f"{o.get_key_element()}={pick(o.sweep_string_iterator())}" if o.is_sweep_override() else o.input_line
         for o in parsed
     ]
-    cfg = compose_with_hydra(longest)
+
+
+def _check_job_folder_names(overrides: Sequence[str]) -> None:
+    """A sweep job's folder is named after its overrides (``hydra.sweep.subdir``); past the file
+    system's limit on a name, every job would fail as it starts. Checked on the longest values."""
+    from omegaconf import OmegaConf, open_dict
+
+    cfg = compose_with_hydra(_one_job(overrides, lambda values: max(values, key=len)))
     with open_dict(cfg):
         cfg.hydra.job.num = 0
     subdir = str(OmegaConf.select(cfg, "hydra.sweep.subdir"))
@@ -325,23 +329,12 @@ def rank_overrides(overrides: Sequence[str]) -> list[str]:
 def _check_launcher(overrides: Sequence[str]) -> None:
     """Resolve the launcher's settings (e.g. joblib_gpu's n_jobs: the GPU slots) before the sweep
     starts, so that a launcher that cannot run is one error line."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
     from omegaconf import OmegaConf
 
     from ahc.config import one_line
 
-    try:
-        parsed = OverridesParser.create().parse_overrides(list(overrides))
-    except Exception as exc:
-        raise ConfigError(one_line(exc)) from None
     # The first job's values (the launcher's settings are the same for every job).
-    first = [
-        f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}"
-        if o.is_sweep_override()
-        else o.input_line
-        for o in parsed
-    ]
-    cfg = compose_with_hydra(first)
+    cfg = compose_with_hydra(_one_job(overrides, lambda values: next(iter(values))))
     try:
         OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
         OmegaConf.to_container(cfg.hydra.callbacks, resolve=True)
