@@ -45,6 +45,7 @@ SIGNALS = (
 )
 POWER, ABS_VX, ABS_WZ = 3, 4, 5
 WTW_TERMS = SIGNALS[6:]
+WTW_COLUMNS = range(6, len(SIGNALS))
 
 
 def tracking_reward(measured: Tensor, commanded: Tensor, sigma: float) -> Tensor:
@@ -127,7 +128,7 @@ def decide(means: Tensor, fell: Tensor, params: GateParams, nominal: Tensor | No
         if nominal is None:
             raise ValueError("the wtw success rule needs the sums over the nominal segment length")
         win = ~fell & torch.isfinite(means[:, R_VX])
-        for col, threshold in zip(range(6, 10), params.wtw_thresholds, strict=True):
+        for col, threshold in zip(WTW_COLUMNS, params.wtw_thresholds, strict=True):
             v = nominal[:, col]
             win = win & ((v > threshold) | torch.isnan(v))
     else:
@@ -185,8 +186,7 @@ class SuccessGate:
         """(n, len(SIGNALS)) one step's signals: the Eq 11–12 ``rewards`` (n, 3), power, measured
         |v_x| and |ω_z|, and WTW's four unscaled kernels from ``wtw`` (the contact-schedule terms
         as 1 + term, WTW's ``scale + reward``; nan for a term not given)."""
-        nan = torch.full_like(power, math.nan)
-        cols = [wtw.get(k, nan) for k in WTW_TERMS]
+        cols = [wtw[k] if k in wtw else torch.full_like(power, math.nan) for k in WTW_TERMS]
         cols[2:] = [1.0 + c for c in cols[2:]]
         extra = torch.stack([power, vx.abs(), wz.abs(), *cols], dim=1)
         return torch.cat([rewards.to(extra.dtype), extra], dim=1)

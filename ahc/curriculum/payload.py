@@ -186,7 +186,7 @@ class StagedPayload(PayloadCurriculum):
         rate = self._task_wins / self._task_games.clamp(min=torch.finfo(torch.float64).tiny)
         n = played.sum()
         mean = torch.where(played, rate, 0.0).sum() / n.clamp(min=1)
-        self._held = math.nan if int(n) == 0 else float(mean)
+        self._held = float(torch.where(n > 0, mean, math.nan))  # one host sync
 
     def step(self, summary: Mapping[str, Tensor], batch: Mapping[str, Tensor] | None = None) -> bool:
         """``summary``: the velocity curriculum's (``max_vx``, ``mean_win_rate``); ``batch``:

@@ -46,16 +46,25 @@ def trial_failed(name: str, row: dict, moving_speed: float) -> bool:
     return bool(row["failed"])
 
 
+def heaviest_before_failure(conditions) -> float | None:
+    """The capacity rule of both `ahc eval` and `ahc report`: over ``(payload_kg, failed)``
+    pairs, the heaviest payload before the first failed one going up from the lightest (None
+    when the lightest fails): a policy that carries 19 kg but not 18 kg has a capacity of 17 kg."""
+    best = None
+    for p, failed in sorted(conditions):
+        if failed:
+            break
+        best = float(p)
+    return best
+
+
 def capacity(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> float | None:
     """The heaviest payload listed such that it and every lighter one failed in at most
     ``failure_fraction`` of their trials (None when the lightest already failed)."""
-    best = None
-    for (p,), group in sorted(_group(rows, ["payload_kg"]).items()):
-        failed = sum(trial_failed(name, r, moving_speed) for r in group) / len(group)
-        if failed > failure_fraction:
-            break
-        best = p
-    return best
+    return heaviest_before_failure(
+        (p, sum(trial_failed(name, r, moving_speed) for r in group) / len(group) > failure_fraction)
+        for (p,), group in _group(rows, ["payload_kg"]).items()
+    )
 
 
 def capacity_text(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> str:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ahc.eval.summary import heaviest_before_failure
 from ahc.report.discovery import PROTOCOLS, Protocol
 from ahc.report.variants import Variant, gate_twin
 
@@ -87,14 +88,10 @@ def protocol_table(
 
 
 def capacity(table: pd.DataFrame) -> float:
-    """The heaviest payload before the first failed one, going up from the lightest (nan if the
-    lightest fails): a policy that carries 19 kg but not 18 kg has a capacity of 17 kg."""
-    last = math.nan
-    for _, row in table.sort_values("payload_kg").iterrows():
-        if row["failed"]:
-            break
-        last = float(row["payload_kg"])
-    return last
+    """The eval's capacity rule (:func:`ahc.eval.summary.heaviest_before_failure`) on a table of
+    conditions with a ``failed`` column; nan if the lightest fails."""
+    cap = heaviest_before_failure(zip(table["payload_kg"], table["failed"].astype(bool), strict=True))
+    return math.nan if cap is None else cap
 
 
 def run_capacities(variant: Variant, failure_fraction: float, min_speed: float) -> list[tuple[float, bool]]:
