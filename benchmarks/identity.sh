@@ -1,0 +1,19 @@
+# Fingerprints of five short CPU runs (run_fingerprint.py), for a refactor's "bit-identical
+# before and after": run it on both commits and compare the printed lines.
+# usage: bash benchmarks/identity.sh [OUT_ROOT]
+set -e
+export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH}  # this checkout, not the installed one
+R=${1:-/tmp/ahc-identity}; rm -rf $R; mkdir -p $R
+common="experiment=quick env.num_envs=64 logger=none hydra/job_logging=none"
+run() {  # name, overrides...
+  local n=$1; shift
+  python -m ahc.cli train $common run_root=$R/$n "$@" > $R/$n.log 2>&1 || { tail -5 $R/$n.log; exit 1; }
+  echo "$n: $(python benchmarks/run_fingerprint.py $R/$n/*/)"
+}
+run ahc seed=3 train.iterations=12 payload.advance.window=3
+run wtw seed=4 variant=wtw train.iterations=8
+run ahc_wo_gate seed=5 variant=ahc_wo_gate train.iterations=6
+run ranks seed=6 train.iterations=6 distributed=true nproc_per_node=2
+python -m ahc.cli train $common run_root=$R/resume seed=7 train.iterations=4 > $R/resume.log 2>&1
+python -m ahc.cli train resume=$(ls -d $R/resume/*/) train.iterations=8 >> $R/resume.log 2>&1
+echo "resume: $(python benchmarks/run_fingerprint.py $R/resume/*/)"
