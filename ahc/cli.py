@@ -93,8 +93,8 @@ def report(
 
     Runs are grouped into variants by the overrides that differ between them
     (seed and sizing keys aside; the paper's AHC, AHC w/o and WTW by name) and
-    aggregated over seeds. Partial or corrupt runs are listed as skipped, with
-    the reason. Settings: report.* (conf/report/default.yaml). Examples:
+    aggregated over seeds. An unfinished run is its own variant, "… (unfinished)";
+    corrupt parts are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
 
       ahc report runs/ablate_2026-12-13_10-00-00
 

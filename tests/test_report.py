@@ -433,17 +433,29 @@ def test_corrupt_and_partial_runs_are_listed_not_fatal(broken, study):
         "eval/energy.csv unreadable" in issues[("bad_eval", "eval")]
         and "missing column" in issues[("bad_eval", "eval")]
     )
-    assert issues[("partial", "partial")] == "trained 3/450 iterations"
-    assert "unfinished" in issues[("partial", "eval")]
+    assert issues[("partial", "partial")] == "trained 3/450 iterations (reported apart, marked unfinished)"
+    assert ("partial", "eval") not in issues, "its eval results are reported, not dropped"
     assert issues[("failed_job", "job")] == "job failed: RuntimeError: simulated failure"
     md = (broken.out / "report.md").read_text()
     for run, reason in (("bad_metrics", "metrics.csv unreadable"), ("failed_job", "simulated failure")):
         assert any(run in line and reason in line for line in md.splitlines()), run
     # The readable parts still count: k=16 runs form one more variant with their training curves.
     names = [v.name for v in broken.variants]
-    assert names == ["AHC", "AHC w/o", "WTW", "AHC (curriculum.k=16)"]
-    k16 = broken.variants[-1]
-    assert sorted(r.name for r in k16.runs) == ["bad_eval", "bad_snapshot", "failed_job", "partial"]
+    assert names == ["AHC", "AHC w/o", "WTW", "AHC (curriculum.k=16)", "AHC (curriculum.k=16) (unfinished)"]
+    k16, unfinished = broken.variants[-2:]
+    assert sorted(r.name for r in k16.runs) == ["bad_eval", "bad_snapshot", "failed_job"]
+    assert [r.name for r in unfinished.runs] == ["partial"]
+    # Counted once per run, alike in report.md and the terminal summary.
+    md = (broken.out / "report.md").read_text()
+    counts = "3 run(s) skipped, 4 with parts left out or unfinished"
+    assert counts in md
+    from rich.console import Console
+
+    from ahc.report.build import print_summary
+
+    console = Console(record=True, width=400)
+    print_summary(broken, console)
+    assert counts in console.export_text()
     # ... and nothing of the broken runs leaks into the study's numbers.
     for name in ("max_speed_vs_payload", "tracking_rmse", "training"):
         t = csv(broken, name)
@@ -454,6 +466,10 @@ def test_corrupt_and_partial_runs_are_listed_not_fatal(broken, study):
     assert set(t2[t2.variant == "AHC (curriculum.k=16)"].n_runs) == {1}, (
         "bad_eval's table2 counts, partial's does not"
     )
+    assert set(t2[t2.variant == "AHC (curriculum.k=16) (unfinished)"].n_runs) == {1}, (
+        "the unfinished run's own rows"
+    )
+    assert "| AHC (curriculum.k=16) (unfinished) |" in md
     energy = csv(broken, "energy")
     assert "AHC (curriculum.k=16)" not in set(energy.variant)
 
@@ -526,3 +542,25 @@ def test_an_eval_folder_that_mixes_checkpoints_is_flagged(tmp_path, settings, de
     (run / "eval" / "eval.json").write_text(json.dumps({"protocols": protocols}))
     (issue,) = build_report(tmp_path, settings, defaults=defaults).issues
     assert issue.scope == "eval" and "mixes checkpoints" in issue.reason and "tracking at 2" in issue.reason
+
+
+def test_an_unfinished_run_counts_as_a_seed_without_require_complete(tmp_path, settings, defaults):
+    import dataclasses
+
+    m = metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0])
+    for seed, planned in ((0, 3), (1, 450)):
+        write_run(
+            tmp_path, f"s{seed}", [], seed=seed, iterations=planned, metrics=m, snapshots=SNAPS,
+            eval=ahc_like_eval(seed, GATE_ON_POWER[0]),
+        )  # fmt: skip
+    apart = build_report(tmp_path, settings, defaults=defaults)
+    assert [(v.name, [r.name for r in v.runs]) for v in apart.variants] == [
+        ("AHC", ["s0"]),
+        ("AHC (unfinished)", ["s1"]),
+    ]
+    assert "unfinished" not in " ".join(apart.differing), "said by the name, not a settings column"
+    together = build_report(
+        tmp_path, dataclasses.replace(settings, require_complete=False, out="r2"), defaults=defaults
+    )
+    assert [(v.name, sorted(r.name for r in v.runs)) for v in together.variants] == [("AHC", ["s0", "s1"])]
+    assert set(csv(together, "table2_max_payload").n_runs) == {2}

@@ -14,7 +14,7 @@ from ahc.report import aggregate, figures, markdown, paper
 from ahc.report.aggregate import Saving
 from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
-from ahc.report.variants import Namer, Variant, differing_keys, group_variants
+from ahc.report.variants import UNFINISHED, Namer, Variant, differing_keys, group_variants
 
 # Output names: the paper's analogues (SPEC §7).
 TABLES = {
@@ -70,7 +70,7 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
         why = f": {first.run}: {first.reason}" if first else ""
         raise AhcError(f"{root}: none of its {len(runs)} run(s) is readable{why}")
     namer = _namer(settings, defaults)
-    variants = group_variants(used, namer)
+    variants = group_variants(used, namer, split_unfinished=settings.require_complete)
     differing = _differing(variants)
     rep = Report(root, out, settings, runs, used, variants, differing, issues)
     out.mkdir(parents=True, exist_ok=True)
@@ -126,7 +126,8 @@ def _namer(settings: ReportSettings, defaults) -> Namer:
 
 
 def _differing(variants: list[Variant]) -> list[str]:
-    return differing_keys([v.canon for v in variants])
+    # "(unfinished)" is in the variants' names; a settings column of it would say it twice.
+    return [k for k in differing_keys([v.canon for v in variants]) if k != UNFINISHED]
 
 
 def _csv(df: pd.DataFrame, path: pathlib.Path) -> pathlib.Path:
@@ -210,7 +211,7 @@ def print_summary(rep: Report, console=None) -> None:
         )
     console.print(t)
     if rep.issues:
-        s = Table(title="skipped or incomplete", title_justify="left")
+        s = Table(title=f"skipped or incomplete: {markdown.skip_counts(rep)}", title_justify="left")
         for col in ("run", "left out", "reason"):
             s.add_column(col, overflow="fold")
         for i in rep.issues:

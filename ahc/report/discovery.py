@@ -177,7 +177,8 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
         df[col] = pd.to_numeric(df[col], errors="coerce")
     run.metrics = df
     if not run.complete:
-        skip("partial", f"trained {run.iterations}/{run.planned_iterations} iterations")
+        apart = " (reported apart, marked unfinished)" if settings.require_complete else ""
+        skip("partial", f"trained {run.iterations}/{run.planned_iterations} iterations{apart}")
 
     run.snapshots = _load_snapshots(path / "curriculum", skip)
     _load_eval(run, settings, skip)
@@ -230,9 +231,6 @@ def _load_eval(run: Run, settings, skip) -> None:
     folder = run.path / "eval"
     if not folder.is_dir():
         skip("eval", "no eval/ (run `ahc eval RUN`); training curves only")
-        return
-    if settings.require_complete and not run.complete:
-        skip("eval", "eval of an unfinished run not aggregated (report.require_complete)")
         return
     for proto_name, proto in PROTOCOLS.items():
         f = folder / proto.file

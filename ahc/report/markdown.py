@@ -63,8 +63,7 @@ def render(rep) -> str:
     out = [
         f"# ahc report: `{rep.root}`",
         "",
-        f"{len(rep.used)} run(s) in {len(rep.variants)} variant(s); "
-        f"{sum(1 for i in rep.issues if i.scope == 'run')} run(s) skipped. "
+        f"{len(rep.used)} run(s) in {len(rep.variants)} variant(s); {skip_counts(rep)}. "
         "Numbers are mean ± std over seeds (sample std; none with one seed) of per-run means; "
         "a run's metric is the mean over its trials that did not fail. "
         f"× marks a failure: more than {s.failure_fraction:.0%} of the trials failed "
@@ -112,6 +111,14 @@ def render(rep) -> str:
         "",
     ]
     return "\n".join(out)
+
+
+def skip_counts(rep) -> str:
+    """How many runs were left out whole and how many in part, counted by run (one run can
+    have several entries in the "Skipped or incomplete" table)."""
+    whole = {i.run for i in rep.issues if i.scope == "run"}
+    part = {i.run for i in rep.issues} - whole
+    return f"{len(whole)} run(s) skipped, {len(part)} with parts left out or unfinished"
 
 
 def span(values: list[int]) -> str:

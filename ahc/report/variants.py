@@ -24,6 +24,9 @@ from ahc.report.settings import ALWAYS_IGNORED
 NAMED_GROUPS = ("curriculum", "gate")
 # A key that a run's config does not have (e.g. an Elo key in a grid run).
 ABSENT = "-"
+# The identity key that sets an unfinished run apart from its finished seeds
+# (report.require_complete): its policy is not the variant's final one.
+UNFINISHED = "(unfinished)"
 
 
 @dataclass
@@ -137,14 +140,21 @@ def compose_choices(overrides: list[str]) -> dict[str, str]:
     return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()}
 
 
-def group_variants(runs: list[Run], namer: Namer) -> list[Variant]:
-    """Variants (with their runs), the paper's first in its order, then by name."""
+def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = True) -> list[Variant]:
+    """Variants (with their runs), the paper's first in its order, then by name.
+
+    With ``split_unfinished`` the runs that stopped before their ``train.iterations`` form
+    variants of their own, named "… (unfinished)": reported, never averaged with finished seeds.
+    """
     idents = [namer.identity(r) for r in runs]
+    for run, ident in zip(runs, idents, strict=True):
+        if split_unfinished and not run.complete:
+            ident[UNFINISHED] = ("true", "true")
     keys = list(dict.fromkeys(k for ident in idents for k in ident))
     for run, ident in zip(runs, idents, strict=True):
         for key in keys:  # a key another run overrides: this run's value from its config
             if key not in ident:
-                value = OmegaConf.select(run.config, key, default=None)
+                value = None if key == UNFINISHED else OmegaConf.select(run.config, key, default=None)
                 ident[key] = (ABSENT, ABSENT) if value is None else (_canon(value), _display(value))
     groups: dict[tuple, list[int]] = {}
     for i, ident in enumerate(idents):
@@ -171,6 +181,11 @@ def differing_keys(canons: list[dict[str, str]]) -> list[str]:
 
 
 def _name(rep: dict[str, tuple[str, str]], differing: list[str], namer: Namer) -> str:
+    base = _base_name(rep, [k for k in differing if k != UNFINISHED], namer)
+    return f"{base} {UNFINISHED}" if rep.get(UNFINISHED, (ABSENT,))[0] != ABSENT else base
+
+
+def _base_name(rep: dict[str, tuple[str, str]], differing: list[str], namer: Namer) -> str:
     paper = PAPER_VARIANTS.get(tuple(rep.get(g, (None,))[0] for g in NAMED_GROUPS))
     # Keys at their default, or absent from this run's config (an Elo key of a grid run), are
     # not what sets this variant apart.

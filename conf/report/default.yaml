@@ -13,8 +13,9 @@ failure_fraction: 0.5
 # stands (|v_x| of a few cm/s, measured on a 30-iteration policy): standing still under 25 kg
 # is not carrying it (the paper's 21 kg vs 17 kg come from the max-velocity trials).
 moving_speed: 0.2
-# Eval results of a run that stopped before its train.iterations are not aggregated (its policy
-# is not the final one of the variant); its training curves still are. false: aggregate them.
+# A run that stopped before its train.iterations is reported as a variant of its own, "…
+# (unfinished)", its training curves and eval results beside the finished seeds' but never
+# averaged with them (its policy is not the variant's final one). false: count it as a seed.
 require_complete: true
 # Commanded speeds (m/s) of the energy comparison: Fig 6 and the gate's average power saving
 # are at the paper's 1 and 2 m/s.
