@@ -6,4 +6,4 @@ cp $d/metrics.csv $OUT/ 2>/dev/null
 cp $d/.hydra/config.yaml $OUT/config.yaml 2>/dev/null
 cp $d/segments.pt $OUT/ 2>/dev/null
 tar czf $OUT/curriculum.tgz -C $d curriculum 2>/dev/null
-ls -R $d > $OUT/rundir.txt
+ls -R $d >> $OUT/machine.txt

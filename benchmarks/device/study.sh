@@ -6,8 +6,9 @@
 # Each call copies the lightweight results (collect.sh) and, after EVAL=1, eval/ as one archive.
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
-[ -n "$COMMIT" ] && echo $COMMIT > $OUT/commit.txt
+# $OUT takes 8 files: the machine, the commit and the run folder's listing share one.
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt
+[ -n "$COMMIT" ] && echo "commit $COMMIT" >> $OUT/machine.txt
 R=/tmp/study; mkdir -p $R
 d=$(ls -d $R/*/ 2>/dev/null | head -1); d=${d%/}
 if [ "${EVAL:-0}" = 1 ]; then
@@ -27,4 +28,11 @@ fi
 echo "train rc=$?" >> $OUT/train.log
 d=$(ls -d $R/*/ | head -1)
 bash benchmarks/device/collect.sh $d
+# Warp's kernel cache (issue 16: can a fresh machine skip the ~70 s compile?): its size, and
+# the cache itself where it fits what a call brings back.
+du -sh ~/.cache/warp >> $OUT/machine.txt 2>&1
+if [ "${CACHE:-0}" = 1 ]; then
+  tar cf - -C ~/.cache warp | xz -1 -T0 > $OUT/warp_cache.txz
+  [ $(stat -c %s $OUT/warp_cache.txz) -lt 16000000 ] || { rm $OUT/warp_cache.txz; echo "cache too big" >> $OUT/machine.txt; }
+fi
 tail -8 $OUT/train.log

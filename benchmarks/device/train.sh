@@ -1,7 +1,6 @@
 # call 2: install, a first stretch of `ahc train $ARGS` (default experiment=paper), results to $OUT
 source .device/b/install.sh || exit 9
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
-git rev-parse HEAD > $OUT/commit.txt 2>/dev/null
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt
 export PYTHONUNBUFFERED=1
 mkdir -p /tmp/runs
 SECS=${SECS:-450}
