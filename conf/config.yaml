@@ -38,9 +38,10 @@ device: auto
 # measured) while big matmuls gained nothing. Raise it on machines with many cores.
 torch_threads: 1
 
-# The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A, SPEC §2).
+# The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A,
+# docs/design.md §2).
 commands:
-  # Default limits of SPEC §2: forward speeds up to 4 m/s leave room above the Go2's ~3.5 m/s
+  # Forward speeds up to 4 m/s leave room above the Go2's ~3.5 m/s
   # top speed, so the curriculum, not the grid, decides how far training goes.
   vx_limits: [-2.0, 4.0]     # m/s
   wz_limits: [-3.0, 3.0]     # rad/s
@@ -56,7 +57,7 @@ commands:
 # (Eq 12) lives in the `gate` group.
 success:
   # σ = 1 puts the reward's e-folding at 1 m/s (1 rad/s) of error: steep enough to separate a
-  # tracked from an untracked command, flat enough to give signal far from it (SPEC's start).
+  # tracked from an untracked command, flat enough to give signal far from it.
   sigma_x: 1.0
   sigma_z: 1.0
   # γ_v = 0.8 accepts a mean |v_x error| up to about 0.22 m/s; yaw is held to γ_ω = 0.7
@@ -76,7 +77,7 @@ success:
     tracking_contacts_shaped_force: 0.9
     tracking_contacts_shaped_vel: 0.9
 
-# The training loop (SPEC §1, §5).
+# The training loop; what it writes: docs/design.md §4.
 train:
   iterations: 1500
   # Checkpoints (atomic) every K iterations and at the end; `latest.pt` always the newest.

@@ -1,4 +1,4 @@
-# PPO learner (SPEC §4; paper §III-D): the Walk-These-Ways / rsl_rl settings, TorchRL's
+# PPO learner (paper §III-D; docs/design.md §8): the Walk-These-Ways / rsl_rl settings, TorchRL's
 # ClipPPOLoss and GAE, and the adaptation module trained concurrently (paper ref [49]).
 name: ppo
 
@@ -58,7 +58,7 @@ lr_max: 1.0e-2
 # 80 iterations (256 envs, measured). 0.5 kept falls rare and tracking reward rose from the start.
 init_noise_std: 0.5
 
-# --- networks (SPEC §4; paper Fig 4): ELU MLPs ---
+# --- networks (paper Fig 4; docs/design.md §8): ELU MLPs ---
 networks:
   # Actor: obs history (H·D) + ẑ_p → action mean.
   actor_hidden: [512, 256, 128]
@@ -90,11 +90,11 @@ normalization:
   eps: 1.0e-2
 
 # bf16 autocast of the network passes on CUDA (act and update); losses, GAE, log-probs and
-# the normalisers stay float32. Off by default: the SPEC networks are small and fp32 is the
+# the normalisers stay float32. Off by default: these networks are small and fp32 is the
 # reference; turn on for large env counts on an H100. Ignored (with a warning) on CPU.
 amp: false
 # float32 matmuls on CUDA (torch.set_float32_matmul_precision): `high` lets them run on TF32
-# tensor cores (10-bit mantissa products, float32 accumulation). The first layers of the SPEC
+# tensor cores (10-bit mantissa products, float32 accumulation). The first layers of these
 # networks take the 30-step history (1590 inputs) of 8192 × 24 samples, so an update is
 # ~16 TFLOP: TF32 makes it several times faster on an H100 (benchmarks/ppo.py), and PPO's
 # gradient noise dwarfs TF32's rounding. `highest`: true float32 (the CPU always is).

@@ -24,11 +24,12 @@ initial_rating: 1000.0
 # tasks whose success activated it (neighbours are about as hard, and the new task then enters
 # near the frontier that PFSP favours), `policy` the policy's rating (e = 0.5), `initial` 1000.
 new_task_rating: parent
-# SPEC §2 open point (a). `mean_win`: q_p = (1/N) Σ s_i, the policy's mean win rate, the
-# reading under which N+1 = 2 gives the classical pairwise Elo update. `paper`: Eq 3 as printed,
-# q_p = (1/N) Σ q_i, which gives the policy the tasks' mean score (kept for comparison).
+# Two points the paper leaves open (docs/design.md §3). Eq 3's policy score: `mean_win`,
+# q_p = (1/N) Σ s_i, the policy's mean win rate, the reading under which N+1 = 2 gives the
+# classical pairwise Elo update. `paper`: Eq 3 as printed, q_p = (1/N) Σ q_i, which gives the
+# policy the tasks' mean score (kept for comparison).
 policy_score: mean_win
-# SPEC §2 open point (b). `played`: only tasks with matchups in this iteration take part in
-# the update (unplayed tasks keep their rating, as absent players do in Elo). `active`: all
-# active tasks, the unplayed ones at s = 0.5.
+# Who takes part in an update: `played`, only tasks with matchups in this iteration (unplayed
+# tasks keep their rating, as absent players do in Elo); `active`, all active tasks, the
+# unplayed ones at s = 0.5.
 participants: played

@@ -1,10 +1,11 @@
-# Go2 gait-conditioned velocity tracking on flat ground (SPEC §3), Walk-These-Ways style.
+# Go2 gait-conditioned velocity tracking on flat ground, Walk-These-Ways style (paper §III-D;
+# docs/design.md §7).
 # Values follow WTW's Go1 config (go1_gym, ref [32]) unless a comment says why they differ.
 num_envs: 1024
-# 20 s episodes, commands resampled every 10 s: an episode holds two matchups (SPEC §2).
+# 20 s episodes, commands resampled every 10 s: an episode holds two matchups.
 episode_length_s: 20.0
 resample_s: 10.0
-# Policy input: the last H per-step observations (SPEC §3 default 30 = 0.6 s at 50 Hz,
+# Policy input: the last H per-step observations (30 = 0.6 s at 50 Hz,
 # enough to see one full gait cycle at the slowest commanded step frequency).
 history: 30
 # Start envs at random points of their first episode so resets (and matchups) spread over
@@ -25,7 +26,7 @@ gait:
   # κ of the contact-schedule smoothing (WTW kappa_gait_probs).
   kappa: 0.07
 
-# Behaviour command b (SPEC §3, paper §III-D), sampled uniformly per segment; `nominal` is what
+# Behaviour command b (paper §III-D), sampled uniformly per segment; `nominal` is what
 # evaluation uses. Order: body height, step frequency, pitch, roll, swing height, stance
 # length, stance width.
 behaviour:
@@ -111,7 +112,7 @@ termination:
   max_joint_speed: 100.0  # rad/s
 
 randomize:
-  # Domain randomisation ranges, uniform, resampled at every reset (SPEC §3).
+  # Domain randomisation ranges, uniform, resampled at every reset.
   friction: [0.3, 1.5]           # WTW-like range, kept above ice; z_p[0]
   contact_damping: [0.5, 1.0]    # solref damping ratio, < 1 bounces (restitution proxy); z_p[1]
   kp_factor: [0.9, 1.1]

@@ -1,4 +1,5 @@
-# Evaluation protocols of `ahc eval RUN` (SPEC §6, after the paper's §IV-B metrics and §V).
+# Evaluation protocols of `ahc eval RUN`, after the paper's §IV-B metrics and §V (Figs 5–6,
+# Table II).
 # `ahc eval` composes the run's own config (RUN/.hydra/config.yaml) with this group and the
 # command-line overrides, e.g. `ahc eval RUN eval.trials=20 eval.protocols=[tracking]`.
 #

@@ -5,8 +5,8 @@
 #
 # A 2-core CPU steps ~10k Go2 control steps/s (4 physics substeps each), so the run sees a few
 # million steps: the policy learns to stand, step and start tracking, not to run. To make the
-# most of them, the learner is slimmer than SPEC §4's (which `experiment=paper` keeps): a 5-step
-# history instead of 30 and [256, 128, 64] networks. With the full-size networks one PPO update
+# most of them, the learner is slimmer than conf/'s defaults (which `experiment=paper` keeps):
+# a 5-step history instead of 30 and [256, 128, 64] networks. With the full-size networks one PPO update
 # of 256 × 24 samples took 3 s here, against 0.8 s of collection (measured).
 env:
   num_envs: 256

@@ -12,16 +12,17 @@ in_reward: true
 # the gait without buying efficiency with speed.
 reward_weight: 0.1
 # λ_x, λ_z of Eq 12 (s/m, s/rad scale factors): 1 makes the denominator the usual CoT weight ×
-# speed; yaw counts like forward speed (SPEC's start).
+# speed; yaw counts like forward speed (an uncalibrated start: docs/gate.md).
 lambda_x: 1.0
 lambda_z: 1.0
-# ε > 0 keeps Eq 12 finite when standing still (SPEC §2): 0.1 m/s, below the smallest speed
-# the grid asks for away from its centre cell, so it barely changes moving segments.
+# ε > 0, absent from the paper's Eq 12, keeps it finite when standing still: 0.1 m/s, below
+# the smallest speed the grid asks for away from its centre cell, so it barely changes moving
+# segments.
 epsilon: 0.1
-# γ_en: r_en's success threshold. SPEC: calibrate so the gate rejects the less efficient half
-# of an ungated policy's segments. A trotting Go2 at 1 m/s draws ~150 W at ~15 kg, which puts
-# the exponent near 1 and r_en near e^-1 ≈ 0.37; 0.35 is that median until a trained ungated
-# run recalibrates it.
+# γ_en: r_en's success threshold, meant to reject the less efficient half of an ungated
+# policy's tracked segments (docs/gate.md says how to calibrate it). A trotting Go2 at 1 m/s
+# draws ~150 W at ~15 kg, which puts the exponent near 1 and r_en near e^-1 ≈ 0.37; 0.35 is
+# that median until a trained ungated run recalibrates it.
 gamma_en: 0.35
 # g of Eq 12 (m/s²): standard gravity, so the exponent is a cost of transport (dimensionless).
 gravity: 9.81

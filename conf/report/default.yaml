@@ -1,4 +1,5 @@
-# `ahc report RUNS_DIR [OVERRIDES…]` (SPEC §7): how a folder of runs becomes tables and figures.
+# `ahc report RUNS_DIR [OVERRIDES…]`: how a folder of runs becomes tables and figures (README,
+# "Reproducing the paper").
 #
 # Trials are averaged inside a run first (metrics over the trials that did not fall), then runs
 # of one variant are aggregated over seeds: mean ± sample std (ddof=1, blank with one seed).

@@ -19,8 +19,8 @@ model:
     joint: "{leg}_{part}_joint"
     foot_geom: "{leg}"
 
-# PD position control at the physics rate (SPEC §3): τ = kp (q* − q) − kd q̇, then the torque
-# limit. The Go2 must stand on the default targets with 20 kg on its back (35 kg in all, ~86 N
+# PD position control at the physics rate (docs/design.md §7): τ = kp (q* − q) − kd q̇, then
+# the torque limit. The Go2 must stand on the default targets with 20 kg on its back (35 kg in all, ~86 N
 # per foot). Measured on the embedded model with conf/sim/mujoco.yaml, 2 s on the default
 # targets, kd = 0.5 √(kp / 20);
 # trunk height (m) at 0 / 12 / 20 / 25 kg, * = a knee, thigh or the trunk touched the ground:
@@ -37,7 +37,7 @@ pd:
   kp: 80.0                  # N·m/rad
   kd: 1.0                   # N·m·s/rad
 
-# Go2 motor peak torques (SPEC §3, Unitree datasheet): hip and thigh 23.7 N·m, knee 45.43 N·m
+# Go2 motor peak torques (Unitree datasheet): hip and thigh 23.7 N·m, knee 45.43 N·m
 # (the knee linkage adds ~1.9x reduction). They are the actuators' forcerange.
 torque_limits:
   hip: 23.7
@@ -63,9 +63,9 @@ default_joint_pos:
 # radius = 0.333 m) plus 1.7 cm of clearance, so no foot starts inside the floor.
 init_height: 0.35
 
-# The payload (SPEC §2): a box welded on top of the trunk, its mass and centre-of-mass offset set
-# per env at every reset. Its geometry is only for contacts and looks; its inertia is a solid
-# box's of the current mass.
+# The payload (docs/design.md §7): a box welded on top of the trunk, its mass and centre-of-mass
+# offset set per env at every reset. Its geometry is only for contacts and looks; its inertia is
+# a solid box's of the current mass.
 payload:
   # Half extents (m): 0.30 × 0.14 × 0.08 m holds 20 kg at ~6 g/cm³ (a steel plate stack). It is
   # shorter than the 0.376 m trunk, wider than the 0.094 m trunk box but inside the hips (0.28 m

@@ -1,9 +1,9 @@
-# MuJoCo on the CPU (SPEC §3): num_envs copies stepped in parallel on a persistent thread pool
-# (mujoco.rollout), each env with its own MjModel so that payload, friction, contact damping, PD
-# gains and motor strength vary per env.
+# MuJoCo on the CPU (docs/design.md §7): num_envs copies stepped in parallel on a persistent
+# thread pool (mujoco.rollout), each env with its own MjModel so that payload, friction, contact
+# damping, PD gains and motor strength vary per env.
 name: mujoco
 
-# Physics step (s) and physics steps per control step: 0.005 s × 4 = 50 Hz policy (SPEC §3).
+# Physics step (s) and physics steps per control step: 0.005 s × 4 = 50 Hz policy.
 dt: 0.005
 decimation: 4
 

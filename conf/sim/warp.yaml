@@ -1,6 +1,7 @@
-# MuJoCo Warp (SPEC §3): all num_envs envs as the worlds of one batched model on one device,
-# per-world model fields for payload, friction, contact damping, PD gains and motor strength,
-# the control step replayed as a captured graph, state and outputs shared with torch (no copies).
+# MuJoCo Warp (docs/design.md §7): all num_envs envs as the worlds of one batched model on one
+# device, per-world model fields for payload, friction, contact damping, PD gains and motor
+# strength, the control step replayed as a captured graph, state and outputs shared with torch
+# (no copies).
 # The physics keys are those of conf/sim/mujoco.yaml (the same builder compiles the model);
 # differences from the CPU defaults are marked "CPU:".
 name: warp
@@ -9,7 +10,7 @@ name: warp
 # cuda (or cuda:N) for training; cpu runs MuJoCo Warp on Warp's CPU device, slowly (tests, CI).
 device: cuda
 
-# Physics step (s) and physics steps per control step: 0.005 s × 4 = 50 Hz policy (SPEC §3).
+# Physics step (s) and physics steps per control step: 0.005 s × 4 = 50 Hz policy.
 dt: 0.005
 decimation: 4
 
