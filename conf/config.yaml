@@ -33,9 +33,8 @@ seed: 0
 # Torch device of the curricula (and, with the later layers, env and learner): `auto` takes
 # cuda when it is available and the simulator runs there, else cpu.
 device: auto
-# Torch intra-op threads on CPU. 1: the simulator's threads own the cores, and on a 2-core
-# machine two torch threads made small tensor ops ~100x slower (7 ms for exp of 4k numbers,
-# measured) while big matmuls gained nothing. Raise it on machines with many cores.
+# Torch intra-op threads on CPU. 1: the simulator's threads own the cores (two made small
+# tensor ops ~100× slower on 2 cores: docs/history.md). Raise it on machines with many cores.
 torch_threads: 1
 
 # The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A,
@@ -93,10 +92,10 @@ train:
   # 100. A whole iteration's episodes count even past it (thousands of envs end more at once).
   reward_window: 100
   # Replay each collection step (the policy's act + the task's step, physics included) as one
-  # captured CUDA graph. Eager PyTorch launches the task's ~700 small kernels one by one
-  # (~16 ms per step at 4096 envs on an H100, docs/benchmarks.md) while the GPU waits; a replay
-  # launches them at once. auto: on when the simulator can be recorded (sim=warp on CUDA);
-  # false: eager (for debugging); true: required (an error where it cannot be).
+  # captured CUDA graph. Eager PyTorch launches the task's hundreds of small kernels one by one
+  # while the GPU waits; a replay launches them at once (docs/benchmarks.md, "GPU: MuJoCo
+  # Warp"). auto: on when the simulator can be recorded (sim=warp on CUDA); false: eager (for
+  # debugging); true: required (an error where it cannot be).
   cuda_graph: auto
   # Eager steps before the capture (lazy initialisation, e.g. cuBLAS handles, happens there).
   cuda_graph_warmup: 3

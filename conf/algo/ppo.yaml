@@ -52,10 +52,9 @@ lr_min: 1.0e-5
 lr_max: 1.0e-2
 
 # --- policy distribution ---
-# Initial std of the state-independent Gaussian (learned as log std). rsl_rl / WTW use 1.0 with
-# a soft PD (Go1, kp 20); our Go2 PD is 4× stiffer (kp 80, so that it holds 20 kg), and std 1.0
-# turned into 20 N·m of torque noise: every episode ended in a fall and nothing was learned in
-# 80 iterations (256 envs, measured). 0.5 kept falls rare and tracking reward rose from the start.
+# Initial std of the state-independent Gaussian (learned as log std). Half rsl_rl / WTW's 1.0:
+# on the Go2's 4× stiffer PD (kp 80), 1.0 is too much torque noise to learn from
+# (docs/history.md, "Action noise").
 init_noise_std: 0.5
 
 # --- networks (paper Fig 4; docs/design.md §8): ELU MLPs ---
@@ -95,8 +94,8 @@ normalization:
 amp: false
 # float32 matmuls on CUDA (torch.set_float32_matmul_precision): `high` lets them run on TF32
 # tensor cores (10-bit mantissa products, float32 accumulation). The first layers of these
-# networks take the 30-step history (1590 inputs) of 8192 × 24 samples, so an update is
-# ~16 TFLOP: TF32 makes it several times faster on an H100 (benchmarks/ppo.py), and PPO's
+# networks take the 30-step history of 8192 × 24 samples, so an update is bound by matmul
+# arithmetic: TF32 takes about 40 % off it (docs/benchmarks.md, "PPO update"), and PPO's
 # gradient noise dwarfs TF32's rounding. `highest`: true float32 (the CPU always is).
 matmul_precision: high
 # Replay each minibatch step (forward, backward, gradient clipping, Adam) as one CUDA graph.

@@ -19,9 +19,8 @@ protocols: [max_speed, tracking, energy, max_payload]
 checkpoint: latest
 
 # Trials per condition. `auto`: trials_cuda when the evaluation runs on CUDA, else trials_cpu.
-# The paper averages 100 trials. On a 2-core CPU a full `ahc eval` of a quick-preset run took
-# 42 s with 16 trials (30 s with 8; measured): the speeds' spread over trials is ~0.02 m/s (the
-# trials differ only by initial state and sensor noise), so 16 is for the fall rates.
+# The paper averages 100 trials. Trials differ only by initial state and sensor noise, so their
+# speeds barely differ: on a CPU, 16 are for the fall rates (docs/history.md, "Evaluation").
 trials: auto
 trials_cuda: 100
 trials_cpu: 16
@@ -48,7 +47,7 @@ observation_noise: true
 # falls before the first full window). A trial carried its payload when it did not fall and
 # max_speed >= report.moving_speed; "max payload (Fig 5)" is the heaviest payload that it and
 # every lighter one were carried in all but report.failure_fraction of the trials.
-# These settings were fixed before the first study run (docs/reproduction.md).
+# These settings were fixed before the first study run (`experiment=study`).
 max_speed:
   trials: ${..trials}
   # 1 kg steps: the paper's 21 kg (AHC) against 17 kg (WTW) must be told apart.
@@ -99,8 +98,8 @@ max_payload:
   settle_s: 2.0     # s
   course_s: 12.0    # s: a 10 m course at the commanded speed
   min_progress: 0.5 # fraction of the commanded distance
-  # "Severe" sideways drift: a fifth of the course. A quick-preset policy that walks the course
-  # drifts 0.8-1.0 m at 13-21 kg (measured); a 1 m limit turned that into coin-flip failures.
+  # "Severe" sideways drift: a fifth of the course, twice what a quick-preset policy drifts while
+  # walking it (docs/history.md, "Evaluation").
   max_lateral_m: 2.0
   # "payload capacity at 1 m/s (Table II)": the heaviest payload that it and every lighter one
   # failed in at most report.failure_fraction of the trials (the same rule as ahc report's).

@@ -1,18 +1,9 @@
 # @package _global_
-# The reproduction study on one GPU (docs/reproduction.md): the same for every variant
-# (`ahc ablate paper experiment=study`), sized so that one run trains the whole dual-axis
+# The reproduction study on one GPU (README, "Reproducing the paper"): the same for every
+# variant (`ahc ablate paper experiment=study`), sized so that one run trains the whole dual-axis
 # curriculum in ~10 minutes of an H100 and is evaluated on it with 100 trials per condition.
-#
-# Sizing (provisional until the pilot AHC run confirms it; its figures go here):
-# - 8192 envs, the paper preset's: ~0.47 s per iteration on an H100 (docs/benchmarks.md).
-# - The earlier 664-iteration GPU run (experiment=paper curriculum=elo) reached the grid's top
-#   commanded speed (4 m/s) at iteration ~450 and its command area stopped growing there.
-# - Eq 10's window ΔT = 200 iterations (39 M env steps): the frontier must be stalled that long
-#   and the policy hold its active area before each stage change, so stage 2 can come at
-#   ~650 and stage 3 at ~850 iterations, leaving ~450 iterations (88 M env steps) at the full
-#   Table I mixture. The synthetic learner at 400 matchups per iteration needs 1.5–2 ΔT from a
-#   stalled frontier to stage 3 (tests/test_curriculum_payload.py).
-# - 1300 iterations: ~10 minutes of training, 255 M env steps.
+# 1300 iterations of 8192 envs with Eq 10's ΔT = 200 leave room for both stage changes and
+# ~450 iterations at Table I's full mixture; provisional (docs/history.md, "Study preset").
 defaults:
   - override /sim: warp
 env:

@@ -18,15 +18,8 @@ advance:
   #   past iterations with weight (1 − 1/ΔT)^age, over the N active tasks ever played. A task
   #   that PFSP no longer samples (mastered: e_i ≈ 0) keeps its last measured win rate.
   # `eq10`: Eq 10 literally, per iteration over the tasks played in that batch, averaged over
-  #   the window. Why it is not the default: PFSP's Beta(1.8, 5) gives mastered tasks ~0
-  #   probability and keeps a few unwinnable frontier tasks in play, so a batch's tasks are mostly
-  #   those the policy loses. Synthetic learner (`ahc curriculum-demo`), 400 matchups per
-  #   iteration (what 8192 envs finish), Elo curriculum, after the frontier stopped moving
-  #   (iterations 1250–3000): `eq10` 0.12–0.46, never above c; `smoothed` 0.71–0.78; the
-  #   per-matchup win rate 0.83–0.88. The grid curriculum samples its active area uniformly, so
-  #   there the two agree (0.78–0.80). `smoothed` depends on the matchups per iteration only
-  #   through its noise: at 50 matchups it reaches 0.6 later (the learner learns slower per
-  #   iteration) and at the same level of mastery (tests/test_curriculum_payload.py).
+  #   the window. Not the default: under PFSP a batch holds mostly the tasks the policy loses,
+  #   so `eq10` stays below c after the frontier stalls (docs/history.md, "Payload statistic").
   statistic: smoothed
   # c = 0.6: most of the active area is held. The active set always includes a ring of frontier
   # cells that were opened by a win next door and are not yet winnable.

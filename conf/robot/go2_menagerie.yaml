@@ -20,19 +20,8 @@ model:
     foot_geom: "{leg}"
 
 # PD position control at the physics rate (docs/design.md §7): τ = kp (q* − q) − kd q̇, then
-# the torque limit. The Go2 must stand on the default targets with 20 kg on its back (35 kg in all, ~86 N
-# per foot). Measured on the embedded model with conf/sim/mujoco.yaml, 2 s on the default
-# targets, kd = 0.5 √(kp / 20);
-# trunk height (m) at 0 / 12 / 20 / 25 kg, * = a knee, thigh or the trunk touched the ground:
-#   kp  20: 0.240* / 0.223* / 0.185* / 0.176*   (WTW's Go1 gains: the Go2 kneels even unloaded)
-#   kp  40: 0.311  / 0.254* / 0.243* / 0.243*
-#   kp  60: 0.319  / 0.299  / 0.261* / 0.259*
-#   kp  80: 0.324  / 0.312  / 0.301  / 0.266*   (chosen)
-#   kp 100: 0.326  / 0.318  / 0.309  / 0.305
-# kp = 80 is the lowest that holds 20 kg on the feet alone (knees 0.21 rad below target, trunk
-# 3 cm low); heavier loads are the policy's to carry. kd = 1.0 keeps WTW's damping ratio (kd ∝
-# √kp: 0.5 · √(80 / 20)), ζ ≈ 0.45 on the knee. Four times WTW's stiffness is four times the
-# torque per unit of action: the task's action scale should account for it.
+# the torque limit. kp = 80, four times WTW's Go1 gain, is the lowest whose default stance holds
+# 20 kg (docs/history.md, "PD gains"); kd = 1.0 keeps WTW's damping ratio (kd ∝ √kp).
 pd:
   kp: 80.0                  # N·m/rad
   kd: 1.0                   # N·m·s/rad
@@ -78,9 +67,9 @@ payload:
   nominal_mass: 0.0
   # The heaviest payload any setting may ask for (kg): payload.range and payload.stages for
   # training, eval.*.payloads_kg and eval.video.payload_kg for evaluation. 30 kg is twice the
-  # robot's own 15.2 kg: the PD stance already kneels at 25 kg (table above), the paper's best
-  # policy carries 21 kg, and the box above could not hold more than ~38 kg even of lead
-  # (3.4 L × 11.3 kg/L). A larger value is a typo (500 for 5.00), not an experiment.
+  # robot's own 15.2 kg: the PD stance already kneels at 25 kg (docs/history.md, "PD gains"),
+  # the paper's best policy carries 21 kg, and the box above could not hold more than ~38 kg
+  # even of lead (3.4 L × 11.3 kg/L). A larger value is a typo (500 for 5.00), not an experiment.
   max_mass: 30.0
   rgba: [0.95, 0.55, 0.1, 1.0]  # orange, to tell it from the grey robot in renders
 

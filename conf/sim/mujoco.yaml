@@ -13,21 +13,16 @@ threads: 0
 # implicitly, so stiffer gains or lighter links stay stable at dt = 5 ms; it costs the same as
 # Euler on a 18-dof model, and MuJoCo Warp has it too.
 integrator: implicitfast
-# Newton needs 2.7 iterations per step on average here, 8 at the 99th percentile and at most 13
-# (16 × 10 s of random targets, 0–25 kg, cap 100). The cap only bounds those rare hard steps,
-# but it must cover them: with a cap of 4, every env of a 64-env random-target test diverged
-# (elliptic cones, impratio 10), with 10 none did. 20 leaves margin over the worst case seen
-# and costs nothing on average (iterations stop at the tolerance).
+# Newton stops at the tolerance (~3 iterations per step on average); the cap bounds the rare
+# hard steps and must cover them: 4 diverged, 20 leaves margin over the worst seen (13;
+# docs/history.md, "Newton iterations").
 solver: newton
 iterations: 20
 ls_iterations: 20
 tolerance: 1.0e-8           # MuJoCo's default: iterations stop early once converged
-# Friction. MuJoCo's contacts are soft, so a loaded foot creeps under a steady sideways force.
-# Measured, 20 s on the default targets (kp 80): with pyramidal cones (impratio 1 or 10) or
-# elliptic ones with impratio 1, the 12 and 20 kg stances slide together until the knees touch
-# the ground; elliptic cones with impratio 10 hold 20 kg for the 20 s (feet moved 6 mm). The
-# price: ~20 % fewer physics steps/s in contact-rich rollouts (64 envs of random targets, 2
-# cores: 44k vs 56k with pyramidal). MuJoCo Warp implements both cones.
+# Friction. MuJoCo's contacts are soft, so a loaded foot creeps under a steady sideways force:
+# elliptic cones with impratio 10 hold a 20 kg stance where pyramidal ones let it slide, for
+# ~20 % fewer physics steps/s (docs/history.md, "Friction cones"). MuJoCo Warp has both.
 cone: elliptic
 impratio: 10.0
 

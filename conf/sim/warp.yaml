@@ -20,15 +20,10 @@ integrator: implicitfast
 solver: newton
 # Newton iterations. MuJoCo Warp carries the solver warmstart across control steps (the CPU's
 # rollout restarts it from zero every control step), so it converges in fewer iterations.
-# Measured on Warp's CPU device, 8 envs 0–20 kg from a settled stance, joint targets ±0.3 rad at
-# 2 Hz for 1 s, against 50 iterations: 4 iterations stop at the cap in 23 % of substeps and the
-# joints are 0.04 rad off after 0.2 s, 0.3 rad after 1 s; 8 stop at the cap in 0.4 % and stay
-# within 2e-4 rad (1e-4 m of base) for the 1 s; 20 match 50 bit for bit. No divergence with 4, 8 or 20 over
-# 32 envs × 10 s of random targets (±0.6 rad every 0.25 s, 0–25 kg). Standing 20 s with 20 kg,
-# 8 iterations hold exactly as 20 do; 4 (with ls_iterations 4) let a knee reach the ground.
-# 8 is the fewest that keep the physics of the converged solve; each iteration is a pass of
-# the whole batch on the GPU (it runs until the slowest world converges), so raise it for
-# accuracy, lower it to 4 for speed (benchmarks/sim_gpu.py times both). CPU: 20.
+# 8 is the fewest that keep the physics of the converged solve (docs/history.md, "Newton
+# iterations"); each iteration is a pass of the whole batch on the GPU (it runs until the
+# slowest world converges), so raise it for accuracy, lower it to 4 for speed
+# (benchmarks/sim_gpu.py times both). CPU: 20.
 iterations: 8
 # Linesearch cap: 10 converge the Newton steps (a cap of 4 is what made 4 iterations slide
 # under 20 kg); linesearch iterations stop at convergence, so the cap costs nothing unused.
@@ -45,14 +40,13 @@ impratio: 10.0
 # Capacities, fixed when the simulator is built. An overflow drops contacts or constraint rows:
 # the affected envs are set to NaN (the task resets them as blow-ups) and reported (below).
 # Contacts per world, pooled over all worlds (capacity nconmax × num_envs, shared): the contact
-# buffer also holds the broadphase candidate pairs. Measured on Warp's CPU device: at most 4.5
-# pairs / 3.2 contacts per world on average (32 envs, random targets, and robots dropped upside
-# down flailing on the ground), 10 contacts in one world. 16 leaves 3.5× the worst average.
+# buffer also holds the broadphase candidate pairs. 16 is 3.5× the worst average per world
+# measured (docs/history.md, "Contact capacities").
 nconmax: 16
 # Constraint rows per world (not pooled): 3 per contact (elliptic, condim 3; 4 pyramidal) plus
-# active joint limits (≤ 12). Peak measured 46 (48 pyramidal) in the tests above; 128 covers
-# 38 contacts (29 pyramidal) in one world. The solver loops over the rows in use, so the cap
-# costs memory (tens of kB per world) but no time.
+# active joint limits (≤ 12); 128 covers 38 contacts (29 pyramidal) in one world, well past the
+# peak measured (docs/history.md, "Contact capacities"). The solver loops over the rows in use,
+# so the cap costs memory (tens of kB per world) but no time.
 njmax: 128
 
 # Replay the control step (decimation × mujoco_warp.step + output kernels) as one captured
@@ -61,14 +55,9 @@ njmax: 128
 # when capture fails).
 graph: true
 # MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
-# rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: it
-# is slow. Measured on an H100 at 8192 envs in one run of benchmarks/sim_gpu.py
-# (`sim.deterministic=true`): WarpSim.step 20,274 env steps/s against 964,978 without it, and
-# training 19,826 (one iteration in the 4 s) against 405,545: 48x and 20x slower. Without it a
-# CUDA run is not reproducible bit for bit: two resumes of one checkpoint on an H100 drifted
-# apart within 6 iterations (docs/benchmarks.md). Which kernels round differently (MuJoCo Warp's
-# atomics, torch's) was not isolated, and whether this switch alone makes such resumes identical
-# has not been measured. true: for debugging physics on one GPU.
+# rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on
+# an H100 it slows stepping 48× and training 20× (docs/benchmarks.md, "Exactness on the GPU").
+# Without it a CUDA run is not reproducible bit for bit. true: for debugging physics on one GPU.
 deterministic: false
 # Every N control steps, read the overflow record (one host sync) and log a warning with the
 # peak contact / constraint counts, or raise with on_overflow: raise. 250 steps = 5 s at 50 Hz.
