@@ -69,9 +69,10 @@ def energy_reward(
     epsilon: float,
     gravity: float,
 ) -> Tensor:
-    """Eq 12 with SPEC's ε: exp(−P / ((m + m_p)(λ_x|v_x| + λ_z|ω_z| + ε) g)), measured velocities.
+    """Eq 12 with ε added: exp(−P / ((m + m_p)(λ_x|v_x| + λ_z|ω_z| + ε) g)), measured velocities.
 
-    ``total_mass`` is m + m_p (robot plus payload) per env or one number.
+    ``total_mass`` is m + m_p (robot plus payload) per env or one number. ε > 0 keeps a robot
+    standing still finite; the paper's Eq 12 has none (docs/design.md §2).
     """
     denom = total_mass * (lambda_x * vx.abs() + lambda_z * wz.abs() + epsilon) * gravity
     return torch.exp(-power / denom)

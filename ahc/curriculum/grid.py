@@ -1,4 +1,4 @@
-"""The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A, SPEC §2).
+"""The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A; docs/design.md §2).
 
 Cells are indexed row-major, ``idx = i_vx * n_wz + i_wz``, so a reshape to ``(n_vx, n_wz)``
 gives the grid as a picture and a sum over the last axis the marginal over v_x (Fig 3).

@@ -1,4 +1,4 @@
-"""Per-step observation o_t and its history (SPEC §3, paper §III-D).
+"""Per-step observation o_t and its history (paper §III-D; docs/design.md §7).
 
 o_t = [projected gravity (3), command v_x, v_y, ω_z (3), behaviour b (7), joint positions
 relative to the default pose (12), joint velocities (12), last action (12), gait clock (4)],
@@ -30,7 +30,7 @@ LAYOUT = (
     ("clock", 4),
 )
 OBS_DIM = sum(w for _, w in LAYOUT)
-# z_p, the privileged vector the adaptation module estimates (SPEC §3).
+# z_p, the privileged vector the adaptation module estimates (docs/design.md §7).
 PRIVILEGED_KEYS = ("friction", "contact_damping", "payload_mass", "v_x", "v_y")
 
 

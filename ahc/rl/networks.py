@@ -1,4 +1,4 @@
-"""Actor, critic and adaptation module (SPEC §4; paper §III-D and Fig 4).
+"""Actor, critic and adaptation module (paper §III-D and Fig 4; docs/design.md §8).
 
 - Adaptation module: normalised observation history (H·D) → ẑ_p, the estimate of the
   privileged vector z_p, trained by regression on z_p concurrently with PPO (paper ref [49],
@@ -80,7 +80,7 @@ class ActorCritic(nn.Module):
     Args:
         cfg: the ``algo`` config node (``conf/algo/ppo.yaml``).
         obs_dim: size of the flattened observation history, H·D.
-        priv_dim: size of z_p (5 in SPEC §3).
+        priv_dim: size of z_p (5: docs/design.md §7).
         action_dim: size of the action (12 joint targets).
     """
 
