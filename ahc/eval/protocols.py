@@ -1,4 +1,4 @@
-"""The four evaluation protocols of SPEC §6 (paper Fig 5, Fig 6, Table II).
+"""The four evaluation protocols of `ahc eval`, after the paper's §IV-B (Figs 5–6, Table II).
 
 Each runs all its conditions × trials as one batch of envs (env i is condition i // K, trial
 i % K for K trials) and returns one row per trial with exactly the columns of its CSV, which

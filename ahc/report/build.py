@@ -16,7 +16,7 @@ from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
 from ahc.report.variants import Namer, Variant, differing_keys, group_variants
 
-# Output names: the paper's analogues (SPEC §7).
+# Output names: each named after the paper's table or figure it stands for (Table II, Figs 3, 5–7).
 TABLES = {
     "table2_max_payload": "max_payload",
     "max_speed_vs_payload": "max_speed",

@@ -23,7 +23,7 @@ SNAPSHOT_KEYS = ("iteration", "vx_edges", "vx_marginal", "vx_counts_total")
 
 @dataclass(frozen=True)
 class Protocol:
-    """One eval CSV of `ahc eval` (SPEC §6): its condition keys, metrics and failure flag.
+    """One eval CSV of `ahc eval`: its condition keys, metrics and failure flag.
 
     A trial *failed* when its flag is 1; with ``min_speed_failure`` (max_speed) also when its
     best sustained speed stayed below ``min_speed`` (``report.moving_speed``): a robot that
