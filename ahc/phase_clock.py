@@ -12,10 +12,10 @@ class PhaseClock:
     """``clock.start(); …; clock.mark(); …; clock.mark(); clock.durations()`` (seconds).
 
     Nothing synchronises within an iteration on CUDA, so the host runs ahead of the GPU and a host
-    clock would book a phase's GPU work to whichever later phase first waits for it (on an H100:
-    collection 0.04 s, curriculum 0.23 s, while collection is most of the work). On CUDA the marks
-    are timing events recorded on the current stream, read once, when :meth:`durations` waits
-    for the last; elsewhere they are ``time.perf_counter`` readings.
+    clock would book a phase's GPU work to whichever later phase first waits for it
+    (docs/benchmarks.md, "Phase timings"). On CUDA the marks are timing events recorded on the
+    current stream, read once, when :meth:`durations` waits for the last; elsewhere they are
+    ``time.perf_counter`` readings.
     """
 
     def __init__(self, device: torch.device | str):

@@ -25,10 +25,10 @@ class GridCurriculum(VelocityCurriculum):
     3×3 block holds the cell), 1)``. One difference remains: WTW's weights change between
     resamples of an iteration, these once per iteration (24 control steps).
 
-    ``rule="once"`` is the simplification of earlier versions of this project: a cell with a
-    success and its neighbours get ``+increment`` once per update however many matchups
-    succeeded (``increment=1`` is Eq 1 as the paper prints it). Weights never decay; the
-    initially active cells start at weight 1, the rest at 0.
+    ``rule="once"`` is a simpler reading: a cell with a success and its neighbours get
+    ``+increment`` once per update however many matchups succeeded (``increment=1`` is Eq 1 as
+    the paper prints it). Weights never decay; the initially active cells start at weight 1, the
+    rest at 0.
     """
 
     name = "grid"
