@@ -1,4 +1,4 @@
-"""Curriculum bookkeeping per training iteration (SPEC §8: under 2 % of an iteration).
+"""Curriculum bookkeeping per training iteration (target: under 2 % of an iteration).
 
 One iteration = ``record`` of every env's finished matchup + ``update()`` + ``sample`` of a
 command for every env, on a 21 × 21 grid with all cells active (the worst case: every cell

@@ -1,6 +1,6 @@
 """Benchmark of the learner alone: one PPO update, and act()+store() per env step.
 
-SPEC §4 networks and settings (conf/algo/ppo.yaml as shipped), an observation history of
+The networks and settings of conf/algo/ppo.yaml as shipped, an observation history of
 H = 30 steps × 70 numbers (2100 inputs), z_p of 5, 12 actions, N envs × 24 steps per update.
 The rollout is synthetic (random observations and rewards, a few terminations and time-outs):
 an update's cost does not depend on what the numbers mean.

@@ -1,12 +1,13 @@
-"""MuJoCo CPU throughput (SPEC §8): env steps/s with the policy in the loop against bare physics.
+"""MuJoCo CPU throughput (docs/benchmarks.md): env steps/s with the policy in the loop against bare physics.
 
 Two columns per env count, measured in the same run: ``bare`` is ``mujoco.rollout`` on the
 project's Go2 with per-env model copies, the same controls layout and sensors as
 :class:`ahc.envs.sim.mujoco_cpu.MujocoCpuSim`, but no torch, no resets, no task; ``env`` is the
 full :class:`ahc.envs.task.VelocityTask` step (rewards, gate, curricula, resets) plus the policy
-(the SPEC-size adaptation module and actor on the H-step history, i.e. what is deployed:
-``PPO.policy_inference()`` plus the Gaussian noise of training). The ratio env/bare is SPEC §8's
-figure (target ≥ 0.6 at N = 1024). Training adds the critic's forward pass and the update on top.
+(the full-size adaptation module and actor on the H-step history, i.e. what is deployed:
+``PPO.policy_inference()`` plus the Gaussian noise of training). The ratio env/bare is the CPU
+target's figure (≥ 0.6 at N = 1024, docs/benchmarks.md). Training adds the critic's forward
+pass and the update on top.
 
     python benchmarks/sim_cpu.py                       # N = 256, 1024, 4096
     python benchmarks/sim_cpu.py --n 256,1024 --seconds 5 --json bench.json

@@ -1,4 +1,4 @@
-"""MuJoCo Warp throughput at 4096 and 8192 envs (SPEC §8, GPU): bare physics → WarpSim → task → training.
+"""MuJoCo Warp throughput at 4096 and 8192 envs (docs/benchmarks.md): bare physics → WarpSim → task → training.
 
 Columns per env count, each its own try/except (a failure is reported, the others still run),
 each timed for ``--seconds`` after warm-up steps (graph capture, first replays) out of timing:
