@@ -60,3 +60,25 @@ def test_no_test_or_message_refers_to_files_outside_the_repo():
                 if OUTSIDE.search(node.value):
                     hits.append(f"{p.relative_to(ROOT)}:{node.lineno}")
     assert not hits, hits
+
+
+def test_configs_docs_and_benchmarks_refer_only_to_files_in_the_repo():
+    texts = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    texts += sorted((ROOT / "conf").rglob("*.yaml")) + sorted((ROOT / "benchmarks").rglob("*.*"))
+    texts = [p for p in texts if p.suffix in {".md", ".yaml", ".py", ".sh"}]
+    hits = [
+        f"{p.relative_to(ROOT)}:{i}"
+        for p in texts
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if OUTSIDE.search(line)
+    ]
+    assert not hits, hits
+    # Every docs/ page that code, configs or docs point to exists.
+    sources = texts + sorted((ROOT / "ahc").rglob("*.py")) + sorted((ROOT / "tests").glob("*.py"))
+    missing = {
+        f"{p.relative_to(ROOT)}: {m}"
+        for p in sources
+        for m in re.findall(r"docs/[\w-]+\.md", p.read_text())
+        if not (ROOT / m).is_file()
+    }
+    assert not missing, sorted(missing)
