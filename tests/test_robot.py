@@ -124,7 +124,7 @@ def test_stands_on_default_targets_under_payload(robot):
     """2 s on the default PD targets at 0, 12 and 20 kg: on its feet, upright, trunk in the band.
 
     Band: the default pose puts the trunk at 0.333 m (leg 0.311 m + foot radius 0.022 m); PD sag
-    under 20 kg lowers it by ~3 cm (conf/robot/go2.yaml). Below 0.27 m the knees are near the
+    under 20 kg lowers it by ~3 cm (docs/history.md, "PD gains"). Below 0.27 m the knees are near the
     ground; above 0.34 m the feet would have to be off it.
     """
     payloads = [0.0, 12.0, 20.0]

@@ -120,7 +120,7 @@ class StagedPayload(PayloadCurriculum):
     - ``eq10``: the literal batch statistic, (1/N) Σ m_i/n_i over the active tasks played in
       one iteration, averaged over the ΔT iterations of the window. Under PFSP most of a
       batch's tasks are the few the policy cannot yet win, each met a few times, so at 8192
-      envs it sits far below the policy's real win rate (``conf/payload/staged.yaml``).
+      envs it sits far below the policy's real win rate (docs/history.md, "Payload statistic").
 
     Advancing clears the ΔT window (each stage shows its own ΔT iterations of saturation); the
     smoothed per-task counts carry over, decaying, since the tasks are the same.
