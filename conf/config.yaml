@@ -33,14 +33,14 @@ seed: 0
 # Torch device of the curricula (and, with the later layers, env and learner): `auto` takes
 # cuda when it is available and the simulator runs there, else cpu.
 device: auto
-# Torch intra-op threads on CPU. 1: the simulator's threads own the cores, and on a 2-core
-# machine two torch threads made small tensor ops ~100x slower (7 ms for exp of 4k numbers,
-# measured) while big matmuls gained nothing. Raise it on machines with many cores.
+# Torch intra-op threads on CPU. 1: the simulator's threads own the cores (two made small
+# tensor ops ~100× slower on 2 cores: docs/history.md). Raise it on machines with many cores.
 torch_threads: 1
 
-# The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A, SPEC §2).
+# The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A,
+# docs/design.md §2).
 commands:
-  # Default limits of SPEC §2: forward speeds up to 4 m/s leave room above the Go2's ~3.5 m/s
+  # Forward speeds up to 4 m/s leave room above the Go2's ~3.5 m/s
   # top speed, so the curriculum, not the grid, decides how far training goes.
   vx_limits: [-2.0, 4.0]     # m/s
   wz_limits: [-3.0, 3.0]     # rad/s
@@ -56,7 +56,7 @@ commands:
 # (Eq 12) lives in the `gate` group.
 success:
   # σ = 1 puts the reward's e-folding at 1 m/s (1 rad/s) of error: steep enough to separate a
-  # tracked from an untracked command, flat enough to give signal far from it (SPEC's start).
+  # tracked from an untracked command, flat enough to give signal far from it.
   sigma_x: 1.0
   sigma_z: 1.0
   # γ_v = 0.8 accepts a mean |v_x error| up to about 0.22 m/s; yaw is held to γ_ω = 0.7
@@ -76,7 +76,7 @@ success:
     tracking_contacts_shaped_force: 0.9
     tracking_contacts_shaped_vel: 0.9
 
-# The training loop (SPEC §1, §5).
+# The training loop; what it writes: docs/design.md §4.
 train:
   iterations: 1500
   # Checkpoints (atomic) every K iterations and at the end; `latest.pt` always the newest.
@@ -92,10 +92,10 @@ train:
   # 100. A whole iteration's episodes count even past it (thousands of envs end more at once).
   reward_window: 100
   # Replay each collection step (the policy's act + the task's step, physics included) as one
-  # captured CUDA graph. Eager PyTorch launches the task's ~700 small kernels one by one
-  # (~16 ms per step at 4096 envs on an H100, docs/benchmarks.md) while the GPU waits; a replay
-  # launches them at once. auto: on when the simulator can be recorded (sim=warp on CUDA);
-  # false: eager (for debugging); true: required (an error where it cannot be).
+  # captured CUDA graph. Eager PyTorch launches the task's hundreds of small kernels one by one
+  # while the GPU waits; a replay launches them at once (docs/benchmarks.md, "GPU: MuJoCo
+  # Warp"). auto: on when the simulator can be recorded (sim=warp on CUDA); false: eager (for
+  # debugging); true: required (an error where it cannot be).
   cuda_graph: auto
   # Eager steps before the capture (lazy initialisation, e.g. cuBLAS handles, happens there).
   cuda_graph_warmup: 3
