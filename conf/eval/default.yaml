@@ -47,7 +47,7 @@ observation_noise: true
 # falls before the first full window). A trial carried its payload when it did not fall and
 # max_speed >= report.moving_speed; "max payload (Fig 5)" is the heaviest payload that it and
 # every lighter one were carried in all but report.failure_fraction of the trials.
-# These settings were fixed before the first study run (`experiment=study`).
+# These settings were fixed before the first study run (docs/reproduction.md).
 max_speed:
   trials: ${..trials}
   # 1 kg steps: the paper's 21 kg (AHC) against 17 kg (WTW) must be told apart.

@@ -1,5 +1,5 @@
 # @package _global_
-# The reproduction study on one GPU (README, "Reproducing the paper"): the same for every
+# The reproduction study on one GPU (docs/reproduction.md): the same for every
 # variant (`ahc ablate paper experiment=study`), sized so that one run trains the whole dual-axis
 # curriculum in ~10 minutes of an H100 and is evaluated on it with 100 trials per condition.
 # 1300 iterations of 8192 envs with Eq 10's ΔT = 200 leave room for both stage changes and
