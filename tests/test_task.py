@@ -8,7 +8,7 @@ import torch
 from ahc.config import compose
 from ahc.curriculum.factory import build_curricula
 from ahc.envs.observations import OBS_DIM, obs_slices
-from ahc.envs.rewards import TERMS, RewardInputs
+from ahc.envs.rewards import TERMS, RewardConstants, RewardInputs
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 
@@ -77,28 +77,32 @@ def _inputs(**kw):
         foot_phase=z(4),
         desired_contact=torch.ones(n, 4),
         r_en=z(),
-        dt=0.02,
-        tracking_sigma=0.25,
-        gait_force_sigma=100.0,
-        gait_vel_sigma=10.0,
-        base_height_target=0.30,
-        contact_force=1.0,
-        collision_force=0.1,
-        foot_radius=0.022,
-        dof_lower=-torch.ones(12),
-        dof_upper=torch.ones(12),
-        front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0]),
-        left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0]),
     )
     base.update(kw)
     return RewardInputs(**base)
 
 
+CONSTANTS = RewardConstants(
+    dt=0.02,
+    tracking_sigma=0.25,
+    gait_force_sigma=100.0,
+    gait_vel_sigma=10.0,
+    base_height_target=0.30,
+    contact_force=1.0,
+    collision_force=0.1,
+    foot_radius=0.022,
+    dof_lower=-torch.ones(12),
+    dof_upper=torch.ones(12),
+    front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0]),
+    left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0]),
+)
+
+
 def test_reward_terms_have_the_right_sign():
     good = _inputs(cmd=torch.tensor([[1.0, 0, 0]] * 2), lin_vel=torch.tensor([[1.0, 0, 0]] * 2))
     bad = _inputs(cmd=torch.tensor([[1.0, 0, 0]] * 2), lin_vel=torch.tensor([[0.0, 0, 0]] * 2))
-    assert torch.allclose(TERMS["tracking_lin_vel"](good), torch.ones(2))
-    assert torch.allclose(TERMS["tracking_lin_vel"](bad), torch.full((2,), math.exp(-1 / 0.25)))
+    assert torch.allclose(TERMS["tracking_lin_vel"](good, CONSTANTS), torch.ones(2))
+    assert torch.allclose(TERMS["tracking_lin_vel"](bad, CONSTANTS), torch.full((2,), math.exp(-1 / 0.25)))
     # Penalties are zero at the reference and positive away from it (negative scales).
     for name, kw in {
         "lin_vel_z": dict(lin_vel=torch.tensor([[0.0, 0, 0.5]] * 2)),
@@ -110,14 +114,14 @@ def test_reward_terms_have_the_right_sign():
         "orientation_control": dict(gravity=torch.tensor([[0.3, 0.0, -0.95]] * 2)),
         "action_rate": dict(action=torch.ones(2, 12)),
     }.items():
-        assert torch.all(TERMS[name](_inputs()) == 0), name
-        assert torch.all(TERMS[name](_inputs(**kw)) > 0), name
+        assert torch.all(TERMS[name](_inputs(), CONSTANTS) == 0), name
+        assert torch.all(TERMS[name](_inputs(**kw), CONSTANTS) > 0), name
     # WTW's contact-schedule terms: force in a swing, or speed in a stance, is penalised (≤ 0).
     swing = _inputs(desired_contact=torch.zeros(2, 4), foot_force=torch.full((2, 4), 50.0))
-    assert torch.all(TERMS["tracking_contacts_shaped_force"](swing) < 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_force"](swing, CONSTANTS) < 0)
     stance_slip = _inputs(foot_vel=torch.full((2, 4, 3), 1.0))
-    assert torch.all(TERMS["tracking_contacts_shaped_vel"](stance_slip) < 0)
-    assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs()) == 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_vel"](stance_slip, CONSTANTS) < 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs(), CONSTANTS) == 0)
 
 
 def test_masked_reset_resets_only_those_envs():

@@ -1,8 +1,9 @@
 """Reward terms: Walk-These-Ways' terms (ref [32]) plus the energy reward r_en (Eq 12).
 
-Every term maps a :class:`RewardInputs` to a (N,) tensor; the config's scale (times the control
-dt, as in legged_gym) weights it. Penalties return a non-negative quantity and carry a negative
-scale; WTW's contact-schedule terms return non-positive values under a positive scale, as WTW.
+Every term maps a step's :class:`RewardInputs` and the run's :class:`RewardConstants` to a (N,)
+tensor; the config's scale (times the control dt, as in legged_gym) weights it. Penalties return
+a non-negative quantity and carry a negative scale; WTW's contact-schedule terms return
+non-positive values under a positive scale, as WTW.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from ahc.envs.rotations import rotate_inverse, yaw, yaw_quat
 
 @dataclass
 class RewardInputs:
-    """Everything the reward terms read for one control step."""
+    """What the reward terms read that changes every control step."""
 
     cmd: torch.Tensor  # (N, 3) v_x, v_y, ω_z command
     behaviour: torch.Tensor  # (N, 7) b: height, frequency, pitch, roll, swing h, stance l, stance w
@@ -40,8 +41,13 @@ class RewardInputs:
     foot_phase: torch.Tensor  # (N, 4)
     desired_contact: torch.Tensor  # (N, 4)
     r_en: torch.Tensor  # (N,) Eq 12 per step
-    dt: float
-    # Constants from the config / robot.
+
+
+@dataclass(frozen=True)
+class RewardConstants:
+    """What the terms read that is fixed for a run (config and robot): bound once, at construction."""
+
+    dt: float  # control step (s)
     tracking_sigma: float
     gait_force_sigma: float
     gait_vel_sigma: float
@@ -55,20 +61,20 @@ class RewardInputs:
     left_sign: torch.Tensor  # (4,) +1 for left feet, -1 for right
 
 
-def tracking_lin_vel(x: RewardInputs) -> torch.Tensor:
+def tracking_lin_vel(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     err = torch.sum(torch.square(x.cmd[:, :2] - x.lin_vel[:, :2]), dim=1)
-    return torch.exp(-err / x.tracking_sigma)
+    return torch.exp(-err / c.tracking_sigma)
 
 
-def tracking_ang_vel(x: RewardInputs) -> torch.Tensor:
-    return torch.exp(-torch.square(x.cmd[:, 2] - x.ang_vel[:, 2]) / x.tracking_sigma)
+def tracking_ang_vel(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    return torch.exp(-torch.square(x.cmd[:, 2] - x.ang_vel[:, 2]) / c.tracking_sigma)
 
 
-def lin_vel_z(x: RewardInputs) -> torch.Tensor:
+def lin_vel_z(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.square(x.lin_vel[:, 2])
 
 
-def ang_vel_xy(x: RewardInputs) -> torch.Tensor:
+def ang_vel_xy(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.sum(torch.square(x.ang_vel[:, :2]), dim=1)
 
 
@@ -93,7 +99,7 @@ def _quat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     )
 
 
-def orientation_control(x: RewardInputs) -> torch.Tensor:
+def orientation_control(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """Projected gravity against the one the commanded pitch and roll give (WTW)."""
     pitch, roll = x.behaviour[:, 2], x.behaviour[:, 3]
     desired = _quat_mul(_axis_quat(-roll, 0), _axis_quat(-pitch, 1))
@@ -103,64 +109,64 @@ def orientation_control(x: RewardInputs) -> torch.Tensor:
     return torch.sum(torch.square(x.gravity[:, :2] - g_des[:, :2]), dim=1)
 
 
-def torques(x: RewardInputs) -> torch.Tensor:
+def torques(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.sum(torch.square(x.torque), dim=1)
 
 
-def dof_vel(x: RewardInputs) -> torch.Tensor:
+def dof_vel(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.sum(torch.square(x.dof_vel), dim=1)
 
 
-def dof_acc(x: RewardInputs) -> torch.Tensor:
-    return torch.sum(torch.square((x.last_dof_vel - x.dof_vel) / x.dt), dim=1)
+def dof_acc(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    return torch.sum(torch.square((x.last_dof_vel - x.dof_vel) / c.dt), dim=1)
 
 
-def collision(x: RewardInputs) -> torch.Tensor:
-    return torch.sum((x.leg_force > x.collision_force).float(), dim=1)
+def collision(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    return torch.sum((x.leg_force > c.collision_force).float(), dim=1)
 
 
-def action_rate(x: RewardInputs) -> torch.Tensor:
+def action_rate(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.sum(torch.square(x.action - x.last_action), dim=1)
 
 
-def action_smoothness_2(x: RewardInputs) -> torch.Tensor:
+def action_smoothness_2(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     return torch.sum(torch.square(x.action - 2.0 * x.last_action + x.last_last_action), dim=1)
 
 
-def tracking_contacts_shaped_force(x: RewardInputs) -> torch.Tensor:
+def tracking_contacts_shaped_force(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """Penalise foot force during scheduled swing (WTW; ≤ 0, positive scale)."""
     swing = 1.0 - x.desired_contact
-    return -torch.mean(swing * (1.0 - torch.exp(-torch.square(x.foot_force) / x.gait_force_sigma)), dim=1)
+    return -torch.mean(swing * (1.0 - torch.exp(-torch.square(x.foot_force) / c.gait_force_sigma)), dim=1)
 
 
-def tracking_contacts_shaped_vel(x: RewardInputs) -> torch.Tensor:
+def tracking_contacts_shaped_vel(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """Penalise foot speed during scheduled stance (WTW; ≤ 0, positive scale)."""
     speed2 = torch.sum(torch.square(x.foot_vel), dim=2)
-    return -torch.mean(x.desired_contact * (1.0 - torch.exp(-speed2 / x.gait_vel_sigma)), dim=1)
+    return -torch.mean(x.desired_contact * (1.0 - torch.exp(-speed2 / c.gait_vel_sigma)), dim=1)
 
 
-def base_height(x: RewardInputs) -> torch.Tensor:
-    target = x.base_height_target + x.behaviour[:, 0]
+def base_height(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    target = c.base_height_target + x.behaviour[:, 0]
     return torch.square(x.base_pos[:, 2] - target)
 
 
-def feet_slip(x: RewardInputs) -> torch.Tensor:
-    contact = (x.foot_force > x.contact_force).float()
+def feet_slip(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    contact = (x.foot_force > c.contact_force).float()
     return torch.sum(contact * torch.sum(torch.square(x.foot_vel[:, :, :2]), dim=2), dim=1)
 
 
-def dof_pos_limits(x: RewardInputs) -> torch.Tensor:
-    out = (x.dof_lower - x.dof_pos).clamp(min=0.0) + (x.dof_pos - x.dof_upper).clamp(min=0.0)
+def dof_pos_limits(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
+    out = (c.dof_lower - x.dof_pos).clamp(min=0.0) + (x.dof_pos - c.dof_upper).clamp(min=0.0)
     return torch.sum(out, dim=1)
 
 
-def raibert_heuristic(x: RewardInputs) -> torch.Tensor:
+def raibert_heuristic(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """Foot placement against the Raibert heuristic for the commanded stance (WTW)."""
     rel = x.foot_pos - x.base_pos[:, None, :]
     heading = yaw_quat(yaw(x.base_quat))[:, None, :].expand(-1, 4, -1)
     feet = rotate_inverse(heading, rel)
     length, width, freq = x.behaviour[:, 5:6], x.behaviour[:, 6:7], x.behaviour[:, 1:2]
-    sign_x, sign_y = x.front_sign, x.left_sign
+    sign_x, sign_y = c.front_sign, c.left_sign
     phases = torch.abs(1.0 - 2.0 * x.foot_phase) - 0.5
     y_vel = x.cmd[:, 2:3] * length / 2.0
     x_off = phases * x.cmd[:, 0:1] * (0.5 / freq)
@@ -171,20 +177,20 @@ def raibert_heuristic(x: RewardInputs) -> torch.Tensor:
     return torch.sum(torch.square(des_x - feet[:, :, 0]) + torch.square(des_y - feet[:, :, 1]), dim=1)
 
 
-def feet_clearance(x: RewardInputs) -> torch.Tensor:
+def feet_clearance(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """Swing-foot height against the commanded swing height along the swing (WTW)."""
     phases = 1.0 - torch.abs(1.0 - torch.clip(2.0 * x.foot_phase - 1.0, 0.0, 1.0) * 2.0)
-    target = x.behaviour[:, 4:5] * phases + x.foot_radius
+    target = x.behaviour[:, 4:5] * phases + c.foot_radius
     err = torch.square(target - x.foot_pos[:, :, 2]) * (1.0 - x.desired_contact)
     return torch.sum(err, dim=1)
 
 
-def energy(x: RewardInputs) -> torch.Tensor:
+def energy(x: RewardInputs, c: RewardConstants) -> torch.Tensor:
     """r_en of Eq 12, the CoT-like energy reward (weight from the gate config)."""
     return x.r_en
 
 
-TERMS: dict[str, Callable[[RewardInputs], torch.Tensor]] = {
+TERMS: dict[str, Callable[[RewardInputs, RewardConstants], torch.Tensor]] = {
     fn.__name__: fn
     for fn in (
         tracking_lin_vel,
@@ -225,7 +231,9 @@ class RewardFunction:
     decided here once, without a host sync per step.
     """
 
-    def __init__(self, scales: dict[str, float], dt: float, *, combine: str, sigma_neg: float):
+    def __init__(
+        self, scales: dict[str, float], constants: RewardConstants, *, combine: str, sigma_neg: float
+    ):
         from ahc.errors import ConfigError
 
         unknown = set(scales) - set(TERMS)
@@ -233,7 +241,8 @@ class RewardFunction:
             raise ConfigError(f"env.rewards.scales: unknown term(s) {', '.join(sorted(unknown))}")
         if combine not in COMBINATIONS:
             raise ConfigError(f"env.rewards.combine={combine!r}: must be one of {', '.join(COMBINATIONS)}")
-        self.scales = {k: float(v) * dt for k, v in scales.items() if float(v) != 0.0}
+        self.constants = constants
+        self.scales = {k: float(v) * constants.dt for k, v in scales.items() if float(v) != 0.0}
         self.negative = {k for k, s in self.scales.items() if (s < 0) != (k in NON_POSITIVE_TERMS)}
         self.combine, self.sigma_neg = combine, sigma_neg
 
@@ -245,7 +254,7 @@ class RewardFunction:
         neg = torch.zeros_like(pos)
         terms, raw = {}, {}
         for name, scale in self.scales.items():
-            raw[name] = TERMS[name](x)
+            raw[name] = TERMS[name](x, self.constants)
             value = raw[name] * scale
             terms[name] = value
             if name in self.negative:

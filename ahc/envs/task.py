@@ -17,7 +17,7 @@ import torch
 from ahc.curriculum.gate import SegmentLog
 from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
-from ahc.envs.rewards import RewardFunction, RewardInputs
+from ahc.envs.rewards import RewardConstants, RewardFunction, RewardInputs
 from ahc.envs.rotations import rotate_inverse, yaw_quat
 from ahc.envs.sim.base import SimParams, Simulator
 from ahc.generators import make_generator
@@ -69,9 +69,6 @@ class VelocityTask:
         scale = torch.full((12,), float(env.action.scale), device=device)
         scale[0::3] *= float(env.action.hip_scale_factor)
         self.action_scale = scale
-        lo, hi = (torch.as_tensor(r, dtype=torch.float32, device=device) for r in robot.joint_range.T)
-        mid, half = (lo + hi) / 2, (hi - lo) / 2 * float(env.rewards.soft_dof_pos_limit)
-        self.soft_lower, self.soft_upper = mid - half, mid + half
 
         self.gait = GaitClock(
             n,
@@ -82,11 +79,25 @@ class VelocityTask:
             kappa=env.gait.kappa,
         )
         self.obs = ObservationBuilder(env.observation, env.history, n, device, self.generator)
+        rw = env.rewards
+        lo, hi = (torch.as_tensor(r, dtype=torch.float32, device=device) for r in robot.joint_range.T)
+        mid, half = (lo + hi) / 2, (hi - lo) / 2 * float(rw.soft_dof_pos_limit)
+        constants = RewardConstants(
+            dt=self.dt,
+            tracking_sigma=rw.tracking_sigma,
+            gait_force_sigma=rw.gait_force_sigma,
+            gait_vel_sigma=rw.gait_vel_sigma,
+            base_height_target=env.base_height_target,
+            contact_force=rw.contact_force,
+            collision_force=rw.collision_force,
+            foot_radius=robot.foot_radius,
+            dof_lower=mid - half,
+            dof_upper=mid + half,
+            front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0], device=device),  # FL, FR, RL, RR
+            left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0], device=device),
+        )
         self.reward_fn = RewardFunction(
-            self._reward_scales(cfg),
-            self.dt,
-            combine=env.rewards.combine,
-            sigma_neg=env.rewards.sigma_neg,
+            self._reward_scales(cfg), constants, combine=rw.combine, sigma_neg=rw.sigma_neg
         )
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
         self.behaviour_hi = torch.tensor([env.behaviour[k][1] for k in BEHAVIOUR_KEYS], device=device)
@@ -94,8 +105,6 @@ class VelocityTask:
         # Constants built once: a torch.tensor(...) per step is a host-to-device copy on a GPU.
         self._down = torch.tensor(GRAVITY_DOWN, device=device).expand(n, 3)
         self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
-        self._front_sign = torch.tensor([1.0, 1.0, -1.0, -1.0], device=device)  # FL, FR, RL, RR
-        self._left_sign = torch.tensor([1.0, -1.0, 1.0, -1.0], device=device)
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         self.episode_step = torch.zeros(n, dtype=torch.long, device=device)
@@ -340,18 +349,6 @@ class VelocityTask:
             foot_phase=self.gait.foot_phase,
             desired_contact=self.gait.desired_contact(),
             r_en=r_en,
-            dt=self.dt,
-            tracking_sigma=env.rewards.tracking_sigma,
-            gait_force_sigma=env.rewards.gait_force_sigma,
-            gait_vel_sigma=env.rewards.gait_vel_sigma,
-            base_height_target=env.base_height_target,
-            contact_force=env.rewards.contact_force,
-            collision_force=env.rewards.collision_force,
-            foot_radius=sim.robot.foot_radius,
-            dof_lower=self.soft_lower,
-            dof_upper=self.soft_upper,
-            front_sign=self._front_sign,
-            left_sign=self._left_sign,
         )
         reward, terms, raw = self.reward_fn(inputs)
         self.gate.accumulate(self.gate.signals(gate_r, power, vx, wz, raw))
