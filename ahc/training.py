@@ -359,21 +359,8 @@ class Trainer:
         self.rollout.check()
         for t in range(steps):
             tr = self.rollout(obs, priv)
-            r = tr.result
-            self.ppo.store(
-                t,
-                tr.obs,
-                tr.priv,
-                tr.action,
-                tr.log_prob,
-                tr.value,
-                r.reward,
-                r.terminated,
-                r.truncated,
-                r.final_obs,
-                r.final_priv,
-            )
-            obs, priv = r.obs, r.priv
+            self.ppo.store(t, tr)
+            obs, priv = tr.result.obs, tr.result.priv
         self.obs, self.priv = obs, priv
         self._clock.mark()
         # Data-parallel: every rank updates the curricula from all ranks' matchups (the payload

@@ -22,7 +22,8 @@ import time
 import torch
 from omegaconf import OmegaConf
 
-from ahc.rl.ppo import PPO
+from ahc.envs.task import StepResult
+from ahc.rl.ppo import PPO, Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 HISTORY, STEP_OBS, PRIV, ACTIONS = 30, 70, 5, 12
@@ -42,7 +43,8 @@ def _collect(ppo: PPO, obs, priv, gen) -> None:
         action, log_prob, value = ppo.act(obs, priv)
         reward = torch.randn(n, device=dev, generator=gen)
         ends = torch.rand(2, n, device=dev, generator=gen) < END_RATE
-        ppo.store(t, obs, priv, action, log_prob, value, reward, ends[0], ends[1])
+        result = StepResult(obs, priv, reward, ends[0], ends[1], final_obs=None, final_priv=None)
+        ppo.store(t, Transition(obs, priv, action, log_prob, value, result))
 
 
 def _profile(ppo: PPO, obs, priv, gen) -> None:

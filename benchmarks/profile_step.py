@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> None:
     from ahc.curriculum.factory import build_curricula
     from ahc.envs.sim import make_simulator
     from ahc.envs.task import VelocityTask
-    from ahc.rl.ppo import PPO
+    from ahc.rl.ppo import PPO, Transition
 
     cfg = compose(["sim=warp", f"sim.device={args.device}", f"device={args.device}", f"env.num_envs={args.n}",
                    *args.overrides])  # fmt: skip
@@ -53,8 +53,7 @@ def main(argv: list[str] | None = None) -> None:
         nonlocal obs, priv
         action, log_prob, value = ppo.act(obs, priv)
         r = task.step(action)
-        ppo.store(t % ppo.num_steps, obs, priv, action, log_prob, value, r.reward, r.terminated,
-                  r.truncated, r.final_obs, r.final_priv)  # fmt: skip
+        ppo.store(t % ppo.num_steps, Transition(obs, priv, action, log_prob, value, r))
         obs, priv = r.obs, r.priv
 
     for t in range(20):

@@ -1,5 +1,6 @@
 """PPO end to end on the toy point-mass task: learning, adaptation, resume, shapes, export."""
 
+import dataclasses
 import io
 import pathlib
 import subprocess
@@ -9,8 +10,9 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
+from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
-from ahc.rl.ppo import PPO, STATS, _ClipPPOLoss
+from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
 from ahc.rl.toy import PointMassTask, collect
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -205,7 +207,8 @@ def test_store_requires_a_preceding_act():
     obs, priv = task.observe()
     z = torch.zeros(obs.shape[0])
     with pytest.raises(RuntimeError, match="act"):
-        ppo.store(0, obs, priv, torch.zeros(obs.shape[0], 2), z, z, z, z.bool(), z.bool())
+        result = StepResult(obs, priv, z, z.bool(), z.bool(), final_obs=None, final_priv=None)
+        ppo.store(0, Transition(obs, priv, torch.zeros(obs.shape[0], 2), z, z, result))
 
 
 def test_entropy_override_matches_torchrl():
@@ -258,13 +261,14 @@ def test_no_host_sync_in_act_store_and_minibatch_loop():
             action, log_prob, value = ppo.act(obs, priv)
         finally:
             torch.cuda.set_sync_debug_mode(0)
-        nobs, npriv, r, term, trunc, _, _ = task.step(action)  # the toy task itself may sync
+        r = task.step(action)  # the toy task itself may sync
+        r = dataclasses.replace(r, final_obs=None, final_priv=None)
         torch.cuda.set_sync_debug_mode("error")
         try:
-            ppo.store(t, obs, priv, action, log_prob, value, r, term, trunc)
+            ppo.store(t, Transition(obs, priv, action, log_prob, value, r))
         finally:
             torch.cuda.set_sync_debug_mode(0)
-        obs, priv = nobs, npriv
+        obs, priv = r.obs, r.priv
     ppo.update(obs, priv)
 
 

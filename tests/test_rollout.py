@@ -35,8 +35,7 @@ def collect(rollout, ppo, obs, priv, steps):
     for t in range(steps):
         tr = rollout(obs, priv)
         r = tr.result
-        ppo.store(t, tr.obs, tr.priv, tr.action, tr.log_prob, tr.value, r.reward, r.terminated,
-                  r.truncated, r.final_obs, r.final_priv)  # fmt: skip
+        ppo.store(t, tr)
         rewards.append(r.reward.clone())
         obs, priv = r.obs, r.priv
     return obs, priv, torch.stack(rewards)

@@ -35,8 +35,8 @@ class StepResult:
     reward: torch.Tensor  # (N,)
     terminated: torch.Tensor  # (N,) bool: fall or physics blow-up (no bootstrap)
     truncated: torch.Tensor  # (N,) bool: time-out (bootstrap from final_obs)
-    final_obs: torch.Tensor  # (N, H·D) observation reached by this step, before any reset
-    final_priv: torch.Tensor  # (N, 5)
+    final_obs: torch.Tensor | None  # (N, H·D) observation reached by this step, before any reset
+    final_priv: torch.Tensor | None  # (N, 5); both None: not given (PPO then bootstraps from V(s_t))
 
 
 def _uniform(lo_hi, shape, device, generator) -> torch.Tensor:

@@ -6,10 +6,9 @@ The training loop steps a batched torch env itself (like rsl_rl) and drives this
     for it in range(iterations):
         for t in range(ppo.num_steps):
             action, log_prob, value = ppo.act(obs, priv)
-            next_obs, next_priv, reward, terminated, truncated, final_obs, final_priv = env.step(action)
-            ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated,
-                      final_obs, final_priv)  # the pre-reset observation; optional
-            obs, priv = next_obs, next_priv
+            result = env.step(action)  # a StepResult: reward, terminated, …, the next obs, priv
+            ppo.store(t, Transition(obs, priv, action, log_prob, value, result))
+            obs, priv = result.obs, result.priv
         stats = ppo.update(obs, priv)
 
 Rollout storage: a preallocated TensorDict of batch shape [T, N] on the device (keys ``obs``
@@ -20,8 +19,8 @@ the action was taken in and what the step that followed returned.
 
 Time-outs: a truncated step is bootstrapped, a terminated one is not. After an auto-reset the
 next observation belongs to the new episode, so the value of the pre-reset state s_{t+1} is not
-in the rollout. If the loop passes the pre-reset observation (``store(..., final_obs,
-final_priv)``), update() evaluates V(s_{t+1}) on the truncated entries (one batched critic pass
+in the rollout. If the step's result holds the pre-reset observation (``final_obs``,
+``final_priv``), update() evaluates V(s_{t+1}) on the truncated entries (one batched critic pass
 over those entries only; selecting them costs one host sync per update). Otherwise V(s_t), the
 value of the state the last action was taken in, stands in for it: rsl_rl's ``rewards +=
 γ·V(s_t)·time_outs``, one step apart and nearly the same. GAE is then TorchRL's
@@ -41,8 +40,10 @@ observations were stored).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 from types import SimpleNamespace
+from typing import TYPE_CHECKING
 
 import torch
 import torch.nn.functional as F
@@ -61,6 +62,9 @@ from ahc.rl._torchrl import (
 )
 from ahc.rl.config import check_ppo
 from ahc.rl.networks import ActorCritic, PolicyInference
+
+if TYPE_CHECKING:
+    from ahc.envs.task import StepResult
 
 log = logging.getLogger(__name__)
 
@@ -172,6 +176,23 @@ def _algo_cfg(cfg) -> DictConfig:
 # Eager minibatch steps before the update graph is recorded (lazy allocations happen there:
 # gradients, the optimiser's moments, cuBLAS workspaces).
 GRAPH_WARMUP_STEPS = 3
+
+
+@dataclasses.dataclass
+class Transition:
+    """One collection step, as :meth:`PPO.store` records it: the observation the action was taken
+    in, what :meth:`PPO.act` returned for it and what the env step returned (``result``, the
+    task's :class:`~ahc.envs.task.StepResult`: ``reward``, ``terminated`` (a fall: no bootstrap)
+    and ``truncated`` (a time-out: bootstrapped), each (N,), and ``final_obs`` (N, H·D) /
+    ``final_priv`` (N, P), the observation the step reached before any reset, or None: a
+    time-out then bootstraps from ``value``, rsl_rl's approximation)."""
+
+    obs: torch.Tensor
+    priv: torch.Tensor
+    action: torch.Tensor
+    log_prob: torch.Tensor
+    value: torch.Tensor
+    result: StepResult
 
 
 def _update_graph_wanted(mode, device: torch.device) -> bool:
@@ -348,50 +369,31 @@ class PPO:
         with self._autocast():
             return self.ac.critic(self.ac.obs_norm(obs), self.ac.priv_norm(priv)).squeeze(-1)
 
-    def store(
-        self,
-        t: int,
-        obs: torch.Tensor,
-        priv: torch.Tensor,
-        action: torch.Tensor,
-        log_prob: torch.Tensor,
-        value: torch.Tensor,
-        reward: torch.Tensor,
-        terminated: torch.Tensor,
-        truncated: torch.Tensor,
-        final_obs: torch.Tensor | None = None,
-        final_priv: torch.Tensor | None = None,
-    ) -> None:
-        """Record step ``t`` of the rollout; call it after :meth:`act` for the same step.
-
-        ``obs``/``priv`` are those given to :meth:`act`; ``reward``, ``terminated`` (a fall: no
-        bootstrap) and ``truncated`` (a time-out: bootstrapped) are what the env step returned,
-        each (N,). ``final_obs`` (N, H·D) / ``final_priv`` (N, P): the observation the step
-        reached before any reset (only its truncated rows are used); without them a time-out
-        bootstraps from ``value`` (rsl_rl's approximation).
-        """
+    def store(self, t: int, tr: Transition) -> None:
+        """Record step ``t`` of the rollout; call it after :meth:`act` for the same step."""
         if self._act_loc is None:
             raise RuntimeError("PPO.store(t, ...) records the step of the preceding act(); call act() first")
-        if (final_obs is None) != (final_priv is None):
+        r = tr.result
+        if (r.final_obs is None) != (r.final_priv is None):
             raise ValueError("PPO.store: pass final_obs and final_priv together")
         s = self.storage
-        s["obs"][t].copy_(obs)
-        s["priv"][t].copy_(priv)
-        s["action"][t].copy_(action)
+        s["obs"][t].copy_(tr.obs)
+        s["priv"][t].copy_(tr.priv)
+        s["action"][t].copy_(tr.action)
         s["loc"][t].copy_(self._act_loc)
-        s["action_log_prob"][t].copy_(log_prob)
-        s["state_value"][t].copy_(value)
-        s["reward"][t].copy_(reward)
-        s["terminated"][t].copy_(terminated)
-        s["truncated"][t].copy_(truncated)
-        self._has_final[t] = final_obs is not None
-        if final_obs is not None:
+        s["action_log_prob"][t].copy_(tr.log_prob)
+        s["state_value"][t].copy_(tr.value)
+        s["reward"][t].copy_(r.reward)
+        s["terminated"][t].copy_(r.terminated)
+        s["truncated"][t].copy_(r.truncated)
+        self._has_final[t] = r.final_obs is not None
+        if r.final_obs is not None:
             if "final_obs" not in s.keys():
                 # Allocated on first use: loops that do not provide final observations pay nothing.
                 s["final_obs"] = torch.zeros_like(s["obs"])
                 s["final_priv"] = torch.zeros_like(s["priv"])
-            s["final_obs"][t].copy_(final_obs)
-            s["final_priv"][t].copy_(final_priv)
+            s["final_obs"][t].copy_(r.final_obs)
+            s["final_priv"][t].copy_(r.final_priv)
         self._act_loc = None
 
     # --- update ----------------------------------------------------------------------------

@@ -20,22 +20,9 @@ from collections.abc import Iterator
 import torch
 
 from ahc.errors import AhcError
+from ahc.rl.ppo import Transition
 
 log = logging.getLogger("ahc.rollout")
-
-
-@dataclasses.dataclass
-class Transition:
-    """One collection step. ``obs``/``priv`` are what the action was taken from: with the graph
-    on, the graph's input buffers, and every tensor here is the graph's own, valid until the next
-    call (when the graph's last outputs are fed back in as its inputs)."""
-
-    obs: torch.Tensor
-    priv: torch.Tensor
-    action: torch.Tensor
-    log_prob: torch.Tensor
-    value: torch.Tensor
-    result: object  # the task's StepResult
 
 
 def _state_owners(ppo, task) -> list:
@@ -106,7 +93,7 @@ def graph_wanted(mode, task) -> bool:
 
 
 class RolloutStep:
-    """``step(obs, priv) -> Transition`` for the training loop.
+    """``step(obs, priv) -> Transition`` (what :meth:`PPO.store` takes) for the training loop.
 
     With the graph on, the first ``warmup`` calls run eagerly (on the stream the graph is
     recorded on, so lazy initialisation happens outside the capture), the next one records and

@@ -14,11 +14,12 @@ The loop in :func:`collect` is the one the training loop runs (act → step → 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 
-from ahc.rl.ppo import PPO
+from ahc.envs.task import StepResult
+from ahc.rl.ppo import PPO, Transition
 
 
 @dataclass
@@ -36,8 +37,8 @@ class PointMassConfig:
 class PointMassTask:
     """Batched env with auto-reset.
 
-    ``step(action) -> (obs, priv, reward, terminated, truncated, final_obs, final_priv)``: the
-    ``final_*`` pair is the observation the step reached, before the reset of done envs.
+    ``step(action) -> StepResult`` (the velocity task's): the ``final_*`` pair is the
+    observation the step reached, before the reset of done envs.
     """
 
     OBS_DIM, PRIV_DIM, ACTION_DIM = 6, 3, 2
@@ -103,7 +104,7 @@ class PointMassTask:
         final_obs, final_priv = self.observe()
         self._reset(done)
         obs, priv = self.observe()
-        return obs, priv, reward, terminated, truncated, final_obs, final_priv
+        return StepResult(obs, priv, reward, terminated, truncated, final_obs, final_priv)
 
     def pop_episode_stats(self) -> tuple[float, int]:
         """Mean return and number of the episodes completed since the last call."""
@@ -120,8 +121,9 @@ def collect(ppo: PPO, task: PointMassTask, obs: torch.Tensor, priv: torch.Tensor
     """
     for t in range(ppo.num_steps):
         action, log_prob, value = ppo.act(obs, priv)
-        next_obs, next_priv, reward, terminated, truncated, final_obs, final_priv = task.step(action)
-        extra = (final_obs, final_priv) if final else ()
-        ppo.store(t, obs, priv, action, log_prob, value, reward, terminated, truncated, *extra)
-        obs, priv = next_obs, next_priv
+        result = task.step(action)
+        if not final:
+            result = replace(result, final_obs=None, final_priv=None)
+        ppo.store(t, Transition(obs, priv, action, log_prob, value, result))
+        obs, priv = result.obs, result.priv
     return obs, priv
