@@ -38,6 +38,7 @@ def _state_owners(ppo, task) -> list:
         task.params,
         task.sim,
         task.sim.params,
+        task.sim.outputs,
         ppo.ac,
     ]
 

@@ -50,14 +50,39 @@ class SimParams:
         return SimParams(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
 
 
+@dataclass
+class SimOutputs:
+    """State after the last step (or reset): float32 tensors on the simulator's device, (N, …).
+
+    The backend's own buffers, overwritten in place by ``step``, ``reset`` and ``set_params``
+    (a captured CUDA graph reads them by address). Read them as the simulator's properties of the
+    same names (``sim.qpos``, …): a backend may compute some only when read (:mod:`.warp_gpu`).
+    """
+
+    qpos: torch.Tensor  # (N, nq)
+    qvel: torch.Tensor  # (N, nv)
+    foot_pos: torch.Tensor  # (N, 4, 3) foot positions, world frame
+    foot_vel: torch.Tensor  # (N, 4, 3) foot linear velocities, world frame
+    foot_force: torch.Tensor  # (N, 4) normal contact force on each foot (N)
+    trunk_force: torch.Tensor  # (N,) on the trunk and payload (a fall when > 0: the payload too)
+    leg_force: torch.Tensor  # (N, 8) on thighs (4) then calves (4), for the collision penalty
+    torque: torch.Tensor  # (N, 12) joint torques applied in the last physics step (after limits)
+    power: torch.Tensor  # (N,) Eq 13, Σ_i max(τ_i q̇_i, 0), mean over the control step's substeps
+    total_mass: torch.Tensor  # (N,) robot mass plus payload mass (kg)
+
+
 class Simulator(ABC):
-    """N parallel copies of one robot, stepped ``decimation`` physics steps per control step."""
+    """N parallel copies of one robot, stepped ``decimation`` physics steps per control step.
+
+    Every field of :class:`SimOutputs` is a read-only property of the same name.
+    """
 
     num_envs: int
     device: torch.device
     dt: float  # physics time step (s)
     decimation: int  # physics steps per control step
     robot: RobotModel  # the compiled model and its facts (default pose, limits, foot radius, …)
+    outputs: SimOutputs  # set by the backend; read through the properties
 
     @abstractmethod
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
@@ -90,51 +115,18 @@ class Simulator(ABC):
     def load_state_dict(self, state: dict) -> None:
         """Restore :meth:`state_dict`'s output: the run continues as if never stopped."""
 
-    # State after the last step (or reset); tensors on ``device`` shaped (N, …).
-    @property
-    @abstractmethod
-    def qpos(self) -> torch.Tensor: ...
+    def _before_read(self, name: str) -> None:
+        """Called before output ``name`` is read: a backend that computes some lazily does it here."""
+        return None
 
-    @property
-    @abstractmethod
-    def qvel(self) -> torch.Tensor: ...
 
-    @property
-    @abstractmethod
-    def foot_pos(self) -> torch.Tensor:
-        """(N, 4, 3) foot positions, world frame."""
+def _output(name: str) -> property:
+    def read(self: Simulator) -> torch.Tensor:
+        self._before_read(name)
+        return getattr(self.outputs, name)
 
-    @property
-    @abstractmethod
-    def foot_vel(self) -> torch.Tensor:
-        """(N, 4, 3) foot linear velocities, world frame."""
+    return property(read, doc=f"(N, …) :class:`SimOutputs`.{name}")
 
-    @property
-    @abstractmethod
-    def foot_force(self) -> torch.Tensor:
-        """(N, 4) normal contact force on each foot (N)."""
 
-    @property
-    @abstractmethod
-    def trunk_force(self) -> torch.Tensor:
-        """(N,) normal contact force on the trunk (a fall when > 0)."""
-
-    @property
-    @abstractmethod
-    def leg_force(self) -> torch.Tensor:
-        """(N, 8) normal contact force on thighs (4) then calves (4), for the collision penalty."""
-
-    @property
-    @abstractmethod
-    def torque(self) -> torch.Tensor:
-        """(N, 12) joint torques applied in the last physics step (after limits)."""
-
-    @property
-    @abstractmethod
-    def power(self) -> torch.Tensor:
-        """(N,) Eq 13, P = Σ_i max(τ_i q̇_i, 0), averaged over the last control step's substeps."""
-
-    @property
-    @abstractmethod
-    def total_mass(self) -> torch.Tensor:
-        """(N,) robot mass plus payload mass (kg)."""
+for _f in fields(SimOutputs):
+    setattr(Simulator, _f.name, _output(_f.name))

@@ -31,7 +31,7 @@ from mujoco import rollout
 from omegaconf import DictConfig
 
 from ahc.envs.robots.builder import RobotModel, box_inertia
-from ahc.envs.sim.base import SimParams, Simulator
+from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
@@ -99,9 +99,10 @@ class MujocoCpuSim(Simulator):
             "trunk_force": (), "leg_force": (8,), "torque": (nu,), "power": (),
         }  # fmt: skip
         self._np32 = {k: np.zeros((n, *shape), dtype=np.float32) for k, shape in shapes.items()}
-        cpu = {k: torch.from_numpy(v) for k, v in self._np32.items()}  # zero-copy
-        self._out = cpu if self.device.type == "cpu" else {k: v.to(self.device) for k, v in cpu.items()}
-        self._cpu32 = cpu
+        self._cpu32 = cpu = {k: torch.from_numpy(v) for k, v in self._np32.items()}  # zero-copy
+        on_device = cpu if self.device.type == "cpu" else {k: v.to(self.device) for k, v in cpu.items()}
+        total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
+        self.outputs = SimOutputs(**on_device, total_mass=total_mass)
 
         # Nominal model values that set_params scales or offsets.
         pid = robot.payload_body_id
@@ -117,7 +118,6 @@ class MujocoCpuSim(Simulator):
             kd_factor=torch.ones(n),
             motor_strength=torch.ones(n, nu),
         )
-        self._total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
         self.set_params(torch.arange(n), self.params)
 
         qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float64).expand(n, -1)
@@ -151,7 +151,7 @@ class MujocoCpuSim(Simulator):
             mujoco.mj_setConst(m, self._scratch)
         for name in _PARAM_FIELDS:
             getattr(self.params, name)[torch.from_numpy(ids)] = torch.from_numpy(p[name]).to(torch.float32)
-        self._total_mass.copy_((robot.robot_mass + self.params.payload_mass).to(self.device))
+        self.outputs.total_mass.copy_((robot.robot_mass + self.params.payload_mass).to(self.device))
 
     # ------------------------------------------------------------------ state
     def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
@@ -211,13 +211,13 @@ class MujocoCpuSim(Simulator):
         np.maximum(tmp, 0.0, out=tmp)
         out["power"][sel] = tmp.sum(axis=2).mean(axis=1)
         if self.device.type != "cpu":
-            if rows is None:
-                for key, value in self._out.items():
-                    value.copy_(self._cpu32[key])
-            else:
-                idx = torch.from_numpy(rows)
-                for key, value in self._out.items():
-                    value[idx.to(self.device)] = self._cpu32[key][idx].to(self.device)
+            for key, src in self._cpu32.items():
+                dst = getattr(self.outputs, key)
+                if rows is None:
+                    dst.copy_(src)
+                else:
+                    idx = torch.from_numpy(rows)
+                    dst[idx.to(self.device)] = src[idx].to(self.device)
 
     # ------------------------------------------------------------------ env_ids helpers
     def _ids(self, env_ids: torch.Tensor) -> np.ndarray:
@@ -256,48 +256,6 @@ class MujocoCpuSim(Simulator):
         s = state["state"].numpy()
         self.reset(everyone, torch.from_numpy(s[:, 1 : 1 + nq]), torch.from_numpy(s[:, 1 + nq : 1 + nq + nv]))
         np.copyto(self._state0, s)
-
-    # ------------------------------------------------------------------ outputs
-    @property
-    def qpos(self) -> torch.Tensor:
-        return self._out["qpos"]
-
-    @property
-    def qvel(self) -> torch.Tensor:
-        return self._out["qvel"]
-
-    @property
-    def foot_pos(self) -> torch.Tensor:
-        return self._out["foot_pos"]
-
-    @property
-    def foot_vel(self) -> torch.Tensor:
-        return self._out["foot_vel"]
-
-    @property
-    def foot_force(self) -> torch.Tensor:
-        return self._out["foot_force"]
-
-    @property
-    def trunk_force(self) -> torch.Tensor:
-        """Trunk and payload contacts: the payload touching the ground is a fall too."""
-        return self._out["trunk_force"]
-
-    @property
-    def leg_force(self) -> torch.Tensor:
-        return self._out["leg_force"]
-
-    @property
-    def torque(self) -> torch.Tensor:
-        return self._out["torque"]
-
-    @property
-    def power(self) -> torch.Tensor:
-        return self._out["power"]
-
-    @property
-    def total_mass(self) -> torch.Tensor:
-        return self._total_mass
 
     def close(self) -> None:
         """Stop the thread pool (also done at interpreter exit)."""

@@ -51,7 +51,7 @@ import warp as wp
 from omegaconf import DictConfig
 
 from ahc.envs.robots.builder import RobotModel
-from ahc.envs.sim.base import SimParams, Simulator
+from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 from ahc.errors import AhcError, ConfigError
 from ahc.inplace import masked_copy_
 
@@ -78,7 +78,7 @@ ITERATION_BIT = int(mjw.OverflowType.ITERATIONS)  # the solver stopped at its ca
 # Slots of the guard's statistics array.
 _PEAK_NEFC, _PEAK_NACON, _PEAK_NCOLLISION, _ITER_CAPPED = range(4)
 
-# Output columns (one packed float32 array; the properties are views of it).
+# Sensor output columns (one packed float32 array; the SimOutputs fields are views of it).
 _OUT = {
     "torque": (12,),
     "foot_pos": (4, 3),
@@ -395,12 +395,14 @@ class WarpSim(Simulator):
         self._qpos, self._qvel, self._ctrl = view(d.qpos), view(d.qvel), view(d.ctrl)
         self._warm, self._time, self._act = view(d.qacc_warmstart), view(d.time), view(d.act)
         self._stale_t, self._out_t = view(self._stale), view(self._out)
-        self._outputs, col = {}, 0
+        sensors, col = {}, 0
         for name, shape in _OUT.items():
             k = int(np.prod(shape))
             v = self._out_t[:, col : col + k]
-            self._outputs[name] = v.unflatten(1, shape) if len(shape) > 1 else (v if shape else v[:, 0])
+            sensors[name] = v.unflatten(1, shape) if len(shape) > 1 else (v if shape else v[:, 0])
             col += k
+        total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
+        self.outputs = SimOutputs(qpos=self._qpos, qvel=self._qvel, **sensors, total_mass=total_mass)
         self._m = {f: view(getattr(mw, f)) for f in BATCHED_FIELDS}
 
         pid = robot.payload_body_id
@@ -412,7 +414,6 @@ class WarpSim(Simulator):
             np.append(robot.robot_geom_ids, robot.floor_geom_id), device=self.device
         )
         self._inertia = _PayloadInertia(robot, self.device)
-        self._total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
         self.params = SimParams(
             payload_mass=torch.full((n,), float(mjm.body_mass[pid]), device=self.device),
             payload_com=torch.zeros(n, 3, device=self.device),
@@ -601,7 +602,7 @@ class WarpSim(Simulator):
         masked_copy_(fm["actuator_gainprm"][:, :, 0], mask, kp)
         masked_copy_(fm["actuator_biasprm"][:, :, 1], mask, -kp)
         masked_copy_(fm["actuator_biasprm"][:, :, 2], mask, -kd)
-        self._total_mass.copy_(robot.robot_mass + p.payload_mass)
+        self.outputs.total_mass.copy_(robot.robot_mass + p.payload_mass)
 
     # ------------------------------------------------------------------ state
     def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
@@ -708,50 +709,9 @@ class WarpSim(Simulator):
         self._maybe_stale = True  # conservative: recomputes only the envs marked stale
 
     # ------------------------------------------------------------------ outputs
-    @property
-    def qpos(self) -> torch.Tensor:
-        return self._qpos
-
-    @property
-    def qvel(self) -> torch.Tensor:
-        return self._qvel
-
-    def _output(self, name: str) -> torch.Tensor:
-        self._refresh()
-        return self._outputs[name]
-
-    @property
-    def foot_pos(self) -> torch.Tensor:
-        return self._output("foot_pos")
-
-    @property
-    def foot_vel(self) -> torch.Tensor:
-        return self._output("foot_vel")
-
-    @property
-    def foot_force(self) -> torch.Tensor:
-        return self._output("foot_force")
-
-    @property
-    def trunk_force(self) -> torch.Tensor:
-        """Trunk and payload contacts: the payload touching the ground is a fall too."""
-        return self._output("trunk_force")
-
-    @property
-    def leg_force(self) -> torch.Tensor:
-        return self._output("leg_force")
-
-    @property
-    def torque(self) -> torch.Tensor:
-        return self._output("torque")
-
-    @property
-    def power(self) -> torch.Tensor:
-        return self._output("power")
-
-    @property
-    def total_mass(self) -> torch.Tensor:
-        return self._total_mass
+    def _before_read(self, name: str) -> None:
+        if name in _OUT:  # a sensor output: those of envs reset since the last step are stale
+            self._refresh()
 
     def close(self) -> None:
         """Nothing to stop (the CPU backend's has a thread pool); for interface symmetry."""
