@@ -4,6 +4,8 @@ they are overwritten, never reassigned."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import torch
 
 
@@ -13,9 +15,37 @@ def masked_copy_(dst: torch.Tensor, mask: torch.Tensor, src: torch.Tensor) -> No
     dst.copy_(torch.where(mask.view(-1, *([1] * (dst.dim() - 1))), src, dst))
 
 
-def load_into(dst: torch.Tensor, src: torch.Tensor, what: str) -> None:
-    """``dst.copy_(src)`` from a saved state, after checking the shapes agree (``copy_`` alone
-    would broadcast a wrong-shaped one); ``what`` names the tensor in the error."""
+def _check_shape(dst: torch.Tensor, src: torch.Tensor, what: str) -> None:
+    # copy_ alone would broadcast a wrong-shaped saved tensor.
     if tuple(src.shape) != tuple(dst.shape):
         raise ValueError(f"{what} has shape {tuple(src.shape)}, expected {tuple(dst.shape)}")
+
+
+def load_into(dst: torch.Tensor, src: torch.Tensor, what: str) -> None:
+    """``dst.copy_(src)`` from a saved state, after checking the shapes agree; ``what`` names the
+    tensor in the error."""
+    _check_shape(dst, src, what)
     dst.copy_(src)
+
+
+def load_tree(dst: Mapping, src: Mapping, what: str, *, partial: bool = False, prefix: str = "") -> None:
+    """:func:`load_into` for every tensor of the nested mapping ``dst`` (dicts or TensorDicts)
+    from the same keys of ``src``. Every shape is checked before anything is written, so a
+    refused state leaves ``dst`` as it was. ``partial``: a key ``src`` lacks (a checkpoint from
+    before it existed) keeps its value; ``prefix`` starts the names in errors."""
+    pairs = []
+
+    def walk(d: Mapping, s: Mapping, path: str) -> None:
+        for key, value in d.items():
+            if key not in s and partial:
+                continue
+            if isinstance(value, torch.Tensor):
+                pairs.append((value, s[key], path + key))
+            else:
+                walk(value, s[key], f"{path}{key}.")
+
+    walk(dst, src, prefix)
+    for tensor, saved, name in pairs:
+        _check_shape(tensor, saved, f"{what} {name!r}")
+    for tensor, saved, _ in pairs:
+        tensor.copy_(saved)

@@ -43,11 +43,19 @@ class SimParams:
     kd_factor: torch.Tensor  # (k,) multiplies the nominal PD damping
     motor_strength: torch.Tensor  # (k, 12) multiplies the PD torque before the torque limit
 
+    def tensors(self) -> dict[str, torch.Tensor]:
+        """The fields by name: these very tensors, not copies."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
     def to(self, device: torch.device | str) -> SimParams:
-        return SimParams(**{f.name: getattr(self, f.name).to(device) for f in fields(self)})
+        return SimParams(**{k: v.to(device) for k, v in self.tensors().items()})
 
     def index(self, idx: torch.Tensor) -> SimParams:
-        return SimParams(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+        return SimParams(**{k: v[idx] for k, v in self.tensors().items()})
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """Copies of the fields, for checkpoints (loaded back as ``SimParams(**state)``)."""
+        return {k: v.clone() for k, v in self.tensors().items()}
 
 
 @dataclass

@@ -129,7 +129,7 @@ class MujocoCpuSim(Simulator):
         ids = self._ids(env_ids)
         if ids.size == 0:
             return
-        p = {name: self._rows(env_ids, ids, getattr(params, name)) for name in _PARAM_FIELDS}
+        p = {name: self._rows(env_ids, ids, value) for name, value in params.tensors().items()}
         robot = self.robot
         pid = robot.payload_body_id
         inertia = box_inertia(p["payload_mass"], robot.payload_half_size)
@@ -149,8 +149,8 @@ class MujocoCpuSim(Simulator):
             # Masses changed: recompute the derived constants (subtree masses, the inverse
             # weights that scale constraint softness) as compiling would have.
             mujoco.mj_setConst(m, self._scratch)
-        for name in _PARAM_FIELDS:
-            getattr(self.params, name)[torch.from_numpy(ids)] = torch.from_numpy(p[name]).to(torch.float32)
+        for name, dst in self.params.tensors().items():
+            dst[torch.from_numpy(ids)] = torch.from_numpy(p[name]).to(torch.float32)
         self.outputs.total_mass.copy_((robot.robot_mass + self.params.payload_mass).to(self.device))
 
     # ------------------------------------------------------------------ state
@@ -245,7 +245,7 @@ class MujocoCpuSim(Simulator):
         return {
             "state": torch.from_numpy(self._state0.copy()),
             "ctrl": torch.from_numpy(self._ctrl[:, -1].copy()),
-            "params": {name: getattr(self.params, name).clone() for name in _PARAM_FIELDS},
+            "params": self.params.state_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -262,14 +262,3 @@ class MujocoCpuSim(Simulator):
         if self._pool is not None:
             self._pool.close()
             self._pool = None
-
-
-_PARAM_FIELDS = (
-    "payload_mass",
-    "payload_com",
-    "friction",
-    "contact_damping",
-    "kp_factor",
-    "kd_factor",
-    "motor_strength",
-)

@@ -41,7 +41,6 @@ from __future__ import annotations
 import copy
 import logging
 from contextlib import ExitStack
-from dataclasses import fields
 
 import mujoco
 import mujoco_warp as mjw
@@ -49,11 +48,12 @@ import numpy as np
 import torch
 import warp as wp
 from omegaconf import DictConfig
+from tensordict import TensorDict
 
 from ahc.envs.robots.builder import RobotModel
 from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 from ahc.errors import AhcError, ConfigError
-from ahc.inplace import masked_copy_
+from ahc.inplace import load_tree, masked_copy_
 
 log = logging.getLogger("ahc.sim.warp")
 
@@ -403,6 +403,13 @@ class WarpSim(Simulator):
             col += k
         total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
         self.outputs = SimOutputs(qpos=self._qpos, qvel=self._qvel, **sensors, total_mass=total_mass)
+        # What a checkpoint holds besides the parameters, under its keys: views of Warp's arrays,
+        # saved as copies and loaded in place (a captured graph keeps reading the same memory).
+        self._persistent = TensorDict(
+            {"qpos": self._qpos, "qvel": self._qvel, "act": self._act, "qacc_warmstart": self._warm,
+             "time": self._time, "ctrl": self._ctrl, "outputs": self._out_t, "stale": self._stale_t},
+            batch_size=[n],
+        )  # fmt: skip
         self._m = {f: view(getattr(mw, f)) for f in BATCHED_FIELDS}
 
         pid = robot.payload_body_id
@@ -578,9 +585,8 @@ class WarpSim(Simulator):
     # ------------------------------------------------------------------ parameters
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
         mask = None
-        for f in fields(SimParams):
-            cur = getattr(self.params, f.name)
-            m, full = self._mask_rows(env_ids, getattr(params, f.name), cur)
+        for name, cur in self.params.tensors().items():
+            m, full = self._mask_rows(env_ids, getattr(params, name), cur)
             mask = m
             masked_copy_(cur, m, full)
         p, robot, fm, pid = self.params, self.robot, self._m, self._pid
@@ -677,17 +683,7 @@ class WarpSim(Simulator):
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict:
         """Physics state, solver warmstart, controls, outputs and per-env parameters (tensors)."""
-        return {
-            "qpos": self._qpos.clone(),
-            "qvel": self._qvel.clone(),
-            "act": self._act.clone(),
-            "qacc_warmstart": self._warm.clone(),
-            "time": self._time.clone(),
-            "ctrl": self._ctrl.clone(),
-            "outputs": self._out_t.clone(),
-            "stale": self._stale_t.clone(),
-            "params": {f.name: getattr(self.params, f.name).clone() for f in fields(SimParams)},
-        }
+        return {**self._persistent.clone().to_dict(), "params": self.params.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         missing = {"qpos", "qvel", "qacc_warmstart", "ctrl", "params"} - set(state)
@@ -697,15 +693,7 @@ class WarpSim(Simulator):
             )
         everyone = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
         self.set_params(everyone, SimParams(**state["params"]))
-        for key, dst in (("qpos", self._qpos), ("qvel", self._qvel), ("act", self._act),
-                         ("qacc_warmstart", self._warm), ("time", self._time), ("ctrl", self._ctrl),
-                         ("outputs", self._out_t), ("stale", self._stale_t)):  # fmt: skip
-            src = state[key]
-            if tuple(src.shape) != tuple(dst.shape):
-                raise ValueError(
-                    f"sim state {key!r} holds {tuple(src.shape)}, this simulator {tuple(dst.shape)}"
-                )
-            dst.copy_(src.to(self.device))
+        load_tree(self._persistent, state, "sim state")
         self._maybe_stale = True  # conservative: recomputes only the envs marked stale
 
     # ------------------------------------------------------------------ outputs
