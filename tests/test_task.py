@@ -139,6 +139,72 @@ def test_masked_reset_resets_only_those_envs():
     assert task.episode_step[2] == 0 and torch.all(task.episode_step[~mask] > 0)
 
 
+def test_episode_reset_zeroes_exactly_the_masked_envs():
+    """The per-episode buffers and episode sums are reset in one masked fill: the masked envs' rows
+    are zero, every other row is as it was."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(5):
+        task.step(a)
+    per_episode = ("episode_step", "action", "last_action", "last_last_action", "last_dof_vel")
+    before = {k: getattr(task, k).clone() for k in per_episode}
+    sums = task.stats.sums.clone()
+    mask = torch.tensor([False, True, False, False, True, False])
+    task._reset_envs(mask)
+    for k in per_episode:
+        now = getattr(task, k)
+        assert torch.all(now[mask] == 0), k
+        assert torch.equal(now[~mask], before[k][~mask]), k
+    for k, v in task.stats.sums.items():
+        assert torch.all(v[mask] == 0) and torch.equal(v[~mask], sums[k][~mask]), k
+
+
+def _assert_same(a, b, path="state"):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _assert_same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), path
+    else:
+        assert a == b, path
+
+
+def test_state_dict_round_trip_in_place():
+    """Save, step on, load: the state is back, every tensor in its own storage (a captured
+    graph's addresses); a state of the wrong shape is refused before anything is written."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(4):
+        task.step(a)
+    saved = task.state_dict()
+    ptrs = [v.data_ptr() for v in task._persistent.values(include_nested=True, leaves_only=True)]
+    for a in random_actions(3, seed=2):
+        task.step(a)
+    task.load_state_dict(saved)
+    _assert_same(task.state_dict(), saved)
+    assert [v.data_ptr() for v in task._persistent.values(include_nested=True, leaves_only=True)] == ptrs
+    bad = task.state_dict()
+    bad["episode_step"] = bad["episode_step"] + 5  # written before cmd if loading were eager
+    bad["cmd"] = torch.ones(N + 1, 3)
+    with pytest.raises(ValueError, match="task state 'cmd' has shape"):
+        task.load_state_dict(bad)
+    _assert_same(task.state_dict(), saved)
+
+
+def test_stats_load_a_state_from_before_the_per_term_sums():
+    """Older checkpoints lack the per-term sums: those start at 0, the rest loads."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(3):
+        task.step(a)
+    state = task.stats.state_dict()
+    fresh = make_task().stats
+    fresh.load_state_dict({k: v for k, v in state.items() if k != "term_sums"})
+    assert torch.equal(fresh.sums["ret"], state["ret"]) and torch.all(fresh.sums["term_sums"] == 0)
+    assert torch.equal(fresh.step_sums["steps"], state["step_sums"]["steps"])
+
+
 def test_same_seed_same_rollout():
     runs = []
     for _ in range(2):

@@ -10,9 +10,10 @@ reassigned), so that the step can be captured in a CUDA graph and replayed (``ah
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
+from tensordict import TensorDict
 
 from ahc.curriculum.gate import SegmentLog
 from ahc.envs.gait import GaitClock
@@ -21,7 +22,7 @@ from ahc.envs.rewards import RewardConstants, RewardFunction, RewardInputs
 from ahc.envs.rotations import rotate_inverse, yaw_quat
 from ahc.envs.sim.base import SimParams, Simulator
 from ahc.generators import make_generator
-from ahc.inplace import load_into, masked_copy_
+from ahc.inplace import load_tree, masked_copy_
 
 GRAVITY_DOWN = (0.0, 0.0, -1.0)
 
@@ -107,12 +108,20 @@ class VelocityTask:
         self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
-        self.episode_step = torch.zeros(n, dtype=torch.long, device=device)
-        self.segment_step = torch.zeros(n, dtype=torch.long, device=device)
-        self.cell = torch.zeros(n, dtype=torch.long, device=device)
-        self.cmd, self.behaviour = zeros(n, 3), zeros(n, 7)
-        self.action, self.last_action, self.last_last_action = zeros(n, 12), zeros(n, 12), zeros(n, 12)
-        self.last_dof_vel = zeros(n, 12)
+        steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
+        # Every per-env tensor the next step reads, declared once under its checkpoint key
+        # (_persist): save and load walk _persistent, an episode's reset zeroes _per_episode.
+        self._persistent = TensorDict({}, batch_size=[n])
+        self._per_episode = TensorDict({}, batch_size=[n])
+        self.episode_step = self._persist("episode_step", steps(), per_episode=True)
+        self.segment_step = self._persist("segment_step", steps())
+        self.cell = self._persist("cell", steps())
+        self.cmd = self._persist("cmd", zeros(n, 3))
+        self.behaviour = self._persist("behaviour", zeros(n, 7))
+        self.action = self._persist("action", zeros(n, 12), per_episode=True)
+        self.last_action = self._persist("last_action", zeros(n, 12), per_episode=True)
+        self.last_last_action = self._persist("last_last_action", zeros(n, 12), per_episode=True)
+        self.last_dof_vel = self._persist("last_dof_vel", zeros(n, 12), per_episode=True)
         self.params = SimParams(
             payload_mass=zeros(n),
             payload_com=zeros(n, 3),
@@ -122,6 +131,9 @@ class VelocityTask:
             kd_factor=torch.ones(n, device=device),
             motor_strength=torch.ones(n, 12, device=device),
         )
+        self._persistent["params"] = TensorDict(self.params.tensors(), batch_size=[n])
+        self._persist("gait_phase", self.gait.phase)
+        self._persist("history", self.obs.history)
         # Fixed commands (evaluation, play): when set, resampling keeps these instead of the
         # curriculum's (command, payload) or the uniform draw (behaviour).
         self.fixed_command: torch.Tensor | None = None
@@ -131,6 +143,17 @@ class VelocityTask:
         self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales))
         self.segment_log = SegmentLog(int(cfg.gate.log_segments), device)
         self._started = False
+
+    def _persist(self, key: str, tensor: torch.Tensor, *, per_episode: bool = False) -> torch.Tensor:
+        """Declare ``tensor`` part of the task's state, saved and loaded under ``key``; returns it.
+
+        From then on it is updated in place only (a captured CUDA graph reads it by address, and
+        the tables hold this very tensor). ``per_episode``: zeroed when an env's episode starts.
+        """
+        self._persistent[key] = tensor
+        if per_episode:
+            self._per_episode[key] = tensor
+        return tensor
 
     # ------------------------------------------------------------------ config helpers
     @staticmethod
@@ -240,10 +263,7 @@ class VelocityTask:
         self.sim.reset(mask, qpos, qvel)
 
         self._resample_commands(mask)
-        m2 = mask[:, None]
-        for buf in (self.action, self.last_action, self.last_last_action, self.last_dof_vel):
-            buf.masked_fill_(m2, 0.0)
-        self.episode_step.masked_fill_(mask, 0)
+        self._per_episode.masked_fill_(mask, 0)
         self.gait.reset(mask)
         self.stats.reset(mask)
 
@@ -264,25 +284,10 @@ class VelocityTask:
         self.gate.reset(mask)
 
     # ------------------------------------------------------------------ persistence
-    _BUFFERS = (
-        "episode_step",
-        "segment_step",
-        "cell",
-        "cmd",
-        "behaviour",
-        "action",
-        "last_action",
-        "last_last_action",
-        "last_dof_vel",
-    )
-
     def state_dict(self) -> dict:
         """Every buffer and generator the next step reads (the simulator saves its own state)."""
         return {
-            **{k: getattr(self, k).clone() for k in self._BUFFERS},
-            "params": {f.name: getattr(self.params, f.name).clone() for f in fields(SimParams)},
-            "gait_phase": self.gait.phase.clone(),
-            "history": self.obs.history.clone(),
+            **self._persistent.clone().to_dict(),
             "stats": self.stats.state_dict(),
             "segment_log": self.segment_log.state_dict(),
             "generator": self.generator.get_state(),
@@ -290,17 +295,7 @@ class VelocityTask:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if tuple(state["history"].shape) != tuple(self.obs.history.shape):
-            raise ValueError(
-                f"task state holds {tuple(state['history'].shape)} histories, "
-                f"this task {tuple(self.obs.history.shape)}"
-            )
-        for k in self._BUFFERS:
-            load_into(getattr(self, k), state[k], f"task state {k!r}")
-        for f in fields(SimParams):
-            load_into(getattr(self.params, f.name), state["params"][f.name], f"task state 'params.{f.name}'")
-        load_into(self.gait.phase, state["gait_phase"], "task state 'gait_phase'")
-        load_into(self.obs.history, state["history"], "task state 'history'")
+        load_tree(self._persistent, state, "task state")
         self.stats.load_state_dict(state["stats"])
         self.segment_log.load_state_dict(state["segment_log"])
         self.generator.set_state(state["generator"].cpu())
@@ -409,8 +404,8 @@ class VelocityTask:
 
 
 def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
-    for f in fields(SimParams):
-        masked_copy_(getattr(dst, f.name), mask, getattr(new, f.name))
+    for name, tensor in dst.tensors().items():
+        masked_copy_(tensor, mask, getattr(new, name))
 
 
 class EpisodeStats:
@@ -429,55 +424,51 @@ class EpisodeStats:
     def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS):
         z = lambda: torch.zeros(n, device=device)  # noqa: E731
         self.term_names = tuple(terms)
-        self.ret = z()
-        self.energy, self.distance, self.time, self.mass_time = z(), z(), z(), z()
-        self.term_sums = torch.zeros(n, len(self.term_names), device=device)
+        # Per-env running sums, zeroed when an env's episode starts.
+        self.sums = TensorDict(
+            ret=z(),
+            energy=z(),
+            distance=z(),
+            time=z(),
+            mass_time=z(),
+            term_sums=torch.zeros(n, len(self.term_names), device=device),
+            batch_size=[n],
+        )
         self.totals = {k: torch.zeros((), device=device) for k in self.KEYS}
         self.totals["terms"] = torch.zeros(len(self.term_names), device=device)
         self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
-
-    _PER_ENV = ("ret", "energy", "distance", "time", "mass_time", "term_sums")
+        # All of them under their checkpoint keys (the same tensors), for save and load.
+        self._persistent = TensorDict({**self.sums, "totals": self.totals, "step_sums": self.step_sums})
 
     def state_dict(self) -> dict:
-        return {
-            **{k: getattr(self, k).clone() for k in self._PER_ENV},
-            "term_names": list(self.term_names),
-            "totals": {k: v.clone() for k, v in self.totals.items()},
-            "step_sums": {k: v.clone() for k, v in self.step_sums.items()},
-        }
+        return {**self._persistent.clone().to_dict(), "term_names": list(self.term_names)}
 
     def load_state_dict(self, state: dict) -> None:
         if list(state.get("term_names", self.term_names)) != list(self.term_names):
             raise ValueError(
                 f"task state sums reward terms {state.get('term_names')}, this task {list(self.term_names)}"
             )
-        for k in self._PER_ENV:
-            if k in state:  # checkpoints from before per-term sums lack them: those start at 0
-                load_into(getattr(self, k), state[k], f"task state 'stats.{k}'")
-        for group, dst in (("totals", self.totals), ("step_sums", self.step_sums)):
-            for k, v in dst.items():
-                if k in state[group]:
-                    load_into(v, state[group][k], f"task state 'stats.{group}.{k}'")
+        # Checkpoints from before the per-term sums lack them: those start at 0.
+        load_tree(self._persistent, state, "task state", partial=True, prefix="stats.")
 
     def reset(self, mask: torch.Tensor) -> None:
-        for name in self._PER_ENV:
-            buf = getattr(self, name)
-            buf.masked_fill_(mask[:, None] if buf.dim() == 2 else mask, 0.0)
+        self.sums.masked_fill_(mask, 0.0)
 
     def add(self, reward, terms, s, cmd, power, total_mass, dt, blown=None) -> None:
-        self.ret += reward
+        sums = self.sums
+        sums["ret"].add_(reward)
         if self.term_names:
             step = torch.stack(
                 [terms[k] if k in terms else torch.zeros_like(reward) for k in self.term_names], 1
             )
             if blown is not None:  # as the reward: a blown-up step counts nothing
                 step = step.masked_fill(blown[:, None], 0.0)
-            self.term_sums += step
+            sums["term_sums"].add_(step)
         # Eq 14 accumulators: energy ∫P dt, distance travelled, mass·time for the mean weight.
-        self.energy += power * dt
-        self.distance += torch.linalg.vector_norm(s["lin_vel"][:, :2], dim=1) * dt
-        self.time += dt
-        self.mass_time += total_mass * dt
+        sums["energy"].add_(power * dt)
+        sums["distance"].add_(torch.linalg.vector_norm(s["lin_vel"][:, :2], dim=1) * dt)
+        sums["time"].add_(dt)
+        sums["mass_time"].add_(total_mass * dt)
         self.step_sums["power"] += power.sum()
         self.step_sums["vx_err"] += (cmd[:, 0] - s["lin_vel"][:, 0]).abs().sum()
         self.step_sums["wz_err"] += (cmd[:, 2] - s["ang_vel"][:, 2]).abs().sum()
@@ -489,9 +480,9 @@ class EpisodeStats:
         t["episodes"] += d.sum()
         t["falls"] += fell.float().sum()
         t["blowups"] += blown.float().sum()
-        t["return"] += (self.ret * d).sum()
+        t["return"] += (self.sums["ret"] * d).sum()
         t["length"] += (episode_step.float() * d).sum()
-        t["terms"] += (self.term_sums * d[:, None]).sum(0)
+        t["terms"] += (self.sums["term_sums"] * d[:, None]).sum(0)
 
     def pop(self) -> dict[str, float]:
         """Means over the episodes that ended since the last pop (NaN when none did)."""

@@ -18,6 +18,7 @@ import logging
 from collections.abc import Iterator
 
 import torch
+from tensordict import TensorDictBase
 
 from ahc.errors import AhcError
 from ahc.rl.ppo import Transition
@@ -56,8 +57,10 @@ def _tensors(obj) -> Iterator[tuple[str, torch.Tensor]]:
     for name, value in items.items():
         if isinstance(value, torch.Tensor):
             yield name, value
-        elif isinstance(value, dict):
-            for key, v in value.items():
+        elif isinstance(value, (dict, TensorDictBase)):
+            # A TensorDict holds an owner's persistent tensors (nested ones under "a.b" names).
+            flat = value.flatten_keys(".") if isinstance(value, TensorDictBase) else value
+            for key, v in flat.items():
                 if isinstance(v, torch.Tensor):
                     yield f"{name}.{key}", v
 
