@@ -274,6 +274,9 @@ def test_torchrl_env_passes_check_env_specs():
 
     env = VelocityEnv(make_task(n=4))
     check_env_specs(env, seed=0)
+    # The rollout's random policy draws from the global RNG (check_env_specs restores it): seeded,
+    # so that no env falls within the 5 steps, which would end the rollout early.
+    torch.manual_seed(0)
     td = env.rollout(5)
     assert td.batch_size == torch.Size([4, 5])
     assert td["next", "policy"].shape == (4, 5, env.task.num_obs)
