@@ -8,7 +8,7 @@ import torch
 from ahc.config import compose
 from ahc.curriculum.factory import build_curricula
 from ahc.envs.observations import OBS_DIM, obs_slices
-from ahc.envs.rewards import TERMS, RewardInputs
+from ahc.envs.rewards import TERMS, RewardConstants, RewardInputs
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 
@@ -77,28 +77,32 @@ def _inputs(**kw):
         foot_phase=z(4),
         desired_contact=torch.ones(n, 4),
         r_en=z(),
-        dt=0.02,
-        tracking_sigma=0.25,
-        gait_force_sigma=100.0,
-        gait_vel_sigma=10.0,
-        base_height_target=0.30,
-        contact_force=1.0,
-        collision_force=0.1,
-        foot_radius=0.022,
-        dof_lower=-torch.ones(12),
-        dof_upper=torch.ones(12),
-        front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0]),
-        left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0]),
     )
     base.update(kw)
     return RewardInputs(**base)
 
 
+CONSTANTS = RewardConstants(
+    dt=0.02,
+    tracking_sigma=0.25,
+    gait_force_sigma=100.0,
+    gait_vel_sigma=10.0,
+    base_height_target=0.30,
+    contact_force=1.0,
+    collision_force=0.1,
+    foot_radius=0.022,
+    dof_lower=-torch.ones(12),
+    dof_upper=torch.ones(12),
+    front_sign=torch.tensor([1.0, 1.0, -1.0, -1.0]),
+    left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0]),
+)
+
+
 def test_reward_terms_have_the_right_sign():
     good = _inputs(cmd=torch.tensor([[1.0, 0, 0]] * 2), lin_vel=torch.tensor([[1.0, 0, 0]] * 2))
     bad = _inputs(cmd=torch.tensor([[1.0, 0, 0]] * 2), lin_vel=torch.tensor([[0.0, 0, 0]] * 2))
-    assert torch.allclose(TERMS["tracking_lin_vel"](good), torch.ones(2))
-    assert torch.allclose(TERMS["tracking_lin_vel"](bad), torch.full((2,), math.exp(-1 / 0.25)))
+    assert torch.allclose(TERMS["tracking_lin_vel"](good, CONSTANTS), torch.ones(2))
+    assert torch.allclose(TERMS["tracking_lin_vel"](bad, CONSTANTS), torch.full((2,), math.exp(-1 / 0.25)))
     # Penalties are zero at the reference and positive away from it (negative scales).
     for name, kw in {
         "lin_vel_z": dict(lin_vel=torch.tensor([[0.0, 0, 0.5]] * 2)),
@@ -110,14 +114,14 @@ def test_reward_terms_have_the_right_sign():
         "orientation_control": dict(gravity=torch.tensor([[0.3, 0.0, -0.95]] * 2)),
         "action_rate": dict(action=torch.ones(2, 12)),
     }.items():
-        assert torch.all(TERMS[name](_inputs()) == 0), name
-        assert torch.all(TERMS[name](_inputs(**kw)) > 0), name
+        assert torch.all(TERMS[name](_inputs(), CONSTANTS) == 0), name
+        assert torch.all(TERMS[name](_inputs(**kw), CONSTANTS) > 0), name
     # WTW's contact-schedule terms: force in a swing, or speed in a stance, is penalised (≤ 0).
     swing = _inputs(desired_contact=torch.zeros(2, 4), foot_force=torch.full((2, 4), 50.0))
-    assert torch.all(TERMS["tracking_contacts_shaped_force"](swing) < 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_force"](swing, CONSTANTS) < 0)
     stance_slip = _inputs(foot_vel=torch.full((2, 4, 3), 1.0))
-    assert torch.all(TERMS["tracking_contacts_shaped_vel"](stance_slip) < 0)
-    assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs()) == 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_vel"](stance_slip, CONSTANTS) < 0)
+    assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs(), CONSTANTS) == 0)
 
 
 def test_masked_reset_resets_only_those_envs():
@@ -133,6 +137,72 @@ def test_masked_reset_resets_only_those_envs():
     assert torch.equal(q[~mask], before_q[~mask]) and torch.equal(v[~mask], before_v[~mask])
     assert not torch.equal(q[2], before_q[2])
     assert task.episode_step[2] == 0 and torch.all(task.episode_step[~mask] > 0)
+
+
+def test_episode_reset_zeroes_exactly_the_masked_envs():
+    """The per-episode buffers and episode sums are reset in one masked fill: the masked envs' rows
+    are zero, every other row is as it was."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(5):
+        task.step(a)
+    per_episode = ("episode_step", "action", "last_action", "last_last_action", "last_dof_vel")
+    before = {k: getattr(task, k).clone() for k in per_episode}
+    sums = task.stats.sums.clone()
+    mask = torch.tensor([False, True, False, False, True, False])
+    task._reset_envs(mask)
+    for k in per_episode:
+        now = getattr(task, k)
+        assert torch.all(now[mask] == 0), k
+        assert torch.equal(now[~mask], before[k][~mask]), k
+    for k, v in task.stats.sums.items():
+        assert torch.all(v[mask] == 0) and torch.equal(v[~mask], sums[k][~mask]), k
+
+
+def _assert_same(a, b, path="state"):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            _assert_same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, torch.Tensor):
+        assert torch.equal(a, b), path
+    else:
+        assert a == b, path
+
+
+def test_state_dict_round_trip_in_place():
+    """Save, step on, load: the state is back, every tensor in its own storage (a captured
+    graph's addresses); a state of the wrong shape is refused before anything is written."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(4):
+        task.step(a)
+    saved = task.state_dict()
+    ptrs = [v.data_ptr() for v in task._persistent.values(include_nested=True, leaves_only=True)]
+    for a in random_actions(3, seed=2):
+        task.step(a)
+    task.load_state_dict(saved)
+    _assert_same(task.state_dict(), saved)
+    assert [v.data_ptr() for v in task._persistent.values(include_nested=True, leaves_only=True)] == ptrs
+    bad = task.state_dict()
+    bad["episode_step"] = bad["episode_step"] + 5  # written before cmd if loading were eager
+    bad["cmd"] = torch.ones(N + 1, 3)
+    with pytest.raises(ValueError, match="task state 'cmd' has shape"):
+        task.load_state_dict(bad)
+    _assert_same(task.state_dict(), saved)
+
+
+def test_stats_load_a_state_from_before_the_per_term_sums():
+    """Older checkpoints lack the per-term sums: those start at 0, the rest loads."""
+    task = make_task()
+    task.reset()
+    for a in random_actions(3):
+        task.step(a)
+    state = task.stats.state_dict()
+    fresh = make_task().stats
+    fresh.load_state_dict({k: v for k, v in state.items() if k != "term_sums"})
+    assert torch.equal(fresh.sums["ret"], state["ret"]) and torch.all(fresh.sums["term_sums"] == 0)
+    assert torch.equal(fresh.step_sums["steps"], state["step_sums"]["steps"])
 
 
 def test_same_seed_same_rollout():
@@ -204,6 +274,9 @@ def test_torchrl_env_passes_check_env_specs():
 
     env = VelocityEnv(make_task(n=4))
     check_env_specs(env, seed=0)
+    # The rollout's random policy draws from the global RNG (check_env_specs restores it): seeded,
+    # so that no env falls within the 5 steps, which would end the rollout early.
+    torch.manual_seed(0)
     td = env.rollout(5)
     assert td.batch_size == torch.Size([4, 5])
     assert td["next", "policy"].shape == (4, 5, env.task.num_obs)

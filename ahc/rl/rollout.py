@@ -18,24 +18,12 @@ import logging
 from collections.abc import Iterator
 
 import torch
+from tensordict import TensorDictBase
 
 from ahc.errors import AhcError
+from ahc.rl.ppo import Transition
 
 log = logging.getLogger("ahc.rollout")
-
-
-@dataclasses.dataclass
-class Transition:
-    """One collection step. ``obs``/``priv`` are what the action was taken from: with the graph
-    on, the graph's input buffers, and every tensor here is the graph's own, valid until the next
-    call (when the graph's last outputs are fed back in as its inputs)."""
-
-    obs: torch.Tensor
-    priv: torch.Tensor
-    action: torch.Tensor
-    log_prob: torch.Tensor
-    value: torch.Tensor
-    result: object  # the task's StepResult
 
 
 def _state_owners(ppo, task) -> list:
@@ -51,6 +39,7 @@ def _state_owners(ppo, task) -> list:
         task.params,
         task.sim,
         task.sim.params,
+        task.sim.outputs,
         ppo.ac,
     ]
 
@@ -68,8 +57,10 @@ def _tensors(obj) -> Iterator[tuple[str, torch.Tensor]]:
     for name, value in items.items():
         if isinstance(value, torch.Tensor):
             yield name, value
-        elif isinstance(value, dict):
-            for key, v in value.items():
+        elif isinstance(value, (dict, TensorDictBase)):
+            # A TensorDict holds an owner's persistent tensors (nested ones under "a.b" names).
+            flat = value.flatten_keys(".") if isinstance(value, TensorDictBase) else value
+            for key, v in flat.items():
                 if isinstance(v, torch.Tensor):
                     yield f"{name}.{key}", v
 
@@ -106,7 +97,7 @@ def graph_wanted(mode, task) -> bool:
 
 
 class RolloutStep:
-    """``step(obs, priv) -> Transition`` for the training loop.
+    """``step(obs, priv) -> Transition`` (what :meth:`PPO.store` takes) for the training loop.
 
     With the graph on, the first ``warmup`` calls run eagerly (on the stream the graph is
     recorded on, so lazy initialisation happens outside the capture), the next one records and

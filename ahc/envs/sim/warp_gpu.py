@@ -41,7 +41,6 @@ from __future__ import annotations
 import copy
 import logging
 from contextlib import ExitStack
-from dataclasses import fields
 
 import mujoco
 import mujoco_warp as mjw
@@ -49,11 +48,12 @@ import numpy as np
 import torch
 import warp as wp
 from omegaconf import DictConfig
+from tensordict import TensorDict
 
 from ahc.envs.robots.builder import RobotModel
-from ahc.envs.sim.base import SimParams, Simulator
+from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 from ahc.errors import AhcError, ConfigError
-from ahc.inplace import masked_copy_
+from ahc.inplace import load_tree, masked_copy_
 
 log = logging.getLogger("ahc.sim.warp")
 
@@ -78,7 +78,7 @@ ITERATION_BIT = int(mjw.OverflowType.ITERATIONS)  # the solver stopped at its ca
 # Slots of the guard's statistics array.
 _PEAK_NEFC, _PEAK_NACON, _PEAK_NCOLLISION, _ITER_CAPPED = range(4)
 
-# Output columns (one packed float32 array; the properties are views of it).
+# Sensor output columns (one packed float32 array; the SimOutputs fields are views of it).
 _OUT = {
     "torque": (12,),
     "foot_pos": (4, 3),
@@ -395,12 +395,21 @@ class WarpSim(Simulator):
         self._qpos, self._qvel, self._ctrl = view(d.qpos), view(d.qvel), view(d.ctrl)
         self._warm, self._time, self._act = view(d.qacc_warmstart), view(d.time), view(d.act)
         self._stale_t, self._out_t = view(self._stale), view(self._out)
-        self._outputs, col = {}, 0
+        sensors, col = {}, 0
         for name, shape in _OUT.items():
             k = int(np.prod(shape))
             v = self._out_t[:, col : col + k]
-            self._outputs[name] = v.unflatten(1, shape) if len(shape) > 1 else (v if shape else v[:, 0])
+            sensors[name] = v.unflatten(1, shape) if len(shape) > 1 else (v if shape else v[:, 0])
             col += k
+        total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
+        self.outputs = SimOutputs(qpos=self._qpos, qvel=self._qvel, **sensors, total_mass=total_mass)
+        # What a checkpoint holds besides the parameters, under its keys: views of Warp's arrays,
+        # saved as copies and loaded in place (a captured graph keeps reading the same memory).
+        self._persistent = TensorDict(
+            {"qpos": self._qpos, "qvel": self._qvel, "act": self._act, "qacc_warmstart": self._warm,
+             "time": self._time, "ctrl": self._ctrl, "outputs": self._out_t, "stale": self._stale_t},
+            batch_size=[n],
+        )  # fmt: skip
         self._m = {f: view(getattr(mw, f)) for f in BATCHED_FIELDS}
 
         pid = robot.payload_body_id
@@ -412,7 +421,6 @@ class WarpSim(Simulator):
             np.append(robot.robot_geom_ids, robot.floor_geom_id), device=self.device
         )
         self._inertia = _PayloadInertia(robot, self.device)
-        self._total_mass = torch.zeros(n, dtype=torch.float32, device=self.device)
         self.params = SimParams(
             payload_mass=torch.full((n,), float(mjm.body_mass[pid]), device=self.device),
             payload_com=torch.zeros(n, 3, device=self.device),
@@ -577,9 +585,8 @@ class WarpSim(Simulator):
     # ------------------------------------------------------------------ parameters
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
         mask = None
-        for f in fields(SimParams):
-            cur = getattr(self.params, f.name)
-            m, full = self._mask_rows(env_ids, getattr(params, f.name), cur)
+        for name, cur in self.params.tensors().items():
+            m, full = self._mask_rows(env_ids, getattr(params, name), cur)
             mask = m
             masked_copy_(cur, m, full)
         p, robot, fm, pid = self.params, self.robot, self._m, self._pid
@@ -601,7 +608,7 @@ class WarpSim(Simulator):
         masked_copy_(fm["actuator_gainprm"][:, :, 0], mask, kp)
         masked_copy_(fm["actuator_biasprm"][:, :, 1], mask, -kp)
         masked_copy_(fm["actuator_biasprm"][:, :, 2], mask, -kd)
-        self._total_mass.copy_(robot.robot_mass + p.payload_mass)
+        self.outputs.total_mass.copy_(robot.robot_mass + p.payload_mass)
 
     # ------------------------------------------------------------------ state
     def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
@@ -676,17 +683,7 @@ class WarpSim(Simulator):
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict:
         """Physics state, solver warmstart, controls, outputs and per-env parameters (tensors)."""
-        return {
-            "qpos": self._qpos.clone(),
-            "qvel": self._qvel.clone(),
-            "act": self._act.clone(),
-            "qacc_warmstart": self._warm.clone(),
-            "time": self._time.clone(),
-            "ctrl": self._ctrl.clone(),
-            "outputs": self._out_t.clone(),
-            "stale": self._stale_t.clone(),
-            "params": {f.name: getattr(self.params, f.name).clone() for f in fields(SimParams)},
-        }
+        return {**self._persistent.clone().to_dict(), "params": self.params.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         missing = {"qpos", "qvel", "qacc_warmstart", "ctrl", "params"} - set(state)
@@ -696,62 +693,13 @@ class WarpSim(Simulator):
             )
         everyone = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
         self.set_params(everyone, SimParams(**state["params"]))
-        for key, dst in (("qpos", self._qpos), ("qvel", self._qvel), ("act", self._act),
-                         ("qacc_warmstart", self._warm), ("time", self._time), ("ctrl", self._ctrl),
-                         ("outputs", self._out_t), ("stale", self._stale_t)):  # fmt: skip
-            src = state[key]
-            if tuple(src.shape) != tuple(dst.shape):
-                raise ValueError(
-                    f"sim state {key!r} holds {tuple(src.shape)}, this simulator {tuple(dst.shape)}"
-                )
-            dst.copy_(src.to(self.device))
+        load_tree(self._persistent, state, "sim state")
         self._maybe_stale = True  # conservative: recomputes only the envs marked stale
 
     # ------------------------------------------------------------------ outputs
-    @property
-    def qpos(self) -> torch.Tensor:
-        return self._qpos
-
-    @property
-    def qvel(self) -> torch.Tensor:
-        return self._qvel
-
-    def _output(self, name: str) -> torch.Tensor:
-        self._refresh()
-        return self._outputs[name]
-
-    @property
-    def foot_pos(self) -> torch.Tensor:
-        return self._output("foot_pos")
-
-    @property
-    def foot_vel(self) -> torch.Tensor:
-        return self._output("foot_vel")
-
-    @property
-    def foot_force(self) -> torch.Tensor:
-        return self._output("foot_force")
-
-    @property
-    def trunk_force(self) -> torch.Tensor:
-        """Trunk and payload contacts: the payload touching the ground is a fall too."""
-        return self._output("trunk_force")
-
-    @property
-    def leg_force(self) -> torch.Tensor:
-        return self._output("leg_force")
-
-    @property
-    def torque(self) -> torch.Tensor:
-        return self._output("torque")
-
-    @property
-    def power(self) -> torch.Tensor:
-        return self._output("power")
-
-    @property
-    def total_mass(self) -> torch.Tensor:
-        return self._total_mass
+    def _before_read(self, name: str) -> None:
+        if name in _OUT:  # a sensor output: those of envs reset since the last step are stale
+            self._refresh()
 
     def close(self) -> None:
         """Nothing to stop (the CPU backend's has a thread pool); for interface symmetry."""
