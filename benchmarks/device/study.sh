@@ -1,6 +1,7 @@
 # One study run on one warm GPU machine, in stretches, then its evaluation; results to $OUT.
 # usage (after call 1, `bash .device/a/receive.sh`):
 #   VARIANT=ahc SEED=0 SECS=540 bash benchmarks/device/study.sh      # first stretch: a new run
+#   (CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings Warp's kernel cache back)
 #   VARIANT=ahc SEED=0 SECS=540 bash benchmarks/device/study.sh      # later: resume the same run
 #   EVAL=1 bash benchmarks/device/study.sh                           # the finished run's eval
 # Each call copies the lightweight results (collect.sh) and, after EVAL=1, eval/ as one archive.
@@ -18,6 +19,10 @@ if [ "${EVAL:-0}" = 1 ]; then
   bash benchmarks/device/collect.sh $d
   tail -40 $OUT/eval.log
   exit 0
+fi
+if [ "${CHECK:-0}" = 1 ]; then  # before a new run on changed code: captured graphs == eager
+  timeout 150 python3 -m pytest -q -x -rs tests/test_rollout.py tests/test_sim_warp.py \
+    -k "graph or replay" > $OUT/pytest.log 2>&1; echo "pytest rc=$?"; tail -3 $OUT/pytest.log
 fi
 if [ -z "$d" ]; then
   timeout -s INT ${SECS:-540} python3 -m ahc.cli train experiment=study variant=${VARIANT:-ahc} \
