@@ -85,6 +85,19 @@ def test_mismatched_state_is_refused():
         wide.load_state_dict(elo.state_dict())
 
 
+def test_older_state_without_an_optional_tensor_loads():
+    """A grid checkpoint from before rule="wtw" has no success_calls; a missing tensor that every
+    version saves is an error."""
+    a = build_velocity_curriculum(compose(["curriculum=grid"]), "cpu")
+    drive(a, 3)
+    state = a.state_dict()
+    b = build_velocity_curriculum(compose(["curriculum=grid"]), "cpu")
+    b.load_state_dict({k: v for k, v in state.items() if k != "success_calls"})
+    assert torch.equal(a.probabilities(), b.probabilities())
+    with pytest.raises(KeyError, match="weights"):
+        b.load_state_dict({k: v for k, v in state.items() if k != "weights"})
+
+
 def test_streams_are_independent_and_seeded():
     a = build_curricula(compose(["seed=5"]), device="cpu")
     b = build_curricula(compose(["seed=5"]), device="cpu")

@@ -8,6 +8,7 @@ the curriculum's device; ``record`` and ``sample`` never synchronise with the ho
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -19,6 +20,14 @@ from ahc.generators import generator_state, load_generator_state, make_generator
 from ahc.inplace import load_into
 
 STATE_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class _Persistent:
+    """One tensor of a curriculum's state (see :meth:`VelocityCurriculum._persist`)."""
+
+    tensor: Tensor
+    optional: bool = False
 
 
 def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Tensor:
@@ -57,17 +66,36 @@ class VelocityCurriculum:
         self.generator = make_generator(seed, self.device)
         c = grid.n_cells
         zeros = lambda: torch.zeros(c, dtype=torch.float64, device=self.device)  # noqa: E731
-        self.active = grid.initial_active.clone()
-        self._wins, self._games = zeros(), zeros()
-        self._last_wins, self._last_games = zeros(), zeros()
-        self._sampled, self._last_sampled, self._sampled_total = zeros(), zeros(), zeros()
-        self._max_vx = torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
+        # Every persistent tensor, declared once under its checkpoint key (:meth:`_persist`):
+        # state_dict and load_state_dict walk this table.
+        self._persistent: dict[str, _Persistent] = {}
+        self.active = self._persist("active", grid.initial_active.clone())
+        self._wins = self._persist("wins", zeros())
+        self._games = self._persist("games", zeros())
+        self._last_wins = self._persist("last_wins", zeros())
+        self._last_games = self._persist("last_games", zeros())
+        self._sampled = self._persist("sampled", zeros())
+        self._last_sampled = self._persist("last_sampled", zeros())
+        self._sampled_total = self._persist("sampled_total", zeros())
+        self._max_vx = self._persist(
+            "max_vx", torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
+        )
         self._nan = torch.tensor(math.nan, dtype=torch.float64, device=self.device)
         self.iteration = 0
         # The sampling distribution lives in one persistent buffer refreshed in place: a
         # captured CUDA graph (the training step on a GPU) reads it by address.
         self._probs = torch.zeros(c, dtype=torch.float64, device=self.device)
         self._probs_stale = True
+
+    def _persist(self, key: str, tensor: Tensor, *, optional: bool = False) -> Tensor:
+        """Declare ``tensor`` part of the state, saved and loaded under ``key``; returns it.
+
+        It must then be updated in place only (``copy_``, in-place ops), never reassigned: a
+        captured CUDA graph reads it by address, and the table holds this very tensor.
+        ``optional``: checkpoints written before it existed lack it (it keeps its initial value).
+        """
+        self._persistent[key] = _Persistent(tensor, optional=optional)
+        return tensor
 
     # --- hooks -----------------------------------------------------------------------------
 
@@ -76,12 +104,6 @@ class VelocityCurriculum:
 
     def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
         raise NotImplementedError
-
-    def _extra_state(self) -> dict[str, Any]:
-        return {}
-
-    def _load_extra_state(self, state: dict[str, Any]) -> None:
-        pass
 
     def _snapshot_extra(self) -> dict[str, Tensor]:
         return {}
@@ -228,16 +250,7 @@ class VelocityCurriculum:
             "grid_shape": [g.n_vx, g.n_wz],
             "iteration": self.iteration,
             "generator": generator_state(self.generator),
-            "active": self.active.clone(),
-            "wins": self._wins.clone(),
-            "games": self._games.clone(),
-            "last_wins": self._last_wins.clone(),
-            "last_games": self._last_games.clone(),
-            "sampled": self._sampled.clone(),
-            "last_sampled": self._last_sampled.clone(),
-            "sampled_total": self._sampled_total.clone(),
-            "max_vx": self._max_vx.clone(),
-            **self._extra_state(),
+            **{k: p.tensor.clone() for k, p in self._persistent.items()},
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -252,12 +265,9 @@ class VelocityCurriculum:
             )
         self.iteration = int(state["iteration"])
         load_generator_state(self.generator, state["generator"], self.seed + self.iteration)
-        for key, dst in (("active", self.active), ("wins", self._wins), ("games", self._games), ("last_wins", self._last_wins),
-                         ("last_games", self._last_games), ("sampled", self._sampled),
-                         ("last_sampled", self._last_sampled), ("sampled_total", self._sampled_total),
-                         ("max_vx", self._max_vx)):  # fmt: skip
-            load_into(dst, state[key], f"curriculum state {key!r}")
-        self._load_extra_state(state)
+        for key, p in self._persistent.items():
+            if key in state or not p.optional:
+                load_into(p.tensor, state[key], f"curriculum state {key!r}")
         self._refresh_probabilities()
 
     def _refresh_probabilities(self) -> None:

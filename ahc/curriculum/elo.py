@@ -26,7 +26,6 @@ stay finite floats and Eq 5's logits are clamped (see :func:`expected_scores`).
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import torch
 from torch import Tensor
@@ -217,8 +216,9 @@ class EloCurriculum(VelocityCurriculum):
         self.policy_score = policy_score
         self.participants = participants
         # Tasks first, the policy last, as in elo_update.
-        self.ratings = torch.full(
-            (grid.n_cells + 1,), self.initial_rating, dtype=torch.float64, device=self.device
+        self.ratings = self._persist(
+            "ratings",
+            torch.full((grid.n_cells + 1,), self.initial_rating, dtype=torch.float64, device=self.device),
         )
 
     @property
@@ -283,9 +283,3 @@ class EloCurriculum(VelocityCurriculum):
             "ratings": torch.where(self.active, self.task_ratings, math.nan),
             "task_expected_score": expected,
         }
-
-    def _extra_state(self) -> dict[str, Any]:
-        return {"ratings": self.ratings.clone()}
-
-    def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.ratings.copy_(state["ratings"])

@@ -16,7 +16,7 @@ class UniformCurriculum(VelocityCurriculum):
 
     def __init__(self, grid: CommandGrid, *, seed: int, device: torch.device | str):
         super().__init__(grid, seed=seed, device=device)
-        self.active = torch.ones(grid.n_cells, dtype=torch.bool, device=self.device)
+        self.active.fill_(True)
 
     def _probabilities(self) -> Tensor:
         return torch.full(

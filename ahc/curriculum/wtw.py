@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import torch
 from torch import Tensor
 
@@ -49,9 +47,12 @@ class GridCurriculum(VelocityCurriculum):
             raise ValueError(f"rule={rule!r}: must be one of {', '.join(GRID_RULES)}")
         self.increment = float(increment)
         self.rule = rule
-        self.weights = self.active.double()
-        # Per cell: record() calls of this iteration in which the cell had a success.
-        self._success_calls = torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device)
+        self.weights = self._persist("weights", self.active.double())
+        # Per cell: record() calls of this iteration in which the cell had a success (checkpoints
+        # from before rule="wtw" lack them).
+        self._success_calls = self._persist(
+            "success_calls", torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device), optional=True
+        )
         self._hit = torch.zeros_like(self._success_calls)
 
     def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:
@@ -91,11 +92,3 @@ class GridCurriculum(VelocityCurriculum):
 
     def _snapshot_extra(self) -> dict[str, Tensor]:
         return {"weights": self.weights.clone()}
-
-    def _extra_state(self) -> dict[str, Any]:
-        return {"weights": self.weights.clone(), "success_calls": self._success_calls.clone()}
-
-    def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.weights.copy_(state["weights"])
-        if "success_calls" in state:
-            self._success_calls.copy_(state["success_calls"])
