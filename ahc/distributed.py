@@ -23,12 +23,11 @@ What each rank owns and what all ranks share (the trainer, :mod:`ahc.training`):
 - shared, identical on every rank: the networks (rank 0's initialisation is broadcast), the
   optimiser (gradients averaged by one flattened all-reduce per minibatch,
   :func:`average_gradients`), the learning rate (adapted on the all-reduced KL), the
-  observation normalisers (batch moments combined over ranks, :func:`update_normalizer`), and
-  the curricula: before each ``velocity.update()`` the matchup counts (wins, games per task),
-  the sampled-cell counts and the largest sampled v_x are reduced over ranks in place
-  (:func:`sync_curriculum`), so every rank computes the same ratings, active set, sampling
-  distribution and summary, and the payload curriculum, which steps from that summary, the same
-  stage.
+  observation normalisers (batch moments combined over ranks, :func:`combine_moments`), and
+  the curricula: before each ``velocity.update()`` the curriculum reduces this iteration's
+  counts over ranks in place (``velocity.reduce_()``), so every rank computes the same ratings,
+  active set, sampling distribution and summary, and the payload curriculum, which steps from
+  that summary, the same stage.
 
 A finished run ends every rank together (:func:`finish`: a barrier, then the group destroyed), and
 a rank leaves without the C++ libraries' exit-time teardown (:func:`exit_rank`).
@@ -62,9 +61,6 @@ ENV_RANK, ENV_WORLD, ENV_LOCAL_RANK = "RANK", "WORLD_SIZE", "LOCAL_RANK"
 # Random streams of ranks > 0 (ahc.curriculum.factory.stream_seed): far from the curricula's
 # streams 0 and 1, and mixed with the seed, so seed=1 rank 0 and seed=0 rank 1 do not collide.
 RANK_STREAM_BASE = 1000
-# The velocity curriculum's per-iteration batch tensors summed over ranks before update().
-CURRICULUM_SUMS = ("_wins", "_games", "_sampled")
-CURRICULUM_MAX = "_max_vx"
 
 
 class RanksFailed(AhcError):
@@ -350,45 +346,6 @@ def combine_moments(n: int | Tensor, mean: Tensor, m2: Tensor) -> tuple[Tensor |
     return total, pooled, second
 
 
-def update_normalizer(norm, x: Tensor) -> None:
-    """Merge a batch into a :class:`~ahc.rl.normalizer.RunningNormalizer`, pooled over ranks so
-    that every rank's statistics stay identical (``norm.update(x)`` in a single process)."""
-    if not active():
-        norm.update(x)
-        return
-    moments = norm.moments(x)
-    if moments is None:
-        return
-    norm.merge(*combine_moments(*moments))
-
-
-def sync_curriculum(velocity) -> None:
-    """Before ``velocity.update()``: sum this iteration's matchup and sampling counts over ranks
-    and take the largest sampled v_x, in place.
-
-    ``_wins``, ``_games`` (per task) and ``_sampled`` (per cell) are float64 counts (exact sums);
-    ``_max_vx`` is a running max. Everything else the curricula keep is either computed from
-    these in ``update()`` (ratings, weights, active set, sampling distribution, summary) or is
-    identical on every rank by construction. The payload curriculum's Eq 10 test is fed by
-    ``velocity.summary()`` and ``velocity.last_batch()`` (the synced counts), which are then the
-    same on every rank, so ``payload.step(summary, batch)`` keeps the same smoothed counts and
-    advances every rank's stage together: nothing of it is communicated.
-    """
-    if not active():
-        return
-    sum_in_place_(velocity.summed_over_ranks())
-    all_reduce_max_(getattr(velocity, CURRICULUM_MAX))
-
-
-def sync_episode_stats(stats) -> None:
-    """Sum the task's per-iteration episode totals over ranks in place, before ``stats.pop()``,
-    so that the logged means are over every rank's episodes."""
-    if not active():
-        return
-    tensors = [*stats.totals.values(), *stats.step_sums.values()]
-    sum_in_place_(tensors)
-
-
 def any_rank(flag: bool) -> bool:
     """True on every rank when ``flag`` is true on any (e.g. a Ctrl-C seen by one rank)."""
     if not active():
@@ -412,25 +369,6 @@ def check_same(values: Tensor, what: str) -> None:
     all_reduce_max_(lo)
     if not torch.equal(hi, -lo):
         raise RuntimeError(f"ranks disagree on {what}: the data-parallel state diverged")
-
-
-def fingerprint(velocity, payload, module: torch.nn.Module) -> Tensor:
-    """A float64 vector that changes with the curriculum state (sampling distribution, active
-    set, ratings or weights, stage) and the network (parameters and normaliser buffers)."""
-    import torch
-
-    dev = velocity.device
-    probs = velocity.probabilities().double()
-    pos = torch.arange(1, probs.numel() + 1, dtype=torch.float64, device=dev)
-    parts = [probs.sum(), (probs * pos).sum(), (velocity.active.double() * pos).sum()]
-    for name in ("ratings", "weights"):
-        t = getattr(velocity, name, None)
-        if t is not None:
-            parts.append((t.double() * torch.arange(1, t.numel() + 1, dtype=torch.float64, device=dev)).sum())
-    parts.append(torch.tensor(float(payload.stage), dtype=torch.float64, device=dev))
-    for t in [*module.parameters(), *module.buffers()]:
-        parts.append(t.detach().double().sum().to(dev))
-    return torch.stack(parts)
 
 
 def gather_to_main(obj: Any) -> list[Any] | None:

@@ -187,8 +187,15 @@ class Trainer:
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
             "ppo_generator": ppo_generator,
             # What every rank must agree on (curricula, networks): equal across ranks' entries.
-            "shared_fingerprint": distributed.fingerprint(self.velocity, self.payload, self.ppo.ac).cpu(),
+            "shared_fingerprint": self._shared_fingerprint().cpu(),
         }
+
+    def _shared_fingerprint(self) -> torch.Tensor:
+        """A float64 vector of what every rank must agree on: the curricula (each names its
+        shared state), then the sum of every network parameter and normaliser buffer."""
+        ac = self.ppo.ac
+        net = torch.stack([t.detach().double().sum() for t in [*ac.parameters(), *ac.buffers()]])
+        return torch.cat([self.velocity.fingerprint(), self.payload.fingerprint(), net.to(self.device)])
 
     def state_dict(self) -> dict:
         """The checkpoint. Collective in data-parallel training (every rank calls it; rank 0's
@@ -302,10 +309,7 @@ class Trainer:
                     it = self.iteration
                     if it % int(tc.snapshot_every) == 0 or it == total:
                         # Data-parallel: stop at once if the ranks' shared state ever diverged.
-                        distributed.check_same(
-                            distributed.fingerprint(self.velocity, self.payload, self.ppo.ac),
-                            "the curricula and networks",
-                        )
+                        distributed.check_same(self._shared_fingerprint(), "the curricula and networks")
                         if self.main:
                             atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
@@ -378,7 +382,7 @@ class Trainer:
         self._clock.mark()
         # Data-parallel: every rank updates the curricula from all ranks' matchups (the payload
         # curriculum steps from the velocity summary, then the same on every rank).
-        distributed.sync_curriculum(self.velocity)
+        self.velocity.reduce_()
         cur = self.velocity.update()
         summary = self.velocity.summary()
         advanced = self.payload.step(summary, self.velocity.last_batch())
@@ -390,7 +394,7 @@ class Trainer:
         self.iteration += 1
         n_steps = steps * self.task.num_envs * self.world  # over all ranks
         self.env_steps += n_steps
-        distributed.sync_episode_stats(self.task.stats)
+        self.task.stats.reduce_()
         env = self.task.stats.pop()
         dt = time.perf_counter() - t0
         row = {

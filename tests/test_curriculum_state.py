@@ -98,6 +98,23 @@ def test_older_state_without_an_optional_tensor_loads():
         b.load_state_dict({k: v for k, v in state.items() if k != "weights"})
 
 
+@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+def test_one_process_reduce_is_a_no_op_and_the_fingerprint_follows_the_state(name):
+    cur = build_velocity_curriculum(compose([f"curriculum={name}"]), "cpu")
+    before = cur.fingerprint()
+    assert before.dtype == torch.float64 and torch.equal(before, cur.fingerprint())
+    idx, _ = cur.sample(64)
+    cur.record(idx, torch.ones(64, dtype=torch.bool))
+    state = cur.state_dict()
+    cur.reduce_()
+    for key, value in cur.state_dict().items():
+        if isinstance(value, torch.Tensor):
+            assert torch.equal(value, state[key]), key
+    cur.update()
+    # elo: ratings and active set move; grid: weights; uniform: nothing it shares.
+    assert torch.equal(cur.fingerprint(), before) == (name == "uniform")
+
+
 def test_streams_are_independent_and_seeded():
     a = build_curricula(compose(["seed=5"]), device="cpu")
     b = build_curricula(compose(["seed=5"]), device="cpu")

@@ -53,6 +53,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+# The curriculum's per-iteration counts that reduce_() sums over ranks (its checkpoint keys).
+SUMMED = ("wins", "games", "sampled")
 CURRICULUM_OVERRIDES = [
     "experiment=quick",
     "payload.advance.window=1",
@@ -72,6 +74,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     torch.set_num_threads(1)
     from ahc.config import compose
     from ahc.curriculum.factory import build_curricula
+    from ahc.envs.task import EpisodeStats
     from ahc.rl.normalizer import RunningNormalizer
 
     assert distributed.init() and distributed.world_size() == world and distributed.rank() == rank
@@ -94,8 +97,8 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     res["x"] = x
     res["mean_std"] = distributed.mean_std(x[:, 0])
     norm = RunningNormalizer(4, clip=5.0, eps=1e-2)
-    distributed.update_normalizer(norm, x)
-    distributed.update_normalizer(norm, x * 2)
+    norm.update(x)
+    norm.update(x * 2)
     res["norm"] = {k: v.clone() for k, v in norm.state_dict().items()}
 
     # The curricula: different matchups and samples on each rank, then sync → update → step.
@@ -107,12 +110,9 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
         cells, _ = velocity.sample(10)
         success = torch.rand(10, generator=g) < 0.9
         velocity.record(cells, success)
-        local = {
-            k: getattr(velocity, k).clone()
-            for k in (*distributed.CURRICULUM_SUMS, distributed.CURRICULUM_MAX)
-        }
-        distributed.sync_curriculum(velocity)
-        synced = {k: getattr(velocity, k).clone() for k in local}
+        local = {k: velocity.state_dict()[k] for k in (*SUMMED, "max_vx")}
+        velocity.reduce_()
+        synced = {k: velocity.state_dict()[k] for k in local}
         velocity.update()
         payload.step(velocity.summary(), velocity.last_batch())
         res["iterations"].append(
@@ -124,16 +124,29 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
                 "ratings": velocity.ratings.clone(),
                 "active": velocity.active.clone(),
                 "stage": payload.stage,
+                "fingerprint": torch.cat([velocity.fingerprint(), payload.fingerprint()]),
             }
         )
 
-    # Episode totals summed; a flag raised on one rank seen on all; divergence detected.
-    class Stats:
-        totals = {"episodes": torch.tensor(float(rank + 1))}
-        step_sums = {"steps": torch.tensor(10.0 * (rank + 1)), "power": torch.tensor(0.5)}
+    # The grid curriculum's per-call successes are summed too.
+    grid, _, _ = build_curricula(
+        compose([*CURRICULUM_OVERRIDES, "curriculum=grid"]), num_envs=0, device="cpu"
+    )
+    cells = torch.randint(0, grid.grid.n_cells, (10,), generator=g)
+    grid.record(cells, torch.rand(10, generator=g) < 0.7)
+    keys = (*SUMMED, "success_calls")
+    res["grid_local"] = {k: grid.state_dict()[k] for k in keys}
+    grid.reduce_()
+    res["grid_synced"] = {k: grid.state_dict()[k] for k in keys}
 
-    distributed.sync_episode_stats(Stats)
-    res["stats"] = {k: float(v) for k, v in {**Stats.totals, **Stats.step_sums}.items()}
+    # Episode totals summed; a flag raised on one rank seen on all; divergence detected.
+    stats = EpisodeStats(2, torch.device("cpu"), terms=["a"])
+    stats.totals["episodes"] += rank + 1
+    stats.totals["terms"] += torch.tensor([rank + 0.25])
+    stats.step_sums["steps"] += 10.0 * (rank + 1)
+    stats.step_sums["power"] += 0.5
+    stats.reduce_()
+    res["stats"] = {k: v.tolist() for k, v in {**stats.totals, **stats.step_sums}.items()}
     res["any"] = distributed.any_rank(rank == 1)
     distributed.check_same(torch.tensor([1.0, 2.0], dtype=torch.float64), "equal values")
     try:
@@ -188,17 +201,18 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
     # The reference: one curriculum that saw both ranks' matchups and samples.
     velocity, payload, _ = build_curricula(compose(CURRICULUM_OVERRIDES), num_envs=0, device="cpu")
     for i0, i1 in zip(r0["iterations"], r1["iterations"], strict=True):
-        for k in distributed.CURRICULUM_SUMS:
+        for k in SUMMED:
             assert torch.equal(i0["synced"][k], i0["local"][k] + i1["local"][k]), k
             assert torch.equal(i1["synced"][k], i0["synced"][k]), k
-        vmax = torch.maximum(i0["local"]["_max_vx"], i1["local"]["_max_vx"])
-        assert torch.equal(i0["synced"]["_max_vx"], vmax) and torch.equal(i1["synced"]["_max_vx"], vmax)
+        vmax = torch.maximum(i0["local"]["max_vx"], i1["local"]["max_vx"])
+        assert torch.equal(i0["synced"]["max_vx"], vmax) and torch.equal(i1["synced"]["max_vx"], vmax)
         assert torch.equal(i0["ratings"], i1["ratings"]) and torch.equal(i0["active"], i1["active"])
-        assert i0["stage"] == i1["stage"]
+        assert i0["stage"] == i1["stage"] and torch.equal(i0["fingerprint"], i1["fingerprint"])
         for i in (i0, i1):
             velocity.record(i["cells"], i["success"])
-        velocity._sampled.copy_(i0["synced"]["_sampled"])
-        velocity._max_vx.copy_(vmax)
+        velocity.load_state_dict(
+            {**velocity.state_dict(), "sampled": i0["synced"]["sampled"], "max_vx": vmax}
+        )
         velocity.update()
         payload.step(velocity.summary(), velocity.last_batch())
         torch.testing.assert_close(i0["ratings"], velocity.ratings, rtol=0, atol=1e-9)
@@ -207,9 +221,19 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
     assert payload.stage > 1, "the payload stage advanced (together on both ranks)"
 
 
+def test_grid_success_calls_summed(collectives):
+    r0, r1 = collectives
+    assert r0["grid_local"]["success_calls"].sum() > 0
+    for k, synced in r0["grid_synced"].items():
+        assert torch.equal(synced, r0["grid_local"][k] + r1["grid_local"][k]), k
+        assert torch.equal(r1["grid_synced"][k], synced), k
+
+
 def test_episode_stats_flags_and_divergence(collectives):
     for r in collectives:
-        assert r["stats"] == {"episodes": 3.0, "steps": 30.0, "power": 1.0}
+        assert r["stats"]["episodes"] == 3.0 and r["stats"]["terms"] == [1.5]
+        assert r["stats"]["steps"] == 30.0 and r["stats"]["power"] == 1.0
+        assert r["stats"]["falls"] == 0.0
         assert r["any"] is True
         assert r["diverged_detected"] is True
 

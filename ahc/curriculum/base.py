@@ -15,6 +15,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from ahc import distributed
 from ahc.curriculum.grid import CommandGrid
 from ahc.generators import generator_state, load_generator_state, make_generator
 from ahc.inplace import load_into
@@ -27,7 +28,15 @@ class _Persistent:
     """One tensor of a curriculum's state (see :meth:`VelocityCurriculum._persist`)."""
 
     tensor: Tensor
+    ranks: str | None = None
+    fingerprint: bool = False
     optional: bool = False
+
+
+def _ranked_sum(t: Tensor) -> Tensor:
+    """Σ_i i·t_i (float64, i from 1): moves when any element changes, not only the total."""
+    t = t.double().reshape(-1)
+    return (t * torch.arange(1, t.numel() + 1, dtype=torch.float64, device=t.device)).sum()
 
 
 def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Tensor:
@@ -67,18 +76,18 @@ class VelocityCurriculum:
         c = grid.n_cells
         zeros = lambda: torch.zeros(c, dtype=torch.float64, device=self.device)  # noqa: E731
         # Every persistent tensor, declared once under its checkpoint key (:meth:`_persist`):
-        # state_dict and load_state_dict walk this table.
+        # state_dict, load_state_dict, reduce_ and fingerprint walk this table.
         self._persistent: dict[str, _Persistent] = {}
-        self.active = self._persist("active", grid.initial_active.clone())
-        self._wins = self._persist("wins", zeros())
-        self._games = self._persist("games", zeros())
+        self.active = self._persist("active", grid.initial_active.clone(), fingerprint=True)
+        self._wins = self._persist("wins", zeros(), ranks="sum")
+        self._games = self._persist("games", zeros(), ranks="sum")
         self._last_wins = self._persist("last_wins", zeros())
         self._last_games = self._persist("last_games", zeros())
-        self._sampled = self._persist("sampled", zeros())
+        self._sampled = self._persist("sampled", zeros(), ranks="sum")
         self._last_sampled = self._persist("last_sampled", zeros())
         self._sampled_total = self._persist("sampled_total", zeros())
         self._max_vx = self._persist(
-            "max_vx", torch.tensor(-math.inf, dtype=torch.float64, device=self.device)
+            "max_vx", torch.tensor(-math.inf, dtype=torch.float64, device=self.device), ranks="max"
         )
         self._nan = torch.tensor(math.nan, dtype=torch.float64, device=self.device)
         self.iteration = 0
@@ -87,15 +96,32 @@ class VelocityCurriculum:
         self._probs = torch.zeros(c, dtype=torch.float64, device=self.device)
         self._probs_stale = True
 
-    def _persist(self, key: str, tensor: Tensor, *, optional: bool = False) -> Tensor:
+    def _persist(
+        self,
+        key: str,
+        tensor: Tensor,
+        *,
+        ranks: str | None = None,
+        fingerprint: bool = False,
+        optional: bool = False,
+    ) -> Tensor:
         """Declare ``tensor`` part of the state, saved and loaded under ``key``; returns it.
 
         It must then be updated in place only (``copy_``, in-place ops), never reassigned: a
         captured CUDA graph reads it by address, and the table holds this very tensor.
-        ``optional``: checkpoints written before it existed lack it (it keeps its initial value).
+        ``ranks``: ``"sum"`` or ``"max"``, a per-rank count of this iteration that
+        :meth:`reduce_` combines over data-parallel ranks (None: the same on every rank).
+        ``fingerprint``: shared state that :meth:`fingerprint` covers. ``optional``: checkpoints
+        written before it existed lack it (it keeps its initial value).
         """
-        self._persistent[key] = _Persistent(tensor, optional=optional)
+        self._persistent[key] = _Persistent(tensor, ranks, fingerprint, optional)
         return tensor
+
+    def _declared(self, **match) -> list[Tensor]:
+        """The persistent tensors whose declaration has these values (e.g. ``ranks="sum"``)."""
+        return [
+            p.tensor for p in self._persistent.values() if all(getattr(p, k) == v for k, v in match.items())
+        ]
 
     # --- hooks -----------------------------------------------------------------------------
 
@@ -177,10 +203,26 @@ class VelocityCurriculum:
         out["matchups"] = self._last_games.sum()
         return out
 
-    def summed_over_ranks(self) -> list[Tensor]:
-        """This iteration's counts that data-parallel ranks add up before :meth:`update` (in
-        place, float64, exact): wins, games and sampled cells per cell."""
-        return [self._wins, self._games, self._sampled]
+    def reduce_(self) -> None:
+        """Data-parallel training, before :meth:`update`: this iteration's counts (wins, games
+        and samples per cell, float64: exact) summed over ranks and the largest sampled v_x
+        taken, in place; a no-op in one process.
+
+        Everything else is computed from these in ``update()`` (ratings, weights, active set,
+        sampling distribution, summary) or is identical on every rank by construction, and so is
+        the payload curriculum, which steps from ``summary()`` and ``last_batch()``: every rank
+        then holds the same state, and nothing more is communicated.
+        """
+        distributed.sum_in_place_(self._declared(ranks="sum"))
+        for t in self._declared(ranks="max"):
+            distributed.all_reduce_max_(t)
+
+    def fingerprint(self) -> Tensor:
+        """A float64 vector that changes with the state every rank must share: the sampling
+        distribution, the active set and the ratings or weights (compared between ranks)."""
+        probs = self.probabilities().double()
+        parts = [probs.sum(), _ranked_sum(probs), *map(_ranked_sum, self._declared(fingerprint=True))]
+        return torch.stack(parts)
 
     def last_batch(self) -> dict[str, Tensor]:
         """The last update's per-task ``wins`` and ``games`` and the ``active`` set (n_cells,),

@@ -219,6 +219,7 @@ class EloCurriculum(VelocityCurriculum):
         self.ratings = self._persist(
             "ratings",
             torch.full((grid.n_cells + 1,), self.initial_rating, dtype=torch.float64, device=self.device),
+            fingerprint=True,
         )
 
     @property

@@ -61,6 +61,11 @@ class PayloadCurriculum:
     def num_stages(self) -> int:
         return len(self._ranges)
 
+    def fingerprint(self) -> Tensor:
+        """(1,) float64: the stage, the state every data-parallel rank must share (each steps
+        from the same synchronised velocity summary, so it is compared, never communicated)."""
+        return torch.tensor([float(self.stage)], dtype=torch.float64, device=self.device)
+
     def ranges(self, stage: int | None = None) -> tuple[Tensor, Tensor]:
         """(ranges (k, 2), weights (k,)) of a 1-based stage (default: the current one)."""
         i = self._stage if stage is None else stage - 1

@@ -47,11 +47,15 @@ class GridCurriculum(VelocityCurriculum):
             raise ValueError(f"rule={rule!r}: must be one of {', '.join(GRID_RULES)}")
         self.increment = float(increment)
         self.rule = rule
-        self.weights = self._persist("weights", self.active.double())
+        self.weights = self._persist("weights", self.active.double(), fingerprint=True)
         # Per cell: record() calls of this iteration in which the cell had a success (checkpoints
-        # from before rule="wtw" lack them).
+        # from before rule="wtw" lack them). Over K ranks a step's success in a cell counts once
+        # per rank that had one.
         self._success_calls = self._persist(
-            "success_calls", torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device), optional=True
+            "success_calls",
+            torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device),
+            ranks="sum",
+            optional=True,
         )
         self._hit = torch.zeros_like(self._success_calls)
 
@@ -64,10 +68,6 @@ class GridCurriculum(VelocityCurriculum):
             won = won * mask.to(device=self.device, dtype=torch.float64)
         self._hit.zero_().index_add_(0, cell_idx.to(self.device), won)
         self._success_calls += (self._hit > 0).double()
-
-    def summed_over_ranks(self) -> list[Tensor]:
-        # Over K ranks a step's success in a cell counts once per rank that had one.
-        return [*super().summed_over_ranks(), self._success_calls]
 
     def _probabilities(self) -> Tensor:
         return self.weights / self.weights.sum()

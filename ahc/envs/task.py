@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 
 import torch
 
+from ahc import distributed
 from ahc.curriculum.gate import SegmentLog
 from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
@@ -495,6 +496,11 @@ class EpisodeStats:
         t["return"] += (self.ret * d).sum()
         t["length"] += (episode_step.float() * d).sum()
         t["terms"] += (self.term_sums * d[:, None]).sum(0)
+
+    def reduce_(self) -> None:
+        """Data-parallel training, before :meth:`pop`: the iteration's totals summed over ranks in
+        place, so that the logged means are over every rank's episodes (a no-op in one process)."""
+        distributed.sum_in_place_([*self.totals.values(), *self.step_sums.values()])
 
     def pop(self) -> dict[str, float]:
         """Means over the episodes that ended since the last pop (NaN when none did)."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ahc import distributed
+
 
 class RunningNormalizer(nn.Module):
     """``y = clamp((x - mean) / (std + eps), -clip, clip)`` over the last dimension.
@@ -43,16 +45,17 @@ class RunningNormalizer(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        """Merge a batch ``x`` of shape (..., dim) into the statistics (no host synchronisation)."""
-        moments = self.moments(x)
-        if moments is not None:
-            self.merge(*moments)
+        """Merge a batch ``x`` of shape (..., dim) into the statistics (no host synchronisation).
 
-    @torch.no_grad()
-    def moments(self, x: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor] | None:
-        """(count, mean, M2) of a batch, float64; None when disabled or empty. Data-parallel
-        training pools these over ranks (:func:`ahc.distributed.combine_moments`) before
-        :meth:`merge`, so every rank's statistics stay identical."""
+        Collective in data-parallel training (every rank calls it with its own batch): the batch
+        moments are pooled over ranks first, so every rank's statistics stay identical.
+        """
+        moments = self._moments(x)
+        if moments is not None:
+            self._merge(*distributed.combine_moments(*moments))
+
+    def _moments(self, x: torch.Tensor) -> tuple[int, torch.Tensor, torch.Tensor] | None:
+        """(count, mean, M2) of a batch, float64; None when disabled or empty."""
         if not self.enabled:
             return None
         x = x.reshape(-1, self.dim)
@@ -64,8 +67,7 @@ class RunningNormalizer(nn.Module):
         var_b, mean_b = torch.var_mean(x, dim=0, correction=0)
         return n_b, mean_b.double(), var_b.double() * n_b
 
-    @torch.no_grad()
-    def merge(self, n_b: int | torch.Tensor, mean_b: torch.Tensor, m2_b: torch.Tensor) -> None:
+    def _merge(self, n_b: int | torch.Tensor, mean_b: torch.Tensor, m2_b: torch.Tensor) -> None:
         """Merge batch moments into the statistics (Chan et al.), every buffer in place."""
         n_a = self.count
         n = n_a + n_b

@@ -457,8 +457,8 @@ class PPO:
 
         # Merge this rollout into the normalisers (used from the next rollout on); in
         # data-parallel training the batch moments are pooled over ranks first.
-        distributed.update_normalizer(ac.obs_norm, s["obs"])
-        distributed.update_normalizer(ac.priv_norm, s["priv"])
+        ac.obs_norm.update(s["obs"])
+        ac.priv_norm.update(s["priv"])
 
         if distributed.active():
             # The logged losses and statistics: means over ranks (one all-reduce per update).
