@@ -208,6 +208,21 @@ def test_store_requires_a_preceding_act():
         ppo.store(0, obs, priv, torch.zeros(obs.shape[0], 2), z, z, z, z.bool(), z.bool())
 
 
+def test_a_replayed_act_stands_for_act():
+    """The CUDA-graph rollout replays act(): the loc it hands over is what store() records."""
+    ppo, task = make()
+    obs, priv = task.observe()
+    action, log_prob, value = ppo.act(obs, priv)
+    assert ppo.act_loc is not None and ppo.act_loc.shape == action.shape
+    z = torch.zeros(obs.shape[0])
+    ppo.store(0, obs, priv, action, log_prob, value, z, z.bool(), z.bool())
+    assert ppo.act_loc is None
+    loc = torch.full_like(action, 0.25)
+    ppo.replayed_act(loc)
+    ppo.store(1, obs, priv, action, log_prob, value, z, z.bool(), z.bool())
+    assert torch.equal(ppo.storage["loc"][1], loc) and ppo.act_loc is None
+
+
 def test_entropy_override_matches_torchrl():
     loc, scale = torch.randn(5, 3), torch.rand(5, 3) + 0.1
     from torchrl.modules import IndependentNormal

@@ -342,6 +342,16 @@ class PPO:
         self._act_loc = loc
         return action, self._dist(loc).log_prob(action), value
 
+    @property
+    def act_loc(self) -> torch.Tensor | None:
+        """The action mean the last :meth:`act` left for :meth:`store` (None once stored)."""
+        return self._act_loc
+
+    def replayed_act(self, loc: torch.Tensor) -> None:
+        """A CUDA graph recorded around :meth:`act` was replayed: its ``loc`` output (the
+        recording's :attr:`act_loc`) is what the next :meth:`store` records."""
+        self._act_loc = loc
+
     @torch.no_grad()
     def value(self, obs: torch.Tensor, priv: torch.Tensor) -> torch.Tensor:
         """V(obs, priv) of shape (N,), e.g. of the final pre-reset observations (``final_value``)."""

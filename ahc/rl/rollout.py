@@ -149,7 +149,7 @@ class RolloutStep:
         self._graph.replay()
         self.task.sim.after_replay()
         action, log_prob, value, loc, result = self._out
-        self.ppo._act_loc = loc  # what act() leaves for store(): the replay stands for act()
+        self.ppo.replayed_act(loc)
         return Transition(self._obs_in, self._priv_in, action, log_prob, value, result)
 
     def _on_side_stream(self, fn):
@@ -172,7 +172,7 @@ class RolloutStep:
             torch.cuda.synchronize(dev)
             with torch.cuda.graph(graph, stream=self._stream, capture_error_mode="thread_local"):
                 action, log_prob, value = self.ppo.act(self._obs_in, self._priv_in)
-                loc = self.ppo._act_loc
+                loc = self.ppo.act_loc
                 result = self.task.step(action)
         except Exception as exc:
             if self.required:
