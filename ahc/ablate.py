@@ -37,6 +37,7 @@ from ahc.hydra_app import (
     requeue_when_stopped,
     requeued,
     split_args,
+    train_job,
 )
 from ahc.report.settings import FAILED_MARKER
 
@@ -284,13 +285,11 @@ def _job(cfg: DictConfig) -> None:
     """One job: train into Hydra's job folder, then evaluate; an exception becomes FAILED."""
     from hydra.core.hydra_config import HydraConfig
 
-    from ahc.training import run
-
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     try:
         # distributed=true: as ranks on this node's (or this job's) GPUs; a job that submitit
         # requeued after a pre-emption continues from its checkpoint.
-        run(cfg, out, resume=requeued(out))
+        train_job(cfg, out, resume=requeued(out))
         if cfg.ablate.evaluate:
             from ahc.eval.runner import evaluate
 

@@ -59,10 +59,10 @@ def train(ctx: typer.Context) -> None:
 
       ahc train --cfg job curriculum=grid         # print the job's config and exit
     """
-    from ahc.hydra_app import launch
+    from ahc.hydra_app import launch_train
 
     with _exit_code_of_stop_signals():
-        launch(ctx.args)
+        launch_train(ctx.args)
 
 
 @app.command(context_settings=OVERRIDES)

@@ -35,7 +35,7 @@ VALIDATOR_MODULES = (
     "ahc.eval.config",
     "ahc.play.config",
     "ahc.report.settings",
-    "ahc.distributed",
+    "ahc.launch",
     "ahc.loggers",
 )
 

@@ -16,7 +16,7 @@ import pathlib
 import sys
 from collections.abc import Sequence
 
-from ahc import distributed, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
+from ahc import distributed, launch, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
 from ahc.config import compose
 from ahc.errors import AhcError, ConfigError, RunDirError
 
@@ -167,13 +167,13 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
     # A run trained by K ranks under torchrun resumes as K ranks (started here), unless this
     # process is a rank already or the command line says otherwise.
     ranks_again = []
-    if ranks > 1 and not distributed.launched() and not _names([*keep, *extra], ("distributed",)):
+    if ranks > 1 and not launch.launched() and not _names([*keep, *extra], ("distributed",)):
         ranks_again = ["distributed=true", f"nproc_per_node={ranks}"]
     root = str(pathlib.Path(run_dir).resolve())
     return [*keep, *ranks_again, *extra, f"resume={root}", f"hydra.run.dir={root}"]
 
 
-def launch(argv: Sequence[str]) -> None:
+def launch_train(argv: Sequence[str]) -> None:
     """Validate, then run the Hydra app with ``argv`` as its command line."""
     flags, overrides = split_args(argv)
     if "--shell-completion" in flags or "-sc" in flags:
@@ -200,25 +200,21 @@ def launch(argv: Sequence[str]) -> None:
         configs = validate_overrides(
             [o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun
         )
-        if multirun and distributed.launched():
+        if multirun and launch.launched():
             raise ConfigError(
                 "-m under torchrun: one training per torchrun; sweep with distributed=true and "
                 "hydra/launcher=joblib_gpu or slurm_gpu instead"
             )
-        if (
-            not multirun
-            and not distributed.launched()
-            and _names(overrides, ("distributed", "nproc_per_node"))
-        ):
+        if not multirun and not launch.launched() and _names(overrides, ("distributed", "nproc_per_node")):
             _check_spawn(overrides)
         if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
             _check_launcher(overrides)
         check_machine(configs, overrides, multirun=multirun, resume=bool(resume))
-        if distributed.launched():
+        if launch.launched():
             overrides = rank_overrides(overrides)
     _run_hydra(flags, overrides)
-    if distributed.launched():
-        distributed.exit_rank()
+    if launch.launched():
+        launch.exit_rank()
 
 
 def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
@@ -306,19 +302,19 @@ def _check_spawn(overrides: Sequence[str]) -> None:
     cannot be started (no GPU to count, env.num_envs not divisible by their number)."""
     cfg = compose([o for o in overrides if not o.startswith("hydra.")])
     if cfg.get("distributed"):
-        distributed.check_divisible(int(cfg.env.num_envs), distributed.resolve_nproc(cfg))
+        launch.check_spawn(cfg)
 
 
 def rank_overrides(overrides: Sequence[str]) -> list[str]:
     """Under torchrun: one run folder for all ranks (rank 0 resolves ``hydra.run.dir``, e.g. its
     timestamp, and sends it to the others), and on ranks > 0 no ``.hydra/`` and no train.log
     (their log lines go to the console, warnings and errors only: ``hydra/job_logging=rank``)."""
-    distributed.init()
+    launch.init()
     given = [o for o in overrides if o.startswith("hydra.run.dir=")]
     rest = [o for o in overrides if not o.startswith("hydra.run.dir=")]
     run_dir = None
     if distributed.is_main():
-        run_dir = given[-1].split("=", 1)[1] if given else distributed.quote(_resolve_run_dir(rest))
+        run_dir = given[-1].split("=", 1)[1] if given else launch.quote(_resolve_run_dir(rest))
     run_dir = distributed.broadcast_object(run_dir)
     out = [*rest, f"hydra.run.dir={run_dir}"]
     if not distributed.is_main():
@@ -371,9 +367,23 @@ def compose_with_hydra(overrides: Sequence[str]):
     raise ConfigError(missing_key_message(message, overrides))
 
 
+def train_job(cfg, out: pathlib.Path, *, resume: bool) -> None:
+    """Train this Hydra job's ``cfg`` into ``out``: here, or, with ``distributed=true`` outside
+    torchrun, as ``nproc_per_node`` ranks started on this node (:func:`ahc.launch.start_ranks`),
+    which re-compose the job's overrides."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from ahc.training import run
+
+    hc = HydraConfig.get()
+    if launch.spawns(cfg):
+        launch.start_ranks(cfg, out, resume=resume, overrides=[str(o) for o in hc.overrides.task])
+    else:
+        run(cfg, out, resume=resume, preset=hc.runtime.choices.get("experiment"))
+
+
 def _job(cfg) -> None:
-    """One Hydra job: train into Hydra's output folder (or continue ``resume=RUN``); with
-    ``distributed=true`` outside torchrun, as ranks started here (:func:`ahc.training.run`).
+    """One Hydra job: train into Hydra's output folder (or continue ``resume=RUN``).
 
     A bad input found only now (the checks before Hydra missed it) leaves no stub folder: what
     Hydra and the trainer made before the first iteration is removed again.
@@ -381,13 +391,12 @@ def _job(cfg) -> None:
     from hydra.core.hydra_config import HydraConfig
 
     from ahc.rundir import remove_stub
-    from ahc.training import run
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     resume = cfg.get("resume") is not None or requeued(out)
     try:
         with requeue_when_stopped():
-            run(cfg, out, resume=resume)
+            train_job(cfg, out, resume=resume)
     except AhcError:
         if not resume and distributed.is_main():
             remove_stub(out)
@@ -444,7 +453,7 @@ def _make_app():
     def app(cfg) -> None:
         try:
             _job(cfg)
-        except distributed.RanksFailed as exc:
+        except launch.RanksFailed as exc:
             # Each failed rank has printed its own error line already.
             log.error("%s", exc)
             sys.exit(exc.exit_code)

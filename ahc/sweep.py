@@ -9,7 +9,7 @@ GPUs before anything in the worker touches CUDA; its later jobs keep the slot. W
 ``n_jobs`` = the number of slots (the config's default) no two running jobs share a GPU.
 
 Slot i holds GPUs ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``): a job with k > 1 GPUs trains on
-all of them with ``distributed=true`` (:mod:`ahc.distributed`).
+all of them with ``distributed=true`` (:mod:`ahc.launch`).
 """
 
 from __future__ import annotations

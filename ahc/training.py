@@ -5,10 +5,11 @@ Env, curricula and learner share one device; collection never synchronises with 
 to continue as if never stopped: networks, optimiser, normalisers, curricula, the simulator's
 and the task's state, and every random generator.
 
-Data-parallel (several ranks, :mod:`ahc.distributed`): each rank steps its share of the envs;
-the curricula's matchup counts and the episode totals are summed over ranks before they are
-used, PPO averages gradients, and rank 0 alone writes the run folder. A checkpoint holds the
-shared state once and every rank's own (envs, simulator, random streams) beside it.
+Data-parallel (several ranks started by :mod:`ahc.launch`): each rank steps its share of the
+envs; the curricula's matchup counts and the episode totals are summed over ranks before they
+are used, PPO averages gradients (:mod:`ahc.distributed`), and rank 0 alone writes the run
+folder. A checkpoint holds the shared state once and every rank's own (envs, simulator, random
+streams) beside it.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import time
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc import distributed
+from ahc import distributed, launch
 from ahc.curriculum.factory import (
     PAYLOAD_STREAM,
     VELOCITY_STREAM,
@@ -57,47 +58,21 @@ def training_device(cfg: DictConfig) -> torch.device:
     else:
         dev = resolve_device(cfg.device)
     if dev.type == "cuda" and dev.index is None and distributed.world_size() > 1:
-        dev = torch.device("cuda", distributed.local_rank())
+        dev = torch.device("cuda", launch.local_rank())
     return dev
 
 
-def run(cfg: DictConfig, out, *, resume: bool = False) -> None:
-    """Train one Hydra job into ``out``: here, or, with ``distributed=true`` outside torchrun, as
-    ``nproc_per_node`` ranks started on this node that write into ``out`` (they re-compose the
-    job's overrides; rank 0 rewrites ``.hydra/`` with the same content)."""
-    import pathlib
-
-    out = pathlib.Path(out)
-    if bool(cfg.get("distributed", False)) and not distributed.launched():
-        from hydra.core.hydra_config import HydraConfig
-
-        if int(os.environ.get("SLURM_NTASKS", "1")) > 1 and "SLURM_STEP_ID" in os.environ:
-            raise ConfigError(
-                "distributed=true in a Slurm step of several tasks: run one task per node "
-                "(hydra.launcher.tasks_per_node=1) with its GPUs; ahc starts one rank per GPU"
-            )
-
-        nproc = distributed.resolve_nproc(cfg)
-        distributed.check_divisible(int(cfg.env.num_envs), nproc)
-        folder = distributed.quote(str(out.resolve()))
-        if resume:
-            # The ranks recompose the run from its .hydra/overrides.yaml (this job just wrote it).
-            args = [f"resume={folder}"]
-        else:
-            args = [str(o) for o in HydraConfig.get().overrides.task]
-        distributed.spawn([*args, f"hydra.run.dir={folder}"], nproc)
-        return
+def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None) -> None:
+    """Train ``cfg`` into the run folder ``out`` in this process (a rank of its own under
+    torchrun); ``preset``: the ``experiment`` preset the config was composed with, for the log."""
     if distributed.rank() == 0:
-        _announce(cfg, out, resume)
+        _announce(cfg, out, resume, preset)
     Trainer(cfg, RunDir(out)).train(resume=resume)
 
 
-def _announce(cfg: DictConfig, out, resume: bool) -> None:
+def _announce(cfg: DictConfig, out, resume: bool, preset: str | None) -> None:
     """The first lines of a run: where it writes, which preset and why, where it runs."""
-    from hydra.core.hydra_config import HydraConfig
-
     log.info("run folder %s%s", out, " (resuming)" if resume else "")
-    preset = HydraConfig.get().runtime.choices.get("experiment") if HydraConfig.initialized() else None
     reason = "the run's own" if resume else os.environ.get("AHC_PRESET_REASON", "named on the command line")
     if preset:
         log.info("preset experiment=%s (%s)", preset, reason)
@@ -121,12 +96,12 @@ class Trainer:
     """Builds the env, curricula and learner from a composed config and trains them."""
 
     def __init__(self, cfg: DictConfig, run: RunDir):
-        if bool(cfg.get("distributed", False)) and not distributed.launched():
+        if launch.spawns(cfg):
             raise ConfigError(
                 "distributed=true: this process is not a rank; start the ranks with "
                 "`ahc train distributed=true ...` or `torchrun --nproc_per_node=K -m ahc.cli train ...`"
             )
-        distributed.init()
+        launch.init()
         self.rank, self.world = distributed.rank(), distributed.world_size()
         self.main = self.rank == 0
         # Rank 0 alone creates and writes the run folder.
@@ -328,7 +303,7 @@ class Trainer:
                             "stage": row["payload_stage"],
                         },
                     )
-            distributed.finish()
+            launch.finish()
         except KeyboardInterrupt as exc:
             # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
             # resume=RUN` continues from here. The first signal lets the iteration finish, so the
@@ -340,7 +315,7 @@ class Trainer:
             latest = self.run.checkpoint_path("latest")
             if self._boundary:
                 self.save_checkpoint(periodic=False)
-                distributed.finish()
+                launch.finish()
                 if not self.main:
                     raise Interrupted(signum) from None
                 log.warning(

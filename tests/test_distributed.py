@@ -1,4 +1,4 @@
-"""Data-parallel training on CPU with gloo and 2 processes (ahc.distributed), and the GPU pinning
+"""Data-parallel training on CPU with gloo and 2 processes (ahc.launch, ahc.distributed), and the GPU pinning
 of local sweep jobs (ahc.sweep, hydra/launcher=joblib_gpu)."""
 
 import os
@@ -16,7 +16,7 @@ from cli_helpers import TINY as BASE
 from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
 
-from ahc import distributed, sweep
+from ahc import distributed, launch, sweep
 from ahc.rundir import RunDir, load_checkpoint
 
 # 6 envs = 3 per rank; short command segments so that matchups finish (and ratings move) within
@@ -77,7 +77,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     from ahc.envs.task import EpisodeStats
     from ahc.rl.normalizer import RunningNormalizer
 
-    assert distributed.init() and distributed.world_size() == world and distributed.rank() == rank
+    assert launch.init() and distributed.world_size() == world and distributed.rank() == rank
     res = {}
     g = torch.Generator().manual_seed(100 + rank)
 
@@ -155,7 +155,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     except RuntimeError:
         res["diverged_detected"] = True
     torch.save(res, pathlib.Path(out) / f"rank{rank}.pt")
-    distributed.destroy()
+    launch.destroy()
 
 
 @pytest.fixture(scope="module")
@@ -259,10 +259,10 @@ def test_a_finished_rank_exits_zero_with_its_output_flushed():
     """exit_rank skips the C++ teardown (os._exit) but not the buffered output: piped stdout is
     block-buffered, so an unflushed os._exit would lose both lines."""
     code = (
-        "import logging, sys; from ahc import distributed; "
+        "import logging, sys; from ahc import launch; "
         "logging.basicConfig(stream=sys.stderr, format='%(message)s'); "
         "print('a line'); sys.stdout.write('no newline'); logging.getLogger('x').warning('logged'); "
-        "distributed.exit_rank(); print('after')"
+        "launch.exit_rank(); print('after')"
     )
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
@@ -353,6 +353,18 @@ def test_bad_distributed_input_is_one_line(tmp_path, args, message):
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], proc.stderr
     assert not any(tmp_path.iterdir()), "no run folder for bad input"
+
+
+def test_ranks_are_not_started_from_a_slurm_step_of_several_tasks(monkeypatch):
+    from ahc.config import compose
+    from ahc.errors import ConfigError
+
+    cfg = compose([*TINY, "distributed=true", "nproc_per_node=2"])
+    assert launch.spawns(cfg) and launch.check_spawn(cfg) == 2
+    monkeypatch.setenv("SLURM_NTASKS", "2")
+    monkeypatch.setenv("SLURM_STEP_ID", "0")
+    with pytest.raises(ConfigError, match="one task per node"):
+        launch.check_spawn(cfg)
 
 
 # --- GPU pinning of sweep jobs ---------------------------------------------------------------------

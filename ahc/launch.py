@@ -1,0 +1,254 @@
+"""Starting and ending the ranks of a data-parallel run (``torch.distributed``), one per GPU.
+
+How a run becomes distributed:
+
+- under ``torchrun`` (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK`` in the environment), every
+  process is one rank: ``torchrun --nproc_per_node=K -m ahc.cli train ...``;
+- ``ahc train distributed=true`` outside torchrun: the Hydra job (in its run folder) starts
+  ``python -m torch.distributed.run --standalone --nproc_per_node=K -m ahc.cli train <the job's
+  overrides> hydra.run.dir=<that folder>`` and waits for it (:func:`start_ranks`). K is
+  ``nproc_per_node`` (``auto``: the visible CUDA devices). This is also how a Slurm job (one task
+  with K GPUs, ``hydra/launcher=slurm_gpu``) or a local sweep job pinned to K GPUs
+  (``hydra/launcher=joblib_gpu``) trains on all of its GPUs.
+
+The backend is NCCL for CUDA tensors and gloo for CPU ones (one process group with both when
+CUDA is present, gloo alone otherwise); rank r trains on ``cuda:LOCAL_RANK``.
+
+A finished run ends every rank together (:func:`finish`: a barrier, then the group destroyed), and
+a rank leaves without the C++ libraries' exit-time teardown (:func:`exit_rank`). What the ranks
+then compute together is :mod:`ahc.distributed`'s collectives.
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+import os
+import pathlib
+import sys
+from collections.abc import Sequence
+
+from omegaconf import DictConfig
+
+from ahc import distributed
+from ahc.config import boolean, get, register_validator
+from ahc.errors import AhcError, ConfigError
+
+log = logging.getLogger("ahc.launch")
+
+# The environment torchrun (and `ahc train distributed=true`) gives each rank.
+ENV_RANK, ENV_WORLD, ENV_LOCAL_RANK = "RANK", "WORLD_SIZE", "LOCAL_RANK"
+
+
+class RanksFailed(AhcError):
+    """The ranks started by :func:`spawn` exited with a non-zero code (they printed why)."""
+
+    def __init__(self, message: str, exit_code: int):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+# --- how many ranks ------------------------------------------------------------------------------
+
+
+def launched() -> bool:
+    """Was this process started as a rank (torchrun's WORLD_SIZE is set)?"""
+    return ENV_WORLD in os.environ
+
+
+def env_world_size() -> int:
+    return int(os.environ.get(ENV_WORLD, "1"))
+
+
+def local_rank() -> int:
+    """This rank's index on its node (its GPU), 0 outside a process group."""
+    return int(os.environ.get(ENV_LOCAL_RANK, "0")) if distributed.initialized() else 0
+
+
+def nproc_setting(cfg: DictConfig) -> int | None:
+    """``nproc_per_node`` as an int, or None for ``auto``."""
+    v = get(cfg, "nproc_per_node")
+    if v == "auto":
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+        raise ConfigError(f"nproc_per_node={v!r}: must be auto or a positive integer")
+    return v
+
+
+def check_divisible(num_envs: int, world: int) -> None:
+    if world > 1 and num_envs % world:
+        raise ConfigError(
+            f"env.num_envs={num_envs}: not divisible by the {world} ranks "
+            "(env.num_envs is the total over all ranks; each trains num_envs / ranks envs)"
+        )
+
+
+@register_validator
+def validate_distributed_config(cfg: DictConfig) -> None:
+    """``distributed`` (bool), ``nproc_per_node`` (auto | int >= 1), and env.num_envs divisible
+    by the ranks when their number is known (torchrun's WORLD_SIZE, or an explicit
+    ``nproc_per_node`` with ``distributed=true``)."""
+    if "distributed" not in cfg:  # a config composed without conf/config.yaml's top level
+        return
+    on = boolean(cfg, "distributed")
+    nproc = nproc_setting(cfg)
+    world = env_world_size() if launched() else (nproc if on and nproc else 1)
+    num_envs = get(cfg, "env.num_envs") if "env" in cfg else None
+    if isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs > 0:
+        check_divisible(num_envs, world)
+
+
+def resolve_nproc(cfg: DictConfig) -> int:
+    """The number of ranks ``distributed=true`` starts: ``nproc_per_node``, or with ``auto`` the
+    CUDA devices this process sees (``CUDA_VISIBLE_DEVICES``: a Slurm allocation, a pinned job)."""
+    n = nproc_setting(cfg)
+    if n is not None:
+        return n
+    import torch
+
+    count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    if count == 0:
+        raise ConfigError(
+            "distributed=true with nproc_per_node=auto counts CUDA devices and sees none; "
+            "set nproc_per_node=N to run N CPU processes (gloo)"
+        )
+    return count
+
+
+# --- the process group ---------------------------------------------------------------------------
+
+
+def init() -> bool:
+    """Join the process group of a torchrun launch (idempotent). False in a plain process.
+
+    One group for every collective: ``cpu:gloo,cuda:nccl`` when CUDA is present (CUDA tensors go
+    through NCCL, the few CPU ones and pickled objects through gloo), ``gloo`` otherwise. Rank r's
+    current CUDA device is ``LOCAL_RANK`` (when it has that many devices).
+    """
+    if distributed.initialized():
+        return True
+    if not launched():
+        return False
+    import torch
+    import torch.distributed as dist
+
+    backend = "gloo"
+    if torch.cuda.is_available():
+        local = int(os.environ.get(ENV_LOCAL_RANK, "0"))
+        if local < torch.cuda.device_count():
+            torch.cuda.set_device(local)
+        backend = "cpu:gloo,cuda:nccl"
+    dist.init_process_group(backend=backend)
+    atexit.register(destroy)
+    return True
+
+
+def destroy() -> None:
+    if distributed.initialized():
+        import torch.distributed as dist
+
+        dist.destroy_process_group()
+
+
+def finish() -> None:
+    """End the process group of a run every rank has finished (or stopped on the same iteration):
+    a barrier, then the destroy, so that no rank closes its gloo pairs while a peer may still be in
+    its last collective (a rank of a finished run aborted at exit in CI, "terminate called without
+    an active exception"; the cause was not isolated). The ``atexit`` destroy stays for the
+    failure paths, where a barrier would wait for a rank that is gone."""
+    if distributed.active():
+        import torch.distributed as dist
+
+        dist.barrier()
+    destroy()
+
+
+def exit_rank() -> None:
+    """Leave a rank whose run has finished (every file closed, the group destroyed) at once:
+    flush the logs and streams, then ``os._exit(0)``. The C++ side of gloo and torch tears down
+    in static destructors after Python's exit, and there a rank has aborted ("terminate called
+    without an active exception", exit -6, the run complete), which torchrun reports as a failed
+    run. A rank has nothing left to do then, so it skips that teardown."""
+    destroy()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):  # os._exit drops what sits in their buffers
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken pipe: nothing to flush into
+            pass
+    os._exit(0)
+
+
+# --- starting the ranks --------------------------------------------------------------------------
+
+
+def spawns(cfg: DictConfig) -> bool:
+    """Does a job of ``cfg`` start ranks rather than train (``distributed=true`` outside torchrun)?"""
+    return bool(cfg.get("distributed", False)) and not launched()
+
+
+def check_spawn(cfg: DictConfig) -> int:
+    """The number of ranks a job of ``cfg`` would start; ConfigError when they cannot be started
+    (a Slurm step of several tasks, no GPU to count, env.num_envs not divisible by them)."""
+    if int(os.environ.get("SLURM_NTASKS", "1")) > 1 and "SLURM_STEP_ID" in os.environ:
+        raise ConfigError(
+            "distributed=true in a Slurm step of several tasks: run one task per node "
+            "(hydra.launcher.tasks_per_node=1) with its GPUs; ahc starts one rank per GPU"
+        )
+    nproc = resolve_nproc(cfg)
+    check_divisible(int(cfg.env.num_envs), nproc)
+    return nproc
+
+
+def start_ranks(cfg: DictConfig, out: pathlib.Path, *, resume: bool, overrides: Sequence[str]) -> None:
+    """Train the job of ``cfg`` as ranks started on this node that write into ``out``: they
+    re-compose the job's ``overrides`` (or, resuming, the run's saved ones); rank 0 rewrites
+    ``.hydra/`` with the same content."""
+    nproc = check_spawn(cfg)
+    folder = quote(str(out.resolve()))
+    # The ranks recompose a resumed run from its .hydra/overrides.yaml (this job just wrote it).
+    args = [f"resume={folder}"] if resume else list(overrides)
+    spawn([*args, f"hydra.run.dir={folder}"], nproc)
+
+
+def spawn(train_args: Sequence[str], nproc: int) -> None:
+    """Run ``ahc train TRAIN_ARGS`` as ``nproc`` ranks on this node (torch.distributed.run,
+    standalone rendezvous on a free local port) and wait; raise :class:`RanksFailed` if any rank
+    failed (each has printed its own error line)."""
+    from torch.distributed.elastic.multiprocessing.api import SignalException
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.run import get_args_parser
+    from torch.distributed.run import run as torchrun
+
+    argv = ["--standalone", f"--nproc_per_node={nproc}", "--module", "ahc.cli", "train", *train_args]
+    args = get_args_parser().parse_args(argv)
+    log.info(
+        "starting %d ranks: torchrun --standalone --nproc_per_node=%d -m ahc.cli train %s",
+        nproc,
+        nproc,
+        " ".join(train_args),
+    )
+    try:
+        torchrun(args)
+    except ChildFailedError as exc:
+        codes = sorted({f.exitcode for f in exc.failures.values()}, key=lambda c: (c < 0, -abs(c)))
+        code = next((c for c in codes if c > 0), 1)
+        raise RanksFailed(f"distributed training failed: rank exit codes {codes}", code) from None
+    except SignalException as exc:
+        # Ctrl-C (or SIGTERM): the launcher has passed it on to the ranks, which checkpointed on
+        # an iteration boundary and exited; stop like a one-process run.
+        log.warning("%s: ranks stopped", exc)
+        raise KeyboardInterrupt from None
+    sys.stdout.flush()
+
+
+def quote(value: str) -> str:
+    """``value`` as a Hydra override value, quoted when it holds characters Hydra would parse."""
+    import re
+
+    if re.fullmatch(r"[\w./:@+-]+", value):
+        return value
+    for q in ("'", '"'):
+        if q not in value:
+            return f"{q}{value}{q}"
+    raise ConfigError(f"{value}: a path with both quote characters cannot be passed to the ranks")
