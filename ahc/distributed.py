@@ -1,20 +1,6 @@
 """The collectives of data-parallel training (``torch.distributed``): generic operations on
-tensors, modules and Python objects, which the objects that own shared state call
-(:mod:`ahc.launch` starts and ends the ranks).
-
-What each rank owns and what all ranks share (the trainer, :mod:`ahc.training`):
-
-- per rank: ``env.num_envs / WORLD_SIZE`` envs, the simulator, the task, the success gate's
-  segment sums, and every random stream (simulator randomisation, commands, payloads, action
-  noise, minibatch shuffles), seeded by :func:`rank_seed` (rank 0 keeps ``seed``: a one-process
-  run is unchanged);
-- shared, identical on every rank: the networks (rank 0's initialisation is broadcast,
-  :func:`broadcast_module_`), the optimiser (gradients averaged by one flattened all-reduce per
-  minibatch, :func:`average_gradients`), the learning rate (adapted on the all-reduced KL), the
-  observation normalisers (batch moments combined over ranks, :func:`combine_moments`), and the
-  curricula, whose per-iteration counts are summed over ranks before each update
-  (:func:`sum_in_place_`): every rank computes the same state from them. A fingerprint of the
-  shared state, compared at every snapshot (:func:`check_same`), stops a run that diverged.
+tensors, modules and Python objects. Each object that holds shared state calls them on its own
+tensors (the ranks are started and ended by :mod:`ahc.launch`).
 
 Every helper here is a no-op (or the one-process computation) when no process group with more
 than one rank is running.
@@ -28,10 +14,6 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     import torch
     from torch import Tensor
-
-# Random streams of ranks > 0 (ahc.curriculum.factory.stream_seed): far from the curricula's
-# streams 0 and 1, and mixed with the seed, so seed=1 rank 0 and seed=0 rank 1 do not collide.
-RANK_STREAM_BASE = 1000
 
 
 # --- the process group ---------------------------------------------------------------------------
@@ -64,24 +46,6 @@ def is_main() -> bool:
 def active() -> bool:
     """A process group of more than one rank is running (collectives do something)."""
     return initialized() and world_size() > 1
-
-
-def rank_seed(seed: int, rank_: int) -> int:
-    """The seed of rank ``rank_``'s random streams: ``seed`` itself on rank 0."""
-    if rank_ == 0:
-        return int(seed)
-    from ahc.curriculum.factory import stream_seed
-
-    return stream_seed(int(seed), RANK_STREAM_BASE + int(rank_))
-
-
-def local_num_envs(num_envs: int) -> int:
-    """This rank's share of the global ``env.num_envs`` (ConfigError if it does not divide)."""
-    from ahc.launch import check_divisible
-
-    w = world_size()
-    check_divisible(num_envs, w)
-    return num_envs // w
 
 
 # --- collectives ---------------------------------------------------------------------------------

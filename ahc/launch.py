@@ -33,6 +33,7 @@ from omegaconf import DictConfig
 from ahc import distributed
 from ahc.config import boolean, get, register_validator
 from ahc.errors import AhcError, ConfigError
+from ahc.placement import envs_per_rank
 
 log = logging.getLogger("ahc.launch")
 
@@ -75,35 +76,9 @@ def nproc_setting(cfg: DictConfig) -> int | None:
     return v
 
 
-def check_divisible(num_envs: int, world: int) -> None:
-    if world > 1 and num_envs % world:
-        raise ConfigError(
-            f"env.num_envs={num_envs}: not divisible by the {world} ranks "
-            "(env.num_envs is the total over all ranks; each trains num_envs / ranks envs)"
-        )
-
-
-@register_validator
-def validate_distributed_config(cfg: DictConfig) -> None:
-    """``distributed`` (bool), ``nproc_per_node`` (auto | int >= 1), and env.num_envs divisible
-    by the ranks when their number is known (torchrun's WORLD_SIZE, or an explicit
-    ``nproc_per_node`` with ``distributed=true``)."""
-    if "distributed" not in cfg:  # a config composed without conf/config.yaml's top level
-        return
-    on = boolean(cfg, "distributed")
-    nproc = nproc_setting(cfg)
-    world = env_world_size() if launched() else (nproc if on and nproc else 1)
-    num_envs = get(cfg, "env.num_envs") if "env" in cfg else None
-    if isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs > 0:
-        check_divisible(num_envs, world)
-
-
-def resolve_nproc(cfg: DictConfig) -> int:
-    """The number of ranks ``distributed=true`` starts: ``nproc_per_node``, or with ``auto`` the
-    CUDA devices this process sees (``CUDA_VISIBLE_DEVICES``: a Slurm allocation, a pinned job)."""
-    n = nproc_setting(cfg)
-    if n is not None:
-        return n
+def _visible_gpus() -> int:
+    """What ``nproc_per_node=auto`` starts: the CUDA devices this process sees
+    (``CUDA_VISIBLE_DEVICES``: a Slurm allocation, a pinned job)."""
     import torch
 
     count = torch.cuda.device_count() if torch.cuda.is_available() else 0
@@ -113,6 +88,33 @@ def resolve_nproc(cfg: DictConfig) -> int:
             "set nproc_per_node=N to run N CPU processes (gloo)"
         )
     return count
+
+
+def planned_ranks(cfg: DictConfig, *, count_gpus: bool = False) -> int:
+    """The number of ranks a run of ``cfg`` trains on, once env.num_envs is checked to split over
+    them: torchrun's WORLD_SIZE, ``nproc_per_node`` with ``distributed=true`` (``auto``: the
+    visible CUDA devices, counted only with ``count_gpus``: unknown, 1, when composing a job that
+    runs elsewhere), else 1. Validates ``distributed`` and ``nproc_per_node`` too."""
+    on = boolean(cfg, "distributed")
+    nproc = nproc_setting(cfg)
+    if launched():
+        world = env_world_size()
+    elif on:
+        world = nproc if nproc is not None else (_visible_gpus() if count_gpus else 1)
+    else:
+        world = 1
+    num_envs = get(cfg, "env.num_envs") if "env" in cfg else None
+    if isinstance(num_envs, int) and not isinstance(num_envs, bool) and num_envs > 0:
+        envs_per_rank(num_envs, world)
+    return world
+
+
+@register_validator
+def validate_distributed_config(cfg: DictConfig) -> None:
+    """``distributed`` (bool), ``nproc_per_node`` (auto | int >= 1), and env.num_envs divisible
+    by the ranks when their number is known (:func:`planned_ranks`)."""
+    if "distributed" in cfg:  # absent: a config composed without conf/config.yaml's top level
+        planned_ranks(cfg)
 
 
 # --- the process group ---------------------------------------------------------------------------
@@ -195,9 +197,7 @@ def check_spawn(cfg: DictConfig) -> int:
             "distributed=true in a Slurm step of several tasks: run one task per node "
             "(hydra.launcher.tasks_per_node=1) with its GPUs; ahc starts one rank per GPU"
         )
-    nproc = resolve_nproc(cfg)
-    check_divisible(int(cfg.env.num_envs), nproc)
-    return nproc
+    return planned_ranks(cfg, count_gpus=True)
 
 
 def start_ranks(cfg: DictConfig, out: pathlib.Path, *, resume: bool, overrides: Sequence[str]) -> None:

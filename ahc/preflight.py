@@ -57,12 +57,12 @@ def _devices(cfg: DictConfig) -> None:
     if cfg.sim.name != "warp":
         return
     try:
-        from ahc.envs.sim.warp_gpu import resolve_device
+        import ahc.envs.sim.warp_gpu  # noqa: F401
     except ImportError as exc:
         raise ConfigError(f"sim=warp needs MuJoCo Warp ({brief(exc)}); sim=mujoco runs on the CPU") from None
-    from ahc.training import training_device
+    from ahc.placement import resolve_device
 
-    resolve_device(str(cfg.sim.device), training_device(cfg))
+    resolve_device(cfg.device, cfg.sim)
 
 
 def _robot(cfg: DictConfig) -> None:

@@ -5,11 +5,23 @@ Env, curricula and learner share one device; collection never synchronises with 
 to continue as if never stopped: networks, optimiser, normalisers, curricula, the simulator's
 and the task's state, and every random generator.
 
-Data-parallel (several ranks started by :mod:`ahc.launch`): each rank steps its share of the
-envs; the curricula's matchup counts and the episode totals are summed over ranks before they
-are used, PPO averages gradients (:mod:`ahc.distributed`), and rank 0 alone writes the run
-folder. A checkpoint holds the shared state once and every rank's own (envs, simulator, random
-streams) beside it.
+Data-parallel (several ranks started by :mod:`ahc.launch`, collectives in :mod:`ahc.distributed`),
+what each rank owns and what all ranks share:
+
+- per rank (:class:`~ahc.placement.Placement`): ``env.num_envs / WORLD_SIZE`` envs, the
+  simulator, the task, the success gate's segment sums, and every random stream (simulator
+  randomisation, commands, payloads, action noise, minibatch shuffles), seeded from the rank's
+  seed (rank 0 keeps ``seed``: a one-process run is unchanged);
+- shared, identical on every rank: the networks (rank 0's initialisation is broadcast), the
+  optimiser (gradients averaged by one flattened all-reduce per minibatch), the learning rate
+  (adapted on the all-reduced KL), the observation normalisers (batch moments pooled over ranks)
+  and the curricula, which sum this iteration's counts over ranks before each update
+  (``reduce_()``), so every rank computes the same ratings, active set, sampling distribution and
+  payload stage. A fingerprint of this shared state, compared at every snapshot, stops a run
+  whose ranks diverged. The episode totals are summed before they are logged.
+
+Rank 0 alone writes the run folder. A checkpoint holds the shared state once and every rank's own
+(envs, simulator, random streams) beside it.
 """
 
 from __future__ import annotations
@@ -25,18 +37,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ahc import distributed, launch
-from ahc.curriculum.factory import (
-    PAYLOAD_STREAM,
-    VELOCITY_STREAM,
-    build_curricula,
-    resolve_device,
-    stream_seed,
-)
+from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
+from ahc.placement import Placement
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
@@ -47,30 +54,22 @@ log = logging.getLogger("ahc.train")
 CHECKPOINT_VERSION = 1
 
 
-def training_device(cfg: DictConfig) -> torch.device:
-    """``device=auto``: cuda when CUDA is present and the simulator runs there (sim=warp).
-
-    A rank of a data-parallel run trains on its own GPU, ``cuda:LOCAL_RANK``.
-    """
-    if str(cfg.device) == "auto":
-        use_cuda = torch.cuda.is_available() and cfg.sim.name == "warp"
-        dev = torch.device("cuda" if use_cuda else "cpu")
-    else:
-        dev = resolve_device(cfg.device)
-    if dev.type == "cuda" and dev.index is None and distributed.world_size() > 1:
-        dev = torch.device("cuda", launch.local_rank())
-    return dev
-
-
 def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None) -> None:
     """Train ``cfg`` into the run folder ``out`` in this process (a rank of its own under
     torchrun); ``preset``: the ``experiment`` preset the config was composed with, for the log."""
-    if distributed.rank() == 0:
-        _announce(cfg, out, resume, preset)
-    Trainer(cfg, RunDir(out)).train(resume=resume)
+    if launch.spawns(cfg):
+        raise ConfigError(
+            "distributed=true: this process is not a rank; start the ranks with "
+            "`ahc train distributed=true ...` or `torchrun --nproc_per_node=K -m ahc.cli train ...`"
+        )
+    launch.init()
+    place = Placement.of(cfg)
+    if place.main:
+        _announce(cfg, out, resume, preset, place)
+    Trainer(cfg, RunDir(out), place).train(resume=resume)
 
 
-def _announce(cfg: DictConfig, out, resume: bool, preset: str | None) -> None:
+def _announce(cfg: DictConfig, out, resume: bool, preset: str | None, place: Placement) -> None:
     """The first lines of a run: where it writes, which preset and why, where it runs."""
     log.info("run folder %s%s", out, " (resuming)" if resume else "")
     reason = "the run's own" if resume else os.environ.get("AHC_PRESET_REASON", "named on the command line")
@@ -78,11 +77,11 @@ def _announce(cfg: DictConfig, out, resume: bool, preset: str | None) -> None:
         log.info("preset experiment=%s (%s)", preset, reason)
     else:
         log.info("no preset (experiment=null): conf/config.yaml's sizes")
-    ranks = distributed.world_size()
+    ranks = place.world
     sim = f"sim {cfg.sim.name}" + (f" on {cfg.sim.device}" if cfg.sim.name == "warp" else "")
     log.info(
         "device %s, %s, %d envs%s, %d iterations of %d steps, logger %s",
-        training_device(cfg),
+        place.device,
         sim,
         int(cfg.env.num_envs),
         f" over {ranks} ranks" if ranks > 1 else "",
@@ -93,29 +92,24 @@ def _announce(cfg: DictConfig, out, resume: bool, preset: str | None) -> None:
 
 
 class Trainer:
-    """Builds the env, curricula and learner from a composed config and trains them."""
+    """Builds the env, curricula and learner from a composed config and trains them, on this
+    process's ``place`` (its device, seed and share of the envs)."""
 
-    def __init__(self, cfg: DictConfig, run: RunDir):
-        if launch.spawns(cfg):
-            raise ConfigError(
-                "distributed=true: this process is not a rank; start the ranks with "
-                "`ahc train distributed=true ...` or `torchrun --nproc_per_node=K -m ahc.cli train ...`"
-            )
-        launch.init()
-        self.rank, self.world = distributed.rank(), distributed.world_size()
-        self.main = self.rank == 0
+    def __init__(self, cfg: DictConfig, run: RunDir, place: Placement):
+        self.place = place
         # Rank 0 alone creates and writes the run folder.
-        self.cfg, self.run = cfg, (run.make() if self.main else run)
-        self.device = device = training_device(cfg)
+        self.cfg, self.run = cfg, (run.make() if place.main else run)
+        device, n = place.device, place.num_envs
         torch.set_num_threads(int(cfg.torch_threads))
-        # Each rank its own random streams (rank 0: `seed`, as a one-process run).
-        self.seed = distributed.rank_seed(int(cfg.seed), self.rank)
-        torch.manual_seed(self.seed)
-        n = distributed.local_num_envs(int(cfg.env.num_envs))
+        # Each rank its own random streams (rank 0: `seed`, as a one-process run); ranks > 0 draw
+        # commands and payloads from their own too (the curricula's state, not their draws, is
+        # what all ranks share).
+        torch.manual_seed(place.seed)
         self.sim = make_simulator(cfg, n, device)
-        self.velocity, self.payload, self.gate = build_curricula(cfg, num_envs=n, device=device)
-        self._seed_curricula()
-        self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=self.seed)
+        self.velocity, self.payload, self.gate = build_curricula(
+            cfg, num_envs=n, device=device, seed=place.seed
+        )
+        self.task = VelocityTask(cfg, self.sim, self.velocity, self.payload, self.gate, seed=place.seed)
         self.ppo = PPO(
             cfg.algo,
             self.task.num_obs,
@@ -123,7 +117,7 @@ class Trainer:
             self.task.num_actions,
             n,
             device,
-            seed=self.seed,
+            seed=place.seed,
         )
         # One network on every rank: rank 0's initialisation.
         distributed.broadcast_module_(self.ppo.ac)
@@ -136,15 +130,6 @@ class Trainer:
         self.episodes = RollingEpisodes(int(tc.reward_window))
         self.logger = None
         self._logger_saved: dict | None = None  # the checkpoint's logger entry, on resume
-
-    def _seed_curricula(self) -> None:
-        """Ranks > 0 draw commands and payloads from their own streams (the curricula's state,
-        not their draws, is what all ranks share)."""
-        if self.rank == 0:
-            return
-        for cur, stream in ((self.velocity, VELOCITY_STREAM), (self.payload, PAYLOAD_STREAM)):
-            cur.seed = stream_seed(self.seed, stream)
-            cur.generator.manual_seed(cur.seed)
 
     # ------------------------------------------------------------------ persistence
     def _local_state(self, ppo_generator: dict) -> dict:
@@ -170,7 +155,7 @@ class Trainer:
         shared state), then the sum of every network parameter and normaliser buffer."""
         ac = self.ppo.ac
         net = torch.stack([t.detach().double().sum() for t in [*ac.parameters(), *ac.buffers()]])
-        return torch.cat([self.velocity.fingerprint(), self.payload.fingerprint(), net.to(self.device)])
+        return torch.cat([self.velocity.fingerprint(), self.payload.fingerprint(), net.to(self.place.device)])
 
     def state_dict(self) -> dict:
         """The checkpoint. Collective in data-parallel training (every rank calls it; rank 0's
@@ -184,12 +169,12 @@ class Trainer:
             "env_steps": self.env_steps,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "ppo": ppo,
-            "world_size": self.world,
+            "world_size": self.place.world,
             "episode_window": self.episodes.state_dict(),
             "logger": logger_state(self.logger),
             **{k: v for k, v in local.items() if k != "ppo_generator"},
         }
-        if self.world > 1:
+        if self.place.world > 1:
             gathered = distributed.gather_to_main(distributed.to_cpu(local))
             if gathered is not None:
                 state["ranks"] = gathered[1:]
@@ -200,10 +185,11 @@ class Trainer:
         self.episodes.load_state_dict(ckpt.get("episode_window", []))
         self._logger_saved = ckpt.get("logger")
         saved_world = int(ckpt.get("world_size", 1))
-        same = saved_world == self.world
-        local = (ckpt if self.rank == 0 else ckpt["ranks"][self.rank - 1]) if same else None
+        rank = self.place.rank
+        same = saved_world == self.place.world
+        local = (ckpt if rank == 0 else ckpt["ranks"][rank - 1]) if same else None
         ppo = ckpt["ppo"]
-        if local is not None and self.rank > 0:  # a rank > 0 keeps its own noise/shuffle stream
+        if local is not None and rank > 0:  # a rank > 0 keeps its own noise/shuffle stream
             ppo = {**ppo, "generator": local["ppo_generator"]}
         self.ppo.load_state_dict(ppo)
         if same:
@@ -215,15 +201,18 @@ class Trainer:
             "checkpoint of %d rank(s) resumed with %d: networks, optimiser and curricula restored, "
             "envs reset (the run continues, not bit for bit)",
             saved_world,
-            self.world,
+            self.place.world,
         )
         self.velocity.load_state_dict(ckpt["velocity"])
         self.payload.load_state_dict(ckpt["payload"])
-        self.seed = distributed.rank_seed(int(self.cfg.seed) + self.iteration, self.rank)
-        torch.manual_seed(self.seed)
-        self._seed_curricula()
-        self.task.generator.manual_seed(self.seed)
-        self.ppo.generator.manual_seed(self.seed)
+        self.place = self.place.reseeded(int(self.cfg.seed) + self.iteration)
+        torch.manual_seed(self.place.seed)
+        if not self.place.main:  # rank 0's curricula draw on from the checkpoint's generators
+            for cur, stream in ((self.velocity, VELOCITY_STREAM), (self.payload, PAYLOAD_STREAM)):
+                cur.seed = self.place.stream_seed(stream)
+                cur.generator.manual_seed(cur.seed)
+        self.task.generator.manual_seed(self.place.seed)
+        self.ppo.generator.manual_seed(self.place.seed)
         self.obs, self.priv = self.task.reset()
 
     def _load_local(self, local: dict) -> None:
@@ -232,7 +221,7 @@ class Trainer:
         self.gate.load_state_dict(local["gate"])
         self.sim.load_state_dict(local["sim"])
         self.task.load_state_dict(local["task"])
-        self.obs, self.priv = local["obs"].to(self.device), local["priv"].to(self.device)
+        self.obs, self.priv = local["obs"].to(self.place.device), local["priv"].to(self.place.device)
         # map_location moved the RNG states to the device; they are set from CPU byte tensors.
         torch.set_rng_state(local["torch_rng"].cpu())
         if local.get("cuda_rng") is not None and torch.cuda.is_available():
@@ -241,7 +230,7 @@ class Trainer:
     def save_checkpoint(self, *, periodic: bool) -> None:
         """Collective in data-parallel training; rank 0 writes."""
         state = self.state_dict()
-        if not self.main:
+        if not self.place.main:
             return
         if periodic:
             atomic_save(state, self.run.checkpoint_path(self.iteration))
@@ -257,12 +246,12 @@ class Trainer:
     def train(self, *, resume: bool = False) -> None:
         tc = self.cfg.train
         if resume:
-            self.load_state_dict(load_checkpoint(self.run, map_location=self.device))
+            self.load_state_dict(load_checkpoint(self.run, map_location=self.place.device))
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
         metrics = self.logger = None
-        if self.main:
+        if self.place.main:
             remove_temp_files(self.run)
             start = self.iteration if resume else None
             metrics = MetricsCSV(self.run.metrics, resume_from=start)
@@ -272,12 +261,12 @@ class Trainer:
         try:
             with (
                 _GracefulInterrupt() as stop,
-                _progress(self.main, total, start=self.iteration, log_every=int(tc.log_every)) as bar,
+                _progress(self.place.main, total, start=self.iteration, log_every=int(tc.log_every)) as bar,
             ):
                 while self.iteration < total:
                     row = self._iteration(steps)
                     row.update(self.episodes.add(row))
-                    if self.main:
+                    if self.place.main:
                         metrics.write(row)
                         if self.logger is not None:
                             self.logger.log_metrics(grouped(row), step=int(row["iteration"]))
@@ -285,7 +274,7 @@ class Trainer:
                     if it % int(tc.snapshot_every) == 0 or it == total:
                         # Data-parallel: stop at once if the ranks' shared state ever diverged.
                         distributed.check_same(self._shared_fingerprint(), "the curricula and networks")
-                        if self.main:
+                        if self.place.main:
                             atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
@@ -316,7 +305,7 @@ class Trainer:
             if self._boundary:
                 self.save_checkpoint(periodic=False)
                 launch.finish()
-                if not self.main:
+                if not self.place.main:
                     raise Interrupted(signum) from None
                 log.warning(
                     "%s: stopped after iteration %d, checkpoint saved to %s", name, self.iteration, latest
@@ -367,7 +356,7 @@ class Trainer:
         t_collect, t_curriculum, t_learn = self._clock.durations()
 
         self.iteration += 1
-        n_steps = steps * self.task.num_envs * self.world  # over all ranks
+        n_steps = steps * self.task.num_envs * self.place.world  # over all ranks
         self.env_steps += n_steps
         self.task.stats.reduce_()
         env = self.task.stats.pop()

@@ -17,6 +17,7 @@ from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
 
 from ahc import distributed, launch, sweep
+from ahc.placement import Placement, rank_seed
 from ahc.rundir import RunDir, load_checkpoint
 
 # 6 envs = 3 per rank; short command segments so that matchups finish (and ratings move) within
@@ -78,7 +79,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     from ahc.rl.normalizer import RunningNormalizer
 
     assert launch.init() and distributed.world_size() == world and distributed.rank() == rank
-    res = {}
+    res = {"place": Placement.of(compose(["experiment=quick", "env.num_envs=6", "seed=3"]))}
     g = torch.Generator().manual_seed(100 + rank)
 
     # Gradients (and an extra scalar) averaged; parameters made rank 0's first.
@@ -239,9 +240,14 @@ def test_episode_stats_flags_and_divergence(collectives):
 
 
 def test_rank_seeds():
-    seeds = [distributed.rank_seed(0, r) for r in range(4)]
+    seeds = [rank_seed(0, r) for r in range(4)]
     assert seeds[0] == 0 and len(set(seeds)) == 4
-    assert distributed.rank_seed(1, 0) not in seeds, "seed 1 rank 0 is not seed 0 rank 1"
+    assert rank_seed(1, 0) not in seeds, "seed 1 rank 0 is not seed 0 rank 1"
+
+
+def test_each_rank_has_its_own_placement(collectives):
+    for r, res in enumerate(collectives):
+        assert res["place"] == Placement(torch.device("cpu"), rank_seed(3, r), 3, rank=r, world=2)
 
 
 # --- `ahc train` as 2 ranks ------------------------------------------------------------------------

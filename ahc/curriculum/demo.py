@@ -22,12 +22,12 @@ from ahc.curriculum.factory import (
     VELOCITY_STREAM,
     build_grid,
     build_payload_curriculum,
-    stream_seed,
     velocity_curriculum_from,
 )
 from ahc.curriculum.grid import CommandGrid
 from ahc.curriculum.payload import PayloadCurriculum
 from ahc.generators import make_generator
+from ahc.placement import stream_seed
 
 # The learner's generator gets its own stream of the run's seed.
 LEARNER_STREAM = 2

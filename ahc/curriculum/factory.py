@@ -40,6 +40,7 @@ from ahc.curriculum.options import (
     centres_in,
 )
 from ahc.errors import ConfigError
+from ahc.placement import resolve_device, stream_seed
 
 # torch is imported by the builders only: validating a config (`ahc show`) stays torch-free.
 if TYPE_CHECKING:
@@ -65,23 +66,6 @@ class Curricula(NamedTuple):
     velocity: VelocityCurriculum
     payload: PayloadCurriculum
     gate: SuccessGate
-
-
-def resolve_device(device: str | torch.device | None) -> torch.device:
-    """``auto`` (or None) → cuda when available, else cpu; anything else as torch reads it."""
-    import torch
-
-    if device is None or str(device) == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
-
-
-def stream_seed(seed: int, stream: int) -> int:
-    """A 63-bit seed for one random stream of the run (NumPy's SeedSequence mixing)."""
-    import numpy as np
-
-    hi, lo = np.random.SeedSequence([int(seed), int(stream)]).generate_state(2)
-    return int((int(hi) << 32 | int(lo)) >> 1)
 
 
 def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> CommandGrid:
@@ -120,17 +104,20 @@ def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) 
 
 
 def build_velocity_curriculum(
-    cfg: DictConfig, device: str | torch.device | None = None
+    cfg: DictConfig, device: str | torch.device | None = None, *, seed: int | None = None
 ) -> VelocityCurriculum:
     grid = build_grid(cfg, device)
-    return velocity_curriculum_from(cfg.curriculum, grid, seed=stream_seed(cfg.seed, VELOCITY_STREAM))
+    seed = stream_seed(cfg.seed if seed is None else seed, VELOCITY_STREAM)
+    return velocity_curriculum_from(cfg.curriculum, grid, seed=seed)
 
 
-def build_payload_curriculum(cfg: DictConfig, device: str | torch.device | None = None) -> PayloadCurriculum:
+def build_payload_curriculum(
+    cfg: DictConfig, device: str | torch.device | None = None, *, seed: int | None = None
+) -> PayloadCurriculum:
     from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
 
     p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
-    seed = stream_seed(cfg.seed, PAYLOAD_STREAM)
+    seed = stream_seed(cfg.seed if seed is None else seed, PAYLOAD_STREAM)
     if p.name == "staged":
         stages = [(list(s.ranges), list(s.weights)) for s in p.stages]
         a = p.advance
@@ -157,18 +144,19 @@ def build_gate(cfg: DictConfig, num_envs: int = 0, device: str | torch.device | 
 
 
 def build_curricula(
-    cfg: DictConfig, num_envs: int = 0, device: str | torch.device | None = None
+    cfg: DictConfig, num_envs: int = 0, device: str | torch.device | None = None, *, seed: int | None = None
 ) -> Curricula:
     """The velocity curriculum, payload curriculum and success gate of a composed config.
 
     ``num_envs`` sizes the gate's segment accumulator (0: the gate's per-step reward and
     verdict functions only). ``device`` defaults to ``cfg.device`` (``auto``: cuda if present).
-    Each stateful object gets its own generator, seeded from ``cfg.seed`` and its stream.
+    Each stateful object gets its own generator, seeded from ``seed`` (default ``cfg.seed``; a
+    data-parallel rank's own) and its stream.
     """
     dev = resolve_device(device or cfg.get("device"))
     return Curricula(
-        velocity=build_velocity_curriculum(cfg, dev),
-        payload=build_payload_curriculum(cfg, dev),
+        velocity=build_velocity_curriculum(cfg, dev, seed=seed),
+        payload=build_payload_curriculum(cfg, dev, seed=seed),
         gate=build_gate(cfg, num_envs, dev),
     )
 

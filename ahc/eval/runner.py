@@ -92,10 +92,10 @@ def eval_physics(cfg: DictConfig) -> DictConfig:
 
 def eval_device(cfg: DictConfig) -> torch.device:
     """The run's device (or ``device=``), as training resolves it; a one-line error without CUDA."""
-    from ahc.training import training_device
+    from ahc.placement import resolve_device
 
     try:
-        device = training_device(cfg)
+        device = resolve_device(cfg.device, cfg.sim)
     except RuntimeError as exc:
         raise ConfigError(f"device={cfg.device}: {str(exc).splitlines()[0]}") from None
     if device.type == "cuda" and not torch.cuda.is_available():

@@ -54,6 +54,7 @@ from ahc.envs.robots.builder import RobotModel
 from ahc.envs.sim.base import SimParams, Simulator
 from ahc.errors import AhcError, ConfigError
 from ahc.inplace import masked_copy_
+from ahc.placement import warp_device
 
 log = logging.getLogger("ahc.sim.warp")
 
@@ -331,27 +332,6 @@ class _PayloadInertia:
 # ---------------------------------------------------------------------------------- backend
 
 
-def resolve_device(sim_device: str, device: torch.device | str) -> torch.device:
-    """The torch device of the envs; it must be the Warp device (arrays are shared, not copied)."""
-    dev = torch.device(device)
-    want = torch.device(str(sim_device))
-    if want.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(
-            f"sim.device={sim_device}: CUDA is not available (sim=mujoco simulates on the CPU; sim.device=cpu "
-            "runs MuJoCo Warp there, slowly)"
-        )
-    if dev.type == "cuda" and dev.index is None:
-        dev = torch.device("cuda", torch.cuda.current_device())
-    if want.type == "cuda" and want.index is None:
-        want = torch.device("cuda", dev.index if dev.type == "cuda" else torch.cuda.current_device())
-    if dev != want:
-        raise ConfigError(
-            f"sim.device={sim_device} but the envs live on {device}: MuJoCo Warp shares its arrays with "
-            "torch without copies, so set device= and sim.device= to the same device"
-        )
-    return dev
-
-
 class WarpSim(Simulator):
     """The MuJoCo Warp backend. Outputs are float32 torch tensors on ``device`` (views, no copies)."""
 
@@ -360,7 +340,7 @@ class WarpSim(Simulator):
     ):
         self.robot = robot
         self.num_envs = n = int(num_envs)
-        self.device = resolve_device(str(sim_cfg.device), device)
+        self.device = warp_device(str(sim_cfg.device), device)
         self.dt = float(sim_cfg.dt)
         self.decimation = int(sim_cfg.decimation)
         self.check_every = int(sim_cfg.overflow_check_every)
