@@ -1,4 +1,4 @@
-"""Data-parallel training on CPU with gloo and 2 processes (ahc.distributed), and the GPU pinning
+"""Data-parallel training on CPU with gloo and 2 processes (ahc.launch, ahc.distributed), and the GPU pinning
 of local sweep jobs (ahc.sweep, hydra/launcher=joblib_gpu)."""
 
 import os
@@ -16,7 +16,8 @@ from cli_helpers import TINY as BASE
 from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
 
-from ahc import distributed, sweep
+from ahc import distributed, launch, sweep
+from ahc.placement import Placement, rank_seed
 from ahc.rundir import RunDir, load_checkpoint
 
 # 6 envs = 3 per rank; short command segments so that matchups finish (and ratings move) within
@@ -53,6 +54,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+# The curriculum's per-iteration counts that reduce_() sums over ranks (its checkpoint keys).
+SUMMED = ("wins", "games", "sampled")
 CURRICULUM_OVERRIDES = [
     "experiment=quick",
     "payload.advance.window=1",
@@ -72,10 +75,11 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     torch.set_num_threads(1)
     from ahc.config import compose
     from ahc.curriculum.factory import build_curricula
+    from ahc.envs.task import EpisodeStats
     from ahc.rl.normalizer import RunningNormalizer
 
-    assert distributed.init() and distributed.world_size() == world and distributed.rank() == rank
-    res = {}
+    assert launch.init() and distributed.world_size() == world and distributed.rank() == rank
+    res = {"place": Placement.of(compose(["experiment=quick", "env.num_envs=6", "seed=3"]))}
     g = torch.Generator().manual_seed(100 + rank)
 
     # Gradients (and an extra scalar) averaged; parameters made rank 0's first.
@@ -94,8 +98,8 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     res["x"] = x
     res["mean_std"] = distributed.mean_std(x[:, 0])
     norm = RunningNormalizer(4, clip=5.0, eps=1e-2)
-    distributed.update_normalizer(norm, x)
-    distributed.update_normalizer(norm, x * 2)
+    norm.update(x)
+    norm.update(x * 2)
     res["norm"] = {k: v.clone() for k, v in norm.state_dict().items()}
 
     # The curricula: different matchups and samples on each rank, then sync → update → step.
@@ -107,12 +111,9 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
         cells, _ = velocity.sample(10)
         success = torch.rand(10, generator=g) < 0.9
         velocity.record(cells, success)
-        local = {
-            k: getattr(velocity, k).clone()
-            for k in (*distributed.CURRICULUM_SUMS, distributed.CURRICULUM_MAX)
-        }
-        distributed.sync_curriculum(velocity)
-        synced = {k: getattr(velocity, k).clone() for k in local}
+        local = {k: velocity.state_dict()[k] for k in (*SUMMED, "max_vx")}
+        velocity.reduce_()
+        synced = {k: velocity.state_dict()[k] for k in local}
         velocity.update()
         payload.step(velocity.summary(), velocity.last_batch())
         res["iterations"].append(
@@ -124,16 +125,29 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
                 "ratings": velocity.ratings.clone(),
                 "active": velocity.active.clone(),
                 "stage": payload.stage,
+                "fingerprint": torch.cat([velocity.fingerprint(), payload.fingerprint()]),
             }
         )
 
-    # Episode totals summed; a flag raised on one rank seen on all; divergence detected.
-    class Stats:
-        totals = {"episodes": torch.tensor(float(rank + 1))}
-        step_sums = {"steps": torch.tensor(10.0 * (rank + 1)), "power": torch.tensor(0.5)}
+    # The grid curriculum's per-call successes are summed too.
+    grid, _, _ = build_curricula(
+        compose([*CURRICULUM_OVERRIDES, "curriculum=grid"]), num_envs=0, device="cpu"
+    )
+    cells = torch.randint(0, grid.grid.n_cells, (10,), generator=g)
+    grid.record(cells, torch.rand(10, generator=g) < 0.7)
+    keys = (*SUMMED, "success_calls")
+    res["grid_local"] = {k: grid.state_dict()[k] for k in keys}
+    grid.reduce_()
+    res["grid_synced"] = {k: grid.state_dict()[k] for k in keys}
 
-    distributed.sync_episode_stats(Stats)
-    res["stats"] = {k: float(v) for k, v in {**Stats.totals, **Stats.step_sums}.items()}
+    # Episode totals summed; a flag raised on one rank seen on all; divergence detected.
+    stats = EpisodeStats(2, torch.device("cpu"), terms=["a"])
+    stats.totals["episodes"] += rank + 1
+    stats.totals["terms"] += torch.tensor([rank + 0.25])
+    stats.step_sums["steps"] += 10.0 * (rank + 1)
+    stats.step_sums["power"] += 0.5
+    stats.reduce_()
+    res["stats"] = {k: v.tolist() for k, v in {**stats.totals, **stats.step_sums}.items()}
     res["any"] = distributed.any_rank(rank == 1)
     distributed.check_same(torch.tensor([1.0, 2.0], dtype=torch.float64), "equal values")
     try:
@@ -142,7 +156,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     except RuntimeError:
         res["diverged_detected"] = True
     torch.save(res, pathlib.Path(out) / f"rank{rank}.pt")
-    distributed.destroy()
+    launch.destroy()
 
 
 @pytest.fixture(scope="module")
@@ -188,17 +202,18 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
     # The reference: one curriculum that saw both ranks' matchups and samples.
     velocity, payload, _ = build_curricula(compose(CURRICULUM_OVERRIDES), num_envs=0, device="cpu")
     for i0, i1 in zip(r0["iterations"], r1["iterations"], strict=True):
-        for k in distributed.CURRICULUM_SUMS:
+        for k in SUMMED:
             assert torch.equal(i0["synced"][k], i0["local"][k] + i1["local"][k]), k
             assert torch.equal(i1["synced"][k], i0["synced"][k]), k
-        vmax = torch.maximum(i0["local"]["_max_vx"], i1["local"]["_max_vx"])
-        assert torch.equal(i0["synced"]["_max_vx"], vmax) and torch.equal(i1["synced"]["_max_vx"], vmax)
+        vmax = torch.maximum(i0["local"]["max_vx"], i1["local"]["max_vx"])
+        assert torch.equal(i0["synced"]["max_vx"], vmax) and torch.equal(i1["synced"]["max_vx"], vmax)
         assert torch.equal(i0["ratings"], i1["ratings"]) and torch.equal(i0["active"], i1["active"])
-        assert i0["stage"] == i1["stage"]
+        assert i0["stage"] == i1["stage"] and torch.equal(i0["fingerprint"], i1["fingerprint"])
         for i in (i0, i1):
             velocity.record(i["cells"], i["success"])
-        velocity._sampled.copy_(i0["synced"]["_sampled"])
-        velocity._max_vx.copy_(vmax)
+        velocity.load_state_dict(
+            {**velocity.state_dict(), "sampled": i0["synced"]["sampled"], "max_vx": vmax}
+        )
         velocity.update()
         payload.step(velocity.summary(), velocity.last_batch())
         torch.testing.assert_close(i0["ratings"], velocity.ratings, rtol=0, atol=1e-9)
@@ -207,17 +222,32 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
     assert payload.stage > 1, "the payload stage advanced (together on both ranks)"
 
 
+def test_grid_success_calls_summed(collectives):
+    r0, r1 = collectives
+    assert r0["grid_local"]["success_calls"].sum() > 0
+    for k, synced in r0["grid_synced"].items():
+        assert torch.equal(synced, r0["grid_local"][k] + r1["grid_local"][k]), k
+        assert torch.equal(r1["grid_synced"][k], synced), k
+
+
 def test_episode_stats_flags_and_divergence(collectives):
     for r in collectives:
-        assert r["stats"] == {"episodes": 3.0, "steps": 30.0, "power": 1.0}
+        assert r["stats"]["episodes"] == 3.0 and r["stats"]["terms"] == [1.5]
+        assert r["stats"]["steps"] == 30.0 and r["stats"]["power"] == 1.0
+        assert r["stats"]["falls"] == 0.0
         assert r["any"] is True
         assert r["diverged_detected"] is True
 
 
 def test_rank_seeds():
-    seeds = [distributed.rank_seed(0, r) for r in range(4)]
+    seeds = [rank_seed(0, r) for r in range(4)]
     assert seeds[0] == 0 and len(set(seeds)) == 4
-    assert distributed.rank_seed(1, 0) not in seeds, "seed 1 rank 0 is not seed 0 rank 1"
+    assert rank_seed(1, 0) not in seeds, "seed 1 rank 0 is not seed 0 rank 1"
+
+
+def test_each_rank_has_its_own_placement(collectives):
+    for r, res in enumerate(collectives):
+        assert res["place"] == Placement(torch.device("cpu"), rank_seed(3, r), 3, rank=r, world=2)
 
 
 # --- `ahc train` as 2 ranks ------------------------------------------------------------------------
@@ -235,10 +265,10 @@ def test_a_finished_rank_exits_zero_with_its_output_flushed():
     """exit_rank skips the C++ teardown (os._exit) but not the buffered output: piped stdout is
     block-buffered, so an unflushed os._exit would lose both lines."""
     code = (
-        "import logging, sys; from ahc import distributed; "
+        "import logging, sys; from ahc import launch; "
         "logging.basicConfig(stream=sys.stderr, format='%(message)s'); "
         "print('a line'); sys.stdout.write('no newline'); logging.getLogger('x').warning('logged'); "
-        "distributed.exit_rank(); print('after')"
+        "launch.exit_rank(); print('after')"
     )
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
@@ -329,6 +359,18 @@ def test_bad_distributed_input_is_one_line(tmp_path, args, message):
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], proc.stderr
     assert not any(tmp_path.iterdir()), "no run folder for bad input"
+
+
+def test_ranks_are_not_started_from_a_slurm_step_of_several_tasks(monkeypatch):
+    from ahc.config import compose
+    from ahc.errors import ConfigError
+
+    cfg = compose([*TINY, "distributed=true", "nproc_per_node=2"])
+    assert launch.spawns(cfg) and launch.check_spawn(cfg) == 2
+    monkeypatch.setenv("SLURM_NTASKS", "2")
+    monkeypatch.setenv("SLURM_STEP_ID", "0")
+    with pytest.raises(ConfigError, match="one task per node"):
+        launch.check_spawn(cfg)
 
 
 # --- GPU pinning of sweep jobs ---------------------------------------------------------------------

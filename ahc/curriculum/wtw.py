@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import torch
 from torch import Tensor
 
@@ -49,9 +47,16 @@ class GridCurriculum(VelocityCurriculum):
             raise ValueError(f"rule={rule!r}: must be one of {', '.join(GRID_RULES)}")
         self.increment = float(increment)
         self.rule = rule
-        self.weights = self.active.double()
-        # Per cell: record() calls of this iteration in which the cell had a success.
-        self._success_calls = torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device)
+        self.weights = self._persist("weights", self.active.double(), fingerprint=True)
+        # Per cell: record() calls of this iteration in which the cell had a success (checkpoints
+        # from before rule="wtw" lack them). Over K ranks a step's success in a cell counts once
+        # per rank that had one.
+        self._success_calls = self._persist(
+            "success_calls",
+            torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device),
+            ranks="sum",
+            optional=True,
+        )
         self._hit = torch.zeros_like(self._success_calls)
 
     def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:
@@ -63,10 +68,6 @@ class GridCurriculum(VelocityCurriculum):
             won = won * mask.to(device=self.device, dtype=torch.float64)
         self._hit.zero_().index_add_(0, cell_idx.to(self.device), won)
         self._success_calls += (self._hit > 0).double()
-
-    def summed_over_ranks(self) -> list[Tensor]:
-        # Over K ranks a step's success in a cell counts once per rank that had one.
-        return [*super().summed_over_ranks(), self._success_calls]
 
     def _probabilities(self) -> Tensor:
         return self.weights / self.weights.sum()
@@ -91,11 +92,3 @@ class GridCurriculum(VelocityCurriculum):
 
     def _snapshot_extra(self) -> dict[str, Tensor]:
         return {"weights": self.weights.clone()}
-
-    def _extra_state(self) -> dict[str, Any]:
-        return {"weights": self.weights.clone(), "success_calls": self._success_calls.clone()}
-
-    def _load_extra_state(self, state: dict[str, Any]) -> None:
-        self.weights.copy_(state["weights"])
-        if "success_calls" in state:
-            self._success_calls.copy_(state["success_calls"])

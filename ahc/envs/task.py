@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDict
 
+from ahc import distributed
 from ahc.curriculum.gate import SegmentLog
 from ahc.envs.gait import GaitClock
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
@@ -483,6 +484,11 @@ class EpisodeStats:
         t["return"] += (self.sums["ret"] * d).sum()
         t["length"] += (episode_step.float() * d).sum()
         t["terms"] += (self.sums["term_sums"] * d[:, None]).sum(0)
+
+    def reduce_(self) -> None:
+        """Data-parallel training, before :meth:`pop`: the iteration's totals summed over ranks in
+        place, so that the logged means are over every rank's episodes (a no-op in one process)."""
+        distributed.sum_in_place_([*self.totals.values(), *self.step_sums.values()])
 
     def pop(self) -> dict[str, float]:
         """Means over the episodes that ended since the last pop (NaN when none did)."""

@@ -1,4 +1,4 @@
-"""PPO with concurrent adaptation-module training (SPEC §4; paper §III-D, refs [48], [49]).
+"""PPO with concurrent adaptation-module training (paper §III-D, refs [48], [49]; docs/design.md §8).
 
 The training loop steps a batched torch env itself (like rsl_rl) and drives this learner::
 
@@ -363,6 +363,16 @@ class PPO:
         self._act_loc = loc
         return action, self._dist(loc).log_prob(action), value
 
+    @property
+    def act_loc(self) -> torch.Tensor | None:
+        """The action mean the last :meth:`act` left for :meth:`store` (None once stored)."""
+        return self._act_loc
+
+    def replayed_act(self, loc: torch.Tensor) -> None:
+        """A CUDA graph recorded around :meth:`act` was replayed: its ``loc`` output (the
+        recording's :attr:`act_loc`) is what the next :meth:`store` records."""
+        self._act_loc = loc
+
     @torch.no_grad()
     def value(self, obs: torch.Tensor, priv: torch.Tensor) -> torch.Tensor:
         """V(obs, priv) of shape (N,), e.g. of the final pre-reset observations (``final_value``)."""
@@ -459,8 +469,8 @@ class PPO:
 
         # Merge this rollout into the normalisers (used from the next rollout on); in
         # data-parallel training the batch moments are pooled over ranks first.
-        distributed.update_normalizer(ac.obs_norm, s["obs"])
-        distributed.update_normalizer(ac.priv_norm, s["priv"])
+        ac.obs_norm.update(s["obs"])
+        ac.priv_norm.update(s["priv"])
 
         if distributed.active():
             # The logged losses and statistics: means over ranks (one all-reduce per update).
