@@ -1,9 +1,9 @@
-# The lightweight results of a run folder to $OUT (no checkpoints): the composed config,
-# metrics.csv, the gate's segment log and every curriculum snapshot (one archive).
+# The lightweight results of a run folder to $OUT (no checkpoints, no TensorBoard events):
+# metrics.csv on its own (to read at once), and run.tgz with the rest: .hydra/ (config,
+# overrides, Hydra's choices: what `ahc report` reads), the curriculum snapshots, the gate's
+# segment log and the run's log. Unpack here with benchmarks/device/unpack.py.
 # usage: bash benchmarks/device/collect.sh RUN_FOLDER
 d=${1%/}
 cp $d/metrics.csv $OUT/ 2>/dev/null
-cp $d/.hydra/config.yaml $OUT/config.yaml 2>/dev/null
-cp $d/segments.pt $OUT/ 2>/dev/null
-tar czf $OUT/curriculum.tgz -C $d curriculum 2>/dev/null
+tar czf $OUT/run.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./eval . 2>/dev/null
 ls -R $d >> $OUT/machine.txt
