@@ -14,7 +14,8 @@ R=/tmp/study; mkdir -p $R
 d=$(ls -d $R/*/ 2>/dev/null | head -1); d=${d%/}
 if [ "${EVAL:-0}" = 1 ]; then
   [ -n "$d" ] || { echo "no run on this machine (cold?)"; exit 8; }
-  python3 -m ahc.cli eval $d > $OUT/eval.log 2>&1; echo "eval rc=$?" >> $OUT/eval.log
+  # Within the call: the protocols finished by then still come back.
+  timeout -s INT ${SECS:-540} python3 -m ahc.cli eval $d > $OUT/eval.log 2>&1; echo "eval rc=$?" >> $OUT/eval.log
   tar czf $OUT/eval.tgz -C $d eval
   bash benchmarks/device/collect.sh $d
   tail -40 $OUT/eval.log
