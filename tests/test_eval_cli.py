@@ -200,3 +200,23 @@ def test_video_without_the_encoder_says_what_to_install(run_dir, tmp_path):
     assert proc.returncode == 2
     (line,) = proc.stderr.strip().splitlines()
     assert line.startswith("error: video=true needs an mp4 encoder") and ".[video]" in line
+
+
+def test_an_interrupted_eval_keeps_the_protocols_it_finished(run_dir, tmp_path, monkeypatch):
+    """A time limit or a lost machine mid-eval: the finished protocols' CSVs and their entry in
+    eval.json (with the checkpoint they used) stay, so the report can still read them."""
+    from ahc.eval import protocols
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("eval"))
+
+    def interrupted(ev, pcfg):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(protocols.RUNNERS, "tracking", interrupted)
+    with pytest.raises((KeyboardInterrupt, SystemExit)):
+        main(["eval", str(run), "eval.protocols=[max_speed,tracking]", *FAST])
+    info = json.loads((run / "eval" / "eval.json").read_text())
+    assert list(info["protocols"]) == ["max_speed"]
+    assert info["protocols"]["max_speed"]["checkpoint_iteration"] == 2
+    assert (run / "eval" / "max_speed.csv").is_file() and not (run / "eval" / "tracking.csv").exists()

@@ -314,6 +314,9 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
                 "failure_fraction": float(r.failure_fraction),
                 "moving_speed": float(r.moving_speed),
             }
+        # After every protocol: an eval stopped later (a time limit, a lost machine) keeps
+        # what it finished, with the checkpoint it used.
+        atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
     if cfg.eval.video.enabled:
         from ahc.eval.video import render_video
 
