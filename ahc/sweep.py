@@ -9,12 +9,14 @@ GPUs before anything in the worker touches CUDA; its later jobs keep the slot. W
 ``n_jobs`` = the number of slots (the config's default) no two running jobs share a GPU.
 
 Slot i holds GPUs ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``): a job with k > 1 GPUs trains on
-all of them with ``distributed=true`` (:mod:`ahc.launch`).
+all of them with ``distributed=true`` (:mod:`ahc.launch`). ``gpus_per_job`` = 1/m makes m slots
+of each GPU: m jobs share it, for runs too small to fill one.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import shutil
 import tempfile
@@ -58,12 +60,31 @@ def _gpu_list(gpus: Any) -> list[str]:
     return [str(g) for g in gpus]
 
 
-def slot_gpus(gpus: Sequence[str], gpus_per_job: int) -> list[list[str]]:
-    """The GPU groups of the slots (a ConfigError when there is not even one)."""
-    k = int(gpus_per_job)
-    if k < 1:
-        raise ConfigError(f"hydra.callbacks.pin_gpus.gpus_per_job={gpus_per_job}: must be >= 1")
-    slots = [list(gpus[i * k : (i + 1) * k]) for i in range(len(gpus) // k)]
+def _per_job(gpus_per_job: Any) -> tuple[int, int]:
+    """(GPUs per job, jobs per GPU) of ``gpus_per_job``: k >= 1 GPUs, or 1/m of one GPU."""
+    try:
+        k = float(gpus_per_job)
+    except (TypeError, ValueError):
+        k = math.nan
+    if k >= 1 and k == int(k):
+        return int(k), 1
+    m = round(1 / k) if 0 < k < 1 else 0
+    if m < 2 or abs(1 / k - m) > 0.02 * m:
+        raise ConfigError(
+            f"hydra.callbacks.pin_gpus.gpus_per_job={gpus_per_job}: a whole number of GPUs (1, 2, "
+            "...) or a share of one GPU, 1/m (0.5, 0.33, 0.25: m jobs on each GPU)"
+        )
+    return 1, m
+
+
+def slot_gpus(gpus: Sequence[str], gpus_per_job: Any) -> list[list[str]]:
+    """The GPU groups of the slots (a ConfigError when there is not even one).
+
+    With a share of a GPU (``gpus_per_job`` = 1/m) each GPU is m slots, ordered so that the
+    first jobs go to different GPUs.
+    """
+    k, m = _per_job(gpus_per_job)
+    slots = [list(gpus[i * k : (i + 1) * k]) for _ in range(m) for i in range(len(gpus) // k)]
     if not slots:
         raise ConfigError(
             f"hydra/launcher=joblib_gpu: {len(gpus)} GPU(s) visible, {k} per job: no job can run "
@@ -74,7 +95,7 @@ def slot_gpus(gpus: Sequence[str], gpus_per_job: int) -> list[list[str]]:
 
 def gpu_slots(gpus: Any = None, gpus_per_job: Any = 1) -> int:
     """How many jobs can run at once (the OmegaConf resolver behind joblib_gpu's ``n_jobs``)."""
-    return len(slot_gpus(_gpu_list(gpus), int(gpus_per_job)))
+    return len(slot_gpus(_gpu_list(gpus), gpus_per_job))
 
 
 if not OmegaConf.has_resolver(RESOLVER):
@@ -126,13 +147,14 @@ class PinGpus(Callback):
     """Hydra callback of ``hydra/launcher=joblib_gpu``: pins each sweep job's worker to its GPUs.
 
     ``gpus``: the GPU ids to hand out (null: ``CUDA_VISIBLE_DEVICES`` of the launching process,
-    else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``).
+    else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``),
+    or 1/m to run m jobs on each GPU.
     Only multiruns are pinned (a single run uses what it is given).
     """
 
-    def __init__(self, gpus: Any = None, gpus_per_job: int = 1):
+    def __init__(self, gpus: Any = None, gpus_per_job: float = 1):
         self.gpus = gpus if gpus is None else _gpu_list(gpus)
-        self.gpus_per_job = int(gpus_per_job)
+        self.gpus_per_job = gpus_per_job
         self.lock_dir: str | None = None
         self.slots: list[list[str]] | None = None
 

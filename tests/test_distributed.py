@@ -420,6 +420,15 @@ def test_slots_of_several_gpus():
         sweep.slot_gpus(["0"], 2)
 
 
+def test_several_jobs_share_a_gpu():
+    # Half a GPU each: two slots per GPU, the first jobs on different GPUs.
+    assert sweep.slot_gpus(["0", "1"], 0.5) == [["0"], ["1"], ["0"], ["1"]]
+    assert sweep.gpu_slots(["3"], "0.33") == 3
+    for bad in (0.4, 1.5, 0, -1, "x"):
+        with pytest.raises(Exception, match="share of one GPU"):
+            sweep.slot_gpus(["0"], bad)
+
+
 def test_joblib_gpu_sweep_pins_each_worker(tmp_path):
     ahc("train", "-m", "hydra/launcher=joblib_gpu", "hydra.callbacks.pin_gpus.gpus=[3,5]", "seed=0,1,2",
         *TINY, "train.iterations=1", f"hydra.sweep.dir={tmp_path / 'sweep'}", "hydra.sweep.subdir=${hydra.job.num}", cwd=tmp_path, env=ENV)  # fmt: skip

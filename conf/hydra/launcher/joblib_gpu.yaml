@@ -3,6 +3,7 @@
 #   ahc train -m hydra/launcher=joblib_gpu seed=0,1,2,3
 #   ahc ablate paper hydra/launcher=joblib_gpu            # 9 jobs over this node's GPUs
 #   ahc train -m hydra/launcher=joblib_gpu hydra.callbacks.pin_gpus.gpus_per_job=2 distributed=true seed=0,1
+#   ahc ablate paper hydra/launcher=joblib_gpu hydra.callbacks.pin_gpus.gpus_per_job=0.5  # 2 jobs per GPU
 # joblib (loky) runs the jobs in worker processes; the pin_gpus callback (ahc/sweep.py) gives
 # each worker a GPU slot of its own before the job touches CUDA and sets CUDA_VISIBLE_DEVICES to
 # it: slots are per worker, not per job number, because a worker's CUDA context stays on the GPU
@@ -18,4 +19,6 @@ callbacks:
     _target_: ahc.sweep.PinGpus
     # GPU ids to hand out; null: CUDA_VISIBLE_DEVICES of the launching shell, else every device.
     gpus: null
+    # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU, for runs that leave it idle
+    # part of the time (benchmarks/device/concurrent.sh measures whether it pays).
     gpus_per_job: 1
