@@ -7,6 +7,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ahc.curriculum.command_grid import CommandGrid, GridSpec
 from ahc.curriculum.elo import (
     EloCurriculum,
     actual_scores,
@@ -15,7 +16,6 @@ from ahc.curriculum.elo import (
     pfsp_probabilities,
     smoothed_win_rate,
 )
-from ahc.curriculum.grid import CommandGrid, GridSpec
 
 f64 = torch.float64
 

@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 
 from ahc import distributed
-from ahc.curriculum.grid import CommandGrid
+from ahc.curriculum.command_grid import CommandGrid
 from ahc.generators import generator_state, load_generator_state, make_generator
 from ahc.inplace import load_into
 

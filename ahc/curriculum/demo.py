@@ -18,13 +18,13 @@ from omegaconf import DictConfig
 from torch import Tensor
 
 from ahc.curriculum.base import VelocityCurriculum
+from ahc.curriculum.command_grid import CommandGrid
 from ahc.curriculum.factory import (
     VELOCITY_STREAM,
     build_grid,
     build_payload_curriculum,
     velocity_curriculum_from,
 )
-from ahc.curriculum.grid import CommandGrid
 from ahc.curriculum.payload import PayloadCurriculum
 from ahc.generators import make_generator
 from ahc.placement import stream_seed

@@ -31,7 +31,7 @@ import torch
 from torch import Tensor
 
 from ahc.curriculum.base import VelocityCurriculum
-from ahc.curriculum.grid import CommandGrid
+from ahc.curriculum.command_grid import CommandGrid
 from ahc.curriculum.options import NEW_TASK_RATINGS, PARTICIPANTS, POLICY_SCORES
 
 # The Elo logistic base and scale (the expectation 1 / (1 + 10^(ΔR/400))): part of Eqs 5 and 7.

@@ -47,8 +47,8 @@ if TYPE_CHECKING:
     import torch
 
     from ahc.curriculum.base import VelocityCurriculum
+    from ahc.curriculum.command_grid import CommandGrid
     from ahc.curriculum.gate import SuccessGate
-    from ahc.curriculum.grid import CommandGrid
     from ahc.curriculum.payload import PayloadCurriculum
 
 # Independent random streams derived from the one `seed`: identifiers, not tunables. Equal
@@ -69,7 +69,7 @@ class Curricula(NamedTuple):
 
 
 def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> CommandGrid:
-    from ahc.curriculum.grid import CommandGrid, GridSpec
+    from ahc.curriculum.command_grid import CommandGrid, GridSpec
 
     return CommandGrid(GridSpec.from_cfg(cfg.commands), device=resolve_device(device or cfg.get("device")))
 

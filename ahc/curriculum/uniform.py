@@ -6,7 +6,7 @@ import torch
 from torch import Tensor
 
 from ahc.curriculum.base import VelocityCurriculum
-from ahc.curriculum.grid import CommandGrid
+from ahc.curriculum.command_grid import CommandGrid
 
 
 class UniformCurriculum(VelocityCurriculum):
