@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from ahc.config import compose
 from ahc.curriculum.command_grid import CommandGrid, GridSpec
 from ahc.curriculum.factory import build_grid, build_velocity_curriculum
+from ahc.curriculum.grid import GridCurriculum
 from ahc.curriculum.uniform import UniformCurriculum
-from ahc.curriculum.wtw import GridCurriculum
 
 
 @functools.cache

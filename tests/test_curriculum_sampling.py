@@ -6,7 +6,7 @@ import torch
 from ahc.config import compose
 from ahc.curriculum.elo import EloCurriculum
 from ahc.curriculum.factory import build_grid, build_payload_curriculum
-from ahc.curriculum.wtw import GridCurriculum
+from ahc.curriculum.grid import GridCurriculum
 
 # Reject at p < 1e-4: with fixed seeds the tests are deterministic, and a correct sampler
 # passes with room to spare; the power checks below show that a wrong distribution fails.

@@ -27,7 +27,7 @@ _EXPORTS = {
     "FixedPayload": "payload",
     "NoPayload": "payload",
     "UniformCurriculum": "uniform",
-    "GridCurriculum": "wtw",
+    "GridCurriculum": "grid",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -77,8 +77,8 @@ def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> Com
 def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) -> VelocityCurriculum:
     """A velocity curriculum from one ``curriculum`` group node (also used by the demo)."""
     from ahc.curriculum.elo import EloCurriculum
+    from ahc.curriculum.grid import GridCurriculum
     from ahc.curriculum.uniform import UniformCurriculum
-    from ahc.curriculum.wtw import GridCurriculum
 
     name, dev = node.name, grid.device
     if name == "elo":

@@ -14,7 +14,7 @@ SUCCESS_RULES = ("ahc", "wtw")
 POLICY_SCORES = ("mean_win", "paper")
 PARTICIPANTS = ("played", "active")
 NEW_TASK_RATINGS = ("parent", "policy", "initial")
-# How the grid curriculum's weights grow (ahc.curriculum.wtw).
+# How the grid curriculum's weights grow (ahc.curriculum.grid).
 GRID_RULES = ("wtw", "once")
 
 # A grid extent must be a whole number of cells; this tolerance only absorbs the float error
