@@ -9,11 +9,11 @@ import sys
 import pytest
 import torch
 from omegaconf import OmegaConf
+from point_mass import PointMassTask, collect
 
 from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
 from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
-from ahc.rl.toy import PointMassTask, collect
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -242,7 +242,10 @@ def test_entropy_override_matches_torchrl():
 def test_import_is_warning_free():
     # As installed, and as on torch 2.11 (the GPU image), where TorchRL warns at import that
     # support for torch<2.13 is deprecated: ahc.rl drops exactly that message.
-    codes = ["import ahc.rl.ppo, ahc.rl.toy", "import torch; torch.__version__ = '2.11.0'; import ahc.rl.ppo"]
+    codes = [
+        "import ahc.rl.ppo, ahc.envs.task",
+        "import torch; torch.__version__ = '2.11.0'; import ahc.rl.ppo",
+    ]
     procs = [
         subprocess.Popen(
             [sys.executable, "-W", "always", "-c", c],

@@ -1,4 +1,4 @@
-"""A batched toy task for checking the learner without a simulator (tests, quick experiments).
+"""A batched toy task for checking the learner without a simulator (tests/test_rl_ppo.py).
 
 N point masses in the plane, each chasing its own target. The action (2) is a force, scaled by
 a per-env gain hidden from the policy (a stand-in for motor strength or payload); the policy
