@@ -269,8 +269,7 @@ def test_power_and_mass_reach_the_gate():
 @pytest.mark.filterwarnings("ignore::UserWarning")
 def test_torchrl_env_passes_check_env_specs():
     from torchrl.envs.utils import check_env_specs
-
-    from ahc.envs.torchrl_env import VelocityEnv
+    from torchrl_env import VelocityEnv
 
     env = VelocityEnv(make_task(n=4))
     check_env_specs(env, seed=0)

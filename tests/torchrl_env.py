@@ -2,8 +2,8 @@
 
 Batch size [N]; keys ``policy`` (H·D history), ``privileged`` (z_p), ``action`` (12 joint-target
 offsets), ``reward``, ``done``/``terminated``/``truncated``. Partial resets follow TorchRL's
-``_reset`` mask. The training loop drives the task directly (fewer copies); this view is for
-users who want TorchRL's collectors, transforms and checks.
+``_reset`` mask. The training loop drives the task directly (fewer copies); this view lets
+tests/test_task.py run TorchRL's ``check_env_specs`` and a rollout on the task's step contract.
 """
 
 from __future__ import annotations
