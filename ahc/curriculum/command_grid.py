@@ -123,10 +123,6 @@ class CommandGrid:
         j = ((wz.double() - self.wz_edges[0]) / self.res_wz).floor().long().clamp_(0, self.n_wz - 1)
         return i * self.n_wz + j
 
-    def vx_column(self, cell_idx: Tensor) -> Tensor:
-        """The v_x bin (grid column) of each cell index."""
-        return torch.div(cell_idx, self.n_wz, rounding_mode="floor")
-
     def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator) -> Tensor:
         """(n, 3) float32 commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform
         in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""

@@ -12,13 +12,6 @@ def rotate_inverse(quat: torch.Tensor, vec: torch.Tensor) -> torch.Tensor:
     return vec - w * t + torch.cross(xyz, t, dim=-1)
 
 
-def rotate(quat: torch.Tensor, vec: torch.Tensor) -> torch.Tensor:
-    """Rotate body-frame vectors ``vec`` (…, 3) into the world frame."""
-    w, xyz = quat[..., :1], quat[..., 1:]
-    t = 2.0 * torch.cross(xyz, vec, dim=-1)
-    return vec + w * t + torch.cross(xyz, t, dim=-1)
-
-
 def yaw(quat: torch.Tensor) -> torch.Tensor:
     """Heading angle (rad) of each quaternion."""
     w, x, y, z = quat.unbind(-1)
