@@ -1,5 +1,5 @@
 """The four protocols on real batched envs with a scripted stand-still policy, and their definitions on
-synthetic recordings (ahc.eval.protocols, ahc.eval.runner)."""
+synthetic recordings (ahc.eval.protocols, ahc.eval.evaluator)."""
 
 import math
 
@@ -12,8 +12,8 @@ from torch import nn
 from ahc.config import compose
 from ahc.envs.observations import BEHAVIOUR_KEYS, OBS_DIM, obs_slices
 from ahc.envs.robots import build_robot
+from ahc.eval.evaluator import Evaluator, Recording, eval_physics
 from ahc.eval.protocols import PROTOCOLS
-from ahc.eval.runner import Evaluator, Recording, eval_physics
 
 SMALL = [
     "experiment=quick",

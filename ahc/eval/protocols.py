@@ -8,15 +8,12 @@ i % K for K trials) and returns one row per trial with exactly the columns of it
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import torch
 from omegaconf import DictConfig
 
 from ahc.eval import metrics
-
-if TYPE_CHECKING:
-    from ahc.eval.runner import Evaluator, Recording
+from ahc.eval.evaluator import Evaluator, Recording
 
 
 @dataclass(frozen=True)

@@ -1,14 +1,12 @@
 """``ahc eval RUN``: load a run's policy, step batched envs under fixed commands, write RUN/eval/.
 
-A protocol (:mod:`ahc.eval.protocols`) asks :meth:`Evaluator.rollout` for one batch of envs,
-N = conditions × trials, each with its payload and its v_x^cmd schedule; the rollout steps them
-all in parallel with the deterministic policy (the action mean) and returns the recorded time
-series, from which the protocol computes its metrics (:mod:`ahc.eval.metrics`).
+Each protocol (:mod:`ahc.eval.protocols`) runs its batch of envs through an
+:class:`~ahc.eval.evaluator.Evaluator`; this module runs the protocols, writes one CSV per
+protocol and eval.json (what was run, on what, with which settings), and prints the tables.
 """
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import logging
@@ -16,8 +14,7 @@ import math
 import os
 import pathlib
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -25,69 +22,15 @@ from omegaconf import DictConfig, OmegaConf
 from ahc import preflight
 from ahc.errors import ConfigError, RunDirError, brief
 from ahc.eval.config import protocol_names, resolve_trials, run_config
+from ahc.eval.evaluator import Evaluator, Policy
 from ahc.eval.files import atomic_write, atomic_write_text
 from ahc.rundir import RunDir, load_checkpoint
 
 log = logging.getLogger("ahc.eval")
 
-Policy = Callable[[torch.Tensor], torch.Tensor]
 EVAL_JSON = "eval.json"
-# Progress display per rollout: bar refreshes (each counts falls: one host sync on a GPU) and,
-# off a terminal, log lines.
-PROGRESS_UPDATES, PROGRESS_LOG_LINES = 100, 10
-
-
-@dataclass
-class Recording:
-    """What one batched rollout recorded, per control step t (after it) and env n."""
-
-    vx: torch.Tensor  # (T, N) measured base-frame forward velocity (m/s), before any reset
-    vy: torch.Tensor  # (T, N) measured base-frame lateral velocity (m/s)
-    cmd_vx: torch.Tensor  # (T, N) v_x^cmd in force during step t
-    power: torch.Tensor  # (T, N) Eq 13 (W), the simulator's substep average
-    fell_at: torch.Tensor  # (N,) step of the first fall or blow-up; T if none
-    mass: torch.Tensor  # (N,) robot + payload (kg)
-    dt: float  # control period (s)
-    gravity: float  # |g| of the simulated world (m/s²)
-
-    @property
-    def steps(self) -> int:
-        return self.vx.shape[0]
-
-    @property
-    def fell(self) -> torch.Tensor:
-        return self.fell_at < self.steps
-
-
-def eval_physics(cfg: DictConfig) -> DictConfig:
-    """A copy of ``cfg`` whose ``env`` randomises only what ``eval.*`` keeps (conf/eval/default.yaml).
-
-    Off means the nominal value the task uses without randomisation: mid-range friction and
-    contact damping, gain and strength factors 1, no CoM offset, no pushes, no initial noise.
-    """
-    cfg = copy.deepcopy(cfg)
-    OmegaConf.set_struct(cfg, False)
-    ev, env = cfg.eval, cfg.env
-    rnd = env.randomize
-    # Episodes neither time out nor resample during a protocol (the rollout sets the lengths);
-    # a random first-episode offset would only shorten them.
-    env.random_initial_episode_time = False
-    if not ev.domain_randomization:
-        for key in ("friction", "contact_damping"):
-            mid = sum(float(v) for v in rnd[key]) / 2
-            rnd[key] = [mid, mid]
-        for key in ("kp_factor", "kd_factor", "motor_strength"):
-            rnd[key] = [1.0, 1.0]
-        rnd.payload_com = [0.0 for _ in rnd.payload_com]
-    if not ev.pushes:
-        rnd.push_max_vel = 0.0
-    if not ev.init_noise:
-        rnd.init_joint_noise = 0.0
-        rnd.init_base_vel = 0.0
-        rnd.init_random_yaw = False
-    if not ev.observation_noise:
-        env.observation.noise.level = 0.0
-    return cfg
+# Progress lines per rollout off a terminal (ahc.eval.evaluator sets the bar's refreshes).
+PROGRESS_LOG_LINES = 10
 
 
 def eval_device(cfg: DictConfig) -> torch.device:
@@ -124,114 +67,6 @@ def run_policy(run: RunDir, cfg: DictConfig) -> tuple[Policy, torch.device, int]
     torch.set_num_threads(int(cfg.torch_threads))
     ac = load_policy(cfg, ckpt, device)
     return ac.policy_inference().eval(), device, int(ckpt["iteration"])
-
-
-class Evaluator:
-    """Builds batched envs at evaluation settings and rolls the policy out in them."""
-
-    def __init__(self, cfg: DictConfig, policy: Policy, device: torch.device | str):
-        self.cfg = eval_physics(cfg)
-        self.policy = policy
-        self.device = torch.device(device)
-        self.seed = int(cfg.eval.seed)
-        self.dt = float(cfg.sim.dt) * int(cfg.sim.decimation)
-        self.progress_factory = None  # set by evaluate(); None: no progress display
-
-    def trials(self, pcfg: DictConfig) -> int:
-        return resolve_trials(pcfg.trials, self.cfg, self.device.type)
-
-    def steps(self, seconds: float) -> int:
-        return max(0, round(float(seconds) / self.dt))
-
-    def build(self, payload_kg: torch.Tensor, vx_cmd: torch.Tensor, steps: int):
-        """(sim, task) with one env per entry of ``payload_kg`` / ``vx_cmd`` (N,), reset."""
-        from ahc.curriculum.factory import build_curricula
-        from ahc.envs.sim import make_simulator
-        from ahc.envs.task import VelocityTask
-
-        n = int(payload_kg.numel())
-        sim = make_simulator(self.cfg, n, self.device)
-        velocity, payload, gate = build_curricula(self.cfg, num_envs=n, device=self.device)
-        task = VelocityTask(self.cfg, sim, velocity, payload, gate, seed=self.seed)
-        # No time-out and no command resampling inside a protocol.
-        task.max_episode_steps = task.resample_steps = steps + 1
-        zeros = torch.zeros(n, device=self.device)
-        task.fixed_command = torch.stack([vx_cmd.to(self.device, torch.float32), zeros, zeros], 1)
-        task.fixed_payload = payload_kg.to(self.device, torch.float32)
-        task.fixed_behaviour = task.behaviour_nominal
-        return sim, task
-
-    @torch.no_grad()
-    def rollout(
-        self,
-        payload_kg: torch.Tensor,
-        cmd_vx: torch.Tensor,
-        *,
-        label: str,
-        lead: float | None = None,
-        lead_window_s: float = 1.0,
-    ) -> Recording:
-        """Step N envs for T steps; ``cmd_vx`` (T, N) is v_x^cmd during each step (v_y = ω_z = 0).
-
-        ``lead`` (m/s): the command is held to at most the measured v_x (an exponential mean
-        over ``lead_window_s``) plus ``lead``, as an operator stops pushing the stick when the
-        robot stops speeding up; the recording holds the commands given.
-        """
-        from ahc.envs.observations import PRIVILEGED_KEYS
-
-        T, n = cmd_vx.shape
-        dev = self.device
-        cmd_vx = cmd_vx.to(dev, torch.float32)
-        sim, task = self.build(payload_kg, cmd_vx[0], T)
-        try:
-            ivx, ivy = PRIVILEGED_KEYS.index("v_x"), PRIVILEGED_KEYS.index("v_y")
-            obs, _ = task.reset()
-            rec = Recording(
-                vx=torch.zeros(T, n, device=dev),
-                vy=torch.zeros(T, n, device=dev),
-                cmd_vx=cmd_vx,
-                power=torch.zeros(T, n, device=dev),
-                fell_at=torch.full((n,), T, dtype=torch.long, device=dev),
-                mass=sim.total_mass.clone(),
-                dt=self.dt,
-                gravity=float(torch.linalg.vector_norm(torch.as_tensor(sim.robot.model.opt.gravity))),
-            )
-            zeros = torch.zeros(n, device=dev)
-            refresh = max(1, T // PROGRESS_UPDATES)
-            if lead is not None:
-                rec.cmd_vx = cmd_vx.clone()
-                followed = torch.zeros(n, device=dev)
-                alpha = min(1.0, self.dt / max(lead_window_s, self.dt))
-            with self._progress(T, label) as bar:
-                for t in range(T):
-                    if lead is not None:
-                        rec.cmd_vx[t] = torch.minimum(cmd_vx[t], followed + lead)
-                    task.cmd = torch.stack([rec.cmd_vx[t], zeros, zeros], 1)
-                    r = task.step(self.policy(obs))
-                    # final_priv holds the state this step reached, before a fallen env's reset.
-                    rec.vx[t] = r.final_priv[:, ivx]
-                    rec.vy[t] = r.final_priv[:, ivy]
-                    if lead is not None:
-                        followed += alpha * (rec.vx[t] - followed)
-                    rec.power[t] = sim.power
-                    first = r.terminated & (rec.fell_at == T)
-                    rec.fell_at = torch.where(first, t, rec.fell_at)
-                    obs = r.obs
-                    if bar is not None and ((t + 1) % refresh == 0 or t + 1 == T):
-                        bar.update(t + 1, {"envs": n, "fell": int((rec.fell_at < T).sum())})
-        finally:
-            # The CPU backend's thread pool; a protocol builds a fresh simulator per batch.
-            close = getattr(sim, "close", None)
-            if close is not None:
-                close()
-        return rec
-
-    def _progress(self, total: int, label: str):
-        import contextlib
-
-        if self.progress_factory is None:
-            return contextlib.nullcontext(None)
-        return self.progress_factory(total, label)
 
 
 # ---------------------------------------------------------------- the command

@@ -1,6 +1,6 @@
 """``ahc eval RUN video=true``: an offscreen MuJoCo video of the policy at one command and payload.
 
-One env at evaluation physics (:class:`~ahc.eval.runner.Evaluator`), a camera tracking the trunk,
+One env at evaluation physics (:class:`~ahc.eval.evaluator.Evaluator`), a camera tracking the trunk,
 the commanded and measured speed, the payload and the time written on every frame (PIL, with
 matplotlib's bundled DejaVu font), encoded to H.264 mp4 by the ffmpeg binary that the
 ``imageio-ffmpeg`` package ships (the ``video`` extra).

@@ -1,6 +1,6 @@
 """The envs of ``ahc play``: stepped one control step at a time under commands that change live.
 
-No viewer here: :class:`PlaySession` builds its envs with :class:`~ahc.eval.runner.Evaluator`
+No viewer here: :class:`PlaySession` builds its envs with :class:`~ahc.eval.evaluator.Evaluator`
 (evaluation physics, the deterministic policy, fixed commands), lets the caller change the
 velocity, behaviour and payload commands between any two steps, push the robots or reset them,
 and reports what a person watching wants to read (:class:`Readout`) and the bodies' poses to draw.
@@ -45,7 +45,7 @@ class PlaySession:
     """``cfg.play.num_envs`` envs at evaluation physics, stepped with ``policy``."""
 
     def __init__(self, cfg: DictConfig, policy, device: torch.device | str):
-        from ahc.eval.runner import Evaluator
+        from ahc.eval.evaluator import Evaluator
 
         pcfg = cfg.play
         self.evaluator = ev = Evaluator(cfg, policy, device)
