@@ -17,7 +17,7 @@ from cli_helpers import run_ahc as ahc
 from ahc.cli import main
 from ahc.envs.observations import LAYOUT, OBS_DIM
 from ahc.eval.config import run_config
-from ahc.eval.runner import load_policy
+from ahc.eval.policy import load_policy
 from ahc.rundir import RunDir, load_checkpoint
 
 TINY = [

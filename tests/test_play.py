@@ -30,7 +30,7 @@ from omegaconf import OmegaConf
 
 from ahc.config import compose
 from ahc.envs.rotations import yaw
-from ahc.eval.runner import eval_device, run_policy
+from ahc.eval.policy import eval_device, run_policy
 from ahc.play.config import play_config
 from ahc.play.session import PlaySession
 from ahc.rundir import RunDir

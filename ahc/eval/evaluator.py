@@ -11,15 +11,14 @@ series, from which the protocol computes its metrics (:mod:`ahc.eval.metrics`). 
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ahc.eval.config import resolve_trials
+from ahc.eval.policy import Policy
 
-Policy = Callable[[torch.Tensor], torch.Tensor]
 # Progress bar refreshes per rollout (each counts falls: one host sync on a GPU).
 PROGRESS_UPDATES = 100
 

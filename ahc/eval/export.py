@@ -69,7 +69,7 @@ class DeployPolicy(nn.Module):
 def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Write RUN/export/; returns {"files": [...], "notes": [...], "iteration": N}."""
     from ahc.eval.config import expand_aliases, run_config
-    from ahc.eval.runner import load_policy
+    from ahc.eval.policy import load_policy
     from ahc.rundir import RunDir, load_checkpoint
 
     bad = [o for o in expand_aliases(overrides) if not o.startswith("eval.checkpoint=")]

@@ -216,7 +216,7 @@ def readout_markdown(r, *, speed: float, real_speed: float | None, paused: bool,
 
 def play(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> None:
     """Serve ``run_dir``'s policy on ``play.host:play.port`` until Ctrl-C."""
-    from ahc.eval.runner import run_policy
+    from ahc.eval.policy import run_policy
     from ahc.play.scene import PlayScene
     from ahc.play.session import PlaySession
     from ahc.rundir import RunDir
