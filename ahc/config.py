@@ -51,7 +51,10 @@ def _load_validators() -> None:
 def validate(cfg: DictConfig) -> DictConfig:
     """Run every registered validator; raise :class:`ConfigError` on the first bad value."""
     _load_validators()
-    for fn in _VALIDATORS:
+    # In VALIDATOR_MODULES order (this module's own first) however the process happened to
+    # import them, so that a config with several bad values reports the same one everywhere.
+    rank = {name: i for i, name in enumerate(VALIDATOR_MODULES)}
+    for fn in sorted(_VALIDATORS, key=lambda fn: rank.get(fn.__module__, -1)):
         fn(cfg)
     return cfg
 
