@@ -28,7 +28,7 @@ def register_validator(fn: Callable[[DictConfig], None]) -> Callable[[DictConfig
 
 # Modules whose import registers validators for the config groups they read.
 VALIDATOR_MODULES = (
-    "ahc.curriculum.factory",
+    "ahc.curriculum.config",
     "ahc.envs.config",
     "ahc.envs.task_config",
     "ahc.rl.config",
