@@ -31,6 +31,7 @@ VALIDATOR_MODULES = (
     "ahc.curriculum.config",
     "ahc.envs.config",
     "ahc.envs.task_config",
+    "ahc.training_config",
     "ahc.rl.config",
     "ahc.eval.config",
     "ahc.play.config",

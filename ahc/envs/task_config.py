@@ -1,11 +1,10 @@
-"""Validators of the task (`env`) and training-loop (`train`) config sections."""
+"""Validator of the task's config section (`env`), read by :mod:`ahc.envs.task`."""
 
 from __future__ import annotations
 
 from omegaconf import DictConfig
 
 from ahc.config import (
-    auto_or_boolean,
     get,
     in_range,
     interval,
@@ -68,20 +67,3 @@ def validate_env(cfg: DictConfig) -> None:
     positive(cfg, f"{r}.push_interval_s")
     for key in ("push_max_vel", "init_joint_noise", "init_base_vel"):
         non_negative(cfg, f"{r}.{key}")
-
-
-@register_validator
-def validate_train(cfg: DictConfig) -> None:
-    if "train" not in cfg:
-        return
-    for key in ("iterations", "checkpoint_every", "snapshot_every", "log_every", "reward_window"):
-        positive_int(cfg, f"train.{key}")
-    keep = get(cfg, "train.keep_checkpoints")
-    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 0:
-        raise ConfigError(f"train.keep_checkpoints={keep!r}: must be a non-negative integer (0 keeps all)")
-    auto_or_boolean(cfg, "train.cuda_graph")
-    positive_int(cfg, "train.cuda_graph_warmup")
-    positive_int(cfg, "torch_threads")
-    device = str(get(cfg, "device"))
-    if device not in ("auto", "cpu") and not device.startswith("cuda"):
-        raise ConfigError(f"device={device!r}: must be auto, cpu or cuda[:N]")
