@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import compose, one_line
+from ahc.config import boolean, compose, get, one_line, register_validator
 from ahc.errors import AhcError, ConfigError
 from ahc.hydra_app import (
     check_machine,
@@ -49,6 +49,49 @@ EXIT_JOBS_FAILED = 1
 SWEEP_DIR_FORMAT = "ablate_%Y-%m-%d_%H-%M-%S"
 # Flags that only print something (the first job's config): no job runs, nothing to report on.
 INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
+
+
+def variant_names() -> list[str]:
+    """The options of the `variant` group (conf/variant/*.yaml)."""
+    import importlib.resources
+
+    from ahc.config import CONFIG_MODULE
+
+    folder = importlib.resources.files(CONFIG_MODULE).joinpath("variant")
+    return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+@register_validator
+def validate_ablate(cfg: DictConfig) -> None:
+    if "ablate" not in cfg:
+        return
+    seeds = get(cfg, "ablate.seeds")
+    if (
+        not OmegaConf.is_list(seeds)
+        or len(seeds) == 0
+        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
+        or len(set(seeds)) != len(seeds)
+    ):
+        raise ConfigError(f"ablate.seeds={seeds!r}: expected a non-empty list of distinct integers >= 0")
+    settings = get(cfg, "ablate.settings")
+    if not OmegaConf.is_list(settings) or not all(isinstance(k, str) and k for k in settings):
+        raise ConfigError(f"ablate.settings={settings!r}: expected a list of config keys")
+    studies = get(cfg, "ablate.studies")
+    if not OmegaConf.is_dict(studies):
+        raise ConfigError(f"ablate.studies={studies!r}: expected a mapping of names to variant lists")
+    known = variant_names()
+    for name, variants in studies.items():
+        if not OmegaConf.is_list(variants) or len(variants) == 0:
+            raise ConfigError(f"ablate.studies.{name}={variants!r}: expected a non-empty list of variants")
+        for v in variants:
+            if v not in known:
+                raise ConfigError(
+                    f"ablate.studies.{name}: unknown variant {v!r} (conf/variant/: {', '.join(known)})"
+                )
+    boolean(cfg, "ablate.evaluate")
+    d = get(cfg, "ablate.dir")
+    if d is not None and (not isinstance(d, str) or not d):
+        raise ConfigError(f"ablate.dir={d!r}: expected a folder or null")
 
 
 @dataclass

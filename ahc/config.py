@@ -36,6 +36,7 @@ VALIDATOR_MODULES = (
     "ahc.eval.config",
     "ahc.play.config",
     "ahc.report.settings",
+    "ahc.ablate",
     "ahc.launch",
     "ahc.loggers",
 )
