@@ -6,7 +6,7 @@ Pure torch, no simulator. Start from :func:`build_curricula`::
     velocity, payload, gate = build_curricula(cfg, num_envs=4096, device="cuda")
 
 Names are loaded on first use, so that validating a config (which imports
-``ahc.curriculum.factory``) does not import torch.
+``ahc.curriculum.config``) does not import torch.
 """
 
 import importlib
@@ -20,14 +20,14 @@ _EXPORTS = {
     "build_curricula": "factory",
     "GateParams": "gate",
     "SuccessGate": "gate",
-    "CommandGrid": "grid",
-    "GridSpec": "grid",
+    "CommandGrid": "command_grid",
+    "GridSpec": "command_grid",
     "PayloadCurriculum": "payload",
     "StagedPayload": "payload",
     "FixedPayload": "payload",
     "NoPayload": "payload",
     "UniformCurriculum": "uniform",
-    "GridCurriculum": "wtw",
+    "GridCurriculum": "grid",
 }
 
 __all__ = sorted(_EXPORTS)

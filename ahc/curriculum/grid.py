@@ -1,146 +1,94 @@
-"""The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A; docs/design.md §2).
-
-Cells are indexed row-major, ``idx = i_vx * n_wz + i_wz``, so a reshape to ``(n_vx, n_wz)``
-gives the grid as a picture and a sum over the last axis the marginal over v_x (Fig 3).
-"""
+"""The Walk-These-Ways grid adaptive curriculum (paper Eq 1; Margolis et al.), the baseline."""
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-from ahc.curriculum.options import WHOLE_CELLS_RTOL, cells_along
+from ahc.curriculum.base import VelocityCurriculum
+from ahc.curriculum.command_grid import CommandGrid
+from ahc.curriculum.options import GRID_RULES
 
 
-@dataclass(frozen=True)
-class GridSpec:
-    """Limits and resolution of the command grid (``cfg.commands``)."""
+class GridCurriculum(VelocityCurriculum):
+    """Cell weights w ∈ [0, 1]; a cell is sampled with probability w / Σ w (Eq 1).
 
-    vx_limits: tuple[float, float]
-    wz_limits: tuple[float, float]
-    resolution: tuple[float, float]
-    initial_vx: tuple[float, float]
-    initial_wz: tuple[float, float]
-    vy_range: tuple[float, float]
+    ``rule="wtw"`` is Walk-These-Ways' ``RewardThresholdCurriculum.update`` (go1_gym), which runs
+    at every command resample with that step's finished segments: each cell with a success in
+    the call gets ``+increment`` once (a fancy-indexed assignment), then *every* successful
+    matchup adds ``+increment`` to its cell and each of its 8 neighbours (WTW's ``local_range``
+    of 0.55 on a 0.5 grid), each addition capped at 1. Additions only grow and the cap is the
+    same, so a whole iteration's record() calls are applied at once in :meth:`update`:
+    ``w ← min(w + increment · (calls with a success in the cell + successful matchups whose
+    3×3 block holds the cell), 1)``. One difference remains: WTW's weights change between
+    resamples of an iteration, these once per iteration (24 control steps).
 
-    @classmethod
-    def from_cfg(cls, commands) -> GridSpec:
-        pair = lambda key: tuple(float(x) for x in commands[key])  # noqa: E731
-        return cls(
-            vx_limits=pair("vx_limits"),
-            wz_limits=pair("wz_limits"),
-            resolution=pair("resolution"),
-            initial_vx=pair("initial_vx"),
-            initial_wz=pair("initial_wz"),
-            vy_range=pair("vy_range"),
-        )
-
-
-class CommandGrid:
-    """Cells, centres, 8-neighbourhoods and in-cell sampling of the (v_x, ω_z) grid.
-
-    Immutable geometry: every tensor lives on ``device`` and nothing here is random except
-    :meth:`sample_in_cells`, which draws from the generator it is given.
+    ``rule="once"`` is a simpler reading: a cell with a success and its neighbours get
+    ``+increment`` once per update however many matchups succeeded (``increment=1`` is Eq 1 as
+    the paper prints it). Weights never decay; the initially active cells start at weight 1, the
+    rest at 0.
     """
 
-    def __init__(self, spec: GridSpec, device: torch.device | str = "cpu"):
-        self.spec = spec
-        self.device = torch.device(device)
-        (vx_lo, vx_hi), (wz_lo, wz_hi) = spec.vx_limits, spec.wz_limits
-        self.res_vx, self.res_wz = spec.resolution
-        self.n_vx = cells_along(vx_lo, vx_hi, self.res_vx)
-        self.n_wz = cells_along(wz_lo, wz_hi, self.res_wz)
-        self.n_cells = self.n_vx * self.n_wz
-        self.cell_area = self.res_vx * self.res_wz
+    name = "grid"
 
-        f64 = dict(dtype=torch.float64, device=self.device)
-        self.vx_edges = vx_lo + self.res_vx * torch.arange(self.n_vx + 1, **f64)
-        self.wz_edges = wz_lo + self.res_wz * torch.arange(self.n_wz + 1, **f64)
-        vx_c = 0.5 * (self.vx_edges[:-1] + self.vx_edges[1:])
-        wz_c = 0.5 * (self.wz_edges[:-1] + self.wz_edges[1:])
-        self.vx_centres, self.wz_centres = vx_c, wz_c
-        gx, gz = torch.meshgrid(vx_c, wz_c, indexing="ij")
-        # (n_cells, 2) float64 [v_x, ω_z]: exact centres; a float32 copy for sampling.
-        self.centres = torch.stack([gx.reshape(-1), gz.reshape(-1)], dim=1)
-        self._centres32 = self.centres.float()
-        # In-cell offsets [v_x, v_y, ω_z] = lo + u · span, built once (a host-to-device copy per
-        # sample would synchronise on CUDA).
-        vy_lo, vy_hi = spec.vy_range
-        self._offset_lo = torch.tensor([-0.5 * self.res_vx, vy_lo, -0.5 * self.res_wz], device=self.device)
-        self._offset_span = torch.tensor([self.res_vx, vy_hi - vy_lo, self.res_wz], device=self.device)
-
-        ix = torch.arange(self.n_vx, device=self.device).repeat_interleave(self.n_wz)
-        iz = torch.arange(self.n_wz, device=self.device).repeat(self.n_vx)
-        self.ix, self.iz = ix, iz
-        # 3×3 block around every cell, itself included; out-of-grid entries are masked so that
-        # expansion can never leave the limits.
-        d = torch.tensor([-1, 0, 1], device=self.device)
-        dx, dz = torch.meshgrid(d, d, indexing="ij")
-        nx = ix[:, None] + dx.reshape(1, -1)
-        nz = iz[:, None] + dz.reshape(1, -1)
-        inside = (nx >= 0) & (nx < self.n_vx) & (nz >= 0) & (nz < self.n_wz)
-        self.block_mask = inside  # (n_cells, 9) bool
-        self.block = torch.where(
-            inside, nx * self.n_wz + nz, torch.arange(self.n_cells, device=self.device)[:, None]
+    def __init__(
+        self,
+        grid: CommandGrid,
+        *,
+        increment: float,
+        rule: str = "wtw",
+        seed: int,
+        device: torch.device | str,
+    ):
+        super().__init__(grid, seed=seed, device=device)
+        if not 0.0 < increment <= 1.0:
+            raise ValueError(f"increment={increment!r}: must be in (0, 1]")
+        if rule not in GRID_RULES:
+            raise ValueError(f"rule={rule!r}: must be one of {', '.join(GRID_RULES)}")
+        self.increment = float(increment)
+        self.rule = rule
+        self.weights = self._persist("weights", self.active.double(), fingerprint=True)
+        # Per cell: record() calls of this iteration in which the cell had a success (checkpoints
+        # from before rule="wtw" lack them). Over K ranks a step's success in a cell counts once
+        # per rank that had one.
+        self._success_calls = self._persist(
+            "success_calls",
+            torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device),
+            ranks="sum",
+            optional=True,
         )
+        self._hit = torch.zeros_like(self._success_calls)
 
-        self.initial_active = self.cells_with_centre_in(spec.initial_vx, spec.initial_wz)
+    def record(self, cell_idx: Tensor, success: Tensor, mask: Tensor | None = None) -> None:
+        super().record(cell_idx, success, mask)
+        if self.rule != "wtw":
+            return
+        won = success.to(device=self.device, dtype=torch.float64)
+        if mask is not None:
+            won = won * mask.to(device=self.device, dtype=torch.float64)
+        self._hit.zero_().index_add_(0, cell_idx.to(self.device), won)
+        self._success_calls += (self._hit > 0).double()
 
-    def cells_with_centre_in(self, vx: tuple[float, float], wz: tuple[float, float]) -> Tensor:
-        """(n_cells,) bool: cells whose centre lies in the box (at least half of each side inside).
+    def _probabilities(self) -> Tensor:
+        return self.weights / self.weights.sum()
 
-        A centre test rather than "fully inside" so that a box that cuts cells in half (e.g.
-        |v_x| <= 1 on a grid with edges at ±0.75, ±1.25) still selects the cells it mostly covers.
-        """
-        tol = WHOLE_CELLS_RTOL * max(self.res_vx, self.res_wz)
-        c = self.centres
-        return (
-            (c[:, 0] >= vx[0] - tol)
-            & (c[:, 0] <= vx[1] + tol)
-            & (c[:, 1] >= wz[0] - tol)
-            & (c[:, 1] <= wz[1] + tol)
-        )
+    def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
+        g = self.grid
+        wins = torch.where(self.active, wins, 0.0)
+        before = self.active.clone()
+        if self.rule == "wtw":
+            # Successful matchups whose 3×3 block holds each cell.
+            spread = (wins[:, None] * g.block_mask).reshape(-1)
+            block_wins = torch.zeros_like(wins).index_add_(0, g.block.reshape(-1), spread)
+            calls = torch.where(self.active, self._success_calls, 0.0)
+            bumps = calls + block_wins
+            self._success_calls.zero_()
+        else:
+            bumps = g.expand(wins > 0).double()
+        touched = bumps > 0
+        self.weights.copy_((self.weights + self.increment * bumps).clamp(max=1.0))
+        torch.gt(self.weights, 0, out=self.active)
+        return {"touched_cells": touched.sum(), "new_tasks": (self.active & ~before).sum()}
 
-    def neighbours(self, cell: int) -> list[int]:
-        """The (up to 8) neighbours of one cell, for inspection and tests (not a hot path)."""
-        row = self.block[cell][self.block_mask[cell]]
-        return sorted(int(c) for c in row if int(c) != cell)
-
-    def expand(self, seeds: Tensor) -> Tensor:
-        """(n_cells,) bool: the seed cells and their 8-neighbours (Eq 1's neighbour rule).
-
-        ``seeds`` is an (n_cells,) bool mask; vectorised as a scatter over the 3×3 blocks.
-        """
-        hit = (seeds[:, None] & self.block_mask).reshape(-1).to(torch.int32)
-        count = torch.zeros(self.n_cells, dtype=torch.int32, device=self.device)
-        return count.index_add_(0, self.block.reshape(-1), hit) > 0
-
-    def cell_of(self, vx: Tensor, wz: Tensor) -> Tensor:
-        """(n,) long cell index of commands (clamped to the grid)."""
-        i = ((vx.double() - self.vx_edges[0]) / self.res_vx).floor().long().clamp_(0, self.n_vx - 1)
-        j = ((wz.double() - self.wz_edges[0]) / self.res_wz).floor().long().clamp_(0, self.n_wz - 1)
-        return i * self.n_wz + j
-
-    def vx_column(self, cell_idx: Tensor) -> Tensor:
-        """The v_x bin (grid column) of each cell index."""
-        return torch.div(cell_idx, self.n_wz, rounding_mode="floor")
-
-    def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator) -> Tensor:
-        """(n, 3) float32 commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform
-        in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""
-        n = cell_idx.shape[0]
-        u = torch.rand((n, 3), generator=generator, device=self.device)
-        cmd = torch.addcmul(self._offset_lo, u, self._offset_span)
-        centre = self._centres32[cell_idx]
-        cmd[:, 0] += centre[:, 0]
-        cmd[:, 2] += centre[:, 1]
-        return cmd
-
-    def __repr__(self) -> str:
-        s = self.spec
-        return (
-            f"CommandGrid({self.n_vx}×{self.n_wz} cells of {self.res_vx:g}×{self.res_wz:g}, "
-            f"v_x {list(s.vx_limits)}, ω_z {list(s.wz_limits)}, {int(self.initial_active.sum())} initially active)"
-        )
+    def _snapshot_extra(self) -> dict[str, Tensor]:
+        return {"weights": self.weights.clone()}
