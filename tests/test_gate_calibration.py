@@ -29,7 +29,9 @@ def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_at_every
     # Falls and untracked segments are not what the energy term decides.
     seg["fell"][:100] = 1
     seg["r_vx"][100:200] = 0.5
-    out = calibrate(seg, cfg.gate, cfg.success, quantile=0.5)
+    # Judged against the uncalibrated factors the gate started from (λ_z = 1, ε = 0.1).
+    gate = OmegaConf.merge(cfg.gate, {"lambda_x": 1.0, "lambda_z": 1.0, "epsilon": 0.1, "gamma_en": 0.35})
+    out = calibrate(seg, gate, cfg.success, quantile=0.5)
     assert out["tracked"] == 3800
     f = out["fit"]
     assert (
@@ -39,10 +41,12 @@ def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_at_every
     )
     p = out["proposed"]
     assert abs(p["epsilon"] - 0.5) < 0.06 and abs(p["lambda_z"] - 1 / 3) < 0.05 and p["lambda_x"] == 1.0
-    assert abs(out["rejected_proposed"] - 0.5) < 0.01
-    # The proposed factors judge every speed band alike; the defaults (ε = 0.1, λ_z = 1) do not.
+    # γ_en is the lowest band's median: that band loses half, none loses more.
     bands = out["bands"]
     assert len(bands) == len(BANDS) - 1
+    assert abs(max(b["rejected_proposed"] for b in bands) - 0.5) < 0.01
+    assert 0.4 < out["rejected_proposed"] <= 0.5
+    # The proposed factors judge every speed band alike; the defaults (ε = 0.1, λ_z = 1) do not.
     assert all(0.35 < b["rejected_proposed"] < 0.65 for b in bands)
     spread = {
         k: max(b[k] for b in bands) - min(b[k] for b in bands)

@@ -8,8 +8,10 @@
 2. proposes Eq 12's scale factors so that its denominator follows that power: λ_x = 1 (the unit),
    ε = a / b, λ_z = c / b, which makes the exponent of a typical tracked segment b at every
    speed, so one γ_en judges slow and fast matchups alike;
-3. proposes γ_en as the ``quantile`` of the tracked segments' r̄_en under those factors (the
-   share of tracked matchups the gate rejects: 0.5 rejects the less efficient half).
+3. proposes γ_en as the lowest, over |v_x| bands of at least MIN_BAND tracked segments, of the
+   band's ``quantile`` of r̄_en under those factors: no speed band loses more than that share of
+   its tracked matchups (a trained policy's power is not affine in |v_x|, so one quantile over
+   all segments would reject whole bands: docs/gate.md).
 
 It prints r̄_en's quantiles per |v_x| band under the current and the proposed factors, and the
 share of tracked segments each would reject. Runs on the CPU in a second.
@@ -24,6 +26,7 @@ import pathlib
 import torch
 
 BANDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.5)  # m/s of measured |v_x|
+MIN_BAND = 50  # tracked segments for a band's quantile to count
 
 
 def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], dict]:
@@ -70,7 +73,13 @@ def calibrate(seg, gate, success, quantile: float) -> dict:
     proposed = dict(lambda_x=1.0, lambda_z=max(c / b, 0.0), epsilon=max(a / b, 1e-3))
     r_cur = r_en(seg, m, gravity=g, **current)
     r_new = r_en(seg, m, gravity=g, **proposed)
-    gamma = float(torch.quantile(r_new.double(), quantile))
+    vx = seg["abs_vx"][m]
+    per_band = [
+        torch.quantile(r_new[sel].double(), quantile)
+        for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True)
+        if int((sel := (vx >= lo) & (vx < hi)).sum()) >= MIN_BAND
+    ]
+    gamma = float(min(per_band)) if per_band else float(torch.quantile(r_new.double(), quantile))
     return {
         "tracked": n,
         "segments": int(seg["power"].numel()),
@@ -123,7 +132,12 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m ahc.eval.gate_calibration", description=__doc__.split("\n\n")[0]
     )
     p.add_argument("run", type=pathlib.Path, help="a run folder with segments.pt")
-    p.add_argument("--quantile", type=float, default=0.5, help="share of tracked segments the gate rejects")
+    p.add_argument(
+        "--quantile",
+        type=float,
+        default=0.1,
+        help="the most of any speed band's tracked segments the gate rejects",
+    )
     args = p.parse_args(argv)
     console = Console()
     try:
