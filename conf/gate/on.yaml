@@ -11,19 +11,18 @@ in_reward: true
 # Weight of r_en among the reward terms: small next to velocity tracking (1.0), so it shapes
 # the gait without buying efficiency with speed.
 reward_weight: 0.1
-# λ_x, λ_z of Eq 12 (s/m, s/rad scale factors): 1 makes the denominator the usual CoT weight ×
-# speed; yaw counts like forward speed (an uncalibrated start: docs/gate.md).
+# λ_x, λ_z, ε and γ_en: calibrated from the study pilot's segment log (docs/gate.md, "The
+# values"): λ_z and ε from the fit of its tracked power, P/(m g) ≈ 0.088 + 0.407|v_x| +
+# 0.067|ω_z|, so that one γ_en judges every speed; γ_en rejects 10 % of the slowest band's
+# tracked matchups and none of the faster ones. The uncalibrated start (λ_z = 1, ε = 0.1,
+# γ_en = 0.35) rejected none.
+# λ_x, λ_z of Eq 12 (s/m, s/rad scale factors).
 lambda_x: 1.0
-lambda_z: 1.0
-# ε > 0, absent from the paper's Eq 12, keeps it finite when standing still: 0.1 m/s, below
-# the smallest speed the grid asks for away from its centre cell, so it barely changes moving
-# segments.
-epsilon: 0.1
-# γ_en: r_en's success threshold, meant to reject the less efficient half of an ungated
-# policy's tracked segments (docs/gate.md says how to calibrate it). A trotting Go2 at 1 m/s
-# draws ~150 W at ~15 kg, which puts the exponent near 1 and r_en near e^-1 ≈ 0.37; 0.35 is
-# that median until a trained ungated run recalibrates it.
-gamma_en: 0.35
+lambda_z: 0.164
+# ε > 0, absent from the paper's Eq 12, keeps it finite when standing still (m/s).
+epsilon: 0.217
+# γ_en: r_en's success threshold.
+gamma_en: 0.51
 # g of Eq 12 (m/s²): standard gravity, so the exponent is a cost of transport (dimensionless).
 gravity: 9.81
 # The last N finished segments' means (power, speeds, masses, r_vx, r_ωz, r_en, verdict) kept
