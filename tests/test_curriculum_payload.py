@@ -156,7 +156,7 @@ def test_both_curricula_reach_every_stage_at_any_matchup_count(curriculum, match
     # Each stage shows its own ΔT iterations of saturation before the next.
     assert first[3] - first[2] >= 200
     # Advancing needed a stalled frontier and a held area, not just time.
-    assert trace.payload_win_stat[first[2] - 1] > 0.6
+    assert trace.payload_win_stat[first[2] - 1] > cfg.payload.advance.win_rate
 
 
 def test_stage_masses_follow_the_stage():

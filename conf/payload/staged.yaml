@@ -21,9 +21,11 @@ advance:
   #   the window. Not the default: under PFSP a batch holds mostly the tasks the policy loses,
   #   so `eq10` stays below c after the frontier stalls (docs/history.md, "Payload statistic").
   statistic: smoothed
-  # c = 0.6: most of the active area is held. The active set always includes a ring of frontier
-  # cells that were opened by a win next door and are not yet winnable.
-  win_rate: 0.6
+  # c = 0.5 (the paper's c = 0.6 is for its own statistic): on real training `smoothed` creeps
+  # towards the per-matchup win rate (~0.63 under PFSP) and a pilot at c = 0.6 never left
+  # stage 1 in 1300 iterations; it crossed 0.5 at 646 (docs/history.md, "Payload statistic").
+  # The active set always holds frontier cells opened by a win next door, not yet winnable.
+  win_rate: 0.5
   # ΔT = 500 iterations (~12 M env steps at 1024 envs × 24): long enough that a stalled
   # frontier is stalled, not a gap between expansions of a 0.5 m/s cell.
   window: 500
