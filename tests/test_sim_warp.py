@@ -330,7 +330,11 @@ def test_diverged_world_is_isolated_and_reset_clean(cfg, robot, blow_up):
 
 def test_graph_replay_matches_plain_launches(cfg, robot):
     graph, plain = make_sim(robot, cfg), make_sim(robot, cfg, graph=False)
-    assert graph.use_graph and not plain.use_graph
+    if not graph.use_graph:
+        # Warp captures graphs on the CPU with its bundled C++ compiler, which the GPU image's
+        # Warp lacks (the CUDA capture is tested in test_rollout.py there).
+        pytest.skip("this Warp cannot capture CPU graphs (no CPU compiler)")
+    assert not plain.use_graph
     qs = targets(robot, 6)
     for k, q in enumerate(qs):
         graph.step(q)
