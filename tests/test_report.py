@@ -564,3 +564,23 @@ def test_an_unfinished_run_counts_as_a_seed_without_require_complete(tmp_path, s
     )
     assert [(v.name, sorted(r.name for r in v.runs)) for v in together.variants] == [("AHC", ["s0", "s1"])]
     assert set(csv(together, "table2_max_payload").n_runs) == {2}
+
+
+def test_gzipped_csvs_are_read_like_plain_ones(tmp_path, settings, defaults):
+    import gzip
+
+    m = metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0])
+    plain = write_run(
+        tmp_path / "a", "s0", [], seed=0, metrics=m, snapshots=SNAPS, eval=ahc_like_eval(0, GATE_ON_POWER[0])
+    )
+    zipped = write_run(
+        tmp_path / "b", "s0", [], seed=0, metrics=m, snapshots=SNAPS, eval=ahc_like_eval(0, GATE_ON_POWER[0])
+    )
+    for f in [zipped / "metrics.csv", *(zipped / "eval").glob("*.csv")]:
+        f.with_name(f.name + ".gz").write_bytes(gzip.compress(f.read_bytes()))
+        f.unlink()
+    a = build_report(tmp_path / "a", settings, defaults=defaults)
+    b = build_report(tmp_path / "b", settings, defaults=defaults)
+    assert not b.issues
+    for name in ("summary", "training", "max_speed_vs_payload", "energy"):
+        pd.testing.assert_frame_equal(csv(a, name), csv(b, name))

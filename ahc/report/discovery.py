@@ -155,7 +155,7 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
         int(planned) if isinstance(planned, int) and not isinstance(planned, bool) else None
     )
 
-    metrics = path / "metrics.csv"
+    metrics = _csv_file(path / "metrics.csv")
     if not metrics.is_file():
         skip("run", "no metrics.csv (training never finished an iteration)")
         return run
@@ -183,6 +183,13 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
     run.snapshots = _load_snapshots(path / "curriculum", skip)
     _load_eval(run, settings, skip)
     return run
+
+
+def _csv_file(path: pathlib.Path) -> pathlib.Path:
+    """``path``, or its gzipped copy ``path.gz`` where only that exists (committed results keep
+    their CSVs compressed: they travel with every checkout)."""
+    gz = path.with_name(path.name + ".gz")
+    return gz if not path.is_file() and gz.is_file() else path
 
 
 def _hydra_choices(path: pathlib.Path) -> dict[str, str] | None:
@@ -233,7 +240,7 @@ def _load_eval(run: Run, settings, skip) -> None:
         skip("eval", "no eval/ (run `ahc eval RUN`); training curves only")
         return
     for proto_name, proto in PROTOCOLS.items():
-        f = folder / proto.file
+        f = _csv_file(folder / proto.file)
         if not f.is_file():
             skip("eval", f"no eval/{proto.file}")
             continue

@@ -1,14 +1,16 @@
 """A study run's results, brought back by study.sh in stretches, into one run folder here.
 
-usage: python benchmarks/device/unpack.py FILES_AT DEST [--gpu-name NAME]
+usage: python benchmarks/device/unpack.py FILES_AT DEST [--gzip]
 
 FILES_AT is a call's files folder (run.tgz, metrics.csv, machine.txt, eval.tgz after EVAL=1).
 Later calls overwrite what earlier ones gave (a resumed run's metrics.csv holds all its
 iterations). DEST/machine.txt keeps each call's GPU and commit lines, so the results say where
-and from which code they came.
+and from which code they came. ``--gzip`` leaves metrics.csv and the eval CSVs compressed (what
+results/ commits: every checkout carries them to the GPU machine; `ahc report` reads either).
 """
 
 import argparse
+import gzip
 import pathlib
 import shutil
 import sys
@@ -24,6 +26,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("files", type=pathlib.Path)
     p.add_argument("dest", type=pathlib.Path)
+    p.add_argument("--gzip", action="store_true", help="compress metrics.csv and eval/*.csv")
     a = p.parse_args(argv)
     if not a.files.is_dir():
         print(f"error: {a.files}: not a folder", file=sys.stderr)
@@ -42,6 +45,12 @@ def main(argv=None) -> int:
     if "eval.tgz" in found:
         shutil.rmtree(a.dest / "eval", ignore_errors=True)
         _extract(a.files / "eval.tgz", a.dest)
+    if a.gzip:
+        for f in [a.dest / "metrics.csv", *sorted((a.dest / "eval").glob("*.csv"))]:
+            if f.is_file():
+                # mtime 0: the same data gives the same bytes, so git sees no change.
+                f.with_name(f.name + ".gz").write_bytes(gzip.compress(f.read_bytes(), mtime=0))
+                f.unlink()
     machine = a.files / "machine.txt"
     if machine.is_file():
         head = [line for line in machine.read_text().splitlines()[:3] if not line.startswith("/")]
