@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc
+- seed=0
+- run_root=/tmp/study
+- resume=/tmp/study/2026-12-15_08-14-22_elo_gate-True_s0
