@@ -19,6 +19,7 @@ callbacks:
     _target_: ahc.sweep.PinGpus
     # GPU ids to hand out; null: CUDA_VISIBLE_DEVICES of the launching shell, else every device.
     gpus: null
-    # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU, for runs that leave it idle
-    # part of the time (benchmarks/device/concurrent.sh measures whether it pays).
+    # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU. It pays only under CUDA MPS:
+    # 3 jobs on an H100 gave 1.26x one job's env steps/s with MPS, 0.95x without
+    # (docs/benchmarks.md, "jobs sharing one GPU").
     gpus_per_job: 1
