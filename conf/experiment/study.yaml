@@ -2,8 +2,10 @@
 # The reproduction study on one GPU (docs/reproduction.md): the same for every
 # variant (`ahc ablate paper experiment=study`), sized so that one run trains the whole dual-axis
 # curriculum in ~10 minutes of an H100 and is evaluated on it with 100 trials per condition.
-# 1300 iterations of 8192 envs with Eq 10's ΔT = 200 leave room for both stage changes and
-# ~450 iterations at Table I's full mixture; provisional (docs/history.md, "Study preset").
+# 1300 iterations of 8192 envs (0.44 s each on an H100: 9.5 min) with Eq 10's ΔT = 200 leave
+# room for both stage changes and ~450 iterations at Table I's full mixture. A first pilot
+# (results/pilot/) confirmed the timing, not the stages: at c = 0.6 it stayed in stage 1; the
+# next pilot, at c = 0.5, must show them (docs/history.md, "Study preset").
 defaults:
   - override /sim: warp
 env:
