@@ -570,7 +570,7 @@ def test_gzipped_csvs_are_read_like_plain_ones(tmp_path, settings, defaults):
     import gzip
 
     m = metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0])
-    plain = write_run(
+    write_run(
         tmp_path / "a", "s0", [], seed=0, metrics=m, snapshots=SNAPS, eval=ahc_like_eval(0, GATE_ON_POWER[0])
     )
     zipped = write_run(
