@@ -3,6 +3,10 @@
 # usage: bash benchmarks/identity.sh [OUT_ROOT]
 set -e
 export PYTHONPATH=$PWD${PYTHONPATH:+:$PYTHONPATH}  # this checkout, not the installed one
+# An editable install maps ahc.conf to its own checkout's conf/ whatever PYTHONPATH says: in
+# another worktree, `ln -s ../conf ahc/conf` first, or the runs compose the other conf/.
+conf=$(python -c "import ahc.conf; print(ahc.conf.__path__[0])")
+[ "$(realpath $conf)" = "$(realpath $PWD/conf)" ] || { echo "error: ahc.conf is $conf, not this checkout's conf/"; exit 2; }
 R=${1:-/tmp/ahc-identity}; rm -rf $R; mkdir -p $R
 common="experiment=quick env.num_envs=64 logger=none hydra/job_logging=none"
 run() {  # name, overrides...
