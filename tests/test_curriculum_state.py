@@ -159,3 +159,23 @@ def test_hot_path_never_synchronises_on_cuda(name):
             v.summary()
     finally:
         torch.cuda.set_sync_debug_mode("default")
+
+
+def test_payload_counts_keep_their_storage_through_steps_and_loads():
+    """The staged curriculum's per-task counts exist before the first step (a CUDA graph
+    recorded then sees them) and keep that storage through steps and a checkpoint load."""
+    cfg = compose()
+    velocity, p, _ = build_curricula(cfg, num_envs=4, device="cpu")
+    n = velocity.grid.n_cells
+    assert p.state_dict()["task_wins"].shape == (n,)
+    ptrs = (p._task_wins.data_ptr(), p._task_games.data_ptr())
+    batch = {"wins": torch.rand(n).double(), "games": torch.ones(n).double(), "active": torch.rand(n) < 0.5}
+    for _ in range(3):
+        p.step({"mean_win_rate": torch.tensor(0.9), "max_vx": torch.tensor(1.0)}, batch)
+    saved = roundtrip(p.state_dict())
+    _, q, _ = build_curricula(cfg, num_envs=4, device="cpu")
+    q_ptrs = (q._task_wins.data_ptr(), q._task_games.data_ptr())
+    q.load_state_dict(saved)
+    assert (p._task_wins.data_ptr(), p._task_games.data_ptr()) == ptrs
+    assert (q._task_wins.data_ptr(), q._task_games.data_ptr()) == q_ptrs
+    assert torch.equal(q._task_wins, p._task_wins) and q.win_statistic() == p.win_statistic()

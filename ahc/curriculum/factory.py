@@ -81,8 +81,14 @@ def build_velocity_curriculum(
 
 
 def build_payload_curriculum(
-    cfg: DictConfig, device: str | torch.device | None = None, *, seed: int | None = None
+    cfg: DictConfig,
+    device: str | torch.device | None = None,
+    *,
+    seed: int | None = None,
+    num_tasks: int | None = None,
 ) -> PayloadCurriculum:
+    """``num_tasks`` (the velocity grid's cells) sizes the staged curriculum's per-task counts
+    up front, so their storage exists before a CUDA graph records the step."""
     from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
 
     p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
@@ -96,6 +102,7 @@ def build_payload_curriculum(
             window=a.window,
             epsilon=a.epsilon,
             statistic=a.statistic,
+            num_tasks=num_tasks,
             seed=seed,
             device=dev,
         )
@@ -123,8 +130,9 @@ def build_curricula(
     data-parallel rank's own) and its stream.
     """
     dev = resolve_device(device or cfg.get("device"))
+    velocity = build_velocity_curriculum(cfg, dev, seed=seed)
     return Curricula(
-        velocity=build_velocity_curriculum(cfg, dev, seed=seed),
-        payload=build_payload_curriculum(cfg, dev, seed=seed),
+        velocity=velocity,
+        payload=build_payload_curriculum(cfg, dev, seed=seed, num_tasks=velocity.grid.n_cells),
         gate=build_gate(cfg, num_envs, dev),
     )

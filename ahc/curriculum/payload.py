@@ -141,6 +141,7 @@ class StagedPayload(PayloadCurriculum):
         window: int,
         epsilon: float,
         statistic: str = "smoothed",
+        num_tasks: int | None = None,
         seed: int,
         device,
     ):
@@ -151,9 +152,14 @@ class StagedPayload(PayloadCurriculum):
         self.statistic = statistic
         self._win_hist: deque[float] = deque(maxlen=self.window)
         self._vmax_hist: deque[float] = deque(maxlen=self.window + 1)
-        # Smoothed per-task wins and games (sized by the first batch: the grid's cell count).
+        # Smoothed per-task wins and games, one per grid cell: allocated here when the cell
+        # count is given (a CUDA graph then sees the same storage from the start), else by the
+        # first batch.
         self._task_wins: Tensor | None = None
         self._task_games: Tensor | None = None
+        if num_tasks is not None:
+            self._task_wins = torch.zeros(int(num_tasks), dtype=torch.float64, device=self.device)
+            self._task_games = torch.zeros_like(self._task_wins)
         self._held = math.nan
 
     def saturated(self) -> tuple[bool, bool]:
@@ -228,9 +234,17 @@ class StagedPayload(PayloadCurriculum):
         self._win_hist = deque(map(float, state["win_history"]), maxlen=self.window)
         self._vmax_hist = deque(map(float, state["vmax_history"]), maxlen=self.window + 1)
         self._held = float(state.get("held", math.nan))
-        if "task_wins" in state:
-            self._task_wins = state["task_wins"].to(self.device, torch.float64).clone()
-            self._task_games = state["task_games"].to(self.device, torch.float64).clone()
+        wins, games = state.get("task_wins"), state.get("task_games")
+        if self._task_wins is not None and (wins is None or wins.shape == self._task_wins.shape):
+            # In place: the tensors keep the storage a recorded graph may hold.
+            for mine, saved in ((self._task_wins, wins), (self._task_games, games)):
+                if saved is None:
+                    mine.zero_()
+                else:
+                    mine.copy_(saved)
+        elif wins is not None:
+            self._task_wins = wins.to(self.device, torch.float64).clone()
+            self._task_games = games.to(self.device, torch.float64).clone()
         else:
             self._task_wins = self._task_games = None
 
