@@ -584,3 +584,33 @@ def test_gzipped_csvs_are_read_like_plain_ones(tmp_path, settings, defaults):
     assert not b.issues
     for name in ("summary", "training", "max_speed_vs_payload", "energy"):
         pd.testing.assert_frame_equal(csv(a, name), csv(b, name))
+
+
+def test_table1_shares_and_stage_starts_from_snapshots(tmp_path, settings, defaults):
+    """payload_stages.csv: each stage's first iteration and the envs' payload shares in its
+    ranges, from the snapshots' 1 kg histograms, beside the configured shares."""
+    stages = [
+        {"ranges": [[0.0, 4.0]], "weights": [1.0]},
+        {"ranges": [[0.0, 4.0], [4.0, 8.0]], "weights": [0.25, 0.75]},
+    ]
+    m = {"iteration": [1, 2, 3, 4], "env_steps": [48, 96, 144, 192], "episode_return": [1.0, 2.0, 3.0, 4.0],
+         "active_area": [4.0, 4.0, 6.0, 6.0], "payload_stage": [1, 1, 2, 2]}  # fmt: skip
+    run = write_run(tmp_path, "s0", [], seed=0, iterations=4, metrics=m,
+                    snapshots=[(1, [0, 10, 0], 1), (2, [0, 15, 5], 1), (3, [2, 20, 10], 2), (4, [2, 25, 12], 2)])  # fmt: skip
+    cfg = yaml.safe_load((run / ".hydra" / "config.yaml").read_text())
+    cfg["payload"] = {"name": "staged", "stages": stages}
+    (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump(cfg))
+    hists = {1: [5, 5, 5, 5], 2: [5, 5, 5, 5], 3: [1, 1, 1, 1, 3, 3, 3, 3], 4: [1, 0, 1, 0, 2, 2, 2, 0, 0]}
+    for it, h in hists.items():
+        f = run / "curriculum" / f"iter_{it:06d}.pt"
+        snap = torch.load(f, weights_only=True)
+        snap["payload_kg_hist"] = torch.tensor(h, dtype=torch.float32)
+        torch.save(snap, f)
+    rep = build_report(tmp_path, settings, defaults=defaults)
+    t = csv(rep, "payload_stages").set_index(["stage", "range_kg"])
+    assert t.loc[(1, "0-4"), "share_mean"] == 1.0 and t.loc[(1, "0-4"), "first_iteration_mean"] == 1
+    assert t.loc[(2, "0-4"), "first_iteration_mean"] == 3 and t.loc[(2, "4-8"), "table1_share"] == 0.75
+    # Stage 2's snapshots together: 4 + 2 = 6 of 16 + 8 = 24 envs below 4 kg.
+    assert abs(t.loc[(2, "0-4"), "share_mean"] - 6 / 24) < 1e-9
+    assert abs(t.loc[(2, "4-8"), "share_mean"] - 18 / 24) < 1e-9
+    assert "## Table I" in (rep.out / "report.md").read_text()

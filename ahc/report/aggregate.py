@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
 
 from ahc.eval.summary import heaviest_before_failure
 from ahc.report.discovery import PROTOCOLS, Protocol
@@ -271,6 +272,63 @@ def stage_changes(variant: Variant) -> dict[int, float]:
                 firsts.setdefault(st, []).append(prev)
             prev = s["iteration"]
     return {st: float(np.median(v)) for st, v in sorted(firsts.items())}
+
+
+def payload_stages(variants: list[Variant]) -> pd.DataFrame:
+    """Table I as training ran it: per variant, stage and payload range, the iteration each stage
+    began (metrics.csv's ``payload_stage``; mean ± std over the runs that reached it) and the
+    share of the envs' payloads in the range, from the snapshots taken at that stage (1 kg bins),
+    beside the configured share. Runs without a staged payload or histograms are left out."""
+    rows = []
+    for v in variants:
+        per_stage: dict[int, dict[str, list]] = {}
+        staged = 0
+        for run in v.runs:
+            stages = OmegaConf.select(run.config, "payload.stages", default=None)
+            if OmegaConf.select(run.config, "payload.name", default=None) != "staged" or stages is None:
+                continue
+            staged += 1
+            st = (
+                pd.to_numeric(run.metrics.get("payload_stage"), errors="coerce")
+                if "payload_stage" in run.metrics
+                else None
+            )
+            for k, stage in enumerate(stages, start=1):
+                entry = per_stage.setdefault(k, {"first": [], "shares": [], "stage": stage})
+                if st is not None and (st >= k).any():
+                    entry["first"].append(int(run.metrics["iteration"][st >= k].min()))
+                hists = [sn["payload_kg_hist"] for sn in run.snapshots
+                         if sn.get("payload_stage") == k and sn.get("payload_kg_hist") is not None]  # fmt: skip
+                if hists:
+                    width = max(len(h) for h in hists)
+                    total = np.sum([np.pad(h, (0, width - len(h))) for h in hists], axis=0)
+                    edges = np.arange(width + 1)
+                    entry["shares"].append(
+                        [
+                            total[(edges[:-1] >= lo) & (edges[:-1] < hi)].sum() / max(total.sum(), 1.0)
+                            for lo, hi in stage.ranges
+                        ]  # fmt: skip
+                    )
+        for k, e in sorted(per_stage.items()):
+            first = np.array(e["first"], dtype=float)
+            shares = np.array(e["shares"], dtype=float) if e["shares"] else None
+            for j, ((lo, hi), w) in enumerate(zip(e["stage"].ranges, e["stage"].weights, strict=True)):
+                col = shares[:, j] if shares is not None else np.array([])
+                rows.append(
+                    {
+                        "variant": v.name,
+                        "stage": k,
+                        "runs": staged,
+                        "runs_reached": len(first),
+                        "first_iteration_mean": first.mean() if len(first) else math.nan,
+                        "first_iteration_std": first.std(ddof=1) if len(first) > 1 else math.nan,
+                        "range_kg": f"{float(lo):g}-{float(hi):g}",
+                        "table1_share": float(w),
+                        "share_mean": col.mean() if len(col) else math.nan,
+                        "share_std": col.std(ddof=1) if len(col) > 1 else math.nan,
+                    }
+                )
+    return pd.DataFrame(rows)
 
 
 def sampling_summary(heatmap: Heatmap) -> dict[str, float | int]:

@@ -83,6 +83,7 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
         rep.tables["energy"], variants, settings.tracked_fraction
     )
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
+    rep.tables["payload_stages"] = aggregate.payload_stages(variants)
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
     rep.summary = _summary(rep)
     for v in variants:

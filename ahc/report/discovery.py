@@ -224,6 +224,10 @@ def _load_snapshots(folder: pathlib.Path, skip) -> list[dict]:
                     "vx_marginal": s["vx_marginal"].double().numpy(),
                     "vx_counts_total": s["vx_counts_total"].double().numpy(),
                     "payload_stage": int(s["payload_stage"]) if "payload_stage" in s else None,
+                    # The envs' payloads at the snapshot, 1 kg bins from 0 (newer runs only).
+                    "payload_kg_hist": s["payload_kg_hist"].double().numpy()
+                    if "payload_kg_hist" in s
+                    else None,
                 }
             )
         except Exception as exc:

@@ -104,6 +104,7 @@ def render(rep) -> str:
     out += _table2(rep, names)
     out += _fig6(rep)
     out += _fig7(rep, summary)
+    out += _table1(rep)
     out += [
         "## Files",
         "",
@@ -330,6 +331,44 @@ def _fig6(rep) -> list[str]:
     else:
         out.append("- no gate-on/gate-off pair with energy results.")
     return [*out, ""]
+
+
+def _table1(rep) -> list[str]:
+    t = rep.tables.get("payload_stages")
+    if t is None or not len(t):
+        return []
+    rows = [
+        [
+            r.variant,
+            str(r.stage),
+            f"{r.runs_reached}/{r.runs}",
+            pm(r.first_iteration_mean, r.first_iteration_std, ".0f"),
+            f"{r.range_kg} kg",
+            f"{r.table1_share:.2f}",
+            pm(r.share_mean, r.share_std),
+        ]
+        for r in t.itertuples()
+    ]
+    return [
+        "## Table I: the payload stages as training ran them",
+        "",
+        "Each stage's first iteration (`payload_stage` in metrics.csv) and the share of the envs' payloads "
+        "in each range at that stage's snapshots (1 kg bins), beside the configured share (`payload_stages.csv`).",
+        "",
+        _table(
+            [
+                "variant",
+                "stage",
+                "runs reached",
+                "from iteration",
+                "range",
+                "Table I share",
+                "measured share",
+            ],
+            rows,
+        ),
+        "",
+    ]
 
 
 def _fig7(rep, summary) -> list[str]:
