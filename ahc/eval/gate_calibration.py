@@ -73,11 +73,10 @@ def calibrate(seg, gate, success, quantile: float) -> dict:
     proposed = dict(lambda_x=1.0, lambda_z=max(c / b, 0.0), epsilon=max(a / b, 1e-3))
     r_cur = r_en(seg, m, gravity=g, **current)
     r_new = r_en(seg, m, gravity=g, **proposed)
-    vx = seg["abs_vx"][m]
     per_band = [
         torch.quantile(r_new[sel].double(), quantile)
-        for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True)
-        if int((sel := (vx >= lo) & (vx < hi)).sum()) >= MIN_BAND
+        for _, _, sel in _band_masks(seg["abs_vx"][m])
+        if int(sel.sum()) >= MIN_BAND
     ]
     gamma = float(min(per_band)) if per_band else float(torch.quantile(r_new.double(), quantile))
     return {
@@ -96,11 +95,15 @@ def _quantiles(r: torch.Tensor) -> list[float]:
     return [float(v) for v in torch.quantile(r.double(), torch.tensor([0.1, 0.5, 0.9]).double())]
 
 
-def _bands(seg, mask, r_cur, r_new, gamma_cur, gamma_new) -> list[dict]:
-    vx = seg["abs_vx"][mask]
-    rows = []
+def _band_masks(vx: torch.Tensor):
+    """(lo, hi, mask of ``vx`` in [lo, hi)) for each |v_x| band."""
     for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True):
-        sel = (vx >= lo) & (vx < hi)
+        yield lo, hi, (vx >= lo) & (vx < hi)
+
+
+def _bands(seg, mask, r_cur, r_new, gamma_cur, gamma_new) -> list[dict]:
+    rows = []
+    for lo, hi, sel in _band_masks(seg["abs_vx"][mask]):
         k = int(sel.sum())
         if k == 0:
             continue
