@@ -274,61 +274,62 @@ def stage_changes(variant: Variant) -> dict[int, float]:
     return {st: float(np.median(v)) for st, v in sorted(firsts.items())}
 
 
+def _run_payload_stages(run) -> list[dict]:
+    """One row per (stage, range) of a staged-payload run: the stage's first iteration (nan if
+    never reached) and the envs' share in the range over that stage's snapshots (nan if none
+    has a histogram)."""
+    stages = OmegaConf.select(run.config, "payload.stages", default=None)
+    if OmegaConf.select(run.config, "payload.name", default=None) != "staged" or stages is None:
+        return []
+    stage_col = pd.to_numeric(run.metrics.get("payload_stage", pd.Series(dtype=float)), errors="coerce")
+    rows = []
+    for k, stage in enumerate(stages, start=1):
+        reached = run.metrics["iteration"][stage_col >= k] if len(stage_col) else pd.Series(dtype=float)
+        hists = [sn["payload_kg_hist"] for sn in run.snapshots
+                 if sn.get("payload_stage") == k and sn.get("payload_kg_hist") is not None]  # fmt: skip
+        width = max((len(h) for h in hists), default=0)
+        total = np.sum([np.pad(h, (0, width - len(h))) for h in hists], axis=0) if hists else None
+        kg = np.arange(width)  # each bin's lower edge
+        for (lo, hi), w in zip(stage.ranges, stage.weights, strict=True):
+            share = (
+                total[(kg >= lo) & (kg < hi)].sum() / max(total.sum(), 1.0) if total is not None else math.nan
+            )
+            rows.append(
+                {
+                    "stage": k,
+                    "range_kg": f"{float(lo):g}-{float(hi):g}",
+                    "table1_share": float(w),
+                    "first_iteration": float(reached.min()) if len(reached) else math.nan,
+                    "share": share,
+                }
+            )
+    return rows
+
+
 def payload_stages(variants: list[Variant]) -> pd.DataFrame:
     """Table I as training ran it: per variant, stage and payload range, the iteration each stage
     began (metrics.csv's ``payload_stage``; mean ± std over the runs that reached it) and the
     share of the envs' payloads in the range, from the snapshots taken at that stage (1 kg bins),
     beside the configured share. Runs without a staged payload or histograms are left out."""
-    rows = []
+    tables = []
     for v in variants:
-        per_stage: dict[int, dict[str, list]] = {}
-        staged = 0
-        for run in v.runs:
-            stages = OmegaConf.select(run.config, "payload.stages", default=None)
-            if OmegaConf.select(run.config, "payload.name", default=None) != "staged" or stages is None:
-                continue
-            staged += 1
-            st = (
-                pd.to_numeric(run.metrics.get("payload_stage"), errors="coerce")
-                if "payload_stage" in run.metrics
-                else None
-            )
-            for k, stage in enumerate(stages, start=1):
-                entry = per_stage.setdefault(k, {"first": [], "shares": [], "stage": stage})
-                if st is not None and (st >= k).any():
-                    entry["first"].append(int(run.metrics["iteration"][st >= k].min()))
-                hists = [sn["payload_kg_hist"] for sn in run.snapshots
-                         if sn.get("payload_stage") == k and sn.get("payload_kg_hist") is not None]  # fmt: skip
-                if hists:
-                    width = max(len(h) for h in hists)
-                    total = np.sum([np.pad(h, (0, width - len(h))) for h in hists], axis=0)
-                    edges = np.arange(width + 1)
-                    entry["shares"].append(
-                        [
-                            total[(edges[:-1] >= lo) & (edges[:-1] < hi)].sum() / max(total.sum(), 1.0)
-                            for lo, hi in stage.ranges
-                        ]  # fmt: skip
-                    )
-        for k, e in sorted(per_stage.items()):
-            first = np.array(e["first"], dtype=float)
-            shares = np.array(e["shares"], dtype=float) if e["shares"] else None
-            for j, ((lo, hi), w) in enumerate(zip(e["stage"].ranges, e["stage"].weights, strict=True)):
-                col = shares[:, j] if shares is not None else np.array([])
-                rows.append(
-                    {
-                        "variant": v.name,
-                        "stage": k,
-                        "runs": staged,
-                        "runs_reached": len(first),
-                        "first_iteration_mean": first.mean() if len(first) else math.nan,
-                        "first_iteration_std": first.std(ddof=1) if len(first) > 1 else math.nan,
-                        "range_kg": f"{float(lo):g}-{float(hi):g}",
-                        "table1_share": float(w),
-                        "share_mean": col.mean() if len(col) else math.nan,
-                        "share_std": col.std(ddof=1) if len(col) > 1 else math.nan,
-                    }
-                )
-    return pd.DataFrame(rows)
+        per_run = [pd.DataFrame(rows) for r in v.runs if (rows := _run_payload_stages(r))]
+        if not per_run:
+            continue
+        g = pd.concat(per_run).groupby(["stage", "range_kg", "table1_share"], sort=False)
+        t = g.agg(
+            runs_reached=("first_iteration", "count"),
+            first_iteration_mean=("first_iteration", "mean"),
+            first_iteration_std=("first_iteration", lambda x: x.std(ddof=1)),
+            share_mean=("share", "mean"),
+            share_std=("share", lambda x: x.std(ddof=1)),
+        ).reset_index()
+        t.insert(0, "variant", v.name)
+        t.insert(2, "runs", len(per_run))
+        tables.append(t)
+    columns = ["variant", "stage", "runs", "runs_reached", "first_iteration_mean", "first_iteration_std",
+               "range_kg", "table1_share", "share_mean", "share_std"]  # fmt: skip
+    return pd.concat(tables)[columns].reset_index(drop=True) if tables else pd.DataFrame(columns=columns)
 
 
 def sampling_summary(heatmap: Heatmap) -> dict[str, float | int]:
