@@ -1,0 +1,74 @@
+"""benchmarks/device/unpack.py: a GPU call's run archives become the study's run folders."""
+
+import gzip
+import importlib.util
+import pathlib
+import tarfile
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("unpack", ROOT / "benchmarks/device/unpack.py")
+unpack = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(unpack)
+
+
+def _call(tmp: pathlib.Path, name: str, files: dict[str, str], gpu: str) -> pathlib.Path:
+    """A call's files folder as study.sh leaves it: machine.txt and one archive per run."""
+    run, out = tmp / f"{name}-run", tmp / f"{name}-out"
+    out.mkdir()
+    for rel, text in files.items():
+        (run / rel).parent.mkdir(parents=True, exist_ok=True)
+        (run / rel).write_text(text)
+    with tarfile.open(out / "ahc_s0.tgz", "w:gz") as tar:
+        tar.add(run, arcname=".")
+    (out / "machine.txt").write_text(
+        f"name, memory.total [MiB], driver_version\n{gpu}\ncommit abc\n/tmp/x:\n"
+    )
+    (out / "warp_cache.txz").write_bytes(b"not a run")
+    return out
+
+
+def test_calls_build_one_run_folder_with_every_calls_machine(tmp_path):
+    study = tmp_path / "study"
+    first = _call(tmp_path, "c1", {"metrics.csv": "it\n1\n", ".hydra/overrides.yaml": "- seed=0\n"}, "H100")
+    second = _call(
+        tmp_path,
+        "c2",
+        {
+            "metrics.csv": "it\n1\n2\n",
+            "eval/max_speed.csv": "kg,v\n0,3\n",
+            ".hydra/overrides.yaml": "- seed=0\n",
+        },
+        "H200",
+    )
+    assert unpack.main([str(first), str(study), "--gzip"]) == 0
+    assert unpack.main([str(second), str(study), "--gzip"]) == 0
+    run = study / "ahc_s0"
+    assert sorted(p.name for p in study.iterdir()) == ["ahc_s0"]  # the cache is no run
+    assert gzip.decompress((run / "metrics.csv.gz").read_bytes()) == b"it\n1\n2\n"  # the later call wins
+    assert not (run / "metrics.csv").exists()
+    assert gzip.decompress((run / "eval/max_speed.csv.gz").read_bytes()) == b"kg,v\n0,3\n"
+    assert (run / ".hydra/overrides.yaml").read_text() == "- seed=0\n"
+    machine = (run / "machine.txt").read_text()
+    assert "H100" in machine and "H200" in machine and "/tmp/x" not in machine
+    # Same data, same bytes: re-unpacking a call changes nothing git would see.
+    before = (run / "metrics.csv.gz").read_bytes()
+    assert unpack.main([str(second), str(study), "--gzip"]) == 0
+    assert (run / "metrics.csv.gz").read_bytes() == before
+
+
+def test_a_new_eval_replaces_the_old_one(tmp_path):
+    study = tmp_path / "study"
+    old = _call(tmp_path, "c1", {"metrics.csv": "it\n", "eval/stale.csv": "x\n"}, "H100")
+    new = _call(tmp_path, "c2", {"metrics.csv": "it\n", "eval/fresh.csv": "y\n"}, "H100")
+    unpack.main([str(old), str(study)])
+    unpack.main([str(new), str(study)])
+    assert sorted(p.name for p in (study / "ahc_s0/eval").iterdir()) == ["fresh.csv"]
+
+
+def test_a_folder_without_runs_is_one_error_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert unpack.main([str(tmp_path / "empty"), str(tmp_path / "study")]) == 2
+    assert unpack.main([str(tmp_path / "missing"), str(tmp_path / "study")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error: ") for line in err)
+    assert not (tmp_path / "study").exists()
