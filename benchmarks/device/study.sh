@@ -1,11 +1,12 @@
 # Study runs on one warm GPU machine: steps run in order within one call, results to $OUT.
 # usage (after call 1, `bash .device/a/receive.sh`):
 #   bash benchmarks/device/study.sh train:ahc:0:480                 # a new run, or its resume
-#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0 train:wtw:0
+#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0:60 train:wtw:0
+#   bash benchmarks/device/study.sh train:wtw:1+train:ahc:1+train:ahc_wo_gate:1   # side by side
 # A step is train:VARIANT:SEED[:SECS] (a new run, or the same run resumed to train.iterations;
-# without SECS it takes what is left of the call) or eval:VARIANT:SEED (`ahc eval`, 100 trials).
-# CALL_SECS (570) bounds the call; CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings
-# Warp's kernel cache back; COMMIT=<hash> is written beside the GPU's name.
+# without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
+# trials per condition). CALL_SECS (570) bounds the call; CHECK=1 first runs the CUDA-graph
+# tests; CACHE=1 brings the kernel cache back; COMMIT=<hash> goes beside the GPU's name.
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
@@ -18,37 +19,55 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/mach
 log=$OUT/log.txt
 if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured graphs == eager
   timeout 150 python3 -m pytest -q -x -rs tests/test_rollout.py tests/test_sim_warp.py \
-    -k "graph or replay" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" | tee -a $log
-  tail -3 /tmp/pytest.log | tee -a $log
+    -k "graph or replay" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
+  tail -3 /tmp/pytest.log >> $log
 fi
-for step in "$@"; do
-  IFS=: read -r what variant seed secs <<< "$step"
-  name=${variant}_s${seed}; root=/tmp/study/$name; mkdir -p $root
+step() {  # one step; its output goes to log.txt when it ends (steps may run side by side)
+  local what variant seed secs name root d budget o
+  IFS=: read -r what variant seed secs <<< "$1"
+  name=${variant}_s${seed}; root=/tmp/study/$name; mkdir -p $root; o=/tmp/study/$name.out
   d=$(ls -d $root/*/ 2>/dev/null | head -1); d=${d%/}
   budget=$(left); [ -n "$secs" ] && [ "$secs" -lt "$budget" ] && budget=$secs
-  [ "$budget" -gt 20 ] || { echo "== $step: no time left in the call" | tee -a $log; break; }
-  echo "== $step ($budget s, $(( $(date +%s) - start )) s into the call)" | tee -a $log
+  [ "$budget" -gt 20 ] || { echo "== $1: no time left in the call" >> $log; return 1; }
+  echo "== $1 ($budget s, $(( $(date +%s) - start )) s into the call)" > $o
   case $what in
     train)
       if [ -z "$d" ]; then
         timeout -s INT $budget python3 -m ahc.cli train experiment=study variant=$variant \
-          seed=$seed run_root=$root >> $log 2>&1
+          seed=$seed run_root=$root >> $o 2>&1
       else
-        timeout -s INT $budget python3 -m ahc.cli train resume=$d >> $log 2>&1
+        timeout -s INT $budget python3 -m ahc.cli train resume=$d >> $o 2>&1
       fi
-      echo "train rc=$?" | tee -a $log ;;
+      echo "train rc=$?" >> $o ;;
     eval)
-      [ -n "$d" ] || { echo "no run $name on this machine (cold?)" | tee -a $log; continue; }
+      [ -n "$d" ] || { echo "no run $name on this machine (cold?)" >> $o; cat $o >> $log; return 1; }
       # The protocols finished by the deadline are in eval.json (written after each one).
-      timeout -s INT $budget python3 -m ahc.cli eval $d >> $log 2>&1
-      echo "eval rc=$?" | tee -a $log ;;
-    *) echo "error: unknown step $step" | tee -a $log; exit 2 ;;
+      timeout -s INT $budget python3 -m ahc.cli eval $d >> $o 2>&1
+      echo "eval rc=$?" >> $o ;;
+    *) echo "error: unknown step $1" >> $o; cat $o >> $log; return 2 ;;
   esac
   d=$(ls -d $root/*/ 2>/dev/null | head -1); d=${d%/}
-  [ -n "$d" ] || continue
-  tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb .
-  echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" | tee -a $log
+  if [ -n "$d" ]; then
+    tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb .
+    echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
+  fi
+  cat $o >> $log
+}
+# A group a+b+c runs its steps side by side under CUDA MPS (1.26x the throughput of one job
+# for three, docs/benchmarks.md); without MPS they would time-slice the GPU and lose ~5 %.
+mps=0
+for group in "$@"; do
+  if [[ $group == *+* ]]; then
+    if [ $mps = 0 ]; then
+      if nvidia-cuda-mps-control -d 2>> $log; then mps=1; else echo "MPS: not started" >> $log; mps=2; fi
+    fi
+    for s in ${group//+/ }; do step $s & done
+    wait
+  else
+    step $group
+  fi
 done
+[ $mps = 1 ] && echo quit | nvidia-cuda-mps-control
 # Warp's kernel cache (issue 16: can a fresh machine skip the ~70 s compile?): its size, and
 # the cache itself where it fits what a call brings back.
 du -sh ~/.cache/warp >> $OUT/machine.txt 2>&1
@@ -56,4 +75,4 @@ if [ "${CACHE:-0}" = 1 ]; then
   tar cf - -C ~/.cache warp | xz -1 -T0 > $OUT/warp_cache.txz
   [ $(stat -c %s $OUT/warp_cache.txz) -lt 16000000 ] || { rm $OUT/warp_cache.txz; echo "cache too big" >> $OUT/machine.txt; }
 fi
-grep -v "^\s*$" $log | tail -12
+grep -v "^\s*$" $log | tail -${TAIL:-14}
