@@ -614,3 +614,38 @@ def test_table1_shares_and_stage_starts_from_snapshots(tmp_path, settings, defau
     assert abs(t.loc[(2, "0-4"), "share_mean"] - 6 / 24) < 1e-9
     assert abs(t.loc[(2, "4-8"), "share_mean"] - 18 / 24) < 1e-9
     assert "## Table I" in (rep.out / "report.md").read_text()
+
+
+def test_paired_comparison_by_hand():
+    """ "AHC faster at every payload" / "AHC w/o close to WTW": compared only where both ran
+    without failing, the mean of a − b (or of a / b − 1 in %)."""
+    from ahc.report.aggregate import paired
+
+    t = pd.DataFrame(
+        {
+            "variant": ["A"] * 4 + ["B"] * 3,
+            "payload_kg": [0, 5, 10, 15, 0, 5, 10],
+            "v": [3.0, 2.0, 1.0, 0.5, 2.0, 2.5, 9.0],
+            "failed": [False, False, False, False, False, False, True],
+        }
+    )
+    p = paired(t, "A", "B", "v", ["payload_kg"])
+    assert (p.n_conditions, p.n_a_higher) == (2, 1) and p.mean_difference == pytest.approx(0.25)
+    r = paired(t, "A", "B", "v", ["payload_kg"], relative=True)
+    assert r.mean_difference == pytest.approx(((3 / 2 - 1) + (2 / 2.5 - 1)) / 2 * 100)
+    assert paired(t, "A", "C", "v", ["payload_kg"]) is None
+
+
+def test_headline_rows_compare_ahc_with_wtw(study):
+    md = (study.out / "report.md").read_text()
+    # Max speed: only 0 kg was carried by both (AHC 2.3, WTW 1.3 m/s).
+    assert (
+        "| max speed (Fig 5), AHC vs WTW | AHC faster at every payload | AHC faster at 1 of 1 payloads" in md
+    )
+    assert "by +1.00 m/s on average" in md
+    # AHC w/o and WTW drew the same power at each of the four 1 and 2 m/s conditions.
+    assert (
+        "| average power, AHC w/o vs WTW (Fig 6) | close (the saving comes from the gate) | +0.0 % over 4"
+        in md
+    )
+    assert "| final command area (Fig 7), AHC vs WTW | AHC larger | 7.0 ± 1.4 vs 4.0 ± 0.0 m/s·rad/s |" in md

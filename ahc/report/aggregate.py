@@ -143,6 +143,44 @@ def add_gate_saving(
 
 
 @dataclass
+class Paired:
+    """Variant a against variant b over the conditions both ran without failing."""
+
+    n_conditions: int
+    n_a_higher: int
+    mean_difference: float  # a − b, or (a / b − 1)·100 % when relative
+    relative: bool
+
+
+def paired(
+    table: pd.DataFrame, a: str, b: str, column: str, keys: list[str], *, relative: bool = False, where=None
+) -> Paired | None:
+    """The paper's "A is faster than B at every payload", "AHC (w/o) is close to WTW": a
+    protocol table's ``column`` for a and b compared at each shared condition (``where`` a row
+    mask first). None when the two share no condition."""
+    if table.empty:
+        return None
+    t = table if where is None else table[where]
+    t = t[~t["failed"].astype(bool)]
+    mine = t[t["variant"] == a].set_index(keys)[column]
+    other = t[t["variant"] == b].set_index(keys)[column]
+    both = mine.index.intersection(other.index)
+    if not len(both):
+        return None
+    x, y = mine.loc[both].to_numpy(dtype=float), other.loc[both].to_numpy(dtype=float)
+    diff = (x / y - 1.0) * 100.0 if relative else x - y
+    return Paired(len(both), int((x > y).sum()), float(diff.mean()), relative)
+
+
+def at_speeds(table: pd.DataFrame, speeds) -> np.ndarray:
+    """Row mask: the rows whose v_x^cmd is one of ``speeds``."""
+    at = np.zeros(len(table), dtype=bool)
+    for s in speeds:
+        at |= np.isclose(table["vx_cmd"].to_numpy(dtype=float), s, rtol=0.0, atol=10.0**-KEY_DECIMALS)
+    return at
+
+
+@dataclass
 class Saving:
     variant: str
     baseline: str
@@ -157,9 +195,7 @@ def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds) -> list[
     out = []
     if energy.empty:
         return out
-    at = np.zeros(len(energy), dtype=bool)
-    for s in speeds:
-        at |= np.isclose(energy["vx_cmd"].to_numpy(dtype=float), s, rtol=0.0, atol=10.0**-KEY_DECIMALS)
+    at = at_speeds(energy, speeds)
     for v in variants:
         twin = gate_twin(v, variants)
         if twin is None:

@@ -7,7 +7,7 @@ import math
 import pandas as pd
 
 from ahc.eval.summary import CAPACITY_NAMES
-from ahc.report import paper
+from ahc.report import aggregate, paper
 
 SCOPE_LABELS = {
     "run": "whole run",
@@ -163,6 +163,49 @@ def _headline(rep, summary) -> list[str]:
             f"{saving.peak_pct:+.1f} %" if saving else "–",
         ]
     )
+    faster = aggregate.paired(
+        rep.tables["max_speed_vs_payload"], paper.AHC, paper.WTW, "max_speed_mean", ["payload_kg"]
+    )
+    rows.append(
+        [
+            "max speed (Fig 5), AHC vs WTW",
+            "AHC faster at every payload",
+            f"AHC faster at {faster.n_a_higher} of {faster.n_conditions} payloads both carried, "
+            f"by {faster.mean_difference:+.2f} m/s on average"
+            if faster
+            else "– (needs AHC and WTW max-speed results)",
+        ]
+    )
+    energy = rep.tables["energy"]
+    close = aggregate.paired(
+        energy,
+        paper.AHC_WO,
+        paper.WTW,
+        "power_w_mean",
+        ["vx_cmd", "payload_kg"],
+        relative=True,
+        where=aggregate.at_speeds(energy, rep.settings.energy_speeds) if len(energy) else None,
+    )
+    rows.append(
+        [
+            "average power, AHC w/o vs WTW (Fig 6)",
+            "close (the saving comes from the gate)",
+            f"{close.mean_difference:+.1f} % over {close.n_conditions} conditions" if close else "–",
+        ]
+    )
+    area = [
+        pm(_get(summary, n, "final_command_area_mean"), _get(summary, n, "final_command_area_std"), ".1f")
+        if n in summary.index
+        else "–"
+        for n in (paper.AHC, paper.WTW)
+    ]
+    rows.append(
+        [
+            "final command area (Fig 7), AHC vs WTW",
+            "AHC larger",
+            f"{area[0]} vs {area[1]} m/s·rad/s" if "–" not in area else "–",
+        ]
+    )
     cond = f"{paper.REAL_ROBOT_VX_CMD:g} m/s command, {paper.REAL_ROBOT_PAYLOAD_KG:g} kg"
     for name in (paper.AHC, paper.WTW):
         speed = _get(summary, name, "real_robot_condition_mean_speed")
@@ -178,6 +221,7 @@ def _headline(rep, summary) -> list[str]:
                 f"{name} at {cond} (real robot in the paper, simulation here)",
                 f"mean speed {real:.2f} m/s (so RMSE ≥ {paper.REAL_ROBOT_VX_CMD - real:.2f} m/s)",
                 ", ".join(ours)
+                or ("–" if name not in summary.index else "")
                 or f"– (not evaluated: add {paper.REAL_ROBOT_PAYLOAD_KG:g} to eval.tracking.payloads_kg"
                 f" and eval.energy.payloads_kg, {paper.REAL_ROBOT_VX_CMD:g} to eval.energy.vx_cmd)",
             ]
