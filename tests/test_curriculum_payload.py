@@ -12,9 +12,16 @@ from ahc.curriculum.payload import StagedPayload
 STAGES = [([[0.0, 4.0]], [1.0]), ([[0.0, 4.0], [4.0, 8.0]], [0.5, 0.5]), ([[8.0, 9.0]], [1.0])]
 
 
-def staged(window=4, win_rate=0.6, epsilon=0.01, statistic="eq10"):
+def staged(window=4, win_rate=0.6, epsilon=0.01, statistic="eq10", num_tasks=2):
     return StagedPayload(
-        STAGES, win_rate=win_rate, window=window, epsilon=epsilon, statistic=statistic, seed=0, device="cpu"
+        STAGES,
+        win_rate=win_rate,
+        window=window,
+        epsilon=epsilon,
+        statistic=statistic,
+        num_tasks=num_tasks,
+        seed=0,
+        device="cpu",
     )
 
 
@@ -92,14 +99,14 @@ def test_smoothed_statistic_keeps_a_task_that_is_no_longer_played():
 
 def test_smoothed_statistic_weights_past_iterations_by_one_minus_one_over_window():
     # ΔT = 2: weight 1/2 per iteration of age. 0/4 then 4/4: (0·½ + 4) / (4·½ + 4) = 2/3.
-    p = staged(window=2, statistic="smoothed")
+    p = staged(window=2, statistic="smoothed", num_tasks=1)
     smoothed_step(p, [0.0], [4.0])
     smoothed_step(p, [4.0], [4.0])
     assert p.win_statistic() == pytest.approx(2 / 3)
 
 
 def test_smoothed_statistic_ignores_inactive_and_unplayed_tasks():
-    p = staged(window=2, statistic="smoothed")
+    p = staged(window=2, statistic="smoothed", num_tasks=3)
     smoothed_step(p, [1, 0, 0], [1, 5, 0], active=[True, False, True])
     # Task 1 is inactive, task 2 has never been played: only task 0 counts.
     assert p.win_statistic() == pytest.approx(1.0)
@@ -118,6 +125,25 @@ def test_smoothed_statistic_advances_and_survives_a_state_round_trip():
     for _ in range(4):
         assert smoothed_step(p, [0, 1], [10, 1]) == smoothed_step(q, [0, 1], [10, 1])
     assert q.win_statistic() == pytest.approx(p.win_statistic())
+
+
+def test_per_task_counts_have_the_grids_size_from_the_start():
+    """The counts exist before the first batch (a CUDA graph records their addresses) and keep
+    their storage through a state round trip; a batch or a checkpoint of another grid is refused."""
+    p = staged(window=2, statistic="smoothed", num_tasks=3)
+    wins = p.state_dict()["task_wins"]
+    assert wins.shape == (3,) and not wins.any()
+    storage = p._task_wins.data_ptr()
+    smoothed_step(p, [1, 0, 0], [1, 1, 0])
+    q = staged(window=2, statistic="smoothed", num_tasks=3)
+    q_storage = q._task_wins.data_ptr()
+    q.load_state_dict(p.state_dict())
+    assert p._task_wins.data_ptr() == storage and q._task_wins.data_ptr() == q_storage
+    assert q.state_dict()["task_games"].tolist() == [1.0, 1.0, 0.0]
+    with pytest.raises(ValueError, match="a batch of 2 tasks; this payload curriculum counts 3"):
+        smoothed_step(p, [1, 0], [1, 1])
+    with pytest.raises(ValueError, match="counts 3 tasks, this grid has 2"):
+        staged(statistic="smoothed", num_tasks=2).load_state_dict(p.state_dict())
 
 
 def test_smoothed_statistic_needs_the_batch():

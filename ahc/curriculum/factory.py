@@ -87,8 +87,8 @@ def build_payload_curriculum(
     seed: int | None = None,
     num_tasks: int | None = None,
 ) -> PayloadCurriculum:
-    """``num_tasks`` (the velocity grid's cells) sizes the staged curriculum's per-task counts
-    up front, so their storage exists before a CUDA graph records the step."""
+    """``num_tasks``: the velocity grid's cells, whose per-task counts the staged curriculum
+    keeps (default: the cells of ``cfg.commands``' grid)."""
     from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
 
     p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
@@ -102,7 +102,7 @@ def build_payload_curriculum(
             window=a.window,
             epsilon=a.epsilon,
             statistic=a.statistic,
-            num_tasks=num_tasks,
+            num_tasks=build_grid(cfg, dev).n_cells if num_tasks is None else num_tasks,
             seed=seed,
             device=dev,
         )

@@ -141,7 +141,7 @@ class StagedPayload(PayloadCurriculum):
         window: int,
         epsilon: float,
         statistic: str = "smoothed",
-        num_tasks: int | None = None,
+        num_tasks: int,
         seed: int,
         device,
     ):
@@ -152,14 +152,10 @@ class StagedPayload(PayloadCurriculum):
         self.statistic = statistic
         self._win_hist: deque[float] = deque(maxlen=self.window)
         self._vmax_hist: deque[float] = deque(maxlen=self.window + 1)
-        # Smoothed per-task wins and games, one per grid cell: allocated here when the cell
-        # count is given (a CUDA graph then sees the same storage from the start), else by the
-        # first batch.
-        self._task_wins: Tensor | None = None
-        self._task_games: Tensor | None = None
-        if num_tasks is not None:
-            self._task_wins = torch.zeros(int(num_tasks), dtype=torch.float64, device=self.device)
-            self._task_games = torch.zeros_like(self._task_wins)
+        # Smoothed per-task wins and games, one per grid cell, allocated up front and changed in
+        # place: a CUDA graph recorded around the step sees the same storage for the whole run.
+        self._task_wins = torch.zeros(int(num_tasks), dtype=torch.float64, device=self.device)
+        self._task_games = torch.zeros_like(self._task_wins)
         self._held = math.nan
 
     def saturated(self) -> tuple[bool, bool]:
@@ -188,8 +184,10 @@ class StagedPayload(PayloadCurriculum):
 
     def _smooth(self, batch: Mapping[str, Tensor]) -> None:
         wins, games = batch["wins"].double(), batch["games"].double()
-        if self._task_wins is None:
-            self._task_wins, self._task_games = torch.zeros_like(wins), torch.zeros_like(games)
+        if wins.shape != self._task_wins.shape:
+            raise ValueError(
+                f"a batch of {wins.numel()} tasks; this payload curriculum counts {self._task_wins.numel()}"
+            )
         keep = 1.0 - 1.0 / self.window
         self._task_wins.mul_(keep).add_(wins)
         self._task_games.mul_(keep).add_(games)
@@ -224,9 +222,8 @@ class StagedPayload(PayloadCurriculum):
             "vmax_history": list(self._vmax_hist),
             "held": self._held,
         }
-        if self._task_wins is not None:
-            state["task_wins"] = self._task_wins.clone()
-            state["task_games"] = self._task_games.clone()
+        state["task_wins"] = self._task_wins.clone()
+        state["task_games"] = self._task_games.clone()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -235,18 +232,16 @@ class StagedPayload(PayloadCurriculum):
         self._vmax_hist = deque(map(float, state["vmax_history"]), maxlen=self.window + 1)
         self._held = float(state.get("held", math.nan))
         wins, games = state.get("task_wins"), state.get("task_games")
-        if self._task_wins is not None and (wins is None or wins.shape == self._task_wins.shape):
-            # In place: the tensors keep the storage a recorded graph may hold.
-            for mine, saved in ((self._task_wins, wins), (self._task_games, games)):
-                if saved is None:
-                    mine.zero_()
-                else:
-                    mine.copy_(saved)
-        elif wins is not None:
-            self._task_wins = wins.to(self.device, torch.float64).clone()
-            self._task_games = games.to(self.device, torch.float64).clone()
-        else:
-            self._task_wins = self._task_games = None
+        if wins is not None and wins.shape != self._task_wins.shape:
+            raise ValueError(
+                f"payload state counts {wins.numel()} tasks, this grid has {self._task_wins.numel()}"
+            )
+        # In place: the tensors keep the storage a recorded graph may hold.
+        for mine, saved in ((self._task_wins, wins), (self._task_games, games)):
+            if saved is None:  # a checkpoint of the eq10 statistic
+                mine.zero_()
+            else:
+                mine.copy_(saved)
 
 
 class FixedPayload(PayloadCurriculum):
