@@ -8,6 +8,7 @@ an update's cost does not depend on what the numbers mean.
     python benchmarks/ppo.py                    # N=1024 on CPU, and N=8192 on CUDA when present
     python benchmarks/ppo.py --device cuda --num-envs 4096 --amp --json runs/bench/ppo.json
     python benchmarks/ppo.py --device cuda --matmul-precision highest   # true float32 matmuls
+    python benchmarks/ppo.py --device cuda --compile       # forward and loss through torch.compile
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ def run(
     profile: bool = False,
     precision: str | None = None,
     graph: bool | None = None,
+    compiled: bool = False,
 ) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
@@ -76,6 +78,7 @@ def run(
         cfg.matmul_precision = precision
     if graph is not None:
         cfg.cuda_graph = graph
+    cfg.compile = compiled
     obs_dim = HISTORY * STEP_OBS
     ppo = PPO(cfg, obs_dim, PRIV, ACTIONS, num_envs, dev, seed=0)
     gen = torch.Generator(device=dev).manual_seed(0)
@@ -92,7 +95,7 @@ def run(
         ppo.update(obs, priv)
         _sync(dev)
         t2 = time.perf_counter()
-        if i:  # the first round warms up allocators and kernels
+        if i:  # the first round warms up allocators and kernels (and compiles, with --compile)
             act_times.append((t1 - t0) / ppo.num_steps)
             update_times.append(t2 - t1)
     if profile:
@@ -107,6 +110,7 @@ def run(
         "amp": bool(ppo.amp),
         "matmul_precision": torch.get_float32_matmul_precision(),
         "cuda_graph": bool(ppo.use_update_graph),
+        "compile": compiled,
         "num_envs": num_envs,
         "samples": samples,
         "obs_dim": obs_dim,
@@ -131,6 +135,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument(
         "--eager", action="store_true", help="minibatch steps launched op by op (algo.cuda_graph=false)"
     )
+    p.add_argument("--compile", action="store_true", help="torch.compile the forward and loss (algo.compile)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
     p.add_argument("--profile", action="store_true", help="also print a profile of one update")
@@ -157,6 +162,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             args.profile,
             args.matmul_precision,
             False if args.eager else None,
+            args.compile,
         )
         results.append(r)
         print(

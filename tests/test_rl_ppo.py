@@ -300,13 +300,35 @@ def test_update_graph_needs_cuda():
     assert not ppo.use_update_graph
 
 
+def test_compiled_forward_and_loss_match_the_eager_update():
+    """algo.compile: the same update through torch.compile's fused kernels, statistics equal to
+    rounding. Its first update pays the compile (~40 s on one CPU core)."""
+    runs = {}
+    for compiled in (True, False):
+        ppo, task = make(256, seed=0, task_seed=0, compile=compiled)
+        obs, priv = collect(ppo, task, *task.observe())
+        runs[compiled] = (ppo.update(obs, priv), _params(ppo))
+    (c_stats, c_params), (e_stats, e_params) = runs[True], runs[False]
+    assert c_stats.keys() == e_stats.keys()
+    for k in e_stats:
+        assert c_stats[k] == pytest.approx(e_stats[k], rel=1e-4, abs=1e-6), k
+    for k in e_params:
+        torch.testing.assert_close(c_params[k], e_params[k], rtol=1e-3, atol=1e-4, msg=k)
+    # The reference moved: equal parameters are not the initial ones left untouched.
+    assert not torch.equal(
+        e_params["actor.net.0.weight"], _params(make(256, seed=0)[0])["actor.net.0.weight"]
+    )
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
-def test_graphed_update_matches_eager_update():
+@pytest.mark.parametrize("compiled", [False, True])
+def test_graphed_update_matches_eager_update(compiled):
     """Three updates (warm-up, recording, replays) with the minibatch step as a CUDA graph give the
-    parameters, optimiser state, lr and statistics of the same updates stepped eagerly."""
+    parameters, optimiser state, lr and statistics of the same updates stepped eagerly (with
+    algo.compile, the graph holds the fused kernels)."""
     runs = {}
     for graph in (True, False):
-        ppo, task = make(256, device="cuda", cuda_graph=graph, matmul_precision="highest")
+        ppo, task = make(256, device="cuda", cuda_graph=graph, matmul_precision="highest", compile=compiled)
         obs, priv = task.observe()
         stats = []
         for _ in range(3):

@@ -71,6 +71,7 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     positive(cfg, k + "normalization.clip")
     positive(cfg, k + "normalization.eps")
     boolean(cfg, k + "amp")
+    boolean(cfg, k + "compile")
     one_of(cfg, k + "matmul_precision", ("highest", "high", "medium"))
     auto_or_boolean(cfg, k + "cuda_graph")
 

@@ -268,6 +268,7 @@ class PPO:
         self._graph_warm = 0
         self._update_graph: torch.cuda.CUDAGraph | None = None
         self.loss = self._make_loss(cfg)
+        self._losses = torch.compile(self._forward_losses) if cfg.compile else self._forward_losses
         self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
         self._act_loc: torch.Tensor | None = None
         self._has_final = [False] * self.num_steps
@@ -542,6 +543,38 @@ class PPO:
 
     def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
         """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
+        cfg = self.hp
+        loss, kl, out, adaptation_mse = self._losses(mb, std_old)
+
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if distributed.active():
+            # Data-parallel: gradients and the KL averaged over ranks in one flattened all-reduce,
+            # so every rank clips, adapts the lr and steps identically.
+            (kl,) = distributed.average_gradients(params, kl)
+        if cfg.schedule == "adaptive":
+            # rsl_rl adapts on the KL of this minibatch's forward pass, before its step.
+            self.lr.copy_(adapt_lr(self.lr, kl, cfg))
+        grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+        self.optimizer.step()
+
+        zero = torch.zeros((), device=self.device)
+        stats = (
+            out["loss_objective"],
+            out["loss_critic"] / cfg.value_loss_coef,
+            out["entropy"],
+            kl,
+            out["clip_fraction"],
+            out.get("value_clip_fraction", zero),
+            out["explained_variance"],
+            adaptation_mse,
+            grad_norm,
+        )
+        return torch.stack([x.detach().reshape(()).float() for x in stats])
+
+    def _forward_losses(self, mb: TensorDict, std_old: torch.Tensor):
+        """The minibatch's forward pass: (total loss, KL to the behaviour policy, TorchRL's loss
+        terms, the adaptation MSE). What ``algo.compile`` hands to torch.compile."""
         cfg, ac = self.hp, self.ac
         obs_n, priv_n = ac.obs_norm(mb["obs"]), ac.priv_norm(mb["priv"])
         with self._autocast():
@@ -570,32 +603,7 @@ class PPO:
         loss = loss + cfg.adaptation.loss_coef * adaptation_mse
 
         kl = gaussian_kl(mb["loc_old"], std_old, loc.detach(), std.detach()).mean()
-
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if distributed.active():
-            # Data-parallel: gradients and the KL averaged over ranks in one flattened all-reduce,
-            # so every rank clips, adapts the lr and steps identically.
-            (kl,) = distributed.average_gradients(params, kl)
-        if cfg.schedule == "adaptive":
-            # rsl_rl adapts on the KL of this minibatch's forward pass, before its step.
-            self.lr.copy_(adapt_lr(self.lr, kl, cfg))
-        grad_norm = torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
-        self.optimizer.step()
-
-        zero = torch.zeros((), device=self.device)
-        stats = (
-            out["loss_objective"],
-            out["loss_critic"] / cfg.value_loss_coef,
-            out["entropy"],
-            kl,
-            out["clip_fraction"],
-            out.get("value_clip_fraction", zero),
-            out["explained_variance"],
-            adaptation_mse,
-            grad_norm,
-        )
-        return torch.stack([x.detach().reshape(()).float() for x in stats])
+        return loss, kl, out, adaptation_mse
 
     # --- deployment and checkpoints --------------------------------------------------------
 

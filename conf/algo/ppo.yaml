@@ -104,3 +104,10 @@ matmul_precision: high
 # (not under multi-GPU training, whose gradient all-reduce runs between backward and step);
 # false: eager.
 cuda_graph: auto
+# torch.compile the minibatch's forward pass and loss (TorchRL's ClipPPOLoss compiles whole,
+# without a graph break); autograd then runs the fused backward it derives. Within a CUDA graph
+# the step is still ~1000 kernels, each a few microseconds of launch latency on the GPU, and
+# the fused ones are far fewer. Off by default until measured (docs/benchmarks.md): the first
+# update of a process pays the compile (~40 s on a CPU core), and fused arithmetic rounds
+# differently from the eager ops (relative 1e-7, far below PPO's noise).
+compile: false
