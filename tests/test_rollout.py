@@ -19,10 +19,10 @@ from ahc.rl.rollout import RolloutStep, graph_wanted, state_addresses  # noqa: E
 SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
 
 
-def build(device: str, n: int = 4, seed: int = 0, solver=SOLVER):
+def build(device: str, n: int = 4, seed: int = 0, solver=SOLVER, extra=()):
     cfg = compose(["sim=warp", f"sim.device={device}", f"env.num_envs={n}", "payload=staged",
                    "algo.num_steps=8", "algo.networks.actor_hidden=[32]", "algo.networks.critic_hidden=[32]",
-                   "algo.networks.adaptation_hidden=[16]", *solver])  # fmt: skip
+                   "algo.networks.adaptation_hidden=[16]", *solver, *extra])  # fmt: skip
     sim = make_simulator(cfg, n, device)
     v, p, g = build_curricula(cfg, num_envs=n, device=device)
     task = VelocityTask(cfg, sim, v, p, g, seed=seed)
@@ -98,14 +98,17 @@ def test_most_worlds_check_fails_when_every_world_is_off():
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
-def test_graph_replay_matches_eager_and_never_synchronises():
+@pytest.mark.parametrize("rewards", ["eager", "compiled"])
+def test_graph_replay_matches_eager_and_never_synchronises(rewards):
     """40 steps, replayed and eager, agree in at least 90 % of the worlds. All of them would, but
     on one H100 world 54 drifted at step 6 by 2.9e-4 in its reward, the same in two runs, with
-    and without sim.deterministic: rounding in the graph's kernels, grown by a contact event."""
+    and without sim.deterministic: rounding in the graph's kernels, grown by a contact event.
+    ``compiled``: the replayed step holds env.rewards.compile's fused kernels."""
     n, steps = 64, 40
     # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
     _, eager_task, eager_ppo = build("cuda", n=n, solver=())
-    _, graph_task, graph_ppo = build("cuda", n=n, solver=())
+    extra = ["env.rewards.compile=true"] if rewards == "compiled" else []
+    _, graph_task, graph_ppo = build("cuda", n=n, solver=(), extra=extra)
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)
     eo, ep = eager_task.reset()

@@ -124,6 +124,20 @@ def test_reward_terms_have_the_right_sign():
     assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs(), CONSTANTS) == 0)
 
 
+def test_compiled_rewards_match_the_eager_terms():
+    """env.rewards.compile: the same rollout with the terms fused by torch.compile gives the same
+    rewards to rounding (the compile, ~40 s on one CPU core, is paid on the first step)."""
+    runs = []
+    for compiled in (False, True):
+        task = make_task(f"env.rewards.compile={str(compiled).lower()}", seed=7)
+        task.reset()
+        rewards = [task.step(a).reward for a in random_actions(8)]
+        runs.append(torch.stack(rewards))
+    eager, compiled = runs
+    assert eager.abs().max() > 0, "a rollout that earned nothing compares nothing"
+    torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-7)
+
+
 def test_masked_reset_resets_only_those_envs():
     task = make_task()
     task.reset()

@@ -99,7 +99,11 @@ class VelocityTask:
             left_sign=torch.tensor([1.0, -1.0, 1.0, -1.0], device=device),
         )
         self.reward_fn = RewardFunction(
-            self._reward_scales(cfg), constants, combine=rw.combine, sigma_neg=rw.sigma_neg
+            self._reward_scales(cfg),
+            constants,
+            combine=rw.combine,
+            sigma_neg=rw.sigma_neg,
+            compile=rw.compile,
         )
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
         self.behaviour_hi = torch.tensor([env.behaviour[k][1] for k in BEHAVIOUR_KEYS], device=device)

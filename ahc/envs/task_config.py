@@ -5,6 +5,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from ahc.config import (
+    boolean,
     get,
     in_range,
     interval,
@@ -46,6 +47,7 @@ def validate_env(cfg: DictConfig) -> None:
     for key in ("tracking_sigma", "gait_force_sigma", "gait_vel_sigma", "sigma_neg"):
         positive(cfg, f"env.rewards.{key}")
     one_of(cfg, "env.rewards.combine", COMBINATIONS)
+    boolean(cfg, "env.rewards.compile")
     in_range(cfg, "env.rewards.soft_dof_pos_limit", 0.0, 1.0, open_lo=True)
     unknown = set(get(cfg, "env.rewards.scales")) - set(TERMS)
     if unknown:

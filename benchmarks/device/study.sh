@@ -19,7 +19,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/mach
 log=$OUT/log.txt
 if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured graphs == eager
   timeout 150 python3 -m pytest -q -x -rs tests/test_rollout.py tests/test_sim_warp.py \
-    -k "graph or replay" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
+    -k "(graph or replay) and not compiled" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
   tail -3 /tmp/pytest.log >> $log
 fi
 step() {  # one step; its output goes to log.txt when it ends (steps may run side by side)

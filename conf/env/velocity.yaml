@@ -75,6 +75,10 @@ rewards:
   # pays. `clip`: max(Σ terms, 0) (legged_gym's only_positive_rewards). `sum`: plain sum.
   combine: ji22
   sigma_neg: 0.02
+  # torch.compile the terms into a few fused kernels: on the CPU they are ~230 of a task
+  # step's ~730 tensor ops besides physics, each a kernel launch on a GPU. Off by default until
+  # measured (benchmarks/device/levers.sh); fused arithmetic rounds differently (~1e-6 relative).
+  compile: false
   # Joint limits soften at this fraction of the range (legged_gym soft_dof_pos_limit).
   soft_dof_pos_limit: 0.9
   # Foot contact counts above this normal force (N); legs collide above `collision_force`.
