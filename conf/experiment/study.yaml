@@ -10,6 +10,10 @@ defaults:
   - override /sim: warp
 env:
   num_envs: 8192
+  # Every study run computes the same way whatever a later default becomes: the torch.compile
+  # levers (algo.compile too; fused kernels that round differently) stay off for all nine.
+  rewards:
+    compile: false
 train:
   iterations: 1300
   # Stretches of a few minutes (benchmarks/device/study.sh) resume from the latest checkpoint:
@@ -21,3 +25,5 @@ train:
 payload:
   advance:
     window: 200
+algo:
+  compile: false
