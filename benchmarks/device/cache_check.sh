@@ -1,0 +1,20 @@
+# Issue 16 item 4: does a saved Warp kernel cache spare the first run its compile? On one warm
+# machine: time `ahc train` to its first iterations with Warp's cache emptied (what a fresh
+# machine does), then again with the cache that run wrote restored from an archive (what
+# restore_cache.sh gives a fresh machine). Figures to $OUT/cache.txt.
+# usage (after install): bash benchmarks/device/cache_check.sh
+source .device/b/install.sh || exit 9
+o=$OUT/cache.txt; nvidia-smi --query-gpu=name --format=csv,noheader > $o
+first() {  # label: wall seconds of a 3-iteration run from a cold process
+  local t0=$(date +%s.%N)
+  timeout 240 python3 -m ahc.cli train experiment=paper train.iterations=3 logger=none \
+    run_root=/tmp/cache_$1 > /tmp/cache_$1.log 2>&1
+  echo "$1: rc=$? $(python3 -c "print(f'{$(date +%s.%N) - $t0:.1f} s')"), cache $(du -sh ~/.cache/warp | cut -f1)" >> $o
+}
+rm -rf ~/.cache/warp.kept; [ -d ~/.cache/warp ] && mv ~/.cache/warp ~/.cache/warp.kept
+first empty_cache
+tar cf /tmp/warp_cache.tar -C ~/.cache warp
+rm -rf ~/.cache/warp && tar xf /tmp/warp_cache.tar -C ~/.cache
+first restored_cache
+grep -h "compil" /tmp/cache_*.log | head -5 >> $o
+cat $o
