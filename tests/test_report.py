@@ -649,3 +649,15 @@ def test_headline_rows_compare_ahc_with_wtw(study):
         in md
     )
     assert "| final command area (Fig 7), AHC vs WTW | AHC larger | 7.0 ± 1.4 vs 4.0 ± 0.0 m/s·rad/s |" in md
+
+
+def test_headline_says_when_no_payload_was_carried_by_both(tmp_path, settings, defaults):
+    fails = {"max_speed.csv": max_speed({0: ([0.0, 0.0], [1, 1])})}
+    m = metrics([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+    write_run(tmp_path, "ahc_s0", [], seed=0, metrics=m, eval=fails)
+    write_run(tmp_path, "wtw_s0", ["variant=wtw"], seed=0, curriculum="grid", metrics=m, eval=fails)
+    md = (build_report(tmp_path, settings, defaults=defaults).out / "report.md").read_text()
+    assert (
+        "| max speed (Fig 5), AHC vs WTW | AHC faster at every payload | – (no payload that both carried) |"
+        in md
+    )

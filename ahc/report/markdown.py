@@ -163,9 +163,9 @@ def _headline(rep, summary) -> list[str]:
             f"{saving.peak_pct:+.1f} %" if saving else "–",
         ]
     )
-    faster = aggregate.paired(
-        rep.tables["max_speed_vs_payload"], paper.AHC, paper.WTW, "max_speed_mean", ["payload_kg"]
-    )
+    speeds = rep.tables["max_speed_vs_payload"]
+    faster = aggregate.paired(speeds, paper.AHC, paper.WTW, "max_speed_mean", ["payload_kg"])
+    both = len(speeds) and {paper.AHC, paper.WTW} <= set(speeds["variant"])
     rows.append(
         [
             "max speed (Fig 5), AHC vs WTW",
@@ -173,6 +173,8 @@ def _headline(rep, summary) -> list[str]:
             f"AHC faster at {faster.n_a_higher} of {faster.n_conditions} payloads both carried, "
             f"by {faster.mean_difference:+.2f} m/s on average"
             if faster
+            else "– (no payload that both carried)"
+            if both
             else "– (needs AHC and WTW max-speed results)",
         ]
     )
