@@ -87,12 +87,18 @@ def main(argv: list[str] | None = None) -> None:
         lines.append(
             f"{gpu / 1e3 / args.steps:8.3f} {100 * gpu / total:5.1f}% {count // args.steps:6d}  {key}  @ {site}"
         )
-    by_file: dict[str, float] = defaultdict(float)
-    for (_, site), (gpu, _) in per_site.items():
-        by_file[site.split("(")[0]] += gpu
-    lines.append("\nper source file:")
-    for f, gpu in sorted(by_file.items(), key=lambda kv: -kv[1]):
-        lines.append(f"{gpu / 1e3 / args.steps:8.3f} ms  {f}")
+    # Kernels per step by file: on a GPU each is a launch, and a replayed graph still pays a
+    # few microseconds between consecutive ones; what fusing a file's work would remove.
+    by_file: dict[str, list[float]] = defaultdict(lambda: [0.0, 0])
+    for (_, site), (gpu, count) in per_site.items():
+        by_file[site.split("(")[0]][0] += gpu
+        by_file[site.split("(")[0]][1] += count
+    kernels = sum(c for _, c in by_file.values())
+    lines.append(
+        f"\nper source file ({kernels // args.steps} {'kernels' if cuda else 'ops'} per step in all):"
+    )
+    for f, (gpu, count) in sorted(by_file.items(), key=lambda kv: -kv[1][0]):
+        lines.append(f"{gpu / 1e3 / args.steps:8.3f} ms {count // args.steps:6d} per step  {f}")
     text = "\n".join(lines)
     print(text)
     if args.out:
