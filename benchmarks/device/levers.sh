@@ -3,7 +3,7 @@
 # training for ITERS iterations as shipped, with algo.compile, with env.rewards.compile and
 # with both (env steps/s over the last half, from metrics.csv), then the compiled paths' CUDA
 # tests. Figures to $OUT/levers.txt.
-# usage: ITERS=50 bash benchmarks/device/levers.sh
+# usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -26,6 +26,12 @@ print(f"  {d.env_steps.diff().dropna().sum() / (d.collect_s + d.curriculum_s + d
       f" return {d.episode_return.iloc[-1]:.2f}")
 PY
 done
+if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
+  for set in "" "env.rewards.compile=true"; do
+    echo "profile_step.py $set" >> $o
+    timeout 120 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
+  done
+fi
 timeout 100 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
 tail -3 $OUT/pytest.log >> $o
 cat $o
