@@ -9,17 +9,6 @@ ITERS=${ITERS:-40}; ARGS=${ARGS:-experiment=paper}
 R=/tmp/concurrent; rm -rf $R; mkdir -p $R
 # Warm Warp's kernel cache once, so no job's figures include a compile.
 timeout 300 python3 -m ahc.cli train $ARGS train.iterations=2 run_root=$R/warm logger=none > $R/warm.log 2>&1
-rate() {  # sum over the run folders under $1 of steps/s over each run's second half
-  python3 - "$1" <<'PY'
-import sys, pathlib, pandas as pd
-tot = []
-for m in pathlib.Path(sys.argv[1]).glob("*/*/metrics.csv"):
-    d = pd.read_csv(m); d = d[d.iteration > d.iteration.max() / 2]
-    steps = d.env_steps.diff().dropna().sum()
-    tot.append(steps / (d.collect_s + d.curriculum_s + d.learn_s).iloc[1:].sum())
-print(f"{len(tot)} job(s): {sum(tot):,.0f} env steps/s in all ({', '.join(f'{t:,.0f}' for t in tot)})")
-PY
-}
 trial() {  # label, jobs
   local d=$R/$1_$2; mkdir -p $d
   for j in $(seq 1 $2); do
@@ -27,7 +16,7 @@ trial() {  # label, jobs
       > $d/j$j.log 2>&1 &
   done
   wait
-  echo "$1, $(rate $d)" | tee -a $OUT/concurrent.txt
+  echo "$1, $(python3 benchmarks/device/rate.py $d | head -1)" | tee -a $OUT/concurrent.txt
 }
 nvidia-smi --query-gpu=name --format=csv,noheader > $OUT/concurrent.txt
 for n in 1 2 3; do trial plain $n; done

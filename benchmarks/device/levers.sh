@@ -17,14 +17,7 @@ for set in "" "algo.compile=true" "env.rewards.compile=true" "algo.compile=true 
   i=$((i + 1))
   timeout 200 python3 -m ahc.cli train experiment=paper train.iterations=${ITERS:-50} $set \
     logger=none run_root=$R/$i > $R.$i.log 2>&1; echo "train ${set:-as shipped} rc=$?" >> $o
-  python3 - $R/$i >> $o <<'PY'
-import sys, pathlib, pandas as pd
-m = next(pathlib.Path(sys.argv[1]).glob("*/metrics.csv"))
-d = pd.read_csv(m); d = d[d.iteration > d.iteration.max() / 2]
-print(f"  {d.env_steps.diff().dropna().sum() / (d.collect_s + d.curriculum_s + d.learn_s).iloc[1:].sum():,.0f}"
-      f" env steps/s; learn {d.learn_s.median():.3f} s, collect {d.collect_s.median():.3f} s per iteration;"
-      f" return {d.episode_return.iloc[-1]:.2f}")
-PY
+  python3 benchmarks/device/rate.py $R/$i | tail -n +2 >> $o
 done
 if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
   for set in "" "env.rewards.compile=true"; do
