@@ -22,11 +22,12 @@ if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured grap
     -k "(graph or replay) and not compiled" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
   tail -3 /tmp/pytest.log >> $log
 fi
+run_dir() { local d; d=$(ls -d $1/*/ 2>/dev/null | head -1); echo ${d%/}; }  # "" before the first train
 step() {  # one step; its output goes to log.txt when it ends (steps may run side by side)
   local what variant seed secs name root d budget o
   IFS=: read -r what variant seed secs <<< "$1"
   name=${variant}_s${seed}; root=/tmp/study/$name; mkdir -p $root; o=/tmp/study/$name.out
-  d=$(ls -d $root/*/ 2>/dev/null | head -1); d=${d%/}
+  d=$(run_dir $root)
   budget=$(left); [ -n "$secs" ] && [ "$secs" -lt "$budget" ] && budget=$secs
   [ "$budget" -gt 20 ] || { echo "== $1: no time left in the call" >> $log; return 1; }
   echo "== $1 ($budget s, $(( $(date +%s) - start )) s into the call)" > $o
@@ -46,7 +47,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
       echo "eval rc=$?" >> $o ;;
     *) echo "error: unknown step $1" >> $o; cat $o >> $log; return 2 ;;
   esac
-  d=$(ls -d $root/*/ 2>/dev/null | head -1); d=${d%/}
+  d=$(run_dir $root)
   if [ -n "$d" ]; then
     tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
