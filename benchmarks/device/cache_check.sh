@@ -16,5 +16,7 @@ first empty_cache
 tar cf /tmp/warp_cache.tar -C ~/.cache warp
 rm -rf ~/.cache/warp && tar xf /tmp/warp_cache.tar -C ~/.cache
 first restored_cache
+# Give back the kernels the machine had before (other solver settings, e.g. the tests').
+[ -d ~/.cache/warp.kept ] && cp -rn ~/.cache/warp.kept/. ~/.cache/warp/ && rm -rf ~/.cache/warp.kept
 grep -h "compil" /tmp/cache_*.log | head -5 >> $o
 cat $o
