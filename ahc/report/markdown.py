@@ -195,10 +195,9 @@ def _headline(rep, summary) -> list[str]:
             f"{close.mean_difference:+.1f} % over {close.n_conditions} conditions" if close else "–",
         ]
     )
+    # _get reads nan for a variant that was not run, and pm writes nan as "–".
     area = [
         pm(_get(summary, n, "final_command_area_mean"), _get(summary, n, "final_command_area_std"), ".1f")
-        if n in summary.index
-        else "–"
         for n in (paper.AHC, paper.WTW)
     ]
     rows.append(
