@@ -1,9 +1,11 @@
 # Issue 16 item 1 on a warm GPU: what each update lever buys, in one call. The PPO update alone
 # (benchmarks/ppo.py, 8192 envs, as shipped and with torch.compile), then `experiment=paper`
-# training for ITERS iterations as shipped, with algo.compile, with env.rewards.compile and
-# with both (env steps/s over the last half, from metrics.csv), then the compiled paths' CUDA
-# tests. Figures to $OUT/levers.txt.
-# usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file)
+# training for ITERS iterations as shipped (seeds 0 and 1), with algo.compile, with
+# env.rewards.compile and with both (env steps/s over the last half, from metrics.csv; each
+# lever's learning curve against the two shipped seeds, benchmarks/learning_match.py), then
+# the compiled paths' CUDA tests (TESTS=0 skips them). Figures to $OUT/levers.txt.
+# usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
+# estimated, not yet run: ~8 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -12,19 +14,25 @@ for flags in "" "--compile"; do
   timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
 done
 R=/tmp/levers; rm -rf $R
-i=0
-for set in "" "algo.compile=true" "env.rewards.compile=true" "algo.compile=true env.rewards.compile=true"; do
-  i=$((i + 1))
-  timeout 200 python3 -m ahc.cli train experiment=paper train.iterations=${ITERS:-50} $set \
-    logger=none run_root=$R/$i > $R.$i.log 2>&1; echo "train ${set:-as shipped} rc=$?" >> $o
-  python3 benchmarks/device/rate.py $R/$i | tail -n +2 >> $o
-done
+train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEED
+  local name=$1 seed=$2; shift 2
+  timeout 200 python3 -m ahc.cli train experiment=paper train.iterations=${ITERS:-50} seed=$seed "$@" \
+    logger=none run_root=$R/$name/s$seed > $R.$name.$seed.log 2>&1
+  echo "train $name seed $seed ${*:-as shipped} rc=$?" >> $o
+  python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
+}
+train shipped 0
+train shipped 1  # the seed noise that learning_match.py holds the levers to
+train algo 0 algo.compile=true
+train rewards 0 env.rewards.compile=true
+train both 0 algo.compile=true env.rewards.compile=true
+python3 benchmarks/learning_match.py $R/shipped $R/algo $R/rewards $R/both >> $o 2>&1
 if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
   for set in "" "env.rewards.compile=true"; do
     echo "profile_step.py $set" >> $o
     timeout 120 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
   done
 fi
-timeout 100 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
-tail -3 $OUT/pytest.log >> $o
+[ "${TESTS:-1}" = 1 ] && timeout 100 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
+[ -f $OUT/pytest.log ] && tail -3 $OUT/pytest.log >> $o
 cat $o
