@@ -5,9 +5,10 @@ usage: python benchmarks/learning_match.py SHIPPED_ROOT LEVER_ROOT [LEVER_ROOT .
            [--column episode_return]
 
 Every ROOT holds run folders (metrics.csv and .hydra/config.yaml); runs pair by seed, and
-SHIPPED_ROOT needs two seeds. A lever that only rounds differently (torch.compile's fused
-kernels, TF32) makes a run diverge from its seed's shipped run the way another seed would,
-no more: a lever is "within seed noise" when its distance is at most the seeds' distance. A
+SHIPPED_ROOT needs two seeds or more. A lever that only rounds differently (torch.compile's
+fused kernels, TF32) makes a run diverge from its seed's shipped run the way another seed
+would, no more: a lever is "within seed noise" when its distance is at most the mean distance
+between two shipped seeds. A
 distance is the mean |a - b| over iterations of the two curves, each smoothed by a rolling mean
 over a tenth of the run (at least 3 iterations).
 """
@@ -15,6 +16,7 @@ over a tenth of the run (at least 3 iterations).
 from __future__ import annotations
 
 import argparse
+import itertools
 import pathlib
 import sys
 
@@ -49,12 +51,15 @@ def main(argv: list[str] | None = None) -> int:
     if len(base) < 2:
         print(f"error: {args.shipped} needs runs of two seeds (has {sorted(base)})", file=sys.stderr)
         return 2
-    s0, s1 = sorted(base)[:2]
-    noise = distance(base[s0], base[s1])
+    pairs = [distance(base[a], base[b]) for a, b in itertools.combinations(sorted(base), 2)]
+    noise = sum(pairs) / len(pairs)
     if noise == 0:
-        print(f"error: shipped seeds {s0} and {s1} gave the same {args.column} curve", file=sys.stderr)
+        print(f"error: the shipped seeds gave the same {args.column} curve", file=sys.stderr)
         return 2
-    print(f"{args.column}: shipped seeds {s0} and {s1} differ by {noise:.3f} (mean |Δ| of smoothed curves)")
+    print(
+        f"{args.column}: shipped seeds {sorted(base)} differ by {noise:.3f} on average "
+        f"({min(pairs):.3f}–{max(pairs):.3f}; mean |Δ| of smoothed curves)"
+    )
     for root in args.levers:
         for seed, curve in sorted(curves(root, args.column).items()):
             if seed not in base:
