@@ -95,18 +95,29 @@ def capacity(table: pd.DataFrame) -> float:
     return math.nan if cap is None else cap
 
 
-def run_capacities(variant: Variant, failure_fraction: float, min_speed: float) -> list[tuple[float, bool]]:
-    """Per run of ``variant``: (capacity from max_speed.csv, whether the heaviest tested payload
-    was still carried, i.e. the capacity is only a lower bound)."""
-    proto = PROTOCOLS["max_speed"]
+@dataclass
+class RunCapacity:
+    """One run's capacity under a payload protocol (max_speed, or max_payload for Table II)."""
+
+    kg: float  # the heaviest payload carried before the first failure; nan if the lightest fails
+    lower_bound: bool  # no tested payload failed: the capacity is at least ``kg``
+    floor: float  # what a failure at the lightest stands for: one grid step below it, ≥ 0
+
+
+def run_capacities(
+    variant: Variant, failure_fraction: float, min_speed: float, protocol: str = "max_speed"
+) -> list[RunCapacity]:
+    """Per evaluated run of ``variant``: its capacity under ``protocol``."""
+    proto = PROTOCOLS[protocol]
     out = []
     for run in variant.runs:
-        if "max_speed" not in run.eval:
+        if protocol not in run.eval:
             continue
-        t = _per_run(run.eval["max_speed"], proto, min_speed)
+        t = _per_run(run.eval[protocol], proto, min_speed)
         t["failed"] = t["failure_rate"] > failure_fraction
-        cap = capacity(t)
-        out.append((cap, bool(not t["failed"].any())))
+        kg = np.sort(t["payload_kg"].to_numpy(dtype=float))
+        step = float(kg[1] - kg[0]) if len(kg) > 1 else 0.0
+        out.append(RunCapacity(capacity(t), bool(not t["failed"].any()), max(float(kg[0]) - step, 0.0)))
     return out
 
 

@@ -10,7 +10,7 @@ import pandas as pd
 
 from ahc import preflight
 from ahc.errors import AhcError
-from ahc.report import aggregate, figures, markdown, paper
+from ahc.report import aggregate, figures, markdown, paper, verdicts
 from ahc.report.aggregate import Saving
 from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
@@ -96,6 +96,7 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     for name, table in rep.tables.items():
         rep.files.append(_csv(table, out / f"{name}.csv"))
     rep.files.append(_csv(rep.summary, out / "summary.csv"))
+    rep.files.append(_csv(verdicts.table(rep), out / "claims.csv"))
     dpi = settings.dpi
     figures.fig3_velocity_sampling(variants, out / f"{FIGURES[0]}.png", dpi)
     figures.fig5_agility(
@@ -150,7 +151,7 @@ def _summary(rep: Report) -> pd.DataFrame:
     cond = {"vx_cmd": paper.REAL_ROBOT_VX_CMD, "payload_kg": paper.REAL_ROBOT_PAYLOAD_KG}
     for v in rep.variants:
         caps = aggregate.run_capacities(v, s.failure_fraction, s.moving_speed)
-        cap = pd.Series([c for c, _ in caps], dtype=float)
+        cap = pd.Series([c.kg for c in caps], dtype=float)
         t2 = rep.tables["table2_max_payload"]
         t2v = t2[t2["variant"] == v.name] if len(t2) else t2
         last = pd.DataFrame([r.metrics.iloc[-1][[s.reward_column, s.area_column]] for r in v.runs])
@@ -163,7 +164,7 @@ def _summary(rep: Report) -> pd.DataFrame:
                 "evaluated_runs": sum(1 for r in v.runs if r.eval),
                 "sim_max_payload_kg_mean": cap.mean() if len(cap) else math.nan,
                 "sim_max_payload_kg_std": cap.std(ddof=1) if len(cap) > 1 else math.nan,
-                "sim_max_payload_lower_bound": any(bound for _, bound in caps),
+                "sim_max_payload_lower_bound": any(c.lower_bound for c in caps),
                 "table2_capacity_kg": aggregate.capacity(t2v) if len(t2v) else math.nan,
                 "power_vs_gate_off_avg_pct": saving.average_pct if saving else math.nan,
                 "power_vs_gate_off_peak_pct": saving.peak_pct if saving else math.nan,

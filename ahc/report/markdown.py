@@ -7,7 +7,7 @@ import math
 import pandas as pd
 
 from ahc.eval.summary import CAPACITY_NAMES
-from ahc.report import aggregate, paper
+from ahc.report import aggregate, paper, verdicts
 
 SCOPE_LABELS = {
     "run": "whole run",
@@ -99,6 +99,7 @@ def render(rep) -> str:
             "",
         ]
     out += _headline(rep, summary)
+    out += _claims(rep)
     out += _fig3(rep)
     out += _fig5(rep, names)
     out += _table2(rep, names)
@@ -178,16 +179,7 @@ def _headline(rep, summary) -> list[str]:
             else "– (needs AHC and WTW max-speed results)",
         ]
     )
-    energy = rep.tables["energy"]
-    close = aggregate.paired(
-        energy,
-        paper.AHC_WO,
-        paper.WTW,
-        "power_w_mean",
-        ["vx_cmd", "payload_kg"],
-        relative=True,
-        where=aggregate.at_speeds(energy, rep.settings.energy_speeds) if len(energy) else None,
-    )
+    close = verdicts.close_power(rep)
     rows.append(
         [
             "average power, AHC w/o vs WTW (Fig 6)",
@@ -245,6 +237,20 @@ def _headline(rep, summary) -> list[str]:
         "An RMSE is at least the mean tracking error, so the paper's mean speeds bound the RMSE it would report.",
         "",
         _table(["quantity", "paper", "this report"], rows),
+        "",
+    ]
+
+
+def _claims(rep) -> list[str]:
+    rows = [[c.claim, c.paper, c.ours, c.seeds, c.verdict] for c in verdicts.claims(rep)]
+    return [
+        "## The paper's claims, with verdicts",
+        "",
+        "By the rules docs/reproduction.md fixed before the study's first run (`claims.csv`): a "
+        "difference counts when it is larger than the spread, the sum of the two variants' seed "
+        "standard deviations; with fewer than two seeds of a variant there is no verdict.",
+        "",
+        _table(["claim (paper)", "paper", "ours", "runs", "verdict"], rows),
         "",
     ]
 
