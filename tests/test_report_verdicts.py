@@ -100,14 +100,14 @@ def test_tracking_counts_only_high_speed_and_payload_cells_and_failures_for_the_
     low = {(1.0, 0.0): 0.1, (2.0, 8.0): 0.1}  # below the 2 m/s / 12 kg corner: never counted
     ahc = {**low, (2.0, 12.0): 0.2, (3.0, 12.0): 0.3, (3.0, 16.0): None}
     wtw = {**{k: 0.05 for k in low}, (2.0, 12.0): 0.4, (3.0, 12.0): None, (3.0, 16.0): None}
-    c = verdicts._tracking(_tracking_rep(ahc, wtw), {})
+    c = verdicts._tracking(_tracking_rep(ahc, wtw))
     assert c.verdict == REPRODUCED, "lower at (2, 12); WTW failed (3, 12); both failed (3, 16)"
     assert c.ours.startswith("AHC's RMSE lower at 2 of 2 cells") and c.ours.endswith(
         "at 3 m/s, 12 kg: 0.30 vs ×"
     )
     wtw[(3.0, 12.0)] = 0.1
-    assert verdicts._tracking(_tracking_rep(ahc, wtw), {}).verdict == NOT, "lower at one cell of two"
+    assert verdicts._tracking(_tracking_rep(ahc, wtw)).verdict == NOT, "lower at one cell of two"
     wtw[(3.0, 16.0)] = 0.5
-    assert verdicts._tracking(_tracking_rep(ahc, wtw), {}).verdict == NOT, "AHC failed where WTW tracked"
+    assert verdicts._tracking(_tracking_rep(ahc, wtw)).verdict == NOT, "AHC failed where WTW tracked"
     ahc[(3.0, 16.0)] = 0.4
-    assert verdicts._tracking(_tracking_rep(ahc, wtw), {}).verdict == PARTLY, "lower at two cells of three"
+    assert verdicts._tracking(_tracking_rep(ahc, wtw)).verdict == PARTLY, "lower at two cells of three"

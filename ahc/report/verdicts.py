@@ -86,7 +86,7 @@ def _capacity(rep, names, protocol: str, claim: str, theirs: str, min_lead: floa
     return Claim(claim, theirs, ours, f"{len(kg[0])} vs {len(kg[1])}", _both(len(kg[0]), len(kg[1]), verdict))
 
 
-def _max_speed(rep, names) -> Claim:
+def _max_speed(rep) -> Claim:
     claim, theirs = "AHC faster than WTW at every payload (Fig 5 top)", "yes"
     t = rep.tables["max_speed_vs_payload"]
     if t.empty or not {paper.AHC, paper.WTW} <= set(t["variant"]):
@@ -121,7 +121,7 @@ def _seeds(a: pd.DataFrame, b: pd.DataFrame) -> str:
     return f"{a['n_runs'].min()} vs {b['n_runs'].min()}"
 
 
-def _tracking(rep, names) -> Claim:
+def _tracking(rep) -> Claim:
     claim = "tracking error at high speed and payload: AHC low, WTW rises sharply (Fig 5 bottom)"
     theirs = "yes"
     t = rep.tables["tracking_rmse"]
@@ -225,8 +225,8 @@ def claims(rep) -> list[Claim]:
             sim,
             MIN_CAPACITY_LEAD_KG,
         ),
-        _max_speed(rep, names),
-        _tracking(rep, names),
+        _max_speed(rep),
+        _tracking(rep),
         *_savings(rep, names),
         _close_power(rep, names),
         _area(rep, names),
