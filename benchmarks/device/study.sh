@@ -5,8 +5,9 @@
 #   bash benchmarks/device/study.sh train:wtw:1+train:ahc:1+train:ahc_wo_gate:1   # side by side
 # A step is train:VARIANT:SEED[:SECS] (a new run, or the same run resumed to train.iterations;
 # without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
-# trials per condition). CALL_SECS (570) bounds the call; CHECK=1 first runs the CUDA-graph
-# tests; CACHE=1 brings the kernel cache back; COMMIT=<hash> goes beside the GPU's name.
+# trials per condition). CALL_SECS (570) bounds the call; ITERS=N trains to N iterations;
+# CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
+# COMMIT=<hash> goes beside the GPU's name.
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
@@ -17,6 +18,9 @@ left() { echo $((${CALL_SECS:-570} - ($(date +%s) - start))); }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt
 [ -n "$COMMIT" ] && echo "commit $COMMIT" >> $OUT/machine.txt
 log=$OUT/log.txt
+# ITERS=N trains to N iterations instead of the preset's (a pilot that must go on past them:
+# change conf/experiment/study.yaml to match before any other run starts).
+extra=${ITERS:+train.iterations=$ITERS}
 if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured graphs == eager
   timeout 150 python3 -m pytest -q -x -rs tests/test_rollout.py tests/test_sim_warp.py \
     -k "(graph or replay) and not compiled" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
@@ -35,9 +39,9 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     train)
       if [ -z "$d" ]; then
         timeout -s INT $budget python3 -m ahc.cli train experiment=study variant=$variant \
-          seed=$seed run_root=$root >> $o 2>&1
+          seed=$seed run_root=$root $extra >> $o 2>&1
       else
-        timeout -s INT $budget python3 -m ahc.cli train resume=$d >> $o 2>&1
+        timeout -s INT $budget python3 -m ahc.cli train resume=$d $extra >> $o 2>&1
       fi
       echo "train rc=$?" >> $o ;;
     eval)
