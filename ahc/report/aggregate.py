@@ -163,6 +163,21 @@ class Paired:
     relative: bool
 
 
+def aligned(
+    table: pd.DataFrame, a: str, b: str, keys: list[str], *, where=None, drop_failed: bool = True
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Variant a's and b's rows of a protocol table at the conditions both have (``where`` a
+    row mask first; without ``drop_failed``, failed conditions too), indexed by ``keys`` in the
+    same order."""
+    t = table if where is None else table[where]
+    if drop_failed:
+        t = t[~t["failed"].astype(bool)]
+    mine = t[t["variant"] == a].set_index(keys)
+    other = t[t["variant"] == b].set_index(keys)
+    both = mine.index.intersection(other.index)
+    return mine.loc[both], other.loc[both]
+
+
 def paired(
     table: pd.DataFrame, a: str, b: str, column: str, keys: list[str], *, relative: bool = False, where=None
 ) -> Paired | None:
@@ -171,16 +186,12 @@ def paired(
     mask first). None when the two share no condition."""
     if table.empty:
         return None
-    t = table if where is None else table[where]
-    t = t[~t["failed"].astype(bool)]
-    mine = t[t["variant"] == a].set_index(keys)[column]
-    other = t[t["variant"] == b].set_index(keys)[column]
-    both = mine.index.intersection(other.index)
-    if not len(both):
+    mine, other = aligned(table, a, b, keys, where=where)
+    if not len(mine):
         return None
-    x, y = mine.loc[both].to_numpy(dtype=float), other.loc[both].to_numpy(dtype=float)
+    x, y = mine[column].to_numpy(dtype=float), other[column].to_numpy(dtype=float)
     diff = (x / y - 1.0) * 100.0 if relative else x - y
-    return Paired(len(both), int((x > y).sum()), float(diff.mean()), relative)
+    return Paired(len(x), int((x > y).sum()), float(diff.mean()), relative)
 
 
 def at_speeds(table: pd.DataFrame, speeds) -> np.ndarray:
@@ -215,6 +226,16 @@ def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds) -> list[
         if len(pct):
             out.append(Saving(v.name, twin.name, float(pct.mean()), float(pct.min()), len(pct)))
     return out
+
+
+def close_power(energy: pd.DataFrame, a: str, b: str, speeds, tracked_fraction: float) -> Paired | None:
+    """a's power against b's, in %, at ``speeds`` where neither failed and both ran at least
+    ``tracked_fraction`` of the command (the paper's "AHC (w/o) is close to WTW")."""
+    if energy.empty:
+        return None
+    where = at_speeds(energy, speeds)
+    where &= (energy["mean_speed_mean"] >= tracked_fraction * energy["vx_cmd"]).to_numpy()
+    return paired(energy, a, b, "power_w_mean", ["vx_cmd", "payload_kg"], relative=True, where=where)
 
 
 def training_table(variants: list[Variant], reward: str, area: str) -> pd.DataFrame:

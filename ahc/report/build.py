@@ -11,7 +11,7 @@ import pandas as pd
 from ahc import preflight
 from ahc.errors import AhcError
 from ahc.report import aggregate, figures, markdown, paper, verdicts
-from ahc.report.aggregate import Saving
+from ahc.report.aggregate import Paired, Saving
 from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
 from ahc.report.variants import UNFINISHED, Namer, Variant, differing_keys, group_variants
@@ -41,6 +41,7 @@ class Report:
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     summary: pd.DataFrame = field(default_factory=pd.DataFrame)
     savings: list[Saving] = field(default_factory=list)
+    close_power: Paired | None = None  # AHC w/o's power against WTW's (Fig 6)
     sampling: dict[str, dict] = field(default_factory=dict)
     files: list[pathlib.Path] = field(default_factory=list)
 
@@ -85,6 +86,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
     rep.tables["payload_stages"] = aggregate.payload_stages(variants)
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
+    rep.close_power = aggregate.close_power(
+        rep.tables["energy"], paper.AHC_WO, paper.WTW, settings.energy_speeds, settings.tracked_fraction
+    )
     rep.summary = _summary(rep)
     for v in variants:
         hm = aggregate.sampling_heatmap(v)
@@ -161,7 +165,7 @@ def _summary(rep: Report) -> pd.DataFrame:
                 "variant": v.name,
                 "n_runs": len(v.runs),
                 "seeds": " ".join(map(str, v.seeds)),
-                "evaluated_runs": sum(1 for r in v.runs if r.eval),
+                "evaluated_runs": v.evaluated,
                 "sim_max_payload_kg_mean": cap.mean() if len(cap) else math.nan,
                 "sim_max_payload_kg_std": cap.std(ddof=1) if len(cap) > 1 else math.nan,
                 "sim_max_payload_lower_bound": any(c.lower_bound for c in caps),

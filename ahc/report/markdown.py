@@ -81,7 +81,7 @@ def render(rep) -> str:
                     str(len(v.runs)),
                     ", ".join(map(str, v.seeds)),
                     span([r.iterations for r in v.runs]),
-                    f"{sum(1 for r in v.runs if r.eval)}/{len(v.runs)}",
+                    f"{v.evaluated}/{len(v.runs)}",
                 ]
                 for v in rep.variants
             ],
@@ -179,7 +179,7 @@ def _headline(rep, summary) -> list[str]:
             else "– (needs AHC and WTW max-speed results)",
         ]
     )
-    close = verdicts.close_power(rep)
+    close = rep.close_power
     rows.append(
         [
             "average power, AHC w/o vs WTW (Fig 6)",

@@ -40,6 +40,11 @@ class Variant:
     def seeds(self) -> list:
         return sorted((r.seed for r in self.runs), key=str)
 
+    @property
+    def evaluated(self) -> int:
+        """How many of its runs have eval results."""
+        return sum(1 for r in self.runs if r.eval)
+
 
 def _matches(key: str, prefixes) -> bool:
     return any(key == p or key.startswith(f"{p}.") or key.startswith(f"{p}/") for p in prefixes)

@@ -59,10 +59,6 @@ def _sd(x: pd.Series) -> float:
     return float(x.std(ddof=1)) if len(x) > 1 else math.nan
 
 
-def _evaluated(v) -> int:
-    return sum(1 for r in v.runs if r.eval)
-
-
 def _capacity(rep, names, protocol: str, claim: str, theirs: str, min_lead: float) -> Claim:
     s = rep.settings
     a, b = names.get(paper.AHC), names.get(paper.WTW)
@@ -91,10 +87,9 @@ def _max_speed(rep) -> Claim:
     t = rep.tables["max_speed_vs_payload"]
     if t.empty or not {paper.AHC, paper.WTW} <= set(t["variant"]):
         return Claim(claim, theirs, "–", "–", NOT_RUN)
-    shared = _shared(t, "payload_kg")
-    if shared is None:
+    a, b = aggregate.aligned(t, paper.AHC, paper.WTW, ["payload_kg"])
+    if not len(a):
         return Claim(claim, theirs, "– (no payload that both carried)", "–", NOT_RUN)
-    a, b = shared
     d = (a["max_speed_mean"] - b["max_speed_mean"]).to_numpy()
     spread = np.nan_to_num(a["max_speed_std"].to_numpy()) + np.nan_to_num(b["max_speed_std"].to_numpy())
     ours = (
@@ -104,17 +99,6 @@ def _max_speed(rep) -> Claim:
     return Claim(
         claim, theirs, ours, _seeds(a, b), _both(a["n_runs"].min(), b["n_runs"].min(), at_every(d, spread))
     )
-
-
-def _shared(table: pd.DataFrame, *keys: str):
-    """AHC's and WTW's rows at the conditions neither failed, aligned; None without any."""
-    if table.empty:
-        return None
-    t = table[~table["failed"].astype(bool)]
-    a = t[t["variant"] == paper.AHC].set_index(list(keys))
-    b = t[t["variant"] == paper.WTW].set_index(list(keys))
-    both = a.index.intersection(b.index)
-    return (a.loc[both], b.loc[both]) if len(both) else None
 
 
 def _seeds(a: pd.DataFrame, b: pd.DataFrame) -> str:
@@ -127,11 +111,8 @@ def _tracking(rep) -> Claim:
     t = rep.tables["tracking_rmse"]
     if t.empty or not {paper.AHC, paper.WTW} <= set(t["variant"]):
         return Claim(claim, theirs, "–", "–", NOT_RUN)
-    t = t[(t["vx_cmd"] >= HIGH_SPEED - 1e-6) & (t["payload_kg"] >= HIGH_PAYLOAD_KG - 1e-6)]
-    a = t[t["variant"] == paper.AHC].set_index(["vx_cmd", "payload_kg"])
-    b = t[t["variant"] == paper.WTW].set_index(["vx_cmd", "payload_kg"])
-    cells = a.index.intersection(b.index)
-    a, b = a.loc[cells], b.loc[cells]
+    high = (t["vx_cmd"] >= HIGH_SPEED - 1e-6) & (t["payload_kg"] >= HIGH_PAYLOAD_KG - 1e-6)
+    a, b = aggregate.aligned(t, paper.AHC, paper.WTW, ["vx_cmd", "payload_kg"], where=high, drop_failed=False)
     fa, fb = a["failed"].astype(bool).to_numpy(), b["failed"].astype(bool).to_numpy()
     # A cell that one policy fails and the other tracks counts for the one that tracks.
     lower = (~fa & (fb | (a["rmse_mean"].to_numpy() < b["rmse_mean"].to_numpy())))[~(fa & fb)]
@@ -140,7 +121,7 @@ def _tracking(rep) -> Claim:
         return Claim(claim, theirs, f"– (no cell of {high} that both ran and either tracked)", "–", NOT_RUN)
     cond = (paper.REAL_ROBOT_VX_CMD, paper.REAL_ROBOT_PAYLOAD_KG)
     at = ""
-    if cond in cells:
+    if cond in a.index:
         ra, rb = (x.loc[cond] for x in (a, b))
         at = "; at {:g} m/s, {:g} kg: {} vs {}".format(
             *cond, *("×" if r["failed"] else f"{r['rmse_mean']:.2f}" for r in (ra, rb))
@@ -161,7 +142,7 @@ def _savings(rep, names) -> list[Claim]:
             out.append(Claim(claim, f"{theirs:+.2f} %", "–", "–", NOT_RUN))
             continue
         verdict = REPRODUCED if pct <= theirs / 2 else PARTLY if pct < 0 else NOT
-        n = (_evaluated(names[paper.AHC]), _evaluated(names[paper.AHC_WO]))
+        n = (names[paper.AHC].evaluated, names[paper.AHC_WO].evaluated)
         ours = f"{pct:+.1f} % over {sv.n_conditions} conditions"
         out.append(Claim(claim, f"{theirs:+.2f} %", ours, f"{n[0]} vs {n[1]}", _both(*n, verdict)))
     return out
@@ -169,27 +150,13 @@ def _savings(rep, names) -> list[Claim]:
 
 def _close_power(rep, names) -> Claim:
     claim, theirs = "AHC w/o ≈ WTW in power (Fig 6)", "close"
-    close = close_power(rep)
+    close = rep.close_power
     if close is None:
         return Claim(claim, theirs, "–", "–", NOT_RUN)
     verdict = REPRODUCED if abs(close.mean_difference) < CLOSE_POWER_PCT else NOT
-    n = (_evaluated(names[paper.AHC_WO]), _evaluated(names[paper.WTW]))
+    n = (names[paper.AHC_WO].evaluated, names[paper.WTW].evaluated)
     ours = f"{close.mean_difference:+.1f} % over {close.n_conditions} conditions"
     return Claim(claim, theirs, ours, f"{n[0]} vs {n[1]}", _both(*n, verdict))
-
-
-def close_power(rep) -> aggregate.Paired | None:
-    """AHC w/o's power against WTW's, in %, at the energy speeds where both ran without failing
-    at ≥ ``report.tracked_fraction`` of the command (the report's power rule)."""
-    e = rep.tables["energy"]
-    if e.empty:
-        return None
-    s = rep.settings
-    where = aggregate.at_speeds(e, s.energy_speeds)
-    where &= (e["mean_speed_mean"] >= s.tracked_fraction * e["vx_cmd"]).to_numpy()
-    return aggregate.paired(
-        e, paper.AHC_WO, paper.WTW, "power_w_mean", ["vx_cmd", "payload_kg"], relative=True, where=where
-    )
 
 
 def _area(rep, names) -> Claim:
