@@ -8,9 +8,8 @@ Every ROOT holds run folders (metrics.csv and .hydra/config.yaml); runs pair by 
 SHIPPED_ROOT needs two seeds or more. A lever that only rounds differently (torch.compile's
 fused kernels, TF32) makes a run diverge from its seed's shipped run the way another seed
 would, no more: a lever is "within seed noise" when its distance is at most the mean distance
-between two shipped seeds. A
-distance is the mean |a - b| over iterations of the two curves, each smoothed by a rolling mean
-over a tenth of the run (at least 3 iterations).
+between two shipped seeds. A distance is the mean |a - b| over iterations of the two curves,
+each smoothed by a rolling mean over a tenth of the run (at least 3 iterations).
 """
 
 from __future__ import annotations
@@ -31,7 +30,8 @@ def curves(root: pathlib.Path, column: str) -> dict[int, pd.Series]:
         seed = int(OmegaConf.load(m.parent / ".hydra" / "config.yaml").seed)
         d = pd.read_csv(m).set_index("iteration")[column].dropna()
         if seed in out:
-            raise SystemExit(f"error: two runs of seed {seed} under {root}")
+            print(f"error: two runs of seed {seed} under {root}", file=sys.stderr)
+            raise SystemExit(2)
         out[seed] = d.rolling(max(3, len(d) // 10), min_periods=1).mean()
     return out
 

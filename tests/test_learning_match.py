@@ -5,6 +5,7 @@ import pathlib
 
 import numpy as np
 import pandas as pd
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("learning_match", ROOT / "benchmarks/learning_match.py")
@@ -38,6 +39,15 @@ def test_a_lever_that_only_reshuffles_noise_is_within_and_a_shifted_one_beyond(t
     out = capsys.readouterr().out.splitlines()
     assert "rounding seed 0" in out[1] and out[1].endswith("within seed noise")
     assert "slower seed 0" in out[2] and out[2].endswith("beyond seed noise")
+
+
+def test_two_runs_of_one_seed_under_a_root_are_an_error(tmp_path, capsys):
+    _run(tmp_path / "shipped", 0, _learning(0))
+    _run(tmp_path / "shipped", 1, _learning(1))
+    _run(tmp_path / "shipped" / "again", 1, _learning(2))
+    with pytest.raises(SystemExit) as stop:
+        learning_match.main([str(tmp_path / "shipped"), str(tmp_path / "shipped")])
+    assert stop.value.code == 2 and capsys.readouterr().err.startswith("error: two runs of seed 1")
 
 
 def test_one_shipped_seed_cannot_measure_seed_noise(tmp_path, capsys):
