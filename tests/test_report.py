@@ -615,6 +615,21 @@ def test_table1_shares_and_stage_starts_from_snapshots(tmp_path, settings, defau
     assert abs(t.loc[(2, "4-8"), "share_mean"] - 18 / 24) < 1e-9
     assert "## Table I" in (rep.out / "report.md").read_text()
 
+    # Episodes of one iteration (0.48 s of 0.02 s steps, 24 per iteration): stage 2's snapshot at
+    # its first iteration still holds stage 1's masses and is left out; the one after it counts.
+    cfg.update(env={"episode_length_s": 0.48}, sim={"dt": 0.005, "decimation": 4}, algo={"num_steps": 24})
+    (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump(cfg))
+    f = run / "curriculum" / "iter_000004.pt"
+    snap = torch.load(f, weights_only=True)
+    snap["payload_kg_hist"] = torch.tensor([0, 0, 1, 0, 3, 3, 3, 0], dtype=torch.float32)
+    torch.save(snap, f)
+    t = csv(build_report(tmp_path, settings, defaults=defaults), "payload_stages").set_index(
+        ["stage", "range_kg"]
+    )
+    assert t.loc[(2, "0-4"), "first_iteration_mean"] == 3
+    assert abs(t.loc[(2, "0-4"), "share_mean"] - 1 / 10) < 1e-9  # both snapshots: 5 / 26
+    assert abs(t.loc[(2, "4-8"), "share_mean"] - 9 / 10) < 1e-9
+
 
 def test_paired_comparison_by_hand():
     """ "AHC faster at every payload" / "AHC w/o close to WTW": compared only where both ran

@@ -342,19 +342,38 @@ def stage_changes(variant: Variant) -> dict[int, float]:
     return {st: float(np.median(v)) for st, v in sorted(firsts.items())}
 
 
+def episode_iterations(config) -> int:
+    """Iterations one episode lasts at most (its time-out): after that many, every env has been
+    reset, and so redrawn its payload, at least once. 0 where the config does not say."""
+    sel = lambda key: OmegaConf.select(config, key, default=None)  # noqa: E731
+    length, dt, dec, steps = (
+        sel("env.episode_length_s"),
+        sel("sim.dt"),
+        sel("sim.decimation"),
+        sel("algo.num_steps"),
+    )
+    if None in (length, dt, dec, steps):
+        return 0
+    return math.ceil(round(length / (dt * dec) / steps, 6))
+
+
 def _run_payload_stages(run) -> list[dict]:
     """One row per (stage, range) of a staged-payload run: the stage's first iteration (nan if
     never reached) and the envs' share in the range over that stage's snapshots (nan if none
-    has a histogram)."""
+    has a histogram). A snapshot counts once every env has been reset since the stage began
+    (one episode's length after it): before that, envs still carry the last stage's masses."""
     stages = OmegaConf.select(run.config, "payload.stages", default=None)
     if OmegaConf.select(run.config, "payload.name", default=None) != "staged" or stages is None:
         return []
     stage_col = pd.to_numeric(run.metrics.get("payload_stage", pd.Series(dtype=float)), errors="coerce")
+    turnover = episode_iterations(run.config)
     rows = []
     for k, stage in enumerate(stages, start=1):
         reached = run.metrics["iteration"][stage_col >= k] if len(stage_col) else pd.Series(dtype=float)
+        start = float(reached.min()) if len(reached) else math.inf
         hists = [sn["payload_kg_hist"] for sn in run.snapshots
-                 if sn.get("payload_stage") == k and sn.get("payload_kg_hist") is not None]  # fmt: skip
+                 if sn.get("payload_stage") == k and sn.get("payload_kg_hist") is not None
+                 and (k == 1 or sn["iteration"] >= start + turnover)]  # fmt: skip
         width = max((len(h) for h in hists), default=0)
         total = np.sum([np.pad(h, (0, width - len(h))) for h in hists], axis=0) if hists else None
         kg = np.arange(width)  # each bin's lower edge
@@ -367,7 +386,7 @@ def _run_payload_stages(run) -> list[dict]:
                     "stage": k,
                     "range_kg": f"{float(lo):g}-{float(hi):g}",
                     "table1_share": float(w),
-                    "first_iteration": float(reached.min()) if len(reached) else math.nan,
+                    "first_iteration": start if len(reached) else math.nan,
                     "share": share,
                 }
             )
@@ -377,7 +396,8 @@ def _run_payload_stages(run) -> list[dict]:
 def payload_stages(variants: list[Variant]) -> pd.DataFrame:
     """Table I as training ran it: per variant, stage and payload range, the iteration each stage
     began (metrics.csv's ``payload_stage``; mean ± std over the runs that reached it) and the
-    share of the envs' payloads in the range, from the snapshots taken at that stage (1 kg bins),
+    share of the envs' payloads in the range, from the snapshots taken at that stage once its
+    first episodes have ended (1 kg bins),
     beside the configured share. Runs without a staged payload or histograms are left out."""
     tables = []
     for v in variants:

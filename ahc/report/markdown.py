@@ -404,7 +404,8 @@ def _table1(rep) -> list[str]:
         "## Table I: the payload stages as training ran them",
         "",
         "Each stage's first iteration (`payload_stage` in metrics.csv) and the share of the envs' payloads "
-        "in each range at that stage's snapshots (1 kg bins), beside the configured share (`payload_stages.csv`).",
+        "in each range at that stage's snapshots (1 kg bins) from one episode's length after it began, when every "
+        "env has redrawn its payload, beside the configured share (`payload_stages.csv`).",
         "",
         _table(
             [
