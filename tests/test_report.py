@@ -268,6 +268,17 @@ def test_table2_by_hand_with_the_failure_rule(study):
     assert wtw.loc[13, "mean_speed_mean"] == pytest.approx(0.8) and not wtw.loc[13, "failed"]
     summary = csv(study, "summary").set_index("variant")
     assert summary.loc["AHC", "table2_capacity_kg"] == 15 and summary.loc["WTW", "table2_capacity_kg"] == 13
+    # AHC finished every tested payload: 15 kg is only what was tested.
+    assert (
+        summary.loc["AHC", "table2_capacity_lower_bound"]
+        and not summary.loc["WTW", "table2_capacity_lower_bound"]
+    )
+    md = (study.out / "report.md").read_text()
+    assert (
+        "| payload capacity at 1 m/s (Table II), AHC | 19 kg (real robot) | ≥ 15 kg (no failure in the tested range) |"
+        in md
+    )
+    assert "| payload capacity at 1 m/s (Table II), WTW | 17 kg (real robot) | 13 kg |" in md
 
 
 def test_tracking_table_by_hand(study):

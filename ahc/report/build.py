@@ -170,6 +170,7 @@ def _summary(rep: Report) -> pd.DataFrame:
                 "sim_max_payload_kg_std": cap.std(ddof=1) if len(cap) > 1 else math.nan,
                 "sim_max_payload_lower_bound": any(c.lower_bound for c in caps),
                 "table2_capacity_kg": aggregate.capacity(t2v) if len(t2v) else math.nan,
+                "table2_capacity_lower_bound": bool(len(t2v)) and not t2v["failed"].astype(bool).any(),
                 "power_vs_gate_off_avg_pct": saving.average_pct if saving else math.nan,
                 "power_vs_gate_off_peak_pct": saving.peak_pct if saving else math.nan,
                 "real_robot_condition_rmse": _at(rep.tables["tracking_rmse"], v.name, "rmse_mean", **cond),

@@ -137,9 +137,7 @@ def _get(summary: pd.DataFrame, name: str, col: str) -> float:
 def _headline(rep, summary) -> list[str]:
     rows = []
     for name in (paper.AHC, paper.WTW):
-        ours = capacity_text(rep, name, "sim", " kg")
-        if ours.startswith("≥"):
-            ours += " (no failure in the tested range)"
+        ours = _untested_above(capacity_text(rep, name, "sim", " kg"))
         rows.append(
             [
                 f"{CAPACITY_NAMES['max_speed']}, {name} (simulation)",
@@ -228,7 +226,7 @@ def _headline(rep, summary) -> list[str]:
             [
                 f"{CAPACITY_NAMES['max_payload']}, {name}",
                 f"{theirs:g} kg (real robot)",
-                capacity_text(rep, name, "table2", " kg"),
+                _untested_above(capacity_text(rep, name, "table2", " kg")),
             ]
         )
     return [
@@ -255,9 +253,14 @@ def _claims(rep) -> list[str]:
     ]
 
 
+def _untested_above(text: str) -> str:
+    return text + " (no failure in the tested range)" if text.startswith("≥") else text
+
+
 def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
     """A variant's payload capacity as text: from max_speed ("sim", mean ± std over seeds, "≥"
-    when some seed never failed) or Table II ("table2"); "none" when the lightest fails."""
+    when some seed never failed) or Table II ("table2", "≥" when no tested payload failed);
+    "none" when the lightest fails."""
     summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
     if which == "sim":
         value, std = (
@@ -269,7 +272,8 @@ def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
         value, std = _get(summary, name, "table2_capacity_kg"), math.nan
         table = rep.tables["table2_max_payload"]
     if not math.isnan(value):
-        bound = which == "sim" and bool(summary.loc[name, "sim_max_payload_lower_bound"])
+        col = "sim_max_payload_lower_bound" if which == "sim" else "table2_capacity_lower_bound"
+        bound = bool(summary.loc[name, col])
         return ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
     t = table[table["variant"] == name] if len(table) else table
     return "none" if len(t) else "–"
