@@ -86,3 +86,16 @@ def test_cli_exits_2_with_one_line(argv, message, capsys):
     err = capsys.readouterr().err
     assert err.strip().splitlines() == [err.strip()]
     assert message in err and "Traceback" not in err
+
+
+def test_the_paper_variants_differ_where_the_paper_says():
+    """AHC and AHC (w/o) share the staged payload curriculum; WTW draws from the same span of
+    payloads (§V-A: "the same payload randomization range") from its first iteration."""
+    ahc, wo, wtw = (compose([f"variant={v}"]) for v in ("ahc", "ahc_wo_gate", "wtw"))
+    assert ahc.payload == wo.payload and ahc.payload.name == "staged"
+    ranges = [r for stage in ahc.payload.stages for r in stage.ranges]
+    assert wtw.payload.name == "fixed"
+    assert list(wtw.payload.range) == [min(lo for lo, _ in ranges), max(hi for _, hi in ranges)]
+    assert (ahc.curriculum.name, wo.curriculum.name, wtw.curriculum.name) == ("elo", "elo", "grid")
+    assert ahc.gate.in_success and not wo.gate.in_success and not wtw.gate.in_success
+    assert wtw.success.rule == "wtw"

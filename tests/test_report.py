@@ -200,7 +200,7 @@ def make_study(root):
             snapshots=SNAPS,
             eval=ahc_like_eval(seed, GATE_OFF_POWER[seed]),
         )
-    wtw = {0: ["curriculum=grid", "gate=off"], 1: ["variant=wtw"]}
+    wtw = {0: ["curriculum=grid", "gate=off", "payload=fixed"], 1: ["variant=wtw"]}
     for seed in (0, 1):
         write_run(
             root,
@@ -229,7 +229,7 @@ def test_variants_are_named_from_the_overrides_that_differ(study):
     assert [v.name for v in study.variants] == ["AHC", "AHC w/o", "WTW"]
     assert [len(v.runs) for v in study.variants] == [2, 2, 2]
     assert [v.seeds for v in study.variants] == [[0, 1]] * 3
-    assert study.differing == ["curriculum", "gate"], "seed, sizing keys and run_root are ignored"
+    assert study.differing == ["curriculum", "gate", "payload"], "seed, sizing keys and run_root are ignored"
     assert not study.issues
 
 

@@ -5,10 +5,16 @@ These are the paper's published results, not settings: they are constants on pur
 
 from __future__ import annotations
 
-# The paper's three policies by (velocity curriculum, energy gate): AHC (§III), its ablation
-# without the gate, "AHC (w/o)" (§V-B), and the Walk-These-Ways grid baseline (§IV-A, no r_en).
+# The paper's three policies by (velocity curriculum, energy gate, payload): AHC (§III), its
+# ablation without the gate, "AHC (w/o)" (§V-B), both with the staged payload curriculum, and
+# the Walk-These-Ways grid baseline (§IV-A, no r_en), trained on "the same payload
+# randomization range" (§V-A) without AHC's stages.
 AHC, AHC_WO, WTW = "AHC", "AHC w/o", "WTW"
-PAPER_VARIANTS = {("elo", "on"): AHC, ("elo", "off"): AHC_WO, ("grid", "off"): WTW}
+PAPER_VARIANTS = {
+    ("elo", "on", "staged"): AHC,
+    ("elo", "off", "staged"): AHC_WO,
+    ("grid", "off", "fixed"): WTW,
+}
 PAPER_ORDER = (AHC, AHC_WO, WTW)
 
 # §V-A, Fig 5 top (simulation, 100 trials): the largest payload each policy still runs with.

@@ -5,7 +5,7 @@ recomposed from ``.hydra/overrides.yaml``) and its plain ``key=value`` overrides
 that size or place a run (``ablate.settings``: seed, iterations, env counts, …) and Hydra's
 own. Runs with the same identity are seeds of one variant. A variant is named after the keys
 whose values differ between variants, leaving out those at their default value; the paper's
-three get its names (AHC, AHC w/o, WTW) where curriculum and gate match.
+three get its names (AHC, AHC w/o, WTW) where curriculum, gate and payload match.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from ahc.report.paper import PAPER_ORDER, PAPER_VARIANTS
 from ahc.report.settings import ALWAYS_IGNORED
 
 # The groups that the paper's names are about, shown first in a built name.
-NAMED_GROUPS = ("curriculum", "gate")
+NAMED_GROUPS = ("curriculum", "gate", "payload")
 # A key that a run's config does not have (e.g. an Elo key in a grid run).
 ABSENT = "-"
 # The identity key that sets an unfinished run apart from its finished seeds
@@ -179,7 +179,7 @@ def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = Tr
 
 
 def differing_keys(canons: list[dict[str, str]]) -> list[str]:
-    """Keys whose values are not the same in every variant; curriculum and gate first."""
+    """Keys whose values are not the same in every variant; the named groups first."""
     keys = list(dict.fromkeys(k for c in canons for k in c))
     out = [k for k in keys if len({c.get(k) for c in canons}) > 1]
     return sorted(out, key=lambda k: (NAMED_GROUPS.index(k) if k in NAMED_GROUPS else len(NAMED_GROUPS), k))
