@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc
+- seed=0
+- run_root=/tmp/study/ahc_s0
+- resume=/tmp/study/ahc_s0/2026-12-21_19-22-18_elo_gate-True_s0
