@@ -9,7 +9,11 @@ Train with every checkpoint kept and a log line at each (benchmarks/device/time_
 checkpoint is the time stamp of its `train k/N` log line; start-up is shown apart: from
 --start (the shell's clock before `ahc train`, else the log's "run folder" line) to the first
 recorded collection graph, which on a fresh machine is mostly Warp's kernel compilation.
-Every checkpoint is evaluated in turn (its tracking.csv lands in RUN/eval/, overwritten).
+Checkpoints are evaluated every --stride-th first (each evaluation is a process-long
+environment build, ~10 s on a GPU); once one walks, those between it and the last sampled one
+that did not are evaluated in turn, so the first walking checkpoint is found in about
+N / stride + stride evaluations, assuming a policy that walks keeps walking. Its tracking.csv
+lands in RUN/eval/, overwritten; each result line is printed as it comes.
 """
 
 import argparse
@@ -54,7 +58,11 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=100)
     p.add_argument("--rmse", type=float, default=0.15)
     p.add_argument("--falls", type=float, default=0.05)
+    p.add_argument("--stride", type=int, default=4, help="checkpoints apart in the first pass")
     a = p.parse_args(argv)
+    if a.stride < 1:
+        print(f"error: --stride={a.stride}: must be ≥ 1", file=sys.stderr)
+        return 2
     from rich.console import Console
 
     from ahc.eval.runner import evaluate
@@ -67,9 +75,9 @@ def main(argv=None) -> int:
     steps = pd.read_csv(a.run / "metrics.csv").set_index("iteration")["env_steps"]
     print(f"start-up: {log_start - start:.1f} s to the run folder, "
           f"{(graph or log_start) - start:.1f} s to the first recorded graph")  # fmt: skip
-    for k in iters:
-        if k not in at:
-            continue
+    iters = [k for k in iters if k in at]
+
+    def walks(k: int) -> bool:
         evaluate(a.run, [f"checkpoint={k}", "eval.protocols=[tracking]", "eval.tracking.vx_cmd=[1.0]",
                          "eval.tracking.payloads_kg=[0]", f"eval.trials={a.trials}"], console=quiet)  # fmt: skip
         df = pd.read_csv(a.run / "eval" / "tracking.csv")
@@ -77,13 +85,24 @@ def main(argv=None) -> int:
         rmse = float(df.rmse[df.fell == 0].mean()) if (df.fell == 0).any() else float("nan")
         ok = rmse < a.rmse and falls < a.falls
         print(f"iteration {k:5d}  {steps.get(k, float('nan')) / 1e6:7.1f} M steps  {at[k] - start:7.1f} s"
-              f"  RMSE {rmse:.3f} m/s  falls {falls:.2f}  {'walking' if ok else ''}")  # fmt: skip
-        if ok:
-            print(f"time to a walking Go2: {at[k] - start:.1f} s from `ahc train` "
-                  f"({at[k] - (graph or log_start):.1f} s after start-up), iteration {k}")  # fmt: skip
-            return 0
-    print("no checkpoint met the criterion")
-    return 1
+              f"  RMSE {rmse:.3f} m/s  falls {falls:.2f}  {'walking' if ok else ''}", flush=True)  # fmt: skip
+        return ok
+
+    first, last_not = None, -1
+    for i in range(a.stride - 1, len(iters) + a.stride - 1, a.stride):
+        i = min(i, len(iters) - 1)
+        if walks(iters[i]):
+            first = i
+            break
+        last_not = i
+    if first is None:
+        print("no checkpoint met the criterion")
+        return 1
+    first = next((j for j in range(last_not + 1, first) if walks(iters[j])), first)
+    k = iters[first]
+    print(f"time to a walking Go2: {at[k] - start:.1f} s from `ahc train` "
+          f"({at[k] - (graph or log_start):.1f} s after start-up), iteration {k}")  # fmt: skip
+    return 0
 
 
 if __name__ == "__main__":

@@ -9,4 +9,4 @@ timeout -s INT ${SECS:-300} python3 -m ahc.cli train experiment=paper train.iter
   train.checkpoint_every=$K train.log_every=$K train.keep_checkpoints=0 logger=none run_root=$R \
   > $OUT/walk_train.log 2>&1
 d=$(ls -d $R/*/ | head -1)
-python3 benchmarks/time_to_walk.py $d --start $start 2>&1 | grep -v "^eval " | tee $OUT/walk.txt
+python3 benchmarks/time_to_walk.py $d --start $start 2>&1 | grep --line-buffered -v "^eval " | tee $OUT/walk.txt
