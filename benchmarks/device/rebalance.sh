@@ -12,6 +12,12 @@ a=.device/a/warp_part.aa; b=.device/b/warp_part.ab; c=.device/c/warp_part.ac
 A=${1:-45}; C=${2:-0}
 tmp=$(mktemp -d)
 cat $a $([ -f $c ] && echo $c) $b > $tmp/warp
+# A .device/c left from before a re-staging (stage.sh clears only a and b) would join stale bytes.
+if [ -f .device/cache/warp_slim.tar.xz ]; then
+  cmp -s $tmp/warp .device/cache/warp_slim.tar.xz || { echo "error: the parts are not the staged Warp: rm -rf .device/c, then stage again"; exit 2; }
+else
+  xz -t < $tmp/warp || { echo "error: the parts do not join into Warp: rm -rf .device/c, then stage again"; exit 2; }
+fi
 sum=$(sha256sum < $tmp/warp)
 head -c $(( A * 1000000 )) $tmp/warp > $a
 rm -rf .device/c
@@ -25,8 +31,11 @@ if [ "$C" -gt 0 ]; then
 set -e
 f=/tmp/stage/warp_part.aa
 [ -f \$f ] || { echo "the machine is cold: run step 1 (.device/a) first"; exit 3; }
-[ \$(stat -c %s \$f) -ne $(( A * 1000000 )) ] || cat .device/c/warp_part.ac >> \$f
-echo "received part c; now the last step, right away"
+case \$(stat -c %s \$f) in
+  $(( A * 1000000 ))) cat .device/c/warp_part.ac >> \$f; echo "received part c; now the last step, right away" ;;
+  $(( (A + C) * 1000000 ))) echo "part c was already received; now the last step" ;;
+  *) echo "error: /tmp/stage holds a part a of another split: run step 1 again"; exit 4 ;;
+esac
 EOF
 fi
 tail -c +$(( (A + C) * 1000000 + 1 )) $tmp/warp > $b
