@@ -1,7 +1,7 @@
 # Study runs on one warm GPU machine: steps run in order within one call, results to $OUT.
 # usage (after call 1, `bash .device/a/receive.sh`):
 #   bash benchmarks/device/study.sh train:ahc:0:480                 # a new run, or its resume
-#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0:60 train:wtw:0
+#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0:100 train:wtw:0
 #   bash benchmarks/device/study.sh train:wtw:1+train:ahc:1+train:ahc_wo_gate:1   # side by side
 # A step is train:VARIANT:SEED[:SECS] (a new run, or the same run resumed to train.iterations;
 # without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
