@@ -217,15 +217,11 @@ def _headline(rep, summary) -> list[str]:
                 f" and eval.energy.payloads_kg, {paper.REAL_ROBOT_VX_CMD:g} to eval.energy.vx_cmd)",
             ]
         )
-    for name, caps in (
-        (paper.AHC, paper.TABLE2_MEAN_SPEED[paper.AHC]),
-        (paper.WTW, paper.TABLE2_MEAN_SPEED[paper.WTW]),
-    ):
-        theirs = _table2_capacity(caps)
+    for name in (paper.AHC, paper.WTW):
         rows.append(
             [
                 f"{CAPACITY_NAMES['max_payload']}, {name}",
-                f"{theirs:g} kg (real robot)",
+                f"{verdicts.paper_table2_capacity(name):g} kg (real robot)",
                 _untested_above(capacity_text(rep, name, "table2", " kg")),
             ]
         )
@@ -277,15 +273,6 @@ def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
         return ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
     t = table[table["variant"] == name] if len(table) else table
     return "none" if len(t) else "–"
-
-
-def _table2_capacity(speeds) -> float:
-    last = math.nan
-    for p, v in zip(paper.TABLE2_PAYLOADS_KG, speeds, strict=True):
-        if v is None:
-            break
-        last = p
-    return last
 
 
 def _fig3(rep) -> list[str]:

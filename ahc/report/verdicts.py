@@ -208,13 +208,14 @@ def claims(rep) -> list[Claim]:
     ]
 
 
+def paper_table2_capacity(name: str) -> float:
+    """The paper's Table II capacity of ``name`` by the eval's rule: the heaviest before the first ×."""
+    failed = [v is None for v in paper.TABLE2_MEAN_SPEED[name]]
+    return heaviest_before_failure(zip(paper.TABLE2_PAYLOADS_KG, failed, strict=True))
+
+
 def _table2_theirs() -> str:
-    """The paper's Table II capacities by the eval's rule: the heaviest before the first ×."""
-    caps = []
-    for name in (paper.AHC, paper.WTW):
-        failed = [v is None for v in paper.TABLE2_MEAN_SPEED[name]]
-        caps.append(f"{heaviest_before_failure(zip(paper.TABLE2_PAYLOADS_KG, failed, strict=True)):g} kg")
-    return " vs ".join(caps)
+    return " vs ".join(f"{paper_table2_capacity(n):g} kg" for n in (paper.AHC, paper.WTW))
 
 
 def table(rep) -> pd.DataFrame:
