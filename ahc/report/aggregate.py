@@ -345,16 +345,12 @@ def stage_changes(variant: Variant) -> dict[int, float]:
 def episode_iterations(config) -> int:
     """Iterations one episode lasts at most (its time-out): after that many, every env has been
     reset, and so redrawn its payload, at least once. 0 where the config does not say."""
-    sel = lambda key: OmegaConf.select(config, key, default=None)  # noqa: E731
-    length, dt, dec, steps = (
-        sel("env.episode_length_s"),
-        sel("sim.dt"),
-        sel("sim.decimation"),
-        sel("algo.num_steps"),
-    )
-    if None in (length, dt, dec, steps):
+    keys = ("env.episode_length_s", "sim.dt", "sim.decimation", "algo.num_steps")
+    values = [OmegaConf.select(config, k, default=None) for k in keys]
+    if None in values:
         return 0
-    return math.ceil(round(length / (dt * dec) / steps, 6))
+    length, dt, decimation, steps = values
+    return math.ceil(round(length / (dt * decimation) / steps, 6))
 
 
 def _run_payload_stages(run) -> list[dict]:
