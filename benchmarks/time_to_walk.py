@@ -9,8 +9,8 @@ Train with every checkpoint kept and a log line at each (benchmarks/device/time_
 checkpoint is the time stamp of its `train k/N` log line; start-up is shown apart: from
 --start (the shell's clock before `ahc train`, else the log's "run folder" line) to the first
 recorded collection graph, which on a fresh machine is mostly Warp's kernel compilation.
-Checkpoints are evaluated every --stride-th first (each evaluation is a process-long
-environment build, ~10 s on a GPU); once one walks, those between it and the last sampled one
+Checkpoints are evaluated every --stride-th first (each evaluation builds its own
+environment; on the H200 one by one they outlasted a 90 s budget); once one walks, those between it and the last sampled one
 that did not are evaluated in turn, so the first walking checkpoint is found in about
 N / stride + stride evaluations, assuming a policy that walks keeps walking. Its tracking.csv
 lands in RUN/eval/, overwritten; each result line is printed as it comes.
