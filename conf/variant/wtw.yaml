@@ -5,7 +5,7 @@
 # The paper trains both "with the same payload randomization range" (§V-A); the staged payload
 # curriculum is part of AHC's dual-axis curriculum, and Walk-These-Ways randomises mass from the
 # start. Staged payloads would not give WTW that range: its first study run
-# (results/pilot/wtw_s0) never left stage 1 (0-4 kg), its Eq 10 statistic 0.47 at 1300
+# (results/pilot/wtw_s0) never left stage 1 (0-4 kg), its Eq 10 statistic 0.48 at 1300
 # iterations against c = 0.5 (docs/history.md, "WTW's payloads"). `variant=wtw payload=staged`
 # is that reading.
 defaults:
