@@ -354,7 +354,14 @@ def test_training_table_by_hand(study):
     assert summary.loc["AHC", "sim_max_payload_kg_mean"] == pytest.approx(15.0)
     assert summary.loc["AHC", "sim_max_payload_kg_std"] == pytest.approx(math.sqrt(50))
     assert summary.loc["AHC", "sim_max_payload_lower_bound"]
+    assert (summary.loc["AHC", "sim_max_payload_runs"], summary.loc["AHC", "sim_max_payload_bound_runs"]) == (
+        2,
+        1,
+    )
     assert summary.loc["WTW", "sim_max_payload_kg_mean"] == pytest.approx(0.0)
+    # The mean is a bound, but seed 0 did fail: the headline must not say "no failure".
+    md = (study.out / "report.md").read_text()
+    assert "≥ 15.0 ± 7.1 kg (1 of 2 seeds had no failure in the tested range) |" in md
 
 
 def test_fig3_windows_from_the_snapshot_totals(study):

@@ -169,6 +169,8 @@ def _summary(rep: Report) -> pd.DataFrame:
                 "sim_max_payload_kg_mean": cap.mean() if len(cap) else math.nan,
                 "sim_max_payload_kg_std": cap.std(ddof=1) if len(cap) > 1 else math.nan,
                 "sim_max_payload_lower_bound": any(c.lower_bound for c in caps),
+                "sim_max_payload_runs": len(caps),
+                "sim_max_payload_bound_runs": sum(c.lower_bound for c in caps),
                 "table2_capacity_kg": aggregate.capacity(t2v) if len(t2v) else math.nan,
                 "table2_capacity_lower_bound": bool(len(t2v)) and not t2v["failed"].astype(bool).any(),
                 "power_vs_gate_off_avg_pct": saving.average_pct if saving else math.nan,

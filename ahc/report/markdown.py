@@ -137,7 +137,7 @@ def _get(summary: pd.DataFrame, name: str, col: str) -> float:
 def _headline(rep, summary) -> list[str]:
     rows = []
     for name in (paper.AHC, paper.WTW):
-        ours = _untested_above(capacity_text(rep, name, "sim", " kg"))
+        ours = capacity_text(rep, name, "sim", " kg", note=True)
         rows.append(
             [
                 f"{CAPACITY_NAMES['max_speed']}, {name} (simulation)",
@@ -222,7 +222,7 @@ def _headline(rep, summary) -> list[str]:
             [
                 f"{CAPACITY_NAMES['max_payload']}, {name}",
                 f"{verdicts.paper_table2_capacity(name):g} kg (real robot)",
-                _untested_above(capacity_text(rep, name, "table2", " kg")),
+                capacity_text(rep, name, "table2", " kg", note=True),
             ]
         )
     return [
@@ -249,14 +249,10 @@ def _claims(rep) -> list[str]:
     ]
 
 
-def _untested_above(text: str) -> str:
-    return text + " (no failure in the tested range)" if text.startswith("≥") else text
-
-
-def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
+def capacity_text(rep, name: str, which: str, unit: str = "", note: bool = False) -> str:
     """A variant's payload capacity as text: from max_speed ("sim", mean ± std over seeds, "≥"
     when some seed never failed) or Table II ("table2", "≥" when no tested payload failed);
-    "none" when the lightest fails."""
+    "none" when the lightest fails. ``note`` says, after a "≥", how many seeds never failed."""
     summary = rep.summary.set_index("variant") if len(rep.summary) else pd.DataFrame()
     if which == "sim":
         value, std = (
@@ -270,7 +266,14 @@ def capacity_text(rep, name: str, which: str, unit: str = "") -> str:
     if not math.isnan(value):
         col = "sim_max_payload_lower_bound" if which == "sim" else "table2_capacity_lower_bound"
         bound = bool(summary.loc[name, col])
-        return ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
+        text = ("≥ " if bound else "") + pm(value, std, ".1f" if which == "sim" else ".0f", unit)
+        if not (bound and note):
+            return text
+        # A mean over seeds of which only some never failed is a bound, but not "no failure".
+        n, k = _get(summary, name, "sim_max_payload_runs"), _get(summary, name, "sim_max_payload_bound_runs")
+        if which == "sim" and k < n:
+            return f"{text} ({k:.0f} of {n:.0f} seeds had no failure in the tested range)"
+        return f"{text} (no failure in the tested range)"
     t = table[table["variant"] == name] if len(table) else table
     return "none" if len(t) else "–"
 
