@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc
+- seed=1
+- run_root=/tmp/study/ahc_s1
+- resume=/tmp/study/ahc_s1/2026-12-21_21-18-44_elo_gate-True_s1

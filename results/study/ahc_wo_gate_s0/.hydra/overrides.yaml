@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc_wo_gate
+- seed=0
+- run_root=/tmp/study/ahc_wo_gate_s0
+- resume=/tmp/study/ahc_wo_gate_s0/2026-12-21_21-18-44_elo_gate-False_s0

@@ -1,0 +1,5 @@
+- experiment=study
+- variant=wtw
+- seed=0
+- run_root=/tmp/study/wtw_s0
+- resume=/tmp/study/wtw_s0/2026-12-21_21-18-44_grid_gate-False_s0
