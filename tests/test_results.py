@@ -43,3 +43,20 @@ def test_the_committed_report_is_what_the_committed_runs_give(study, tmp_path, m
             assert new.read_text() == old.read_text(), (
                 f"{committed / name} is not what the runs give: rerun `ahc report results/{study}`"
             )
+
+
+def _claims_table(text: str) -> str:
+    """The markdown table that starts at its "| claim (paper) |" header."""
+    start = text.index("| claim (paper) |")
+    end = text.find("\n\n", start)
+    return text[start : None if end < 0 else end].strip()
+
+
+@pytest.mark.skipif("study" not in STUDIES, reason="the study's results are not committed yet")
+@pytest.mark.parametrize("doc", ["README.md", "docs/reproduction.md"])
+def test_the_docs_show_the_committed_claims(doc):
+    # The published verdicts are the report's: a doc left behind after new runs fails here.
+    report = (REPO / "results/study/report/report.md").read_text()
+    assert _claims_table((REPO / doc).read_text()) == _claims_table(report), (
+        f"{doc}: copy the claims table of results/study/report/report.md"
+    )
