@@ -694,3 +694,21 @@ def test_headline_says_when_no_payload_was_carried_by_both(tmp_path, settings, d
         "| max speed (Fig 5), AHC vs WTW | AHC faster at every payload | – (no payload that both carried) |"
         in md
     )
+
+
+def test_recomposed_choices_follow_what_the_run_saved(defaults):
+    # A run without .hydra/hydra.yaml, trained as variant=wtw when that preset still had staged
+    # payloads: today's conf/ would recompose payload=fixed and call it the paper's WTW.
+    from omegaconf import OmegaConf
+
+    from ahc.report.discovery import Run
+    from ahc.report.variants import Namer, compose_choices
+
+    namer = Namer(defaults, compose_choices([]), ())
+    saved = {"seed": 0, "curriculum": {"name": "grid"}, "payload": {"name": "staged"}}
+    old = Run(pathlib.Path("old"), "old", config=OmegaConf.create(saved), overrides=["variant=wtw"])
+    choices = namer.choices(old)
+    assert (choices["curriculum"], choices["gate"], choices["payload"]) == ("grid", "off", "staged")
+    # Without a saved name, today's composition stands.
+    bare = Run(pathlib.Path("new"), "new", config=OmegaConf.create({"seed": 1}), overrides=["variant=wtw"])
+    assert namer.choices(bare)["payload"] == "fixed"

@@ -1,7 +1,7 @@
 """Grouping runs into variants from their overrides, and naming the variants.
 
 A run's identity is its config-group choices (Hydra's, from ``.hydra/hydra.yaml``, else
-recomposed from ``.hydra/overrides.yaml``) and its plain ``key=value`` overrides, less the keys
+recomposed from ``.hydra/overrides.yaml`` and corrected by the names its config saved) and its plain ``key=value`` overrides, less the keys
 that size or place a run (``ablate.settings``: seed, iterations, env counts, …) and Hydra's
 own. Runs with the same identity are seeds of one variant. A variant is named after the keys
 whose values differ between variants, leaving out those at their default value; the paper's
@@ -22,6 +22,10 @@ from ahc.report.settings import ALWAYS_IGNORED
 
 # The groups that the paper's names are about, shown first in a built name.
 NAMED_GROUPS = ("curriculum", "gate", "payload")
+# Groups whose options record their own name as `<group>.name` in the composed config: where
+# the choices are recomposed, a run's saved config says which option it really trained with
+# (a preset may since have changed, as variant=wtw's payload did).
+SELF_NAMED_GROUPS = ("curriculum", "payload")
 # A key that a run's config does not have (e.g. an Elo key in a grid run).
 ABSENT = "-"
 # The identity key that sets an unfinished run apart from its finished seeds
@@ -106,7 +110,12 @@ class Namer:
                 self._composed[groups] = compose_choices(list(groups))
             except Exception:  # an option since removed from conf/: take the override literally
                 self._composed[groups] = {**self.default_choices, **dict(_split(o) for o in groups)}
-        return self._composed[groups]
+        choices = dict(self._composed[groups])
+        for group in SELF_NAMED_GROUPS:
+            saved = OmegaConf.select(run.config, f"{group}.name", default=None) if run.config else None
+            if group in choices and isinstance(saved, str):
+                choices[group] = saved
+        return choices
 
     def identity(self, run: Run) -> dict[str, tuple[str, str]]:
         """key -> (canonical, displayed) over the compared groups and plain overrides."""
