@@ -14,6 +14,7 @@ import yaml
 from ahc.config import compose
 from ahc.report import build_report
 from ahc.report.settings import ReportSettings
+from ahc.report.variants import SELF_NAMED_GROUPS
 
 # Keys every synthetic run carries that `ahc report` must ignore (they size or place runs).
 SIZING = ["experiment=quick", "env.num_envs=6", "train.iterations=3", "run_root=/elsewhere"]
@@ -712,3 +713,12 @@ def test_recomposed_choices_follow_what_the_run_saved(defaults):
     # Without a saved name, today's composition stands.
     bare = Run(pathlib.Path("new"), "new", config=OmegaConf.create({"seed": 1}), overrides=["variant=wtw"])
     assert namer.choices(bare)["payload"] == "fixed"
+
+
+@pytest.mark.parametrize("group", SELF_NAMED_GROUPS)
+def test_self_named_options_save_their_own_name(group):
+    # The rule above holds only if every option's `name` is its option name.
+    options = sorted(p.stem for p in pathlib.Path(__file__).parents[1].glob(f"conf/{group}/*.yaml"))
+    assert len(options) >= 2
+    for option in options:
+        assert compose([f"{group}={option}"], check=False)[group].name == option
