@@ -58,5 +58,5 @@ def test_the_docs_show_the_committed_claims(doc):
     # The published verdicts are the report's: a doc left behind after new runs fails here.
     report = (REPO / "results/study/report/report.md").read_text()
     assert _claims_table((REPO / doc).read_text()) == _claims_table(report), (
-        f"{doc}: copy the claims table of results/study/report/report.md"
+        f"{doc}: run python benchmarks/device/publish.py"
     )
