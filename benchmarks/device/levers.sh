@@ -3,7 +3,8 @@
 # training for ITERS iterations as shipped (seeds 0 and 1), with algo.compile, with
 # env.rewards.compile and with both (env steps/s over the last half, from metrics.csv; each
 # lever's learning curve against the two shipped seeds, benchmarks/learning_match.py), then
-# the compiled paths' CUDA tests (TESTS=0 skips them). Figures to $OUT/levers.txt.
+# the compiled paths' CUDA tests (TESTS=0 skips them). Also a profile of one eager update by
+# op. Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
 # estimated, not yet run: ~8 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
 source .device/b/install.sh || exit 9
@@ -13,6 +14,9 @@ for flags in "" "--compile"; do
   echo "ppo.py $flags" >> $o
   timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
 done
+# Where an update's GPU time goes, op by op (eager: a replayed graph hides its kernels' names).
+echo "ppo.py --eager --profile" >> $o
+timeout 120 python3 benchmarks/ppo.py --device cuda --repeats 2 --eager --profile 2>&1 | grep -v Warning >> $o
 R=/tmp/levers; rm -rf $R
 train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEED
   local name=$1 seed=$2; shift 2
