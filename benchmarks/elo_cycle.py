@@ -1,0 +1,83 @@
+"""The Elo curriculum's policy rating and mean win rate over training, and their cycle.
+
+usage: python benchmarks/elo_cycle.py RUN [RUN ...] [--out docs/img/elo_cycle.png] [--after 600]
+
+For each run (a folder with metrics.csv or metrics.csv.gz), prints the dominant period of the
+policy rating after iteration --after (the autocorrelation's highest peak between 30 and 90
+iterations), the 5th-95th percentile of the rating and of the mean win rate there, and draws
+both over the whole run.
+"""
+
+import argparse
+import pathlib
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+
+def load(run: pathlib.Path) -> pd.DataFrame:
+    for name in ("metrics.csv", "metrics.csv.gz"):
+        if (run / name).is_file():
+            return pd.read_csv(run / name)
+    raise FileNotFoundError(f"{run}: no metrics.csv")
+
+
+def cycle(x: np.ndarray, lo: int = 30, hi: int = 90) -> tuple[int, float]:
+    """(lag, autocorrelation) of the highest autocorrelation peak with lag in [lo, hi)."""
+    x = x - x.mean()
+    ac = np.correlate(x, x, "full")[len(x) - 1 :]
+    ac = ac / ac[0]
+    lag = int(np.argmax(ac[lo:hi]) + lo)
+    return lag, float(ac[lag])
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+", type=pathlib.Path)
+    p.add_argument("--out", type=pathlib.Path)
+    p.add_argument("--after", type=int, default=600)
+    args = p.parse_args(argv)
+    try:
+        frames = {run.name: load(run) for run in args.runs}
+    except FileNotFoundError as e:
+        print(f"error: {e}")
+        return 2
+    fig, (ax_r, ax_w) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for name, d in frames.items():
+        if "policy_rating" not in d or d["policy_rating"].isna().all():
+            print(f"{name}: no policy rating (not an Elo run)")
+            continue
+        late = d[d["iteration"] > args.after]
+        if len(late) < 120:
+            print(f"{name}: fewer than 120 iterations after {args.after}")
+            continue
+        lag, ac = cycle(late["policy_rating"].to_numpy())
+        r5, r95 = np.percentile(late["policy_rating"], [5, 95])
+        w5, w95 = np.percentile(late["mean_win_rate"], [5, 95])
+        print(
+            f"{name}: period {lag} iterations (autocorrelation {ac:.2f}); after iteration "
+            f"{args.after}, rating {r5:.0f}-{r95:.0f}, mean win rate {w5:.2f}-{w95:.2f} (5th-95th pct)"
+        )
+        ax_r.plot(d["iteration"], d["policy_rating"], lw=0.8, label=name)
+        ax_w.plot(d["iteration"], d["mean_win_rate"], lw=0.8, label=name)
+    ax_r.set_ylabel("policy rating")
+    ax_w.set_ylabel("mean win rate")
+    ax_w.set_xlabel("training iteration")
+    ax_r.legend(frameon=False, ncol=3, fontsize=8)
+    for ax in (ax_r, ax_w):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(args.out, dpi=100)
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
