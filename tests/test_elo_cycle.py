@@ -1,0 +1,41 @@
+"""benchmarks/elo_cycle.py: the Elo rating's cycle period, from metrics.csv."""
+
+import importlib.util
+import pathlib
+
+import numpy as np
+import pandas as pd
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("elo_cycle", ROOT / "benchmarks/elo_cycle.py")
+elo_cycle = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(elo_cycle)
+
+
+def _run(root: pathlib.Path, name: str, period: float | None) -> pathlib.Path:
+    it = np.arange(1, 1301)
+    rng = np.random.default_rng(0)
+    rating = 1300 + 350 * np.sin(2 * np.pi * it / period) + rng.normal(0, 30, it.size) if period else np.nan
+    win = 0.6 + 0.2 * np.sin(2 * np.pi * it / (period or 1)) if period else 0.5
+    run = root / name
+    run.mkdir()
+    pd.DataFrame({"iteration": it, "policy_rating": rating, "mean_win_rate": win}).to_csv(
+        run / "metrics.csv.gz", index=False
+    )
+    return run
+
+
+def test_finds_the_period_and_skips_runs_without_ratings(tmp_path, capsys):
+    elo = _run(tmp_path, "elo", 43.0)
+    grid = _run(tmp_path, "grid", None)
+    out = tmp_path / "cycle.png"
+    assert elo_cycle.main([str(elo), str(grid), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "elo: period 43 iterations" in text
+    assert "grid: no policy rating" in text
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_missing_run_is_one_error_line(tmp_path, capsys):
+    assert elo_cycle.main([str(tmp_path / "nowhere")]) == 2
+    assert capsys.readouterr().out.startswith("error: ")
