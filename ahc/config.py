@@ -227,6 +227,13 @@ def positive_int(cfg: DictConfig, key: str) -> int:
     return v
 
 
+def non_negative_int(cfg: DictConfig, key: str) -> int:
+    v = get(cfg, key)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ConfigError(f"{key}={v!r}: must be an integer >= 0")
+    return v
+
+
 def boolean(cfg: DictConfig, key: str) -> bool:
     v = get(cfg, key)
     if not isinstance(v, bool):

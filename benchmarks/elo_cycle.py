@@ -2,10 +2,11 @@
 
 usage: python benchmarks/elo_cycle.py RUN [RUN ...] [--out docs/img/elo_cycle.png] [--after 600]
 
-For each run (a folder with metrics.csv or metrics.csv.gz), prints the dominant period of the
-policy rating after iteration --after (the autocorrelation's highest peak between 30 and 90
-iterations), the 5th-95th percentile of the rating and of the mean win rate there, and draws
-both over the whole run.
+For each run (a folder with metrics.csv or metrics.csv.gz, or an `ahc curriculum-demo` folder,
+whose Elo curve it takes from curves.csv), prints the dominant period of the policy rating
+after iteration --after (its 101-iteration trend taken off, the autocorrelation's highest peak
+between 30 and 90 iterations), the swing of the detrended rating and the 5th-95th percentiles
+of the rating and the mean win rate there, and draws both over the whole run.
 """
 
 import argparse
@@ -24,16 +25,31 @@ def load(run: pathlib.Path) -> pd.DataFrame:
     for name in ("metrics.csv", "metrics.csv.gz"):
         if (run / name).is_file():
             return pd.read_csv(run / name)
-    raise FileNotFoundError(f"{run}: no metrics.csv")
+    if (run / "curves.csv").is_file():  # an `ahc curriculum-demo` folder: its Elo curriculum
+        d = pd.read_csv(run / "curves.csv")
+        return d[d["curriculum"] == "elo"].reset_index(drop=True)
+    raise FileNotFoundError(f"{run}: no metrics.csv (or a curriculum demo's curves.csv)")
 
 
-def cycle(x: np.ndarray, lo: int = 30, hi: int = 90) -> tuple[int, float]:
-    """(lag, autocorrelation) of the highest autocorrelation peak with lag in [lo, hi)."""
+TREND = 101  # iterations of the centred mean taken off first: a rating still climbing is no cycle
+
+
+def detrend(x: np.ndarray) -> np.ndarray:
+    """``x`` less its centred TREND-iteration mean, without the half-windows at either end."""
+    half = TREND // 2
+    return (x - np.convolve(x, np.ones(TREND) / TREND, mode="same"))[half:-half]
+
+
+def cycle(x: np.ndarray, lo: int = 30, hi: int = 90) -> tuple[int, float, float]:
+    """(lag, autocorrelation) of the detrended series' highest autocorrelation peak with lag in
+    [lo, hi), and its swing (95th minus 5th percentile)."""
+    x = detrend(x)
+    swing = float(np.ptp(np.percentile(x, [5, 95])))
     x = x - x.mean()
     ac = np.correlate(x, x, "full")[len(x) - 1 :]
     ac = ac / ac[0]
     lag = int(np.argmax(ac[lo:hi]) + lo)
-    return lag, float(ac[lag])
+    return lag, float(ac[lag]), swing
 
 
 def main(argv: list[str]) -> int:
@@ -56,12 +72,13 @@ def main(argv: list[str]) -> int:
         if len(late) < 120:
             print(f"{name}: fewer than 120 iterations after {args.after}")
             continue
-        lag, ac = cycle(late["policy_rating"].to_numpy())
+        lag, ac, swing = cycle(late["policy_rating"].to_numpy())
         r5, r95 = np.percentile(late["policy_rating"], [5, 95])
         w5, w95 = np.percentile(late["mean_win_rate"], [5, 95])
         print(
-            f"{name}: period {lag} iterations (autocorrelation {ac:.2f}); after iteration "
-            f"{args.after}, rating {r5:.0f}-{r95:.0f}, mean win rate {w5:.2f}-{w95:.2f} (5th-95th pct)"
+            f"{name}: period {lag} iterations (autocorrelation {ac:.2f}), rating swing {swing:.0f}; "
+            f"after iteration {args.after}, rating {r5:.0f}-{r95:.0f}, mean win rate "
+            f"{w5:.2f}-{w95:.2f} (5th-95th pct)"
         )
         ax_r.plot(d["iteration"], d["policy_rating"], lw=0.8, label=name)
         ax_w.plot(d["iteration"], d["mean_win_rate"], lw=0.8, label=name)

@@ -13,7 +13,8 @@ from ahc.curriculum.demo import run_demo
 
 def test_elo_beats_grid_on_the_synthetic_learner(tmp_path):
     # Half the default run (1500 iterations, ~3 s): the ordering below held for seeds 0–3
-    # with margins of 0.26–0.36 in share and 0.7–1.0 in mean area (m/s·rad/s).
+    # with margins of 0.15–0.16 in share and 0.21–0.51 in mean area (m/s·rad/s), with the
+    # default 21-iteration settle delay (0.26–0.36 and 0.7–1.0 without it).
     cfg = compose(["+demo=synthetic", "demo.iterations=1500", f"demo.out={tmp_path}"])
     result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
     rows = {r["curriculum"]: r for r in result.summary_rows()}
@@ -52,3 +53,28 @@ def test_cli_writes_figures_and_csv(tmp_path, capsys):
             float(r["share"]) for r in marginal if r["curriculum"] == name and r["iteration_start"] == "1"
         ]
         assert abs(sum(first_block) - 1.0) < 1e-9
+
+
+def test_a_settle_delay_sets_the_elo_ratings_cycling(tmp_path):
+    # The study's Elo runs cycle because a matchup settles ~21 iterations after it is sampled.
+    # The demo must show the same: with that delay the policy rating swings far more than
+    # without it, at the same K.
+    import numpy as np
+
+    swings = {}
+    for delay in (0, 21):
+        cfg = compose(
+            ["+demo=synthetic", "demo.iterations=1000", f"demo.settle_delay={delay}", f"demo.out={tmp_path}"]
+        )
+        result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
+        r = np.array(result.traces["elo"].policy_rating[500:])
+        trend = np.convolve(r, np.ones(101) / 101, mode="same")
+        swings[delay] = float(np.ptp(np.percentile((r - trend)[50:-50], [5, 95])))
+    assert swings[21] > 4 * swings[0], swings
+
+
+def test_a_negative_settle_delay_is_refused(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["curriculum-demo", "demo.settle_delay=-1"])
+    assert info.value.code == 2
+    assert "demo.settle_delay=-1: must be an integer >= 0" in capsys.readouterr().err

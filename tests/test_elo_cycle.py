@@ -39,3 +39,18 @@ def test_finds_the_period_and_skips_runs_without_ratings(tmp_path, capsys):
 def test_a_missing_run_is_one_error_line(tmp_path, capsys):
     assert elo_cycle.main([str(tmp_path / "nowhere")]) == 2
     assert capsys.readouterr().out.startswith("error: ")
+
+
+def test_reads_the_elo_curve_of_a_curriculum_demo(tmp_path, capsys):
+    it = np.arange(1, 1301)
+    rows = []
+    for name, period in (("elo", 61.0), ("grid", 37.0)):
+        rating = 3000 + 2.0 * it + 300 * np.sin(2 * np.pi * it / period)  # climbing, as the demo's does
+        rows.append(
+            pd.DataFrame({"iteration": it, "curriculum": name, "policy_rating": rating, "mean_win_rate": 0.8})
+        )
+    demo = tmp_path / "demo"
+    demo.mkdir()
+    pd.concat(rows).to_csv(demo / "curves.csv", index=False)
+    assert elo_cycle.main([str(demo)]) == 0
+    assert "demo: period 61 iterations" in capsys.readouterr().out

@@ -18,6 +18,7 @@ from ahc.config import (
     in_range,
     interval,
     non_negative,
+    non_negative_int,
     one_of,
     positive,
     positive_int,
@@ -164,6 +165,7 @@ def _validate_demo(cfg: DictConfig) -> None:
         return
     for key in ("iterations", "envs_per_iteration", "rows"):
         positive_int(cfg, f"demo.{key}")
+    non_negative_int(cfg, "demo.settle_delay")
     in_range(cfg, "demo.mastered", 0.0, 1.0, open_lo=True, open_hi=True)
     in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
     positive(cfg, "demo.vx_bin")

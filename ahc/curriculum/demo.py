@@ -9,6 +9,7 @@ numbers behind them as CSV, and prints the share of samples spent on mastered ce
 
 from __future__ import annotations
 
+import collections
 import csv
 import pathlib
 from dataclasses import dataclass, field
@@ -151,10 +152,16 @@ def simulate(
     draws each matchup's payload and steps from the curriculum's saturation (Eq 10)."""
     trace = Trace(label)
     n, cell_area, threshold = int(demo.envs_per_iteration), cur.grid.cell_area, float(demo.mastered)
+    # Matchups sampled now reach the curriculum `settle_delay` iterations later, as a training
+    # segment's verdict comes when the segment ends; the learner practises meanwhile.
+    pending: collections.deque[tuple[Tensor, Tensor]] = collections.deque()
+    delay = int(demo.settle_delay)
     for _ in range(int(demo.iterations)):
         idx, cmd = cur.sample(n)
         won, p = learner.play(idx, None if payload is None else payload.sample(n))
-        cur.record(idx, won)
+        pending.append((idx, won))
+        if len(pending) > delay:
+            cur.record(*pending.popleft())
         learner.learn(idx, p)
         cur.update()
         s = cur.summary()

@@ -4,7 +4,10 @@ name: elo
 # iteration move in rating points roughly independently of N. One iteration aggregates
 # hundreds of matchups, not one game, so K is larger than chess's 16–32: 64 lets ratings follow
 # a learner whose skill on a cell changes within tens of iterations (`ahc curriculum-demo`:
-# K = 16 tracks visibly slower and spends more samples on mastered cells).
+# K = 16 tracks visibly slower and spends more samples on mastered cells). With training's
+# ~21-iteration delay before a matchup settles, 64 also sets the ratings cycling, in the demo
+# and in the study's runs (docs/history.md, "Elo ratings at GPU scale"); the study keeps 64,
+# the value fixed before its first run.
 k: 64.0
 # τ of Eq 4. For N + 1 = 2 the policy's score is S_p = σ((2 s − 1)/τ) (see ahc/curriculum/
 # elo.py); τ = 0.5 gives it slope 1 at s = 1/2, i.e. the classical Elo score to first order.
