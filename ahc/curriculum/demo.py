@@ -1,10 +1,12 @@
 """``ahc curriculum-demo``: the Elo and grid curricula driven by a synthetic learner.
 
 No simulator: a learner whose success probability in a cell falls with speed and rises with
-practice (``conf/demo/synthetic.yaml`` defines it). Both curricula train their own copy of it
-for ``demo.iterations`` iterations; the demo writes the paper's Fig 3 analogue (marginal of
-sampled v_x over iterations, per curriculum), Fig 7 right (command area over iterations), the
-numbers behind them as CSV, and prints the share of samples spent on mastered cells.
+practice (``conf/demo/synthetic.yaml`` defines it), whose matchups reach the curriculum
+``demo.settle_delay`` iterations after they are sampled, as training's segments do. Both
+curricula train their own copy of it for ``demo.iterations`` iterations; the demo writes the
+paper's Fig 3 analogue (marginal of sampled v_x over iterations, per curriculum), Fig 7 right
+(command area over iterations), the numbers behind them as CSV, and prints the share of
+samples spent on mastered cells.
 """
 
 from __future__ import annotations
