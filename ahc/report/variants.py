@@ -1,11 +1,12 @@
 """Grouping runs into variants from their overrides, and naming the variants.
 
 A run's identity is its config-group choices (Hydra's, from ``.hydra/hydra.yaml``, else
-recomposed from ``.hydra/overrides.yaml`` and corrected by the names its config saved) and its plain ``key=value`` overrides, less the keys
-that size or place a run (``ablate.settings``: seed, iterations, env counts, …) and Hydra's
-own. Runs with the same identity are seeds of one variant. A variant is named after the keys
-whose values differ between variants, leaving out those at their default value; the paper's
-three get its names (AHC, AHC w/o, WTW) where curriculum, gate and payload match.
+recomposed from ``.hydra/overrides.yaml`` and corrected by the names its config saved) and its
+plain ``key=value`` overrides, less the keys that size or place a run (``ablate.settings``:
+seed, iterations, env counts, …) and Hydra's own. Runs with the same identity are seeds of one
+variant. A variant is named after the keys whose values differ between variants, leaving out
+those at their default value; the paper's three get its names (AHC, AHC w/o, WTW) where
+curriculum, gate and payload match.
 """
 
 from __future__ import annotations
@@ -112,7 +113,9 @@ class Namer:
                 self._composed[groups] = {**self.default_choices, **dict(_split(o) for o in groups)}
         choices = dict(self._composed[groups])
         for group in SELF_NAMED_GROUPS:
-            saved = OmegaConf.select(run.config, f"{group}.name", default=None) if run.config else None
+            saved = (
+                None if run.config is None else OmegaConf.select(run.config, f"{group}.name", default=None)
+            )
             if group in choices and isinstance(saved, str):
                 choices[group] = saved
         return choices
