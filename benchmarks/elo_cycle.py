@@ -32,6 +32,9 @@ def load(run: pathlib.Path) -> pd.DataFrame:
 
 
 TREND = 101  # iterations of the centred mean taken off first: a rating still climbing is no cycle
+LAGS = (30, 90)  # the periods searched, in iterations
+# Enough iterations for the longest lag to remain after detrending.
+MIN_ITERATIONS = TREND + LAGS[1]
 
 
 def detrend(x: np.ndarray) -> np.ndarray:
@@ -40,9 +43,10 @@ def detrend(x: np.ndarray) -> np.ndarray:
     return (x - np.convolve(x, np.ones(TREND) / TREND, mode="same"))[half:-half]
 
 
-def cycle(x: np.ndarray, lo: int = 30, hi: int = 90) -> tuple[int, float, float]:
+def cycle(x: np.ndarray) -> tuple[int, float, float]:
     """(lag, autocorrelation) of the detrended series' highest autocorrelation peak with lag in
-    [lo, hi), and its swing (95th minus 5th percentile)."""
+    LAGS, and its swing (95th minus 5th percentile); ``x`` has at least MIN_ITERATIONS values."""
+    lo, hi = LAGS
     x = detrend(x)
     swing = float(np.ptp(np.percentile(x, [5, 95])))
     x = x - x.mean()
@@ -68,9 +72,11 @@ def main(argv: list[str]) -> int:
         if "policy_rating" not in d or d["policy_rating"].isna().all():
             print(f"{name}: no policy rating (not an Elo run)")
             continue
+        ax_r.plot(d["iteration"], d["policy_rating"], lw=0.8, label=name)
+        ax_w.plot(d["iteration"], d["mean_win_rate"], lw=0.8, label=name)
         late = d[d["iteration"] > args.after]
-        if len(late) < 120:
-            print(f"{name}: fewer than 120 iterations after {args.after}")
+        if len(late) < MIN_ITERATIONS:
+            print(f"{name}: fewer than {MIN_ITERATIONS} iterations after {args.after}")
             continue
         lag, ac, swing = cycle(late["policy_rating"].to_numpy())
         r5, r95 = np.percentile(late["policy_rating"], [5, 95])
@@ -80,12 +86,11 @@ def main(argv: list[str]) -> int:
             f"after iteration {args.after}, rating {r5:.0f}-{r95:.0f}, mean win rate "
             f"{w5:.2f}-{w95:.2f} (5th-95th pct)"
         )
-        ax_r.plot(d["iteration"], d["policy_rating"], lw=0.8, label=name)
-        ax_w.plot(d["iteration"], d["mean_win_rate"], lw=0.8, label=name)
     ax_r.set_ylabel("policy rating")
     ax_w.set_ylabel("mean win rate")
     ax_w.set_xlabel("training iteration")
-    ax_r.legend(frameon=False, ncol=3, fontsize=8)
+    if ax_r.lines:
+        ax_r.legend(frameon=False, ncol=3, fontsize=8)
     for ax in (ax_r, ax_w):
         ax.grid(alpha=0.3)
     fig.tight_layout()

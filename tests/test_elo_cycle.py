@@ -54,3 +54,10 @@ def test_reads_the_elo_curve_of_a_curriculum_demo(tmp_path, capsys):
     pd.concat(rows).to_csv(demo / "curves.csv", index=False)
     assert elo_cycle.main([str(demo)]) == 0
     assert "demo: period 61 iterations" in capsys.readouterr().out
+
+
+def test_a_run_too_short_for_the_longest_period_is_skipped(tmp_path, capsys):
+    # 150 iterations after --after: the detrended series would be shorter than the lags searched.
+    short = _run(tmp_path, "short", 43.0)
+    assert elo_cycle.main([str(short), "--after", "1150"]) == 0
+    assert "short: fewer than 191 iterations after 1150" in capsys.readouterr().out
