@@ -7,6 +7,7 @@ same size (their pixels depend on the installed fonts).
 """
 
 import dataclasses
+import importlib.util
 import pathlib
 
 import pytest
@@ -16,6 +17,9 @@ from ahc.report.build import build_report
 from ahc.report.settings import ReportSettings
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("publish", REPO / "benchmarks/device/publish.py")
+publish = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(publish)
 STUDIES = sorted(p.parent.parent.name for p in (REPO / "results").glob("*/report/report.md"))
 
 
@@ -46,10 +50,9 @@ def test_the_committed_report_is_what_the_committed_runs_give(study, tmp_path, m
 
 
 def _claims_table(text: str) -> str:
-    """The markdown table that starts at its "| claim (paper) |" header."""
-    start = text.index("| claim (paper) |")
-    end = text.find("\n\n", start)
-    return text[start : None if end < 0 else end].strip()
+    """The table publish.py copies: from its "| claim (paper) |" header to the next blank line."""
+    start, end = publish.table_span(text)
+    return text[start:end]
 
 
 @pytest.mark.skipif("study" not in STUDIES, reason="the study's results are not committed yet")
