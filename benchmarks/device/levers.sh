@@ -4,12 +4,15 @@
 # env.rewards.compile and with both (env steps/s over the last half, from metrics.csv; each
 # lever's learning curve against the two shipped seeds, benchmarks/learning_match.py), then
 # the compiled paths' CUDA tests (TESTS=0 skips them). Also a profile of one eager update by
-# op. Figures to $OUT/levers.txt.
+# op, and the first layers' matmuls as-is vs padded (benchmarks/matmul_align.py). Figures to
+# $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
 # estimated, not yet run: ~8 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
+# Do the first layers' unaligned widths (1595, 1590) slow their matmuls? (a few seconds)
+timeout 60 python3 benchmarks/matmul_align.py --device cuda >> $o 2>&1
 for flags in "" "--compile"; do
   echo "ppo.py $flags" >> $o
   timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
