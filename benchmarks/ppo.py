@@ -10,6 +10,7 @@ an update's cost does not depend on what the numbers mean.
     python benchmarks/ppo.py --device cuda --num-envs 4096 --amp --json runs/bench/ppo.json
     python benchmarks/ppo.py --device cuda --matmul-precision highest   # true float32 matmuls
     python benchmarks/ppo.py --device cuda --compile       # forward and loss through torch.compile
+    python benchmarks/ppo.py --device cuda --align 8       # first layers' inputs padded to 1592/1600
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ def run(
     precision: str | None = None,
     graph: bool | None = None,
     compiled: bool = False,
+    align: int = 0,
 ) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
@@ -84,6 +86,7 @@ def run(
     if graph is not None:
         cfg.cuda_graph = graph
     cfg.compile = compiled
+    cfg.networks.align_inputs = align
     obs_dim = HISTORY * STEP_OBS
     ppo = PPO(cfg, obs_dim, PRIV, ACTIONS, num_envs, dev, seed=0)
     gen = torch.Generator(device=dev).manual_seed(0)
@@ -116,6 +119,7 @@ def run(
         "matmul_precision": torch.get_float32_matmul_precision(),
         "cuda_graph": bool(ppo.use_update_graph),
         "compile": compiled,
+        "align_inputs": align,
         "num_envs": num_envs,
         "samples": samples,
         "obs_dim": obs_dim,
@@ -141,6 +145,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         "--eager", action="store_true", help="minibatch steps launched op by op (algo.cuda_graph=false)"
     )
     p.add_argument("--compile", action="store_true", help="torch.compile the forward and loss (algo.compile)")
+    p.add_argument("--align", type=int, default=0,
+                   help="pad the first layers' inputs to a multiple of this (algo.networks.align_inputs)")  # fmt: skip
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
     p.add_argument("--profile", action="store_true", help="also print a profile of one update")
@@ -168,6 +174,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             args.matmul_precision,
             False if args.eager else None,
             args.compile,
+            args.align,
         )
         results.append(r)
         print(

@@ -49,6 +49,8 @@ def test_shipped_algo_config_is_valid():
         ("networks.actor_hidden", [], "algo.networks.actor_hidden"),
         ("networks.critic_hidden", [512, 0], "must be a non-empty list of positive integers"),
         ("networks.activation", "gelu", "algo.networks.activation='gelu': must be one of elu, relu, tanh"),
+        ("networks.align_inputs", -8, "algo.networks.align_inputs=-8: must be an integer >= 0"),
+        ("networks.align_inputs", 8.0, "algo.networks.align_inputs=8.0: must be an integer >= 0"),
         ("adaptation.loss_coef", -1.0, "algo.adaptation.loss_coef=-1: must be >= 0"),
         ("normalization.clip", 0.0, "algo.normalization.clip=0: must be > 0"),
         ("normalization.enabled", "yes", "algo.normalization.enabled='yes': must be true or false"),

@@ -320,6 +320,21 @@ def test_compiled_forward_and_loss_match_the_eager_update():
     )
 
 
+def test_an_update_over_aligned_inputs_matches_the_plain_update():
+    """algo.networks.align_inputs=8 pads the first layers' matmuls: the same update, to rounding."""
+    runs = {}
+    for align in (8, 0):
+        ppo, task = make(256, seed=0, task_seed=0, **{"networks.align_inputs": align})
+        obs, priv = collect(ppo, task, *task.observe())
+        runs[align] = (ppo.update(obs, priv), _params(ppo))
+    (a_stats, a_params), (p_stats, p_params) = runs[8], runs[0]
+    assert a_params.keys() == p_params.keys()
+    for k in p_stats:
+        assert a_stats[k] == pytest.approx(p_stats[k], rel=1e-4, abs=1e-6), k
+    for k in p_params:
+        torch.testing.assert_close(a_params[k], p_params[k], rtol=1e-3, atol=1e-4, msg=k)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
 @pytest.mark.parametrize("compiled", [False, True])
 def test_graphed_update_matches_eager_update(compiled):

@@ -28,6 +28,7 @@ from torch import nn
 
 from ahc.errors import AhcError, ConfigError, brief
 from ahc.eval.files import atomic_write
+from ahc.rl.networks import unaligned
 
 log = logging.getLogger("ahc.export")
 
@@ -57,8 +58,8 @@ class DeployPolicy(nn.Module):
         self.register_buffer("obs_mean", mean.cpu())
         self.register_buffer("obs_inv_std", inv_std.cpu())
         self.clip = clip
-        self.adaptation = copy.deepcopy(ac.adaptation.net).cpu().float()
-        self.actor = copy.deepcopy(ac.actor.net).cpu().float()
+        self.adaptation = unaligned(ac.adaptation.net)
+        self.actor = unaligned(ac.actor.net)
 
     def forward(self, history: torch.Tensor) -> torch.Tensor:
         h = ((history - self.obs_mean) * self.obs_inv_std).clamp(-self.clip, self.clip)

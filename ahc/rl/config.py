@@ -14,6 +14,7 @@ from ahc.config import (
     get,
     in_range,
     non_negative,
+    non_negative_int,
     one_of,
     positive,
     positive_int,
@@ -66,6 +67,7 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     for key in ("actor_hidden", "critic_hidden", "adaptation_hidden"):
         _widths(cfg, k + "networks." + key)
     one_of(cfg, k + "networks.activation", ACTIVATIONS)
+    non_negative_int(cfg, k + "networks.align_inputs")
     non_negative(cfg, k + "adaptation.loss_coef")
     boolean(cfg, k + "normalization.enabled")
     positive(cfg, k + "normalization.clip")

@@ -13,9 +13,11 @@ only (no TensorDict, no distributions), for TorchScript / ONNX export.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from ahc.rl.normalizer import RunningNormalizer
@@ -24,23 +26,81 @@ from ahc.rl.normalizer import RunningNormalizer
 ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
 
 
-def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str) -> nn.Sequential:
-    """Linear–activation stack with a linear output layer."""
+class AlignedLinear(nn.Linear):
+    """``nn.Linear`` whose matmul runs over the input zero-padded to a multiple of ``align``.
+
+    Its parameters, state dict and outputs are ``nn.Linear``'s (up to the matmul's rounding), so
+    checkpoints load either way. Why: a float32 row of 1595 numbers is not 16-byte aligned,
+    which tensor-core matmul kernels want (``algo.networks.align_inputs``, docs/benchmarks.md).
+    ``forward`` takes the input as is or already padded (a caller that concatenates anyway
+    appends the zeros there, one copy instead of two).
+    """
+
+    def __init__(self, in_features: int, out_features: int, align: int = 0):
+        super().__init__(in_features, out_features)
+        self.pad = -in_features % align if align > 1 else 0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.pad:
+            return F.linear(x, self.weight, self.bias)
+        if x.shape[-1] == self.in_features:
+            x = F.pad(x, (0, self.pad))
+        return F.linear(x, F.pad(self.weight, (0, self.pad)), self.bias)
+
+
+def unaligned(net: nn.Sequential) -> nn.Sequential:
+    """A float32 CPU copy of ``net`` with each :class:`AlignedLinear` a plain ``nn.Linear`` of the
+    same parameters: the function a deployed policy runs, without the padding."""
+    layers = []
+    for layer in net:
+        if isinstance(layer, AlignedLinear):
+            plain = nn.Linear(layer.in_features, layer.out_features)
+            plain.load_state_dict(layer.state_dict())
+            layer = plain
+        layers.append(copy.deepcopy(layer))
+    return nn.Sequential(*layers).cpu().float()
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str, align: int = 0) -> nn.Sequential:
+    """Linear–activation stack with a linear output layer; the first layer pads its input to a
+    multiple of ``align`` (:class:`AlignedLinear`; 0 or 1: plain ``nn.Linear``)."""
     act = ACTIVATIONS[activation]
     layers: list[nn.Module] = []
-    for width in hidden:
-        layers += [nn.Linear(in_dim, int(width)), act()]
+    for i, width in enumerate(hidden):
+        first = (
+            AlignedLinear(in_dim, int(width), align)
+            if i == 0 and align > 1
+            else nn.Linear(in_dim, int(width))
+        )
+        layers += [first, act()]
         in_dim = int(width)
     layers.append(nn.Linear(in_dim, out_dim))
     return nn.Sequential(*layers)
 
 
+def _cat(net: nn.Sequential, *parts: torch.Tensor) -> torch.Tensor:
+    """The first layer's input, with the zeros an :class:`AlignedLinear` pads it with appended."""
+    pad = getattr(net[0], "pad", 0)
+    if pad:
+        parts = (*parts, parts[0].new_zeros(*parts[0].shape[:-1], pad))
+    return torch.cat(parts, dim=-1)
+
+
 class Actor(nn.Module):
     """Gaussian policy head: ``forward(history_n, z_hat) -> mean``; ``std`` is state-independent."""
 
-    def __init__(self, obs_dim: int, priv_dim: int, action_dim: int, hidden, activation, init_std: float):
+    def __init__(
+        self,
+        obs_dim: int,
+        priv_dim: int,
+        action_dim: int,
+        hidden,
+        activation,
+        init_std: float,
+        align: int = 0,
+    ):
         super().__init__()
-        self.net = mlp(obs_dim + priv_dim, hidden, action_dim, activation)
+        self.net = mlp(obs_dim + priv_dim, hidden, action_dim, activation, align)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(init_std)).log())
 
     @property
@@ -49,26 +109,26 @@ class Actor(nn.Module):
 
     def forward(self, history_n: torch.Tensor, z_hat: torch.Tensor) -> torch.Tensor:
         # float32 out whatever autocast did inside: log-probs and the KL are computed from it.
-        return self.net(torch.cat([history_n, z_hat.to(history_n.dtype)], dim=-1)).float()
+        return self.net(_cat(self.net, history_n, z_hat.to(history_n.dtype))).float()
 
 
 class Critic(nn.Module):
     """``forward(history_n, priv_n) -> V`` of shape (..., 1) (TorchRL's ``state_value`` layout)."""
 
-    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation):
+    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation, align: int = 0):
         super().__init__()
-        self.net = mlp(obs_dim + priv_dim, hidden, 1, activation)
+        self.net = mlp(obs_dim + priv_dim, hidden, 1, activation, align)
 
     def forward(self, history_n: torch.Tensor, priv_n: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([history_n, priv_n], dim=-1)).float()
+        return self.net(_cat(self.net, history_n, priv_n)).float()
 
 
 class AdaptationModule(nn.Module):
     """``forward(history_n) -> ẑ_p`` in the normalised units of z_p."""
 
-    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation):
+    def __init__(self, obs_dim: int, priv_dim: int, hidden, activation, align: int = 0):
         super().__init__()
-        self.net = mlp(obs_dim, hidden, priv_dim, activation)
+        self.net = mlp(obs_dim, hidden, priv_dim, activation, align)
 
     def forward(self, history_n: torch.Tensor) -> torch.Tensor:
         return self.net(history_n).float()
@@ -91,11 +151,12 @@ class ActorCritic(nn.Module):
         kw = dict(clip=norm.clip, eps=norm.eps, enabled=norm.enabled)
         self.obs_norm = RunningNormalizer(obs_dim, **kw)
         self.priv_norm = RunningNormalizer(priv_dim, **kw)
-        self.adaptation = AdaptationModule(obs_dim, priv_dim, net.adaptation_hidden, net.activation)
+        align = int(net.align_inputs)
+        self.adaptation = AdaptationModule(obs_dim, priv_dim, net.adaptation_hidden, net.activation, align)
         self.actor = Actor(
-            obs_dim, priv_dim, action_dim, net.actor_hidden, net.activation, cfg.init_noise_std
+            obs_dim, priv_dim, action_dim, net.actor_hidden, net.activation, cfg.init_noise_std, align
         )
-        self.critic = Critic(obs_dim, priv_dim, net.critic_hidden, net.activation)
+        self.critic = Critic(obs_dim, priv_dim, net.critic_hidden, net.activation, align)
 
     def trained_parameters(self) -> list[nn.Parameter]:
         """What Adam steps: the three networks (the normalisers hold buffers only)."""

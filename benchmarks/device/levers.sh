@@ -1,19 +1,19 @@
 # Issue 16 item 1 on a warm GPU: what each update lever buys, in one call. The PPO update alone
-# (benchmarks/ppo.py, 8192 envs, as shipped and with torch.compile), then `experiment=paper`
-# training for ITERS iterations as shipped (seeds 0 and 1), with algo.compile, with
-# env.rewards.compile and with both (env steps/s over the last half, from metrics.csv; each
-# lever's learning curve against the two shipped seeds, benchmarks/learning_match.py), then
-# the compiled paths' CUDA tests (TESTS=0 skips them). Also a profile of one eager update by
-# op, and the first layers' matmuls as-is vs padded (benchmarks/matmul_align.py). Figures to
-# $OUT/levers.txt.
+# (benchmarks/ppo.py, 8192 envs, as shipped, with torch.compile and with padded inputs), then
+# `experiment=paper` training for ITERS iterations as shipped (seeds 0 and 1), with
+# algo.compile, with env.rewards.compile, with both and with algo.networks.align_inputs=8
+# (env steps/s over the last half, from metrics.csv; each lever's learning curve against the
+# two shipped seeds, benchmarks/learning_match.py), then the compiled paths' CUDA tests
+# (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
+# as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
-# estimated, not yet run: ~8 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
+# estimated, not yet run: ~9 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
 # Do the first layers' unaligned widths (1595, 1590) slow their matmuls? (a few seconds)
 timeout 60 python3 benchmarks/matmul_align.py --device cuda >> $o 2>&1
-for flags in "" "--compile"; do
+for flags in "" "--compile" "--align 8"; do
   echo "ppo.py $flags" >> $o
   timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
 done
@@ -33,7 +33,8 @@ train shipped 1  # the seed noise that learning_match.py holds the levers to
 train algo 0 algo.compile=true
 train rewards 0 env.rewards.compile=true
 train both 0 algo.compile=true env.rewards.compile=true
-python3 benchmarks/learning_match.py $R/shipped $R/algo $R/rewards $R/both >> $o 2>&1
+train align 0 algo.networks.align_inputs=8
+python3 benchmarks/learning_match.py $R/shipped $R/algo $R/rewards $R/both $R/align >> $o 2>&1
 if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
   for set in "" "env.rewards.compile=true"; do
     echo "profile_step.py $set" >> $o

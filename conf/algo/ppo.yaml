@@ -67,6 +67,12 @@ networks:
   adaptation_hidden: [256, 128]
   # ELU as in rsl_rl / WTW: smooth, no dead units. Also `relu`, `tanh` for experiments.
   activation: elu
+  # Pad each first layer's input with zeros to a multiple of this for its matmul (0: off). The
+  # history is 1590 numbers and the actor's and critic's inputs 1595, so a float32 row is not
+  # 16-byte aligned, which tensor-core kernels want; 8 makes them 1592 and 1600. Parameters,
+  # checkpoints and outputs stay the same, up to the matmul's rounding. Off until measured
+  # (benchmarks/matmul_align.py, benchmarks/device/levers.sh).
+  align_inputs: 0
 
 # --- adaptation module (paper ref [49], Ji et al. 2022: concurrent estimator training) ---
 adaptation:
