@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc_wo_gate
+- seed=1
+- run_root=/tmp/study/ahc_wo_gate_s1
+- resume=/tmp/study/ahc_wo_gate_s1/2026-12-22_00-03-28_elo_gate-False_s1

@@ -1,0 +1,5 @@
+- experiment=study
+- variant=wtw
+- seed=1
+- run_root=/tmp/study/wtw_s1
+- resume=/tmp/study/wtw_s1/2026-12-22_00-03-28_grid_gate-False_s1
