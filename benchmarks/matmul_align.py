@@ -5,8 +5,9 @@ the critic take 1590 + 5 = 1595 inputs, the adaptation module 1590. Neither is a
 so a float32 row is not 16-byte aligned, which tensor-core kernels prefer. This times, at one
 minibatch's shapes (N envs × 24 steps / 4 minibatches), each first layer's forward matmul and its
 weight gradient as shipped and with the input width rounded up to a multiple of --align, in the
-precision training uses (TF32 on CUDA) and in bf16. If padding pays, a lever that pads the
-networks' inputs with zeros is worth building; if not, the update's time is elsewhere.
+precision training uses (TF32 on CUDA) and in bf16: what alignment alone is worth. The lever
+(`algo.networks.align_inputs`) also pays for copying the input and weight into padded ones
+and for slicing the weight's gradient back, so its figure is `ppo.py --align 8`'s update.
 
     python benchmarks/matmul_align.py --device cuda          # 8192 envs
     python benchmarks/matmul_align.py --device cpu --num-envs 64 --repeats 2

@@ -73,3 +73,26 @@ def test_no_alignment_builds_plain_linear_layers(align):
     cfg.networks.align_inputs = align
     ac = ActorCritic(cfg, OBS, PRIV, 12)
     assert not any(isinstance(m, AlignedLinear) for m in ac.modules())
+
+
+@pytest.mark.parametrize("align", [0, 8])
+def test_the_policy_path_compiles_with_torchscript(align):
+    """PolicyInference stays scriptable (the module's promise to export users), padded or not."""
+    cfg = OmegaConf.load(ROOT / "conf/algo/ppo.yaml")
+    cfg.networks.actor_hidden, cfg.networks.adaptation_hidden = [64], [32]
+    cfg.networks.align_inputs = align
+    policy = ActorCritic(cfg, OBS, PRIV, 12).policy_inference().eval()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        scripted = torch.jit.script(policy)
+    h = torch.randn(3, OBS, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        torch.testing.assert_close(scripted(h), policy(h))
+
+
+def test_unaligned_copies_keep_the_global_random_state():
+    _, aligned = _pair()
+    torch.manual_seed(5)
+    before = torch.get_rng_state()
+    DeployPolicy(aligned)
+    assert torch.equal(torch.get_rng_state(), before)

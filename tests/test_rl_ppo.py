@@ -336,14 +336,21 @@ def test_an_update_over_aligned_inputs_matches_the_plain_update():
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
-@pytest.mark.parametrize("compiled", [False, True])
-def test_graphed_update_matches_eager_update(compiled):
+@pytest.mark.parametrize(("compiled", "align"), [(False, 0), (True, 0), (False, 8)])
+def test_graphed_update_matches_eager_update(compiled, align):
     """Three updates (warm-up, recording, replays) with the minibatch step as a CUDA graph give the
     parameters, optimiser state, lr and statistics of the same updates stepped eagerly (with
-    algo.compile, the graph holds the fused kernels)."""
+    algo.compile, the graph holds the fused kernels; with align 8, the padded first layers)."""
     runs = {}
     for graph in (True, False):
-        ppo, task = make(256, device="cuda", cuda_graph=graph, matmul_precision="highest", compile=compiled)
+        ppo, task = make(
+            256,
+            device="cuda",
+            cuda_graph=graph,
+            matmul_precision="highest",
+            compile=compiled,
+            **{"networks.align_inputs": align},
+        )
         obs, priv = task.observe()
         stats = []
         for _ in range(3):

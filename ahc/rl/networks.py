@@ -33,7 +33,7 @@ class AlignedLinear(nn.Linear):
     checkpoints load either way. Why: a float32 row of 1595 numbers is not 16-byte aligned,
     which tensor-core matmul kernels want (``algo.networks.align_inputs``, docs/benchmarks.md).
     ``forward`` takes the input as is or already padded (a caller that concatenates anyway
-    appends the zeros there, one copy instead of two).
+    appends the zeros there, one copy instead of two). Any other width is F.linear's error.
     """
 
     def __init__(self, in_features: int, out_features: int, align: int = 0):
@@ -44,8 +44,11 @@ class AlignedLinear(nn.Linear):
         if not self.pad:
             return F.linear(x, self.weight, self.bias)
         if x.shape[-1] == self.in_features:
-            x = F.pad(x, (0, self.pad))
-        return F.linear(x, F.pad(self.weight, (0, self.pad)), self.bias)
+            x = F.pad(x, [0, self.pad])
+        return F.linear(x, F.pad(self.weight, [0, self.pad]), self.bias)
+
+    def extra_repr(self) -> str:
+        return f"{super().extra_repr()}, pad={self.pad}"
 
 
 def unaligned(net: nn.Sequential) -> nn.Sequential:
@@ -54,7 +57,7 @@ def unaligned(net: nn.Sequential) -> nn.Sequential:
     layers = []
     for layer in net:
         if isinstance(layer, AlignedLinear):
-            plain = nn.Linear(layer.in_features, layer.out_features)
+            plain = torch.nn.utils.skip_init(nn.Linear, layer.in_features, layer.out_features)
             plain.load_state_dict(layer.state_dict())
             layer = plain
         layers.append(copy.deepcopy(layer))
@@ -78,12 +81,16 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str, align
     return nn.Sequential(*layers)
 
 
-def _cat(net: nn.Sequential, *parts: torch.Tensor) -> torch.Tensor:
-    """The first layer's input, with the zeros an :class:`AlignedLinear` pads it with appended."""
-    pad = getattr(net[0], "pad", 0)
+def _cat(parts: list[torch.Tensor], pad: int) -> torch.Tensor:
+    """The first layer's input, with the ``pad`` zeros an :class:`AlignedLinear` wants appended
+    (a list and an int, so that TorchScript compiles the callers)."""
     if pad:
-        parts = (*parts, parts[0].new_zeros(*parts[0].shape[:-1], pad))
+        parts = parts + [parts[0].new_zeros(list(parts[0].shape[:-1]) + [pad])]
     return torch.cat(parts, dim=-1)
+
+
+def _first_pad(net: nn.Sequential) -> int:
+    return int(getattr(net[0], "pad", 0))
 
 
 class Actor(nn.Module):
@@ -101,6 +108,7 @@ class Actor(nn.Module):
     ):
         super().__init__()
         self.net = mlp(obs_dim + priv_dim, hidden, action_dim, activation, align)
+        self.pad = _first_pad(self.net)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(init_std)).log())
 
     @property
@@ -109,7 +117,7 @@ class Actor(nn.Module):
 
     def forward(self, history_n: torch.Tensor, z_hat: torch.Tensor) -> torch.Tensor:
         # float32 out whatever autocast did inside: log-probs and the KL are computed from it.
-        return self.net(_cat(self.net, history_n, z_hat.to(history_n.dtype))).float()
+        return self.net(_cat([history_n, z_hat.to(history_n.dtype)], self.pad)).float()
 
 
 class Critic(nn.Module):
@@ -118,9 +126,10 @@ class Critic(nn.Module):
     def __init__(self, obs_dim: int, priv_dim: int, hidden, activation, align: int = 0):
         super().__init__()
         self.net = mlp(obs_dim + priv_dim, hidden, 1, activation, align)
+        self.pad = _first_pad(self.net)
 
     def forward(self, history_n: torch.Tensor, priv_n: torch.Tensor) -> torch.Tensor:
-        return self.net(_cat(self.net, history_n, priv_n)).float()
+        return self.net(_cat([history_n, priv_n], self.pad)).float()
 
 
 class AdaptationModule(nn.Module):

@@ -7,7 +7,8 @@
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
-# estimated, not yet run: ~9 min as is, more than a call's 10 with PROFILE=1, so PROFILE=1 TESTS=0)
+# estimated, not yet run: ~9 min as is, near a call's 10, so TESTS=0 for the figures alone (the
+# CUDA tests then in a call of their own); more than 10 with PROFILE=1, so PROFILE=1 TESTS=0)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
