@@ -8,19 +8,23 @@
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
 # estimated, not yet run: ~9 min as is, near a call's 10, so TESTS=0 for the figures alone (the
-# CUDA tests then in a call of their own); more than 10 with PROFILE=1, so PROFILE=1 TESTS=0)
+# CUDA tests then in a call of their own); more than 10 with PROFILE=1, so PROFILE=1 TESTS=0).
+# A subset for a call's leftover minutes: UPDATE=0 skips the update-only figures, TRAINS picks the
+# training runs, e.g. UPDATE=0 TESTS=0 TRAINS="shipped:0 shipped:1 align:0" (each NAME:SEED).
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
-# Do the first layers' unaligned widths (1595, 1590) slow their matmuls? (a few seconds)
-timeout 60 python3 benchmarks/matmul_align.py --device cuda >> $o 2>&1
-for flags in "" "--compile" "--align 8"; do
-  echo "ppo.py $flags" >> $o
-  timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
-done
-# Where an update's GPU time goes, op by op (eager: a replayed graph hides its kernels' names).
-echo "ppo.py --eager --profile" >> $o
-timeout 120 python3 benchmarks/ppo.py --device cuda --repeats 2 --eager --profile 2>&1 | grep -v Warning >> $o
+if [ "${UPDATE:-1}" = 1 ]; then
+  # Do the first layers' unaligned widths (1595, 1590) slow their matmuls? (a few seconds)
+  timeout 60 python3 benchmarks/matmul_align.py --device cuda >> $o 2>&1
+  for flags in "" "--compile" "--align 8"; do
+    echo "ppo.py $flags" >> $o
+    timeout 150 python3 benchmarks/ppo.py --device cuda --repeats 5 $flags 2>&1 | tail -1 >> $o
+  done
+  # Where an update's GPU time goes, op by op (eager: a replayed graph hides its kernels' names).
+  echo "ppo.py --eager --profile" >> $o
+  timeout 120 python3 benchmarks/ppo.py --device cuda --repeats 2 --eager --profile 2>&1 | grep -v Warning >> $o
+fi
 R=/tmp/levers; rm -rf $R
 train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEED
   local name=$1 seed=$2; shift 2
@@ -29,13 +33,21 @@ train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEE
   echo "train $name seed $seed ${*:-as shipped} rc=$?" >> $o
   python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
 }
-train shipped 0
-train shipped 1  # the seed noise that learning_match.py holds the levers to
-train algo 0 algo.compile=true
-train rewards 0 env.rewards.compile=true
-train both 0 algo.compile=true env.rewards.compile=true
-train align 0 algo.networks.align_inputs=8
-python3 benchmarks/learning_match.py $R/shipped $R/algo $R/rewards $R/both $R/align >> $o 2>&1
+# shipped:1 is the seed noise that learning_match.py holds the levers to.
+for run in ${TRAINS:-shipped:0 shipped:1 algo:0 rewards:0 both:0 align:0}; do
+  name=${run%:*}
+  case $name in
+    shipped) set -- ;;
+    algo) set -- algo.compile=true ;;
+    rewards) set -- env.rewards.compile=true ;;
+    both) set -- algo.compile=true env.rewards.compile=true ;;
+    align) set -- algo.networks.align_inputs=8 ;;
+    *) echo "error: unknown training run $run" >> $o; continue ;;
+  esac
+  train $name ${run#*:} "$@"
+done
+levers=$(ls -d $R/*/ 2>/dev/null | grep -v "/shipped/$")
+[ -n "$levers" ] && python3 benchmarks/learning_match.py $R/shipped $levers >> $o 2>&1
 if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
   for set in "" "env.rewards.compile=true"; do
     echo "profile_step.py $set" >> $o
