@@ -1,0 +1,5 @@
+- experiment=study
+- variant=ahc_wo_gate
+- seed=2
+- run_root=/tmp/study/ahc_wo_gate_s2
+- resume=/tmp/study/ahc_wo_gate_s2/2026-12-22_07-34-17_elo_gate-False_s2

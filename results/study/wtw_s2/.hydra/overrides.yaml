@@ -1,0 +1,5 @@
+- experiment=study
+- variant=wtw
+- seed=2
+- run_root=/tmp/study/wtw_s2
+- resume=/tmp/study/wtw_s2/2026-12-22_07-34-17_grid_gate-False_s2
