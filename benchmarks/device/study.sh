@@ -5,15 +5,17 @@
 #   bash benchmarks/device/study.sh train:wtw:1+train:ahc:1+train:ahc_wo_gate:1   # side by side
 # A step is train:VARIANT:SEED[:SECS] (a new run, or the same run resumed to train.iterations;
 # without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
-# trials per condition). CALL_SECS (570) bounds the call; ITERS=N trains to N iterations;
+# trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
 # CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
 # COMMIT=<hash> goes beside the GPU's name.
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
+# From the call's start, install included: a fresh machine's install once pushed a
+# CALL_SECS=575 call past the 600 s limit before any archive was written.
+start=$(date +%s)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
-start=$(date +%s)
 left() { echo $((${CALL_SECS:-570} - ($(date +%s) - start))); }
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt
 [ -n "$COMMIT" ] && echo "commit $COMMIT" >> $OUT/machine.txt
