@@ -141,7 +141,7 @@ class Trainer:
             "gate": self.gate.state_dict(),
             "task": self.task.state_dict(),
             "sim": self.sim.state_dict(),
-            "obs": self.obs,
+            # Not the observation: it is the task's history, flattened (saved with the task).
             "priv": self.priv,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
@@ -221,7 +221,8 @@ class Trainer:
         self.gate.load_state_dict(local["gate"])
         self.sim.load_state_dict(local["sim"])
         self.task.load_state_dict(local["task"])
-        self.obs, self.priv = local["obs"].to(self.place.device), local["priv"].to(self.place.device)
+        # Checkpoints before 2026-12-22 also hold "obs", the same tensor as this one.
+        self.obs, self.priv = self.task.obs.flat(), local["priv"].to(self.place.device)
         # map_location moved the RNG states to the device; they are set from CPU byte tensors.
         torch.set_rng_state(local["torch_rng"].cpu())
         if local.get("cuda_rng") is not None and torch.cuda.is_available():

@@ -99,7 +99,11 @@ def test_train_writes_every_artefact(straight):
 def test_resume_continues_exactly(straight, tmp_path):
     ahc("train", *TINY, "train.iterations=2", f"run_root={tmp_path}", cwd=tmp_path)
     run = only_run(tmp_path)
-    assert load_checkpoint(RunDir(run))["iteration"] == 2
+    ckpt = load_checkpoint(RunDir(run))
+    assert ckpt["iteration"] == 2
+    # The observation is rebuilt from the task's saved history, not stored a second time (a
+    # third of a study checkpoint at 8192 envs).
+    assert "obs" not in ckpt and "history" in ckpt["task"]
     ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
     assert only_run(tmp_path) == run, "resume writes into the same folder"
     assert_rows_match(rows(run), rows(straight))
