@@ -124,18 +124,32 @@ def test_reward_terms_have_the_right_sign():
     assert torch.all(TERMS["tracking_contacts_shaped_vel"](_inputs(), CONSTANTS) == 0)
 
 
-def test_compiled_rewards_match_the_eager_terms():
-    """env.rewards.compile: the same rollout with the terms fused by torch.compile gives the same
-    rewards to rounding (the compile, ~40 s on one CPU core, is paid on the first step)."""
+def test_compiled_step_matches_the_eager_step():
+    """env.compile: the same rollout with the step's arithmetic fused by torch.compile gives the
+    same rewards, observations, terminations and gate sums to rounding (the compile, ~60 s on
+    one CPU core, is paid on the first step)."""
     runs = []
     for compiled in (False, True):
-        task = make_task(f"env.rewards.compile={str(compiled).lower()}", seed=7)
+        task = make_task(f"env.compile={str(compiled).lower()}", "env.episode_length_s=0.2", seed=7)
         task.reset()
-        rewards = [task.step(a).reward for a in random_actions(8)]
-        runs.append(torch.stack(rewards))
-    eager, compiled = runs
-    assert eager.abs().max() > 0, "a rollout that earned nothing compares nothing"
-    torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-7)
+        out = [task.step(a) for a in random_actions(16)]
+        runs.append({
+            "reward": torch.stack([r.reward for r in out]),
+            "obs": torch.stack([r.obs for r in out]),
+            "done": torch.stack([r.terminated | r.truncated for r in out]),
+            "gate": task.gate.sums.clone(),
+            "games": task.velocity._games.clone(),
+            "stats": torch.tensor(list(task.stats.pop().values()), dtype=torch.float64),
+        })  # fmt: skip
+    eager, fused = runs
+    assert eager["reward"].abs().max() > 0, "a rollout that earned nothing compares nothing"
+    assert eager["done"].any(), "episodes of 10 steps end within 16"
+    torch.testing.assert_close(fused["reward"], eager["reward"], rtol=1e-5, atol=1e-7)
+    torch.testing.assert_close(fused["obs"], eager["obs"], rtol=1e-5, atol=1e-5)
+    assert torch.equal(fused["done"], eager["done"])
+    torch.testing.assert_close(fused["gate"], eager["gate"], rtol=1e-5, atol=1e-6)
+    assert torch.equal(fused["games"], eager["games"])
+    torch.testing.assert_close(fused["stats"], eager["stats"], rtol=1e-5, atol=1e-6, equal_nan=True)
 
 
 def test_masked_reset_resets_only_those_envs():

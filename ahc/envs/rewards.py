@@ -238,7 +238,6 @@ class RewardFunction:
         *,
         combine: str,
         sigma_neg: float,
-        compile: bool = False,
     ):
         from ahc.errors import ConfigError
 
@@ -251,19 +250,11 @@ class RewardFunction:
         self.scales = {k: float(v) * constants.dt for k, v in scales.items() if float(v) != 0.0}
         self.negative = {k for k, s in self.scales.items() if (s < 0) != (k in NON_POSITIVE_TERMS)}
         self.combine, self.sigma_neg = combine, sigma_neg
-        # The terms are ~200 small elementwise kernels a step, a third of the task's; compiled,
-        # a few fused ones (env.rewards.compile).
-        self._evaluate = torch.compile(self._terms) if compile else self._terms
 
     def __call__(
         self, x: RewardInputs
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor], dict[str, torch.Tensor]]:
         """(total, weighted terms, unweighted terms): the last for the WTW success test."""
-        return self._evaluate(x)
-
-    def _terms(
-        self, x: RewardInputs
-    ) -> tuple[torch.Tensor, dict[str, torch.Tensor], dict[str, torch.Tensor]]:
         pos = torch.zeros_like(x.cmd[:, 0])
         neg = torch.zeros_like(pos)
         terms, raw = {}, {}

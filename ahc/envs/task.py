@@ -103,7 +103,6 @@ class VelocityTask:
             constants,
             combine=rw.combine,
             sigma_neg=rw.sigma_neg,
-            compile=rw.compile,
         )
         self.behaviour_lo = torch.tensor([env.behaviour[k][0] for k in BEHAVIOUR_KEYS], device=device)
         self.behaviour_hi = torch.tensor([env.behaviour[k][1] for k in BEHAVIOUR_KEYS], device=device)
@@ -111,6 +110,19 @@ class VelocityTask:
         # Constants built once: a torch.tensor(...) per step is a host-to-device copy on a GPU.
         self._down = torch.tensor(GRAVITY_DOWN, device=device).expand(n, 3)
         self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
+        term = env.termination
+        self._limits = _Limits(
+            min_base_height=float(term.min_base_height),
+            max_tilt=float(term.max_tilt),
+            max_base_speed=float(term.max_base_speed),
+            max_joint_speed=float(term.max_joint_speed),
+            trunk_contact=bool(term.trunk_contact),
+            contact_force=float(rw.contact_force),
+        )
+        # env.compile: the step's arithmetic between the simulator's outputs and the state writes,
+        # ~400 small kernels a step on a GPU, fused by torch.compile into a few.
+        self._measure = torch.compile(self._measure_eager) if env.compile else self._measure_eager
+        self._state_of = torch.compile(self._state_eager) if env.compile else self._state_eager
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
@@ -145,7 +157,7 @@ class VelocityTask:
         self.fixed_payload: torch.Tensor | None = None
         self.fixed_behaviour: torch.Tensor | None = None
         self.randomize = True
-        self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales))
+        self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales), compile=bool(env.compile))
         self.segment_log = SegmentLog(int(cfg.gate.log_segments), device)
         self._started = False
 
@@ -177,12 +189,14 @@ class VelocityTask:
 
     # ------------------------------------------------------------------ state read-out
     def _state(self):
-        qpos, qvel = self.sim.qpos, self.sim.qvel
+        return self._state_of(self.sim.qpos, self.sim.qvel)
+
+    def _state_eager(self, qpos, qvel) -> dict[str, torch.Tensor]:
         finite = torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1)
-        term = self.cfg.termination
+        lim = self._limits
         blown = ~finite
-        blown |= torch.linalg.vector_norm(torch.nan_to_num(qvel[:, :3], nan=0.0), dim=1) > term.max_base_speed
-        blown |= torch.nan_to_num(qvel[:, 6:], nan=0.0).abs().amax(1) > term.max_joint_speed
+        blown |= torch.linalg.vector_norm(torch.nan_to_num(qvel[:, :3], nan=0.0), dim=1) > lim.max_base_speed
+        blown |= torch.nan_to_num(qvel[:, 6:], nan=0.0).abs().amax(1) > lim.max_joint_speed
         qpos, qvel = torch.nan_to_num(qpos), torch.nan_to_num(qvel)
         quat = qpos[:, 3:7]
         down = self._down
@@ -307,26 +321,18 @@ class VelocityTask:
         self._started = bool(state["started"])
 
     # ------------------------------------------------------------------ the step
-    def step(self, action: torch.Tensor) -> StepResult:
-        env = self.cfg
-        self.last_last_action.copy_(self.last_action)
-        self.last_action.copy_(self.action)
-        self.action.copy_(action.clamp(-env.action.clip, env.action.clip))
-        self.sim.step(self.default_q + self.action * self.action_scale)
-        self.episode_step += 1
-        self.segment_step += 1
-        self.gait.advance(self.behaviour[:, 1])
-
-        s = self._state()
+    def _measure_eager(
+        self, qpos, qvel, power, total_mass, torque, foot_pos, foot_vel, foot_force, leg_force, trunk_force
+    ) -> dict:
+        """One step's state, rewards (Eqs 11–12 and the terms), gate signals and terminations from
+        the simulator's outputs; writes nothing (what env.compile fuses)."""
+        s = self._state_eager(qpos, qvel)
         blown = s["blown"]
-        sim = self.sim
-        total_mass = sim.total_mass
-        power = torch.nan_to_num(sim.power)
+        power = torch.nan_to_num(power)
         # Eqs 11–12 per step; the step's signals are added to the segment after the reward terms
         # (blown envs are reset without a verdict).
         vx, wz = s["lin_vel"][:, 0], s["ang_vel"][:, 2]
         gate_r = self.gate.rewards(vx, wz, self.cmd[:, 0], self.cmd[:, 2], power, total_mass)
-        r_en = gate_r[:, 2].float()
         inputs = RewardInputs(
             cmd=self.cmd,
             behaviour=self.behaviour,
@@ -338,33 +344,55 @@ class VelocityTask:
             dof_pos=s["dof_pos"],
             dof_vel=s["dof_vel"],
             last_dof_vel=self.last_dof_vel,
-            torque=torch.nan_to_num(sim.torque),
+            torque=torch.nan_to_num(torque),
             action=self.action,
             last_action=self.last_action,
             last_last_action=self.last_last_action,
-            foot_pos=torch.nan_to_num(sim.foot_pos),
-            foot_vel=torch.nan_to_num(sim.foot_vel),
-            foot_force=torch.nan_to_num(sim.foot_force),
-            leg_force=torch.nan_to_num(sim.leg_force),
+            foot_pos=torch.nan_to_num(foot_pos),
+            foot_vel=torch.nan_to_num(foot_vel),
+            foot_force=torch.nan_to_num(foot_force),
+            leg_force=torch.nan_to_num(leg_force),
             foot_phase=self.gait.foot_phase,
             desired_contact=self.gait.desired_contact(),
-            r_en=r_en,
+            r_en=gate_r[:, 2].float(),
         )
         reward, terms, raw = self.reward_fn(inputs)
-        self.gate.accumulate(self.gate.signals(gate_r, power, vx, wz, raw))
+        signals = self.gate.signals(gate_r, power, vx, wz, raw)
         reward = torch.where(blown, torch.zeros_like(reward), reward)
-        self.last_dof_vel.copy_(s["dof_vel"])
 
-        term = env.termination
-        fell = s["base_pos"][:, 2] < term.min_base_height
-        fell |= torch.acos((-s["gravity"][:, 2]).clamp(-1.0, 1.0)) > term.max_tilt
-        if term.trunk_contact:
-            fell |= torch.nan_to_num(sim.trunk_force) > env.rewards.contact_force
+        lim = self._limits
+        fell = s["base_pos"][:, 2] < lim.min_base_height
+        fell |= torch.acos((-s["gravity"][:, 2]).clamp(-1.0, 1.0)) > lim.max_tilt
+        if lim.trunk_contact:
+            fell |= torch.nan_to_num(trunk_force) > lim.contact_force
         fell &= ~blown
         timeout = (self.episode_step >= self.max_episode_steps) & ~fell & ~blown
         terminated = fell | blown
         done = terminated | timeout
         segment_end = (done | (self.segment_step >= self.resample_steps)) & ~blown
+        return dict(s=s, power=power, reward=reward, terms=terms, signals=signals, fell=fell,
+                    timeout=timeout, terminated=terminated, done=done, segment_end=segment_end)  # fmt: skip
+
+    def step(self, action: torch.Tensor) -> StepResult:
+        env = self.cfg
+        self.last_last_action.copy_(self.last_action)
+        self.last_action.copy_(self.action)
+        self.action.copy_(action.clamp(-env.action.clip, env.action.clip))
+        self.sim.step(self.default_q + self.action * self.action_scale)
+        self.episode_step += 1
+        self.segment_step += 1
+        self.gait.advance(self.behaviour[:, 1])
+
+        sim = self.sim
+        total_mass = sim.total_mass
+        m = self._measure(
+            sim.qpos, sim.qvel, sim.power, total_mass, sim.torque, sim.foot_pos, sim.foot_vel,
+            sim.foot_force, sim.leg_force, sim.trunk_force,
+        )  # fmt: skip
+        s, power, reward, fell, done = m["s"], m["power"], m["reward"], m["fell"], m["done"]
+        blown, segment_end = s["blown"], m["segment_end"]
+        self.gate.accumulate(m["signals"])
+        self.last_dof_vel.copy_(s["dof_vel"])
 
         # A matchup ends at a resample, a time-out or a fall (a fall is a loss).
         steps = self.gate.steps.clone()
@@ -372,7 +400,7 @@ class VelocityTask:
         self.velocity.record(self.cell, success, segment_end)
         self.segment_log.record(segment_end, means, total_mass, self.cmd, success, fell, steps)
 
-        self.stats.add(reward, terms, s, self.cmd, power, total_mass, self.dt, blown)
+        self.stats.add(reward, m["terms"], s, self.cmd, power, total_mass, self.dt, blown)
         self.stats.finish(done, fell, blown, self.episode_step)
 
         final_priv = self._privileged(s)
@@ -401,11 +429,23 @@ class VelocityTask:
             obs=obs,
             priv=priv,
             reward=reward,
-            terminated=terminated,
-            truncated=timeout,
+            terminated=m["terminated"],
+            truncated=m["timeout"],
             final_obs=final_obs,
             final_priv=final_priv,
         )
+
+
+@dataclass(frozen=True)
+class _Limits:
+    """Termination thresholds, as numbers: read per step inside env.compile's fused code."""
+
+    min_base_height: float
+    max_tilt: float
+    max_base_speed: float
+    max_joint_speed: float
+    trunk_contact: bool
+    contact_force: float
 
 
 def _merge_params(mask: torch.Tensor, new: SimParams, dst: SimParams) -> None:
@@ -426,7 +466,7 @@ class EpisodeStats:
     # Logged whether or not their scale is zero (metrics.csv has always had these columns).
     ALWAYS = ("tracking_lin_vel", "tracking_ang_vel")
 
-    def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS):
+    def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS, *, compile: bool = False):
         z = lambda: torch.zeros(n, device=device)  # noqa: E731
         self.term_names = tuple(terms)
         # Per-env running sums, zeroed when an env's episode starts.
@@ -444,6 +484,9 @@ class EpisodeStats:
         self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
         # All of them under their checkpoint keys (the same tensors), for save and load.
         self._persistent = TensorDict({**self.sums, "totals": self.totals, "step_sums": self.step_sums})
+        # env.compile: the sums' ~40 small kernels a step fused (in place, into these tensors).
+        if compile:
+            self.add, self.finish = torch.compile(self.add), torch.compile(self.finish)
 
     def state_dict(self) -> dict:
         return {**self._persistent.clone().to_dict(), "term_names": list(self.term_names)}

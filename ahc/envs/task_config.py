@@ -25,6 +25,7 @@ def validate_env(cfg: DictConfig) -> None:
     if "env" not in cfg:
         return
     positive_int(cfg, "env.num_envs")
+    boolean(cfg, "env.compile")
     positive(cfg, "env.episode_length_s")
     positive(cfg, "env.resample_s")
     positive_int(cfg, "env.history")
@@ -47,7 +48,6 @@ def validate_env(cfg: DictConfig) -> None:
     for key in ("tracking_sigma", "gait_force_sigma", "gait_vel_sigma", "sigma_neg"):
         positive(cfg, f"env.rewards.{key}")
     one_of(cfg, "env.rewards.combine", COMBINATIONS)
-    boolean(cfg, "env.rewards.compile")
     in_range(cfg, "env.rewards.soft_dof_pos_limit", 0.0, 1.0, open_lo=True)
     unknown = set(get(cfg, "env.rewards.scales")) - set(TERMS)
     if unknown:

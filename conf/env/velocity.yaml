@@ -11,6 +11,12 @@ history: 30
 # Start envs at random points of their first episode so resets (and matchups) spread over
 # iterations instead of arriving in one synchronous wave (legged_gym does the same).
 random_initial_episode_time: true
+# torch.compile the step's arithmetic between the simulator and the state writes (the state
+# read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations) into a few fused
+# kernels. On the CPU that is ~400 of a step's ~790 tensor ops besides physics, each a kernel
+# launch on a GPU. Off until measured (benchmarks/device/levers.sh); fused arithmetic rounds
+# differently (~1e-6 relative), and the first step of a process pays the compile.
+compile: false
 
 action:
   # Joint targets = default pose + scale · action (WTW: 0.25 rad per unit action).
@@ -75,10 +81,6 @@ rewards:
   # pays. `clip`: max(Σ terms, 0) (legged_gym's only_positive_rewards). `sum`: plain sum.
   combine: ji22
   sigma_neg: 0.02
-  # torch.compile the terms into a few fused kernels: on the CPU they are ~230 of a task
-  # step's ~730 tensor ops besides physics, each a kernel launch on a GPU. Off by default until
-  # measured (benchmarks/device/levers.sh); fused arithmetic rounds differently (~1e-6 relative).
-  compile: false
   # Joint limits soften at this fraction of the range (legged_gym soft_dof_pos_limit).
   soft_dof_pos_limit: 0.9
   # Foot contact counts above this normal force (N); legs collide above `collision_force`.
