@@ -113,14 +113,19 @@ def model_fields(sim: WarpSim) -> dict[str, torch.Tensor]:
 # ----------------------------------------------------------------------------- without kernels
 
 
-@pytest.mark.parametrize("robot_name", ["go2", "go2_menagerie"])
-def test_mass_derived_constants_match_mj_setconst(robot_name):
-    """body_invweight0 / dof_invweight0 / body_subtreemass of any payload, as mj_setConst gives."""
+@pytest.mark.parametrize(
+    ("robot_name", "compiled"), [("go2", False), ("go2_menagerie", False), ("go2", True)]
+)
+def test_mass_derived_constants_match_mj_setconst(robot_name, compiled):
+    """body_invweight0 / dof_invweight0 / body_subtreemass of any payload, as mj_setConst gives;
+    ``compiled``: through sim.compile's fused kernels (~20 s of compile on a CPU core)."""
     if robot_name == "go2_menagerie":
         require_menagerie()
     c = load_cfg(robot_name)
     robot = build_robot(c.robot, c.sim)
     inertia = _PayloadInertia(robot, torch.device("cpu"))
+    if compiled:
+        inertia = torch.compile(inertia.__call__)
     rng = np.random.default_rng(0)
     mass, com = rng.uniform(0.0, 25.0, 4), rng.uniform(-0.05, 0.05, (4, 3))
     got = inertia(torch.from_numpy(mass), torch.from_numpy(com))
@@ -147,6 +152,7 @@ def test_mass_derived_constants_match_mj_setconst(robot_name):
         ("sim.overflow_check_every", -1, "sim.overflow_check_every"),
         ("sim.on_overflow", "ignore", "sim.on_overflow"),
         ("sim.graph", "yes", "sim.graph"),
+        ("sim.compile", "fast", "sim.compile"),
         ("sim.deterministic", 1, "sim.deterministic"),
         ("sim.cone", "round", "sim.cone"),
     ],

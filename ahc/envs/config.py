@@ -83,6 +83,7 @@ def _validate_warp(cfg: DictConfig) -> None:
         )
     one_of(cfg, "sim.on_overflow", OVERFLOW_ACTIONS)
     boolean(cfg, "sim.graph")
+    boolean(cfg, "sim.compile")
     boolean(cfg, "sim.deterministic")
     boolean(cfg, "sim.verbose")
 

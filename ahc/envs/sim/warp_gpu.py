@@ -400,7 +400,8 @@ class WarpSim(Simulator):
         self._solref_geoms = torch.as_tensor(
             np.append(robot.robot_geom_ids, robot.floor_geom_id), device=self.device
         )
-        self._inertia = _PayloadInertia(robot, self.device)
+        inertia = _PayloadInertia(robot, self.device)
+        self._inertia = torch.compile(inertia.__call__) if bool(sim_cfg.compile) else inertia
         self.params = SimParams(
             payload_mass=torch.full((n,), float(mjm.body_mass[pid]), device=self.device),
             payload_com=torch.zeros(n, 3, device=self.device),
