@@ -98,16 +98,16 @@ def test_most_worlds_check_fails_when_every_world_is_off():
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
-@pytest.mark.parametrize("rewards", ["eager", "compiled"])
-def test_graph_replay_matches_eager_and_never_synchronises(rewards):
+@pytest.mark.parametrize("step", ["eager", "compiled"])
+def test_graph_replay_matches_eager_and_never_synchronises(step):
     """40 steps, replayed and eager, agree in at least 90 % of the worlds. All of them would, but
     on one H100 world 54 drifted at step 6 by 2.9e-4 in its reward, the same in two runs, with
     and without sim.deterministic: rounding in the graph's kernels, grown by a contact event.
-    ``compiled``: the replayed step holds env.rewards.compile's fused kernels."""
+    ``compiled``: the replayed step holds env.compile's and sim.compile's fused kernels."""
     n, steps = 64, 40
     # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
     _, eager_task, eager_ppo = build("cuda", n=n, solver=())
-    extra = ["env.rewards.compile=true"] if rewards == "compiled" else []
+    extra = ["env.compile=true", "sim.compile=true"] if step == "compiled" else []
     _, graph_task, graph_ppo = build("cuda", n=n, solver=(), extra=extra)
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)

@@ -1,16 +1,18 @@
 # Issue 16 item 1 on a warm GPU: what each update lever buys, in one call. The PPO update alone
 # (benchmarks/ppo.py, 8192 envs, as shipped, with torch.compile and with padded inputs), then
-# `experiment=paper` training for ITERS iterations as shipped (seeds 0 and 1), with
-# algo.compile, with env.rewards.compile, with both and with algo.networks.align_inputs=8
-# (env steps/s over the last half, from metrics.csv; each lever's learning curve against the
-# two shipped seeds, benchmarks/learning_match.py), then the compiled paths' CUDA tests
+# `experiment=paper` training for ITERS iterations as shipped (seeds 0 and 1), with the task's
+# step fused (env.compile, sim.compile), with padded first layers (algo.networks.align_inputs=8)
+# and with all of them plus bf16 (seeds 0 and 1) (env steps/s over the last half, from
+# metrics.csv; each lever's learning curve against the two shipped seeds,
+# benchmarks/learning_match.py), then the compiled paths' CUDA tests
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
 # estimated, not yet run: ~9 min as is, near a call's 10, so TESTS=0 for the figures alone (the
 # CUDA tests then in a call of their own); more than 10 with PROFILE=1, so PROFILE=1 TESTS=0).
 # A subset for a call's leftover minutes: UPDATE=0 skips the update-only figures, TRAINS picks the
-# training runs, e.g. UPDATE=0 TESTS=0 TRAINS="shipped:0 shipped:1 align:0" (each NAME:SEED).
+# training runs, e.g. UPDATE=0 TESTS=0 TRAINS="shipped:0 shipped:1 align:0" (each NAME:SEED; the
+# names: shipped, algo, task, both, align, amp, all).
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -34,24 +36,27 @@ train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEE
   python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
 }
 # shipped:1 is the seed noise that learning_match.py holds the levers to.
-for run in ${TRAINS:-shipped:0 shipped:1 algo:0 rewards:0 both:0 align:0}; do
+TASK="env.compile=true sim.compile=true"; PAD="algo.networks.align_inputs=8"
+for run in ${TRAINS:-shipped:0 shipped:1 task:0 align:0 all:0 all:1}; do
   name=${run%:*}
   case $name in
     shipped) set -- ;;
     algo) set -- algo.compile=true ;;
-    rewards) set -- env.rewards.compile=true ;;
-    both) set -- algo.compile=true env.rewards.compile=true ;;
-    align) set -- algo.networks.align_inputs=8 ;;
+    task) set -- $TASK ;;
+    both) set -- algo.compile=true $TASK ;;
+    align) set -- $PAD ;;
+    amp) set -- $PAD algo.amp=true ;;
+    all) set -- $TASK $PAD algo.amp=true ;;
     *) echo "error: unknown training run $run" >> $o; continue ;;
   esac
   train $name ${run#*:} "$@"
 done
 levers=$(ls -d $R/*/ 2>/dev/null | grep -v "/shipped/$")
 [ -n "$levers" ] && python3 benchmarks/learning_match.py $R/shipped $levers >> $o 2>&1
-if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the compiled rewards
-  for set in "" "env.rewards.compile=true"; do
+if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the step fused
+  for set in "" "$TASK"; do
     echo "profile_step.py $set" >> $o
-    timeout 120 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
+    timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
   done
 fi
 [ "${TESTS:-1}" = 1 ] && timeout 100 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
