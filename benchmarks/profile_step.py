@@ -19,6 +19,26 @@ from torch.profiler import ProfilerActivity, profile
 
 from ahc.config import compose
 
+# On the CPU, aten ops that launch no kernel on a GPU (views, metadata, allocation): left out of
+# the counts, as are ops that only call others, so that "ops per step" estimates GPU kernels.
+NO_KERNEL = frozenset(
+    "aten::" + op
+    for op in (
+        "as_strided view slice select unsqueeze squeeze permute expand reshape detach alias t "
+        "transpose empty empty_strided empty_like to _unsafe_view lift_fresh resolve_conj "
+        "resolve_neg unbind split split_with_sizes chunk narrow expand_as view_as flatten "
+        "unflatten contiguous _reshape_alias result_type item _local_scalar_dense diagonal "
+        "movedim lift set_"
+    ).split()
+)
+
+
+def _cpu_kernel(e) -> bool:
+    """Whether a CPU profiler event stands for a kernel a GPU would launch."""
+    if not e.name.startswith("aten::") or e.name in NO_KERNEL:
+        return False
+    return not any(c.name.startswith("aten::") for c in e.cpu_children)
+
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -70,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     total = 0.0
     for e in prof.events():
         t = e.self_device_time_total if cuda else e.self_cpu_time_total
-        if t <= 0 or (not cuda and ".py(" in e.name):
+        if t <= 0 or (not cuda and not _cpu_kernel(e)):
             continue
         site, parent = "(outside ahc)", e.cpu_parent
         while parent is not None:
@@ -81,8 +101,8 @@ def main(argv: list[str] | None = None) -> None:
         per_site[(e.name, site)][0] += t
         per_site[(e.name, site)][1] += 1
         total += t
-    lines = [f"{args.n} envs, {args.steps} steps: GPU busy {total / 1e3 / args.steps:.2f} ms per step "
-             f"(ops' self device time)", f"{'ms/step':>8} {'share':>6} {'calls':>6}  op  @ site"]  # fmt: skip
+    lines = [f"{args.n} envs, {args.steps} steps: {'GPU' if cuda else 'CPU'} busy {total / 1e3 / args.steps:.2f} "
+             f"ms per step (ops' self {'device' if cuda else 'CPU'} time)", f"{'ms/step':>8} {'share':>6} {'calls':>6}  op  @ site"]  # fmt: skip
     for (key, site), (gpu, count) in sorted(per_site.items(), key=lambda kv: -kv[1][0])[: args.top]:
         lines.append(
             f"{gpu / 1e3 / args.steps:8.3f} {100 * gpu / total:5.1f}% {count // args.steps:6d}  {key}  @ {site}"
@@ -97,6 +117,9 @@ def main(argv: list[str] | None = None) -> None:
     lines.append(
         f"\nper source file ({kernels // args.steps} {'kernels' if cuda else 'ops'} per step in all):"
     )
+    if not cuda:  # a torch.compile'd function's fused loops run inside one such call each
+        fused = sum(e.name.startswith("## Call CompiledFxGraph") for e in prof.events())
+        lines.insert(-1, f"torch.compile'd graphs called per step: {fused / args.steps:g} (not in the ops)")
     for f, (gpu, count) in sorted(by_file.items(), key=lambda kv: -kv[1][0]):
         lines.append(f"{gpu / 1e3 / args.steps:8.3f} ms {count // args.steps:6d} per step  {f}")
     text = "\n".join(lines)
