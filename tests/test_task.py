@@ -126,8 +126,8 @@ def test_reward_terms_have_the_right_sign():
 
 def test_compiled_step_matches_the_eager_step():
     """env.compile: the same rollout with the step's arithmetic fused by torch.compile gives the
-    same rewards, observations, terminations and gate sums to rounding (the compile, ~60 s on
-    one CPU core, is paid on the first step)."""
+    same rewards, observations, terminations, gate sums, matchups, segment log and episode sums
+    to rounding (the compile, ~60 s on one CPU core, is paid on the first step)."""
     runs = []
     for compiled in (False, True):
         task = make_task(f"env.compile={str(compiled).lower()}", "env.episode_length_s=0.2", seed=7)
@@ -139,6 +139,7 @@ def test_compiled_step_matches_the_eager_step():
             "done": torch.stack([r.terminated | r.truncated for r in out]),
             "gate": task.gate.sums.clone(),
             "games": task.velocity._games.clone(),
+            "log": task.segment_log.rows.clone(),
             "stats": torch.tensor(list(task.stats.pop().values()), dtype=torch.float64),
         })  # fmt: skip
     eager, fused = runs
@@ -149,6 +150,8 @@ def test_compiled_step_matches_the_eager_step():
     assert torch.equal(fused["done"], eager["done"])
     torch.testing.assert_close(fused["gate"], eager["gate"], rtol=1e-5, atol=1e-6)
     assert torch.equal(fused["games"], eager["games"])
+    assert eager["log"].abs().sum() > 0, "finished segments were logged"
+    torch.testing.assert_close(fused["log"], eager["log"], rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(fused["stats"], eager["stats"], rtol=1e-5, atol=1e-6, equal_nan=True)
 
 

@@ -123,6 +123,7 @@ class VelocityTask:
         # ~400 small kernels a step on a GPU, fused by torch.compile into a few.
         self._measure = torch.compile(self._measure_eager) if env.compile else self._measure_eager
         self._state_of = torch.compile(self._state_eager) if env.compile else self._state_eager
+        self._book = torch.compile(self._book_eager) if env.compile else self._book_eager
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
@@ -157,7 +158,7 @@ class VelocityTask:
         self.fixed_payload: torch.Tensor | None = None
         self.fixed_behaviour: torch.Tensor | None = None
         self.randomize = True
-        self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales), compile=bool(env.compile))
+        self.stats = EpisodeStats(n, device, terms=list(self.reward_fn.scales))
         self.segment_log = SegmentLog(int(cfg.gate.log_segments), device)
         self._started = False
 
@@ -373,6 +374,20 @@ class VelocityTask:
         return dict(s=s, power=power, reward=reward, terms=terms, signals=signals, fell=fell,
                     timeout=timeout, terminated=terminated, done=done, segment_end=segment_end)  # fmt: skip
 
+    def _book_eager(self, m: dict, total_mass: torch.Tensor) -> None:
+        """The step's measurements into the gate's segments, the curriculum's matchups, the
+        segment log and the episode sums (in place; what env.compile fuses with _measure's)."""
+        s, fell, segment_end = m["s"], m["fell"], m["segment_end"]
+        self.gate.accumulate(m["signals"])
+        self.last_dof_vel.copy_(s["dof_vel"])
+        # A matchup ends at a resample, a time-out or a fall (a fall is a loss).
+        steps = self.gate.steps.clone()
+        success, means = self.gate.finish(segment_end, fell)
+        self.velocity.record(self.cell, success, segment_end)
+        self.segment_log.record(segment_end, means, total_mass, self.cmd, success, fell, steps)
+        self.stats.add(m["reward"], m["terms"], s, self.cmd, m["power"], total_mass, self.dt, s["blown"])
+        self.stats.finish(m["done"], fell, s["blown"], self.episode_step)
+
     def step(self, action: torch.Tensor) -> StepResult:
         env = self.cfg
         self.last_last_action.copy_(self.last_action)
@@ -389,19 +404,8 @@ class VelocityTask:
             sim.qpos, sim.qvel, sim.power, total_mass, sim.torque, sim.foot_pos, sim.foot_vel,
             sim.foot_force, sim.leg_force, sim.trunk_force,
         )  # fmt: skip
-        s, power, reward, fell, done = m["s"], m["power"], m["reward"], m["fell"], m["done"]
-        blown, segment_end = s["blown"], m["segment_end"]
-        self.gate.accumulate(m["signals"])
-        self.last_dof_vel.copy_(s["dof_vel"])
-
-        # A matchup ends at a resample, a time-out or a fall (a fall is a loss).
-        steps = self.gate.steps.clone()
-        success, means = self.gate.finish(segment_end, fell)
-        self.velocity.record(self.cell, success, segment_end)
-        self.segment_log.record(segment_end, means, total_mass, self.cmd, success, fell, steps)
-
-        self.stats.add(reward, m["terms"], s, self.cmd, power, total_mass, self.dt, blown)
-        self.stats.finish(done, fell, blown, self.episode_step)
+        self._book(m, total_mass)
+        s, done = m["s"], m["done"]
 
         final_priv = self._privileged(s)
         final_obs = self.obs.push(self._observe(s))
@@ -428,7 +432,7 @@ class VelocityTask:
         return StepResult(
             obs=obs,
             priv=priv,
-            reward=reward,
+            reward=m["reward"],
             terminated=m["terminated"],
             truncated=m["timeout"],
             final_obs=final_obs,
@@ -466,7 +470,7 @@ class EpisodeStats:
     # Logged whether or not their scale is zero (metrics.csv has always had these columns).
     ALWAYS = ("tracking_lin_vel", "tracking_ang_vel")
 
-    def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS, *, compile: bool = False):
+    def __init__(self, n: int, device: torch.device, terms: Sequence[str] = ALWAYS):
         z = lambda: torch.zeros(n, device=device)  # noqa: E731
         self.term_names = tuple(terms)
         # Per-env running sums, zeroed when an env's episode starts.
@@ -484,9 +488,6 @@ class EpisodeStats:
         self.step_sums = {k: torch.zeros((), device=device) for k in ("power", "vx_err", "wz_err", "steps")}
         # All of them under their checkpoint keys (the same tensors), for save and load.
         self._persistent = TensorDict({**self.sums, "totals": self.totals, "step_sums": self.step_sums})
-        # env.compile: the sums' ~40 small kernels a step fused (in place, into these tensors).
-        if compile:
-            self.add, self.finish = torch.compile(self.add), torch.compile(self.finish)
 
     def state_dict(self) -> dict:
         return {**self._persistent.clone().to_dict(), "term_names": list(self.term_names)}
