@@ -7,12 +7,14 @@
 # benchmarks/learning_match.py), then the compiled paths' CUDA tests
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
-# usage: ITERS=50 bash benchmarks/device/levers.sh     (PROFILE=1: also kernels per step by file;
-# estimated, not yet run: ~9 min as is, near a call's 10, so TESTS=0 for the figures alone (the
-# CUDA tests then in a call of their own); more than 10 with PROFILE=1, so PROFILE=1 TESTS=0).
-# A subset for a call's leftover minutes: UPDATE=0 skips the update-only figures, TRAINS picks the
-# training runs, e.g. UPDATE=0 TESTS=0 TRAINS="shipped:0 shipped:1 align:0" (each NAME:SEED; the
-# names: shipped, algo, task, both, align, amp, all).
+# usage: ITERS=50 bash benchmarks/device/levers.sh
+# Estimated, not yet run: over a call's 10 minutes as is (six trainings of ~60 s, three paying
+# torch.compile's first compile, ~2 min of update figures, ~2 min of CUDA tests). So split it:
+#   call 1: UPDATE=0 TESTS=0 ITERS=50 bash benchmarks/device/levers.sh     (the trainings)
+#   call 2: TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
+#           kernels per step by file as shipped and fused, the CUDA tests)
+# TRAINS picks the training runs, each NAME:SEED (names: shipped, algo, task, both, align, amp,
+# all; none: no training), e.g. TRAINS="shipped:0 shipped:1 align:0".
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -40,6 +42,7 @@ TASK="env.compile=true sim.compile=true"; PAD="algo.networks.align_inputs=8"
 for run in ${TRAINS:-shipped:0 shipped:1 task:0 align:0 all:0 all:1}; do
   name=${run%:*}
   case $name in
+    none) continue ;;
     shipped) set -- ;;
     algo) set -- algo.compile=true ;;
     task) set -- $TASK ;;
@@ -59,6 +62,6 @@ if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and wit
     timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
   done
 fi
-[ "${TESTS:-1}" = 1 ] && timeout 100 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
+[ "${TESTS:-1}" = 1 ] && timeout 180 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
 [ -f $OUT/pytest.log ] && tail -3 $OUT/pytest.log >> $o
 cat $o
