@@ -111,11 +111,9 @@ class VelocityTask:
         self._down = torch.tensor(GRAVITY_DOWN, device=device).expand(n, 3)
         self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
         term = env.termination
+        bounds = ("min_base_height", "max_tilt", "max_base_speed", "max_joint_speed")
         self._limits = _Limits(
-            min_base_height=float(term.min_base_height),
-            max_tilt=float(term.max_tilt),
-            max_base_speed=float(term.max_base_speed),
-            max_joint_speed=float(term.max_joint_speed),
+            **{k: float(term[k]) for k in bounds},
             trunk_contact=bool(term.trunk_contact),
             contact_force=float(rw.contact_force),
         )
