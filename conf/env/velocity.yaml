@@ -12,10 +12,12 @@ history: 30
 # iterations instead of arriving in one synchronous wave (legged_gym does the same).
 random_initial_episode_time: true
 # torch.compile the step's arithmetic between the simulator and the state writes (the state
-# read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations) into a few fused
-# kernels. On the CPU that is ~400 of a step's ~790 tensor ops besides physics, each a kernel
-# launch on a GPU. Off until measured (benchmarks/device/levers.sh); fused arithmetic rounds
-# differently (~1e-6 relative), and the first step of a process pays the compile.
+# read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations) and the in-place
+# bookkeeping after it (segment sums and verdicts, matchups, segment log, episode sums) into a
+# few fused kernels. On the CPU that takes ~440 of a step's ~790 tensor ops besides physics,
+# each a kernel launch on a GPU (benchmarks/profile_step.py). Off until measured
+# (benchmarks/device/levers.sh); fused arithmetic rounds differently (~1e-6 relative), and the
+# first step of a process pays the compile.
 compile: false
 
 action:
