@@ -30,12 +30,18 @@ if [ "${UPDATE:-1}" = 1 ]; then
   timeout 120 python3 benchmarks/ppo.py --device cuda --repeats 2 --eager --profile 2>&1 | grep -v Warning >> $o
 fi
 R=/tmp/levers; rm -rf $R
+# CALL_SECS bounds the trainings, counted from the call's start, so that a call that runs long
+# still ends before its 600 s with every finished run's metrics in $OUT (SIGINT stops a run early).
 train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEED
   local name=$1 seed=$2; shift 2
-  timeout 200 python3 -m ahc.cli train experiment=paper train.iterations=${ITERS:-50} seed=$seed "$@" \
-    logger=none run_root=$R/$name/s$seed > $R.$name.$seed.log 2>&1
+  local left=$(( ${CALL_SECS:-560} - SECONDS ))
+  [ $left -lt 60 ] && { echo "train $name seed $seed skipped: ${left} s left of CALL_SECS" >> $o; return; }
+  timeout -s INT $(( left < 200 ? left : 200 )) python3 -m ahc.cli train experiment=paper \
+    train.iterations=${ITERS:-50} seed=$seed "$@" logger=none run_root=$R/$name/s$seed > $R.$name.$seed.log 2>&1
   echo "train $name seed $seed ${*:-as shipped} rc=$?" >> $o
   python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
+  # The curves, for learning_match.py here should the call end before it runs there.
+  (cd $R && tar czf $OUT/levers_metrics.tgz $(find . -name metrics.csv))
 }
 # shipped:1 is the seed noise that learning_match.py holds the levers to.
 TASK="env.compile=true sim.compile=true"; PAD="algo.networks.align_inputs=8"
