@@ -202,15 +202,16 @@ def task_step(cfg, n: int, seconds: float, graph=None) -> dict:
 
 def train_iterations(cfg, n: int, seconds: float) -> dict:
     """PPO iterations end to end, as ``ahc train`` runs them (no checkpoint or log writes)."""
+    from ahc.placement import Placement
     from ahc.rundir import RunDir
     from ahc.training import Trainer
 
     with tempfile.TemporaryDirectory(prefix="ahc-bench-") as tmp:
-        trainer = Trainer(cfg, RunDir(tmp))
+        trainer = Trainer(cfg, RunDir(tmp), Placement.of(cfg))
         trainer.obs, trainer.priv = trainer.task.reset()
         steps = int(cfg.algo.num_steps)
         rows = []
-        count, elapsed = timed(lambda k: rows.append(trainer._iteration(steps)), trainer.device, seconds,
+        count, elapsed = timed(lambda k: rows.append(trainer._iteration(steps)), trainer.place.device, seconds,
                                WARMUP_ITERATIONS)  # fmt: skip
         timed_rows = rows[WARMUP_ITERATIONS:]
         samples = count * steps * n

@@ -14,7 +14,7 @@
 #   call 2: TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
 #           kernels per step by file as shipped and fused, the CUDA tests)
 # TRAINS picks the training runs, each NAME:SEED (names: shipped, algo, task, both, align, amp,
-# all; none: no training), e.g. TRAINS="shipped:0 shipped:1 align:0".
+# all, full = all + algo.compile; none: no training), e.g. TRAINS="shipped:0 shipped:1 align:0".
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -56,6 +56,7 @@ for run in ${TRAINS:-shipped:0 shipped:1 task:0 align:0 all:0 all:1}; do
     align) set -- $PAD ;;
     amp) set -- $PAD algo.amp=true ;;
     all) set -- $TASK $PAD algo.amp=true ;;
+    full) set -- algo.compile=true $TASK $PAD algo.amp=true ;;
     *) echo "error: unknown training run $run" >> $o; continue ;;
   esac
   train $name ${run#*:} "$@"

@@ -1,0 +1,14 @@
+# Issue 16 item 1's ratio in one run: raw physics, the replayed task+π step and training end to
+# end at 8192 envs as shipped, then the task+π step and training with every throughput lever on
+# (benchmarks/sim_gpu.py, SECS timed seconds per measurement). Tables to $OUT/ratio_*.log/json.
+# usage (warm machine): SECS=5 bash benchmarks/device/ratio.sh
+source .device/b/install.sh || exit 9
+export PYTHONUNBUFFERED=1
+LEVERS="env.compile=true sim.compile=true algo.compile=true algo.networks.align_inputs=8 algo.amp=true"
+s=${SECS:-5}
+timeout 200 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --raw-iterations '' --columns raw,task,train \
+  --json $OUT/ratio_shipped.json > $OUT/ratio_shipped.log 2>&1; echo "shipped rc=$?"
+tail -8 $OUT/ratio_shipped.log
+timeout 240 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --columns task,train $LEVERS \
+  --json $OUT/ratio_levers.json > $OUT/ratio_levers.log 2>&1; echo "levers rc=$?"
+tail -8 $OUT/ratio_levers.log
