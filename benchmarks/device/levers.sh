@@ -41,7 +41,7 @@ train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEE
   echo "train $name seed $seed ${*:-as shipped} rc=$?" >> $o
   python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
   # The curves, for learning_match.py here should the call end before it runs there.
-  (cd $R && tar czf $OUT/levers_metrics.tgz $(find . -name metrics.csv))
+  (cd $R && tar czf $OUT/levers_metrics.tgz $(find . -name metrics.csv -o -path "*/.hydra/config.yaml"))
 }
 # shipped:1 is the seed noise that learning_match.py holds the levers to.
 TASK="env.compile=true sim.compile=true"; PAD="algo.networks.align_inputs=8"
