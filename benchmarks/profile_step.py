@@ -40,6 +40,20 @@ def _cpu_kernel(e) -> bool:
     return not any(c.name.startswith("aten::") for c in e.cpu_children)
 
 
+def _site(e) -> str:
+    """The innermost ahc function above a profiler event: from its recorded stack, else from its
+    parents (Python function events under ``with_stack``)."""
+    for frame in e.stack or ():
+        if "ahc/" in frame and "profile_step" not in frame:
+            return frame.rsplit("ahc/", 1)[1]
+    parent = e.cpu_parent
+    while parent is not None:
+        if "ahc/" in parent.name and "profile_step" not in parent.name:
+            return parent.name.rsplit("ahc/", 1)[1]
+        parent = parent.cpu_parent
+    return "outside ahc"
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("overrides", nargs="*")
@@ -85,22 +99,30 @@ def main(argv: list[str] | None = None) -> None:
             step(t)
         sync()
 
-    # Device time per (op, innermost ahc function above it in the Python call tree).
+    # Device time per (op, innermost ahc function above it in the Python call tree). On a GPU a
+    # kernel's own event has no Python parent: its time and count go to the op that launched it
+    # (FunctionEvent.kernels), and kernels no torch op launched (Warp's) to a line of their own.
     per_site: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])
     total = 0.0
-    for e in prof.events():
-        t = e.self_device_time_total if cuda else e.self_cpu_time_total
-        if t <= 0 or (not cuda and not _cpu_kernel(e)):
-            continue
-        site, parent = "(outside ahc)", e.cpu_parent
-        while parent is not None:
-            if "ahc/" in parent.name and "profile_step" not in parent.name:
-                site = parent.name.split("ahc/", 1)[1]
-                break
-            parent = parent.cpu_parent
-        per_site[(e.name, site)][0] += t
-        per_site[(e.name, site)][1] += 1
+    events = prof.events()
+    for e in events:
+        if cuda:
+            if e.device_type != torch.autograd.DeviceType.CPU or not e.kernels:
+                continue
+            t, n = sum(k.duration for k in e.kernels), len(e.kernels)
+        else:
+            t, n = e.self_cpu_time_total, 1
+            if t <= 0 or not _cpu_kernel(e):
+                continue
+        per_site[(e.name, _site(e))][0] += t
+        per_site[(e.name, _site(e))][1] += n
         total += t
+    if cuda:
+        launched = [e for e in events if e.device_type == torch.autograd.DeviceType.CUDA]
+        rest = sum(e.time_range.elapsed_us() for e in launched) - total
+        per_site[("kernels no torch op launched", "mujoco_warp")] = [rest, len(launched) - sum(
+            c for _, c in per_site.values())]  # fmt: skip
+        total += rest
     lines = [f"{args.n} envs, {args.steps} steps: {'GPU' if cuda else 'CPU'} busy {total / 1e3 / args.steps:.2f} "
              f"ms per step (ops' self {'device' if cuda else 'CPU'} time)", f"{'ms/step':>8} {'share':>6} {'calls':>6}  op  @ site"]  # fmt: skip
     for (key, site), (gpu, count) in sorted(per_site.items(), key=lambda kv: -kv[1][0])[: args.top]:
