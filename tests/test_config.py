@@ -25,3 +25,27 @@ def test_bad_override_is_one_line(override):
         compose([override])
     assert "\n" not in str(info.value)
     assert "HYDRA_FULL_ERROR" not in str(info.value)
+
+
+def _leaves(node, prefix=""):
+    for k, v in node.items():
+        yield from _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+
+
+@pytest.mark.parametrize("preset", ["paper", "quick", "study"])
+def test_experiment_presets_set_only_keys_the_config_has(preset):
+    # A preset merges into the config without Hydra's key check, so a key renamed in conf/
+    # (env.rewards.compile became env.compile) would linger in a preset and silently do nothing.
+    import importlib.resources
+
+    from omegaconf import OmegaConf
+
+    text = importlib.resources.files("ahc.conf").joinpath(f"experiment/{preset}.yaml").read_text()
+    raw = OmegaConf.to_container(OmegaConf.create(text))
+    groups = [
+        f"{k.removeprefix('override /')}={v}" for d in raw.pop("defaults", []) for k, v in d.items()
+    ]
+    schema = compose(groups)
+    for key in _leaves(raw):
+        assert OmegaConf.select(schema, key, default="<absent>") != "<absent>", (preset, key)
+

@@ -12,10 +12,12 @@ defaults:
   - override /sim: warp
 env:
   num_envs: 8192
-  # Every study run computes the same way whatever a later default becomes: the torch.compile
-  # levers (algo.compile too; fused kernels that round differently) stay off for all nine.
-  rewards:
-    compile: false
+  # Every study run computes the same way whatever a later default becomes: the throughput
+  # levers that experiment=paper turns on (fused kernels and bf16 round differently) stay off,
+  # as they were for the nine runs in results/study/.
+  compile: false
+sim:
+  compile: false
 train:
   iterations: 1300
   # Stretches of a few minutes (benchmarks/device/study.sh) resume from the latest checkpoint:
@@ -29,3 +31,6 @@ payload:
     window: 200
 algo:
   compile: false
+  amp: false
+  networks:
+    align_inputs: 0
