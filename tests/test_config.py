@@ -49,3 +49,12 @@ def test_experiment_presets_set_only_keys_the_config_has(preset):
     for key in _leaves(raw):
         assert OmegaConf.select(schema, key, default="<absent>") != "<absent>", (preset, key)
 
+
+def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():
+    from omegaconf import OmegaConf
+
+    paper, study = compose(["experiment=paper"]), compose(["experiment=study"])
+    levers = ("env.compile", "sim.compile", "algo.compile", "algo.amp")
+    assert all(OmegaConf.select(paper, k) is True for k in levers) and paper.algo.networks.align_inputs == 8
+    assert all(OmegaConf.select(study, k) is False for k in levers)
+    assert study.algo.networks.align_inputs == 0

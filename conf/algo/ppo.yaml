@@ -70,8 +70,8 @@ networks:
   # Pad each first layer's input with zeros to a multiple of this for its matmul (0: off). The
   # history is 1590 numbers and the actor's and critic's inputs 1595, so a float32 row is not
   # 16-byte aligned, which tensor-core kernels want; 8 makes them 1592 and 1600. Parameters,
-  # checkpoints and outputs stay the same, up to the matmul's rounding. Off until measured
-  # (benchmarks/matmul_align.py, benchmarks/device/levers.sh).
+  # checkpoints and outputs stay the same, up to the matmul's rounding. 0 here, 8 in
+  # experiment=paper (the update 153 -> 122 ms on an H200, docs/benchmarks.md).
   align_inputs: 0
 
 # --- adaptation module (paper ref [49], Ji et al. 2022: concurrent estimator training) ---
@@ -95,8 +95,9 @@ normalization:
   eps: 1.0e-2
 
 # bf16 autocast of the network passes on CUDA (act and update); losses, GAE, log-probs and
-# the normalisers stay float32. Off by default: these networks are small and fp32 is the
-# reference; turn on for large env counts on an H100. Ignored (with a warning) on CPU.
+# the normalisers stay float32. Off here (fp32 is the reference), on in experiment=paper, where
+# with align_inputs it takes the update from 122 to 99 ms on an H200 (docs/benchmarks.md).
+# Ignored (with a warning) on CPU.
 amp: false
 # float32 matmuls on CUDA (torch.set_float32_matmul_precision): `high` lets them run on TF32
 # tensor cores (10-bit mantissa products, float32 accumulation). The first layers of these
@@ -113,7 +114,8 @@ cuda_graph: auto
 # torch.compile the minibatch's forward pass and loss (TorchRL's ClipPPOLoss compiles whole,
 # without a graph break); autograd then runs the fused backward it derives. Within a CUDA graph
 # the step is still ~1000 kernels, each a few microseconds of launch latency on the GPU, and
-# the fused ones are far fewer. Off by default until measured (docs/benchmarks.md): the first
-# update of a process pays the compile (~40 s on a CPU core), and fused arithmetic rounds
-# differently from the eager ops (relative 1e-7, far below PPO's noise).
+# the fused ones are far fewer. Off here, on in experiment=paper: with amp and align_inputs the
+# update takes 55 ms instead of 99 on an H200 (docs/benchmarks.md). The first update of a
+# process pays the compile (~40 s on a CPU core), and fused arithmetic rounds differently from
+# the eager ops (relative 1e-7, far below PPO's noise).
 compile: false

@@ -15,9 +15,9 @@ random_initial_episode_time: true
 # read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations) and the in-place
 # bookkeeping after it (segment sums and verdicts, matchups, segment log, episode sums) into a
 # few fused kernels. On the CPU that takes ~440 of a step's ~790 tensor ops besides physics,
-# each a kernel launch on a GPU (benchmarks/profile_step.py). Off until measured
-# (benchmarks/device/levers.sh); fused arithmetic rounds differently (~1e-6 relative), and the
-# first step of a process pays the compile.
+# each a kernel launch on a GPU (benchmarks/profile_step.py). Off here, on in experiment=paper
+# (18-20 ms off a ~296 ms collection on an H200, docs/benchmarks.md); fused arithmetic rounds
+# differently (~1e-6 relative), and the first step of a process pays the compile.
 compile: false
 
 action:

@@ -56,8 +56,8 @@ njmax: 128
 graph: true
 # torch.compile the payload's mass-derived constants (mass matrix Schur complement, its 6x6
 # inverse, invweight0), which set_params recomputes for every env at every step since resets are
-# masked: ~100 small float64 kernels a step, fused into a few. Off until measured
-# (benchmarks/device/levers.sh); the first step of a process pays the compile.
+# masked: ~100 small float64 kernels a step, fused into a few. Off here, on in experiment=paper
+# (measured with env.compile, docs/benchmarks.md); the first step of a process pays the compile.
 compile: false
 # MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
 # rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on
