@@ -1,9 +1,9 @@
 # Issue 16 item 1 on a warm GPU: what each update lever buys, in one call. The PPO update alone
-# (benchmarks/ppo.py, 8192 envs, as shipped, with torch.compile and with padded inputs), then
-# `experiment=paper` training for ITERS iterations as shipped (seeds 0 and 1), with the task's
+# (benchmarks/ppo.py, 8192 envs, plain, with torch.compile and with padded inputs), then
+# `experiment=paper` training for ITERS iterations with every lever off (seeds 0 and 1), with the task's
 # step fused (env.compile, sim.compile), with padded first layers (algo.networks.align_inputs=8)
 # and with all of them plus bf16 (seeds 0 and 1) (env steps/s over the last half, from
-# metrics.csv; each lever's learning curve against the two shipped seeds,
+# metrics.csv; each lever's learning curve against the two levers-off seeds,
 # benchmarks/learning_match.py), then the compiled paths' CUDA tests
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
@@ -12,9 +12,10 @@
 # torch.compile's first compile, ~2 min of update figures, ~2 min of CUDA tests). So split it:
 #   call 1: UPDATE=0 TESTS=0 ITERS=50 bash benchmarks/device/levers.sh     (the trainings)
 #   call 2: TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
-#           kernels per step by file as shipped and fused, the CUDA tests)
-# TRAINS picks the training runs, each NAME:SEED (names: shipped, algo, task, both, align, amp,
-# all, full = all + algo.compile; none: no training), e.g. TRAINS="shipped:0 shipped:1 align:0".
+#           kernels per step by file plain and fused, the CUDA tests)
+# TRAINS picks the training runs, each NAME:SEED (names: off, algo, task, both, align, amp,
+# all, full = all + algo.compile, experiment=paper's default; none: no training), e.g.
+# TRAINS="off:0 off:1 align:0". Every run starts from OFF, all levers off, and adds its own.
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
@@ -36,20 +37,21 @@ train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEE
   local name=$1 seed=$2; shift 2
   local left=$(( ${CALL_SECS:-560} - SECONDS ))
   [ $left -lt 60 ] && { echo "train $name seed $seed skipped: ${left} s left of CALL_SECS" >> $o; return; }
-  timeout -s INT $(( left < 200 ? left : 200 )) python3 -m ahc.cli train experiment=paper \
+  timeout -s INT $(( left < 200 ? left : 200 )) python3 -m ahc.cli train experiment=paper $OFF \
     train.iterations=${ITERS:-50} seed=$seed "$@" logger=none run_root=$R/$name/s$seed > $R.$name.$seed.log 2>&1
-  echo "train $name seed $seed ${*:-as shipped} rc=$?" >> $o
+  echo "train $name seed $seed ${*:-levers off} rc=$?" >> $o
   python3 benchmarks/device/rate.py $R/$name/s$seed | tail -n +2 >> $o
   # The curves, for learning_match.py here should the call end before it runs there.
   (cd $R && tar czf $OUT/levers_metrics.tgz $(find . -name metrics.csv -o -path "*/.hydra/config.yaml"))
 }
-# shipped:1 is the seed noise that learning_match.py holds the levers to.
+# off:1 is the seed noise that learning_match.py holds the levers to.
 TASK="env.compile=true sim.compile=true"; PAD="algo.networks.align_inputs=8"
-for run in ${TRAINS:-shipped:0 shipped:1 task:0 align:0 all:0 all:1}; do
+OFF="env.compile=false sim.compile=false algo.compile=false algo.networks.align_inputs=0 algo.amp=false"
+for run in ${TRAINS:-off:0 off:1 task:0 align:0 all:0 all:1}; do
   name=${run%:*}
   case $name in
     none) continue ;;
-    shipped) set -- ;;
+    off) set -- ;;
     algo) set -- algo.compile=true ;;
     task) set -- $TASK ;;
     both) set -- algo.compile=true $TASK ;;
@@ -61,9 +63,9 @@ for run in ${TRAINS:-shipped:0 shipped:1 task:0 align:0 all:0 all:1}; do
   esac
   train $name ${run#*:} "$@"
 done
-levers=$(ls -d $R/*/ 2>/dev/null | grep -v "/shipped/$")
-[ -n "$levers" ] && python3 benchmarks/learning_match.py $R/shipped $levers >> $o 2>&1
-if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, as shipped and with the step fused
+levers=$(ls -d $R/*/ 2>/dev/null | grep -v "/off/$")
+[ -n "$levers" ] && python3 benchmarks/learning_match.py $R/off $levers >> $o 2>&1
+if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, plain and with the step fused
   for set in "" "$TASK"; do
     echo "profile_step.py $set" >> $o
     timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
