@@ -1,7 +1,7 @@
 # Issue 16 item 1's ratio in one run: raw physics, the replayed task+π step and training end to
 # end at 8192 envs as shipped, then the task+π step and training with every throughput lever on
 # (benchmarks/sim_gpu.py, SECS timed seconds per measurement). Tables to $OUT/ratio_*.log/json.
-# usage (warm machine): SECS=5 bash benchmarks/device/ratio.sh
+# usage (warm machine): SECS=5 [PROFILE=1] bash benchmarks/device/ratio.sh
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 LEVERS="env.compile=true sim.compile=true algo.compile=true algo.networks.align_inputs=8 algo.amp=true"
@@ -12,3 +12,9 @@ tail -8 $OUT/ratio_shipped.log
 timeout 240 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --columns task,train $LEVERS \
   --json $OUT/ratio_levers.json > $OUT/ratio_levers.log 2>&1; echo "levers rc=$?"
 tail -8 $OUT/ratio_levers.log
+# PROFILE=1: where the task+π step's GPU time goes with the levers, op by op and by file (eager).
+if [ "${PROFILE:-0}" = 1 ]; then
+  timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 40 $LEVERS \
+    --out $OUT/profile_levers.txt > $OUT/profile_levers.log 2>&1; echo "profile rc=$?"
+  grep -A40 "per source file" $OUT/profile_levers.txt
+fi
