@@ -42,9 +42,7 @@ def test_experiment_presets_set_only_keys_the_config_has(preset):
 
     text = importlib.resources.files("ahc.conf").joinpath(f"experiment/{preset}.yaml").read_text()
     raw = OmegaConf.to_container(OmegaConf.create(text))
-    groups = [
-        f"{k.removeprefix('override /')}={v}" for d in raw.pop("defaults", []) for k, v in d.items()
-    ]
+    groups = [f"{k.removeprefix('override /')}={v}" for d in raw.pop("defaults", []) for k, v in d.items()]
     schema = compose(groups)
     for key in _leaves(raw):
         assert OmegaConf.select(schema, key, default="<absent>") != "<absent>", (preset, key)

@@ -398,3 +398,24 @@ def test_loss_terms_are_rsl_rl_formulas():
     torch.testing.assert_close(out["loss_critic"].detach(), cfg.value_loss_coef * value_loss)
     torch.testing.assert_close(out["loss_entropy"].detach(), -cfg.entropy_coef * entropy)
     assert 0 < out["clip_fraction"].item() < 1 and 0 < out["value_clip_fraction"].item() < 1
+
+
+def test_compiled_act_matches_the_eager_act():
+    """algo.compile also fuses act's network pass and its sampling tail: the same actions,
+    log-probs and values from the same generator, to rounding, over several steps."""
+    out = {}
+    for compiled in (True, False):
+        ppo, task = make(64, seed=0, task_seed=0, compile=compiled)
+        obs, priv = task.observe()
+        steps = []
+        for _ in range(3):
+            action, log_prob, value = ppo.act(obs, priv)
+            steps.append((action, log_prob, value, ppo.act_loc))
+            r = task.step(action)
+            obs, priv = r.obs, r.priv
+        out[compiled] = steps
+    for c, e in zip(out[True], out[False], strict=True):
+        for a, b in zip(c, e, strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
+    # Distinct steps: a test that compared one frozen output three times would pass vacuously.
+    assert not torch.equal(out[False][0][0], out[False][1][0])

@@ -103,11 +103,12 @@ def test_graph_replay_matches_eager_and_never_synchronises(step):
     """40 steps, replayed and eager, agree in at least 90 % of the worlds. All of them would, but
     on one H100 world 54 drifted at step 6 by 2.9e-4 in its reward, the same in two runs, with
     and without sim.deterministic: rounding in the graph's kernels, grown by a contact event.
-    ``compiled``: the replayed step holds env.compile's and sim.compile's fused kernels."""
+    ``compiled``: the replayed step holds env.compile's, sim.compile's and algo.compile's (the
+    policy's pass) fused kernels."""
     n, steps = 64, 40
     # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
     _, eager_task, eager_ppo = build("cuda", n=n, solver=())
-    extra = ["env.compile=true", "sim.compile=true"] if step == "compiled" else []
+    extra = ["env.compile=true", "sim.compile=true", "algo.compile=true"] if step == "compiled" else []
     _, graph_task, graph_ppo = build("cuda", n=n, solver=(), extra=extra)
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)

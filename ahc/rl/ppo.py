@@ -269,6 +269,8 @@ class PPO:
         self._update_graph: torch.cuda.CUDAGraph | None = None
         self.loss = self._make_loss(cfg)
         self._losses = torch.compile(self._forward_losses) if cfg.compile else self._forward_losses
+        self._policy = torch.compile(self._policy_eager) if cfg.compile else self._policy_eager
+        self._sample = torch.compile(self._sample_eager) if cfg.compile else self._sample_eager
         self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
         self._act_loc: torch.Tensor | None = None
         self._has_final = [False] * self.num_steps
@@ -354,15 +356,26 @@ class PPO:
 
         Returns ``action`` (N, A), its ``log_prob`` (N,) and the critic's ``value`` (N,).
         """
+        loc, value = self._policy(obs, priv)
+        # Drawn outside the compiled parts: Dynamo breaks its graph at a seeded draw.
+        noise = torch.randn(loc.shape, generator=self.generator, device=self.device)
+        action, log_prob = self._sample(loc, noise)
+        self._act_loc = loc
+        return action, log_prob, value
+
+    def _policy_eager(self, obs: torch.Tensor, priv: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """act's network pass: the action mean and the critic's value (what ``algo.compile``
+        fuses for collection: the normalisers, the first layers' padding and casts, the ELUs)."""
         ac = self.ac
         with self._autocast():
             h = ac.obs_norm(obs)
             loc = ac.actor(h, ac.adaptation(h))
             value = ac.critic(h, ac.priv_norm(priv)).squeeze(-1)
-        noise = torch.randn(loc.shape, generator=self.generator, device=self.device)
-        action = loc + ac.actor.std * noise
-        self._act_loc = loc
-        return action, self._dist(loc).log_prob(action), value
+        return loc, value
+
+    def _sample_eager(self, loc: torch.Tensor, noise: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        action = loc + self.ac.actor.std * noise
+        return action, self._dist(loc).log_prob(action)
 
     @property
     def act_loc(self) -> torch.Tensor | None:

@@ -117,5 +117,7 @@ cuda_graph: auto
 # the fused ones are far fewer. Off here, on in experiment=paper: with amp and align_inputs the
 # update takes 55 ms instead of 99 on an H200 (docs/benchmarks.md). The first update of a
 # process pays the compile (~40 s on a CPU core), and fused arithmetic rounds differently from
-# the eager ops (relative 1e-7, far below PPO's noise).
+# the eager ops (relative 1e-7, far below PPO's noise). It also fuses the collection step's
+# policy pass (normalisers, padding, casts, ELUs) and its sampling, inside the recorded graph
+# (added after the figures above: not yet measured on a GPU).
 compile: false
