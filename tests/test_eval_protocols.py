@@ -190,6 +190,16 @@ def test_eval_physics_switches_off_randomisation_without_touching_the_config():
     assert list(on.env.randomize.friction) == before and on.env.randomize.push_max_vel > 0
 
 
+def test_eval_physics_leaves_torch_compile_to_training():
+    # A paper run's config fuses the task step; each protocol condition's fresh task would
+    # compile it anew for seconds of stepping.
+    paper = compose(["experiment=paper", "device=cpu", "sim.device=cpu"])
+    assert paper.env.compile and paper.sim.compile
+    cfg = eval_physics(paper)
+    assert cfg.env.compile is False and cfg.sim.compile is False and paper.env.compile is True
+    assert "compile" not in eval_physics(config()).sim  # sim=mujoco has no such switch
+
+
 # ---------------------------------------------------------------- definitions on synthetic data
 
 

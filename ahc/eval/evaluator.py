@@ -58,6 +58,11 @@ def eval_physics(cfg: DictConfig) -> DictConfig:
     # Episodes neither time out nor resample during a protocol (the rollout sets the lengths);
     # a random first-episode offset would only shorten them.
     env.random_initial_episode_time = False
+    # Every protocol condition builds its own task and simulator, so torch.compile would compile
+    # each anew (and past Dynamo's cache limit fall back to eager) for a few seconds of stepping.
+    env.compile = False
+    if "compile" in cfg.sim:  # sim=warp's switch; sim=mujoco has none
+        cfg.sim.compile = False
     if not ev.domain_randomization:
         for key in ("friction", "contact_damping"):
             mid = sum(float(v) for v in rnd[key]) / 2
