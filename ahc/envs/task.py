@@ -42,8 +42,13 @@ class StepResult:
 
 
 def _uniform(lo_hi, shape, device, generator) -> torch.Tensor:
+    return _affine(lo_hi, torch.rand(shape, device=device, generator=generator))
+
+
+def _affine(lo_hi, u: torch.Tensor) -> torch.Tensor:
+    """``u`` uniform in [0, 1) mapped onto [lo, hi)."""
     lo, hi = (float(v) for v in lo_hi)
-    return lo + (hi - lo) * torch.rand(shape, device=device, generator=generator)
+    return lo + (hi - lo) * u
 
 
 class VelocityTask:
@@ -122,6 +127,10 @@ class VelocityTask:
         self._measure = torch.compile(self._measure_eager) if env.compile else self._measure_eager
         self._state_of = torch.compile(self._state_eager) if env.compile else self._state_eager
         self._book = torch.compile(self._book_eager) if env.compile else self._book_eager
+        self._apply_reset = torch.compile(self._apply_reset_eager) if env.compile else self._apply_reset_eager
+        self._apply_commands = (
+            torch.compile(self._apply_commands_eager) if env.compile else self._apply_commands_eager
+        )
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
@@ -242,21 +251,51 @@ class VelocityTask:
         return self.obs.flat(), self._privileged(s)
 
     def _reset_envs(self, mask: torch.Tensor) -> None:
+        # Every random number first, in the order the resets have always drawn them (the stream is
+        # the same); then the arithmetic and masked writes, which env.compile fuses.
+        draws = self._draw_reset()
+        commands = self._draw_commands(mask)
+        qpos, qvel = self._apply_reset(mask, draws, commands)
+        self.sim.set_params(mask, self.params)
+        self.sim.reset(mask, qpos, qvel)
+
+    def _draw_reset(self) -> dict:
+        """A reset's random numbers for every env (the mask picks later): payload, physics
+        parameters and initial state, uniform in [0, 1) (None where not randomised)."""
         n, dev, g = self.num_envs, self.device, self.generator
+        draws: dict = {"mass": self.payload.sample(n) if self.fixed_payload is None else None}
+        if self.randomize:
+            for key, shape in (("com", (n, 3)), ("friction", (n,)), ("contact_damping", (n,)),
+                               ("kp_factor", (n,)), ("kd_factor", (n,)), ("motor_strength", (n, 12)),
+                               ("joint", (n, 12)), ("base_vel", (n, 2))):  # fmt: skip
+                draws[key] = torch.rand(shape, device=dev, generator=g)
+            if self.cfg.randomize.init_random_yaw:
+                draws["yaw"] = torch.rand((n,), device=dev, generator=g)
+        return draws
+
+    def _draw_commands(self, mask: torch.Tensor) -> tuple:
+        n = self.num_envs
+        cell, cmd = self.velocity.sample(n, mask)
+        u = (
+            None
+            if self.fixed_behaviour is not None
+            else torch.rand(n, 7, device=self.device, generator=self.generator)
+        )
+        return cell, cmd, u
+
+    def _apply_reset_eager(self, mask: torch.Tensor, d: dict, commands: tuple):
+        """A reset's writes from its draws: parameters merged into ``params``, the commands, the
+        per-episode buffers; returns the initial (qpos, qvel) for the simulator."""
+        n, dev = self.num_envs, self.device
         rnd = self.cfg.randomize
-        # Payload from the payload curriculum, physics from the randomisation ranges.
-        mass = self.payload.sample(n) if self.fixed_payload is None else self.fixed_payload.expand(n)
-        com_half = self._com_half
+        mass = d["mass"] if self.fixed_payload is None else self.fixed_payload.expand(n)
         if self.randomize:
             new = SimParams(
                 payload_mass=mass,
-                payload_com=(2 * torch.rand(n, 3, device=dev, generator=g) - 1) * com_half,
-                friction=_uniform(rnd.friction, (n,), dev, g),
-                contact_damping=_uniform(rnd.contact_damping, (n,), dev, g),
-                kp_factor=_uniform(rnd.kp_factor, (n,), dev, g),
-                kd_factor=_uniform(rnd.kd_factor, (n,), dev, g),
-                motor_strength=_uniform(rnd.motor_strength, (n, 12), dev, g),
-            )
+                payload_com=(2 * d["com"] - 1) * self._com_half,
+                **{k: _affine(rnd[k], d[k]) for k in ("friction", "contact_damping", "kp_factor", "kd_factor",
+                                                      "motor_strength")},
+            )  # fmt: skip
         else:
             mid = lambda r: torch.full((n,), sum(map(float, r)) / 2, device=dev)  # noqa: E731
             new = SimParams(
@@ -269,31 +308,31 @@ class VelocityTask:
                 motor_strength=torch.ones(n, 12, device=dev),
             )
         _merge_params(mask, new, self.params)
-        self.sim.set_params(mask, self.params)
 
         qpos = self.default_qpos.expand(n, -1).clone()
         qvel = torch.zeros(n, self.sim.qvel.shape[1], device=dev)
         if self.randomize:
-            qpos[:, 7:] += _uniform((-rnd.init_joint_noise, rnd.init_joint_noise), (n, 12), dev, g)
-            qvel[:, :2] = _uniform((-rnd.init_base_vel, rnd.init_base_vel), (n, 2), dev, g)
+            qpos[:, 7:] += _affine((-rnd.init_joint_noise, rnd.init_joint_noise), d["joint"])
+            qvel[:, :2] = _affine((-rnd.init_base_vel, rnd.init_base_vel), d["base_vel"])
             if rnd.init_random_yaw:
-                qpos[:, 3:7] = yaw_quat(_uniform((-torch.pi, torch.pi), (n,), dev, g))
-        self.sim.reset(mask, qpos, qvel)
+                qpos[:, 3:7] = yaw_quat(_affine((-torch.pi, torch.pi), d["yaw"]))
 
-        self._resample_commands(mask)
+        self._apply_commands_eager(mask, *commands)
         self._per_episode.masked_fill_(mask, 0)
         self.gait.reset(mask)
         self.stats.reset(mask)
+        return qpos, qvel
 
     def _resample_commands(self, mask: torch.Tensor) -> None:
+        self._apply_commands(mask, *self._draw_commands(mask))
+
+    def _apply_commands_eager(self, mask: torch.Tensor, cell, cmd, u) -> None:
         n = self.num_envs
-        cell, cmd = self.velocity.sample(n, mask)
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
-        if self.fixed_behaviour is not None:
+        if u is None:
             b = self.fixed_behaviour.expand(n, 7)
         else:
-            u = torch.rand(n, 7, device=self.device, generator=self.generator)
             b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u
         masked_copy_(self.cell, mask, cell)
         masked_copy_(self.cmd, mask, cmd)
