@@ -143,6 +143,31 @@ def test_mass_derived_constants_match_mj_setconst(robot_name, compiled):
         np.testing.assert_allclose(got["inertia"][i].numpy(), m.body_inertia[pid], rtol=1e-12)
 
 
+def test_compiled_set_params_and_reset_match_the_eager_ones(cfg, robot):
+    """sim.compile: the masked parameter writes (mass-derived constants included) and the masked
+    state reset through torch.compile's fused kernels, as the eager ones write them, to rounding."""
+    sims = {c: WarpSim(robot, OmegaConf.merge(cfg.sim, {"compile": c, "graph": False}), N, "cpu")
+            for c in (True, False)}  # fmt: skip
+    before = model_fields(sims[False])
+    g = torch.Generator().manual_seed(0)
+    for k, mask in enumerate((torch.tensor([False, True, True]), torch.tensor([True, False, False]))):
+        params = random_params(N, seed=10 + k)
+        qpos = sims[False].qpos.clone() + 0.01 * torch.rand(N, robot.nq, generator=g)
+        qvel = 0.1 * torch.randn(N, robot.nv, generator=g)
+        for sim in sims.values():
+            sim.set_params(mask, params)
+            sim.reset(mask, qpos, qvel)
+    fused, eager = sims[True], sims[False]
+    for f in BATCHED_FIELDS:
+        torch.testing.assert_close(
+            model_fields(fused)[f], model_fields(eager)[f], rtol=1e-6, atol=1e-7, msg=f
+        )
+        assert not torch.equal(model_fields(eager)[f], before[f]), f  # the writes happened
+    for name in ("qpos", "qvel", "total_mass"):
+        torch.testing.assert_close(getattr(fused, name), getattr(eager, name), rtol=1e-6, atol=1e-7, msg=name)
+    assert torch.equal(fused._stale_t, eager._stale_t) and fused._maybe_stale and eager._maybe_stale
+
+
 @pytest.mark.parametrize(
     "key, value, fragment",
     [

@@ -54,10 +54,11 @@ njmax: 128
 # 14× faster than plain launches). false: plain launches (also the fallback, with a warning,
 # when capture fails).
 graph: true
-# torch.compile the payload's mass-derived constants (mass matrix Schur complement, its 6x6
-# inverse, invweight0), which set_params recomputes for every env at every step since resets are
-# masked: ~100 small float64 kernels a step, fused into a few. Off here, on in experiment=paper
-# (measured with env.compile, docs/benchmarks.md); the first step of a process pays the compile.
+# torch.compile set_params and reset, which the task calls for every env at every step since
+# resets are masked: the masked writes and the payload's mass-derived constants (mass matrix
+# Schur complement, its 6x6 inverse, invweight0), ~100 small float64 kernels before, fused into
+# a few. Off here, on in experiment=paper (measured with env.compile when it fused the constants
+# alone, docs/benchmarks.md); the first step of a process pays the compile.
 compile: false
 # MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
 # rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on

@@ -400,8 +400,12 @@ class WarpSim(Simulator):
         self._solref_geoms = torch.as_tensor(
             np.append(robot.robot_geom_ids, robot.floor_geom_id), device=self.device
         )
-        inertia = _PayloadInertia(robot, self.device)
-        self._inertia = torch.compile(inertia.__call__) if bool(sim_cfg.compile) else inertia
+        self._inertia = _PayloadInertia(robot, self.device)
+        # sim.compile: set_params and reset, which the task calls every step with masks, are
+        # ~40 small kernels (the mass-derived constants in float64 among them); fused into few.
+        compiled = bool(sim_cfg.compile)
+        self._set_params = torch.compile(self._set_params_eager) if compiled else self._set_params_eager
+        self._reset = torch.compile(self._reset_eager) if compiled else self._reset_eager
         self.params = SimParams(
             payload_mass=torch.full((n,), float(mjm.body_mass[pid]), device=self.device),
             payload_com=torch.zeros(n, 3, device=self.device),
@@ -565,6 +569,9 @@ class WarpSim(Simulator):
 
     # ------------------------------------------------------------------ parameters
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
+        self._set_params(env_ids, params)
+
+    def _set_params_eager(self, env_ids: torch.Tensor, params: SimParams) -> None:
         mask = None
         for name, cur in self.params.tensors().items():
             m, full = self._mask_rows(env_ids, getattr(params, name), cur)
@@ -593,6 +600,10 @@ class WarpSim(Simulator):
 
     # ------------------------------------------------------------------ state
     def reset(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
+        self._reset(env_ids, qpos, qvel)
+        self._maybe_stale = True
+
+    def _reset_eager(self, env_ids: torch.Tensor, qpos: torch.Tensor, qvel: torch.Tensor) -> None:
         mask, qpos = self._mask_rows(env_ids, qpos, self._qpos)
         _, qvel = self._mask_rows(env_ids, qvel, self._qvel)
         masked_copy_(self._qpos, mask, qpos)
@@ -602,7 +613,6 @@ class WarpSim(Simulator):
             if buf.numel():
                 masked_copy_(buf, mask, torch.zeros_like(buf))
         self._stale_t.logical_or_(mask)
-        self._maybe_stale = True
 
     def step(self, q_target: torch.Tensor) -> None:
         self._ctrl.copy_(q_target.detach())
