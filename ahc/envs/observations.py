@@ -63,7 +63,19 @@ class ObservationBuilder:
         self.generator = generator
         self.history = torch.zeros(num_envs, history, OBS_DIM, device=device)
 
-    def build(self, *, gravity, cmd, behaviour, dof_pos_rel, dof_vel, last_action, clock) -> torch.Tensor:
+    def draw(self) -> torch.Tensor | None:
+        """The noise's uniforms for one o_t of every env (None without noise), drawn apart from
+        :meth:`build` so that its arithmetic can be compiled."""
+        if not self.has_noise:
+            return None
+        return torch.rand(
+            (self.history.shape[0], OBS_DIM), device=self.history.device, generator=self.generator
+        )
+
+    def build(
+        self, *, gravity, cmd, behaviour, dof_pos_rel, dof_vel, last_action, clock, noise=None
+    ) -> torch.Tensor:
+        """o_t, scaled, with noise from ``noise`` (:meth:`draw`'s uniforms; drawn here if None)."""
         obs = torch.cat(
             [
                 gravity,
@@ -77,7 +89,7 @@ class ObservationBuilder:
             dim=1,
         )
         if self.has_noise:
-            u = torch.rand(obs.shape, device=obs.device, generator=self.generator)
+            u = torch.rand(obs.shape, device=obs.device, generator=self.generator) if noise is None else noise
             obs = obs + (2.0 * u - 1.0) * self.noise
         return obs
 

@@ -41,8 +41,8 @@ class StepResult:
     final_priv: torch.Tensor | None  # (N, 5); both None: not given (PPO then bootstraps from V(s_t))
 
 
-def _uniform(lo_hi, shape, device, generator) -> torch.Tensor:
-    return _affine(lo_hi, torch.rand(shape, device=device, generator=generator))
+# The physics parameters a reset draws from env.randomize's ranges (SimParams' names).
+RANDOMIZED = ("friction", "contact_damping", "kp_factor", "kd_factor", "motor_strength")
 
 
 def _affine(lo_hi, u: torch.Tensor) -> torch.Tensor:
@@ -115,6 +115,14 @@ class VelocityTask:
         # Constants built once: a torch.tensor(...) per step is a host-to-device copy on a GPU.
         self._down = torch.tensor(GRAVITY_DOWN, device=device).expand(n, 3)
         self._com_half = torch.tensor(list(env.randomize.payload_com), device=device)
+        # The randomisation ranges as numbers (what the fused resets read, not the config).
+        rnd = env.randomize
+        self._ranges = {k: (float(rnd[k][0]), float(rnd[k][1])) for k in RANDOMIZED}
+        self._ranges["init_joint"] = (-float(rnd.init_joint_noise), float(rnd.init_joint_noise))
+        self._ranges["init_base_vel"] = (-float(rnd.init_base_vel), float(rnd.init_base_vel))
+        self._ranges["push"] = (-float(rnd.push_max_vel), float(rnd.push_max_vel))
+        self._random_yaw = bool(rnd.init_random_yaw)
+        self._action_clip = float(env.action.clip)
         term = env.termination
         bounds = ("min_base_height", "max_tilt", "max_base_speed", "max_joint_speed")
         self._limits = _Limits(
@@ -128,6 +136,12 @@ class VelocityTask:
         self._state_of = torch.compile(self._state_eager) if env.compile else self._state_eager
         self._book = torch.compile(self._book_eager) if env.compile else self._book_eager
         self._apply_reset = torch.compile(self._apply_reset_eager) if env.compile else self._apply_reset_eager
+        fused = {
+            name: getattr(self, f"_{name}_eager")
+            for name in ("begin", "observe_push", "push", "observe_reset")
+        }
+        for name, fn in fused.items():
+            setattr(self, f"_{name}", torch.compile(fn) if env.compile else fn)
         self._apply_commands = (
             torch.compile(self._apply_commands_eager) if env.compile else self._apply_commands_eager
         )
@@ -225,8 +239,9 @@ class VelocityTask:
             [p.friction, p.contact_damping, p.payload_mass, s["lin_vel"][:, 0], s["lin_vel"][:, 1]], dim=1
         )
 
-    def _observe(self, s) -> torch.Tensor:
+    def _observe(self, s, noise=None) -> torch.Tensor:
         return self.obs.build(
+            noise=noise,
             gravity=s["gravity"],
             cmd=self.cmd,
             behaviour=self.behaviour,
@@ -269,7 +284,7 @@ class VelocityTask:
                                ("kp_factor", (n,)), ("kd_factor", (n,)), ("motor_strength", (n, 12)),
                                ("joint", (n, 12)), ("base_vel", (n, 2))):  # fmt: skip
                 draws[key] = torch.rand(shape, device=dev, generator=g)
-            if self.cfg.randomize.init_random_yaw:
+            if self._random_yaw:
                 draws["yaw"] = torch.rand((n,), device=dev, generator=g)
         return draws
 
@@ -286,23 +301,21 @@ class VelocityTask:
     def _apply_reset_eager(self, mask: torch.Tensor, d: dict, commands: tuple):
         """A reset's writes from its draws: parameters merged into ``params``, the commands, the
         per-episode buffers; returns the initial (qpos, qvel) for the simulator."""
-        n, dev = self.num_envs, self.device
-        rnd = self.cfg.randomize
+        n, dev, r = self.num_envs, self.device, self._ranges
         mass = d["mass"] if self.fixed_payload is None else self.fixed_payload.expand(n)
         if self.randomize:
             new = SimParams(
                 payload_mass=mass,
                 payload_com=(2 * d["com"] - 1) * self._com_half,
-                **{k: _affine(rnd[k], d[k]) for k in ("friction", "contact_damping", "kp_factor", "kd_factor",
-                                                      "motor_strength")},
-            )  # fmt: skip
+                **{k: _affine(r[k], d[k]) for k in RANDOMIZED},
+            )
         else:
-            mid = lambda r: torch.full((n,), sum(map(float, r)) / 2, device=dev)  # noqa: E731
+            mid = lambda k: torch.full((n,), sum(r[k]) / 2, device=dev)  # noqa: E731
             new = SimParams(
                 payload_mass=mass,
                 payload_com=torch.zeros(n, 3, device=dev),
-                friction=mid(rnd.friction),
-                contact_damping=mid(rnd.contact_damping),
+                friction=mid("friction"),
+                contact_damping=mid("contact_damping"),
                 kp_factor=torch.ones(n, device=dev),
                 kd_factor=torch.ones(n, device=dev),
                 motor_strength=torch.ones(n, 12, device=dev),
@@ -312,9 +325,9 @@ class VelocityTask:
         qpos = self.default_qpos.expand(n, -1).clone()
         qvel = torch.zeros(n, self.sim.qvel.shape[1], device=dev)
         if self.randomize:
-            qpos[:, 7:] += _affine((-rnd.init_joint_noise, rnd.init_joint_noise), d["joint"])
-            qvel[:, :2] = _affine((-rnd.init_base_vel, rnd.init_base_vel), d["base_vel"])
-            if rnd.init_random_yaw:
+            qpos[:, 7:] += _affine(r["init_joint"], d["joint"])
+            qvel[:, :2] = _affine(r["init_base_vel"], d["base_vel"])
+            if self._random_yaw:
                 qpos[:, 3:7] = yaw_quat(_affine((-torch.pi, torch.pi), d["yaw"]))
 
         self._apply_commands_eager(mask, *commands)
@@ -425,17 +438,40 @@ class VelocityTask:
         self.stats.add(m["reward"], m["terms"], s, self.cmd, m["power"], total_mass, self.dt, s["blown"])
         self.stats.finish(m["done"], fell, s["blown"], self.episode_step)
 
-    def step(self, action: torch.Tensor) -> StepResult:
-        env = self.cfg
+    def _begin_eager(self, action: torch.Tensor) -> torch.Tensor:
+        """The step's bookkeeping before physics: the action history, the clocks; returns the
+        joint targets."""
         self.last_last_action.copy_(self.last_action)
         self.last_action.copy_(self.action)
-        self.action.copy_(action.clamp(-env.action.clip, env.action.clip))
-        self.sim.step(self.default_q + self.action * self.action_scale)
+        self.action.copy_(action.clamp(-self._action_clip, self._action_clip))
         self.episode_step += 1
         self.segment_step += 1
         self.gait.advance(self.behaviour[:, 1])
+        return self.default_q + self.action * self.action_scale
 
+    def _observe_push_eager(self, s: dict, noise) -> tuple[torch.Tensor, torch.Tensor]:
+        """z_p and the history with o_t appended, as the step reached them (before any reset)."""
+        return self._privileged(s), self.obs.push(self._observe(s, noise))
+
+    def _push_eager(self, done, kick, qpos, qvel) -> tuple:
+        """Every push interval (not on a reset step) a planar base velocity from ``kick``,
+        uniform in [0, 1): the (mask, qpos, qvel) for the simulator's reset."""
+        push = (torch.remainder(self.episode_step, self.push_steps) == 0) & ~done
+        qvel_push = qvel.clone()
+        qvel_push[:, :2] += _affine(self._ranges["push"], kick)
+        return push, qpos.clone(), qvel_push
+
+    def _observe_reset_eager(self, done, final_priv, qpos, qvel, noise) -> tuple[torch.Tensor, torch.Tensor]:
+        """The next (obs, priv): the reset envs' from their new state, the others' as reached."""
+        s = self._state_eager(qpos, qvel)
+        obs = self.obs.refill(self._observe(s, noise), done)
+        return obs, torch.where(done[:, None], self._privileged(s), final_priv)
+
+    def step(self, action: torch.Tensor) -> StepResult:
+        # Random draws stay outside the compiled functions (Dynamo breaks its graph at a seeded
+        # draw), each at the point of the step where it has always been drawn.
         sim = self.sim
+        sim.step(self._begin(action))
         total_mass = sim.total_mass
         m = self._measure(
             sim.qpos, sim.qvel, sim.power, total_mass, sim.torque, sim.foot_pos, sim.foot_vel,
@@ -443,29 +479,13 @@ class VelocityTask:
         )  # fmt: skip
         self._book(m, total_mass)
         s, done = m["s"], m["done"]
-
-        final_priv = self._privileged(s)
-        final_obs = self.obs.push(self._observe(s))
-
-        # Pushes: a random planar base velocity every push interval (not on a reset step).
-        if self.randomize and env.randomize.push_max_vel > 0:
-            push = (torch.remainder(self.episode_step, self.push_steps) == 0) & ~done
-            kick = _uniform(
-                (-env.randomize.push_max_vel, env.randomize.push_max_vel),
-                (self.num_envs, 2),
-                self.device,
-                self.generator,
-            )
-            qvel_push = sim.qvel.clone()
-            qvel_push[:, :2] += kick
-            sim.reset(push, sim.qpos.clone(), qvel_push)
-
-        resample = (self.segment_step >= self.resample_steps) & ~done
-        self._resample_commands(resample)
+        final_priv, final_obs = self._observe_push(s, self.obs.draw())
+        if self.randomize and self._ranges["push"][1] > 0:
+            kick = torch.rand((self.num_envs, 2), device=self.device, generator=self.generator)
+            sim.reset(*self._push(done, kick, sim.qpos, sim.qvel))
+        self._resample_commands((self.segment_step >= self.resample_steps) & ~done)
         self._reset_envs(done)
-        s_new = self._state()
-        obs = self.obs.refill(self._observe(s_new), done)
-        priv = torch.where(done[:, None], self._privileged(s_new), final_priv)
+        obs, priv = self._observe_reset(done, final_priv, sim.qpos, sim.qvel, self.obs.draw())
         return StepResult(
             obs=obs,
             priv=priv,
