@@ -11,13 +11,14 @@ history: 30
 # Start envs at random points of their first episode so resets (and matchups) spread over
 # iterations instead of arriving in one synchronous wave (legged_gym does the same).
 random_initial_episode_time: true
-# torch.compile the step's arithmetic between the simulator and the state writes (the state
-# read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations) and the in-place
-# bookkeeping after it (segment sums and verdicts, matchups, segment log, episode sums) into a
-# few fused kernels. On the CPU that takes ~440 of a step's ~790 tensor ops besides physics,
-# each a kernel launch on a GPU (benchmarks/profile_step.py). Off here, on in experiment=paper
-# (18-20 ms off a ~296 ms collection on an H200, docs/benchmarks.md); fused arithmetic rounds
-# differently (~1e-6 relative), and the first step of a process pays the compile.
+# torch.compile the step's arithmetic into a few fused kernels: the action history and clocks,
+# the state read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations, the
+# in-place bookkeeping (segment sums and verdicts, matchups, segment log, episode sums), o_t and
+# the history, the pushes, and the resets' writes. The random draws stay outside, in the order
+# they always ran. With sim.compile and algo.compile, 82 of a step's ~790 tensor ops besides
+# physics stay eager on the CPU count, each a kernel launch on a GPU (benchmarks/profile_step.py).
+# Off here, on in experiment=paper (docs/benchmarks.md); fused arithmetic rounds differently
+# (~1e-6 relative), and the first step of a process pays the compile.
 compile: false
 
 action:
