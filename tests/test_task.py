@@ -127,10 +127,12 @@ def test_reward_terms_have_the_right_sign():
 def test_compiled_step_matches_the_eager_step():
     """env.compile: the same rollout with the step's arithmetic fused by torch.compile gives the
     same rewards, observations, terminations, gate sums, matchups, segment log and episode sums
-    to rounding (the compile, ~60 s on one CPU core, is paid on the first step)."""
+    to rounding (the compile, ~60 s on one CPU core, is paid on the first step). Episodes of 10
+    steps and a push every 3 take the resets and the pushes through their fused code too."""
     runs = []
     for compiled in (False, True):
-        task = make_task(f"env.compile={str(compiled).lower()}", "env.episode_length_s=0.2", seed=7)
+        task = make_task(f"env.compile={str(compiled).lower()}", "env.episode_length_s=0.2",
+                         "env.randomize.push_interval_s=0.06", seed=7)  # fmt: skip
         task.reset()
         out = [task.step(a) for a in random_actions(16)]
         runs.append({
@@ -141,6 +143,8 @@ def test_compiled_step_matches_the_eager_step():
             "games": task.velocity._games.clone(),
             "log": task.segment_log.rows.clone(),
             "stats": torch.tensor(list(task.stats.pop().values()), dtype=torch.float64),
+            "qvel": task.sim.qvel.clone(),
+            "params": torch.cat([t.reshape(N, -1) for t in task.params.tensors().values()], 1),
         })  # fmt: skip
     eager, fused = runs
     assert eager["reward"].abs().max() > 0, "a rollout that earned nothing compares nothing"
@@ -153,6 +157,8 @@ def test_compiled_step_matches_the_eager_step():
     assert eager["log"].abs().sum() > 0, "finished segments were logged"
     torch.testing.assert_close(fused["log"], eager["log"], rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(fused["stats"], eager["stats"], rtol=1e-5, atol=1e-6, equal_nan=True)
+    torch.testing.assert_close(fused["qvel"], eager["qvel"], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(fused["params"], eager["params"], rtol=1e-6, atol=1e-7)
 
 
 def test_masked_reset_resets_only_those_envs():
