@@ -130,21 +130,12 @@ class VelocityTask:
             trunk_contact=bool(term.trunk_contact),
             contact_force=float(rw.contact_force),
         )
-        # env.compile: the step's arithmetic between the simulator's outputs and the state writes,
-        # ~400 small kernels a step on a GPU, fused by torch.compile into a few.
-        self._measure = torch.compile(self._measure_eager) if env.compile else self._measure_eager
-        self._state_of = torch.compile(self._state_eager) if env.compile else self._state_eager
-        self._book = torch.compile(self._book_eager) if env.compile else self._book_eager
-        self._apply_reset = torch.compile(self._apply_reset_eager) if env.compile else self._apply_reset_eager
-        fused = {
-            name: getattr(self, f"_{name}_eager")
-            for name in ("begin", "observe_push", "push", "observe_reset")
-        }
-        for name, fn in fused.items():
+        # env.compile: each part of the step between two random draws (or simulator calls), ~700
+        # small kernels a step on a GPU in all, fused by torch.compile into a few each.
+        for name in ("begin", "measure", "book", "observe_push", "push", "apply_reset", "apply_commands",
+                     "observe_reset"):  # fmt: skip
+            fn = getattr(self, f"_{name}_eager")
             setattr(self, f"_{name}", torch.compile(fn) if env.compile else fn)
-        self._apply_commands = (
-            torch.compile(self._apply_commands_eager) if env.compile else self._apply_commands_eager
-        )
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
@@ -210,9 +201,6 @@ class VelocityTask:
     num_actions = 12
 
     # ------------------------------------------------------------------ state read-out
-    def _state(self):
-        return self._state_of(self.sim.qpos, self.sim.qvel)
-
     def _state_eager(self, qpos, qvel) -> dict[str, torch.Tensor]:
         finite = torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1)
         lim = self._limits
@@ -261,7 +249,7 @@ class VelocityTask:
             self.episode_step.random_(0, self.max_episode_steps, generator=self.generator)
             torch.remainder(self.episode_step, self.resample_steps, out=self.segment_step)
         self._started = True
-        s = self._state()
+        s = self._state_eager(self.sim.qpos, self.sim.qvel)  # once a run: not worth a compile
         self.obs.refill(self._observe(s), everyone)
         return self.obs.flat(), self._privileged(s)
 
