@@ -45,11 +45,16 @@ def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Ten
     Unlike ``torch.multinomial`` it has no data-dependent host checks, so it can be captured
     in a CUDA graph; cells of probability 0 are never drawn.
     """
+    return categorical(probs, torch.rand(n, dtype=probs.dtype, device=probs.device, generator=generator))
+
+
+def categorical(probs: Tensor, u: Tensor) -> Tensor:
+    """The draws of :func:`sample_categorical` from its uniforms ``u`` in [0, 1) (no random
+    numbers of its own, so that a caller can compile it)."""
     cdf = probs.cumsum(0)
-    u = torch.rand(n, dtype=cdf.dtype, device=cdf.device, generator=generator) * cdf[-1]
     # u·total may round up to the total: cap at the last cell of positive probability (argmax
     # of the CDF is the first index reaching the total).
-    return torch.minimum(torch.searchsorted(cdf, u, right=True), cdf.argmax())
+    return torch.minimum(torch.searchsorted(cdf, u * cdf[-1], right=True), cdf.argmax())
 
 
 class VelocityCurriculum:
@@ -163,8 +168,20 @@ class VelocityCurriculum:
         if n == 0:
             empty = torch.empty(0, dtype=torch.long, device=self.device)
             return empty, torch.empty((0, 3), dtype=torch.float32, device=self.device)
-        cell_idx = sample_categorical(self.probabilities(), n, self.generator)
-        cmd = self.grid.sample_in_cells(cell_idx, self.generator)
+        return self.pick(self.draw(n), mask)
+
+    def draw(self, n: int) -> tuple[Tensor, Tensor]:
+        """:meth:`sample`'s random numbers for ``n`` commands, uniform in [0, 1): the cells'
+        (n,) and the in-cell (n, 3). Apart from :meth:`pick`, which a caller can then compile."""
+        u_cell = torch.rand(n, dtype=self._probs.dtype, device=self.device, generator=self.generator)
+        return u_cell, torch.rand((n, 3), generator=self.generator, device=self.device)
+
+    def pick(self, draws: tuple[Tensor, Tensor], mask: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """:meth:`sample` from :meth:`draw`'s numbers (the same commands and statistics)."""
+        u_cell, u_cmd = draws
+        n = u_cell.shape[0]
+        cell_idx = categorical(self.probabilities(), u_cell)
+        cmd = self.grid.in_cells(cell_idx, u_cmd)
         used = torch.ones(n, dtype=torch.float64, device=self.device)
         vx = cmd[:, 0].double()
         if mask is not None:

@@ -126,8 +126,12 @@ class CommandGrid:
     def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator) -> Tensor:
         """(n, 3) float32 commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform
         in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""
-        n = cell_idx.shape[0]
-        u = torch.rand((n, 3), generator=generator, device=self.device)
+        return self.in_cells(
+            cell_idx, torch.rand((cell_idx.shape[0], 3), generator=generator, device=self.device)
+        )
+
+    def in_cells(self, cell_idx: Tensor, u: Tensor) -> Tensor:
+        """:meth:`sample_in_cells` from its uniforms ``u`` (n, 3) in [0, 1)."""
         cmd = torch.addcmul(self._offset_lo, u, self._offset_span)
         centre = self._centres32[cell_idx]
         cmd[:, 0] += centre[:, 0]

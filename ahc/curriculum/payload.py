@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ahc.curriculum.base import sample_categorical
+from ahc.curriculum.base import categorical
 from ahc.curriculum.options import STAGE_STATISTICS
 from ahc.generators import generator_state, load_generator_state, make_generator
 
@@ -75,10 +75,20 @@ class PayloadCurriculum:
         """(n,) float32 payload masses (kg): a range with its stage weight, then uniform in it."""
         if n == 0:
             return torch.empty(0, dtype=torch.float32, device=self.device)
-        pick = sample_categorical(self._cur_weights, n, self.generator)
-        u = torch.rand(n, generator=self.generator, dtype=torch.float64, device=self.device)
-        lo, hi = self._cur_ranges[pick, 0], self._cur_ranges[pick, 1]
-        return (lo + u * (hi - lo)).float()
+        return self.pick(self.draw(n))
+
+    def draw(self, n: int) -> Tensor:
+        """:meth:`sample`'s random numbers for ``n`` masses, uniform in [0, 1): (n, 2), the range's
+        and the mass's. Apart from :meth:`pick`, which a caller can then compile."""
+        f64 = dict(dtype=torch.float64, device=self.device)
+        u_range = torch.rand(n, generator=self.generator, **f64)
+        return torch.stack([u_range, torch.rand(n, generator=self.generator, **f64)], 1)
+
+    def pick(self, draws: Tensor) -> Tensor:
+        """:meth:`sample` from :meth:`draw`'s numbers."""
+        i = categorical(self._cur_weights, draws[:, 0])
+        lo, hi = self._cur_ranges[i, 0], self._cur_ranges[i, 1]
+        return (lo + draws[:, 1] * (hi - lo)).float()
 
     def step(self, summary: Mapping[str, Tensor], batch: Mapping[str, Tensor] | None = None) -> bool:
         """Once per iteration; True when the stage advanced. Only ``staged`` ever advances."""
@@ -263,3 +273,9 @@ class NoPayload(PayloadCurriculum):
 
     def sample(self, n: int) -> Tensor:
         return torch.zeros(n, dtype=torch.float32, device=self.device)
+
+    def draw(self, n: int) -> Tensor:
+        return torch.empty(n, 0, dtype=torch.float64, device=self.device)  # nothing to draw
+
+    def pick(self, draws: Tensor) -> Tensor:
+        return torch.zeros(draws.shape[0], dtype=torch.float32, device=self.device)
