@@ -257,7 +257,7 @@ class VelocityTask:
         # Every random number first, in the order the resets have always drawn them (the stream is
         # the same); then the arithmetic and masked writes, which env.compile fuses.
         draws = self._draw_reset()
-        commands = self._draw_commands(mask)
+        commands = self._draw_commands()
         qpos, qvel = self._apply_reset(mask, draws, commands)
         self.sim.set_params(mask, self.params)
         self.sim.reset(mask, qpos, qvel)
@@ -266,7 +266,7 @@ class VelocityTask:
         """A reset's random numbers for every env (the mask picks later): payload, physics
         parameters and initial state, uniform in [0, 1) (None where not randomised)."""
         n, dev, g = self.num_envs, self.device, self.generator
-        draws: dict = {"mass": self.payload.sample(n) if self.fixed_payload is None else None}
+        draws: dict = {"mass": self.payload.draw(n) if self.fixed_payload is None else None}
         if self.randomize:
             for key, shape in (("com", (n, 3)), ("friction", (n,)), ("contact_damping", (n,)),
                                ("kp_factor", (n,)), ("kd_factor", (n,)), ("motor_strength", (n, 12)),
@@ -276,21 +276,21 @@ class VelocityTask:
                 draws["yaw"] = torch.rand((n,), device=dev, generator=g)
         return draws
 
-    def _draw_commands(self, mask: torch.Tensor) -> tuple:
+    def _draw_commands(self) -> tuple:
         n = self.num_envs
-        cell, cmd = self.velocity.sample(n, mask)
+        v = self.velocity.draw(n)
         u = (
             None
             if self.fixed_behaviour is not None
             else torch.rand(n, 7, device=self.device, generator=self.generator)
         )
-        return cell, cmd, u
+        return v, u
 
     def _apply_reset_eager(self, mask: torch.Tensor, d: dict, commands: tuple):
         """A reset's writes from its draws: parameters merged into ``params``, the commands, the
         per-episode buffers; returns the initial (qpos, qvel) for the simulator."""
         n, dev, r = self.num_envs, self.device, self._ranges
-        mass = d["mass"] if self.fixed_payload is None else self.fixed_payload.expand(n)
+        mass = self.payload.pick(d["mass"]) if self.fixed_payload is None else self.fixed_payload.expand(n)
         if self.randomize:
             new = SimParams(
                 payload_mass=mass,
@@ -325,10 +325,11 @@ class VelocityTask:
         return qpos, qvel
 
     def _resample_commands(self, mask: torch.Tensor) -> None:
-        self._apply_commands(mask, *self._draw_commands(mask))
+        self._apply_commands(mask, *self._draw_commands())
 
-    def _apply_commands_eager(self, mask: torch.Tensor, cell, cmd, u) -> None:
+    def _apply_commands_eager(self, mask: torch.Tensor, v, u) -> None:
         n = self.num_envs
+        cell, cmd = self.velocity.pick(v, mask)
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
         if u is None:
