@@ -14,9 +14,10 @@ random_initial_episode_time: true
 # torch.compile the step's arithmetic into a few fused kernels: the action history and clocks,
 # the state read-out, Eqs 11-12, the reward terms, the gate's signals, the terminations, the
 # in-place bookkeeping (segment sums and verdicts, matchups, segment log, episode sums), o_t and
-# the history, the pushes, and the resets' writes. The random draws stay outside, in the order
-# they always ran. With sim.compile and algo.compile, 82 of a step's ~790 tensor ops besides
-# physics stay eager on the CPU count, each a kernel launch on a GPU (benchmarks/profile_step.py).
+# the history, the pushes, the resets' writes and the curricula's picks. The random draws stay
+# outside, in the order they always ran. With sim.compile and algo.compile, 49 of a step's ~790
+# tensor ops besides physics stay eager on the CPU count, each a kernel launch on a GPU
+# (benchmarks/profile_step.py).
 # Off here, on in experiment=paper (docs/benchmarks.md); fused arithmetic rounds differently
 # (~1e-6 relative), and the first step of a process pays the compile.
 compile: false
