@@ -8,7 +8,9 @@ Train with every checkpoint kept and a log line at each (benchmarks/device/time_
 `train.checkpoint_every=K train.log_every=K train.keep_checkpoints=0`). The wall-clock of a
 checkpoint is the time stamp of its `train k/N` log line; start-up is shown apart: from
 --start (the shell's clock before `ahc train`, else the log's "run folder" line) to the first
-recorded collection graph, which on a fresh machine is mostly Warp's kernel compilation.
+recorded collection graph, which on a fresh machine is mostly Warp's kernel compilation (and
+torch.compile's of the task step, with env.compile); the first iteration's time is shown beside
+the later ones' (it holds the update's compile, with algo.compile).
 Checkpoints are evaluated every --stride-th first (each evaluation builds its own
 environment; on the H200 one by one they outlasted a 90 s budget); once one walks, those between it and the last sampled one
 that did not are evaluated in turn, so the first walking checkpoint is found in about
@@ -72,9 +74,15 @@ def main(argv=None) -> int:
     log_start, graph, at = log_times(a.run / "train.log")
     start = a.start if a.start is not None else log_start
     iters = sorted(int(f.stem.split("_")[1]) for f in (a.run / "checkpoints").glob("iter_*.pt"))
-    steps = pd.read_csv(a.run / "metrics.csv").set_index("iteration")["env_steps"]
+    metrics = pd.read_csv(a.run / "metrics.csv").set_index("iteration")
+    steps = metrics["env_steps"]
     print(f"start-up: {log_start - start:.1f} s to the run folder, "
           f"{(graph or log_start) - start:.1f} s to the first recorded graph")  # fmt: skip
+    if {"collect_s", "learn_s"} <= set(metrics.columns) and len(metrics) > 1:
+        # The first iteration also pays what compiles on first use (algo.compile's update).
+        t = metrics.collect_s + metrics.learn_s
+        print(f"first iteration: {t.iloc[0]:.1f} s (update {metrics.learn_s.iloc[0]:.1f} s), "
+              f"the later ones {t.iloc[1:].median():.2f} s")  # fmt: skip
     iters = [k for k in iters if k in at]
 
     def walks(k: int) -> bool:

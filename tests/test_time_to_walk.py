@@ -26,9 +26,9 @@ def _run(root: pathlib.Path) -> pathlib.Path:
         (run / "checkpoints" / f"iter_{k:06d}.pt").touch()
         lines.append(f"[2026-12-21 19:44:{1 + k // 10:02d},500][ahc][INFO] - train {k}/300  steps/s 440k")
     (run / "train.log").write_text("\n".join(lines) + "\n")
-    pd.DataFrame({"iteration": range(1, 301), "env_steps": [196608 * i for i in range(1, 301)]}).to_csv(
-        run / "metrics.csv", index=False
-    )
+    # The first iteration holds a compile: 12 s of update, then 0.3 s + 0.1 s an iteration.
+    pd.DataFrame({"iteration": range(1, 301), "env_steps": [196608 * i for i in range(1, 301)],
+                  "collect_s": [0.3] * 300, "learn_s": [12.0] + [0.1] * 299}).to_csv(run / "metrics.csv", index=False)  # fmt: skip
     return run
 
 
@@ -59,6 +59,7 @@ def test_the_first_walking_checkpoint_in_a_few_evaluations(tmp_path, fake_eval, 
     # Iteration k's log line is at 19:44:(1 + k/10).5, `ahc train` started at 19:43:58.
     assert f"time to a walking Go2: {3.5 + walks_from / 10:.1f} s from `ahc train`" in out
     assert f"iteration {walks_from}\n" in out
+    assert "first iteration: 12.3 s (update 12.0 s), the later ones 0.40 s" in out
     assert len(fake_eval["evaluated"]) <= len(CHECKPOINTS) // 4 + 4
 
 
