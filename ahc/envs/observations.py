@@ -75,7 +75,8 @@ class ObservationBuilder:
     def build(
         self, *, gravity, cmd, behaviour, dof_pos_rel, dof_vel, last_action, clock, noise=None
     ) -> torch.Tensor:
-        """o_t, scaled, with noise from ``noise`` (:meth:`draw`'s uniforms; drawn here if None)."""
+        """o_t, scaled, with noise from ``noise``: :meth:`draw`'s uniforms, needed when the
+        builder has noise."""
         obs = torch.cat(
             [
                 gravity,
@@ -89,8 +90,7 @@ class ObservationBuilder:
             dim=1,
         )
         if self.has_noise:
-            u = torch.rand(obs.shape, device=obs.device, generator=self.generator) if noise is None else noise
-            obs = obs + (2.0 * u - 1.0) * self.noise
+            obs = obs + (2.0 * noise - 1.0) * self.noise
         return obs
 
     def push(self, obs: torch.Tensor) -> torch.Tensor:

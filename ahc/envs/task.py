@@ -227,7 +227,7 @@ class VelocityTask:
             [p.friction, p.contact_damping, p.payload_mass, s["lin_vel"][:, 0], s["lin_vel"][:, 1]], dim=1
         )
 
-    def _observe(self, s, noise=None) -> torch.Tensor:
+    def _observe(self, s, noise) -> torch.Tensor:
         return self.obs.build(
             noise=noise,
             gravity=s["gravity"],
@@ -250,7 +250,7 @@ class VelocityTask:
             torch.remainder(self.episode_step, self.resample_steps, out=self.segment_step)
         self._started = True
         s = self._state_eager(self.sim.qpos, self.sim.qvel)  # once a run: not worth a compile
-        self.obs.refill(self._observe(s), everyone)
+        self.obs.refill(self._observe(s, self.obs.draw()), everyone)
         return self.obs.flat(), self._privileged(s)
 
     def _reset_envs(self, mask: torch.Tensor) -> None:
