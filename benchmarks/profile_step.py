@@ -114,8 +114,9 @@ def main(argv: list[str] | None = None) -> None:
             t, n = e.self_cpu_time_total, 1
             if t <= 0 or not _cpu_kernel(e):
                 continue
-        per_site[(e.name, _site(e))][0] += t
-        per_site[(e.name, _site(e))][1] += n
+        cell = per_site[(e.name, _site(e))]
+        cell[0] += t
+        cell[1] += n
         total += t
     if cuda:
         launched = [e for e in events if e.device_type == torch.autograd.DeviceType.CUDA]
