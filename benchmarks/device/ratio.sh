@@ -4,7 +4,9 @@
 # usage (warm machine): SECS=5 [PROFILE=1] bash benchmarks/device/ratio.sh
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
-LEVERS="env.compile=true sim.compile=true algo.compile=true algo.networks.align_inputs=8 algo.amp=true"
+# The levers as experiment=paper sets them (its other keys are the benchmark's own or unused);
+# the shipped rows are conf/'s defaults, every lever off.
+LEVERS="experiment=paper"
 s=${SECS:-5}
 timeout 200 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --raw-iterations '' --columns raw,task,train \
   --json $OUT/ratio_shipped.json > $OUT/ratio_shipped.log 2>&1; echo "shipped rc=$?"
