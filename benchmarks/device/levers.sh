@@ -8,8 +8,8 @@
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh
-# Estimated, not yet run: over a call's 10 minutes as is (six trainings of ~60 s, three paying
-# torch.compile's first compile, ~2 min of update figures, ~2 min of CUDA tests). So split it:
+# Over a call's 10 minutes as is. Split, on an H200 (2026-12-22) call 1 took 400 s (Warp's compile
+# included) and call 2 282 s; three trainings alone (TRAINS="full:0 full:1 both:0") 166 s:
 #   call 1: UPDATE=0 TESTS=0 ITERS=50 bash benchmarks/device/levers.sh     (the trainings)
 #   call 2: TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
 #           kernels per step by file plain and fused, the CUDA tests)
