@@ -94,7 +94,10 @@ def main(argv: list[str] | None = None) -> None:
         step(t)
     sync()
     activities = [ProfilerActivity.CPU, *([ProfilerActivity.CUDA] if cuda else [])]
-    with profile(activities=activities, with_stack=True) as prof:
+    # verbose: without it a GPU run's events came back with neither stack nor Python parents
+    # (H100, torch 2.11: every op "outside ahc"), pytorch/pytorch#100253.
+    verbose = torch._C._profiler._ExperimentalConfig(verbose=True)
+    with profile(activities=activities, with_stack=True, experimental_config=verbose) as prof:
         for t in range(args.steps):
             step(t)
         sync()
