@@ -12,7 +12,9 @@ each timed for ``--seconds`` after warm-up steps (graph capture, first replays) 
   the trainer runs it (``ahc.rl.rollout``: replayed as one CUDA graph under
   ``train.cuda_graph=auto``); ``task_eager``: the same step launched op by op.
 - ``train``: PPO iterations end to end (``Trainer._iteration``: 24 steps of collection + storage,
-  curriculum update, PPO update), in a temporary run folder.
+  curriculum update, PPO update), in a temporary run folder, for ``--train-seconds``; ``late``:
+  its second half alone. A run speeds up as its policy learns (an H100 went from 585 k
+  at iteration 20 to 650 k at 200), so a few seconds from a fresh policy understate a run's rate.
 
 Env steps/s = envs × control steps / s (physics steps/s = that × decimation). The first Warp
 step of a fresh machine compiles the kernels (~70 s on an H100): that happens in the first
@@ -218,8 +220,11 @@ def train_iterations(cfg, n: int, seconds: float) -> dict:
         parts = {
             k: float(np.mean([r[k] for r in timed_rows])) for k in ("collect_s", "curriculum_s", "learn_s")
         }
+        late = timed_rows[len(timed_rows) // 2 :]
+        late_rate = len(late) * steps * n / sum(steps * n / r["steps_per_s"] for r in late)
         return {"env_steps_per_s": samples / elapsed, "s_per_iteration": elapsed / count, "iterations": count,
-                "samples_per_iteration": steps * n, **parts}  # fmt: skip
+                "samples_per_iteration": steps * n, "late_env_steps_per_s": late_rate,
+                "late_iterations": len(late), **parts}  # fmt: skip
 
 
 def _usage(report: dict, n: int, substeps: int) -> dict:
@@ -260,6 +265,7 @@ def main(argv: list[str] | None = None) -> dict:
                    help="env counts, comma-separated (default 4096,8192)")  # fmt: skip
     p.add_argument("--device", default="cuda", help="cuda (default), cuda:N or cpu (Warp's CPU device)")
     p.add_argument("--seconds", type=float, default=10.0, help="timed seconds per measurement")
+    p.add_argument("--train-seconds", type=float, help="timed seconds of train (default --seconds)")
     p.add_argument("--raw-iterations", type=lambda v: [int(x) for x in v.split(",") if x], default=[4],
                    help="extra solver-iteration caps for the raw physics column (default 4; '' for none)")  # fmt: skip
     p.add_argument("--columns", type=lambda v: v.split(","), default=list(COLUMNS),
@@ -291,7 +297,8 @@ def main(argv: list[str] | None = None) -> dict:
         for name, fn in (("sim", sim_step), ("task", task_step), ("task_eager", eager),
                          ("train", train_iterations)):  # fmt: skip
             if name in args.columns:
-                jobs.append((name, lambda cfg=cfg, n=n, fn=fn: fn(cfg, n, args.seconds)))
+                secs = args.train_seconds if name == "train" and args.train_seconds else args.seconds
+                jobs.append((name, lambda cfg=cfg, n=n, fn=fn, secs=secs: fn(cfg, n, secs)))
         for name, fn in jobs:
             console.print(f"n={n} {name} …")
             row[name] = run_column(name, fn, console)
@@ -342,16 +349,20 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
     raw_extra = sorted({k for r in rows for k in r if k.startswith("raw_it")})
     table = Table(title=title)
     for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "sim", "task+π",
-                "task/raw", "eager", "train", "pairs", "nefc", "capped"):  # fmt: skip
+                "task/raw", "eager", "train", "late", "train/raw", "pairs", "nefc", "capped"):  # fmt: skip
         table.add_column(col, justify="right")
     for r in rows:
         raw, sim, task = r.get("raw"), r.get("sim"), r.get("task")
         ok = raw and task and "error" not in raw and "error" not in task
         ratio = f"{task['env_steps_per_s'] / raw['env_steps_per_s']:.2f}" if ok else "–"
+        train = r.get("train")
+        late = train.get("late_env_steps_per_s") if train and "error" not in train else None
+        ok = raw and late and "error" not in raw
+        train_ratio = f"{late / raw['env_steps_per_s']:.2f}" if ok else "–"
         usage = sim if sim and "error" not in sim else None
         table.add_row(
             str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt(sim), _fmt(task), ratio,
-            _fmt(r.get("task_eager")), _fmt(r.get("train")),
+            _fmt(r.get("task_eager")), _fmt(train), _fmt(train, "late_env_steps_per_s"), train_ratio,
             f"{usage['peak_broadphase_pairs']:,} / {usage['naconmax']:,}" if usage else "–",
             f"{usage['peak_nefc']} / {usage['njmax']}" if usage else "–",
             f"{100 * usage['iteration_capped_fraction']:.1f} %" if usage else "–",
@@ -359,7 +370,8 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
     console.print(table)
     console.print("raw: bare mujoco_warp physics at N solver iterations · sim: WarpSim.step · task+π: task "
                   "and policy inference (one CUDA graph where the trainer records one) · eager: the same, op by "
-                  "op · train: PPO iterations end to end · pairs: peak broadphase pairs / "
+                  "op · train: PPO iterations end to end (late: their second half; train/raw: late / raw) · "
+                  "pairs: peak broadphase pairs / "
                   "contact capacity (all worlds) · nefc: peak constraint rows / njmax (one world) · capped: "
                   "substeps whose solver stopped at its iteration cap")  # fmt: skip
 

@@ -1,17 +1,20 @@
 # Issue 16 item 1's ratio in one run: raw physics, the replayed task+π step and training end to
 # end at 8192 envs as shipped, then the task+π step and training with every throughput lever on
-# (benchmarks/sim_gpu.py, SECS timed seconds per measurement). Tables to $OUT/ratio_*.log/json.
-# usage (warm machine): SECS=5 [PROFILE=1] bash benchmarks/device/ratio.sh
+# (benchmarks/sim_gpu.py, SECS timed seconds per measurement, TRAIN_SECS for training, whose
+# second half is the "late" column: a run speeds up as its policy learns, so seconds from
+# a fresh policy understate it). Tables to $OUT/ratio_*.log/json.
+# usage (warm machine): SECS=5 TRAIN_SECS=90 [PROFILE=1] bash benchmarks/device/ratio.sh
+# (an H100 took 300 s with SECS=5 TRAIN_SECS=5 PROFILE=1; each TRAIN_SECS comes twice on top)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 # The levers as experiment=paper sets them (its other keys are the benchmark's own or unused);
 # the shipped rows are conf/'s defaults, every lever off.
 LEVERS="experiment=paper"
-s=${SECS:-5}
-timeout 200 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --raw-iterations '' --columns raw,task,train \
+s=${SECS:-5}; ts=${TRAIN_SECS:-$s}
+timeout $(( 200 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $ts --raw-iterations '' --columns raw,task,train \
   --json $OUT/ratio_shipped.json > $OUT/ratio_shipped.log 2>&1; echo "shipped rc=$?"
 tail -8 $OUT/ratio_shipped.log
-timeout 240 python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --columns task,train $LEVERS \
+timeout $(( 240 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $ts --columns task,train $LEVERS \
   --json $OUT/ratio_levers.json > $OUT/ratio_levers.log 2>&1; echo "levers rc=$?"
 tail -8 $OUT/ratio_levers.log
 # PROFILE=1: where the task+π step's GPU time goes with the levers, op by op and by file (eager).
