@@ -16,4 +16,6 @@ for seed in ${SEEDS:-0}; do
   d=$(ls -d $R/*/ | head -1)
   echo "seed $seed ${ARGS}" | tee -a $OUT/walk.txt
   python3 benchmarks/time_to_walk.py $d --start $start 2>&1 | grep --line-buffered -v "^eval " | tee -a $OUT/walk.txt
+  # The curves, for rate.py here (env steps/s rise as a policy learns; the log holds every K-th).
+  (cd /tmp/walk && tar czf $OUT/walk_metrics.tgz $(find . -name metrics.csv -o -path "*/.hydra/config.yaml"))
 done
