@@ -263,17 +263,24 @@ class _PayloadInertia:
         f64 = dict(device=device, dtype=torch.float64)
         t = lambda x: torch.tensor(np.asarray(x, dtype=np.float64), **f64)  # noqa: E731
         self.s0 = t(A - K @ B.T)
-        self.k = t(K)
         self.c_inv_diag = t(np.diag(c_inv))
-        self.u, self.e = t(u), t(e)
+        self.e = t(e)
+        # The quadratic forms of S⁻¹ with constant matrices, diag(Kᵀ S⁻¹ K) and each body's
+        # diag(U S⁻¹ Uᵀ), as one matmul of the flattened S⁻¹: w[(j, l), out] = a[out, j] a[out, l].
+        quad = np.concatenate([np.einsum("jo,lo->jlo", K, K).reshape(36, -1),
+                               np.einsum("bkj,bkl->jlbk", u, u).reshape(36, -1)], axis=1)  # fmt: skip
+        self.quad = t(quad)
+        self.nbody = model.nbody
         self.static = torch.as_tensor(static, device=device)
         self.pid = pid
-        self.rot = t(d.xmat[tid].reshape(3, 3))
+        rot = d.xmat[tid].reshape(3, 3)
+        self.rot = t(rot)
         self.xpos_rel = t(d.xpos[pid] - d.xpos[tid])  # payload frame origin, from the trunk origin
         self.xmat_p = t(d.xmat[pid].reshape(3, 3))
         imat = np.zeros(9)
         mujoco.mju_quat2Mat(imat, model.body_iquat[pid])
-        self.rot_i = t(d.xmat[pid].reshape(3, 3) @ imat.reshape(3, 3))  # payload inertia frame
+        # Rᵀ R_i: the payload's principal axes in the trunk frame, so that Rᵀ I_c R = Q diag(I) Qᵀ.
+        self.q = t(rot.T @ d.xmat[pid].reshape(3, 3) @ imat.reshape(3, 3))
         self.ipos0 = t(m.body_ipos[pid])
         self.half_size = t(robot.payload_half_size)
         ancestors, b = [], pid
@@ -295,31 +302,41 @@ class _PayloadInertia:
         return mass[:, None] / 12.0 * torch.stack([a2[1] + a2[2], a2[0] + a2[2], a2[0] + a2[1]])
 
     def __call__(self, mass: torch.Tensor, com: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Per-env (N,) mass and (N, 3) CoM offset → inertia, ipos and the derived constants."""
+        """Per-env (N,) mass and (N, 3) CoM offset → inertia, ipos and the derived constants.
+
+        Products with constant 3×3 matrices are written as broadcast sums, not matmuls, so that
+        sim.compile fuses them into its kernels (on an H100 the matmuls' 5 bmm and 4 mm launches
+        took 0.26 ms of an 11.6 ms step)."""
         mass, com = mass.to(torch.float64), com.to(torch.float64)
         n = mass.shape[0]
         inertia = self.box_inertia(mass)
         ipos = self.ipos0 + com
-        r = self.xpos_rel + ipos @ self.xmat_p.T  # (N, 3) trunk origin → payload CoM, world frame
-        ic = self.rot_i @ torch.diag_embed(inertia) @ self.rot_i.T  # (N, 3, 3)
-        g = torch.zeros(n, 6, 6, dtype=torch.float64, device=mass.device)
-        g[:, :3, :3] = torch.eye(3, dtype=torch.float64, device=mass.device)
-        g[:, :3, 3:] = -_skew(r) @ self.rot
-        g[:, 3:, 3:] = self.rot
-        inner = torch.zeros_like(g)
-        inner[:, :3, :3] = mass[:, None, None] * torch.eye(3, dtype=torch.float64, device=mass.device)
-        inner[:, 3:, 3:] = ic
-        s = self.s0 + g.transpose(1, 2) @ inner @ g
-        s_inv = _spd_inverse(s)
+        r = self.xpos_rel + (ipos[:, None, :] * self.xmat_p).sum(-1)  # trunk origin → payload CoM, world
+        # ΔA = Gᵀ diag(m I, I_c) G in closed form, with r' = Rᵀ r ([r]× R = R [r']×, R orthonormal):
+        # [[m I, -m R [r']×], [m [r']×ᵀ Rᵀ, m (|r'|² I - r' r'ᵀ) + Q diag(I) Qᵀ]].
+        rp = (r[:, :, None] * self.rot).sum(1)
+        m3 = mass[:, None, None]
+        eye3 = torch.eye(3, dtype=torch.float64, device=mass.device)
+        x = -(self.rot[None, :, :, None] * _skew(rp)[:, None, :, :]).sum(2)  # -R [r']×
+        top = m3 * x
+        rot_i = (inertia[:, None, None, :] * (self.q[:, None, :] * self.q[None, :, :])).sum(-1)
+        bottom = m3 * ((rp * rp).sum(-1)[:, None, None] * eye3 - rp[:, :, None] * rp[:, None, :]) + rot_i
+        delta = torch.cat([torch.cat([m3 * eye3, top], 2), torch.cat([top.transpose(1, 2), bottom], 2)], 1)
+        s_inv = _spd_inverse(self.s0 + delta)
         s_inv = 0.5 * (s_inv + s_inv.transpose(1, 2))
 
         diag_a = torch.diagonal(s_inv, dim1=1, dim2=2)  # (N, 6)
-        diag_c = self.c_inv_diag + torch.einsum("ij,nik,kj->nj", self.k, s_inv, self.k)
+        quad = s_inv.flatten(1) @ self.quad  # (N, nv-6 + nbody·6)
+        nc = self.c_inv_diag.numel()
+        diag_c = self.c_inv_diag + quad[:, :nc]
         trans, rot = diag_a[:, :3].mean(1, keepdim=True), diag_a[:, 3:].mean(1, keepdim=True)
         dof = torch.cat([trans.expand(n, 3), rot.expand(n, 3), diag_c], dim=1)
 
-        body = self.e + torch.einsum("bkj,njl,bkl->nbk", self.u, s_inv, self.u)  # (N, nbody, 6)
-        body_p = torch.einsum("nkj,njl,nkl->nk", g, s_inv, g)  # the payload's own Jacobian is G
+        body = self.e + quad[:, nc:].unflatten(1, (self.nbody, 6))  # (N, nbody, 6)
+        # The payload's own Jacobian is G = [[I, -R [r']×], [0, R]]: diag(G S⁻¹ Gᵀ).
+        g = torch.cat([torch.cat([eye3.expand(n, 3, 3), x], 2),
+                       torch.cat([torch.zeros_like(x), self.rot.expand(n, 3, 3)], 2)], 1)  # fmt: skip
+        body_p = (g[:, :, :, None] * s_inv[:, None, :, :] * g[:, :, None, :]).sum((2, 3))
         body = body.clone()
         body[:, self.pid] = body_p
         body_w = torch.stack([body[..., :3].mean(-1), body[..., 3:].mean(-1)], dim=-1)
