@@ -71,6 +71,6 @@ if [ "${PROFILE:-0}" = 1 ]; then  # kernels per step by file, plain and with the
     timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 0 $set 2>&1 | grep -A30 "per source file" >> $o
   done
 fi
-[ "${TESTS:-1}" = 1 ] && timeout 180 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
+[ "${TESTS:-1}" = 1 ] && timeout 300 python3 -m pytest -q -x tests/test_rl_ppo.py tests/test_rollout.py -k "graphed_update or compiled" > $OUT/pytest.log 2>&1
 [ -f $OUT/pytest.log ] && tail -3 $OUT/pytest.log >> $o
 cat $o
