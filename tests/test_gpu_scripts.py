@@ -1,0 +1,54 @@
+"""The GPU benchmark scripts on Warp's CPU device: a column or a profile that crashes fails here,
+on every landing, not first on a GPU (sim_gpu.py's train column did, unseen for a session)."""
+
+import importlib.util
+import pathlib
+
+import pytest
+import torch
+
+pytest.importorskip("mujoco_warp")
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+# The solver settings of tests/test_sim_warp.py: its compiled Warp kernels serve these runs too.
+SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture
+def keep_threads():
+    """sim_gpu.py sets torch's thread count as the trainer does; the tests after it keep theirs."""
+    n = torch.get_num_threads()
+    yield
+    torch.set_num_threads(n)
+
+
+def test_sim_gpu_columns_run_and_training_has_a_late_half(tmp_path, capsys, keep_threads):
+    sim_gpu = _load("sim_gpu")
+    argv = ["--device", "cpu", "--n", "4", "--seconds", "0.3", "--train-seconds", "4", "--raw-iterations", "",
+            "--columns", "raw,sim,task,train", "--json", str(tmp_path / "gpu.json"), *SOLVER]  # fmt: skip
+    row = sim_gpu.main(argv)["rows"][0]
+    for column in ("raw", "sim", "task", "train"):
+        assert "error" not in row[column], row[column].get("traceback")
+        assert row[column]["env_steps_per_s"] > 0, column
+    train = row["train"]
+    assert 1 <= train["late_iterations"] <= train["iterations"]
+    assert train["late_env_steps_per_s"] > 0
+    assert train["collect_s"] > 0 and train["learn_s"] > 0
+    assert "train/raw" in capsys.readouterr().out
+    assert (tmp_path / "gpu.json").exists()
+
+
+def test_profile_step_puts_the_ops_on_ahc_lines(capsys):
+    profile_step = _load("profile_step")
+    profile_step.main(["--device", "cpu", "--n", "4", "--steps", "2", "--top", "5", *SOLVER])
+    out = capsys.readouterr().out
+    by_file = out.split("per source file")[1]
+    for source in ("envs/task.py", "envs/rewards.py", "envs/sim/warp_gpu.py", "rl/networks.py"):
+        assert source in by_file, source
