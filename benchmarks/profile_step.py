@@ -73,11 +73,12 @@ def main(argv: list[str] | None = None) -> None:
     from ahc.envs.task import VelocityTask
     from ahc.rl.ppo import PPO, Transition
 
-    # sim.graph=false: in Warp's own graph the solver's iterations run in a conditional node
-    # (wp.capture_while), and an H100 profile then saw 3.6 ms of Warp kernels a step where raw
-    # physics takes 8.4 ms. Launched one by one, each of them is an event.
+    # sim.graph=false on a GPU: in Warp's own graph the solver's iterations run in a conditional
+    # node (wp.capture_while), and an H100 profile then saw 3.6 ms of Warp kernels a step where raw
+    # physics takes 8.4 ms. Launched one by one, each is an event. (The CPU profile counts torch
+    # ops only, and Warp's CPU launches one by one are ~6x slower.)
     cfg = compose(["sim=warp", f"sim.device={args.device}", f"device={args.device}", f"env.num_envs={args.n}",
-                   "sim.graph=false", *args.overrides])  # fmt: skip
+                   *(["sim.graph=false"] if cuda else []), *args.overrides])  # fmt: skip
     dev = torch.device(args.device)
     sync = torch.cuda.synchronize if cuda else (lambda: None)
     sim = make_simulator(cfg, args.n, dev)
