@@ -18,7 +18,9 @@ timeout $(( 240 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --tr
   --json $OUT/ratio_levers.json > $OUT/ratio_levers.log 2>&1; echo "levers rc=$?"
 tail -8 $OUT/ratio_levers.log
 # PROFILE=1: where the task+π step's GPU time goes with the levers, op by op and by file (eager).
-if [ "${PROFILE:-0}" = 1 ]; then
+# A call is killed at 600 s with nothing sent back: the profile (~60 s) only if it still fits.
+if [ "${PROFILE:-0}" = 1 ] && [ $SECONDS -gt 420 ]; then echo "profile skipped: ${SECONDS} s gone"
+elif [ "${PROFILE:-0}" = 1 ]; then
   timeout 150 python3 benchmarks/profile_step.py --n 8192 --steps 10 --top 40 $LEVERS \
     --out $OUT/profile_levers.txt > $OUT/profile_levers.log 2>&1; echo "profile rc=$?"
   grep -A40 "per source file" $OUT/profile_levers.txt
