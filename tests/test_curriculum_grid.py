@@ -53,7 +53,7 @@ def test_non_whole_grid_is_refused():
 def test_sampling_is_inside_the_cell(cell, seed):
     grid = default_grid()
     g = torch.Generator().manual_seed(seed)
-    cmd = grid.sample_in_cells(torch.full((64,), cell), g).double()
+    cmd = grid.in_cells(torch.full((64,), cell), torch.rand((64, 3), generator=g)).double()
     lo_vx, lo_wz = grid.centres[cell] - torch.tensor([0.25, 0.25], dtype=torch.float64)
     assert ((cmd[:, 0] >= lo_vx - 1e-6) & (cmd[:, 0] <= lo_vx + 0.5 + 1e-6)).all()
     assert ((cmd[:, 2] >= lo_wz - 1e-6) & (cmd[:, 2] <= lo_wz + 0.5 + 1e-6)).all()
@@ -63,7 +63,7 @@ def test_sampling_is_inside_the_cell(cell, seed):
 
 def test_in_cell_sampling_is_uniform(grid):
     g = torch.Generator().manual_seed(0)
-    cmd = grid.sample_in_cells(torch.full((40000,), 77), g).double()
+    cmd = grid.in_cells(torch.full((40000,), 77), torch.rand((40000, 3), generator=g)).double()
     # Uniform on [a, a + 0.5]: mean a + 0.25, variance 0.5²/12; standard error of the mean
     # 0.144/√40000 = 7e-4, so 5e-3 is 7 standard errors.
     cx, cz = grid.centres[77].tolist()

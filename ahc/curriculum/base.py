@@ -39,18 +39,14 @@ def _ranked_sum(t: Tensor) -> Tensor:
     return (t * torch.arange(1, t.numel() + 1, dtype=torch.float64, device=t.device)).sum()
 
 
-def sample_categorical(probs: Tensor, n: int, generator: torch.Generator) -> Tensor:
-    """``n`` draws (long) from the categorical ``probs`` by inverting its CDF.
+def categorical(probs: Tensor, u: Tensor) -> Tensor:
+    """Draws (long) from the categorical ``probs``, one per uniform in ``u`` ([0, 1)), by
+    inverting its CDF.
 
     Unlike ``torch.multinomial`` it has no data-dependent host checks, so it can be captured
-    in a CUDA graph; cells of probability 0 are never drawn.
+    in a CUDA graph; cells of probability 0 are never drawn. It draws no random numbers of its
+    own, so that a caller can compile it.
     """
-    return categorical(probs, torch.rand(n, dtype=probs.dtype, device=probs.device, generator=generator))
-
-
-def categorical(probs: Tensor, u: Tensor) -> Tensor:
-    """The draws of :func:`sample_categorical` from its uniforms ``u`` in [0, 1) (no random
-    numbers of its own, so that a caller can compile it)."""
     cdf = probs.cumsum(0)
     # u·total may round up to the total: cap at the last cell of positive probability (argmax
     # of the CDF is the first index reaching the total).

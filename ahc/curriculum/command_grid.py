@@ -41,8 +41,8 @@ class GridSpec:
 class CommandGrid:
     """Cells, centres, 8-neighbourhoods and in-cell sampling of the (v_x, ω_z) grid.
 
-    Immutable geometry: every tensor lives on ``device`` and nothing here is random except
-    :meth:`sample_in_cells`, which draws from the generator it is given.
+    Immutable geometry: every tensor lives on ``device`` and nothing here is random:
+    :meth:`in_cells` maps uniforms its caller drew onto the cells.
     """
 
     def __init__(self, spec: GridSpec, device: torch.device | str = "cpu"):
@@ -123,15 +123,10 @@ class CommandGrid:
         j = ((wz.double() - self.wz_edges[0]) / self.res_wz).floor().long().clamp_(0, self.n_wz - 1)
         return i * self.n_wz + j
 
-    def sample_in_cells(self, cell_idx: Tensor, generator: torch.Generator) -> Tensor:
-        """(n, 3) float32 commands [v_x, v_y, ω_z]: uniform inside each given cell, v_y uniform
-        in vy_range (float32 is the env's precision; 2^-24 of a cell is far below any tolerance)."""
-        return self.in_cells(
-            cell_idx, torch.rand((cell_idx.shape[0], 3), generator=generator, device=self.device)
-        )
-
     def in_cells(self, cell_idx: Tensor, u: Tensor) -> Tensor:
-        """:meth:`sample_in_cells` from its uniforms ``u`` (n, 3) in [0, 1)."""
+        """(n, 3) float32 commands [v_x, v_y, ω_z] from uniforms ``u`` (n, 3) in [0, 1): uniform
+        inside each given cell, v_y uniform in vy_range (float32 is the env's precision; 2^-24 of
+        a cell is far below any tolerance)."""
         cmd = torch.addcmul(self._offset_lo, u, self._offset_span)
         centre = self._centres32[cell_idx]
         cmd[:, 0] += centre[:, 0]
