@@ -270,7 +270,6 @@ class _PayloadInertia:
         quad = np.concatenate([np.einsum("jo,lo->jlo", K, K).reshape(36, -1),
                                np.einsum("bkj,bkl->jlbk", u, u).reshape(36, -1)], axis=1)  # fmt: skip
         self.quad = t(quad)
-        self.nbody = model.nbody
         self.static = torch.as_tensor(static, device=device)
         self.pid = pid
         rot = d.xmat[tid].reshape(3, 3)
@@ -332,7 +331,7 @@ class _PayloadInertia:
         trans, rot = diag_a[:, :3].mean(1, keepdim=True), diag_a[:, 3:].mean(1, keepdim=True)
         dof = torch.cat([trans.expand(n, 3), rot.expand(n, 3), diag_c], dim=1)
 
-        body = self.e + quad[:, nc:].unflatten(1, (self.nbody, 6))  # (N, nbody, 6)
+        body = self.e + quad[:, nc:].unflatten(1, self.e.shape)  # (N, nbody, 6)
         # The payload's own Jacobian is G = [[I, -R [r']×], [0, R]]: diag(G S⁻¹ Gᵀ).
         g = torch.cat([torch.cat([eye3.expand(n, 3, 3), x], 2),
                        torch.cat([torch.zeros_like(x), self.rot.expand(n, 3, 3)], 2)], 1)  # fmt: skip
