@@ -1,14 +1,12 @@
 """benchmarks/device/unpack.py: a GPU call's run archives become the study's run folders."""
 
 import gzip
-import importlib.util
 import pathlib
 import tarfile
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("unpack", ROOT / "benchmarks/device/unpack.py")
-unpack = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(unpack)
+from bench_helpers import load_benchmark
+
+unpack = load_benchmark("device/unpack")
 
 
 def _call(tmp: pathlib.Path, name: str, files: dict[str, str], gpu: str) -> pathlib.Path:

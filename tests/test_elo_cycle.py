@@ -1,15 +1,12 @@
 """benchmarks/elo_cycle.py: the Elo rating's cycle period, from metrics.csv."""
 
-import importlib.util
 import pathlib
 
 import numpy as np
 import pandas as pd
+from bench_helpers import load_benchmark
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("elo_cycle", ROOT / "benchmarks/elo_cycle.py")
-elo_cycle = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(elo_cycle)
+elo_cycle = load_benchmark("elo_cycle")
 
 
 def _run(root: pathlib.Path, name: str, period: float | None) -> pathlib.Path:

@@ -1,24 +1,14 @@
 """The GPU benchmark scripts on Warp's CPU device: a column or a profile that crashes fails here,
 on every landing, not first on a GPU (sim_gpu.py's train column did, unseen for a session)."""
 
-import importlib.util
-import pathlib
-
 import pytest
 import torch
+from bench_helpers import load_benchmark
 
 pytest.importorskip("mujoco_warp")
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 # The solver settings of tests/test_sim_warp.py: its compiled Warp kernels serve these runs too.
 SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture
@@ -30,7 +20,7 @@ def keep_threads():
 
 
 def test_sim_gpu_columns_run_and_training_has_a_late_half(tmp_path, capsys, keep_threads):
-    sim_gpu = _load("sim_gpu")
+    sim_gpu = load_benchmark("sim_gpu")
     argv = ["--device", "cpu", "--n", "4", "--seconds", "0.3", "--train-seconds", "4", "--raw-iterations", "",
             "--columns", "raw,sim,task,train", "--json", str(tmp_path / "gpu.json"), *SOLVER]  # fmt: skip
     row = sim_gpu.main(argv)["rows"][0]
@@ -46,7 +36,7 @@ def test_sim_gpu_columns_run_and_training_has_a_late_half(tmp_path, capsys, keep
 
 
 def test_profile_step_puts_the_ops_on_ahc_lines(capsys):
-    profile_step = _load("profile_step")
+    profile_step = load_benchmark("profile_step")
     profile_step.main(["--device", "cpu", "--n", "4", "--steps", "2", "--top", "5", *SOLVER])
     out = capsys.readouterr().out
     by_file = out.split("per source file")[1]

@@ -1,16 +1,13 @@
 """benchmarks/learning_match.py: a speed lever is judged against the shipped setting's seed noise."""
 
-import importlib.util
 import pathlib
 
 import numpy as np
 import pandas as pd
 import pytest
+from bench_helpers import load_benchmark
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("learning_match", ROOT / "benchmarks/learning_match.py")
-learning_match = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(learning_match)
+learning_match = load_benchmark("learning_match")
 
 
 def _run(root: pathlib.Path, seed: int, returns: np.ndarray) -> None:

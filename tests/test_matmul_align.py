@@ -1,18 +1,16 @@
 """benchmarks/matmul_align.py times the first layers that training builds, as-is and padded."""
 
-import importlib.util
 import pathlib
 
 import pytest
+from bench_helpers import load_benchmark
 from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.rl.networks import ActorCritic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("matmul_align", ROOT / "benchmarks/matmul_align.py")
-matmul_align = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(matmul_align)
+matmul_align = load_benchmark("matmul_align")
 
 
 def test_first_layers_are_the_shipped_networks():

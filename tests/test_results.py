@@ -7,19 +7,17 @@ same size (their pixels depend on the installed fonts).
 """
 
 import dataclasses
-import importlib.util
 import pathlib
 
 import pytest
+from bench_helpers import load_benchmark
 
 from ahc.config import compose
 from ahc.report.build import build_report
 from ahc.report.settings import ReportSettings
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("publish", REPO / "benchmarks/device/publish.py")
-publish = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(publish)
+publish = load_benchmark("device/publish")
 STUDIES = sorted(p.parent.parent.name for p in (REPO / "results").glob("*/report/report.md"))
 
 

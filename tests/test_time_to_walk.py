@@ -1,17 +1,14 @@
 """benchmarks/time_to_walk.py: the first checkpoint that walks, found with few evaluations."""
 
-import importlib.util
 import pathlib
 
 import pandas as pd
 import pytest
+from bench_helpers import load_benchmark
 
 import ahc.eval.runner
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("time_to_walk", ROOT / "benchmarks/time_to_walk.py")
-time_to_walk = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(time_to_walk)
+time_to_walk = load_benchmark("time_to_walk")
 
 CHECKPOINTS = list(range(10, 310, 10))  # 30 checkpoints, K = 10
 
