@@ -3,18 +3,21 @@
 # (benchmarks/sim_gpu.py, SECS timed seconds per measurement, TRAIN_SECS for training, whose
 # second half is the "late" column: a run speeds up as its policy learns, so seconds from
 # a fresh policy understate it). Tables to $OUT/ratio_*.log/json.
+# The levers' run measures raw physics again, so its late / raw is within one process; the
+# shipped training runs SHIPPED_TRAIN_SECS (default SECS): its rate is known and time is scarce.
 # usage (warm machine): SECS=5 TRAIN_SECS=90 [PROFILE=1] bash benchmarks/device/ratio.sh
-# (an H100 took 300 s with SECS=5 TRAIN_SECS=5 PROFILE=1; each TRAIN_SECS comes twice on top)
+# (an H100 took 300 s with SECS=5 TRAIN_SECS=5 PROFILE=1; TRAIN_SECS comes on top)
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 # The levers as experiment=paper sets them (its other keys are the benchmark's own or unused);
 # the shipped rows are conf/'s defaults, every lever off.
 LEVERS="experiment=paper"
-s=${SECS:-5}; ts=${TRAIN_SECS:-$s}
-timeout $(( 200 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $ts --raw-iterations '' --columns raw,task,train \
+s=${SECS:-5}; ts=${TRAIN_SECS:-$s}; sts=${SHIPPED_TRAIN_SECS:-$s}
+timeout $(( 200 + sts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $sts --raw-iterations '' --columns raw,task,train \
   --json $OUT/ratio_shipped.json > $OUT/ratio_shipped.log 2>&1; echo "shipped rc=$?"
 tail -8 $OUT/ratio_shipped.log
-timeout $(( 240 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $ts --columns task,train $LEVERS \
+timeout $(( 270 + ts )) python3 benchmarks/sim_gpu.py --n 8192 --seconds $s --train-seconds $ts --raw-iterations '' \
+  --columns raw,task,train $LEVERS \
   --json $OUT/ratio_levers.json > $OUT/ratio_levers.log 2>&1; echo "levers rc=$?"
 tail -8 $OUT/ratio_levers.log
 # PROFILE=1: where the task+π step's GPU time goes with the levers, op by op and by file (eager).
