@@ -16,7 +16,10 @@ trial() {  # label, jobs
       > $d/j$j.log 2>&1 &
   done
   wait
-  echo "$1, $(python3 benchmarks/device/rate.py $d | head -1)" | tee -a $OUT/concurrent.txt
+  # Whole output to a file: `| head -1` broke rate.py's pipe before its per-job lines.
+  python3 benchmarks/device/rate.py $d > $d/rate.txt
+  echo "$1, $(head -1 $d/rate.txt)" | tee -a $OUT/concurrent.txt
+  tail -n +2 $d/rate.txt >> $OUT/concurrent.txt
 }
 nvidia-smi --query-gpu=name --format=csv,noheader > $OUT/concurrent.txt
 for n in 1 2 3; do trial plain $n; done
