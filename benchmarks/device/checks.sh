@@ -1,6 +1,6 @@
 # The CUDA-only tests, then two resumes of one checkpoint compared (is a GPU continuation
 # reproducible?). DET=true|false sets sim.deterministic; ENVS the envs (default 1024); TESTS=0
-# skips the tests (a second call on a warm machine).
+# skips the tests (a second call on a warm machine); EXTRA: more overrides for the three runs.
 source .device/b/install.sh || exit 9
 export PYTHONUNBUFFERED=1
 DET=${DET:-false}; ENVS=${ENVS:-1024}
@@ -10,7 +10,7 @@ if [ "${TESTS:-1}" = 1 ]; then
     tests/test_rl_ppo.py tests/test_rollout.py > $OUT/pytest.log 2>&1; echo "pytest rc=$?"; tail -4 $OUT/pytest.log
 fi
 R=/tmp/base_$DET; rm -rf $R
-args="experiment=paper curriculum=elo env.num_envs=$ENVS sim.deterministic=$DET"
+args="experiment=paper curriculum=elo env.num_envs=$ENVS sim.deterministic=$DET ${EXTRA:-}"
 timeout 200 python3 -m ahc.cli train $args train.iterations=4 train.checkpoint_every=4 run_root=$R/base \
   > $OUT/pair_${DET}_base.log 2>&1; echo "base rc=$?"
 d=$(ls -d $R/base/*/ | head -1); d=${d%/}
