@@ -42,3 +42,13 @@ def test_profile_step_puts_the_ops_on_ahc_lines(capsys):
     by_file = out.split("per source file")[1]
     for source in ("envs/task.py", "envs/rewards.py", "envs/sim/warp_gpu.py", "rl/networks.py"):
         assert source in by_file, source
+
+
+def test_det_sim_finds_two_cpu_sims_identical(capsys):
+    """On Warp's CPU device two sims built alike step identically, with determinism on or off; the
+    script that asks the same of a GPU must say so (its GPU answer is in docs/benchmarks.md)."""
+    det_sim = load_benchmark("device/det_sim")
+    rows = det_sim.main(["--device", "cpu", "--n", "4", "--steps", "6", *SOLVER])
+    assert [r["deterministic"] for r in rows] == [False, True]
+    assert all(r["first_differing_step"] is None and r["final_gap"] == 0 for r in rows)
+    assert "first differing step None" in capsys.readouterr().out
