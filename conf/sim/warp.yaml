@@ -63,7 +63,8 @@ compile: false
 # MuJoCo Warp's determinism modes (all of them): contacts sorted into a stable order, constraint
 # rows in canonical order, floating-point atomics reduced order-invariantly. Off by default: on
 # an H100 it slows stepping 48× and training 20× (docs/benchmarks.md, "Exactness on the GPU").
-# Without it a CUDA run is not reproducible bit for bit. true: for debugging physics on one GPU.
+# A CUDA run is not reproducible bit for bit even with it: on an H100 two sims built alike part
+# from the second control step either way (benchmarks/device/det_sim.py, docs/benchmarks.md).
 deterministic: false
 # Every N control steps, read the overflow record (one host sync) and log a warning with the
 # peak contact / constraint counts, or raise with on_overflow: raise. 250 steps = 5 s at 50 Hz.

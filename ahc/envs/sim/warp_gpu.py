@@ -31,9 +31,9 @@ Differences from the CPU backend: float32 physics; the solver's warmstart is car
 control steps (the CPU's rollout restarts it from zero each control step), so fewer Newton
 iterations converge; MuJoCo Warp raises the solver tolerance to at least 1e-6; an absurd state
 (e.g. 1e12 rad/s) stays finite instead of turning into NaN (the task's speed limit catches it),
-and a NaN world's quaternion is renormalised to a finite one; unless ``sim.deterministic`` (48x
-slower on an H100), the contact order, and so the float rounding, of a CUDA run may differ from run
-to run.
+and a NaN world's quaternion is renormalised to a finite one; a CUDA run's float rounding differs
+from run to run, with ``sim.deterministic`` too (48x slower on an H100; two sims built alike still
+part from the second control step there: benchmarks/device/det_sim.py).
 """
 
 from __future__ import annotations
