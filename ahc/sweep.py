@@ -10,7 +10,10 @@ GPUs before anything in the worker touches CUDA; its later jobs keep the slot. W
 
 Slot i holds GPUs ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``): a job with k > 1 GPUs trains on
 all of them with ``distributed=true`` (:mod:`ahc.launch`). ``gpus_per_job`` = 1/m makes m slots
-of each GPU: m jobs share it, for runs too small to fill one.
+of each GPU: m jobs share it, for runs too small to fill one. Jobs sharing a GPU without CUDA
+MPS time-slice it and lose throughput; with MPS their kernels run side by side. So a sweep whose
+slots share GPUs starts the MPS control daemon unless one is running (``mps``: auto), and stops
+it at the sweep's end if it started it.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import logging
 import math
 import os
 import shutil
+import subprocess
 import tempfile
 from collections.abc import Sequence
 from typing import Any
@@ -143,24 +147,89 @@ def pin(lock_dir: str, slots: Sequence[Sequence[str]]) -> str:
     return value
 
 
+MPS_CONTROL = "nvidia-cuda-mps-control"
+# What sharing costs without MPS, measured (docs/benchmarks.md, "jobs sharing a GPU").
+UNSHARED_PRICE = "3 jobs on an H100 gave 0.96x one job's env steps/s without MPS, 1.28x with it"
+
+
+def _mps_mode(value: Any) -> str:
+    mode = str(value).lower()
+    if mode not in ("auto", "true", "false"):
+        raise ConfigError(f"hydra.callbacks.pin_gpus.mps={value}: auto, true or false")
+    return mode
+
+
+class MpsDaemon:
+    """The CUDA MPS control daemon for a sweep whose jobs share GPUs: started here unless one runs,
+    and stopped at the end only if this sweep started it."""
+
+    def __init__(self, required: bool):
+        self.required = required
+        self.started = False
+
+    @staticmethod
+    def _control(args: list[str], command: str | None = None) -> subprocess.CompletedProcess:
+        # The daemon sees every GPU, so the ids the slots set in CUDA_VISIBLE_DEVICES keep their meaning.
+        env = {k: v for k, v in os.environ.items() if k != CUDA_VISIBLE_DEVICES}
+        return subprocess.run([MPS_CONTROL, *args], input=command and command + "\n", capture_output=True,
+                              text=True, env=env, timeout=30)  # fmt: skip
+
+    def start(self) -> str:
+        """Start it: "started", "running" (someone else's) or "unavailable" (logged, or a ConfigError)."""
+        if shutil.which(MPS_CONTROL) is None:
+            return self._unavailable(f"{MPS_CONTROL} is not on PATH")
+        started = self._control(["-d"])
+        if started.returncode == 0:
+            self.started = True
+            log.info("CUDA MPS control daemon started for this sweep's shared GPUs")
+            return "started"
+        if self._control([], "get_server_list").returncode == 0:
+            log.info("CUDA MPS: using the control daemon already running")
+            return "running"
+        return self._unavailable((started.stderr or started.stdout).strip() or f"{MPS_CONTROL} -d failed")
+
+    def _unavailable(self, why: str) -> str:
+        if self.required:
+            raise ConfigError(f"hydra.callbacks.pin_gpus.mps=true: CUDA MPS cannot be started ({why})")
+        log.warning("jobs share GPUs without CUDA MPS (%s): they time-slice them; %s", why, UNSHARED_PRICE)
+        return "unavailable"
+
+    def stop(self) -> None:
+        if self.started:
+            self._control([], "quit")
+            self.started = False
+            log.info("CUDA MPS control daemon stopped")
+
+
 class PinGpus(Callback):
     """Hydra callback of ``hydra/launcher=joblib_gpu``: pins each sweep job's worker to its GPUs.
 
     ``gpus``: the GPU ids to hand out (null: ``CUDA_VISIBLE_DEVICES`` of the launching process,
     else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``),
-    or 1/m to run m jobs on each GPU.
+    or 1/m to run m jobs on each GPU; ``mps``: where jobs share a GPU, start CUDA MPS (auto: if it
+    can, else a warning; true: else an error; false: never).
     Only multiruns are pinned (a single run uses what it is given).
     """
 
-    def __init__(self, gpus: Any = None, gpus_per_job: float = 1):
+    def __init__(self, gpus: Any = None, gpus_per_job: float = 1, mps: Any = "auto"):
         self.gpus = gpus if gpus is None else _gpu_list(gpus)
         self.gpus_per_job = gpus_per_job
+        self.mps = _mps_mode(mps)
         self.lock_dir: str | None = None
         self.slots: list[list[str]] | None = None
+        self.daemon: MpsDaemon | None = None
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         # In the launching process, before the jobs (and this object) go to the workers.
         self.slots = slot_gpus(_gpu_list(self.gpus), self.gpus_per_job)
+        if _per_job(self.gpus_per_job)[1] > 1:
+            if self.mps == "false":
+                log.warning(
+                    "jobs share GPUs and pin_gpus.mps=false: they time-slice them; %s", UNSHARED_PRICE
+                )
+            else:
+                self.daemon = MpsDaemon(required=self.mps == "true")
+                self.daemon.start()
         self.lock_dir = tempfile.mkdtemp(prefix="ahc-gpu-slots-")
         log.info("GPU slots of this sweep: %s", "; ".join(",".join(s) for s in self.slots))
 
@@ -179,3 +248,5 @@ class PinGpus(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         if self.lock_dir is not None:
             shutil.rmtree(self.lock_dir, ignore_errors=True)
+        if self.daemon is not None:
+            self.daemon.stop()

@@ -21,6 +21,8 @@ callbacks:
     gpus: null
     # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU. It pays only under CUDA MPS:
     # 3 jobs on an H100 gave 1.26x one job's env steps/s with MPS, 0.95x without (1.28x and
-    # 0.96x with experiment=paper's levers)
-    # (docs/benchmarks.md, "jobs sharing one GPU").
+    # 0.96x with experiment=paper's levers) (docs/benchmarks.md, "jobs sharing one GPU").
     gpus_per_job: 1
+    # CUDA MPS where jobs share a GPU: auto starts its control daemon unless one runs (and stops
+    # it after the sweep), warning if it cannot; true: an error if it cannot; false: never.
+    mps: auto
