@@ -36,6 +36,9 @@ log = logging.getLogger("ahc.sweep")
 
 CUDA_VISIBLE_DEVICES = "CUDA_VISIBLE_DEVICES"
 RESOLVER = "ahc_gpu_slots"
+MPS_CONTROL = "nvidia-cuda-mps-control"
+# What sharing costs without MPS, measured (docs/benchmarks.md, "jobs sharing a GPU").
+UNSHARED_PRICE = "3 jobs on an H100 gave 0.96x one job's env steps/s without MPS, 1.28x with it"
 
 # This process's claim: (lock folder, slot, open file descriptor holding the lock).
 _claim: tuple[str, int, int] | None = None
@@ -81,6 +84,13 @@ def _per_job(gpus_per_job: Any) -> tuple[int, int]:
     return 1, m
 
 
+def _mps_mode(value: Any) -> str:
+    mode = str(value).lower()
+    if mode not in ("auto", "false"):
+        raise ConfigError(f"hydra.callbacks.pin_gpus.mps={value}: auto or false")
+    return mode
+
+
 def slot_gpus(gpus: Sequence[str], gpus_per_job: Any) -> list[list[str]]:
     """The GPU groups of the slots (a ConfigError when there is not even one).
 
@@ -97,8 +107,10 @@ def slot_gpus(gpus: Sequence[str], gpus_per_job: Any) -> list[list[str]]:
     return slots
 
 
-def gpu_slots(gpus: Any = None, gpus_per_job: Any = 1) -> int:
-    """How many jobs can run at once (the OmegaConf resolver behind joblib_gpu's ``n_jobs``)."""
+def gpu_slots(gpus: Any = None, gpus_per_job: Any = 1, mps: Any = "auto") -> int:
+    """How many jobs can run at once (the OmegaConf resolver behind joblib_gpu's ``n_jobs``). It
+    checks ``mps`` too: Hydra turns a callback's exception into a warning, a resolver's is an error."""
+    _mps_mode(mps)
     return len(slot_gpus(_gpu_list(gpus), gpus_per_job))
 
 
@@ -147,35 +159,25 @@ def pin(lock_dir: str, slots: Sequence[Sequence[str]]) -> str:
     return value
 
 
-MPS_CONTROL = "nvidia-cuda-mps-control"
-# What sharing costs without MPS, measured (docs/benchmarks.md, "jobs sharing a GPU").
-UNSHARED_PRICE = "3 jobs on an H100 gave 0.96x one job's env steps/s without MPS, 1.28x with it"
-
-
-def _mps_mode(value: Any) -> str:
-    mode = str(value).lower()
-    if mode not in ("auto", "true", "false"):
-        raise ConfigError(f"hydra.callbacks.pin_gpus.mps={value}: auto, true or false")
-    return mode
-
-
 class MpsDaemon:
     """The CUDA MPS control daemon for a sweep whose jobs share GPUs: started here unless one runs,
     and stopped at the end only if this sweep started it."""
 
-    def __init__(self, required: bool):
-        self.required = required
+    def __init__(self):
         self.started = False
 
     @staticmethod
     def _control(args: list[str], command: str | None = None) -> subprocess.CompletedProcess:
         # The daemon sees every GPU, so the ids the slots set in CUDA_VISIBLE_DEVICES keep their meaning.
         env = {k: v for k, v in os.environ.items() if k != CUDA_VISIBLE_DEVICES}
-        return subprocess.run([MPS_CONTROL, *args], input=command and command + "\n", capture_output=True,
-                              text=True, env=env, timeout=30)  # fmt: skip
+        try:
+            return subprocess.run([MPS_CONTROL, *args], input=command and command + "\n", capture_output=True,
+                                  text=True, env=env, timeout=30)  # fmt: skip
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return subprocess.CompletedProcess([MPS_CONTROL, *args], 1, "", str(exc))
 
     def start(self) -> str:
-        """Start it: "started", "running" (someone else's) or "unavailable" (logged, or a ConfigError)."""
+        """Start it: "started", "running" (someone else's) or "unavailable" (with a warning)."""
         if shutil.which(MPS_CONTROL) is None:
             return self._unavailable(f"{MPS_CONTROL} is not on PATH")
         started = self._control(["-d"])
@@ -189,8 +191,6 @@ class MpsDaemon:
         return self._unavailable((started.stderr or started.stdout).strip() or f"{MPS_CONTROL} -d failed")
 
     def _unavailable(self, why: str) -> str:
-        if self.required:
-            raise ConfigError(f"hydra.callbacks.pin_gpus.mps=true: CUDA MPS cannot be started ({why})")
         log.warning("jobs share GPUs without CUDA MPS (%s): they time-slice them; %s", why, UNSHARED_PRICE)
         return "unavailable"
 
@@ -207,14 +207,14 @@ class PinGpus(Callback):
     ``gpus``: the GPU ids to hand out (null: ``CUDA_VISIBLE_DEVICES`` of the launching process,
     else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``),
     or 1/m to run m jobs on each GPU; ``mps``: where jobs share a GPU, start CUDA MPS (auto: if it
-    can, else a warning; true: else an error; false: never).
+    can, else a warning; false: never).
     Only multiruns are pinned (a single run uses what it is given).
     """
 
     def __init__(self, gpus: Any = None, gpus_per_job: float = 1, mps: Any = "auto"):
         self.gpus = gpus if gpus is None else _gpu_list(gpus)
         self.gpus_per_job = gpus_per_job
-        self.mps = _mps_mode(mps)
+        self.mps = mps  # checked by gpu_slots, where a ConfigError is an error line, not a warning
         self.lock_dir: str | None = None
         self.slots: list[list[str]] | None = None
         self.daemon: MpsDaemon | None = None
@@ -222,13 +222,14 @@ class PinGpus(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         # In the launching process, before the jobs (and this object) go to the workers.
         self.slots = slot_gpus(_gpu_list(self.gpus), self.gpus_per_job)
+        mps = _mps_mode(self.mps)
         if _per_job(self.gpus_per_job)[1] > 1:
-            if self.mps == "false":
+            if mps == "false":
                 log.warning(
                     "jobs share GPUs and pin_gpus.mps=false: they time-slice them; %s", UNSHARED_PRICE
                 )
             else:
-                self.daemon = MpsDaemon(required=self.mps == "true")
+                self.daemon = MpsDaemon()
                 self.daemon.start()
         self.lock_dir = tempfile.mkdtemp(prefix="ahc-gpu-slots-")
         log.info("GPU slots of this sweep: %s", "; ".join(",".join(s) for s in self.slots))

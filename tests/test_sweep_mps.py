@@ -58,7 +58,7 @@ def test_shared_gpus_start_mps_and_the_sweep_stops_what_it_started(mps_bin):
 
 def test_a_daemon_already_running_is_used_and_left_running(mps_bin):
     (mps_bin / "running").touch()
-    cb = sweep.PinGpus(gpus=[3], gpus_per_job=0.5, mps=True)
+    cb = sweep.PinGpus(gpus=[3], gpus_per_job=0.5)
     cb.on_multirun_start(config=None)
     cb.on_multirun_end(config=None)
     assert (mps_bin / "running").exists()
@@ -66,7 +66,10 @@ def test_a_daemon_already_running_is_used_and_left_running(mps_bin):
 
 
 def test_whole_gpus_or_mps_false_never_touch_mps(mps_bin, caplog):
-    for cb in (sweep.PinGpus(gpus=[3, 4], gpus_per_job=1), sweep.PinGpus(gpus=[3], gpus_per_job=0.5, mps=False)):
+    for cb in (
+        sweep.PinGpus(gpus=[3, 4], gpus_per_job=1),
+        sweep.PinGpus(gpus=[3], gpus_per_job=0.5, mps=False),
+    ):
         with caplog.at_level(logging.WARNING, logger="ahc.sweep"):
             cb.on_multirun_start(config=None)
         cb.on_multirun_end(config=None)
@@ -74,16 +77,25 @@ def test_whole_gpus_or_mps_false_never_touch_mps(mps_bin, caplog):
     assert [r.getMessage() for r in caplog.records if "time-slice" in r.getMessage()], "mps=false still warns"
 
 
-def test_without_mps_auto_warns_and_true_is_a_config_error(tmp_path, monkeypatch, caplog):
+def test_without_mps_the_sweep_warns_of_the_price(tmp_path, monkeypatch, caplog):
     monkeypatch.setenv("PATH", str(tmp_path))  # no nvidia-cuda-mps-control
     with caplog.at_level(logging.WARNING, logger="ahc.sweep"):
         sweep.PinGpus(gpus=[3], gpus_per_job=0.33).on_multirun_start(config=None)
     warned = " ".join(r.getMessage() for r in caplog.records)
     assert "without CUDA MPS" in warned and "0.96x" in warned
-    with pytest.raises(ConfigError, match="mps=true: CUDA MPS cannot be started"):
-        sweep.PinGpus(gpus=[3], gpus_per_job=0.5, mps="true").on_multirun_start(config=None)
-    with pytest.raises(ConfigError, match="auto, true or false"):
-        sweep.PinGpus(mps="sometimes")
+    for bad in ("sometimes", True):
+        with pytest.raises(ConfigError, match="auto or false"):
+            sweep.gpu_slots([3], 0.5, bad)
+
+
+def test_a_bad_mps_value_is_one_error_line(tmp_path):
+    proc = ahc("train", "-m", "hydra/launcher=joblib_gpu", "hydra.callbacks.pin_gpus.gpus=[3]",
+               "hydra.callbacks.pin_gpus.mps=sometimes", "seed=0,1", *TINY, f"run_root={tmp_path / 'runs'}",
+               cwd=tmp_path, check=False)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "auto or false" in lines[0], proc.stderr
+    assert not (tmp_path / "runs").exists()
 
 
 def test_joblib_gpu_sweep_sharing_a_gpu_runs_under_mps(mps_bin, tmp_path):

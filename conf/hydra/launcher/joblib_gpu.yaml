@@ -13,7 +13,7 @@ defaults:
   - joblib@launcher
 launcher:
   # As many jobs at once as there are slots (one per GPU by default).
-  n_jobs: ${ahc_gpu_slots:${hydra.callbacks.pin_gpus.gpus},${hydra.callbacks.pin_gpus.gpus_per_job}}
+  n_jobs: ${ahc_gpu_slots:${hydra.callbacks.pin_gpus.gpus},${hydra.callbacks.pin_gpus.gpus_per_job},${hydra.callbacks.pin_gpus.mps}}
 callbacks:
   pin_gpus:
     _target_: ahc.sweep.PinGpus
@@ -24,5 +24,5 @@ callbacks:
     # 0.96x with experiment=paper's levers) (docs/benchmarks.md, "jobs sharing one GPU").
     gpus_per_job: 1
     # CUDA MPS where jobs share a GPU: auto starts its control daemon unless one runs (and stops
-    # it after the sweep), warning if it cannot; true: an error if it cannot; false: never.
+    # it after the sweep), warning if it cannot; false: never.
     mps: auto
