@@ -183,7 +183,8 @@ class MpsDaemon:
         started = self._control(["-d"])
         if started.returncode == 0:
             self.started = True
-            log.info("CUDA MPS control daemon started for this sweep's shared GPUs")
+            log.info("CUDA MPS control daemon started for this sweep's shared GPUs (stopped at its end; "
+                     "after an interrupted sweep: echo quit | %s)", MPS_CONTROL)  # fmt: skip
             return "started"
         if self._control([], "get_server_list").returncode == 0:
             log.info("CUDA MPS: using the control daemon already running")
