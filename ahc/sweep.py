@@ -159,6 +159,10 @@ def pin(lock_dir: str, slots: Sequence[Sequence[str]]) -> str:
     return value
 
 
+def _warn_unshared(why: str) -> None:
+    log.warning("jobs share GPUs without CUDA MPS (%s): they time-slice them; %s", why, UNSHARED_PRICE)
+
+
 class MpsDaemon:
     """The CUDA MPS control daemon for a sweep whose jobs share GPUs: started here unless one runs,
     and stopped at the end only if this sweep started it."""
@@ -176,24 +180,19 @@ class MpsDaemon:
         except (OSError, subprocess.TimeoutExpired) as exc:
             return subprocess.CompletedProcess([MPS_CONTROL, *args], 1, "", str(exc))
 
-    def start(self) -> str:
-        """Start it: "started", "running" (someone else's) or "unavailable" (with a warning)."""
-        if shutil.which(MPS_CONTROL) is None:
-            return self._unavailable(f"{MPS_CONTROL} is not on PATH")
-        started = self._control(["-d"])
-        if started.returncode == 0:
+    def start(self) -> None:
+        """Start it, or use the one running; if neither can be, warn of what sharing costs."""
+        started = self._control(["-d"]) if shutil.which(MPS_CONTROL) else None
+        if started is None:
+            _warn_unshared(f"{MPS_CONTROL} is not on PATH")
+        elif started.returncode == 0:
             self.started = True
             log.info("CUDA MPS control daemon started for this sweep's shared GPUs (stopped at its end; "
                      "after an interrupted sweep: echo quit | %s)", MPS_CONTROL)  # fmt: skip
-            return "started"
-        if self._control([], "get_server_list").returncode == 0:
+        elif self._control([], "get_server_list").returncode == 0:
             log.info("CUDA MPS: using the control daemon already running")
-            return "running"
-        return self._unavailable((started.stderr or started.stdout).strip() or f"{MPS_CONTROL} -d failed")
-
-    def _unavailable(self, why: str) -> str:
-        log.warning("jobs share GPUs without CUDA MPS (%s): they time-slice them; %s", why, UNSHARED_PRICE)
-        return "unavailable"
+        else:
+            _warn_unshared((started.stderr or started.stdout).strip() or f"{MPS_CONTROL} -d failed")
 
     def stop(self) -> None:
         if self.started:
@@ -226,9 +225,7 @@ class PinGpus(Callback):
         mps = _mps_mode(self.mps)
         if _per_job(self.gpus_per_job)[1] > 1:
             if mps == "false":
-                log.warning(
-                    "jobs share GPUs and pin_gpus.mps=false: they time-slice them; %s", UNSHARED_PRICE
-                )
+                _warn_unshared("pin_gpus.mps=false")
             else:
                 self.daemon = MpsDaemon()
                 self.daemon.start()
