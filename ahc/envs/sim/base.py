@@ -104,6 +104,15 @@ class Simulator(ABC):
     def step(self, q_target: torch.Tensor) -> None:
         """Advance every env by one control step towards joint targets ``q_target`` (N, 12)."""
 
+    def torque_bounds(self, dof_vel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The torques (lo, hi), each (N, 12), that the actuator can apply at joint speeds
+        ``dof_vel`` (N, 12): a joint whose :attr:`torque` sits at one of them is at its limit.
+        Here the model's symmetric torque limits; an actuator whose envelope depends on speed
+        (``actuator=dc_motor``) or saturates below them (``actuator=network``) narrows it."""
+        hi = torch.as_tensor(self.robot.torque_limits, dtype=dof_vel.dtype, device=dof_vel.device)
+        hi = hi.expand_as(dof_vel)
+        return -hi, hi
+
     @property
     def capturable(self) -> bool:
         """Whether :meth:`step`, :meth:`reset` and :meth:`set_params` may be recorded into a torch
