@@ -2,6 +2,8 @@
 Warp's CPU device, in CI), the mode switch, and on CUDA replay against eager stepping with no
 host synchronisation."""
 
+import pathlib
+
 import pytest
 import torch
 
@@ -17,6 +19,19 @@ from ahc.rl.rollout import RolloutStep, graph_wanted, state_addresses  # noqa: E
 
 # The solver settings of tests/test_sim_warp.py: one set of compiled Warp kernels for both.
 SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
+NET = pathlib.Path(__file__).resolve().parents[2] / "shared" / "actuator_nets" / "unitree_go1.pt"
+# The actuators whose law runs inside the recorded step (ahc.envs.sim.warp_actuator), as overrides.
+ACTUATORS = {
+    "ideal_pd": [],
+    "network": ["actuator=network", f"actuator.path={NET}"],
+    "dc_motor": ["actuator=dc_motor"],
+}
+
+
+def actuator(name: str) -> list[str]:
+    if name == "network" and not NET.is_file():
+        pytest.skip(f"no actuator network at {NET} (test data beside the checkout)")
+    return ACTUATORS[name]
 
 
 def build(device: str, n: int = 4, seed: int = 0, solver=SOLVER, extra=()):
@@ -41,10 +56,12 @@ def collect(rollout, ppo, obs, priv, steps):
     return obs, priv, torch.stack(rewards)
 
 
-def test_every_state_tensor_keeps_its_address():
+@pytest.mark.parametrize("act", ["ideal_pd", "network"])
+def test_every_state_tensor_keeps_its_address(act):
     """What a recorded graph needs: steps, the curriculum and PPO updates, a payload stage change
-    and checkpoint loads all write into the tensors the step reads, never replace them."""
-    _, task, ppo = build("cpu")
+    and checkpoint loads all write into the tensors the step reads, never replace them (the
+    actuator network's lag buffer and histories too)."""
+    _, task, ppo = build("cpu", extra=actuator(act))
     obs, priv = task.reset()
     before = state_addresses(ppo, task)
     rollout = RolloutStep(ppo, task, mode="auto")
@@ -98,8 +115,11 @@ def test_most_worlds_check_fails_when_every_world_is_off():
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
-@pytest.mark.parametrize("step", ["eager", "compiled"])
-def test_graph_replay_matches_eager_and_never_synchronises(step):
+@pytest.mark.parametrize(
+    ("step", "act"),
+    [("eager", "ideal_pd"), ("compiled", "ideal_pd"), ("compiled", "network"), ("eager", "dc_motor")],
+)
+def test_graph_replay_matches_eager_and_never_synchronises(step, act):
     """40 steps, replayed and eager, agree in at least 90 % of the worlds. All of them would, but
     on one H100 world 54 drifted at step 6 by 2.9e-4 in its reward, the same in two runs, with
     and without sim.deterministic: rounding in the graph's kernels, grown by a contact event.
@@ -107,9 +127,9 @@ def test_graph_replay_matches_eager_and_never_synchronises(step):
     policy's pass) fused kernels."""
     n, steps = 64, 40
     # The shipped solver settings: the kernels the GPU benchmark and training compile anyway.
-    _, eager_task, eager_ppo = build("cuda", n=n, solver=())
+    _, eager_task, eager_ppo = build("cuda", n=n, solver=(), extra=actuator(act))
     extra = ["env.compile=true", "sim.compile=true", "algo.compile=true"] if step == "compiled" else []
-    _, graph_task, graph_ppo = build("cuda", n=n, solver=(), extra=extra)
+    _, graph_task, graph_ppo = build("cuda", n=n, solver=(), extra=[*extra, *actuator(act)])
     eager = RolloutStep(eager_ppo, eager_task, mode=False)
     graph = RolloutStep(graph_ppo, graph_task, mode=True, warmup=3)
     eo, ep = eager_task.reset()

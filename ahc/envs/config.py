@@ -6,7 +6,17 @@ import re
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import boolean, get, non_negative, one_of, positive, positive_int, register_validator
+from ahc.config import (
+    boolean,
+    get,
+    interval,
+    non_negative,
+    non_negative_int,
+    one_of,
+    positive,
+    positive_int,
+    register_validator,
+)
 from ahc.errors import ConfigError
 
 ROBOT_SOURCES = ("embedded", "menagerie")
@@ -27,6 +37,31 @@ def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
     if len(out) != n:
         raise ConfigError(f"{key}={v!r}: expected {n} numbers, got {len(out)}")
     return out
+
+
+@register_validator
+def validate_actuator(cfg: DictConfig) -> None:
+    """conf/actuator: the model, its latency and offsets; the network file is read here, so that
+    a missing or malformed one fails before any run folder exists."""
+    if "actuator" not in cfg:
+        return
+    from ahc.envs.actuators import ACTUATORS, load_network
+
+    name = one_of(cfg, "actuator.name", ACTUATORS)
+    lag = non_negative_int(cfg, "actuator.lag_steps")
+    offset = interval(cfg, "actuator.motor_offset", lo=-0.5, hi=0.5)
+    if name == "ideal_pd" and (lag or offset != (0.0, 0.0)):
+        raise ConfigError(
+            "actuator=ideal_pd is MuJoCo's servos with no latency or offset: use actuator=dc_motor "
+            "for a PD law with actuator.lag_steps / actuator.motor_offset"
+        )
+    if lag > 100:
+        raise ConfigError(f"actuator.lag_steps={lag}: at most 100 physics steps (0.5 s at 200 Hz)")
+    if name == "dc_motor":
+        positive(cfg, "actuator.kp")
+        non_negative(cfg, "actuator.kd")
+    if name == "network":
+        load_network(get(cfg, "actuator.path"))
 
 
 @register_validator

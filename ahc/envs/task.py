@@ -122,6 +122,11 @@ class VelocityTask:
         self._ranges["init_base_vel"] = (-float(rnd.init_base_vel), float(rnd.init_base_vel))
         self._ranges["push"] = (-float(rnd.push_max_vel), float(rnd.push_max_vel))
         self._random_yaw = bool(rnd.init_random_yaw)
+        # The actuator's motor offsets (actuator=network, dc_motor): drawn only where its range is
+        # not zero, after every other draw, so that the first study's random stream is unchanged.
+        act = sim.actuator
+        self._offsets = act.randomizes_offset
+        self._ranges["motor_offset"] = act.motor_offset
         self._action_clip = float(env.action.clip)
         term = env.termination
         bounds = ("min_base_height", "max_tilt", "max_base_speed", "max_joint_speed")
@@ -274,6 +279,8 @@ class VelocityTask:
                 draws[key] = torch.rand(shape, device=dev, generator=g)
             if self._random_yaw:
                 draws["yaw"] = torch.rand((n,), device=dev, generator=g)
+            if self._offsets:
+                draws["motor_offset"] = torch.rand((n, 12), device=dev, generator=g)
         return draws
 
     def _draw_commands(self) -> tuple:
@@ -296,6 +303,7 @@ class VelocityTask:
                 payload_mass=mass,
                 payload_com=(2 * d["com"] - 1) * self._com_half,
                 **{k: _affine(r[k], d[k]) for k in RANDOMIZED},
+                motor_offset=_affine(r["motor_offset"], d["motor_offset"]) if self._offsets else None,
             )
         else:
             mid = lambda k: torch.full((n,), sum(r[k]) / 2, device=dev)  # noqa: E731
@@ -354,6 +362,12 @@ class VelocityTask:
         }
 
     def load_state_dict(self, state: dict) -> None:
+        params = state.get("params")
+        if isinstance(params, dict) and "motor_offset" not in params:  # saved before the field
+            state = {
+                **state,
+                "params": {**params, "motor_offset": torch.zeros_like(params["motor_strength"])},
+            }
         load_tree(self._persistent, state, "task state")
         self.stats.load_state_dict(state["stats"])
         self.segment_log.load_state_dict(state["segment_log"])

@@ -70,6 +70,8 @@ def eval_physics(cfg: DictConfig) -> DictConfig:
         for key in ("kp_factor", "kd_factor", "motor_strength"):
             rnd[key] = [1.0, 1.0]
         rnd.payload_com = [0.0 for _ in rnd.payload_com]
+        if "actuator" in cfg:  # the motors' calibration offsets (actuator=network, dc_motor)
+            cfg.actuator.motor_offset = [0.0, 0.0]
     if not ev.pushes:
         rnd.push_max_vel = 0.0
     if not ev.init_noise:

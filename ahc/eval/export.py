@@ -251,6 +251,7 @@ COMPONENTS = {
 
 def deploy_info(cfg: DictConfig, obs_dim: int, iteration: int, checkpoint: str, run_root) -> dict:
     """Everything a deploy script for the Go2 needs besides the policy file."""
+    from ahc.envs.actuators import actuator_cfg
     from ahc.envs.observations import BEHAVIOUR_KEYS, LAYOUT, OBS_DIM, PRIVILEGED_KEYS
     from ahc.envs.robots import build_robot
 
@@ -314,6 +315,9 @@ def deploy_info(cfg: DictConfig, obs_dim: int, iteration: int, checkpoint: str, 
             "law": "tau = kp (q_target - q) - kd dq, clipped to ±torque_limits",
             "rate_hz": 1.0 / dt,
         },
+        # What turned targets into torques in training (conf/actuator): `pd` above is the law of
+        # actuator=ideal_pd; network and dc_motor trained with their own (and a lag, offsets).
+        "actuator": OmegaConf.to_container(actuator_cfg(cfg), resolve=True),
         "torque_limits": [float(v) for v in robot.torque_limits],
         "joint_range": [[float(a), float(b)] for a, b in robot.joint_range],
         "control": {"sim_dt_s": dt, "decimation": dec, "policy_dt_s": dt * dec, "rate_hz": 1.0 / (dt * dec)},

@@ -58,7 +58,7 @@ class RobotModel:
     default_joint_pos: np.ndarray  # (12,) rad, the standing pose (PD targets at rest)
     default_qpos: np.ndarray  # (19,) base at init_height, upright, default joints
     torque_limits: np.ndarray  # (12,) N·m, the actuators' forcerange
-    joint_vel_limits: np.ndarray  # (12,) rad/s, for the task's penalties (not enforced by physics)
+    joint_vel_limits: np.ndarray  # (12,) rad/s: enforced by actuator=dc_motor only (its no-load speed)
     joint_range: np.ndarray  # (12, 2) rad, lower and upper limits
     kp: float  # nominal PD stiffness, N·m/rad
     kd: float  # nominal PD damping, N·m·s/rad
@@ -85,8 +85,12 @@ class RobotModel:
         return self.model.nv
 
 
-def build_robot(robot_cfg: DictConfig, sim_cfg: DictConfig) -> RobotModel:
-    """Compile ``robot_cfg``'s base model with the payload, PD actuators, sensors and sim options."""
+def build_robot(robot_cfg: DictConfig, sim_cfg: DictConfig, *, torque_actuators: bool = False) -> RobotModel:
+    """Compile ``robot_cfg``'s base model with the payload, actuators, sensors and sim options.
+
+    ``torque_actuators``: the simulator computes each physics step's torques itself
+    (:mod:`ahc.envs.actuators`, ``network`` and ``dc_motor``) and MuJoCo only applies them;
+    otherwise the actuators are MuJoCo's PD position servos (``ideal_pd``)."""
     spec = _base_spec(robot_cfg)
     _canonical_names(spec, robot_cfg)
     _strip(spec)
@@ -96,7 +100,10 @@ def build_robot(robot_cfg: DictConfig, sim_cfg: DictConfig) -> RobotModel:
     _add_payload(spec, robot_cfg.payload, sim_cfg.contact)
     _add_zone_sites(spec, float(robot_cfg.contact_zone_margin))
     torque_limits = _per_joint(robot_cfg.torque_limits)
-    _add_actuators(spec, float(robot_cfg.pd.kp), float(robot_cfg.pd.kd), torque_limits)
+    if torque_actuators:
+        _add_motors(spec, torque_limits)
+    else:
+        _add_actuators(spec, float(robot_cfg.pd.kp), float(robot_cfg.pd.kd), torque_limits)
     sensor_slices = _add_sensors(spec)
     default_joint_pos = _per_joint(robot_cfg.default_joint_pos)
     default_qpos = np.concatenate(
@@ -389,6 +396,23 @@ def _add_actuators(spec: mujoco.MjSpec, kp: float, kd: float, torque_limits: np.
             forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
             forcerange=[-limit, limit],
             ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
+
+
+def _add_motors(spec: mujoco.MjSpec, torque_limits: np.ndarray) -> None:
+    """Torque actuators: τ = ctrl, clipped to ±limit (ctrl and force both, so either reads true)."""
+    for name, limit in zip(JOINT_NAMES, torque_limits, strict=True):
+        spec.add_actuator(
+            name=name,
+            target=name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            gainprm=[1.0] + [0.0] * 9,
+            biastype=mujoco.mjtBias.mjBIAS_NONE,
+            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            forcerange=[-limit, limit],
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            ctrlrange=[-limit, limit],
         )
 
 

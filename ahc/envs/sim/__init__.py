@@ -8,25 +8,34 @@ from omegaconf import DictConfig
 from ahc.envs.sim.base import SimParams, Simulator
 from ahc.errors import ConfigError
 
-__all__ = ["SimParams", "Simulator", "make_simulator"]
+__all__ = ["SimParams", "Simulator", "build_actuated_robot", "make_simulator"]
+
+
+def build_actuated_robot(cfg: DictConfig):
+    """``cfg.robot`` compiled for ``cfg.actuator`` (servos or torque motors), and that actuator."""
+    from ahc.envs.actuators import actuator_cfg, build_actuator
+    from ahc.envs.robots import build_robot
+
+    act_cfg = actuator_cfg(cfg)
+    robot = build_robot(cfg.robot, cfg.sim, torque_actuators=str(act_cfg.name) != "ideal_pd")
+    return robot, build_actuator(act_cfg, robot)
 
 
 def make_simulator(cfg: DictConfig, num_envs: int, device: torch.device | str = "cpu") -> Simulator:
-    """Build ``cfg.robot`` and the backend named by ``cfg.sim.name`` for ``num_envs`` envs.
-
-    Backends are imported on demand: ``sim=mujoco`` never imports Warp.
+    """Build ``cfg.robot``, its actuator and the backend named by ``cfg.sim.name`` for ``num_envs``
+    envs. Backends are imported on demand: ``sim=mujoco`` never imports Warp.
     """
-    from ahc.envs.robots import build_robot
-
     name = cfg.sim.name
     if name == "mujoco":
         from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
 
-        return MujocoCpuSim(build_robot(cfg.robot, cfg.sim), cfg.sim, num_envs, device)
+        robot, actuator = build_actuated_robot(cfg)
+        return MujocoCpuSim(robot, cfg.sim, num_envs, device, actuator)
     if name == "warp":
         try:
             from ahc.envs.sim.warp_gpu import WarpSim
         except ImportError as exc:
             raise ConfigError(f"sim=warp is not available: {exc}") from None
-        return WarpSim(build_robot(cfg.robot, cfg.sim), cfg.sim, num_envs, device)
+        robot, actuator = build_actuated_robot(cfg)
+        return WarpSim(robot, cfg.sim, num_envs, device, actuator)
     raise ConfigError(f"sim.name={name!r}: must be one of mujoco, warp")

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import torch
 
 if TYPE_CHECKING:
+    from ahc.envs.actuators import Actuator
     from ahc.envs.robots import RobotModel
 
 
@@ -42,6 +43,13 @@ class SimParams:
     kp_factor: torch.Tensor  # (k,) multiplies the nominal PD stiffness
     kd_factor: torch.Tensor  # (k,) multiplies the nominal PD damping
     motor_strength: torch.Tensor  # (k, 12) multiplies the PD torque before the torque limit
+    # (k, 12) rad added to the joint target by the torque-computing actuators (actuator=network,
+    # dc_motor: a motor's calibration offset); zeros when not given (and in checkpoints before it).
+    motor_offset: torch.Tensor | None = None
+
+    def __post_init__(self) -> None:
+        if self.motor_offset is None:
+            self.motor_offset = torch.zeros_like(self.motor_strength)
 
     def tensors(self) -> dict[str, torch.Tensor]:
         """The fields by name: these very tensors, not copies."""
@@ -90,6 +98,7 @@ class Simulator(ABC):
     dt: float  # physics time step (s)
     decimation: int  # physics steps per control step
     robot: RobotModel  # the compiled model and its facts (default pose, limits, foot radius, …)
+    actuator: Actuator  # how targets become torques (conf/actuator), set by the backend
     outputs: SimOutputs  # set by the backend; read through the properties
 
     @abstractmethod

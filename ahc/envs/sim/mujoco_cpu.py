@@ -30,6 +30,7 @@ import torch
 from mujoco import rollout
 from omegaconf import DictConfig
 
+from ahc.envs.actuators import Actuator, ActuatorState, check_actuators, default_actuator, torque_bounds
 from ahc.envs.robots.builder import RobotModel, box_inertia
 from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 
@@ -51,9 +52,16 @@ class MujocoCpuSim(Simulator):
     """The CPU backend. Outputs are float32 tensors on ``device`` (the Warp backend's dtype)."""
 
     def __init__(
-        self, robot: RobotModel, sim_cfg: DictConfig, num_envs: int, device: torch.device | str = "cpu"
+        self,
+        robot: RobotModel,
+        sim_cfg: DictConfig,
+        num_envs: int,
+        device: torch.device | str = "cpu",
+        actuator: Actuator | None = None,
     ):
         self.robot = robot
+        self.actuator = actuator = actuator or default_actuator(robot)
+        check_actuators(actuator, robot)
         self.num_envs = n = int(num_envs)
         self.device = torch.device(device)
         self.dt = float(sim_cfg.dt)
@@ -76,6 +84,16 @@ class MujocoCpuSim(Simulator):
         self._state = np.zeros((n, dec, nstate))  # rollout output, every substep
         self._sensor = np.zeros((n, dec, template.nsensordata))
         self._ctrl = np.zeros((n, dec, nu))
+        # Torque-computing actuators step the physics one step at a time (the torque depends on
+        # the state at each step's start): one-step rollout buffers, the targets, the law's state.
+        self._torque_mode = actuator.applies_torque
+        if self._torque_mode:
+            self._target = np.zeros((n, nu))
+            self._target[:] = robot.default_joint_pos
+            self._act_state = ActuatorState(actuator, n, robot.default_joint_pos)
+            self._state1 = np.zeros((n, 1, nstate))
+            self._sensor1 = np.zeros((n, 1, template.nsensordata))
+            self._ctrl1 = np.zeros((n, 1, nu))
 
         # Float64 views of the rollout buffers, and the float32 outputs. The conversion runs in
         # numpy: torch's intra-op threads would compete with the rollout pool for the cores
@@ -121,7 +139,7 @@ class MujocoCpuSim(Simulator):
         self.set_params(torch.arange(n), self.params)
 
         qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float64).expand(n, -1)
-        self._ctrl[:] = robot.default_joint_pos
+        self._ctrl[:] = 0.0 if self._torque_mode else robot.default_joint_pos
         self.reset(torch.arange(n), qpos, torch.zeros(n, nv, dtype=torch.float64))
 
     # ------------------------------------------------------------------ parameters
@@ -142,10 +160,11 @@ class MujocoCpuSim(Simulator):
             m.body_ipos[pid] = self._payload_ipos0 + p["payload_com"][k]
             m.geom_friction[self._friction_geoms, 0] = p["friction"][k]
             m.geom_solref[self._solref_geoms, 1] = p["contact_damping"][k]
-            # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
-            m.actuator_gainprm[:, 0] = kp[k]
-            m.actuator_biasprm[:, 1] = -kp[k]
-            m.actuator_biasprm[:, 2] = -kd[k]
+            if not self._torque_mode:
+                # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
+                m.actuator_gainprm[:, 0] = kp[k]
+                m.actuator_biasprm[:, 1] = -kp[k]
+                m.actuator_biasprm[:, 2] = -kd[k]
             # Masses changed: recompute the derived constants (subtree masses, the inverse
             # weights that scale constraint softness) as compiling would have.
             mujoco.mj_setConst(m, self._scratch)
@@ -163,6 +182,10 @@ class MujocoCpuSim(Simulator):
         self._state0[ids] = 0.0
         self._src["qpos"][ids] = self._rows(env_ids, ids, qpos)
         self._src["qvel"][ids] = self._rows(env_ids, ids, qvel)
+        if self._torque_mode:
+            idx = torch.from_numpy(ids)
+            q, qd = torch.from_numpy(self._src["qpos"][ids, 7:]), torch.from_numpy(self._src["qvel"][ids, 6:])
+            self._act_state.reset(idx, q, qd, self.params.motor_offset[idx].to(torch.float64))
         # Sensors of the new state, as if it had been reached by a step holding the last targets.
         d = self._scratch
         for i in ids:
@@ -175,8 +198,22 @@ class MujocoCpuSim(Simulator):
         self._publish(ids)
 
     def step(self, q_target: torch.Tensor) -> None:
-        self._ctrl[:] = q_target.detach().to("cpu", torch.float64).numpy()[:, None, :]
         t0 = self._state0[:, 0].copy()
+        if self._torque_mode:
+            self._target[:] = q_target.detach().to("cpu", torch.float64).numpy()
+            self._step_torques()
+        else:
+            self._ctrl[:] = q_target.detach().to("cpu", torch.float64).numpy()[:, None, :]
+            self._step_servos()
+        # rollout stops stepping an env at a MuJoCo warning and repeats its last state: its clock
+        # fell behind. Mark it diverged so the task resets it.
+        stalled = self._state0[:, 0] < t0 + (self.decimation - 0.5) * self.dt
+        if stalled.any():
+            self._state0[stalled, 1:] = np.nan
+        self._publish(None)
+
+    def _step_servos(self) -> None:
+        """MuJoCo's servos: the whole control step in one rollout."""
         self._pool.rollout(
             self.models,
             self._datas,
@@ -189,12 +226,28 @@ class MujocoCpuSim(Simulator):
             sensordata=self._sensor,
         )
         np.copyto(self._state0, self._state[:, -1])
-        # rollout stops stepping an env at a MuJoCo warning and repeats its last state: its clock
-        # fell behind. Mark it diverged so the task resets it.
-        stalled = self._state0[:, 0] < t0 + (self.decimation - 0.5) * self.dt
-        if stalled.any():
-            self._state0[stalled, 1:] = np.nan
-        self._publish(None)
+
+    def _step_torques(self) -> None:
+        """The actuator's torque law before each physics step, then one rollout step (its
+        warmstart restarts from zero each step, as it does each control step for the servos)."""
+        nq = self.robot.nq
+        nv = self.robot.nv
+        q = torch.from_numpy(self._state0[:, 8 : 1 + nq])  # views: they follow _state0 in place
+        qd = torch.from_numpy(self._state0[:, 7 + nq : 1 + nq + nv])
+        p = {k: v.to(torch.float64) for k, v in self.params.tensors().items()}
+        target = torch.from_numpy(self._target)
+        law = self._act_state.torque
+        for k in range(self.decimation):
+            tau = law(q, qd, target, p["motor_offset"], p["motor_strength"], p["kp_factor"], p["kd_factor"])
+            self._ctrl1[:, 0] = tau.numpy()
+            self._pool.rollout(
+                self.models, self._datas, self._state0, self._ctrl1, control_spec=_CTRL, skip_checks=True,
+                nstep=1, state=self._state1, sensordata=self._sensor1,
+            )  # fmt: skip
+            self._state[:, k] = self._state1[:, 0]
+            self._sensor[:, k] = self._sensor1[:, 0]
+            self._ctrl[:, k] = tau
+            np.copyto(self._state0, self._state1[:, 0])
 
     def _publish(self, rows: np.ndarray | None) -> None:
         """Convert the float64 buffers into the float32 outputs (all envs, or ``rows``)."""
@@ -242,11 +295,17 @@ class MujocoCpuSim(Simulator):
     # ------------------------------------------------------------------ persistence
     def state_dict(self) -> dict:
         """Physics state and per-env parameters, enough to continue bit for bit."""
-        return {
+        state = {
             "state": torch.from_numpy(self._state0.copy()),
             "ctrl": torch.from_numpy(self._ctrl[:, -1].copy()),
             "params": self.params.state_dict(),
         }
+        if self._torque_mode:
+            state["actuator"] = {
+                "target": torch.from_numpy(self._target.copy()),
+                **self._act_state.state_dict(),
+            }
+        return state
 
     def load_state_dict(self, state: dict) -> None:
         everyone = torch.arange(self.num_envs)
@@ -256,6 +315,16 @@ class MujocoCpuSim(Simulator):
         s = state["state"].numpy()
         self.reset(everyone, torch.from_numpy(s[:, 1 : 1 + nq]), torch.from_numpy(s[:, 1 + nq : 1 + nq + nv]))
         np.copyto(self._state0, s)
+        if self._torque_mode:
+            if "actuator" not in state:
+                raise ValueError(
+                    f"not an actuator={self.actuator.name} state: resume with the actuator it was saved with"
+                )
+            self._target[:] = state["actuator"]["target"].numpy()
+            self._act_state.load_state_dict(state["actuator"])
+
+    def torque_bounds(self, dof_vel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return torque_bounds(self.actuator, dof_vel, self.params.motor_strength.to(dof_vel.device))
 
     def close(self) -> None:
         """Stop the thread pool (also done at interpreter exit)."""

@@ -50,8 +50,10 @@ import warp as wp
 from omegaconf import DictConfig
 from tensordict import TensorDict
 
+from ahc.envs.actuators import Actuator, check_actuators, default_actuator, torque_bounds
 from ahc.envs.robots.builder import RobotModel
 from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
+from ahc.envs.sim.warp_actuator import WarpActuator
 from ahc.errors import AhcError, ConfigError
 from ahc.inplace import load_tree, masked_copy_
 from ahc.placement import warp_device
@@ -352,9 +354,17 @@ class WarpSim(Simulator):
     """The MuJoCo Warp backend. Outputs are float32 torch tensors on ``device`` (views, no copies)."""
 
     def __init__(
-        self, robot: RobotModel, sim_cfg: DictConfig, num_envs: int, device: torch.device | str = "cuda"
+        self,
+        robot: RobotModel,
+        sim_cfg: DictConfig,
+        num_envs: int,
+        device: torch.device | str = "cuda",
+        actuator: Actuator | None = None,
     ):
         self.robot = robot
+        self.actuator = actuator = actuator or default_actuator(robot)
+        check_actuators(actuator, robot)
+        self._torque_mode = actuator.applies_torque
         self.num_envs = n = int(num_envs)
         self.device = warp_device(str(sim_cfg.device), device)
         self.dt = float(sim_cfg.dt)
@@ -433,11 +443,21 @@ class WarpSim(Simulator):
             kd_factor=torch.ones(n, device=self.device),
             motor_strength=torch.ones(n, mjm.nu, device=self.device),
         )
+        # network / dc_motor: the torque law's kernels and buffers, launched before each physics step.
+        self._actuator = None
+        if self._torque_mode:
+            with wp.ScopedDevice(self._wp_device):
+                self._actuator = WarpActuator(actuator, n, robot.default_joint_pos, self.device, self.params)
+            wp.synchronize_device(self._wp_device)
+            self._persistent["actuator"] = TensorDict(self._actuator.persistent(), batch_size=[n])
         self._maybe_stale = False
         self._steps = 0
         everyone = torch.ones(n, dtype=torch.bool, device=self.device)
         self.set_params(everyone, self.params)
-        self._ctrl.copy_(torch.as_tensor(robot.default_joint_pos, dtype=torch.float32))
+        if self._torque_mode:
+            self._ctrl.zero_()  # the motors' torques; the targets live in the actuator's buffer
+        else:
+            self._ctrl.copy_(torch.as_tensor(robot.default_joint_pos, dtype=torch.float32))
         qpos = torch.as_tensor(robot.default_qpos, dtype=torch.float32, device=self.device).expand(n, -1)
         self.reset(everyone, qpos, torch.zeros(n, mjm.nv, device=self.device))
 
@@ -489,6 +509,8 @@ class WarpSim(Simulator):
         """One control step of Warp work: what the step graph holds."""
         d, m, sl = self.data, self.model, self.robot.sensor_slices
         for k in range(self.decimation):
+            if self._actuator is not None:
+                self._actuator.launch(d)
             mjw.step(m, d)
             wp.launch(
                 _accumulate_power,
@@ -606,12 +628,13 @@ class WarpSim(Simulator):
                                        ("geom_solref", self._solref_geoms, 1, p.contact_damping)):  # fmt: skip
             old = fm[key][:, geoms, col]  # a copy (index list): merged, then written back
             fm[key][:, geoms, col] = torch.where(mask[:, None], value[:, None], old)
-        # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
-        kp = robot.kp * p.kp_factor[:, None] * p.motor_strength
-        kd = robot.kd * p.kd_factor[:, None] * p.motor_strength
-        masked_copy_(fm["actuator_gainprm"][:, :, 0], mask, kp)
-        masked_copy_(fm["actuator_biasprm"][:, :, 1], mask, -kp)
-        masked_copy_(fm["actuator_biasprm"][:, :, 2], mask, -kd)
+        if not self._torque_mode:
+            # τ = strength · (kp (q* − q) − kd q̇), clipped to the torque limit afterwards.
+            kp = robot.kp * p.kp_factor[:, None] * p.motor_strength
+            kd = robot.kd * p.kd_factor[:, None] * p.motor_strength
+            masked_copy_(fm["actuator_gainprm"][:, :, 0], mask, kp)
+            masked_copy_(fm["actuator_biasprm"][:, :, 1], mask, -kp)
+            masked_copy_(fm["actuator_biasprm"][:, :, 2], mask, -kd)
         self.outputs.total_mass.copy_(robot.robot_mass + p.payload_mass)
 
     # ------------------------------------------------------------------ state
@@ -628,10 +651,12 @@ class WarpSim(Simulator):
         for buf in (self._warm, self._time, self._act):
             if buf.numel():
                 masked_copy_(buf, mask, torch.zeros_like(buf))
+        if self._actuator is not None:
+            self._actuator.reset_(mask, self._qpos[:, 7:], self._qvel[:, 6:])
         self._stale_t.logical_or_(mask)
 
     def step(self, q_target: torch.Tensor) -> None:
-        self._ctrl.copy_(q_target.detach())
+        (self._ctrl if self._actuator is None else self._actuator.target_t).copy_(q_target.detach())
         self._run(self._step_graph, self._substeps)
         self._maybe_stale = False  # the publish kernel rewrote every world's outputs
         if not self._torch_capturing():
@@ -694,6 +719,10 @@ class WarpSim(Simulator):
 
     def load_state_dict(self, state: dict) -> None:
         missing = {"qpos", "qvel", "qacc_warmstart", "ctrl", "params"} - set(state)
+        if self._torque_mode and "actuator" not in state:
+            raise ValueError(
+                f"not an actuator={self.actuator.name} state: resume with the actuator it was saved with"
+            )
         if missing:
             raise ValueError(
                 f"not a sim=warp state (missing {', '.join(sorted(missing))}): resume with the sim it was saved from"
@@ -702,6 +731,9 @@ class WarpSim(Simulator):
         self.set_params(everyone, SimParams(**state["params"]))
         load_tree(self._persistent, state, "sim state")
         self._maybe_stale = True  # conservative: recomputes only the envs marked stale
+
+    def torque_bounds(self, dof_vel: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return torque_bounds(self.actuator, dof_vel, self.params.motor_strength.to(dof_vel.device))
 
     # ------------------------------------------------------------------ outputs
     def _before_read(self, name: str) -> None:

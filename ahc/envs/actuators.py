@@ -1,0 +1,305 @@
+"""Actuator models: how a joint target becomes a joint torque, at the physics rate (conf/actuator/).
+
+- ``ideal_pd``: MuJoCo's position servos, τ = clip(s · (kp (q* − q) − kd q̇), ±τ_lim), with the
+  robot's gains (``robot.pd``) and per-joint limits; the first study's model. No lag, no offset.
+- ``network``: an actuator network in Walk-These-Ways' format (a TorchScript MLP, 6 inputs per
+  joint: q − q* now and at the two previous physics steps, then q̇ now and at the two previous
+  steps; one output, the torque), then × motor strength, then the robot's torque limits.
+- ``dc_motor``: τ = s · (kp (q* − q) − kd q̇) clipped to the DC-motor envelope
+  [τ_lim (−1 − q̇/q̇_max), τ_lim (1 − q̇/q̇_max)] ∩ [−τ_lim, τ_lim] (the robot's torque and joint
+  speed limits): no torque at all past the no-load speed, braking beyond it.
+
+``network`` and ``dc_motor`` see the target through a lag buffer of ``lag_steps`` physics steps
+and a per-env motor offset (the target is q* + o). Their torques are computed outside MuJoCo
+before every physics step, from the state at its start (what MuJoCo's servos see too), and
+applied by torque actuators. The CPU backend runs :class:`ActuatorState` (torch); the Warp
+backend runs the same law as kernels (:mod:`ahc.envs.sim.warp_actuator`); tests hold both to
+the TorchScript file evaluated directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from ahc.errors import ConfigError, brief
+
+ACTUATORS = ("ideal_pd", "network", "dc_motor")
+# Activations of Walk-These-Ways' actuator-network file format that the kernels implement, with
+# their ids there (-1: none, after the last layer).
+ACTIVATIONS = {"softsign": 0, "tanh": 1, "elu": 2, "relu": 3, "leaky_relu": 4}
+HISTORY = 3  # physics steps of (q − q*, q̇) the network reads: now and the two before
+# The first study's actuator, for run folders written before the `actuator` group existed.
+IDEAL_PD = {"name": "ideal_pd", "lag_steps": 0, "motor_offset": [0.0, 0.0]}
+
+
+@dataclass(frozen=True)
+class NetworkWeights:
+    """An actuator network's dense layers, float32: ``layers[i] = (W (out, in), b (out,))``."""
+
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...]
+    activation: str
+    path: str
+
+    @property
+    def widths(self) -> tuple[int, ...]:
+        return tuple(w.shape[0] for w, _ in self.layers)
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """One actuator model for the 12 joints, as the simulator backends apply it."""
+
+    name: str
+    lag_steps: int
+    motor_offset: tuple[float, float]  # uniform range of the per-env, per-joint target offset (rad)
+    kp: float  # N·m/rad (ideal_pd: robot.pd.kp)
+    kd: float  # N·m·s/rad
+    torque_limits: np.ndarray  # (12,) N·m
+    vel_limits: np.ndarray  # (12,) rad/s, the no-load speeds of dc_motor's envelope
+    network: NetworkWeights | None = None
+    saturation_error: float = 0.0  # network: rad of steady error at which its bound is read
+
+    @property
+    def applies_torque(self) -> bool:
+        """True when the backend computes the torque itself (torque actuators in MuJoCo)."""
+        return self.name != "ideal_pd"
+
+    @property
+    def randomizes_offset(self) -> bool:
+        return self.motor_offset[0] != 0.0 or self.motor_offset[1] != 0.0
+
+    def describe(self) -> dict:
+        """The model as plain values, for deploy.json and the logs."""
+        out: dict = {"name": self.name, "lag_steps": self.lag_steps, "motor_offset": list(self.motor_offset),
+                     "torque_limits": [float(v) for v in self.torque_limits]}  # fmt: skip
+        if self.name == "network":
+            out.update(
+                path=self.network.path, widths=list(self.network.widths), activation=self.network.activation
+            )
+        else:
+            out.update(kp=self.kp, kd=self.kd)
+        if self.name == "dc_motor":
+            out["vel_limits"] = [float(v) for v in self.vel_limits]
+        return out
+
+
+def actuator_cfg(cfg: DictConfig) -> DictConfig:
+    """``cfg.actuator``, or the first study's ideal PD for a run composed before the group existed."""
+    node = cfg.get("actuator") if isinstance(cfg, DictConfig) else None
+    return node if node is not None else OmegaConf.create(IDEAL_PD)
+
+
+def build_actuator(act_cfg: DictConfig, robot) -> Actuator:
+    """The :class:`Actuator` of ``act_cfg`` (conf/actuator) for a built robot (its limits, gains)."""
+    name = str(act_cfg.name)
+    if name not in ACTUATORS:
+        raise ConfigError(f"actuator.name={name!r}: must be one of {', '.join(ACTUATORS)}")
+    lo, hi = (float(v) for v in act_cfg.get("motor_offset", [0.0, 0.0]))
+    common = dict(
+        name=name,
+        lag_steps=int(act_cfg.get("lag_steps", 0)),
+        motor_offset=(lo, hi),
+        torque_limits=np.asarray(robot.torque_limits, dtype=np.float64),
+        vel_limits=np.asarray(robot.joint_vel_limits, dtype=np.float64),
+    )
+    if name == "ideal_pd":
+        return Actuator(kp=float(robot.kp), kd=float(robot.kd), **common)
+    if name == "dc_motor":
+        return Actuator(kp=float(act_cfg.kp), kd=float(act_cfg.kd), **common)
+    net = load_network(act_cfg.get("path"))
+    # The widest joint range: no target inside the joint ranges is farther from its joint.
+    span = float(np.max(robot.joint_range[:, 1] - robot.joint_range[:, 0]))
+    return Actuator(kp=0.0, kd=0.0, network=net, saturation_error=span, **common)
+
+
+def default_actuator(robot) -> Actuator:
+    """The first study's ideal PD servos (a simulator built without an actuator argument)."""
+    return build_actuator(OmegaConf.create(IDEAL_PD), robot)
+
+
+def check_actuators(act: Actuator, robot) -> None:
+    """The compiled model's MuJoCo actuators must be the kind ``act`` drives (servos or motors)."""
+    import mujoco
+
+    servos = bool((robot.model.actuator_biastype == mujoco.mjtBias.mjBIAS_AFFINE).all())
+    if servos == act.applies_torque:
+        kind = "torque" if act.applies_torque else "servo"
+        raise ValueError(
+            f"actuator={act.name} needs {kind} actuators: build_robot(..., torque_actuators={not servos})"
+        )
+
+
+def load_network(path) -> NetworkWeights:
+    """Read a Walk-These-Ways actuator network: Linear layers with one activation module between
+    them (its ``act`` attribute names it), 6 inputs, 1 output. Any other file is a ConfigError."""
+    if path is None or str(path) in ("", "None", "null"):
+        raise ConfigError("actuator=network needs actuator.path: the actuator network file (TorchScript)")
+    p = Path(str(path)).expanduser()
+    if not p.is_file():
+        raise ConfigError(f"actuator.path={str(path)!r}: no such file")
+    try:
+        module = torch.jit.load(str(p), map_location="cpu")
+    except Exception as exc:  # a truncated or foreign file: torch's own message, briefly
+        raise ConfigError(
+            f"actuator.path={str(path)!r}: not a TorchScript file ({brief(exc).split('. ')[0]})"
+        ) from None
+    layers, acts = [], set()
+    for _, child in module.named_children():
+        kind = getattr(child, "original_name", type(child).__name__)
+        params = dict(child.named_parameters())
+        if {"weight", "bias"} <= set(params) and params["weight"].dim() == 2:
+            w = params["weight"].detach().float().numpy().copy()
+            b = params["bias"].detach().float().numpy().copy()
+            layers.append((w, b))
+        elif not params:
+            act = _activation_name(child, kind)
+            if act is None:
+                raise ConfigError(
+                    f"actuator.path={str(path)!r}: unsupported layer {kind!r} (supported activations: "
+                    f"{', '.join(ACTIVATIONS)})"
+                )
+            acts.add(act)
+        else:
+            raise ConfigError(f"actuator.path={str(path)!r}: unsupported layer {kind!r} with parameters")
+    if not layers or len(acts) != 1 and len(layers) > 1:
+        raise ConfigError(
+            f"actuator.path={str(path)!r}: expected Linear layers with one activation between them, "
+            f"found {len(layers)} linear and activations {sorted(acts)}"
+        )
+    widths_in = [w.shape[1] for w, _ in layers]
+    widths_out = [w.shape[0] for w, _ in layers]
+    if widths_in[0] != 2 * HISTORY or widths_out[-1] != 1 or widths_in[1:] != widths_out[:-1]:
+        raise ConfigError(
+            f"actuator.path={str(path)!r}: expected {2 * HISTORY} inputs and 1 output in a chain, "
+            f"got layers {list(zip(widths_in, widths_out, strict=True))}"
+        )
+    return NetworkWeights(layers=tuple(layers), activation=acts.pop() if acts else "softsign", path=str(p))
+
+
+def _activation_name(child, kind: str) -> str | None:
+    """The activation a parameterless module computes: WTW's ``Act`` names it in ``act``."""
+    act = getattr(child, "act", None)
+    if isinstance(act, str):
+        return act if act in ACTIVATIONS else None
+    by_module = {
+        "Softsign": "softsign",
+        "Tanh": "tanh",
+        "ELU": "elu",
+        "ReLU": "relu",
+        "LeakyReLU": "leaky_relu",
+    }
+    return by_module.get(kind)
+
+
+# ---------------------------------------------------------------------------------- the laws
+
+
+def activate(x: torch.Tensor, name: str) -> torch.Tensor:
+    if name == "softsign":
+        return x / (1.0 + x.abs())
+    if name == "tanh":
+        return torch.tanh(x)
+    if name == "elu":
+        return torch.nn.functional.elu(x)
+    if name == "relu":
+        return torch.relu(x)
+    if name == "leaky_relu":
+        return torch.nn.functional.leaky_relu(x, 0.01)
+    raise ValueError(name)
+
+
+def network_forward(net: NetworkWeights, x: torch.Tensor) -> torch.Tensor:
+    """(rows, 6) → (rows,) torques, in ``x``'s dtype."""
+    h = x
+    for i, (w, b) in enumerate(net.layers):
+        h = h @ torch.as_tensor(w, dtype=x.dtype, device=x.device).T + torch.as_tensor(
+            b, dtype=x.dtype, device=x.device
+        )
+        if i < len(net.layers) - 1:
+            h = activate(h, net.activation)
+    return h[:, 0]
+
+
+def envelope(dof_vel: torch.Tensor, limits: torch.Tensor, vel_limits: torch.Tensor):
+    """dc_motor's (lo, hi) torque bounds at joint speeds ``dof_vel`` (…, 12)."""
+    ratio = dof_vel / vel_limits
+    hi = torch.minimum(torch.maximum(limits * (1.0 - ratio), -limits), limits)
+    lo = torch.minimum(torch.maximum(limits * (-1.0 - ratio), -limits), limits)
+    return lo, hi
+
+
+def torque_bounds(act: Actuator, dof_vel: torch.Tensor, strength: torch.Tensor):
+    """(lo, hi), each (N, 12): the torques the actuator can reach at joint speeds ``dof_vel``.
+
+    ``network``: its output for a steady error of ±``saturation_error`` at a steady speed, × the
+    motor strength, within the torque limits (it treats every joint alike)."""
+    limits = torch.as_tensor(act.torque_limits, dtype=dof_vel.dtype, device=dof_vel.device).expand_as(dof_vel)
+    if act.name == "dc_motor":
+        vmax = torch.as_tensor(act.vel_limits, dtype=dof_vel.dtype, device=dof_vel.device)
+        return envelope(dof_vel, limits, vmax)
+    if act.name == "network":
+        e = torch.full_like(dof_vel, act.saturation_error).reshape(-1, 1).expand(-1, HISTORY)
+        v = dof_vel.reshape(-1, 1).expand(-1, HISTORY)
+        s = strength.expand_as(dof_vel).to(dof_vel.dtype)
+        hi = network_forward(act.network, torch.cat([-e, v], 1)).reshape(dof_vel.shape) * s
+        lo = network_forward(act.network, torch.cat([e, v], 1)).reshape(dof_vel.shape) * s
+        return torch.maximum(lo, -limits), torch.minimum(hi, limits)
+    return -limits, limits
+
+
+class ActuatorState:
+    """The lag buffer and the (q − q*, q̇) histories of N envs, and the torque law, in torch.
+
+    Used by the CPU backend between single physics steps; the Warp backend keeps the same
+    buffers as Warp arrays. Every buffer is updated in place.
+    """
+
+    def __init__(self, act: Actuator, n: int, default_q: np.ndarray, dtype=torch.float64, device="cpu"):
+        self.act = act
+        f = dict(dtype=dtype, device=device)
+        self.default_q = torch.as_tensor(default_q, **f)
+        self.lag = self.default_q.repeat(n, act.lag_steps + 1, 1)  # (N, L+1, 12), oldest first
+        self.err = torch.zeros(n, HISTORY, 12, **f)  # q − (q* + o), newest first
+        self.vel = torch.zeros(n, HISTORY, 12, **f)
+        self.limits = torch.as_tensor(act.torque_limits, **f)
+        self.vel_limits = torch.as_tensor(act.vel_limits, **f)
+
+    def reset(self, ids, q: torch.Tensor, qd: torch.Tensor, offset: torch.Tensor) -> None:
+        """Envs ``ids`` start held steady: targets at the default pose, histories at ``q``, ``qd``."""
+        self.lag[ids] = self.default_q
+        self.err[ids] = (q - self.default_q - offset)[:, None, :]
+        self.vel[ids] = qd[:, None, :]
+
+    def torque(self, q, qd, target, offset, strength, kp_factor, kd_factor) -> torch.Tensor:
+        """One physics step: push ``target`` (N, 12) into the lag buffer; the torque (N, 12)."""
+        self.lag[:, :-1] = self.lag[:, 1:].clone()
+        self.lag[:, -1] = target
+        tgt = self.lag[:, 0] + offset
+        self.err[:, 1:] = self.err[:, :-1].clone()
+        self.vel[:, 1:] = self.vel[:, :-1].clone()
+        self.err[:, 0] = q - tgt
+        self.vel[:, 0] = qd
+        a = self.act
+        if a.name == "network":
+            x = torch.cat([self.err, self.vel], dim=1).transpose(1, 2).reshape(-1, 2 * HISTORY)
+            tau = network_forward(a.network, x).reshape(q.shape) * strength
+            return torch.clamp(tau, -self.limits, self.limits)
+        tau = strength * (a.kp * kp_factor[:, None] * (tgt - q) - a.kd * kd_factor[:, None] * qd)
+        lo, hi = envelope(qd, self.limits, self.vel_limits)
+        return torch.minimum(torch.maximum(tau, lo), hi)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {"lag": self.lag.clone(), "err": self.err.clone(), "vel": self.vel.clone()}
+
+    def load_state_dict(self, state: dict) -> None:
+        for key in ("lag", "err", "vel"):
+            if key not in state or tuple(state[key].shape) != tuple(getattr(self, key).shape):
+                raise ValueError(
+                    f"actuator state: {key} missing or of another shape (another actuator.lag_steps?)"
+                )
+            getattr(self, key).copy_(state[key])
