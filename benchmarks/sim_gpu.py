@@ -54,7 +54,7 @@ BENCH_PAYLOAD_KG = 8.0
 WIGGLE_RAD, WIGGLE_HZ = 0.15, 1.5
 # Control steps (raw / sim / task) or PPO iterations (train) run before the clock starts.
 WARMUP_STEPS, WARMUP_ITERATIONS = 20, 1
-COLUMNS = ("raw", "sim", "task", "task_eager", "train")
+COLUMNS = ("raw", "act", "sim", "task", "task_eager", "train")
 
 
 def sync(device: torch.device) -> None:
@@ -152,6 +152,40 @@ def raw_physics(cfg, n: int, seconds: float, iterations: int | None = None) -> d
            "steps": count, "graph": graph is not None, "finite": finite,
            "solver_iterations": int(sim_cfg.iterations)}  # fmt: skip
     return out
+
+
+def actuator_law(cfg, n: int, seconds: float) -> dict:
+    """The actuator's own kernels alone (``actuator=network``, ``dc_motor``): ``decimation`` × one
+    physics step's torque law on a standing state, graph-captured, no physics. What the law adds
+    to a control step's GPU time, apart from what a weaker actuator changes in the physics."""
+    import warp as wp
+
+    from ahc.envs.sim import make_simulator
+
+    sim = make_simulator(cfg, n, cfg.sim.device)
+    law = sim._actuator
+    if law is None:
+        return {"skipped": "ideal_pd is MuJoCo's servos: no kernels of its own"}
+    d, dec = sim.data, sim.decimation
+    targets = wiggle(sim.robot, n, sim.device)
+
+    def substeps() -> None:
+        for _ in range(dec):
+            law.launch(d)
+
+    graph = sim._record(substeps) if bool(cfg.sim.graph) else None
+
+    def control_step(k: int) -> None:
+        law.target_t.copy_(targets(k))
+        with sim._scope():
+            if graph is not None:
+                wp.capture_launch(graph)
+            else:
+                substeps()
+
+    count, elapsed = timed(control_step, sim.device, seconds, WARMUP_STEPS)
+    return {"env_steps_per_s": count * n / elapsed, "ms_per_step": 1e3 * elapsed / count, "steps": count,
+            "graph": graph is not None, "actuator": sim.actuator.name}  # fmt: skip
 
 
 def sim_step(cfg, n: int, seconds: float) -> dict:
@@ -294,7 +328,7 @@ def main(argv: list[str] | None = None) -> dict:
                         (f"raw_it{it}", lambda cfg=cfg, n=n, it=it: raw_physics(cfg, n, args.seconds, it))
                     )
         eager = lambda cfg, n, seconds: task_step(cfg, n, seconds, graph=False)  # noqa: E731
-        for name, fn in (("sim", sim_step), ("task", task_step), ("task_eager", eager),
+        for name, fn in (("act", actuator_law), ("sim", sim_step), ("task", task_step), ("task_eager", eager),
                          ("train", train_iterations)):  # fmt: skip
             if name in args.columns:
                 secs = args.train_seconds if name == "train" and args.train_seconds else args.seconds
@@ -335,11 +369,17 @@ def main(argv: list[str] | None = None) -> dict:
 
 
 def _fmt(cell: dict | None, key: str = "env_steps_per_s") -> str:
-    if cell is None:
+    if cell is None or "skipped" in cell:
         return "–"
     if "error" in cell:
         return "[red]error[/red]"
     return f"{cell[key]:,.0f}"
+
+
+def _fmt_ms(cell: dict | None) -> str:
+    if cell is None or "skipped" in cell:
+        return "–"
+    return "[red]error[/red]" if "error" in cell else f"{cell['ms_per_step']:.3f}"
 
 
 def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> None:
@@ -348,7 +388,7 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
              f"{s.solver} {s.iterations} it / {s.ls_iterations} ls, {s.cone} cone")  # fmt: skip
     raw_extra = sorted({k for r in rows for k in r if k.startswith("raw_it")})
     table = Table(title=title)
-    for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "sim", "task+π",
+    for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "act ms", "sim", "task+π",
                 "task/raw", "eager", "train", "late", "train/raw", "pairs", "nefc", "capped"):  # fmt: skip
         table.add_column(col, justify="right")
     for r in rows:
@@ -361,14 +401,16 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
         train_ratio = f"{late / raw['env_steps_per_s']:.2f}" if ok else "–"
         usage = sim if sim and "error" not in sim else None
         table.add_row(
-            str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt(sim), _fmt(task), ratio,
+            str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt_ms(r.get("act")), _fmt(sim),
+            _fmt(task), ratio,
             _fmt(r.get("task_eager")), _fmt(train), _fmt(train, "late_env_steps_per_s"), train_ratio,
             f"{usage['peak_broadphase_pairs']:,} / {usage['naconmax']:,}" if usage else "–",
             f"{usage['peak_nefc']} / {usage['njmax']}" if usage else "–",
             f"{100 * usage['iteration_capped_fraction']:.1f} %" if usage else "–",
         )  # fmt: skip
     console.print(table)
-    console.print("raw: bare mujoco_warp physics at N solver iterations · sim: WarpSim.step · task+π: task "
+    console.print("raw: bare mujoco_warp physics at N solver iterations · act ms: the actuator's kernels "
+                  "alone, ms a control step (network, dc_motor) · sim: WarpSim.step · task+π: task "
                   "and policy inference (one CUDA graph where the trainer records one) · eager: the same, op by "
                   "op · train: PPO iterations end to end (late: their second half; train/raw: late / raw) · "
                   "pairs: peak broadphase pairs / "

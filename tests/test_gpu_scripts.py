@@ -35,6 +35,29 @@ def test_sim_gpu_columns_run_and_training_has_a_late_half(tmp_path, capsys, keep
     assert (tmp_path / "gpu.json").exists()
 
 
+def test_sim_gpu_times_the_actuator_kernels_alone(keep_threads):
+    """The act column: dc_motor's law launched decimation times a control step with no physics;
+    ideal_pd has no kernels of its own and is skipped, not timed as zero."""
+    sim_gpu = load_benchmark("sim_gpu")
+    argv = [
+        "--device",
+        "cpu",
+        "--n",
+        "4",
+        "--seconds",
+        "0.2",
+        "--raw-iterations",
+        "",
+        "--columns",
+        "act",
+        *SOLVER,
+    ]
+    row = sim_gpu.main([*argv, "actuator=dc_motor"])["rows"][0]
+    assert "error" not in row["act"], row["act"].get("traceback")
+    assert row["act"]["ms_per_step"] > 0 and row["act"]["actuator"] == "dc_motor"
+    assert "skipped" in sim_gpu.main(argv)["rows"][0]["act"]
+
+
 def test_profile_step_puts_the_ops_on_ahc_lines(capsys):
     profile_step = load_benchmark("profile_step")
     profile_step.main(["--device", "cpu", "--n", "4", "--steps", "2", "--top", "5", *SOLVER])
