@@ -7,7 +7,8 @@
 # without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
 # trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
 # CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
-# COMMIT=<hash> goes beside the GPU's name.
+# COMMIT=<hash> goes beside the GPU's name. PRESET (study) names the experiment of a new run
+# and EXTRA adds overrides to it (e.g. PRESET=study_v2 EXTRA="actuator.path=$PWD/.device/net/x.pt").
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
@@ -40,8 +41,8 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   case $what in
     train)
       if [ -z "$d" ]; then
-        timeout -s INT $budget python3 -m ahc.cli train experiment=study variant=$variant \
-          seed=$seed run_root=$root $extra >> $o 2>&1
+        timeout -s INT $budget python3 -m ahc.cli train experiment=${PRESET:-study} variant=$variant \
+          seed=$seed run_root=$root $extra $EXTRA >> $o 2>&1
       else
         timeout -s INT $budget python3 -m ahc.cli train resume=$d $extra >> $o 2>&1
       fi
