@@ -38,7 +38,7 @@ def nothing_written(root: pathlib.Path) -> None:
         ("++nosuch.key=1", ["nosuch", "top-level keys"]),
         ("sim.threadz=1", ["sim.threadz", "did you mean sim.threads?"]),
         ("payload=fixed payload.range=[0,500]", ["payload.range", "500 kg", "robot.payload.max_mass=30"]),
-        ("eval.video.payload_kg=45", ["eval.video.payload_kg", "max_mass"]),
+        ("eval.video.payload_kg=95", ["eval.video.payload_kg", "95 kg", "eval.payload_limit_kg=80"]),
         ("run_root=", ["run_root=''", "expected a folder"]),
     ],
 )

@@ -60,7 +60,7 @@ class Spy(StandStill):
 
 def config(*extra):
     # A load no Go2 holds, past the bound a config may name: these tests want certain falls.
-    return compose([*SMALL, f"robot.payload.max_mass={CRUSHING_KG}", *extra])
+    return compose([*SMALL, f"eval.payload_limit_kg={CRUSHING_KG}", *extra])
 
 
 def run(cfg, name, policy=None):

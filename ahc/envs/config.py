@@ -130,21 +130,15 @@ def validate_sim(cfg: DictConfig) -> None:
     boolean(cfg, "sim.contact.self_collision")
 
 
-# Where a config names payload masses (kg): training's curricula and every evaluation setting.
-PAYLOAD_KEYS = (
-    "payload.range",
-    "eval.max_speed.payloads_kg",
-    "eval.tracking.payloads_kg",
-    "eval.energy.payloads_kg",
-    "eval.max_payload.payloads_kg",
-    "eval.video.payload_kg",
-)
+# Where a config names training's payload masses (kg). The evaluation's have a guard of their
+# own, eval.payload_limit_kg (ahc.eval.config): its grids go past where every policy fails.
+PAYLOAD_KEYS = ("payload.range",)
 
 
 @register_validator
 def validate_payload_masses(cfg: DictConfig) -> None:
-    """No payload above robot.payload.max_mass (its comment says why): a mass of 500 kg on a 15 kg
-    robot trains and evaluates without complaint, and means nothing."""
+    """No training payload above robot.payload.max_mass (its comment says why): a mass of 500 kg
+    on a 15 kg robot trains without complaint, and means nothing."""
     if "robot" not in cfg or "payload" not in cfg:
         return
     limit = float(get(cfg, "robot.payload.max_mass"))

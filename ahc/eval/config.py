@@ -95,6 +95,7 @@ def validate_eval(cfg: DictConfig) -> None:
     positive_int(cfg, "eval.trials_cuda")
     positive_int(cfg, "eval.trials_cpu")
     seed_value(cfg, "eval.seed")
+    limit = positive(cfg, "eval.payload_limit_kg")
     for key in ("domain_randomization", "pushes", "init_noise", "observation_noise"):
         boolean(cfg, f"eval.{key}")
 
@@ -136,6 +137,7 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError("eval.protocols=[]: nothing to do (name a protocol or set video=true)")
     _number(cfg, f"{v}.vx")
     non_negative(cfg, f"{v}.payload_kg")
+    _payload_guard(cfg, limit)
     positive(cfg, f"{v}.seconds")
     fps = positive_int(cfg, f"{v}.fps")
     rate_hz = 1.0 / (positive(cfg, "sim.dt") * positive_int(cfg, "sim.decimation"))
@@ -162,6 +164,28 @@ def validate_eval(cfg: DictConfig) -> None:
     positive_int(cfg, "eval.export.onnx_opset")
     positive_int(cfg, "eval.export.check_samples")
     positive(cfg, "eval.export.check_tolerance")
+
+
+# Where the evaluation names payload masses (kg), all under eval.payload_limit_kg.
+PAYLOAD_KEYS = (
+    "eval.max_speed.payloads_kg",
+    "eval.tracking.payloads_kg",
+    "eval.energy.payloads_kg",
+    "eval.max_payload.payloads_kg",
+    "eval.video.payload_kg",
+)
+
+
+def _payload_guard(cfg: DictConfig, limit: float) -> None:
+    """No evaluation payload above ``eval.payload_limit_kg`` (its comment says why)."""
+    for key in PAYLOAD_KEYS:
+        v = get(cfg, key)
+        heaviest = max(_numbers(cfg, key)) if isinstance(v, ListConfig | list) else float(v)
+        if heaviest > limit:
+            raise ConfigError(
+                f"{key}: {heaviest:g} kg is above eval.payload_limit_kg={limit:g} kg "
+                "(conf/eval/default.yaml says why)"
+            )
 
 
 def resolve_trials(value, cfg: DictConfig, device_type: str) -> int:
