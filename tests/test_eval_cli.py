@@ -41,11 +41,18 @@ FAST = [
     "eval.max_payload.settle_s=0.2",
     "eval.max_payload.course_s=0.6",
 ]
+TORQUE = ["torque_limited", "torque_frac", "failure"]
 COLUMNS = {
-    "max_speed.csv": ["payload_kg", "trial", "max_speed", "fell"],
+    "max_speed.csv": ["payload_kg", "trial", "max_speed", "fell", *TORQUE],
     "tracking.csv": ["vx_cmd", "payload_kg", "trial", "rmse", "fell"],
     "energy.csv": ["vx_cmd", "payload_kg", "trial", "power_w", "cot", "mean_speed", "fell"],
-    "max_payload.csv": ["payload_kg", "trial", "mean_speed", "failed"],
+    "max_payload.csv": ["payload_kg", "trial", "mean_speed", "failed", "progress_m", "lateral_m", *TORQUE],
+}
+METRIC = {
+    "max_speed.csv": "max_speed",
+    "tracking.csv": "rmse",
+    "energy.csv": "mean_speed",
+    "max_payload.csv": "mean_speed",
 }
 
 
@@ -77,7 +84,17 @@ def test_eval_writes_every_csv_with_exact_columns_and_eval_json(run_dir, tmp_pat
         for row in rows:
             values = dict(zip(header, row, strict=True))
             assert values.get("fell", values.get("failed")) in ("0", "1")
-            float(values[columns[-2]])  # the metric column parses (nan / inf included)
+            float(values[METRIC[name]])  # the metric column parses (nan / inf included)
+            if "failure" in values:
+                assert values["failure"] in (
+                    "none",
+                    "torque_limit",
+                    "fall",
+                    "slow",
+                    "no_progress",
+                    "lateral_drift",
+                )
+                assert values["torque_limited"] in ("0", "1") and 0 <= float(values["torque_frac"]) <= 1
     info = json.loads((out / "eval.json").read_text())
     assert info["checkpoint"] == "latest" and info["checkpoint_iteration"] == 2
     assert info["device"] == "cpu" and info["sim"] == "mujoco" and info["wall_time_s"] > 0
@@ -98,6 +115,14 @@ def test_eval_writes_every_csv_with_exact_columns_and_eval_json(run_dir, tmp_pat
         assert name in proc.stdout, name
     caps = info["max_payload_kg"]
     assert caps["max_speed"]["name"] == "max payload (Fig 5)" and caps["max_payload"]["kg"] is None
+    # A 2-iteration policy carries nothing: every trial failed, the 50 % payload is below the grid.
+    for name, cap in caps.items():
+        assert cap["fifty"]["status"] == "below" and cap["fifty"]["hi"] == cap["fifty"]["grid_kg"][0], name
+        assert sum(cap["failure_modes"].values()) == 2 and cap["failure_modes"]["none"] == 0, name
+        assert cap["first_failed_kg"] == cap["fifty"]["grid_kg"][0]
+    assert set(caps["max_speed"]["by_carried_speed"]) == {"0.2", "0.5", "1", "2"}
+    assert info["torque_limit"] == {"window_s": 1.0, "max_fraction": 0.5, "tolerance": 0.02}
+    assert "50 % failure payload: < 0 kg (every trial failed)" in proc.stdout
     assert "eval tracking" in proc.stdout and "Traceback" not in proc.stderr
 
 

@@ -37,6 +37,8 @@ SMALL = [
 ]
 # A load no Go2 stands under: a trial that must fall.
 CRUSHING_KG = 200.0
+# A load the stand-still PD holds up for the protocol's second only at its knees' torque limits.
+HOLDING_KG = 60.0
 
 
 class StandStill(nn.Module):
@@ -72,15 +74,26 @@ def by(rows, **key):
 
 
 def test_max_speed_stand_still_is_zero_and_a_crushing_load_falls():
-    cfg = config(f"eval.max_speed.payloads_kg=[0,10,{CRUSHING_KG}]")
+    # A torque window of 0.2 s: a few of them in the protocol's second.
+    cfg = config(
+        f"eval.max_speed.payloads_kg=[0,10,{HOLDING_KG},{CRUSHING_KG}]", "eval.torque_limit.window_s=0.2"
+    )
     rows = run(cfg, "max_speed")
     assert all(tuple(r) == PROTOCOLS["max_speed"].columns for r in rows)
     assert [(r["payload_kg"], r["trial"]) for r in rows] == [
-        (p, k) for p in (0.0, 10.0, CRUSHING_KG) for k in (0, 1)
+        (p, k) for p in (0.0, 10.0, HOLDING_KG, CRUSHING_KG) for k in (0, 1)
     ]
     for r in by(rows, payload_kg=0.0) + by(rows, payload_kg=10.0):
         assert abs(r["max_speed"]) < 0.1 and r["fell"] == 0
-    assert all(r["fell"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+        # Standing is not carrying, and holding a pose unloaded is far from the torque limits.
+        assert r["failure"] == "slow" and r["torque_limited"] == 0 and r["torque_frac"] < 0.1
+    # The PD holds 60 kg up for the second of the protocol, its knees at their limits most of
+    # the time: the paper's robot would have stopped for protection.
+    for r in by(rows, payload_kg=HOLDING_KG):
+        assert r["fell"] == 0 and r["torque_limited"] == 1 and r["failure"] == "torque_limit"
+        assert r["torque_frac"] > cfg.eval.torque_limit.max_fraction
+    # Crushed: its knees at their limits while it collapses, then a fall.
+    assert all(r["fell"] == 1 and r["failure"] != "none" for r in by(rows, payload_kg=CRUSHING_KG))
 
 
 def test_tracking_rmse_of_a_standing_robot_is_the_command():
@@ -116,8 +129,9 @@ def test_max_payload_standing_still_fails_the_course_and_a_fall_fails_too():
     assert all(tuple(r) == PROTOCOLS["max_payload"].columns for r in rows)
     for r in by(rows, payload_kg=13.0):
         assert abs(r["mean_speed"]) < 0.05
-        assert r["failed"] == 1  # it never covers half the commanded distance
-    assert all(r["failed"] == 1 for r in by(rows, payload_kg=CRUSHING_KG))
+        # It never covers half the commanded distance.
+        assert r["failed"] == 1 and r["failure"] == "no_progress" and abs(r["progress_m"]) < 0.05
+    assert all(r["failed"] == 1 and r["failure"] == "fall" for r in by(rows, payload_kg=CRUSHING_KG))
 
 
 def test_the_policy_sees_the_ramp_nominal_behaviour_and_zero_lateral_commands():
@@ -207,6 +221,7 @@ class Scripted:
     """An Evaluator stand-in whose rollout returns a scripted recording of the commands it gets."""
 
     dt = 0.02
+    moving_speed = 0.2  # report.moving_speed's default
 
     def __init__(self, script, gravity=9.81, robot_kg=15.0, trials=1):
         self.script, self.gravity, self.robot_kg, self.k = script, gravity, robot_kg, trials
@@ -242,7 +257,7 @@ def test_max_payload_fig5_is_resolved_to_one_kg_and_a_fall_is_not_carried():
             )
 
     rows = PROTOCOLS["max_speed"].run(ByPayload(None, trials=2), cfg.eval.max_speed)
-    assert sorted({r["payload_kg"] for r in rows}) == [float(p) for p in range(31)]
+    assert sorted({r["payload_kg"] for r in rows}) == [float(p) for p in range(61)]
     # The trials above 17.5 kg reached 2 m/s before falling: still not carried.
     assert all(r["max_speed"] > 1.9 for r in rows)
     r = cfg.report
@@ -296,5 +311,9 @@ def test_max_payload_course_failures():
 
     rows = PROTOCOLS["max_payload"].run(Scripted(script), cfg.eval.max_payload)
     assert [r["failed"] for r in rows] == [0, 1, 1, 1]
+    assert [r["failure"] for r in rows] == ["none", "no_progress", "lateral_drift", "fall"]
+    # 0.6 s after settling: 0.6 m forward at 1 m/s, 0.3 m sideways at 0.5 m/s.
+    assert [r["progress_m"] for r in rows[:3]] == pytest.approx([0.6, 0.18, 0.6])
+    assert rows[2]["lateral_m"] == pytest.approx(0.3)
     assert [r["mean_speed"] for r in rows] == pytest.approx([1.0, 0.3, 1.0, 1.0])
     assert not any(math.isnan(r["mean_speed"]) for r in rows)

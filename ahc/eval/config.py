@@ -96,6 +96,9 @@ def validate_eval(cfg: DictConfig) -> None:
     positive_int(cfg, "eval.trials_cpu")
     seed_value(cfg, "eval.seed")
     limit = positive(cfg, "eval.payload_limit_kg")
+    positive(cfg, "eval.torque_limit.window_s")
+    in_range(cfg, "eval.torque_limit.max_fraction", 0.0, 1.0, open_hi=True)
+    in_range(cfg, "eval.torque_limit.tolerance", 0.0, 1.0, open_hi=True)
     for key in ("domain_randomization", "pushes", "init_noise", "observation_noise"):
         boolean(cfg, f"eval.{key}")
 

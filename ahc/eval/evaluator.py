@@ -35,6 +35,18 @@ class Recording:
     mass: torch.Tensor  # (N,) robot + payload (kg)
     dt: float  # control period (s)
     gravity: float  # |g| of the simulated world (m/s²)
+    # (N,) step at which a joint had been at its torque limit for more than
+    # eval.torque_limit.max_fraction of a window, before any fall; T if never (TorqueWatch).
+    torque_at: torch.Tensor | None = None
+    # (N,) the largest fraction of a window one joint spent at its limit before any fall.
+    torque_frac: torch.Tensor | None = None
+
+    def __post_init__(self):
+        n = self.fell_at.shape[0]
+        if self.torque_at is None:  # a recording made without a torque watch: never limited
+            self.torque_at = torch.full((n,), self.steps, dtype=torch.long, device=self.fell_at.device)
+        if self.torque_frac is None:
+            self.torque_frac = torch.zeros(n, device=self.fell_at.device)
 
     @property
     def steps(self) -> int:
@@ -43,6 +55,50 @@ class Recording:
     @property
     def fell(self) -> torch.Tensor:
         return self.fell_at < self.steps
+
+    @property
+    def torque_limited(self) -> torch.Tensor:
+        """(N,) bool: stopped by the torque-limit rule before any fall."""
+        return self.torque_at < self.steps
+
+
+class TorqueWatch:
+    """Per env, how long each joint has sat at its torque limit over the last ``window`` steps.
+
+    A joint is at its limit when its torque is within ``tolerance`` × its torque limit of a bound
+    of :meth:`Simulator.torque_bounds` at its speed. ``update`` once per control step, after the
+    step: ``alive`` (N,) marks the envs that have not fallen yet, the only ones it counts.
+    """
+
+    def __init__(self, sim, steps: int, window: int, max_fraction: float, tolerance: float):
+        n, dev = sim.num_envs, sim.device
+        self.sim, self.window, self.max_fraction, self.T = (
+            sim,
+            max(1, int(window)),
+            float(max_fraction),
+            steps,
+        )
+        limits = torch.as_tensor(sim.robot.torque_limits, dtype=torch.float32, device=dev)
+        self.slack = float(tolerance) * limits  # (12,)
+        self.ring = torch.zeros(self.window, n, limits.numel(), dtype=torch.int32, device=dev)
+        self.count = torch.zeros(n, limits.numel(), dtype=torch.int32, device=dev)
+        self.at = torch.full((n,), steps, dtype=torch.long, device=dev)
+        self.frac = torch.zeros(n, device=dev)
+
+    def update(self, t: int, alive: torch.Tensor) -> None:
+        sim = self.sim
+        tau = sim.torque
+        lo, hi = sim.torque_bounds(sim.qvel[:, -tau.shape[1] :])
+        limited = ((tau >= hi - self.slack) | (tau <= lo + self.slack)) & alive[:, None]
+        slot = t % self.window
+        self.count += limited.int() - self.ring[slot]
+        self.ring[slot] = limited.int()
+        # The window counts from the start: steps before the first are not at the limit.
+        frac = self.count.amax(1).float() / self.window
+        frac = torch.where(alive, frac, torch.zeros_like(frac))
+        self.frac = torch.maximum(self.frac, frac)
+        first = alive & (frac > self.max_fraction) & (self.at == self.T)
+        self.at = torch.where(first, t, self.at)
 
 
 def eval_physics(cfg: DictConfig) -> DictConfig:
@@ -90,6 +146,10 @@ class Evaluator:
         self.device = torch.device(device)
         self.seed = int(cfg.eval.seed)
         self.dt = float(cfg.sim.dt) * int(cfg.sim.decimation)
+        self.torque_limit = cfg.eval.torque_limit
+        # The speed a max_speed trial must reach to have carried its payload, for its CSV's
+        # failure column (report.moving_speed, ahc.eval.failures).
+        self.moving_speed = float(cfg.report.moving_speed)
         self.progress_factory = None  # set by evaluate(); None: no progress display
 
     def trials(self, pcfg: DictConfig) -> int:
@@ -152,6 +212,8 @@ class Evaluator:
                 gravity=float(torch.linalg.vector_norm(torch.as_tensor(sim.robot.model.opt.gravity))),
             )
             zeros = torch.zeros(n, device=dev)
+            tl = self.torque_limit
+            watch = TorqueWatch(sim, T, self.steps(tl.window_s), tl.max_fraction, tl.tolerance)
             refresh = max(1, T // PROGRESS_UPDATES)
             if lead is not None:
                 rec.cmd_vx = cmd_vx.clone()
@@ -171,9 +233,12 @@ class Evaluator:
                     rec.power[t] = sim.power
                     first = r.terminated & (rec.fell_at == T)
                     rec.fell_at = torch.where(first, t, rec.fell_at)
+                    # A fallen env was reset inside the step: its torques are the new episode's.
+                    watch.update(t, rec.fell_at > t)
                     obs = r.obs
                     if bar is not None and ((t + 1) % refresh == 0 or t + 1 == T):
                         bar.update(t + 1, {"envs": n, "fell": int((rec.fell_at < T).sum())})
+            rec.torque_at, rec.torque_frac = watch.at, watch.frac
         finally:
             # The CPU backend's thread pool; a protocol builds a fresh simulator per batch.
             close = getattr(sim, "close", None)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig
 
-from ahc.eval import metrics
+from ahc.eval import failures, metrics
 from ahc.eval.evaluator import Evaluator, Recording
 
 
@@ -64,11 +64,23 @@ def run_max_speed(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     )
     alive = metrics.before(rec.fell_at, T)
     best = metrics.max_windowed_mean(rec.vx, alive, max(1, ev.steps(pcfg.window_s)))
-    fell = rec.fell.tolist()
-    return [
-        {"payload_kg": p, "trial": k, "max_speed": s, "fell": int(f)}
-        for (_, p, k), s, f in zip(labels, _f(best), fell, strict=True)
+    rows = [
+        {
+            "payload_kg": p,
+            "trial": k,
+            "max_speed": s,
+            "fell": int(f),
+            "torque_limited": int(q),
+            "torque_frac": tf,
+        }
+        for (_, p, k), s, f, q, tf in zip(
+            labels, _f(best), rec.fell.tolist(), rec.torque_limited.tolist(), _f(rec.torque_frac), strict=True
+        )
     ]
+    # The mode under the run's report.moving_speed; `ahc report` derives it again from the
+    # columns above with its own.
+    mode = failures.modes("max_speed", failures.columns(rows), ev.moving_speed)
+    return [{**r, "failure": m} for r, m in zip(rows, mode, strict=True)]
 
 
 def _settle_and_measure(ev: Evaluator, pcfg: DictConfig, name: str):
@@ -110,17 +122,22 @@ def run_energy(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
 
 
 def course_failures(rec: Recording, settle: int, vx_cmd: float, min_progress: float, max_lateral: float):
-    """Table II failures over the course after ``settle`` steps: a fall, a forward distance
-    ∫ v_x dt short of ``min_progress`` of the commanded one, or a sideways drift |∫ v_y dt|
-    beyond ``max_lateral`` (WTW's failure in §V). Both in the robot's frame: a heading drift
-    under ω_z^cmd = 0 is a yaw-tracking error, not a failure to carry the load. Returns
-    (failed, progress, lateral) per env."""
+    """Table II failures over the course after ``settle`` steps: a joint held at its torque
+    limit (:class:`~ahc.eval.evaluator.TorqueWatch`), a fall, a forward distance ∫ v_x dt short
+    of ``min_progress`` of the commanded one, or a sideways drift |∫ v_y dt| beyond
+    ``max_lateral`` (WTW's failure in §V). Both in the robot's frame: a heading drift under
+    ω_z^cmd = 0 is a yaw-tracking error, not a failure to carry the load. Returns (mode,
+    progress, lateral) per env, the mode as :mod:`ahc.eval.failures` names it."""
     valid = _windows(rec, settle)
     progress = metrics.distance(rec.vx, valid, rec.dt)
     lateral = metrics.distance(rec.vy, valid, rec.dt).abs()
     required = min_progress * vx_cmd * (rec.steps - settle) * rec.dt
-    failed = rec.fell | (progress < required) | (lateral > max_lateral)
-    return failed, progress, lateral
+    masks = [rec.torque_limited, rec.fell, progress < required, lateral > max_lateral]
+    names = failures.MODES["max_payload"][:4]
+    mode = failures.first_mode(
+        [(m.cpu().numpy(), n) for m, n in zip(masks, names, strict=True)], rec.fell.numel()
+    )
+    return mode, progress, lateral
 
 
 def run_max_payload(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
@@ -131,10 +148,24 @@ def run_max_payload(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     vx, payload, labels = _grid(ev, pcfg, [v], list(pcfg.payloads_kg))
     rec = ev.rollout(payload, vx[None].expand(T, -1), label="eval max_payload")
     speed = metrics.masked_mean(rec.vx, _windows(rec, settle))
-    failed, _, _ = course_failures(rec, settle, v, float(pcfg.min_progress), float(pcfg.max_lateral_m))
+    mode, progress, lateral = course_failures(
+        rec, settle, v, float(pcfg.min_progress), float(pcfg.max_lateral_m)
+    )
+    limited, frac = rec.torque_limited.tolist(), _f(rec.torque_frac)
+    per_env = zip(labels, _f(speed), mode, _f(progress), _f(lateral), limited, frac, strict=True)
     return [
-        {"payload_kg": p, "trial": k, "mean_speed": s, "failed": int(f)}
-        for (_, p, k), s, f in zip(labels, _f(speed), failed.tolist(), strict=True)
+        {
+            "payload_kg": p,
+            "trial": k,
+            "mean_speed": s,
+            "failed": int(m != failures.NONE),
+            "progress_m": d,
+            "lateral_m": y,
+            "torque_limited": int(q),
+            "torque_frac": tf,
+            "failure": m,
+        }
+        for (_, p, k), s, m, d, y, q, tf in per_env
     ]
 
 
@@ -149,11 +180,15 @@ PROTOCOLS = {
     "max_speed": Protocol(
         "max_speed",
         "max_speed.csv",
-        ("payload_kg", "trial", "max_speed", "fell"),
+        ("payload_kg", "trial", "max_speed", "fell", "torque_limited", "torque_frac", "failure"),
         "v_x^cmd ramps vx_start→vx_stop at ramp_rate then holds hold_s, never more than lead_mps above "
         "the measured v_x (its exponential mean over window_s); max_speed = max over time of the "
-        "window_s mean of measured base-frame v_x, windows ending before a fall (0 if none); a trial "
-        "carried its payload when it did not fall and max_speed >= report.moving_speed",
+        "window_s mean of measured base-frame v_x, windows ending before a fall (0 if none); "
+        "torque_limited = before any fall one joint sat at its torque limit for more than "
+        "eval.torque_limit.max_fraction of some eval.torque_limit.window_s, torque_frac = the largest "
+        "such fraction; "
+        "a trial carried its payload when it was not torque_limited, did not fall and max_speed >= "
+        "report.moving_speed; failure = the first of torque_limit, fall, slow that applies, else none",
     ),
     "tracking": Protocol(
         "tracking",
@@ -172,9 +207,21 @@ PROTOCOLS = {
     "max_payload": Protocol(
         "max_payload",
         "max_payload.csv",
-        ("payload_kg", "trial", "mean_speed", "failed"),
-        "v_x^cmd = vx_cmd for course_s; mean_speed = mean v_x after settle_s; failed = a fall, or "
-        "forward distance ∫ v_x dt after settle_s < min_progress × vx_cmd × (course_s − settle_s), "
-        "or sideways drift |∫ v_y dt| after settle_s > max_lateral_m (base frame)",
+        (
+            "payload_kg",
+            "trial",
+            "mean_speed",
+            "failed",
+            "progress_m",
+            "lateral_m",
+            "torque_limited",
+            "torque_frac",
+            "failure",
+        ),  # fmt: skip
+        "v_x^cmd = vx_cmd for course_s; mean_speed = mean v_x after settle_s; progress_m = forward "
+        "distance ∫ v_x dt and lateral_m = sideways drift |∫ v_y dt| after settle_s (base frame), before "
+        "a fall; torque_limited, torque_frac as in max_speed; failure = the first that applies of "
+        "torque_limit, fall, no_progress (progress_m < min_progress × vx_cmd × (course_s − settle_s)), "
+        "lateral_drift (lateral_m > max_lateral_m), else none; failed = failure is not none",
     ),
 }

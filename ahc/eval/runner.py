@@ -101,14 +101,9 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         }
         summary.print_table(console, name, rows, pcfg, wall, cfg.report)
         if name in summary.CAPACITY_NAMES:
-            r = cfg.report
-            cap = summary.capacity(rows, name, float(r.failure_fraction), float(r.moving_speed))
-            info.setdefault("max_payload_kg", {})[name] = {
-                "name": summary.CAPACITY_NAMES[name],
-                "kg": cap,
-                "failure_fraction": float(r.failure_fraction),
-                "moving_speed": float(r.moving_speed),
-            }
+            info.setdefault("max_payload_kg", {})[name] = _capacities(name, rows, cfg)
+            cap = info["max_payload_kg"][name]
+            console.print(f"  50 % failure payload: {cap['fifty_text']}", soft_wrap=True, markup=False)
         # After every protocol: an eval stopped later (a time limit, a lost machine) keeps
         # what it finished, with the checkpoint it used.
         atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
@@ -130,6 +125,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         for k in ("protocols", "trials", "trials_cuda", "trials_cpu", "seed")
     }
     info["eval"]["trials_resolved"] = resolve_trials(cfg.eval.trials, cfg, device.type)
+    info["torque_limit"] = OmegaConf.to_container(cfg.eval.torque_limit, resolve=True)
     info["physics"] = {
         k: bool(cfg.eval[k]) for k in ("domain_randomization", "pushes", "init_noise", "observation_noise")
     }
@@ -141,6 +137,32 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
     console.print(f"wrote {run.eval}/ in {info['wall_time_s']:.1f} s", soft_wrap=True, markup=False)
     return info
+
+
+def _capacities(name: str, rows: list[dict], cfg) -> dict:
+    """eval.json's entry for a capacity protocol (:func:`ahc.eval.capacity.run_capacity`): under
+    ``report.moving_speed``, and for max_speed at each of ``report.carried_speeds`` too, as
+    ``ahc report`` computes them."""
+    from ahc.eval import capacity, failures, summary
+    from ahc.report.settings import ReportSettings
+
+    settings = ReportSettings.from_config(cfg)
+    data = failures.columns(rows)
+    ff, moving, boot = settings.failure_fraction, settings.moving_speed, settings.boot
+
+    def one(speed: float) -> dict:
+        c = capacity.run_capacity(name, data, moving_speed=speed, failure_fraction=ff, boot=boot)
+        return {**c, "fifty": c["fifty"].as_json(), "fifty_text": summary.fifty_text(c["fifty"])}
+
+    out = {
+        "name": summary.CAPACITY_NAMES[name],
+        **one(moving),
+        "failure_fraction": ff,
+        "moving_speed": moving,
+    }
+    if name == "max_speed":
+        out["by_carried_speed"] = {f"{s:g}": one(s) for s in settings.carried_speeds}
+    return out
 
 
 def _load_eval_json(path: pathlib.Path) -> dict:

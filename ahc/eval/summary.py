@@ -37,13 +37,14 @@ CAPACITY_NAMES = {
 }
 
 
-def trial_failed(name: str, row: dict, moving_speed: float) -> bool:
-    """A trial that did not carry its payload: max_speed: it fell, or its best sustained speed
-    stayed under ``moving_speed`` (standing under a load is not carrying it); max_payload: it
-    failed the course."""
-    if name == "max_speed":
-        return bool(row["fell"]) or not row["max_speed"] >= moving_speed
-    return bool(row["failed"])
+def trial_failed(name: str, rows: Sequence[dict], moving_speed: float) -> list[bool]:
+    """Per trial, whether it did not carry its payload (:mod:`ahc.eval.failures`): max_speed:
+    held a joint at its torque limit, fell, or its best sustained speed stayed under
+    ``moving_speed`` (standing under a load is not carrying it); max_payload: it failed the
+    course."""
+    from ahc.eval import failures
+
+    return failures.failed(name, failures.columns(rows), moving_speed).tolist()
 
 
 def heaviest_before_failure(conditions) -> float | None:
@@ -61,10 +62,9 @@ def heaviest_before_failure(conditions) -> float | None:
 def capacity(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> float | None:
     """The heaviest payload listed such that it and every lighter one failed in at most
     ``failure_fraction`` of their trials (None when the lightest already failed)."""
-    return heaviest_before_failure(
-        (p, sum(trial_failed(name, r, moving_speed) for r in group) / len(group) > failure_fraction)
-        for (p,), group in _group(rows, ["payload_kg"]).items()
-    )
+    from ahc.eval.capacity import heaviest
+
+    return heaviest([r["payload_kg"] for r in rows], trial_failed(name, rows, moving_speed), failure_fraction)
 
 
 def capacity_text(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> str:
@@ -73,6 +73,28 @@ def capacity_text(rows: Sequence[dict], name: str, failure_fraction: float, movi
     return (
         f"{CAPACITY_NAMES[name]}: {f'{cap:g} kg' if cap is not None else f'none (fails at {lightest:g} kg)'}"
     )
+
+
+def fifty_text(f, unit: str = " kg") -> str:
+    """A :class:`~ahc.eval.capacity.Fifty` as text: ``23.4 kg [22.9, 23.8]``, or where the
+    trials put it (above or below the grid, separated)."""
+    lo, hi = f.grid
+
+    def kg(v: float) -> str:
+        return "–" if math.isnan(v) else ("∞" if v > 0 else "−∞") if math.isinf(v) else f"{v:.1f}"
+
+    if f.status == "above":
+        return f"> {hi:g}{unit} (no failure in the grid)"
+    if f.status == "below":
+        return f"< {lo:g}{unit} (every trial failed)"
+    if f.status == "not_increasing":
+        return "– (failures do not grow with the payload)"
+    text = f"{f.kg:.1f}{unit} [{kg(f.lo)}, {kg(f.hi)}]"
+    if f.status == "separated":
+        text += " (separated)"
+    if not lo <= f.kg <= hi:
+        text += " (extrapolated beyond the grid)"
+    return text
 
 
 def print_table(
@@ -87,11 +109,17 @@ def print_table(
     title = f"{name}: means ± std over {k} trials ({wall_s:.1f} s)"
     table = Table(title=title, title_justify="left", min_width=len(title))
     if name == "max_speed":
-        for col in ("payload (kg)", "max speed (m/s)", "falls", "not carried"):
+        for col in ("payload (kg)", "max speed (m/s)", "falls", "torque limit", "not carried"):
             table.add_column(col, justify="right")
         for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
-            failed = sum(trial_failed(name, r, moving) for r in g)
-            table.add_row(f"{p:g}", _ms([r["max_speed"] for r in g]), _falls(g, "fell"), f"{failed}/{len(g)}")
+            failed = sum(trial_failed(name, g, moving))
+            table.add_row(
+                f"{p:g}",
+                _ms([r["max_speed"] for r in g]),
+                _falls(g, "fell"),
+                _falls(g, "torque_limited"),
+                f"{failed}/{len(g)}",
+            )
         table.caption = capacity_text(rows, name, frac, moving)
     elif name == "tracking":
         payloads = sorted({r["payload_kg"] for r in rows})
@@ -120,7 +148,7 @@ def print_table(
                 _falls(g, "fell"),
             )
     elif name == "max_payload":
-        for col in ("payload (kg)", "mean speed (m/s)", "failures", "carried"):
+        for col in ("payload (kg)", "mean speed (m/s)", "failures", "torque limit", "carried"):
             table.add_column(col, justify="right")
         for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
             failed = sum(r["failed"] for r in g) / len(g)
@@ -128,6 +156,7 @@ def print_table(
                 f"{p:g}",
                 _ms([r["mean_speed"] for r in g]),
                 _falls(g, "failed"),
+                _falls(g, "torque_limited"),
                 "✓" if failed <= frac else "×",
             )
         table.caption = capacity_text(rows, name, frac, moving)

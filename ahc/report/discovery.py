@@ -25,10 +25,11 @@ SNAPSHOT_KEYS = ("iteration", "vx_edges", "vx_marginal", "vx_counts_total")
 class Protocol:
     """One eval CSV of `ahc eval`: its condition keys, metrics and failure flag.
 
-    A trial *failed* when its flag is 1; with ``min_speed_failure`` (max_speed) also when its
-    best sustained speed stayed below ``min_speed`` (``report.moving_speed``): a robot that
-    falls has not carried its payload, nor one that only stands under it. The same rule as
-    ``ahc eval``'s (:func:`ahc.eval.summary.trial_failed`).
+    A trial *failed* when its flag is 1; the capacity protocols (max_speed, max_payload) by
+    ``ahc eval``'s failure modes (:mod:`ahc.eval.failures`): max_speed also when a joint sat at
+    its torque limit or its best sustained speed stayed below ``min_speed``
+    (``report.moving_speed``): a robot that falls has not carried its payload, nor one that only
+    stands under it. ``optional``: numeric columns of newer CSVs (read where present).
     """
 
     file: str
@@ -36,24 +37,50 @@ class Protocol:
     metrics: tuple[str, ...]
     fail: str
     min_speed_failure: bool = False
+    capacity: bool = False
+    optional: tuple[str, ...] = ()
 
     @property
     def columns(self) -> tuple[str, ...]:
         return (*self.keys, "trial", *self.metrics, self.fail)
 
+    @property
+    def name(self) -> str:
+        return self.file.removesuffix(".csv")
+
     def failed(self, df: pd.DataFrame, min_speed: float) -> pd.Series:
-        failed = df[self.fail] == 1
-        if self.min_speed_failure:
-            failed |= ~(df[self.metrics[0]] >= min_speed)
-        return failed
+        if self.capacity:
+            from ahc.eval.failures import failed
+
+            return pd.Series(failed(self.name, df, min_speed), index=df.index)
+        return df[self.fail] == 1
 
 
+# The failure modes' columns (ahc.eval.failures): CSVs written before them lack them.
+TORQUE_COLUMNS = ("torque_limited", "torque_frac")
 PROTOCOLS = {
-    "max_speed": Protocol("max_speed.csv", ("payload_kg",), ("max_speed",), "fell", min_speed_failure=True),
+    "max_speed": Protocol(
+        "max_speed.csv",
+        ("payload_kg",),
+        ("max_speed",),
+        "fell",
+        min_speed_failure=True,
+        capacity=True,
+        optional=TORQUE_COLUMNS,
+    ),
     "tracking": Protocol("tracking.csv", ("vx_cmd", "payload_kg"), ("rmse",), "fell"),
     "energy": Protocol("energy.csv", ("vx_cmd", "payload_kg"), ("power_w", "cot", "mean_speed"), "fell"),
-    "max_payload": Protocol("max_payload.csv", ("payload_kg",), ("mean_speed",), "failed"),
+    "max_payload": Protocol(
+        "max_payload.csv",
+        ("payload_kg",),
+        ("mean_speed",),
+        "failed",
+        capacity=True,
+        optional=("progress_m", "lateral_m", *TORQUE_COLUMNS),
+    ),
 }
+# The failure mode as `ahc eval` named it (text; newer capacity CSVs).
+FAILURE_COLUMN = "failure"
 
 
 @dataclass
@@ -249,11 +276,14 @@ def _load_eval(run: Run, settings, skip) -> None:
             skip("eval", f"no eval/{proto.file}")
             continue
         try:
-            df = pd.read_csv(f)
-            missing = [c for c in proto.columns if c not in df.columns]
+            raw = pd.read_csv(f)
+            missing = [c for c in proto.columns if c not in raw.columns]
             if missing:
                 raise ValueError(f"missing column(s) {', '.join(missing)}")
-            df = df[list(proto.columns)].apply(pd.to_numeric, errors="raise")
+            numeric = [*proto.columns, *(c for c in proto.optional if c in raw.columns)]
+            df = raw[numeric].apply(pd.to_numeric, errors="raise")
+            if proto.capacity and FAILURE_COLUMN in raw.columns:
+                df[FAILURE_COLUMN] = raw[FAILURE_COLUMN].astype(str)
             if not df[proto.fail].isin([0, 1]).all():
                 raise ValueError(f"{proto.fail} must be 0 or 1")
             if df.empty:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import boolean, get, in_range, positive, positive_int, register_validator
+from ahc.config import boolean, get, in_range, positive, positive_int, register_validator, seed_value
 from ahc.errors import ConfigError
 
 # `ahc report` ignores these when it names variants, whatever `ablate.settings` says: they
@@ -24,6 +24,9 @@ class ReportSettings:
 
     failure_fraction: float = 0.5
     moving_speed: float = 0.2
+    carried_speeds: tuple[float, ...] = (0.2, 0.5, 1.0, 2.0)
+    # The 50 % failure payload's bootstrap (report.capacity): resamples, level, seed.
+    capacity: tuple[int, float, int] = (2000, 0.95, 0)
     require_complete: bool = True
     energy_speeds: tuple[float, ...] = (1.0, 2.0)
     tracked_fraction: float = 0.8
@@ -34,12 +37,19 @@ class ReportSettings:
     # Keys (and dotted prefixes) that size or place a run, not what is compared (ablate.settings).
     ignore_keys: tuple[str, ...] = field(default_factory=tuple)
 
+    @property
+    def boot(self) -> dict:
+        """The bootstrap's keyword arguments (:func:`ahc.eval.capacity.fifty`)."""
+        return dict(zip(("resamples", "level", "seed"), self.capacity, strict=True))
+
     @classmethod
     def from_config(cls, cfg: DictConfig) -> ReportSettings:
         r = cfg.report
         return cls(
             failure_fraction=float(r.failure_fraction),
             moving_speed=float(r.moving_speed),
+            carried_speeds=tuple(float(v) for v in r.carried_speeds),
+            capacity=(int(r.capacity.resamples), float(r.capacity.level), int(r.capacity.seed)),
             require_complete=bool(r.require_complete),
             energy_speeds=tuple(float(v) for v in r.energy_speeds),
             tracked_fraction=float(r.tracked_fraction),
@@ -60,11 +70,15 @@ def validate_config(cfg: DictConfig) -> None:
     positive(cfg, "report.moving_speed")
     boolean(cfg, "report.require_complete")
     in_range(cfg, "report.tracked_fraction", 0.0, 1.0)
-    speeds = get(cfg, "report.energy_speeds")
-    if not OmegaConf.is_list(speeds) or len(speeds) == 0:
-        raise ConfigError(f"report.energy_speeds={speeds!r}: expected a non-empty list of speeds (m/s)")
-    for i in range(len(speeds)):
-        positive(cfg, f"report.energy_speeds.{i}")
+    for key in ("report.energy_speeds", "report.carried_speeds"):
+        speeds = get(cfg, key)
+        if not OmegaConf.is_list(speeds) or len(speeds) == 0:
+            raise ConfigError(f"{key}={speeds!r}: expected a non-empty list of speeds (m/s)")
+        for i in range(len(speeds)):
+            positive(cfg, f"{key}.{i}")
+    positive_int(cfg, "report.capacity.resamples")
+    in_range(cfg, "report.capacity.level", 0.0, 1.0, open_lo=True, open_hi=True)
+    seed_value(cfg, "report.capacity.seed")
     for key in ("report.reward_column", "report.area_column", "report.out"):
         value = get(cfg, key)
         if not isinstance(value, str) or not value:

@@ -47,6 +47,24 @@ init_noise: true
 # Training's observation noise (env.observation.noise); false: clean observations.
 observation_noise: true
 
+# A joint held at its torque limit: the paper's third failure mode (Table II's AHC robot
+# "stopped for protection due to the joint motors exceeded their torque limits"). A joint is at
+# its limit when its torque lies within tolerance × its torque limit (robot.torque_limits) of a
+# bound the actuator can reach at its speed (Simulator.torque_bounds: the torque limits for an
+# ideal PD, a speed-dependent envelope for a DC motor). A max_speed or max_payload trial fails
+# by it when, before any fall, one joint was at its limit for more than max_fraction of some
+# window_s (the window counts from the start: steps before it are not at the limit).
+torque_limit:
+  # s: max_speed's window, 2-4 gait cycles at 2-4 Hz, so one stance phase's torque peak is no
+  # protection stop.
+  window_s: 1.0
+  # More than half the window: more than a trot's stance phases take of it (duty factor ~0.5), so
+  # a joint still limited when its leg should swing. The datasheet torque is a peak rating.
+  max_fraction: 0.5
+  # Of the joint's torque limit: far above the float rounding of a clamp, and it covers an
+  # envelope read at the joint speed after the physics step, not the one during it.
+  tolerance: 0.02
+
 # Max forward velocity per payload (Fig 5 top): v_x^cmd ramps from vx_start to vx_stop at
 # ramp_rate, then holds vx_stop for hold_s, but never runs more than lead_mps ahead of the
 # measured v_x (its exponential mean over window_s). max_speed = the largest mean of the

@@ -14,6 +14,23 @@ failure_fraction: 0.5
 # stands (|v_x| of a few cm/s, measured on a 30-iteration policy): standing still under 25 kg
 # is not carrying it (the paper's 21 kg vs 17 kg come from the max-velocity trials).
 moving_speed: 0.2
+# max_speed's capacities (heaviest payload before failure, 50 % failure payload) are also given
+# with each of these as the speed a trial must reach to have carried its payload (m/s), fixed
+# before the second study's first run (2026-12-24):
+# - 0.2: moving_speed, the rule of the first study's verdicts;
+# - 0.5: the slowest command of the tracking grid (Fig 5 bottom), and the mean speed the 1 m/s
+#   course asks for (eval.max_payload.min_progress 0.5);
+# - 1.0: Table II's command: a policy that cannot reach it under a load cannot run the course;
+# - 2.0: the faster of Fig 6's energy speeds: a payload carried at a run, the paper's "agile".
+carried_speeds: [0.2, 0.5, 1.0, 2.0]
+# The 50 % failure payload: a logistic fit of failure against payload per run, with a percentile
+# bootstrap interval (trials resampled with replacement within each payload; ahc.eval.capacity).
+capacity:
+  # Resamples: a 95 % percentile interval's tails (50 resamples each side at 2000) settle at
+  # 1000-2000 (Efron & Tibshirani 1993, §13); a two-parameter fit costs milliseconds each.
+  resamples: 2000
+  level: 0.95       # the interval's coverage: the conventional 95 %
+  seed: 0           # of the resampling, so the same trials give the same interval
 # A run that stopped before its train.iterations is reported as a variant of its own, "…
 # (unfinished)", its training curves and eval results beside the finished seeds' but never
 # averaged with them (its policy is not the variant's final one). false: count it as a seed.
