@@ -10,7 +10,7 @@ import pandas as pd
 
 from ahc import preflight
 from ahc.errors import AhcError
-from ahc.report import aggregate, figures, markdown, paper, verdicts
+from ahc.report import aggregate, capacity, figures, markdown, paper, verdicts
 from ahc.report.aggregate import Paired, Saving
 from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
@@ -85,6 +85,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     )
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
     rep.tables["payload_stages"] = aggregate.payload_stages(variants)
+    runs_capacity, rep.tables["failure_modes"] = capacity.run_tables(variants, settings)
+    rep.tables["capacity"] = capacity.variant_table(runs_capacity)
+    rep.tables["capacity_runs"] = runs_capacity
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
     rep.close_power = aggregate.close_power(
         rep.tables["energy"], paper.AHC_WO, paper.WTW, settings.energy_speeds, settings.tracked_fraction

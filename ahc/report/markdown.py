@@ -39,8 +39,14 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def _wide(
     table: pd.DataFrame, metric: str, names: list[str], fmt: str = ".2f"
 ) -> tuple[list[str], list[list[str]]]:
-    """Variants × payloads: ``mean ± std`` per cell, × where the condition failed."""
+    """Variants × payloads: ``mean ± std`` per cell, × where the condition failed. Of the
+    heaviest payloads that every variant failed only the first is shown (the CSV has them all):
+    a grid that goes past every policy's failure would end in a block of ×."""
     payloads = sorted(set(table["payload_kg"]))
+    shown = table[table["variant"].isin(names)]
+    all_failed = shown.groupby("payload_kg")["failed"].all()
+    while len(payloads) > 1 and all_failed.get(payloads[-1], False) and all_failed.get(payloads[-2], False):
+        payloads.pop()
     rows = []
     for name in names:
         t = table[table["variant"] == name].set_index("payload_kg")
@@ -103,6 +109,7 @@ def render(rep) -> str:
     out += _fig3(rep)
     out += _fig5(rep, names)
     out += _table2(rep, names)
+    out += _capacities(rep)
     out += _fig6(rep)
     out += _fig7(rep, summary)
     out += _table1(rep)
@@ -352,6 +359,123 @@ def _table2(rep, names) -> list[str]:
         _table(["variant", *(f"{p} kg" for p in paper.TABLE2_PAYLOADS_KG)], paper_rows),
         "",
     ]
+    return out
+
+
+def _bounded(mean: float, std: float, above: int, below: int) -> str:
+    """A mean over seeds of which ``above`` counted a lower bound and ``below`` an upper one."""
+    if above and below:
+        return "– (runs both above and below the grid)"
+    return ("≥ " if above else "≤ " if below else "") + pm(mean, std, ".1f")
+
+
+def _capacity_label(protocol: str, speed: float) -> str:
+    if protocol == "max_payload":
+        return CAPACITY_NAMES[protocol]
+    return f"{CAPACITY_NAMES[protocol]}, carried at ≥ {speed:g} m/s"
+
+
+def _fifty(r) -> str:
+    """A run's 50 % failure payload from its row of capacity_runs.csv."""
+    from ahc.eval.capacity import Fifty
+    from ahc.eval.summary import fifty_text
+
+    f = Fifty(r.p50_status, r.p50_kg, r.p50_lo_kg, r.p50_hi_kg, r.level, r.resamples, 0,
+              (r.grid_min_kg, r.grid_max_kg))  # fmt: skip
+    return fifty_text(f, "")
+
+
+def _capacities(rep) -> list[str]:
+    s = rep.settings
+    runs, per_variant, modes = (
+        rep.tables["capacity_runs"],
+        rep.tables["capacity"],
+        rep.tables["failure_modes"],
+    )
+    if runs.empty:
+        return []
+    resamples, level, _ = s.capacity
+    out = [
+        "## Payload capacity: the heaviest before a failure, and where half the trials fail",
+        "",
+        "Per run (`capacity_runs.csv`) and mean ± std over seeds (`capacity.csv`): the heaviest payload "
+        "that it and every lighter one carried (the rule above), and the payload at which half the "
+        f"trials fail, from a logistic fit of failure against payload with a {level * 100:g} % percentile "
+        f"bootstrap interval ({resamples} resamples of the trials within each payload, "
+        "`report.capacity`). A max_speed trial carried its payload when no joint sat at its torque "
+        "limit, it did not fall and it reached the given speed (`report.carried_speeds`). "
+        '"> N (no failure in the grid)": the 50 % lies above the tested payloads (N kg the heaviest); '
+        '"separated": every trial carried up to a payload and failed above it, so the fit\'s '
+        'slope is infinite and the interval is at least that gap; "extrapolated": the fit\'s '
+        "50 % lies outside the tested payloads. The fit is over every tested payload: a few falls "
+        "at light payloads flatten it, so where failures set in sharply its 50 % can lie past the "
+        "first payload most trials failed. In a mean over seeds, a run above the grid counts its "
+        "top (≥) and one that failed the lightest payload one grid step below it.",
+        "",
+    ]
+    rows = []
+    for r in per_variant.itertuples():
+        bound = int(r.heaviest_bound_runs)
+        heaviest = ("≥ " if bound else "") + pm(r.heaviest_kg_mean, r.heaviest_kg_std, ".1f")
+        if bound:
+            heaviest += f" ({bound} of {r.n_runs} without a failure)"
+        fifty = _bounded(r.p50_kg_mean, r.p50_kg_std, r.p50_above_runs, r.p50_below_runs)
+        if r.p50_undefined_runs:
+            fifty += f" ({r.p50_undefined_runs} of {r.n_runs} without an estimate)"
+        rows.append([r.variant, _capacity_label(r.protocol, r.carried_speed), heaviest, fifty, str(r.n_runs)])
+    out += [
+        _table(
+            ["variant", "capacity", "heaviest before a failure (kg)", "50 % failure payload (kg)", "runs"],
+            rows,
+        ),
+        "",
+    ]
+    rows = []
+    for r in runs.itertuples():
+        if math.isnan(r.heaviest_kg):
+            heaviest = f"none (fails at {r.grid_min_kg:g})"
+        else:
+            heaviest = ("≥ " if r.heaviest_lower_bound else "") + f"{r.heaviest_kg:g}"
+        rows.append([r.run, _capacity_label(r.protocol, r.carried_speed), heaviest, _fifty(r)])
+    out += [
+        f"Per run, the 50 % failure payload with its {level * 100:g} % interval:",
+        "",
+        _table(["run", "capacity", "heaviest before a failure (kg)", "50 % failure payload (kg)"], rows),
+        "",
+    ]
+    out += _failure_modes(rep, runs, modes)
+    return out
+
+
+def _failure_modes(rep, runs: pd.DataFrame, modes: pd.DataFrame) -> list[str]:
+    """Trials per failure mode, summed over each variant's runs: at the payload that ended
+    each run's capacity, and over the whole grid."""
+    from ahc.eval.failures import MODES, NONE, UNRECORDED
+
+    out = [
+        "Why the trials failed (`failure_modes.csv`), summed over the seeds: at the payload that ended "
+        "each run's capacity (its first failed payload; none for a run without one) and over the whole "
+        f"grid, at `report.moving_speed` ({rep.settings.moving_speed:g} m/s).",
+        "",
+    ]
+    for protocol in ("max_speed", "max_payload"):
+        m = modes[modes["protocol"] == protocol]
+        if m.empty:
+            continue
+        cols = [NONE, *(c for c in MODES[protocol] if c != UNRECORDED or m[c].sum() > 0)]
+        rows = []
+        for (variant, where), g in m.groupby(["variant", "where"], sort=False):
+            label = "first failed payload" if where == "first_failed" else "whole grid"
+            rows.append([variant, label, *(f"{g[c].sum():.0f}" for c in cols)])
+        out += [f"{CAPACITY_NAMES[protocol]}:", "", _table(["variant", "trials at", *cols], rows), ""]
+    old = runs[~runs["torque_recorded"].astype(bool)]["run"].unique()
+    if len(old):
+        out += [
+            f"{len(old)} run(s) were evaluated before the torque-limit rule: their CSVs do not say "
+            "whether a joint sat at its limit, so no trial of theirs fails by it"
+            + (", and their course failures' modes are unrecorded." if modes[UNRECORDED].sum() > 0 else "."),
+            "",
+        ]
     return out
 
 
