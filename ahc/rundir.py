@@ -8,6 +8,7 @@ RUN/
   tb/                TensorBoard events
   curriculum/        snapshots of the curriculum state over training
   checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
+  policy.pt          latest.pt's policy alone, a small file kept with results (ahc.rl.policy_file)
   eval/              `ahc eval` results
 """
 
@@ -41,6 +42,7 @@ class RunDir:
     tensorboard = property(lambda self: self.root / "tb")
     eval = property(lambda self: self.root / "eval")
     hydra = property(lambda self: self.root / ".hydra")
+    policy = property(lambda self: self.root / "policy.pt")
 
     def require(self) -> RunDir:
         """The folder exists and is a folder, or a one-line :class:`RunDirError`."""
@@ -186,6 +188,8 @@ def remove_temp_files(run: RunDir) -> None:
     for folder in (run.checkpoints, run.curriculum):
         for tmp in folder.glob(".*.tmp"):
             tmp.unlink(missing_ok=True)
+    for tmp in run.root.glob(f".{run.policy.name}.*.tmp"):
+        tmp.unlink(missing_ok=True)
     run.metrics.with_suffix(".csv.tmp").unlink(missing_ok=True)
 
 

@@ -45,6 +45,7 @@ from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.placement import Placement
 from ahc.progress import Progress
+from ahc.rl import policy_file
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
 from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint, remove_temp_files
@@ -240,6 +241,10 @@ class Trainer:
             for path in old:
                 path.unlink(missing_ok=True)
         atomic_save(state, self.run.checkpoint_path("latest"))
+        # latest.pt's policy alone: what results/ keeps of a run (ahc.rl.policy_file).
+        policy_file.save(
+            self.run.policy, self.ppo.ac, self.cfg, iteration=self.iteration, env_steps=self.env_steps
+        )
         # Rank 0's finished segments, for calibrating the gate (small; a checkpoint is not).
         atomic_save(self.task.segment_log.export(), self.run.segments)
 

@@ -54,6 +54,17 @@ def test_calls_build_one_run_folder_with_every_calls_machine(tmp_path):
     assert (run / "metrics.csv.gz").read_bytes() == before
 
 
+def test_the_policy_file_is_kept_and_its_absence_said(tmp_path, capsys):
+    study = tmp_path / "study"
+    call = _call(tmp_path, "c1", {"metrics.csv": "it\n1\n", "policy.pt": "weights"}, "H100")
+    assert unpack.main([str(call), str(study), "--gzip"]) == 0
+    assert (study / "ahc_s0" / "policy.pt").read_text() == "weights"
+    assert "no policy.pt" not in capsys.readouterr().out
+    older = _call(tmp_path, "c2", {"metrics.csv": "it\n1\n"}, "H100")
+    assert unpack.main([str(older), str(tmp_path / "old"), "--gzip"]) == 0
+    assert "no policy.pt, so no `ahc eval` of it without its checkpoints" in capsys.readouterr().out
+
+
 def test_a_new_eval_replaces_the_old_one(tmp_path):
     study = tmp_path / "study"
     old = _call(tmp_path, "c1", {"metrics.csv": "it\n", "eval/stale.csv": "x\n"}, "H100")

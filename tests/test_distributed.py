@@ -284,6 +284,7 @@ def test_two_ranks_write_one_run_folder(two_ranks):
         "checkpoints",
         "curriculum",
         "metrics.csv",
+        "policy.pt",
         "segments.pt",
         "tb",
         "train.log",

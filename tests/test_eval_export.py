@@ -149,4 +149,4 @@ def test_export_takes_only_a_checkpoint(exported, capsys):
         main(["export", str(exported), "eval.trials=3"])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert err == "error: eval.trials=3: ahc export takes only checkpoint=latest|N|file"
+    assert err == "error: eval.trials=3: ahc export takes only checkpoint=latest|policy|N|file"

@@ -88,7 +88,9 @@ def validate_eval(cfg: DictConfig) -> None:
         raise ConfigError(f"eval.protocols={names}: a protocol is named twice")
     ck = get(cfg, "eval.checkpoint")
     if isinstance(ck, bool) or not (isinstance(ck, int) and ck >= 0 or isinstance(ck, str) and ck.strip()):
-        raise ConfigError(f"eval.checkpoint={ck!r}: expected latest, an iteration number or a file name")
+        raise ConfigError(
+            f"eval.checkpoint={ck!r}: expected latest, policy, an iteration number or a file name"
+        )
     if isinstance(ck, str) and ("/" in ck or "\\" in ck):
         raise ConfigError(f"eval.checkpoint={ck!r}: a file name inside RUN/checkpoints/, not a path")
     _trials(cfg, "eval.trials")

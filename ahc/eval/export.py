@@ -70,22 +70,19 @@ class DeployPolicy(nn.Module):
 def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Write RUN/export/; returns {"files": [...], "notes": [...], "iteration": N}."""
     from ahc.eval.config import expand_aliases, run_config
-    from ahc.eval.policy import load_policy
-    from ahc.rundir import RunDir, load_checkpoint
+    from ahc.eval.policy import policy_modules
+    from ahc.rundir import RunDir
 
     bad = [o for o in expand_aliases(overrides) if not o.startswith("eval.checkpoint=")]
     if bad:
-        raise ConfigError(f"{bad[0]}: ahc export takes only checkpoint=latest|N|file")
+        raise ConfigError(f"{bad[0]}: ahc export takes only checkpoint=latest|policy|N|file")
     from ahc import preflight
 
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
     preflight.writable(run.root / "export", str(run.root / "export"))
     name = str(cfg.eval.checkpoint)
-    ckpt = load_checkpoint(run, name, map_location="cpu")
-    ac = load_policy(cfg, ckpt, torch.device("cpu"))
-    iteration = int(ckpt["iteration"])
-    del ckpt
+    ac, iteration, _ = policy_modules(run, cfg, torch.device("cpu"))
 
     if console is None:
         from rich.console import Console

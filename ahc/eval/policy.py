@@ -1,7 +1,10 @@
 """A run's policy as evaluation uses it: the checkpoint's actor-critic, deterministic, on a device.
 
 ``ahc eval`` (:mod:`ahc.eval.runner`), ``ahc play`` and ``ahc export`` load it here; the envs it
-is rolled out in are :mod:`ahc.eval.evaluator`'s.
+is rolled out in are :mod:`ahc.eval.evaluator`'s. ``eval.checkpoint=latest`` is
+``checkpoints/latest.pt``, or the policy file ``RUN/policy.pt`` (:mod:`ahc.rl.policy_file`) in
+a run folder without checkpoints (a run kept in ``results/``); ``eval.checkpoint=policy`` is
+the policy file whatever else the folder holds.
 """
 
 from __future__ import annotations
@@ -44,11 +47,53 @@ def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.M
     return ac.to(device).eval()
 
 
+# eval.checkpoint's name for the policy file RUN/policy.pt.
+POLICY = "policy"
+
+
+def uses_policy_file(run: RunDir, name: str) -> bool:
+    """Whether ``eval.checkpoint=name`` reads RUN/policy.pt rather than a checkpoint."""
+    if name == POLICY:
+        return True
+    return name == "latest" and not run.checkpoint_path("latest").is_file() and run.policy.is_file()
+
+
+def policy_source(run: RunDir, name: str) -> str:
+    """The file ``eval.checkpoint=name`` reads, relative to the run folder."""
+    if uses_policy_file(run, name):
+        return run.policy.name
+    return run.checkpoint_path(name).relative_to(run.root).as_posix()
+
+
+def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[torch.nn.Module, int, str]:
+    """The modules of ``eval.checkpoint`` (an :class:`~ahc.rl.networks.ActorCritic`, or the
+    policy file's :class:`~ahc.rl.policy_file.SlimPolicy`) in eval mode on ``device``, the
+    iteration they were saved at, and the file they came from (relative to the run)."""
+    from ahc.envs.observations import OBS_DIM
+    from ahc.rl import policy_file
+
+    name = str(cfg.eval.checkpoint)
+    run.require()
+    if uses_policy_file(run, name):
+        if not run.policy.is_file():
+            raise RunDirError(f"{run.root}: no policy file {run.policy.name}")
+        state = policy_file.load(run.policy)
+        want = int(cfg.env.history) * OBS_DIM
+        if int(state["obs_dim"]) != want:
+            raise RunDirError(
+                f"{run.policy}: a policy of {state['obs_dim']} inputs; the run's config observes {want}"
+            )
+        return policy_file.modules(state).to(device), int(state["iteration"]), run.policy.name
+    if name == "latest" and not run.checkpoint_path("latest").is_file():
+        raise RunDirError(f"{run.root}: no checkpoint latest.pt in checkpoints/ and no {run.policy.name}")
+    ckpt = load_checkpoint(run, name, map_location="cpu")
+    return load_policy(cfg, ckpt, device), int(ckpt["iteration"]), policy_source(run, name)
+
+
 def run_policy(run: RunDir, cfg: DictConfig) -> tuple[Policy, torch.device, int]:
     """The deterministic policy of checkpoint ``eval.checkpoint`` on the run's device (``device=``),
     and the checkpoint's iteration. Sets torch's thread count (``torch_threads``) on the way."""
-    ckpt = load_checkpoint(run, str(cfg.eval.checkpoint), map_location="cpu")
     device = eval_device(cfg)
     torch.set_num_threads(int(cfg.torch_threads))
-    ac = load_policy(cfg, ckpt, device)
-    return ac.policy_inference().eval(), device, int(ckpt["iteration"])
+    modules, iteration, _ = policy_modules(run, cfg, device)
+    return modules.policy_inference().eval(), device, iteration

@@ -22,7 +22,7 @@ from ahc import preflight
 from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.evaluator import Evaluator
 from ahc.eval.files import atomic_write, atomic_write_text
-from ahc.eval.policy import run_policy
+from ahc.eval.policy import policy_source, run_policy
 from ahc.rundir import RunDir
 
 log = logging.getLogger("ahc.eval")
@@ -58,6 +58,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
     policy, device, iteration = run_policy(run, cfg)
+    source = policy_source(run, ckpt_name)
 
     if console is None:
         from rich.console import Console
@@ -66,7 +67,8 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     from rich.markup import escape
 
     console.print(
-        f"[bold]ahc eval[/bold] {escape(str(run.root))}  checkpoint {escape(ckpt_name)} (iteration {iteration})  "
+        f"[bold]ahc eval[/bold] {escape(str(run.root))}  checkpoint {escape(ckpt_name)} "
+        f"({escape(source)}, iteration {iteration})  "
         f"device {device}  sim {cfg.sim.name}",
         soft_wrap=True,
     )
@@ -78,6 +80,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         "run": str(run.root.resolve()),
         "checkpoint": ckpt_name,
         "checkpoint_iteration": iteration,
+        "policy_file": source,
         "device": str(device),
         "sim": str(cfg.sim.name),
     }

@@ -1,7 +1,8 @@
 # The lightweight results of a run folder to $OUT (no checkpoints, no TensorBoard events):
 # metrics.csv on its own (to read at once), and run.tgz with the rest: .hydra/ (config,
-# overrides, Hydra's choices: what `ahc report` reads), the curriculum snapshots, the gate's
-# segment log and the run's log (train.sh, resume.sh). Here: `tar xzf FILES_AT/run.tgz -C DEST`;
+# overrides, Hydra's choices: what `ahc report` reads), policy.pt (the policy alone: what
+# `ahc eval` reads without checkpoints), the curriculum snapshots, the gate's segment log and
+# the run's log (train.sh, resume.sh). Here: `tar xzf FILES_AT/run.tgz -C DEST`;
 # study runs come back through study.sh and unpack.py instead.
 # usage: bash benchmarks/device/collect.sh RUN_FOLDER
 d=${1%/}

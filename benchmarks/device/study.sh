@@ -8,7 +8,8 @@
 # trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
 # CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
 # COMMIT=<hash> goes beside the GPU's name.
-# After each step the run folder (less checkpoints and TensorBoard events) goes to
+# After each step the run folder (less checkpoints and TensorBoard events; with policy.pt, the
+# policy alone, which results/ keeps so that `ahc eval` works on a fresh clone) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
 # From the call's start, install included: a fresh machine's install once pushed a

@@ -3,7 +3,8 @@
 usage: python benchmarks/device/unpack.py FILES_AT STUDY [--gzip]
 
 FILES_AT is a call's files folder: one VARIANT_sSEED.tgz per run the call touched (the run
-folder less checkpoints and TensorBoard events) and machine.txt. Each archive goes to
+folder less checkpoints and TensorBoard events: with policy.pt, the policy alone, which
+results/ keeps so that `ahc eval STUDY/RUN` works on a fresh clone) and machine.txt. Each archive goes to
 STUDY/VARIANT_sSEED/; a later call's archive of the same run overwrites what an earlier one gave
 (a resumed run's metrics.csv holds all its iterations). Each run's machine.txt keeps every
 call's GPU and commit lines, so the results say where and from which code they came.
@@ -59,6 +60,9 @@ def main(argv=None) -> int:
         dest = a.study / archive.name.removesuffix(".tgz")
         _unpack(archive, dest, head, a.gzip)
         print(f"{dest}: {', '.join(sorted(p.name for p in dest.iterdir()))}")
+        if (dest / "metrics.csv.gz").is_file() or (dest / "metrics.csv").is_file():
+            if not (dest / "policy.pt").is_file():  # trained before policy.pt, or not yet checkpointed
+                print(f"note: {dest}: no policy.pt, so no `ahc eval` of it without its checkpoints")
     return 0
 
 

@@ -14,7 +14,9 @@
 # video.enabled=true renders only the video.
 protocols: [max_speed, tracking, energy, max_payload]
 
-# latest, an iteration number (checkpoints/iter_XXXXXX.pt) or a file name in RUN/checkpoints/.
+# latest (checkpoints/latest.pt, or RUN/policy.pt in a run folder without checkpoints/, as
+# results/ keeps them), policy (RUN/policy.pt, the policy alone), an iteration number
+# (checkpoints/iter_XXXXXX.pt) or a file name in RUN/checkpoints/.
 # `checkpoint=` on the command line is short for `eval.checkpoint=`.
 checkpoint: latest
 
