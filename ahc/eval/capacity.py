@@ -79,7 +79,7 @@ def _newton(z: np.ndarray, k: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, np
 
     ll = loglik(a, b)
     for _ in range(NEWTON_STEPS):
-        p = 1.0 / (1.0 + np.exp(-(a[:, None] + b[:, None] * z)))
+        p = 0.5 * (1.0 + np.tanh(0.5 * (a[:, None] + b[:, None] * z)))  # σ(η), no overflow
         r, w = k - n * p, n * p * (1 - p)
         g0, g1 = r.sum(1), (r * z).sum(1)
         h00, h01, h11 = w.sum(1), (w * z).sum(1), (w * z * z).sum(1)
