@@ -9,10 +9,9 @@ import shutil
 
 import pytest
 import torch
-from cli_helpers import TINY as BASE
-from cli_helpers import one_line_error
+from cli_helpers import one_line_error, only_run
 from cli_helpers import run_ahc as ahc
-from test_eval_cli import FAST
+from test_eval_cli import FAST, TINY
 
 from ahc.eval.config import run_config
 from ahc.eval.policy import policy_modules
@@ -20,15 +19,14 @@ from ahc.rl import policy_file
 from ahc.rundir import RunDir, load_checkpoint
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-TINY = [*BASE, "env.history=2", "train.checkpoint_every=1"]
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> pathlib.Path:
+    """test_eval_cli's tiny run: 2 iterations, a checkpoint (and policy.pt) after each."""
     root = tmp_path_factory.mktemp("policyrun")
     ahc("train", *TINY, "train.iterations=2", f"run_root={root}", cwd=root)
-    (run,) = [p for p in root.iterdir() if p.is_dir()]
-    return run
+    return only_run(root)
 
 
 @pytest.fixture(scope="module")

@@ -18,43 +18,40 @@ from ahc.report.settings import ReportSettings
 K = 10  # trials per payload
 
 
+def trials(plan, columns):
+    """plan: {payload: [mode per trial]} -> CSV rows as `ahc eval` writes them, each with
+    ``columns(mode)``."""
+    return [
+        {"payload_kg": p, "trial": t, **columns(m), "torque_limited": int(m == "torque_limit"), "failure": m}
+        for p, modes in plan.items()
+        for t, m in enumerate(modes)
+    ]
+
+
 def speed_trials(plan):
-    """plan: {payload: [mode per trial]} -> max_speed.csv rows as `ahc eval` writes them."""
-    rows = []
-    for p, modes in plan.items():
-        for t, m in enumerate(modes):
-            rows.append(
-                {
-                    "payload_kg": p,
-                    "trial": t,
-                    "max_speed": 0.1 if m == "slow" else 1.5,
-                    "fell": int(m == "fall"),
-                    "torque_limited": int(m == "torque_limit"),
-                    "torque_frac": 0.9 if m == "torque_limit" else 0.1,
-                    "failure": m,
-                }
-            )
-    return rows
+    """max_speed.csv rows: a slow trial tops out at 0.1 m/s, the others at 1.5 m/s."""
+    return trials(
+        plan,
+        lambda m: {
+            "max_speed": 0.1 if m == "slow" else 1.5,
+            "fell": int(m == "fall"),
+            "torque_frac": 0.9 if m == "torque_limit" else 0.1,
+        },
+    )
 
 
 def course_trials(plan):
-    rows = []
-    for p, modes in plan.items():
-        for t, m in enumerate(modes):
-            rows.append(
-                {
-                    "payload_kg": p,
-                    "trial": t,
-                    "mean_speed": 0.9 if m == "none" else 0.2,
-                    "failed": int(m != "none"),
-                    "progress_m": 9.0 if m == "none" else 2.0,
-                    "lateral_m": 0.3,
-                    "torque_limited": int(m == "torque_limit"),
-                    "torque_frac": 0.1,
-                    "failure": m,
-                }
-            )
-    return rows
+    """max_payload.csv rows: a failed trial covers 2 m of the course, the others 9 m."""
+    return trials(
+        plan,
+        lambda m: {
+            "mean_speed": 0.9 if m == "none" else 0.2,
+            "failed": int(m != "none"),
+            "progress_m": 9.0 if m == "none" else 2.0,
+            "lateral_m": 0.3,
+            "torque_frac": 0.1,
+        },
+    )
 
 
 # AHC seed 0, today's CSVs: carried at 0-1 kg, 3 of 10 held at their torque limits at 2 kg (a
