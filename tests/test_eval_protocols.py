@@ -204,6 +204,19 @@ def test_eval_physics_switches_off_randomisation_without_touching_the_config():
     assert list(on.env.randomize.friction) == before and on.env.randomize.push_max_vel > 0
 
 
+def test_the_torque_rule_reads_mujoco_warp_as_it_reads_mujoco():
+    """Simulator.torque_bounds and the torques of both backends: the stand-still PD under 60 kg
+    is held at its knees' limits on either, unloaded on neither."""
+    small = [o for o in SMALL if not o.startswith("sim.threads")]  # a sim=mujoco key
+    over = [f"eval.payload_limit_kg={CRUSHING_KG}", f"eval.max_speed.payloads_kg=[0,{HOLDING_KG}]",
+            "eval.torque_limit.window_s=0.2", "eval.trials=1"]  # fmt: skip
+    got = {}
+    for backend in (["sim.threads=1"], ["sim=warp", "sim.device=cpu", "device=cpu"]):
+        rows = run(compose([*small, *over, *backend]), "max_speed")
+        got[backend[0]] = [(r["failure"], r["torque_limited"]) for r in rows]
+    assert got["sim=warp"] == got["sim.threads=1"] == [("slow", 0), ("torque_limit", 1)]
+
+
 def test_eval_physics_leaves_torch_compile_to_training():
     # A paper run's config fuses the task step; each protocol condition's fresh task would
     # compile it anew for seconds of stepping.
