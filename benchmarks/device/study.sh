@@ -8,8 +8,7 @@
 # trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
 # CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
 # COMMIT=<hash> goes beside the GPU's name.
-# After each step the run folder (less checkpoints and TensorBoard events; with policy.pt, the
-# policy alone, which results/ keeps so that `ahc eval` works on a fresh clone) goes to
+# After each step the run folder (less checkpoints and TensorBoard events) goes to
 # $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
 # Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
 # From the call's start, install included: a fresh machine's install once pushed a
@@ -56,6 +55,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   esac
   d=$(run_dir $root)
   if [ -n "$d" ]; then
+    # With policy.pt, the policy alone: results/ keeps it so that `ahc eval` works on a clone.
     tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
   fi
