@@ -228,7 +228,9 @@ def plan(args: Sequence[str], *, now: datetime.datetime | None = None) -> Plan:
         base.ablate.dir
         or pathlib.Path(str(base.run_root)) / (now or datetime.datetime.now()).strftime(SWEEP_DIR_FORMAT)
     )
-    if root.exists() and any(root.iterdir()):
+    from ahc.rundir import LOCK
+
+    if root.exists() and any(q.name != LOCK for q in root.iterdir()):
         raise ConfigError(f"{root}: the sweep folder already holds files; choose another ablate.dir")
     exclude = [*hydra_base.hydra.job.config.override_dirname.exclude_keys]
     exclude += [_parse(o).key_or_group for o in fixed if _parse(o).key_or_group not in exclude]
@@ -289,8 +291,19 @@ def launch_ablate(args: Sequence[str]) -> None:
         multirun=True,
         resume=False,
     )
+    from ahc.rundir import claim_new_folder
+
+    # The sweep folder is this command's (a name of ablate.dir=null taken already in the same
+    # second gets a suffix); each job then locks its own folder.
+    folder, lock = claim_new_folder(
+        p.sweep_dir, "ahc ablate", suffix=p.settings.ablate.dir is None, sweep=True
+    )
+    if folder != p.sweep_dir:
+        p.sweep_dir = folder
+        p.hydra = [o for o in p.hydra if not o.startswith("hydra.sweep.dir=")] + [f"hydra.sweep.dir={folder}"]
     print_plan(p, console)
-    _run_hydra(p.argv())
+    with lock:
+        _run_hydra(p.argv())
     failed = failures(
         p.sweep_dir, expected=len(p.variants) * len(p.seeds), evaluated=bool(p.settings.ablate.evaluate)
     )

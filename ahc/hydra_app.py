@@ -174,7 +174,7 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
 
 
 def launch_train(argv: Sequence[str]) -> None:
-    """Validate, then run the Hydra app with ``argv`` as its command line."""
+    """Validate, claim the run folder, then run the Hydra app with ``argv`` as its command line."""
     flags, overrides = split_args(argv)
     if "--shell-completion" in flags or "-sc" in flags:
         raise ConfigError("Hydra's --shell-completion does not apply to ahc: use `ahc --install-completion`")
@@ -196,25 +196,86 @@ def launch_train(argv: Sequence[str]) -> None:
     if any(f in flags for f in INFORMATIONAL):
         if not multirun:  # a bad override is one line here too, not Hydra's traceback
             compose_with_hydra(overrides)
-    else:
-        configs = validate_overrides(
-            [o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun
-        )
-        if multirun and launch.launched():
-            raise ConfigError(
-                "-m under torchrun: one training per torchrun; sweep with distributed=true and "
-                "hydra/launcher=joblib_gpu or slurm_gpu instead"
-            )
-        if not multirun and not launch.launched() and _names(overrides, ("distributed", "nproc_per_node")):
-            _check_spawn(overrides)
-        if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
-            _check_launcher(overrides)
-        check_machine(configs, overrides, multirun=multirun, resume=bool(resume))
+        _run_hydra(flags, overrides)
         if launch.launched():
-            overrides = rank_overrides(overrides)
-    _run_hydra(flags, overrides)
+            launch.exit_rank()
+        return
+    configs = validate_overrides(
+        [o for o in overrides if not o.startswith("hydra.run.dir=")], multirun=multirun
+    )
+    if multirun and launch.launched():
+        raise ConfigError(
+            "-m under torchrun: one training per torchrun; sweep with distributed=true and "
+            "hydra/launcher=joblib_gpu or slurm_gpu instead"
+        )
+    if not multirun and not launch.launched() and _names(overrides, ("distributed", "nproc_per_node")):
+        _check_spawn(overrides)
+    if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
+        _check_launcher(overrides)
+    check_machine(configs, overrides, multirun=multirun, resume=bool(resume))
     if launch.launched():
+        # The folder is rank 0's to claim; every rank learns it (or the reason it is refused).
+        try:
+            _run_hydra(flags, rank_overrides(overrides, resume=bool(resume)))
+        finally:
+            while _RANK_LOCKS:  # before exit_rank's os._exit, which would leave the lock file
+                _RANK_LOCKS.pop().release()
         launch.exit_rank()
+        return
+    overrides, lock, created = own_run_folder(overrides, resume=bool(resume), multirun=multirun)
+    with lock:
+        try:
+            _run_hydra(flags, overrides)
+        except BaseException:
+            if created is not None and not multirun:
+                from ahc.rundir import remove_stub
+
+                remove_stub(created)  # a start that failed before the trainer could say why
+            raise
+
+
+def own_run_folder(overrides: Sequence[str], *, resume: bool, multirun: bool):
+    """Make this process the one writer of the folder the command writes (the run's; a sweep's
+    for ``-m``), before Hydra writes anything into it: (the overrides, naming the folder; its
+    :class:`~ahc.rundir.RunLock`; the folder if this call created it, else None).
+
+    Resuming locks the run. A new run's folder, if named by the user (``hydra.run.dir=PATH``),
+    must not hold a run already; if named by its template (a timestamp), a name taken already
+    gets a suffix (:func:`~ahc.rundir.claim_new_folder`). A refusal is one line, nothing written.
+    """
+    from ahc.rundir import RunLock, claim_new_folder, held_for_this_rank
+
+    key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
+    given = [o for o in overrides if o.startswith(f"{key}=")]
+    value = _override_value(given[-1]) if given else None
+    if value is not None and held_for_this_rank(value):
+        return list(overrides), RunLock.acquire(value, "ahc train"), None
+    if resume:
+        return list(overrides), RunLock.acquire(value, "ahc train (resume)"), None
+    if value is not None and "${" not in value:
+        existed = pathlib.Path(value).exists()
+        folder, lock = claim_new_folder(value, "ahc train", suffix=False, sweep=multirun)
+        return list(overrides), lock, None if existed else folder
+    job = _one_job(overrides, lambda values: next(iter(values))) if multirun else list(overrides)
+    from omegaconf import OmegaConf
+
+    template = str(OmegaConf.select(compose_with_hydra(job), key))
+    folder, lock = claim_new_folder(template, "ahc train", suffix=True, sweep=multirun)
+    rest = [o for o in overrides if not o.startswith(f"{key}=")]
+    return [*rest, f"{key}={launch.quote(str(folder))}"], lock, folder
+
+
+def _override_value(override: str) -> str:
+    """The value of ``key=value`` as Hydra reads it (quotes removed)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from ahc.config import one_line
+
+    try:
+        (parsed,) = OverridesParser.create().parse_overrides([override])
+    except Exception as exc:
+        raise ConfigError(one_line(exc)) from None
+    return str(parsed.value())
 
 
 def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
@@ -291,6 +352,37 @@ def _check_job_folder_names(overrides: Sequence[str]) -> None:
                 f"over the {NAME_MAX} a file system allows (name the job folders by number: "
                 "hydra.sweep.subdir=\\${hydra.job.num})"
             )
+    template = str(OmegaConf.to_container(cfg.hydra.sweep, resolve=False).get("subdir"))
+    if not any(k in template for k in ("hydra.job.num", "hydra.job.id")):
+        _check_job_folders_distinct(overrides)
+
+
+def _check_job_folders_distinct(overrides: Sequence[str]) -> None:
+    """Two jobs of a sweep named alike by ``hydra.sweep.subdir`` would train into one folder (the
+    second one refused only after Hydra rewrote the first one's .hydra/): refused before the
+    sweep starts. The first MAX_VALIDATED_COMBINATIONS jobs are compared."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from omegaconf import OmegaConf, open_dict
+
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    choices = [
+        [f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
+        if o.is_sweep_override()
+        else [o.input_line]
+        for o in parsed
+    ]
+    seen: dict[str, int] = {}
+    for num, job in enumerate(itertools.islice(itertools.product(*choices), MAX_VALIDATED_COMBINATIONS)):
+        cfg = compose_with_hydra(list(job))
+        with open_dict(cfg):
+            cfg.hydra.job.num = num
+        subdir = str(OmegaConf.select(cfg, "hydra.sweep.subdir"))
+        if subdir in seen:
+            raise ConfigError(
+                f"hydra.sweep.subdir: jobs {seen[subdir]} and {num} would both train into {subdir}/ "
+                "(number the job folders: hydra.sweep.subdir=\\${hydra.job.num}_\\${hydra.job.override_dirname})"
+            )
+        seen[subdir] = num
 
 
 def _names(overrides: Sequence[str], keys: Sequence[str]) -> bool:
@@ -305,17 +397,28 @@ def _check_spawn(overrides: Sequence[str]) -> None:
         launch.check_spawn(cfg)
 
 
-def rank_overrides(overrides: Sequence[str]) -> list[str]:
-    """Under torchrun: one run folder for all ranks (rank 0 resolves ``hydra.run.dir``, e.g. its
-    timestamp, and sends it to the others), and on ranks > 0 no ``.hydra/`` and no train.log
-    (their log lines go to the console, warnings and errors only: ``hydra/job_logging=rank``)."""
+# Rank 0's lock of the run folder, held while this rank trains (released in launch_train).
+_RANK_LOCKS: list = []
+
+
+def rank_overrides(overrides: Sequence[str], *, resume: bool = False) -> list[str]:
+    """Under torchrun: one run folder for all ranks (rank 0 claims it, :func:`own_run_folder`,
+    and sends its name, or why it is refused, to the others: no rank waits for a rank that
+    stopped), and on ranks > 0 no ``.hydra/`` and no train.log (their log lines go to the
+    console, warnings and errors only: ``hydra/job_logging=rank``)."""
     launch.init()
-    given = [o for o in overrides if o.startswith("hydra.run.dir=")]
     rest = [o for o in overrides if not o.startswith("hydra.run.dir=")]
-    run_dir = None
+    run_dir = refused = None
     if distributed.is_main():
-        run_dir = given[-1].split("=", 1)[1] if given else launch.quote(_resolve_run_dir(rest))
-    run_dir = distributed.broadcast_object(run_dir)
+        try:
+            claimed, lock, _ = own_run_folder(overrides, resume=resume, multirun=False)
+            _RANK_LOCKS.append(lock)
+            run_dir = [o for o in claimed if o.startswith("hydra.run.dir=")][-1].split("=", 1)[1]
+        except AhcError as exc:
+            refused = str(exc)
+    run_dir, refused = distributed.broadcast_object((run_dir, refused))
+    if refused is not None:
+        raise RunDirError(refused)
     out = [*rest, f"hydra.run.dir={run_dir}"]
     if not distributed.is_main():
         out += ["hydra.output_subdir=null", "hydra/job_logging=rank"]
@@ -339,12 +442,6 @@ def _check_launcher(overrides: Sequence[str]) -> None:
         while cause is not None and not isinstance(cause, ConfigError):
             cause = cause.__cause__ or cause.__context__
         raise ConfigError(str(cause) if cause is not None else one_line(exc)) from None
-
-
-def _resolve_run_dir(overrides: Sequence[str]) -> str:
-    from omegaconf import OmegaConf
-
-    return str(OmegaConf.select(compose_with_hydra(overrides), "hydra.run.dir"))
 
 
 def compose_with_hydra(overrides: Sequence[str]):
@@ -376,10 +473,29 @@ def train_job(cfg, out: pathlib.Path, *, resume: bool) -> None:
     from ahc.training import run
 
     hc = HydraConfig.get()
-    if launch.spawns(cfg):
-        launch.start_ranks(cfg, out, resume=resume, overrides=[str(o) for o in hc.overrides.task])
-    else:
-        run(cfg, out, resume=resume, preset=hc.runtime.choices.get("experiment"))
+    with own_job_folder(out, resume=resume):
+        if launch.spawns(cfg):
+            launch.start_ranks(cfg, out, resume=resume, overrides=[str(o) for o in hc.overrides.task])
+        else:
+            run(cfg, out, resume=resume, preset=hc.runtime.choices.get("experiment"))
+
+
+def own_job_folder(out: pathlib.Path, *, resume: bool):
+    """The lock of a job's folder while it trains (rank 0's; re-entrant where the command holds it
+    already, :func:`own_run_folder`; a sweep's jobs take their own here). A new job's folder
+    holding a run (two jobs of a sweep named alike) is refused: training would overwrite it."""
+    from ahc.rundir import RunDir, RunLock
+
+    if not distributed.is_main():
+        return contextlib.nullcontext()
+    lock = RunLock.acquire(out, "ahc train (resume)" if resume else "ahc train")
+    run = RunDir(out)
+    if not resume and (run.metrics.is_file() or run.has_checkpoint()):
+        lock.release()
+        raise RunDirError(
+            f"{out}: holds a run already (metrics.csv, checkpoints/): a new job needs a new folder"
+        )
+    return lock
 
 
 def _job(cfg) -> None:
@@ -390,15 +506,15 @@ def _job(cfg) -> None:
     """
     from hydra.core.hydra_config import HydraConfig
 
-    from ahc.rundir import remove_stub
+    from ahc.rundir import RunInUse, remove_stub
 
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     resume = cfg.get("resume") is not None or requeued(out)
     try:
         with requeue_when_stopped():
             train_job(cfg, out, resume=resume)
-    except AhcError:
-        if not resume and distributed.is_main():
+    except AhcError as exc:
+        if not resume and distributed.is_main() and not isinstance(exc, RunInUse):
             remove_stub(out)
         raise
 
@@ -407,7 +523,7 @@ def requeued(out: pathlib.Path) -> bool:
     """A job that submitit requeued after a pre-emption finds its own checkpoint in its folder."""
     from ahc.rundir import RunDir
 
-    return _in_submitit_job() and RunDir(out).checkpoint_path("latest").is_file()
+    return _in_submitit_job() and RunDir(out).has_checkpoint()
 
 
 @contextlib.contextmanager

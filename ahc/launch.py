@@ -204,11 +204,22 @@ def start_ranks(cfg: DictConfig, out: pathlib.Path, *, resume: bool, overrides: 
     """Train the job of ``cfg`` as ranks started on this node that write into ``out``: they
     re-compose the job's ``overrides`` (or, resuming, the run's saved ones); rank 0 rewrites
     ``.hydra/`` with the same content."""
+    from ahc.rundir import HELD_FOR_RANKS
+
     nproc = check_spawn(cfg)
     folder = quote(str(out.resolve()))
     # The ranks recompose a resumed run from its .hydra/overrides.yaml (this job just wrote it).
     args = [f"resume={folder}"] if resume else list(overrides)
-    spawn([*args, f"hydra.run.dir={folder}"], nproc)
+    # This job holds the folder's lock; rank 0 writes into it under that lock (no second one).
+    before = os.environ.get(HELD_FOR_RANKS)
+    os.environ[HELD_FOR_RANKS] = str(out.resolve())
+    try:
+        spawn([*args, f"hydra.run.dir={folder}"], nproc)
+    finally:
+        if before is None:
+            os.environ.pop(HELD_FOR_RANKS, None)
+        else:
+            os.environ[HELD_FOR_RANKS] = before
 
 
 def spawn(train_args: Sequence[str], nproc: int) -> None:

@@ -9,23 +9,36 @@ RUN/
   curriculum/        snapshots of the curriculum state over training
   checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
   eval/              `ahc eval` results
+  .ahc.lock          the advisory lock of the process that writes the folder (:class:`RunLock`)
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
+import fcntl
+import functools
 import io
+import logging
 import math
 import os
 import pathlib
+import re
 import tempfile
+import threading
+import time
 from collections.abc import Mapping
 
 import torch
 
 from ahc.errors import RunDirError, brief
 
+log = logging.getLogger("ahc.run")
+
 LATEST = "latest.pt"
+PERIODIC = re.compile(r"iter_(\d+)\.pt")
+LOCK = ".ahc.lock"
 
 
 class RunDir:
@@ -65,9 +78,28 @@ class RunDir:
             return self.checkpoints / f"iter_{int(name):06d}.pt"
         return self.checkpoints / str(name)
 
+    def periodic_checkpoints(self) -> list[tuple[int, pathlib.Path]]:
+        """(iteration, path) of every iter_*.pt, newest first."""
+        if not self.checkpoints.is_dir():
+            return []
+        found = [(PERIODIC.fullmatch(p.name), p) for p in self.checkpoints.iterdir()]
+        return sorted(((int(m[1]), p) for m, p in found if m and p.is_file()), reverse=True)
+
+    def has_checkpoint(self) -> bool:
+        return self.checkpoint_path("latest").is_file() or bool(self.periodic_checkpoints())
+
+    def holds_run(self) -> str | None:
+        """What marks the folder as holding a run already (a file of one), or None."""
+        for rel in (".hydra/config.yaml", "metrics.csv"):
+            if (self.root / rel).is_file():
+                return rel
+        if self.checkpoints.is_dir() and any(self.checkpoints.glob("*.pt")):
+            return "checkpoints/"
+        return None
+
 
 # What Hydra and Trainer.__init__ put into a fresh run folder before the first iteration.
-STUB_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml", "train.log")
+STUB_FILES = (".hydra/config.yaml", ".hydra/hydra.yaml", ".hydra/overrides.yaml", "train.log", LOCK)
 STUB_DIRS = (".hydra", "checkpoints", "curriculum", "tb")
 
 
@@ -90,6 +122,253 @@ def remove_stub(root: str | os.PathLike) -> None:
     for p in entries:  # deepest first: files, then the folders they emptied
         p.rmdir() if p.is_dir() else p.unlink()
     root.rmdir()
+
+
+# ---------------------------------------------------------------------- one writer per folder
+
+# Set in the environment of the ranks a job starts (ahc.launch.start_ranks): the folder that job
+# holds for them, so that rank 0 writes into it without locking it a second time.
+HELD_FOR_RANKS = "AHC_RUN_LOCK_HELD"
+# How long a refused writer waits for the holder to write its PID into the lock file (it does so
+# right after it takes the lock).
+HOLDER_WAIT_S = 0.5
+
+
+class RunInUse(RunDirError):
+    """The run folder is locked by another process."""
+
+
+class RunLock:
+    """The advisory lock (``flock``) on ``RUN/.ahc.lock`` that makes one process the writer of a
+    run folder: ``ahc train``, ``resume=``, ``eval`` and ``export`` take it before they write, and
+    a second writer is refused with the holder's PID and command (written into the file).
+
+    The kernel drops the lock when the holder exits, however it exits (``kill -9`` included), so a
+    lock never outlives its process; the file exists while the lock is held (removed on release;
+    one left by a killed holder is taken over). Within one process it is re-entrant (a Hydra job
+    inside the command that locked its folder, an evaluation after training in one sweep job); a
+    process forked from the holder drops its copy. Use as a context manager, or :meth:`release`.
+    """
+
+    _held: dict[str, list] = {}  # this process's locks: folder -> [fd, holders]
+    _mutex = threading.Lock()
+
+    def __init__(self, key: str | None):
+        self._key = key
+
+    @classmethod
+    def acquire(cls, root: str | os.PathLike, command: str) -> RunLock:
+        """Lock the existing folder ``root`` for ``command`` (e.g. ``ahc eval``), or raise a
+        one-line :class:`RunDirError` naming the process that holds it."""
+        key = str(pathlib.Path(root).resolve())
+        if os.environ.get(HELD_FOR_RANKS) == key:
+            return cls(None)  # the job that started this rank holds it
+        with cls._mutex:
+            if key in cls._held:
+                cls._held[key][1] += 1
+                return cls(key)
+            fd = _lock_file(key)
+            if fd is None:
+                return cls(None)
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()} {command}\n".encode(), 0)
+            cls._held[key] = [fd, 1]
+            return cls(key)
+
+    def release(self) -> None:
+        key, self._key = self._key, None
+        if key is None:
+            return
+        with self._mutex:
+            entry = self._held.get(key)
+            if entry is None:
+                return
+            entry[1] -= 1
+            if entry[1] == 0:
+                del self._held[key]
+                # Removed while still locked: whoever opened it meanwhile finds it gone after
+                # locking it, and opens the new one (_lock_file).
+                with contextlib.suppress(OSError):
+                    os.unlink(os.path.join(key, LOCK))
+                os.close(entry[0])  # closing drops the lock
+
+    def __enter__(self) -> RunLock:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+    @classmethod
+    def _forget_in_child(cls) -> None:
+        """In a forked child: close the inherited descriptors (without unlocking: the lock belongs
+        to the parent's open file), so a child that outlives its parent does not keep the folder."""
+        for fd, _ in cls._held.values():
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        cls._held = {}
+        cls._mutex = threading.Lock()
+
+
+os.register_at_fork(after_in_child=RunLock._forget_in_child)
+
+
+_owned = threading.local()
+
+
+def owns_runs(fn):
+    """Decorator of a command's function: the folders it locks with :func:`own` are released
+    when it returns or raises (held from the point each is taken, after its input is checked)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        stack = _owned.__dict__.setdefault("stack", [])
+        held: list[RunLock] = []
+        stack.append(held)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            stack.remove(held)
+            for lock in reversed(held):
+                lock.release()
+
+    return wrapper
+
+
+def own(root: str | os.PathLike, command: str) -> RunLock:
+    """Lock run folder ``root`` for ``command`` until the :func:`owns_runs` function calling this ends."""
+    stack = _owned.__dict__.get("stack")
+    if not stack:
+        raise RuntimeError("ahc.rundir.own() outside a function decorated with @owns_runs")
+    lock = RunLock.acquire(root, command)
+    stack[-1].append(lock)
+    return lock
+
+
+def _lock_file(folder: str) -> int | None:
+    """A descriptor of ``folder``/LOCK, locked; None where the file system has no locks;
+    :class:`RunInUse` if another process holds it."""
+    path = os.path.join(folder, LOCK)
+    for _ in range(100):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        except OSError as exc:
+            raise RunDirError(
+                f"{folder}: cannot write there: {exc.strerror} (its lock file {LOCK})"
+            ) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                # A file system without locks (some network mounts): the folder cannot be
+                # guarded, which is no reason to refuse the work.
+                log.warning("%s: cannot lock %s (%s): a second writer would not be stopped", folder, LOCK,
+                            exc.strerror)  # fmt: skip
+                os.close(fd)
+                return None
+            holder = _holder(fd)
+            os.close(fd)
+            raise RunInUse(
+                f"{folder}: in use by {holder}; one process writes a run folder at a time: wait for it "
+                "to finish, or stop it (Ctrl-C) and run again"
+            ) from None
+        try:
+            mine = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            mine = False
+        if mine:
+            return fd
+        os.close(fd)  # the holder before removed it as it let go: lock the file there now
+    raise RunDirError(f"{folder}: cannot take its lock file {LOCK} (it keeps being replaced)")
+
+
+def _holder(fd: int) -> str:
+    """``ahc train, PID 123`` from a held lock file, or ``another process``."""
+    deadline = time.monotonic() + HOLDER_WAIT_S
+    while True:
+        try:
+            text = os.pread(fd, 4096, 0).decode(errors="replace").strip()
+        except OSError:
+            text = ""
+        pid, _, command = text.partition(" ")
+        if pid.isdigit():
+            return f"{command or 'a process'}, PID {pid}"
+        if time.monotonic() > deadline:
+            return "another process"
+        time.sleep(0.05)
+
+
+def held_for_this_rank(root: str | os.PathLike) -> bool:
+    """Is ``root`` the folder that the job which started this rank holds for it?"""
+    return os.environ.get(HELD_FOR_RANKS) == str(pathlib.Path(root).resolve())
+
+
+def claim_new_folder(
+    path: str | os.PathLike, command: str, *, suffix: bool, sweep: bool = False
+) -> tuple[pathlib.Path, RunLock]:
+    """Create (or take, if it holds no run) the folder of a new run, or of a sweep's runs
+    (``sweep``), and lock it.
+
+    ``suffix``: the name was generated (a timestamp), so a folder of that name already taken
+    gives ``NAME_2``, ``NAME_3``, … instead; otherwise the user named it, and a folder that holds
+    a run already is refused (one-line :class:`RunDirError`: continue it with ``resume=``).
+    """
+    base = pathlib.Path(path)
+    for n in range(1, 10_000):
+        folder = base if n == 1 else base.with_name(f"{base.name}_{n}")
+        if suffix:
+            try:
+                folder.mkdir(parents=True)
+            except FileExistsError:
+                continue
+        else:
+            _refuse_a_run(folder, sweep)
+            folder.mkdir(parents=True, exist_ok=True)
+        try:
+            lock = RunLock.acquire(folder, command)
+        except RunInUse:
+            if suffix:  # taken by another start between our mkdir and the lock
+                continue
+            raise
+        if _run_in(folder, sweep) is None:
+            return folder, lock
+        lock.release()
+        if not suffix:
+            _refuse_a_run(folder, sweep)
+    raise RunDirError(f"{base}: every name up to {base.name}_9999 is taken")
+
+
+def _run_in(folder: pathlib.Path, sweep: bool) -> tuple[pathlib.Path, str] | None:
+    """(a run folder, what marks it) in ``folder`` (a sweep's: in it or in a subfolder), or None."""
+    if not folder.is_dir():
+        return None
+    found = RunDir(folder).holds_run()
+    if found is not None:
+        return folder, found
+    if sweep:
+        for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+            found = RunDir(sub).holds_run()
+            if found is not None:
+                return sub, found
+    return None
+
+
+def _refuse_a_run(folder: pathlib.Path, sweep: bool) -> None:
+    hit = _run_in(folder, sweep)
+    if hit is None:
+        return
+    run, found = RunDir(hit[0]), hit[1]
+    if sweep:
+        hint = "a new sweep needs a new folder: choose another hydra.sweep.dir"
+    elif run.has_checkpoint():
+        hint = f"continue it with `ahc train resume={folder}`, or choose another folder"
+    else:
+        hint = "it has no checkpoint to continue from: remove it, or choose another folder"
+    raise RunDirError(f"{run.root}: holds a run already ({found}); {hint}")
+
+
+# ---------------------------------------------------------------------- checkpoints
 
 
 def atomic_save(obj, path: pathlib.Path) -> None:

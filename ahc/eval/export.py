@@ -29,6 +29,7 @@ from torch import nn
 from ahc.errors import AhcError, ConfigError, brief
 from ahc.eval.files import atomic_write
 from ahc.rl.networks import unaligned
+from ahc.rundir import owns_runs
 
 log = logging.getLogger("ahc.export")
 
@@ -67,11 +68,12 @@ class DeployPolicy(nn.Module):
         return self.actor(torch.cat([h, z_hat], dim=-1))
 
 
+@owns_runs
 def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Write RUN/export/; returns {"files": [...], "notes": [...], "iteration": N}."""
     from ahc.eval.config import expand_aliases, run_config
     from ahc.eval.policy import load_policy
-    from ahc.rundir import RunDir, load_checkpoint
+    from ahc.rundir import RunDir, load_checkpoint, own
 
     bad = [o for o in expand_aliases(overrides) if not o.startswith("eval.checkpoint=")]
     if bad:
@@ -86,6 +88,7 @@ def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, con
     ac = load_policy(cfg, ckpt, torch.device("cpu"))
     iteration = int(ckpt["iteration"])
     del ckpt
+    own(run.root, "ahc export")  # one writer of the run folder at a time
 
     if console is None:
         from rich.console import Console

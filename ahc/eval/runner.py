@@ -23,7 +23,7 @@ from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.evaluator import Evaluator
 from ahc.eval.files import atomic_write, atomic_write_text
 from ahc.eval.policy import run_policy
-from ahc.rundir import RunDir
+from ahc.rundir import RunDir, own, owns_runs
 
 log = logging.getLogger("ahc.eval")
 
@@ -38,6 +38,7 @@ def _progress_factory(total: int, label: str):
     return Progress(total, label, log_every=max(1, total // PROGRESS_LOG_LINES))
 
 
+@owns_runs
 def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Run the configured protocols (and video) on ``run_dir``; returns what eval.json holds."""
     from ahc.eval import protocols, summary
@@ -58,6 +59,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
     policy, device, iteration = run_policy(run, cfg)
+    own(run.root, "ahc eval")  # one writer of the run folder: none while it trains or is evaluated
 
     if console is None:
         from rich.console import Console
