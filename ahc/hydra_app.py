@@ -147,14 +147,17 @@ def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> list:
     return [compose(list(combo)) for combo in combos]
 
 
-def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
-    """The overrides that recreate the run's config, writing into the same folder."""
+def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pathlib.Path, dict]:
+    """The overrides that recreate the run's config, writing into the same folder; and the
+    checkpoint it resumes from (its path and content)."""
     from omegaconf import OmegaConf
 
-    from ahc.rundir import RunDir, load_checkpoint
+    from ahc.rundir import RunDir, find_checkpoint
 
     run = RunDir(run_dir)
-    ckpt = load_checkpoint(run)  # a missing or corrupt checkpoint fails here, before anything is written
+    # A missing or damaged checkpoint fails here, before anything is written (the trainer says
+    # which one it resumes from, if not latest.pt).
+    path, ckpt = find_checkpoint(run, quiet=True)
     ranks = int(ckpt.get("world_size", 1))
     saved = run.hydra / "overrides.yaml"
     if not saved.is_file():
@@ -170,7 +173,15 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> list[str]:
     if ranks > 1 and not launch.launched() and not _names([*keep, *extra], ("distributed",)):
         ranks_again = ["distributed=true", f"nproc_per_node={ranks}"]
     root = str(pathlib.Path(run_dir).resolve())
-    return [*keep, *ranks_again, *extra, f"resume={root}", f"hydra.run.dir={root}"]
+    return [*keep, *ranks_again, *extra, f"resume={root}", f"hydra.run.dir={root}"], path, ckpt
+
+
+def check_resume(run_dir: str, path: pathlib.Path, ckpt: dict, cfg) -> None:
+    """Before anything of the run is rewritten: its checkpoint fits the config it resumes with
+    (:func:`ahc.fingerprint.check`)."""
+    from ahc import fingerprint
+
+    fingerprint.check(ckpt, cfg, path=path, ranks=launch.planned_ranks(cfg, count_gpus=True), resume=True)
 
 
 def launch_train(argv: Sequence[str]) -> None:
@@ -190,7 +201,9 @@ def launch_train(argv: Sequence[str]) -> None:
         run_dir = resume[-1].split("=", 1)[1]
         if not run_dir or run_dir in ("null", "None"):
             raise ConfigError("resume= needs a run folder: ahc train resume=runs/<run>")
-        overrides = resume_overrides(run_dir, [o for o in overrides if not o.startswith("resume=")])
+        overrides, ckpt_path, ckpt = resume_overrides(
+            run_dir, [o for o in overrides if not o.startswith("resume=")]
+        )
     else:
         overrides = default_experiment(overrides)
     if any(f in flags for f in INFORMATIONAL):
@@ -213,6 +226,9 @@ def launch_train(argv: Sequence[str]) -> None:
     if multirun and any(o.startswith("hydra/launcher=") for o in overrides):
         _check_launcher(overrides)
     check_machine(configs, overrides, multirun=multirun, resume=bool(resume))
+    if resume:
+        check_resume(run_dir, ckpt_path, ckpt, configs[0])
+        del ckpt
     if launch.launched():
         # The folder is rank 0's to claim; every rank learns it (or the reason it is refused).
         try:

@@ -7,7 +7,8 @@ RUN/
   segments.pt        the last finished command segments (gate calibration), with each checkpoint
   tb/                TensorBoard events
   curriculum/        snapshots of the curriculum state over training
-  checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically
+  checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically and sealed
+                     with its SHA-256
   eval/              `ahc eval` results
   .ahc.lock          the advisory lock of the process that writes the folder (:class:`RunLock`)
 """
@@ -19,12 +20,14 @@ import csv
 import errno
 import fcntl
 import functools
+import hashlib
 import io
 import logging
 import math
 import os
 import pathlib
 import re
+import struct
 import tempfile
 import threading
 import time
@@ -371,16 +374,19 @@ def _refuse_a_run(folder: pathlib.Path, sweep: bool) -> None:
 # ---------------------------------------------------------------------- checkpoints
 
 
-def atomic_save(obj, path: pathlib.Path) -> None:
+def atomic_save(obj, path: pathlib.Path, *, seal: bool = False) -> None:
     """torch.save into a temp file in the same folder, fsync, then rename over ``path``.
 
-    A crash at any point leaves either the old file or the new one, never a torn one.
+    A crash at any point leaves either the old file or the new one, never a torn one. ``seal``:
+    end the file with its SHA-256 (:func:`_seal`), as checkpoints are.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as f:
+        with os.fdopen(fd, "w+b") as f:
             torch.save(obj, f)
+            if seal:
+                _seal(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -389,21 +395,154 @@ def atomic_save(obj, path: pathlib.Path) -> None:
         raise
 
 
-def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu") -> dict:
-    """Load a checkpoint of ``run`` or raise a one-line :class:`RunDirError`."""
-    run.require()
-    path = run.checkpoint_path(name)
-    if not path.is_file():
+def save_checkpoint(state: dict, path: pathlib.Path) -> None:
+    """Write a checkpoint atomically, sealed with its content hash."""
+    atomic_save(state, path, seal=True)
+
+
+# A checkpoint (a zip archive, torch's format) carries the SHA-256 of all its bytes before the
+# hash as the archive's comment, which zip readers, torch's among them, skip: one flipped byte
+# anywhere in the file is found before anything is unpickled.
+SEAL_TAG = b"ahc-sha256:"
+SEAL_LEN = len(SEAL_TAG) + 64
+EOCD = struct.Struct("<4s4H2LH")  # zip's end-of-central-directory record, 22 bytes
+EOCD_SIG = b"PK\x05\x06"
+# Checkpoints from this version on are sealed (older ones load unchecked).
+SEALED_SINCE_VERSION = 2
+CHUNK = 1 << 20
+
+
+def _seal(f) -> None:
+    """Give the zip archive just written to ``f`` (empty comment) the comment SEAL_TAG + hex
+    SHA-256 of every byte before it (its comment length included)."""
+    f.flush()
+    size = f.seek(0, os.SEEK_END)
+    f.seek(size - EOCD.size)
+    record = f.read(EOCD.size)
+    if record[:4] != EOCD_SIG or record[-2:] != b"\0\0":
+        raise RuntimeError("torch.save did not end the checkpoint with a zip record without comment")
+    f.seek(size - 2)
+    f.write(struct.pack("<H", SEAL_LEN))
+    f.seek(0)
+    digest = hashlib.sha256()
+    while chunk := f.read(CHUNK):
+        digest.update(chunk)
+    f.write(SEAL_TAG + digest.hexdigest().encode())
+
+
+def _check_seal(path: pathlib.Path) -> bool:
+    """True if ``path`` carries a seal that matches its bytes, False if it carries none; a
+    :class:`RunDirError` if the seal and the bytes differ (a damaged file)."""
+    with path.open("rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size < EOCD.size + SEAL_LEN:
+            return False
+        f.seek(size - SEAL_LEN - EOCD.size)
+        record, tail = f.read(EOCD.size), f.read(SEAL_LEN)
+        if not tail.startswith(SEAL_TAG):
+            return False
+        if record[:4] != EOCD_SIG or record[-2:] != struct.pack("<H", SEAL_LEN):
+            raise RunDirError(
+                f"{path}: damaged checkpoint (its zip record is not the one it was sealed with)"
+            )
+        digest, left = hashlib.sha256(), size - SEAL_LEN
+        f.seek(0)
+        while left > 0:
+            chunk = f.read(min(CHUNK, left))
+            if not chunk:
+                break
+            digest.update(chunk)
+            left -= len(chunk)
+    if digest.hexdigest().encode() != tail[len(SEAL_TAG) :]:
         raise RunDirError(
-            f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/"
+            f"{path}: damaged checkpoint (its bytes do not match the SHA-256 it was written with)"
         )
+    return True
+
+
+def read_checkpoint(path: pathlib.Path, map_location="cpu") -> dict:
+    """One checkpoint file, its seal checked, or a one-line :class:`RunDirError`."""
+    if not path.is_file():
+        raise RunDirError(f"{path}: no such checkpoint")
     try:
+        sealed = _check_seal(path)
         ckpt = torch.load(path, map_location=map_location, weights_only=False)
+    except RunDirError:
+        raise
     except Exception as exc:  # torch raises many types for a torn or foreign file
         raise RunDirError(f"{path}: corrupt checkpoint ({brief(exc)})") from None
     if not isinstance(ckpt, dict) or "iteration" not in ckpt:
         raise RunDirError(f"{path}: not an ahc checkpoint")
+    version = ckpt.get("version", 0)
+    if not sealed and isinstance(version, int) and version >= SEALED_SINCE_VERSION:
+        raise RunDirError(f"{path}: damaged checkpoint (the SHA-256 it was written with is missing)")
+    if isinstance(ckpt["iteration"], bool) or not isinstance(ckpt["iteration"], int) or ckpt["iteration"] < 0:
+        raise RunDirError(f"{path}: damaged checkpoint (iteration {ckpt['iteration']!r})")
     return ckpt
+
+
+def find_checkpoint(
+    run: RunDir, name: str | None = None, map_location="cpu", *, quiet: bool = False
+) -> tuple[pathlib.Path, dict]:
+    """(path, checkpoint) of checkpoint ``name`` of ``run``, or a one-line :class:`RunDirError`.
+
+    ``latest`` (or None) is the newest complete checkpoint: latest.pt, unless it is missing or
+    damaged (a process killed while writing its first one leaves an iter_*.pt and no latest.pt)
+    or an iter_*.pt is newer (killed between the two writes), which is said in one line
+    (``quiet``: not said).
+    """
+    run.require()
+    if name is not None and name != "latest":
+        path = run.checkpoint_path(name)
+        if not path.is_file():
+            raise RunDirError(
+                f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/"
+            )
+        return path, read_checkpoint(path, map_location)
+    latest = run.checkpoint_path("latest")
+    periodic = run.periodic_checkpoints()
+    try:
+        ckpt = read_checkpoint(latest, map_location)
+    except RunDirError as exc:
+        if not latest.is_file() and not periodic:
+            raise RunDirError(
+                f"{run.root}: no checkpoint {LATEST} in {run.checkpoints.relative_to(run.root)}/"
+            ) from None
+        problem = "missing" if not latest.is_file() else str(exc).removeprefix(f"{latest}: ")
+        first_error = None
+        for _, path in periodic:
+            try:
+                found = read_checkpoint(path, map_location)
+            except RunDirError as err:
+                first_error = first_error or err
+                continue
+            if not quiet:
+                log.warning(
+                    "%s: %s; using %s (iteration %d), the newest complete checkpoint",
+                    latest, problem, path.name, found["iteration"],
+                )  # fmt: skip
+            return path, found
+        if not latest.is_file():
+            raise RunDirError(
+                f"{run.root}: no complete checkpoint: {LATEST} is missing and {first_error}"
+            ) from None
+        raise exc from None
+    for iteration, path in periodic:
+        if iteration <= ckpt["iteration"]:
+            break
+        try:
+            found = read_checkpoint(path, map_location)
+        except RunDirError:
+            continue
+        if not quiet:
+            log.warning("%s: at iteration %d, %s is newer; using it", latest, ckpt["iteration"], path.name)
+        return path, found
+    return latest, ckpt
+
+
+def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu", *, quiet: bool = False) -> dict:
+    """Load a checkpoint of ``run`` (:func:`find_checkpoint`) or raise a one-line :class:`RunDirError`."""
+    return find_checkpoint(run, name, map_location, quiet=quiet)[1]
 
 
 class MetricsCSV:

@@ -40,18 +40,20 @@ from ahc import distributed, launch
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
-from ahc.errors import ConfigError
+from ahc.errors import ConfigError, RunDirError, brief
+from ahc.fingerprint import fingerprint
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.placement import Placement
 from ahc.progress import Progress
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
-from ahc.rundir import MetricsCSV, RunDir, atomic_save, load_checkpoint, remove_temp_files
+from ahc.rundir import MetricsCSV, RunDir, atomic_save, find_checkpoint, remove_temp_files, save_checkpoint
 
 log = logging.getLogger("ahc.train")
 
-CHECKPOINT_VERSION = 1
+# 2: sealed with its SHA-256 and carrying the fingerprint of its config (ahc.fingerprint).
+CHECKPOINT_VERSION = 2
 
 
 def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None) -> None:
@@ -168,6 +170,7 @@ class Trainer:
             "iteration": self.iteration,
             "env_steps": self.env_steps,
             "config": OmegaConf.to_container(self.cfg, resolve=True),
+            "fingerprint": fingerprint(self.cfg, self.place.world),
             "ppo": ppo,
             "world_size": self.place.world,
             "episode_window": self.episodes.state_dict(),
@@ -234,12 +237,12 @@ class Trainer:
         if not self.place.main:
             return
         if periodic:
-            atomic_save(state, self.run.checkpoint_path(self.iteration))
+            save_checkpoint(state, self.run.checkpoint_path(self.iteration))
             keep = int(self.cfg.train.keep_checkpoints)
             old = sorted(self.run.checkpoints.glob("iter_*.pt"))[:-keep] if keep > 0 else []
             for path in old:
                 path.unlink(missing_ok=True)
-        atomic_save(state, self.run.checkpoint_path("latest"))
+        save_checkpoint(state, self.run.checkpoint_path("latest"))
         # Rank 0's finished segments, for calibrating the gate (small; a checkpoint is not).
         atomic_save(self.task.segment_log.export(), self.run.segments)
 
@@ -247,7 +250,12 @@ class Trainer:
     def train(self, *, resume: bool = False) -> None:
         tc = self.cfg.train
         if resume:
-            self.load_state_dict(load_checkpoint(self.run, map_location=self.place.device))
+            path, ckpt = find_checkpoint(self.run, map_location=self.place.device, quiet=not self.place.main)
+            try:
+                self.load_state_dict(ckpt)
+            except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
+                # What ahc.fingerprint.check could not see before the run started.
+                raise RunDirError(f"{path}: does not fit this run ({brief(exc)})") from None
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()

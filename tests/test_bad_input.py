@@ -169,9 +169,9 @@ def test_hydra_flags_print_without_a_traceback(tmp_path):
 def test_corrupt_checkpoint_message_is_whole(trained, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(trained, run)
-    latest = run / "checkpoints" / "latest.pt"
+    latest = run / "checkpoints" / "iter_000001.pt"  # named: latest.pt would fall back to it
     latest.write_bytes(latest.read_bytes()[:2000])  # a torn zip archive
-    err = one_line_error(capsys, "eval", str(run))
+    err = one_line_error(capsys, "eval", str(run), "checkpoint=1")
     reason = err.split("corrupt checkpoint (", 1)[1]
     assert reason.endswith(")") and len(reason) > 20, err
     # torch's own first line, word for word (nothing cut mid-word).

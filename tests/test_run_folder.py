@@ -1,8 +1,10 @@
 """A run folder belongs to one run: one writer at a time (a real second process against a held
-lock), names that never collide."""
+lock), names that never collide, resuming after a kill during the first checkpoint write, and
+checkpoints that say what they must match (and are found out when damaged)."""
 
 import os
 import pathlib
+import random
 import shutil
 import signal
 import subprocess
@@ -11,11 +13,22 @@ import textwrap
 import time
 
 import pytest
+import torch
 from cli_helpers import only_run, rows
 from cli_helpers import run_ahc as ahc
-from test_train_cli import TINY
+from test_train_cli import TINY, assert_rows_match
 
-from ahc.rundir import LOCK, RunInUse, RunLock
+from ahc.errors import RunDirError
+from ahc.rundir import (
+    LOCK,
+    RunDir,
+    RunInUse,
+    RunLock,
+    find_checkpoint,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +50,22 @@ def one_error_line(proc, *fragments) -> str:
     assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
     assert all(f in err for f in fragments), err
     return err
+
+
+def at_iteration_2(straight, where: pathlib.Path) -> pathlib.Path:
+    """``straight`` as a kill -9 during its first latest.pt write leaves it: iter_000002.pt whole,
+    latest.pt not there (a torn temp file instead), rows 1-2, no segments.pt yet."""
+    run = where / "run"
+    shutil.copytree(straight, run)
+    ckpts = run / "checkpoints"
+    half = (ckpts / "latest.pt").read_bytes()[:5000]
+    for name in ("latest.pt", "iter_000004.pt"):
+        (ckpts / name).unlink()
+    (ckpts / ".latest.pt.x1y2z3.tmp").write_bytes(half)
+    (run / "segments.pt").unlink()
+    lines = (run / "metrics.csv").read_text().splitlines(keepends=True)
+    (run / "metrics.csv").write_text("".join(lines[:3]))
+    return run
 
 
 # ----------------------------------------------------------------------------- one writer
@@ -246,3 +275,182 @@ def test_the_lock_is_reentrant_in_one_process(tmp_path):
     assert (tmp_path / LOCK).is_file(), "the outer holder keeps it"
     outer.release()
     assert not (tmp_path / LOCK).exists()
+
+
+# ----------------------------------------------------------------------------- after any crash
+
+
+def test_a_kill_during_the_first_latest_write_resumes_from_iter(straight, tmp_path):
+    run = at_iteration_2(straight, tmp_path)
+    proc = ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
+    said = [ln for ln in (proc.stdout + proc.stderr).splitlines() if "latest.pt: missing" in ln]
+    assert len(said) == 1 and "; using iter_000002.pt (iteration 2)" in said[0], proc.stderr
+    assert_rows_match(rows(run), rows(straight))
+    assert load_checkpoint(RunDir(run))["iteration"] == 4
+    assert not list((run / "checkpoints").glob(".*.tmp"))
+
+
+def test_eval_of_latest_falls_back_to_the_newest_complete_checkpoint(straight, tmp_path):
+    run = at_iteration_2(straight, tmp_path)
+    proc = ahc("eval", str(run), "eval.protocols=[tracking]", "eval.trials=1", "eval.tracking.vx_cmd=[0.5]",
+               "eval.tracking.payloads_kg=[0]", "eval.tracking.settle_s=0.1", "eval.tracking.measure_s=0.1",
+               cwd=tmp_path)  # fmt: skip
+    assert proc.stderr.count("latest.pt: missing; using iter_000002.pt") == 1, proc.stderr
+    assert "(iteration 2)" in proc.stdout
+
+
+def test_latest_damaged_or_older_than_an_iter(straight, tmp_path, caplog):
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    r = RunDir(run)
+    latest = r.checkpoint_path("latest")
+    flip(latest, [len(latest.read_bytes()) // 2])
+    path, ckpt = find_checkpoint(r)
+    assert path.name == "iter_000004.pt" and ckpt["iteration"] == 4
+    assert "latest.pt: damaged checkpoint (its bytes do not match" in caplog.text
+    assert "using iter_000004.pt (iteration 4)" in caplog.text
+    # Killed between iter_000004.pt and latest.pt: latest at 2, iter_000004.pt newer.
+    shutil.copy(r.checkpoint_path(2), latest)
+    assert find_checkpoint(r)[0].name == "iter_000004.pt"
+    # Nothing complete: one line that says so.
+    for p in r.periodic_checkpoints():
+        flip(p[1], [100])
+    latest.unlink()
+    with pytest.raises(RunDirError, match="no complete checkpoint: latest.pt is missing and .*damaged"):
+        find_checkpoint(r)
+
+
+# ----------------------------------------------------------------------------- damaged, mismatched
+
+
+def flip(path: pathlib.Path, positions) -> None:
+    data = bytearray(path.read_bytes())
+    for i in positions:
+        data[i] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+def test_every_flipped_byte_is_found(straight, tmp_path):
+    source = straight / "checkpoints" / "iter_000002.pt"
+    size = source.stat().st_size
+    path = tmp_path / "c.pt"
+    rng = random.Random(0)
+    positions = [0, 1, size // 2, size - 1, size - 40, size - 76, size - 80, size - 97]
+    positions += rng.sample(range(size), 150)
+    for i in positions:
+        shutil.copy(source, path)
+        flip(path, [i])
+        with pytest.raises(RunDirError, match="damaged|corrupt|not an ahc checkpoint"):
+            read_checkpoint(path)
+    shutil.copy(source, path)
+    flip(path, rng.sample(range(size), 64))  # the fault campaign's 64 flipped bytes
+    with pytest.raises(RunDirError, match="damaged|corrupt"):
+        read_checkpoint(path)
+    shutil.copy(source, path)
+    assert read_checkpoint(path)["iteration"] == 2
+
+
+def test_unsealed_checkpoints_load_by_version(tmp_path):
+    old = tmp_path / "old.pt"
+    torch.save({"iteration": 3, "version": 1}, old)  # written before checkpoints were sealed
+    assert read_checkpoint(old)["iteration"] == 3
+    new = tmp_path / "new.pt"
+    torch.save({"iteration": 3, "version": 2}, new)  # a sealed kind that lost its seal
+    with pytest.raises(RunDirError, match="SHA-256 it was written with is missing"):
+        read_checkpoint(new)
+    save_checkpoint({"iteration": 3, "version": 2}, new)
+    assert read_checkpoint(new)["iteration"] == 3
+
+
+def edited(straight, where: pathlib.Path, edit, *, seal: bool = True) -> pathlib.Path:
+    """A copy of ``straight`` whose latest.pt (and iter_000004.pt) is ``edit``-ed."""
+    run = where / "run"
+    shutil.copytree(straight, run)
+    for name in ("latest.pt", "iter_000004.pt"):
+        path = run / "checkpoints" / name
+        ckpt = torch.load(path, weights_only=False)
+        edit(ckpt)
+        if seal:
+            save_checkpoint(ckpt, path)
+        else:
+            torch.save(ckpt, path)
+    return run
+
+
+def _other_networks(ckpt):
+    ckpt["fingerprint"]["algo.networks.actor_hidden"] = [64]
+    ckpt["ppo"]["model"] = {k: torch.zeros(64, *v.shape[1:]) if k.startswith("actor.net.0") else v
+                            for k, v in ckpt["ppo"]["model"].items()}  # fmt: skip
+
+
+def _legacy_other_envs(ckpt):
+    del ckpt["fingerprint"], ckpt["config"]
+    ckpt["version"] = 1
+    ckpt["priv"] = torch.cat([ckpt["priv"], ckpt["priv"]])
+
+
+def _no_sim(ckpt):
+    del ckpt["sim"]
+
+
+@pytest.mark.parametrize(
+    "edit, seal, args, fragments",
+    [
+        (None, True, ["env.num_envs=12"], ["made with env.num_envs=6, the config has env.num_envs=12"]),
+        (None, True, ["env.history=3"], ["made with env.history=2, the config has env.history=3"]),
+        (None, True, ["commands.resolution=[0.25,0.5]"], ["commands.resolution=[0.5,0.5]"]),
+        (_other_networks, True, [], ["actor_hidden=[64], the config has algo.networks.actor_hidden=[32]"]),
+        (_legacy_other_envs, False, [], ["priv has shape [12, 5]", "want [6, 5]"]),
+        (_no_sim, True, [], ["not a whole training checkpoint (no sim)"]),
+    ],
+)
+def test_a_mismatched_checkpoint_is_one_line_before_anything_is_rewritten(
+    straight, tmp_path, edit, seal, args, fragments
+):
+    run = edited(straight, tmp_path, edit, seal=seal) if edit else shutil.copytree(straight, tmp_path / "run")
+    before = snapshot(run)
+    proc = ahc("train", f"resume={run}", "train.iterations=6", *args, cwd=tmp_path, check=False)
+    one_error_line(proc, *fragments)
+    assert snapshot(run) == before, ".hydra/, metrics or checkpoints changed by a refused resume"
+
+
+def test_eval_of_another_runs_networks_is_one_line(straight, tmp_path):
+    run = edited(straight, tmp_path, _other_networks)
+    proc = ahc("eval", str(run), cwd=tmp_path, check=False)
+    one_error_line(
+        proc, "made with algo.networks.actor_hidden=[64], the config has algo.networks.actor_hidden="
+    )
+    # A slim checkpoint of the walker's time (no fingerprint, no seal, no config): by its shapes.
+    walker = tmp_path / "walker"
+    shutil.copytree(pathlib.Path(__file__).parent / "data" / "walker", walker)
+    proc = ahc("eval", str(walker), "env.history=3", cwd=tmp_path, check=False)
+    one_error_line(proc, "ppo.model.obs_norm", "has shape [", "env.history=3")
+    assert sorted(p.name for p in walker.iterdir()) == [".hydra", "checkpoints"]
+
+
+def test_a_damaged_checkpoint_is_refused_by_resume_and_eval(straight, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    for p in (run / "checkpoints").iterdir():
+        flip(p, random.Random(1).sample(range(p.stat().st_size), 64))
+    before = snapshot(run)
+    one_error_line(ahc("train", f"resume={run}", cwd=tmp_path, check=False), "damaged checkpoint")
+    one_error_line(
+        ahc("eval", str(run), "checkpoint=2", cwd=tmp_path, check=False), "iter_000002.pt: damaged"
+    )
+    assert snapshot(run) == before
+
+
+def test_a_checkpoint_from_before_the_fingerprint_resumes_exactly(straight, tmp_path):
+    def legacy(ckpt):
+        del ckpt["fingerprint"]
+        ckpt["version"] = 1
+
+    run = at_iteration_2(straight, tmp_path)
+    path = run / "checkpoints" / "iter_000002.pt"
+    ckpt = torch.load(path, weights_only=False)
+    legacy(ckpt)
+    torch.save(ckpt, path)  # unsealed, as version 1 wrote them
+    ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
+    assert_rows_match(rows(run), rows(straight))
+    assert "fingerprint" in load_checkpoint(RunDir(run)), "the resumed run writes today's checkpoints"

@@ -264,12 +264,14 @@ def test_resume_errors_leave_the_folder_untouched(straight, tmp_path):
     proc = ahc("train", f"resume={tmp_path / 'missing'}", cwd=tmp_path, check=False)
     assert proc.returncode == 2 and "no such run folder" in proc.stderr
 
-    # A corrupt latest.pt: one line, exit 2, and every file of the run left as it was.
+    # Every checkpoint corrupt (a corrupt latest.pt alone falls back to iter_000004.pt): one line,
+    # exit 2, and every file of the run left as it was.
     import shutil
 
     run = tmp_path / "corrupt"
     shutil.copytree(straight, run)
-    (run / "checkpoints" / "latest.pt").write_bytes(b"not a checkpoint")
+    for path in (run / "checkpoints").iterdir():
+        path.write_bytes(b"not a checkpoint")
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     proc = ahc("train", f"resume={run}", cwd=tmp_path, check=False)
     assert proc.returncode == 2 and "corrupt checkpoint" in proc.stderr and "\n" not in proc.stderr.strip()

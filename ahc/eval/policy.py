@@ -33,9 +33,12 @@ def eval_device(cfg: DictConfig) -> torch.device:
 
 def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.Module:
     """The checkpoint's actor-critic (built from the run's ``algo`` config), in eval mode."""
+    from ahc import fingerprint
     from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
     from ahc.rl.networks import ActorCritic
 
+    # Another run's networks: one line naming the key or the tensor, not torch's list of them.
+    fingerprint.check(ckpt, cfg, path="checkpoint", resume=False)
     ac = ActorCritic(cfg.algo, int(cfg.env.history) * OBS_DIM, len(PRIVILEGED_KEYS), 12)
     try:
         ac.load_state_dict(ckpt["ppo"]["model"])
