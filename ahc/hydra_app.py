@@ -178,10 +178,12 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pat
 
 def check_resume(run_dir: str, path: pathlib.Path, ckpt: dict, cfg) -> None:
     """Before anything of the run is rewritten: its checkpoint fits the config it resumes with
-    (:func:`ahc.fingerprint.check`)."""
+    (:func:`ahc.fingerprint.check`), and metrics.csv holds every row up to the checkpoint."""
     from ahc import fingerprint
+    from ahc.rundir import RunDir, metrics_upto
 
     fingerprint.check(ckpt, cfg, path=path, ranks=launch.planned_ranks(cfg, count_gpus=True), resume=True)
+    metrics_upto(RunDir(run_dir).metrics, int(ckpt["iteration"]))
 
 
 def launch_train(argv: Sequence[str]) -> None:

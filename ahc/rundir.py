@@ -21,7 +21,6 @@ import errno
 import fcntl
 import functools
 import hashlib
-import io
 import logging
 import math
 import os
@@ -546,21 +545,25 @@ def load_checkpoint(run: RunDir, name: str | None = None, map_location="cpu", *,
 
 
 class MetricsCSV:
-    """Append-only metrics.csv; on resume, rows after the checkpoint's iteration are dropped."""
+    """Append-only metrics.csv; on resume, made to hold exactly the rows up to the checkpoint's
+    iteration (:func:`metrics_upto`)."""
 
     def __init__(self, path: pathlib.Path, *, resume_from: int | None = None):
         self.path = path
         self.fields: list[str] | None = None
-        if resume_from is not None and path.is_file():
-            header, kept = _complete_rows(path, resume_from)
+        if resume_from is not None:
+            header, kept, twice = metrics_upto(path, resume_from)
+            if twice:
+                log.warning("%s: %d row(s) written twice, kept once", path, twice)
             self.fields = header
-            tmp = path.with_suffix(".csv.tmp")
-            with tmp.open("w", newline="") as f:
-                if header:
-                    w = csv.writer(f)
-                    w.writerow(header)
-                    w.writerows(kept)
-            os.replace(tmp, path)
+            if path.is_file():
+                tmp = path.with_suffix(".csv.tmp")
+                with tmp.open("w", newline="") as f:
+                    if header:
+                        w = csv.writer(f)
+                        w.writerow(header)
+                        w.writerows(kept)
+                os.replace(tmp, path)
         elif path.is_file():
             path.unlink()
 
@@ -575,28 +578,80 @@ class MetricsCSV:
             w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
 
 
-def _complete_rows(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[list[str]]]:
-    """The header and the whole rows up to iteration ``last``, as written.
+def metrics_upto(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[list[str]], int]:
+    """(header, rows of iterations 1…``last`` as written, rows found twice) of metrics.csv, or a
+    one-line :class:`RunDirError` when those rows are not all there, whole.
 
-    A process killed (``kill -9``, OOM, a node lost) while appending leaves a torn last line, and
-    rows after its last checkpoint: both go, so the resumed run appends to a well-formed file.
+    What a resumed run drops is what follows the checkpoint's iteration (rows a killed process
+    wrote after it, a torn last line, whatever bytes): they are written again. Before it,
+    nothing is dropped: a row that cannot be read, a missing iteration or one written twice
+    with other values (two runs in one folder) is an error, since the run's history would have
+    a hole; a row written twice identically is kept once.
     """
-    with path.open(newline="") as f:
-        text = f.read()
-    text = text[: text.rfind("\n") + 1]  # only lines the writer finished
-    rows = list(csv.reader(io.StringIO(text, newline="")))
-    if not rows or "iteration" not in rows[0]:
-        return None, []
-    header, col = rows[0], rows[0].index("iteration")
-    kept = []
-    for r in rows[1:]:
-        try:
-            whole = len(r) == len(header) and int(float(r[col])) <= last
-        except ValueError:
-            whole = False
-        if whole:
-            kept.append(r)
-    return header, kept
+    where = f"the checkpoint is at iteration {last}"
+    if not path.is_file():
+        if last == 0:
+            return None, [], 0
+        raise RunDirError(
+            f"{path}: missing, but {where}: its rows are lost (restore the file, or start a new run)"
+        )
+    lines = path.read_bytes().split(b"\n")[:-1]  # the last piece: a torn line or nothing
+    if not lines:
+        if last == 0:
+            return None, [], 0
+        raise RunDirError(f"{path}: empty, but {where}")
+    header = _csv_line(path, 1, lines[0])
+    if "iteration" not in header:
+        raise RunDirError(f"{path}: line 1 is not a header of ahc's metrics (no iteration column)")
+    col, kept, twice = header.index("iteration"), [], 0
+    for number, raw in enumerate(lines[1:], start=2):
+        expected = len(kept) + 1
+        if expected > last:
+            break
+        row = _csv_line(path, number, raw, before=where)
+        if len(row) != len(header):
+            raise RunDirError(
+                f"{path}: line {number} has {len(row)} fields, the header {len(header)} ({where})"
+            )
+        for name, value in zip(header, row, strict=True):
+            try:
+                float(value)
+            except ValueError:
+                raise RunDirError(
+                    f"{path}: line {number}: {name}={value!r} is not a number ({where})"
+                ) from None
+        iteration = int(float(row[col])) if float(row[col]).is_integer() else None
+        if iteration is not None and 1 <= iteration < expected:
+            if row == kept[iteration - 1]:
+                twice += 1
+                continue
+            raise RunDirError(
+                f"{path}: line {number}: iteration {iteration} a second time, with other values "
+                "(two runs wrote this file?)"
+            )
+        if iteration != expected:
+            raise RunDirError(
+                f"{path}: line {number}: iteration {row[col]} where {expected} was due ({where})"
+            )
+        kept.append(row)
+    if len(kept) < last:
+        held = f"iterations 1-{len(kept)}" if kept else "no rows"
+        raise RunDirError(f"{path}: holds {held}, but {where}: rows {len(kept) + 1}-{last} are missing")
+    return header, kept, twice
+
+
+def _csv_line(path: pathlib.Path, number: int, raw: bytes, *, before: str = "") -> list[str]:
+    when = f" ({before})" if before else ""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise RunDirError(f"{path}: line {number} is not UTF-8 text{when}") from None
+    if "\0" in text:
+        raise RunDirError(f"{path}: line {number} holds NUL bytes{when}")
+    try:
+        return next(csv.reader([text]), [])
+    except csv.Error as exc:
+        raise RunDirError(f"{path}: line {number}: {exc}{when}") from None
 
 
 def remove_temp_files(run: RunDir) -> None:

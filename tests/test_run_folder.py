@@ -1,6 +1,7 @@
 """A run folder belongs to one run: one writer at a time (a real second process against a held
-lock), names that never collide, resuming after a kill during the first checkpoint write, and
-checkpoints that say what they must match (and are found out when damaged)."""
+lock), names that never collide, resuming after a kill during the first checkpoint write,
+checkpoints that say what they must match (and are found out when damaged), and metrics.csv
+made consistent with the checkpoint on resume."""
 
 import os
 import pathlib
@@ -21,11 +22,13 @@ from test_train_cli import TINY, assert_rows_match
 from ahc.errors import RunDirError
 from ahc.rundir import (
     LOCK,
+    MetricsCSV,
     RunDir,
     RunInUse,
     RunLock,
     find_checkpoint,
     load_checkpoint,
+    metrics_upto,
     read_checkpoint,
     save_checkpoint,
 )
@@ -454,3 +457,76 @@ def test_a_checkpoint_from_before_the_fingerprint_resumes_exactly(straight, tmp_
     ahc("train", f"resume={run}", "train.iterations=4", cwd=tmp_path)
     assert_rows_match(rows(run), rows(straight))
     assert "fingerprint" in load_checkpoint(RunDir(run)), "the resumed run writes today's checkpoints"
+
+
+# ----------------------------------------------------------------------------- metrics.csv
+
+
+HEADER = "iteration,episode_return\n"
+
+
+@pytest.mark.parametrize(
+    "text, last, kept, twice",
+    [
+        (HEADER + "1,0.5\n2,0.75\n3,1.0\n4,1.2", 3, ["1,0.5", "2,0.75", "3,1.0"], 0),  # torn last row
+        (HEADER + "1,0.5\n2,0.75\n3,1.0\n4,1.2\n5,1.3\n", 2, ["1,0.5", "2,0.75"], 0),  # rows after it
+        (HEADER + "1,0.5\n2,0.75\n3,\xff\xfe garbage\n", 2, ["1,0.5", "2,0.75"], 0),  # bytes after it
+        (HEADER + "1,0.5\n1,0.5\n2,0.75\n", 2, ["1,0.5", "2,0.75"], 1),  # a row written twice alike
+        (HEADER + "1,0.5\n2,nan\n", 2, ["1,0.5", "2,nan"], 0),
+        (HEADER, 0, [], 0),
+        ("", 0, [], 0),
+    ],
+)
+def test_metrics_are_cut_to_the_checkpoint(tmp_path, text, last, kept, twice):
+    path = tmp_path / "metrics.csv"
+    path.write_bytes(text.encode("latin-1"))
+    header, got, n = metrics_upto(path, last)
+    assert [",".join(r) for r in got] == kept and n == twice
+    MetricsCSV(path, resume_from=last).write({"iteration": last + 1, "episode_return": 9.0})
+    want = HEADER + "".join(f"{r}\n" for r in kept) + f"{last + 1},9.0\n"
+    assert path.read_text() == want
+
+
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        (HEADER + "1,0.5\n2,0.7", "holds iterations 1-1, but the checkpoint is at iteration 2"),
+        (HEADER, "holds no rows, but the checkpoint is at iteration 2"),
+        ("", "empty, but the checkpoint is at iteration 2"),
+        (HEADER + "1,0.5\n2,0.7,3\n", "line 3 has 3 fields, the header 2"),
+        (HEADER + "1,0.5\n2,0.x7\n", "line 3: episode_return='0.x7' is not a number"),
+        (HEADER + "1,0.5\n3,0.7\n", "line 3: iteration 3 where 2 was due"),
+        (HEADER + "2,0.5\n1,0.7\n", "line 2: iteration 2 where 1 was due"),
+        (HEADER + "1,0.5\n" + HEADER + "1,0.6\n2,0.7\n", "line 3: iteration='iteration' is not a number"),
+        (HEADER + "1,0.5\n1,0.6\n2,0.7\n", "iteration 1 a second time, with other values"),
+        (HEADER + "1,\xff\n2,0.7\n", "line 2 is not UTF-8 text"),
+        (HEADER + "1,0.5\n\0\0\0\0\n2,0.7\n", "line 3 holds NUL bytes"),
+        ("step,episode_return\n1,0.5\n2,0.7\n", "no iteration column"),
+    ],
+)
+def test_metrics_that_cannot_be_made_consistent_are_an_error(tmp_path, text, fragment):
+    path = tmp_path / "metrics.csv"
+    path.write_bytes(text.encode("latin-1"))
+    with pytest.raises(RunDirError) as exc:
+        MetricsCSV(path, resume_from=2)
+    assert fragment in str(exc.value) and "\n" not in str(exc.value), str(exc.value)
+    assert path.read_bytes() == text.encode("latin-1"), "an error leaves the file as it was"
+
+
+def test_metrics_missing_only_before_the_first_iteration(tmp_path):
+    path = tmp_path / "metrics.csv"
+    assert metrics_upto(path, 0) == (None, [], 0)
+    with pytest.raises(RunDirError, match="missing, but the checkpoint is at iteration 3"):
+        metrics_upto(path, 3)
+
+
+def test_resume_refuses_a_broken_metrics_row_before_anything_is_rewritten(straight, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(straight, run)
+    lines = (run / "metrics.csv").read_bytes().split(b"\n")
+    lines[2] = lines[2][:40] + b"\xff\xfe" + lines[2][40:]  # iteration 2, before the checkpoint's 4
+    (run / "metrics.csv").write_bytes(b"\n".join(lines))
+    before = snapshot(run)
+    proc = ahc("train", f"resume={run}", "train.iterations=6", cwd=tmp_path, check=False)
+    one_error_line(proc, "metrics.csv: line 3 is not UTF-8 text", "the checkpoint is at iteration 4")
+    assert snapshot(run) == before

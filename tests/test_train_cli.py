@@ -166,18 +166,6 @@ def test_kill_9_loses_at_most_checkpoint_every_iterations(straight, tmp_path):
     assert not list(run.glob("checkpoints/.*.tmp")), "temp files of a killed write are cleaned up"
 
 
-def test_a_torn_metrics_row_is_dropped_on_resume(tmp_path):
-    from ahc.rundir import MetricsCSV
-
-    path = tmp_path / "metrics.csv"
-    path.write_text("iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.2")  # killed mid-row 4
-    MetricsCSV(path, resume_from=3).write({"iteration": 4, "episode_return": 1.25})
-    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.25\n"
-    path.write_text("iteration,episode_return\n1,0.5\n2,0.7")  # torn inside the resumed row
-    MetricsCSV(path, resume_from=2).write({"iteration": 2, "episode_return": 0.75})
-    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n"
-
-
 def _children(pid: int) -> list[tuple[int, str]]:
     """(pid, command line) of every descendant of ``pid`` (Linux /proc)."""
     found, parents = [], {pid}
