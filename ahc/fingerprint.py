@@ -91,7 +91,8 @@ def check(ckpt: Mapping, cfg: DictConfig, *, path: pathlib.Path | str, ranks: in
     saved = saved_fingerprint(ckpt)
     if saved is not None:
         now = fingerprint(cfg, ranks)
-        diff = [k for k in keys if k in saved and saved[k] != now[k]]
+        # A key the checkpoint's config did not have yet (None) says nothing.
+        diff = [k for k in keys if saved.get(k) is not None and saved[k] != now[k]]
         if diff:
             k = diff[0]
             more = f" (and {len(diff) - 1} more: {', '.join(diff[1:])})" if len(diff) > 1 else ""
@@ -165,6 +166,8 @@ def _check_buffers(ckpt: Mapping, cfg: DictConfig, path, ranks: int) -> None:
         ("task.history", _get(ckpt, "task", "history"), (n, int(cfg.env.history), code_sizes()["obs_dim"])),
     ]
     for name, t, want in checks:
+        if t is None and name != "priv":
+            continue  # a layout of its time: the trainer's load_state_dict judges it
         if not isinstance(t, torch.Tensor):
             raise RunDirError(f"{path}: {name} is not a tensor: not a whole training checkpoint")
         if tuple(t.shape) != want:

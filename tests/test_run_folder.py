@@ -459,6 +459,19 @@ def test_a_checkpoint_from_before_the_fingerprint_resumes_exactly(straight, tmp_
     assert "fingerprint" in load_checkpoint(RunDir(run)), "the resumed run writes today's checkpoints"
 
 
+def test_a_key_newer_than_an_old_checkpoints_config_is_not_a_mismatch(straight):
+    from ahc import fingerprint
+    from ahc.eval.config import run_config
+
+    cfg = run_config(RunDir(straight))
+    ckpt = load_checkpoint(RunDir(straight))
+    del ckpt["fingerprint"], ckpt["config"]["gate"]["log_segments"]  # a config of its time
+    fingerprint.check(ckpt, cfg, path="old.pt", resume=True)
+    ckpt["config"]["env"]["num_envs"] = 12  # what it does hold is still compared
+    with pytest.raises(RunDirError, match="old.pt: made with env.num_envs=12, the config has env.num_envs=6"):
+        fingerprint.check(ckpt, cfg, path="old.pt", resume=True)
+
+
 # ----------------------------------------------------------------------------- metrics.csv
 
 
