@@ -293,7 +293,10 @@ def _override_value(override: str) -> str:
         (parsed,) = OverridesParser.create().parse_overrides([override])
     except Exception as exc:
         raise ConfigError(one_line(exc)) from None
-    return str(parsed.value())
+    value = parsed.value()
+    if isinstance(value, bool) or not isinstance(value, str | int | float) or not str(value).strip():
+        raise ConfigError(f"{override}: expected a folder")
+    return str(value)
 
 
 def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:

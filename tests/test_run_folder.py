@@ -15,7 +15,7 @@ import time
 
 import pytest
 import torch
-from cli_helpers import only_run, rows
+from cli_helpers import one_line_error, only_run, rows
 from cli_helpers import run_ahc as ahc
 from test_train_cli import TINY, assert_rows_match
 
@@ -206,6 +206,14 @@ def test_generated_folder_names_never_collide(tmp_path):
     ]
     names = sorted(p.communicate(timeout=120)[0].strip() for p in procs)
     assert names == ["run", "run_2", "run_3", "run_4"], names
+
+
+@pytest.mark.parametrize("override", ["hydra.run.dir=", "hydra.run.dir=null", "hydra.run.dir=[a,b]"])
+def test_a_run_folder_that_names_none_is_one_line(tmp_path, monkeypatch, capsys, override):
+    monkeypatch.chdir(tmp_path)
+    err = one_line_error(capsys, "train", *TINY, override)
+    assert f"{override}: expected a folder" in err, err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_sweep_jobs_named_alike_or_an_old_sweep_folder_are_refused(straight, tmp_path):
