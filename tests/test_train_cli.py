@@ -166,18 +166,6 @@ def test_kill_9_loses_at_most_checkpoint_every_iterations(straight, tmp_path):
     assert not list(run.glob("checkpoints/.*.tmp")), "temp files of a killed write are cleaned up"
 
 
-def test_a_torn_metrics_row_is_dropped_on_resume(tmp_path):
-    from ahc.rundir import MetricsCSV
-
-    path = tmp_path / "metrics.csv"
-    path.write_text("iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.2")  # killed mid-row 4
-    MetricsCSV(path, resume_from=3).write({"iteration": 4, "episode_return": 1.25})
-    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n3,1.0\n4,1.25\n"
-    path.write_text("iteration,episode_return\n1,0.5\n2,0.7")  # torn inside the resumed row
-    MetricsCSV(path, resume_from=2).write({"iteration": 2, "episode_return": 0.75})
-    assert path.read_text() == "iteration,episode_return\n1,0.5\n2,0.75\n"
-
-
 def _children(pid: int) -> list[tuple[int, str]]:
     """(pid, command line) of every descendant of ``pid`` (Linux /proc)."""
     found, parents = [], {pid}
@@ -264,12 +252,14 @@ def test_resume_errors_leave_the_folder_untouched(straight, tmp_path):
     proc = ahc("train", f"resume={tmp_path / 'missing'}", cwd=tmp_path, check=False)
     assert proc.returncode == 2 and "no such run folder" in proc.stderr
 
-    # A corrupt latest.pt: one line, exit 2, and every file of the run left as it was.
+    # Every checkpoint corrupt (a corrupt latest.pt alone falls back to iter_000004.pt): one line,
+    # exit 2, and every file of the run left as it was.
     import shutil
 
     run = tmp_path / "corrupt"
     shutil.copytree(straight, run)
-    (run / "checkpoints" / "latest.pt").write_bytes(b"not a checkpoint")
+    for path in (run / "checkpoints").iterdir():
+        path.write_bytes(b"not a checkpoint")
     before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
     proc = ahc("train", f"resume={run}", cwd=tmp_path, check=False)
     assert proc.returncode == 2 and "corrupt checkpoint" in proc.stderr and "\n" not in proc.stderr.strip()

@@ -15,7 +15,7 @@ import torch
 from omegaconf import DictConfig
 
 from ahc.errors import ConfigError, RunDirError, brief
-from ahc.rundir import RunDir, load_checkpoint
+from ahc.rundir import RunDir, find_checkpoint
 
 # Observation history (N, H·D) → action (N, 12), as Evaluator.rollout calls it.
 Policy = Callable[[torch.Tensor], torch.Tensor]
@@ -36,9 +36,12 @@ def eval_device(cfg: DictConfig) -> torch.device:
 
 def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.Module:
     """The checkpoint's actor-critic (built from the run's ``algo`` config), in eval mode."""
+    from ahc import fingerprint
     from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
     from ahc.rl.networks import ActorCritic
 
+    # Another run's networks: one line naming the key or the tensor, not torch's list of them.
+    fingerprint.check(ckpt, cfg, path="checkpoint", resume=False)
     ac = ActorCritic(cfg.algo, int(cfg.env.history) * OBS_DIM, len(PRIVILEGED_KEYS), 12)
     try:
         ac.load_state_dict(ckpt["ppo"]["model"])
@@ -52,23 +55,19 @@ POLICY = "policy"
 
 
 def uses_policy_file(run: RunDir, name: str) -> bool:
-    """Whether ``eval.checkpoint=name`` reads RUN/policy.pt rather than a checkpoint."""
+    """Whether ``eval.checkpoint=name`` reads RUN/policy.pt rather than a checkpoint: ``policy``,
+    or ``latest`` in a folder with no checkpoint at all (a run kept in results/)."""
     if name == POLICY:
         return True
-    return name == "latest" and not run.checkpoint_path("latest").is_file() and run.policy.is_file()
-
-
-def policy_source(run: RunDir, name: str) -> str:
-    """The file ``eval.checkpoint=name`` reads, relative to the run folder."""
-    if uses_policy_file(run, name):
-        return run.policy.name
-    return run.checkpoint_path(name).relative_to(run.root).as_posix()
+    no_checkpoint = not run.checkpoint_path("latest").is_file() and not run.periodic_checkpoints()
+    return name == "latest" and no_checkpoint and run.policy.is_file()
 
 
 def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[torch.nn.Module, int, str]:
     """The modules of ``eval.checkpoint`` (an :class:`~ahc.rl.networks.ActorCritic`, or the
     policy file's :class:`~ahc.rl.policy_file.SlimPolicy`) in eval mode on ``device``, the
-    iteration they were saved at, and the file they came from (relative to the run)."""
+    iteration they were saved at, and the file they came from (relative to the run). ``latest``
+    is the newest complete checkpoint (:func:`ahc.rundir.find_checkpoint`)."""
     from ahc.envs.observations import OBS_DIM
     from ahc.rl import policy_file
 
@@ -84,16 +83,21 @@ def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[
                 f"{run.policy}: a policy of {state['obs_dim']} inputs; the run's config observes {want}"
             )
         return policy_file.modules(state).to(device), int(state["iteration"]), run.policy.name
-    if name == "latest" and not run.checkpoint_path("latest").is_file():
-        raise RunDirError(f"{run.root}: no checkpoint latest.pt in checkpoints/ and no {run.policy.name}")
-    ckpt = load_checkpoint(run, name, map_location="cpu")
-    return load_policy(cfg, ckpt, device), int(ckpt["iteration"]), policy_source(run, name)
+    if name == "latest" and not run.checkpoints.is_dir() and not run.policy.is_file():
+        raise RunDirError(
+            f"{run.root}: no checkpoints/ and no {run.policy.name}: nothing to load a policy from"
+        )
+    path, ckpt = find_checkpoint(run, name, map_location="cpu")
+    source = path.relative_to(run.root).as_posix() if path.is_relative_to(run.root) else str(path)
+    return load_policy(cfg, ckpt, device), int(ckpt["iteration"]), source
 
 
-def run_policy(run: RunDir, cfg: DictConfig) -> tuple[Policy, torch.device, int]:
+def run_policy(run: RunDir, cfg: DictConfig, *, with_source: bool = False):
     """The deterministic policy of checkpoint ``eval.checkpoint`` on the run's device (``device=``),
-    and the checkpoint's iteration. Sets torch's thread count (``torch_threads``) on the way."""
+    and the checkpoint's iteration (and with ``with_source`` the file it came from). Sets torch's
+    thread count (``torch_threads``) on the way."""
     device = eval_device(cfg)
     torch.set_num_threads(int(cfg.torch_threads))
-    modules, iteration, _ = policy_modules(run, cfg, device)
-    return modules.policy_inference().eval(), device, iteration
+    modules, iteration, source = policy_modules(run, cfg, device)
+    policy = modules.policy_inference().eval()
+    return (policy, device, iteration, source) if with_source else (policy, device, iteration)
