@@ -20,6 +20,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ahc.eval import curriculum_check  # noqa: E402
+
 
 def load(run: pathlib.Path) -> pd.DataFrame:
     for name in ("metrics.csv", "metrics.csv.gz"):
@@ -31,29 +33,16 @@ def load(run: pathlib.Path) -> pd.DataFrame:
     raise FileNotFoundError(f"{run}: no metrics.csv (or a curriculum demo's curves.csv)")
 
 
-TREND = 101  # iterations of the centred mean taken off first: a rating still climbing is no cycle
-LAGS = (30, 90)  # the periods searched, in iterations
-# Enough iterations for the longest lag to remain after detrending.
-MIN_ITERATIONS = TREND + LAGS[1]
-
-
-def detrend(x: np.ndarray) -> np.ndarray:
-    """``x`` less its centred TREND-iteration mean, without the half-windows at either end."""
-    half = TREND // 2
-    return (x - np.convolve(x, np.ones(TREND) / TREND, mode="same"))[half:-half]
+# The detrending, lags and swing are ahc.eval.curriculum_check's (what the pilot's check prints).
+MIN_ITERATIONS = curriculum_check.MIN_ITERATIONS
 
 
 def cycle(x: np.ndarray) -> tuple[int, float, float]:
     """(lag, autocorrelation) of the detrended series' highest autocorrelation peak with lag in
-    LAGS, and its swing (95th minus 5th percentile); ``x`` has at least MIN_ITERATIONS values."""
-    lo, hi = LAGS
-    x = detrend(x)
-    swing = float(np.ptp(np.percentile(x, [5, 95])))
-    x = x - x.mean()
-    ac = np.correlate(x, x, "full")[len(x) - 1 :]
-    ac = ac / ac[0]
-    lag = int(np.argmax(ac[lo:hi]) + lo)
-    return lag, float(ac[lag]), swing
+    curriculum_check.LAGS, and its swing (95th minus 5th percentile); ``x`` has at least
+    MIN_ITERATIONS values."""
+    c = curriculum_check.rating_cycle(x)
+    return c["lag"], c["autocorrelation"], c["swing"]
 
 
 def main(argv: list[str]) -> int:

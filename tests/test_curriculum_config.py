@@ -25,6 +25,10 @@ BAD = [
     ("curriculum.beta=-1.0", "curriculum.beta=-1: must be > 0"),
     ("curriculum.tau=0", "curriculum.tau=0: must be > 0"),
     ("curriculum.k=-3", "curriculum.k"),
+    ("curriculum.k=fast", "curriculum.k"),
+    ("curriculum.loop_gain=0", "curriculum.loop_gain=0: must be > 0"),
+    ("curriculum.update_every=0", "curriculum.update_every=0: must be `segment` or an integer >= 1"),
+    ("curriculum.update_every=window", "curriculum.update_every=window"),
     ("curriculum.delta=0", "curriculum.delta"),
     ("curriculum.policy_score=median", "curriculum.policy_score='median': must be one of mean_win, paper"),
     ("curriculum.participants=all", "curriculum.participants"),
@@ -56,6 +60,8 @@ def test_demo_values_are_validated():
         compose(["+demo=synthetic", "demo.learner.temperature=0"])
     with pytest.raises(ConfigError, match="demo.baseline.increment"):
         compose(["+demo=synthetic", "demo.baseline.increment=0"])
+    with pytest.raises(ConfigError, match="demo.gate_share=1: must be in"):
+        compose(["+demo=synthetic", "demo.gate_share=1"])
 
 
 def test_defaults_and_variants_validate():
@@ -66,6 +72,9 @@ def test_defaults_and_variants_validate():
         ["payload=fixed"],
         ["payload=none"],
         ["gate=off"],
+        ["gate=reward_only"],
+        ["experiment=study"],
+        ["curriculum.update_every=segment"],
     ):
         compose(overrides)
     compose(["+demo=synthetic"])

@@ -11,20 +11,25 @@ from ahc.config import compose
 from ahc.curriculum.demo import run_demo
 
 
-def test_elo_beats_grid_on_the_synthetic_learner(tmp_path):
-    # Half the default run (1500 iterations, ~3 s): the ordering below held for seeds 0–3
-    # with margins of 0.15–0.16 in share and 0.21–0.51 in mean area (m/s·rad/s), with the
-    # default 21-iteration settle delay (0.26–0.36 and 0.7–1.0 without it).
-    cfg = compose(["+demo=synthetic", "demo.iterations=1500", f"demo.out={tmp_path}"])
+def test_elo_keeps_more_samples_at_the_frontier_than_grid(tmp_path):
+    # The study's 394 matchups an iteration for the demo's 3000 iterations (~25 s), with the
+    # default, delay-stable K (benchmarks/elo_delay.py): Elo put 33 % of its samples on cells
+    # neither mastered nor hopeless (p in [0.02, 0.98]) and 7 % on hopeless ones, the grid
+    # curriculum 18 % and 19 % (seeds 0–2; the first study's K = 64 cycles and puts 22–24 % on
+    # hopeless cells). In the first 1500 iterations at 256 matchups the two were even.
+    import numpy as np
+
+    cfg = compose(["+demo=synthetic", "demo.envs_per_iteration=394", f"demo.out={tmp_path}"])
     result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
-    rows = {r["curriculum"]: r for r in result.summary_rows()}
-    elo, grid = rows["elo"], rows["grid"]
-    assert elo["final_mastered_share"] < grid["final_mastered_share"]
-    # Area under the command-area curve (mean over iterations) and the final area.
-    assert elo["mean_area"] >= grid["mean_area"]
-    assert elo["final_area"] >= grid["final_area"]
+    share = {}
+    for name, t in result.traces.items():
+        hopeless = float(np.mean(t.hopeless_share))
+        share[name] = (1.0 - float(np.mean(t.mastered_share)) - hopeless, hopeless)
+    assert share["elo"][0] > share["grid"][0] + 0.08, share
+    assert share["elo"][1] < 0.5 * share["grid"][1], share
     t = result.traces["elo"]
-    assert len(t.area) == 1500 and all(b >= a for a, b in zip(t.area, t.area[1:], strict=False))
+    assert len(t.area) == 3000 and all(b >= a for a, b in zip(t.area, t.area[1:], strict=False))
+    assert t.area[-1] >= result.traces["grid"].area[-1]
 
 
 def test_cli_writes_figures_and_csv(tmp_path, capsys):
@@ -64,7 +69,13 @@ def test_a_settle_delay_sets_the_elo_ratings_cycling(tmp_path):
     swings = {}
     for delay in (0, 21):
         cfg = compose(
-            ["+demo=synthetic", "demo.iterations=1000", f"demo.settle_delay={delay}", f"demo.out={tmp_path}"]
+            [
+                "+demo=synthetic",
+                "demo.iterations=1000",
+                f"demo.settle_delay={delay}",
+                f"demo.out={tmp_path}",
+                "curriculum.k=64",  # the first study's K (the default is chosen not to cycle)
+            ]
         )
         result = run_demo(cfg, console=Console(file=io.StringIO()), progress=False)
         r = np.array(result.traces["elo"].policy_rating[500:])
@@ -78,3 +89,47 @@ def test_a_negative_settle_delay_is_refused(capsys):
         main(["curriculum-demo", "demo.settle_delay=-1"])
     assert info.value.code == 2
     assert "demo.settle_delay=-1: must be an integer >= 0" in capsys.readouterr().err
+
+
+def _policy_rating(overrides, iterations=2000):
+    """The Elo curriculum's policy rating on the synthetic learner at training's scale: the study's
+    394 matchups an iteration, each settling a segment (21 iterations) after it was sampled."""
+    import torch
+
+    from ahc.curriculum.demo import GATE_STREAM, LEARNER_STREAM, SyntheticLearner, demo_delay, simulate
+    from ahc.curriculum.factory import (
+        VELOCITY_STREAM,
+        build_grid,
+        build_payload_curriculum,
+        elo_schedule,
+        velocity_curriculum_from,
+    )
+    from ahc.placement import stream_seed
+
+    cfg = compose(
+        ["+demo=synthetic", "demo.envs_per_iteration=394", f"demo.iterations={iterations}", *overrides]
+    )
+    grid = build_grid(cfg, "cpu")
+    cur = velocity_curriculum_from(
+        cfg.curriculum, grid, seed=stream_seed(0, VELOCITY_STREAM), schedule=elo_schedule(cfg.curriculum, cfg)
+    )
+    learner = SyntheticLearner(grid, cfg.demo.learner, seed=stream_seed(0, LEARNER_STREAM))
+    edges = torch.linspace(-2.0, 4.0, 13, dtype=torch.float64)
+    t = simulate(
+        cur, learner, cfg.demo, edges, "elo", lambda: None, build_payload_curriculum(cfg, "cpu"),
+        delay=demo_delay(cfg), seed=stream_seed(0, GATE_STREAM),
+    )  # fmt: skip
+    return t.policy_rating
+
+
+def test_the_default_elo_update_does_not_cycle_at_trainings_delay():
+    # The first study's K = 64, updated every iteration, cycles (swing ~1400 points,
+    # autocorrelation ~0.6 at a lag of ~75, benchmarks/elo_delay.py); the default K does not.
+    import numpy as np
+
+    from ahc.eval.curriculum_check import periodic, rating_cycle
+
+    first = rating_cycle(np.array(_policy_rating(["curriculum.k=64"])[500:]))
+    default = rating_cycle(np.array(_policy_rating([])[500:]))
+    assert periodic(first) and first["swing"] > 500 and first["autocorrelation"] > 0.5, first
+    assert not periodic(default) and default["swing"] < 50, default

@@ -320,3 +320,56 @@ def test_empty_batch_changes_nothing():
     cur.update()
     assert torch.equal(before, cur.ratings)
     assert math.isnan(cur.summary()["mean_win_rate"].item())
+
+
+def test_a_windowed_update_rates_the_windows_matchups_once_and_expands_every_iteration():
+    grid = small_grid()
+    cur, ref = elo(grid, update_every=3), elo(grid)
+    active = torch.nonzero(cur.active).squeeze(1)
+    before = cur.ratings.clone()
+    batches = [(active[:2], torch.tensor([True, False])), (active[1:3], torch.tensor([False, False])),
+               (active[:1], torch.tensor([False]))]  # fmt: skip
+    for i, (cells, won) in enumerate(batches):
+        cur.record(cells, won)
+        out = cur.update()
+        if i == 0:  # the first iteration's win opened its neighbours at once
+            assert cur.active.sum() > len(active) and out["participants"].item() == 0
+        if i < 2:
+            assert torch.equal(cur.ratings[active], before[active]), "no rating moves inside the window"
+    # The third update rates the window's six matchups as one batch, as a per-iteration update
+    # would rate them all arriving in one iteration.
+    for cells, won in batches:
+        ref.record(cells, won)
+    ref.active.copy_(cur.active)
+    ref.update()
+    assert cur.ratings[active].tolist() == pytest.approx(ref.ratings[active].tolist(), abs=1e-10)
+    assert cur.ratings[-1].item() == pytest.approx(ref.ratings[-1].item(), abs=1e-10)
+    with pytest.raises(ValueError, match="update_every"):
+        elo(grid, update_every=0)
+
+
+def test_auto_k_keeps_the_gain_margin_at_the_presets_delay():
+    from ahc.config import compose
+    from ahc.curriculum.factory import elo_schedule, segment_iterations
+
+    def schedule(*overrides):
+        cfg = compose(list(overrides))
+        return elo_schedule(cfg.curriculum, cfg), segment_iterations(cfg)
+
+    # 10 s segments of 24 × 20 ms iterations: 20.8 iterations, a lag of 21 updates.
+    (k, every), d = schedule()
+    node = compose().curriculum
+    margin, gain = node.gain_margin, node.loop_gain
+    assert d == 21 and every == 1
+    assert k == pytest.approx(2 * math.cos(21 * math.pi / 43) / (margin * gain))
+    assert 3.5 < k < 5.5
+    # Half the delay (5 s segments, or 48-step iterations), about twice the gain.
+    for overrides in (["env.resample_s=5"], ["algo.num_steps=48"]):
+        (k2, _), d2 = schedule(*overrides)
+        assert d2 == 10 and k2 == pytest.approx(2 * math.cos(11 * math.pi / 23) / (margin * gain))
+    # One update per generation: a lag of one update, stable while g·K < 1.
+    (k3, every3), _ = schedule("curriculum.update_every=segment")
+    assert every3 == 21 and k3 == pytest.approx(1 / (margin * gain))
+    # The first study's update, by name and in its preset.
+    for overrides in (["curriculum.k=64"], ["experiment=study"]):
+        assert schedule(*overrides)[0] == (64.0, 1)

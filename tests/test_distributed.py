@@ -62,6 +62,8 @@ CURRICULUM_OVERRIDES = [
     "payload.advance.win_rate=0.5",
     "payload.advance.epsilon=100",
 ]
+# The Elo curriculum's: ratings from a window of two iterations' matchups.
+ELO_OVERRIDES = [*CURRICULUM_OVERRIDES, "curriculum.update_every=2"]
 
 
 def _collectives(rank: int, world: int, port: int, out: str) -> None:
@@ -103,7 +105,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     res["norm"] = {k: v.clone() for k, v in norm.state_dict().items()}
 
     # The curricula: different matchups and samples on each rank, then sync → update → step.
-    cfg = compose(CURRICULUM_OVERRIDES)
+    cfg = compose(ELO_OVERRIDES)
     velocity, payload, _ = build_curricula(cfg, num_envs=0, device="cpu")
     velocity.generator.manual_seed(7 + rank)  # ranks draw apart (as the trainer seeds them)
     res["iterations"] = []
@@ -200,7 +202,7 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
     from ahc.curriculum.factory import build_curricula
 
     # The reference: one curriculum that saw both ranks' matchups and samples.
-    velocity, payload, _ = build_curricula(compose(CURRICULUM_OVERRIDES), num_envs=0, device="cpu")
+    velocity, payload, _ = build_curricula(compose(ELO_OVERRIDES), num_envs=0, device="cpu")
     for i0, i1 in zip(r0["iterations"], r1["iterations"], strict=True):
         for k in SUMMED:
             assert torch.equal(i0["synced"][k], i0["local"][k] + i1["local"][k]), k

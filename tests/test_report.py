@@ -40,7 +40,7 @@ def write_run(
     (run / ".hydra").mkdir(parents=True)
     cfg = {"seed": seed, "train": {"iterations": iterations}, "curriculum": {"name": curriculum}}
     if curriculum == "elo":
-        cfg["curriculum"]["k"] = 64.0
+        cfg["curriculum"]["k"] = "auto"  # today's default, as a run's saved config has it
     (run / ".hydra" / "config.yaml").write_text(yaml.safe_dump(cfg))
     (run / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump([*SIZING, f"seed={seed}", *overrides]))
     pd.DataFrame(metrics).to_csv(run / "metrics.csv", index=False)

@@ -105,8 +105,16 @@ def _validate_success(cfg: DictConfig) -> None:
 def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
     name = one_of(cfg, f"{prefix}.name", VELOCITY_CURRICULA)
     if name == "elo":
-        for key in ("k", "tau", "delta", "alpha", "beta"):
+        if get(cfg, f"{prefix}.k") != "auto":
+            positive(cfg, f"{prefix}.k")
+        for key in ("tau", "delta", "alpha", "beta", "loop_gain", "gain_margin"):
             positive(cfg, f"{prefix}.{key}")
+        every = get(cfg, f"{prefix}.update_every")
+        if every != "segment":
+            if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+                raise ConfigError(
+                    f"{prefix}.update_every={_fmt(every)}: must be `segment` or an integer >= 1"
+                )
         r = get(cfg, f"{prefix}.initial_rating")
         if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r):
             raise ConfigError(f"{prefix}.initial_rating={_fmt(r)}: expected a finite number")
@@ -165,8 +173,10 @@ def _validate_demo(cfg: DictConfig) -> None:
         return
     for key in ("iterations", "envs_per_iteration", "rows"):
         positive_int(cfg, f"demo.{key}")
-    non_negative_int(cfg, "demo.settle_delay")
+    if get(cfg, "demo.settle_delay") != "segment":
+        non_negative_int(cfg, "demo.settle_delay")
     in_range(cfg, "demo.mastered", 0.0, 1.0, open_lo=True, open_hi=True)
+    in_range(cfg, "demo.gate_share", 0.0, 1.0, open_hi=True)
     in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
     positive(cfg, "demo.vx_bin")
     _validate_curriculum(cfg, "demo.baseline")

@@ -26,14 +26,17 @@ from ahc.curriculum.factory import (
     VELOCITY_STREAM,
     build_grid,
     build_payload_curriculum,
+    elo_schedule,
+    segment_iterations,
     velocity_curriculum_from,
 )
 from ahc.curriculum.payload import PayloadCurriculum
 from ahc.generators import make_generator
 from ahc.placement import stream_seed
 
-# The learner's generator gets its own stream of the run's seed.
+# The learner's generator gets its own stream of the run's seed, the stand-in gate another.
 LEARNER_STREAM = 2
+GATE_STREAM = 3
 
 
 class SyntheticLearner:
@@ -99,6 +102,7 @@ class Trace:
     vx_counts: list[Tensor] = field(default_factory=list)
     area: list[float] = field(default_factory=list)
     mastered_share: list[float] = field(default_factory=list)
+    hopeless_share: list[float] = field(default_factory=list)
     mastered_area: list[float] = field(default_factory=list)
     mean_win_rate: list[float] = field(default_factory=list)
     policy_rating: list[float] = field(default_factory=list)
@@ -149,18 +153,28 @@ def simulate(
     label: str,
     tick,
     payload: PayloadCurriculum | None = None,
+    *,
+    delay: int = 0,
+    seed: int = 0,
 ) -> Trace:
     """Drive one curriculum with its learner for ``demo.iterations`` iterations; ``payload``
-    draws each matchup's payload and steps from the curriculum's saturation (Eq 10)."""
+    draws each matchup's payload and steps from the curriculum's saturation (Eq 10). Matchups
+    reach the curriculum ``delay`` iterations after they are sampled; ``demo.gate_share`` of the
+    won ones are lost instead (``seed``: that draw's)."""
     trace = Trace(label)
     n, cell_area, threshold = int(demo.envs_per_iteration), cur.grid.cell_area, float(demo.mastered)
-    # Matchups sampled now reach the curriculum `settle_delay` iterations later, as a training
+    # Matchups sampled now reach the curriculum `delay` iterations later, as a training
     # segment's verdict comes when the segment ends; the learner practises meanwhile.
     pending: collections.deque[tuple[Tensor, Tensor]] = collections.deque()
-    delay = int(demo.settle_delay)
+    share = float(demo.get("gate_share", 0.0))
+    gate = make_generator(seed, cur.device)
     for _ in range(int(demo.iterations)):
         idx, cmd = cur.sample(n)
         won, p = learner.play(idx, None if payload is None else payload.sample(n))
+        if share > 0:
+            # The energy gate's stand-in: the learner has no energy, so a tracked matchup is
+            # rejected at random, as the `follow` gate rejects its share of every band.
+            won = won & (torch.rand(n, generator=gate, dtype=torch.float64, device=won.device) >= share)
         pending.append((idx, won))
         if len(pending) > delay:
             cur.record(*pending.popleft())
@@ -175,12 +189,19 @@ def simulate(
         trace.vx_counts.append(torch.bincount(bins, minlength=len(edges) - 1).double())
         trace.area.append(float(s["active_area"]))
         trace.mastered_share.append(float((p > threshold).double().mean()))
+        trace.hopeless_share.append(float((p < 1.0 - threshold).double().mean()))
         trace.mastered_area.append(float((learner.success_probability() > threshold).sum()) * cell_area)
         trace.mean_win_rate.append(float(s["mean_win_rate"]))
         trace.policy_rating.append(float(s["policy_rating"]))
         trace.max_vx.append(float(s["max_vx"]))
         tick()
     return trace
+
+
+def demo_delay(cfg: DictConfig) -> int:
+    """``demo.settle_delay`` in iterations (``segment``: the preset's, as training's)."""
+    d = cfg.demo.settle_delay
+    return segment_iterations(cfg) if d == "segment" else int(d)
 
 
 def _write_csv(
@@ -371,10 +392,12 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
     out = pathlib.Path(str(demo.out))
     out.mkdir(parents=True, exist_ok=True)
     seed = stream_seed(cfg.seed, VELOCITY_STREAM)
+    schedule = elo_schedule(cfg.curriculum, cfg) if cfg.curriculum.name == "elo" else None
     curricula = [
-        velocity_curriculum_from(cfg.curriculum, grid, seed=seed),
+        velocity_curriculum_from(cfg.curriculum, grid, seed=seed, schedule=schedule),
         velocity_curriculum_from(demo.baseline, grid, seed=seed),
     ]
+    delay = demo_delay(cfg)
     vx_lo, vx_hi = float(grid.vx_edges[0]), float(grid.vx_edges[-1])
     n_bins = max(1, round((vx_hi - vx_lo) / float(demo.vx_bin)))
     edges = torch.linspace(vx_lo, vx_hi, n_bins + 1, dtype=torch.float64)
@@ -390,7 +413,10 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
             task = bar.add_task(label, total=iterations)
             learner = SyntheticLearner(grid, demo.learner, seed=stream_seed(cfg.seed, LEARNER_STREAM))
             payload = build_payload_curriculum(cfg, "cpu")
-            traces[label] = simulate(cur, learner, demo, edges, label, lambda t=task: bar.advance(t), payload)
+            traces[label] = simulate(
+                cur, learner, demo, edges, label, lambda t=task: bar.advance(t), payload,
+                delay=delay, seed=stream_seed(cfg.seed, GATE_STREAM),
+            )  # fmt: skip
 
     files = _write_csv(out, traces, edges, rows) + _plot(out, traces, edges, rows, demo, grid)
     result = DemoResult(traces, out, files, float(demo.final_fraction))

@@ -200,8 +200,11 @@ class EloCurriculum(VelocityCurriculum):
         participants: str,
         seed: int,
         device: torch.device | str,
+        update_every: int = 1,
     ):
         super().__init__(grid, seed=seed, device=device)
+        if int(update_every) < 1:
+            raise ValueError(f"update_every={update_every!r}: must be an integer >= 1")
         for key, value, choices in (
             ("new_task_rating", new_task_rating, NEW_TASK_RATINGS),
             ("policy_score", policy_score, POLICY_SCORES),
@@ -215,12 +218,18 @@ class EloCurriculum(VelocityCurriculum):
         self.new_task_rating = new_task_rating
         self.policy_score = policy_score
         self.participants = participants
+        self.update_every = int(update_every)
         # Tasks first, the policy last, as in elo_update.
         self.ratings = self._persist(
             "ratings",
             torch.full((grid.n_cells + 1,), self.initial_rating, dtype=torch.float64, device=self.device),
             fingerprint=True,
         )
+        # The matchups since the last rating update (the same on every rank: filled from the
+        # reduced batch). Checkpoints from before windowed updates lack them: empty windows.
+        zeros = lambda: torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device)  # noqa: E731
+        self._window_wins = self._persist("window_wins", zeros(), fingerprint=True, optional=True)
+        self._window_games = self._persist("window_games", zeros(), fingerprint=True, optional=True)
 
     @property
     def policy_rating(self) -> Tensor:
@@ -235,19 +244,23 @@ class EloCurriculum(VelocityCurriculum):
         return _normalise_log(logw, self.active)
 
     def _apply_batch(self, wins: Tensor, games: Tensor) -> dict[str, Tensor]:
-        players = self.active & (games > 0) if self.participants == "played" else self.active.clone()
         before = self.ratings[-1].clone()
-        new_ratings = _elo_step(
-            self.ratings,
-            wins,
-            games,
-            players,
-            k=self.k,
-            tau=self.tau,
-            delta=self.delta,
-            policy_score=self.policy_score,
-        )
-        self.ratings.copy_(new_ratings)
+        self._window_wins += wins
+        self._window_games += games
+        # Ratings move once per `update_every` iterations, on all of the window's matchups;
+        # expansion (below) follows every iteration's wins.
+        if (self.iteration + 1) % self.update_every == 0:
+            w, g = self._window_wins, self._window_games
+            players = self.active & (g > 0) if self.participants == "played" else self.active.clone()
+            new_ratings = _elo_step(
+                self.ratings, w, g, players, k=self.k, tau=self.tau, delta=self.delta,
+                policy_score=self.policy_score,
+            )  # fmt: skip
+            self.ratings.copy_(new_ratings)
+            w.zero_()
+            g.zero_()
+        else:
+            players = torch.zeros_like(self.active)
         seeds = self.active & (wins > 0)
         grown = self.grid.expand(seeds)
         new = grown & ~self.active

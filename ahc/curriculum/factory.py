@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import logging
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 from omegaconf import DictConfig
@@ -23,6 +25,8 @@ if TYPE_CHECKING:
     from ahc.curriculum.command_grid import CommandGrid
     from ahc.curriculum.gate import SuccessGate
     from ahc.curriculum.payload import PayloadCurriculum
+
+log = logging.getLogger(__name__)
 
 # Independent random streams derived from the one `seed`: identifiers, not tunables. Equal
 # seeds on two generators would give the command and payload draws the same numbers.
@@ -43,17 +47,60 @@ def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> Com
     return CommandGrid(GridSpec.from_cfg(cfg.commands), device=resolve_device(device or cfg.get("device")))
 
 
-def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) -> VelocityCurriculum:
-    """A velocity curriculum from one ``curriculum`` group node (also used by the demo)."""
+def settle_delay(cfg: DictConfig) -> float:
+    """Training iterations one command segment lasts: ``env.resample_s`` over an iteration's
+    simulated time (``algo.num_steps`` control steps of ``sim.dt · sim.decimation``). A matchup's
+    verdict comes this long after its command was sampled: 20.8 at 10 s and 24 × 20 ms."""
+    iteration_s = int(cfg.algo.num_steps) * float(cfg.sim.dt) * int(cfg.sim.decimation)
+    return float(cfg.env.resample_s) / iteration_s
+
+
+def segment_iterations(cfg: DictConfig) -> int:
+    """:func:`settle_delay` in whole iterations (at least 1)."""
+    return max(1, round(settle_delay(cfg)))
+
+
+class EloSchedule(NamedTuple):
+    """The Elo curriculum's gain and update period, resolved against the preset."""
+
+    k: float
+    update_every: int
+
+
+def elo_schedule(node: DictConfig, cfg: DictConfig) -> EloSchedule:
+    """``update_every: segment`` is :func:`segment_iterations`. ``k: auto`` is the largest K whose
+    delayed rating loop keeps a gain margin of ``gain_margin`` at the preset's settle delay: the
+    loop (rating → PFSP's tasks → matchups → rating) moves the policy rating by ``loop_gain``·K
+    of its error per update, from the error of L = ⌈d / update_every⌉ updates earlier, and
+    x_{n+1} = x_n − G x_{n−L} is stable while G < 2 cos(Lπ / (2L + 1)) (Levin & May 1976; ≈
+    π / (2L + 1) for a large L). A node without these keys (a run's config from before them)
+    reads as the first study's: its K, every iteration."""
+    every = node.get("update_every", 1)
+    every = segment_iterations(cfg) if every == "segment" else int(every)
+    k = node.k
+    if k == "auto":
+        lag = max(1, math.ceil(settle_delay(cfg) / every))
+        critical = 2.0 * math.cos(lag * math.pi / (2 * lag + 1))
+        k = critical / (float(node.gain_margin) * float(node.loop_gain))
+    return EloSchedule(float(k), every)
+
+
+def velocity_curriculum_from(
+    node: DictConfig, grid: CommandGrid, *, seed: int, schedule: EloSchedule | None = None
+) -> VelocityCurriculum:
+    """A velocity curriculum from one ``curriculum`` group node (also used by the demo);
+    ``schedule``: the Elo curriculum's K and update period (:func:`elo_schedule`; None: the
+    node's own ``k``, every iteration)."""
     from ahc.curriculum.elo import EloCurriculum
     from ahc.curriculum.grid import GridCurriculum
     from ahc.curriculum.uniform import UniformCurriculum
 
     name, dev = node.name, grid.device
     if name == "elo":
+        schedule = schedule or EloSchedule(float(node.k), 1)
         return EloCurriculum(
             grid,
-            k=node.k,
+            k=schedule.k,
             tau=node.tau,
             delta=node.delta,
             alpha=node.alpha,
@@ -64,6 +111,7 @@ def velocity_curriculum_from(node: DictConfig, grid: CommandGrid, *, seed: int) 
             participants=node.participants,
             seed=seed,
             device=dev,
+            update_every=schedule.update_every,
         )
     if name == "grid":
         return GridCurriculum(grid, increment=node.increment, rule=node.rule, seed=seed, device=dev)
@@ -77,7 +125,11 @@ def build_velocity_curriculum(
 ) -> VelocityCurriculum:
     grid = build_grid(cfg, device)
     seed = stream_seed(cfg.seed if seed is None else seed, VELOCITY_STREAM)
-    return velocity_curriculum_from(cfg.curriculum, grid, seed=seed)
+    schedule = None
+    if cfg.curriculum.name == "elo":
+        schedule = elo_schedule(cfg.curriculum, cfg)
+        log.info("Elo curriculum: K = %.3g, ratings updated every %d iteration(s)", *schedule)
+    return velocity_curriculum_from(cfg.curriculum, grid, seed=seed, schedule=schedule)
 
 
 def build_payload_curriculum(

@@ -1,14 +1,29 @@
 # AHC: Elo-rated tasks and PFSP sampling (paper §III-A, Eqs 2–9).
 name: elo
 # K of Eq 6. ΔR_i = K·N·(S_i − E_i): S and E are O(1/N) per player, so K sets the per-
-# iteration move in rating points roughly independently of N. One iteration aggregates
-# hundreds of matchups, not one game, so K is larger than chess's 16–32: 64 lets ratings follow
-# a learner whose skill on a cell changes within tens of iterations (`ahc curriculum-demo`:
-# K = 16 tracks visibly slower and spends more samples on mastered cells). With training's
-# ~21-iteration delay before a matchup settles, 64 also sets the ratings cycling, in the demo
-# and in the study's runs (docs/history.md, "Elo ratings at GPU scale"); the study keeps 64,
-# the value fixed before its first run.
-k: 64.0
+# iteration move in rating points roughly independently of N. A matchup settles a segment
+# (env.resample_s) after its command was drawn, ~21 iterations later, and PFSP draws from the
+# ratings: a loop with that delay, which K = 64 (the first study's) sets cycling with a period
+# of ~57 iterations (docs/history.md, "Elo ratings at GPU scale", "The Elo gain against the
+# delay"). `auto`: the largest K whose delayed loop keeps a gain margin of `gain_margin` at
+# the preset's delay (ahc/curriculum/factory.py, elo_schedule): 4.06 at 10 s segments of
+# 24 × 20 ms iterations; `ahc show --resolve` does not print it, the run's log does.
+k: auto
+# The loop's gain per unit of K: the share of a policy-rating error that one update at K = 1
+# removes. Measured on the synthetic learner of `ahc curriculum-demo` at 394 matchups per
+# iteration (the study's) without delay: a ±50-point kick to the policy rating decays by
+# 0.010·K per iteration at K = 4 and 0.008·K at K = 8, 8 seeds (`python benchmarks/elo_delay.py
+# --gain`; larger kicks and K decay more slowly than in proportion).
+loop_gain: 0.009
+# 2 (6 dB): the gain may be twice the measured one before the loop oscillates, for a policy
+# whose loop is faster than the synthetic learner's (the study's cycle, 57 iterations, is
+# shorter than the learner's ~80 at K = 64).
+gain_margin: 2.0
+# Iterations of matchups per rating update: 1, every iteration (the first study's), or
+# `segment`, one update per generation of commands (env.resample_s of iterations), which
+# makes the delay one update. Expansion follows every iteration's wins either way. Per
+# iteration with the smaller `auto` K tracked the synthetic learner faster at the same margin.
+update_every: 1
 # τ of Eq 4. For N + 1 = 2 the policy's score is S_p = σ((2 s − 1)/τ) (see ahc/curriculum/
 # elo.py); τ = 0.5 gives it slope 1 at s = 1/2, i.e. the classical Elo score to first order.
 # Smaller τ exaggerates win-rate differences (the demo's sampling gets erratic at 0.2), larger

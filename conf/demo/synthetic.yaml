@@ -10,11 +10,14 @@ defaults:
 iterations: 3000
 # Matchups finished per iteration (a training run finishes ~num_envs·24/500 per iteration).
 envs_per_iteration: 256
-# Iterations between sampling a matchup and the curriculum seeing its result. In training a
-# segment's verdict comes when its 10 s ends, ~21 iterations of 24 steps at 50 Hz later; with
-# that delay K = 64 puts the Elo ratings in the same cycle as the study's runs
-# (docs/history.md, "Elo ratings at GPU scale"). 0: results at once.
-settle_delay: 21
+# Iterations between sampling a matchup and the curriculum seeing its result. `segment`: as in
+# training, where a segment's verdict comes when its env.resample_s ends (21 iterations of 24
+# steps at 50 Hz); with that delay K = 64 puts the Elo ratings in the same cycle as the study's
+# runs (docs/history.md, "Elo ratings at GPU scale"). An integer: that many; 0: at once.
+settle_delay: segment
+# The energy gate's stand-in: the share of won matchups lost instead, at random (the learner
+# has no energy; the `follow` gate rejects its share of each band's tracked matchups). 0: none.
+gate_share: 0.0
 # "Mastered" cell: the learner succeeds there with probability > 0.98, where a matchup teaches
 # less than 8 % of an even one (4p(1 − p) < 0.08, see `informative_practice`). Not 0.9: PFSP's
 # Beta(1.8, 5) mode asks on purpose for tasks at ~83 % success, so cells at 90–98 % are its

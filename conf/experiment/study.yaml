@@ -34,3 +34,9 @@ algo:
   amp: false
   networks:
     align_inputs: 0
+# The first study's Elo update, pinned: the nine runs in results/study/ ran
+# them before the default moved to the delay-stable K (docs/history.md, "The Elo gain against
+# the delay"). A grid run (WTW) carries the Elo keys unread.
+curriculum:
+  k: 64.0
+  update_every: 1
