@@ -155,7 +155,8 @@ class Trainer:
         shared state), then the sum of every network parameter and normaliser buffer."""
         ac = self.ppo.ac
         net = torch.stack([t.detach().double().sum() for t in [*ac.parameters(), *ac.buffers()]])
-        return torch.cat([self.velocity.fingerprint(), self.payload.fingerprint(), net.to(self.place.device)])
+        cur = [self.velocity.fingerprint(), self.payload.fingerprint(), self.gate.fingerprint()]
+        return torch.cat([*cur, net.to(self.place.device)])
 
     def state_dict(self) -> dict:
         """The checkpoint. Collective in data-parallel training (every rank calls it; rank 0's
@@ -205,6 +206,7 @@ class Trainer:
         )
         self.velocity.load_state_dict(ckpt["velocity"])
         self.payload.load_state_dict(ckpt["payload"])
+        self.gate.load_shared_state_dict(ckpt["gate"])
         self.place = self.place.reseeded(int(self.cfg.seed) + self.iteration)
         torch.manual_seed(self.place.seed)
         if not self.place.main:  # rank 0's curricula draw on from the checkpoint's generators
@@ -336,6 +338,8 @@ class Trainer:
         # curriculum steps from the velocity summary, then the same on every rank).
         self.velocity.reduce_()
         cur = self.velocity.update()
+        self.gate.reduce_()
+        self.gate.update()
         summary = self.velocity.summary()
         advanced = self.payload.step(summary, self.velocity.last_batch())
         self._clock.mark()
@@ -366,6 +370,7 @@ class Trainer:
             "payload_stage": int(self.payload.stage),
             "payload_advanced": int(bool(advanced)),
             **self.payload.status(),
+            **self.gate.status(),
         }
         self._boundary = True
         return row

@@ -43,6 +43,14 @@ BAD = [
     ("gate.gravity=-9.81", "gate.gravity"),
     ("gate.in_success=maybe", "gate.in_success='maybe': must be true or false"),
     ("gate.lambda_x=-1", "gate.lambda_x"),
+    ("gate.gamma_en=[0.5,0.6]", "gate.gamma_en=[0.5, 0.6]: expected a list of 7 numbers"),
+    ("gate.gamma_en=[0.5,0.6,0.7,0.7,0.7,0.7,1.2]", "every value must be in (0, 1]"),
+    ("gate.bands=[0.5,1.0]", "gate.bands=[0.5, 1.0]: lower edges (m/s) from 0, increasing"),
+    ("gate.bands=[0.0,1.0,1.0] gate.gamma_en=0.5", "gate.bands"),
+    ("gate.statistic=median", "gate.statistic='median': must be one of segment, step_mean"),
+    ("gate.threshold=adaptive", "gate.threshold"),
+    ("gate.reject_share=1", "gate.reject_share=1: must be in (0, 1)"),
+    ("gate.follow.segments=0", "gate.follow.segments=0: must be a positive integer"),
 ]
 
 
@@ -73,6 +81,7 @@ def test_defaults_and_variants_validate():
         ["payload=none"],
         ["gate=off"],
         ["gate=reward_only"],
+        ["gate.threshold=fixed"],
         ["experiment=study"],
         ["curriculum.update_every=segment"],
     ):

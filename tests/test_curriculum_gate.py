@@ -12,8 +12,11 @@ from ahc.curriculum.gate import (
     SIGNALS,
     GateParams,
     SuccessGate,
+    band_index,
     decide,
     energy_reward,
+    energy_statistic,
+    histogram_quantile,
     positive_power,
     tracking_reward,
 )
@@ -139,9 +142,129 @@ def test_step_computes_rewards_and_checks_shapes():
 
 
 def test_gate_off_ignores_energy():
-    on, off = build_gate(compose(["gate=on"]), 1, "cpu"), build_gate(compose(["gate=off"]), 1, "cpu")
-    wasteful = signals([[0.95, 0.95, 0.01]])
+    fixed = "gate.threshold=fixed"
+    on, off = (build_gate(compose([f"gate={g}", fixed]), 1, "cpu") for g in ("on", "off"))
+    # 500 W at 1 m/s for 16 kg: Eq 12 of the segment's means is e^-2.2, far below γ_en.
+    wasteful = signals([[0.95, 0.95, 0.01, 500.0, 1.0, 0.0]])
     for g in (on, off):
         g.accumulate(wasteful)
-    assert on.finish(torch.tensor([True]))[0].item() is False
-    assert off.finish(torch.tensor([True]))[0].item() is True
+    assert on.finish(torch.tensor([True]), total_mass=16.0)[0].item() is False
+    assert off.finish(torch.tensor([True]), total_mass=16.0)[0].item() is True
+
+
+def test_segment_statistic_is_eq12_of_the_segment_means():
+    p = GateParams(in_success=True, **{**PARAMS, "gamma_en": 0.5}, statistic="segment")
+    # Two steps: 100 W at 1 m/s, 300 W at 2 m/s, 20 kg: Eq 12 of the means (200 W, 1.5 m/s),
+    # not the mean of the two steps' r_en.
+    steps = signals([[0.9, 0.9, 0.0, 100.0, 1.0, 0.0], [0.9, 0.9, 0.0, 300.0, 2.0, 0.0]])
+    means = steps.mean(0, keepdim=True)
+    want = math.exp(-200.0 / (20.0 * (1.5 + 0.1) * 9.81))
+    assert energy_statistic(means, p, 20.0).item() == pytest.approx(want)
+    with pytest.raises(ValueError, match="total mass"):
+        energy_statistic(means, p)
+    step_mean = GateParams(in_success=True, **PARAMS)
+    assert energy_statistic(means, step_mean).item() == 0.0  # the R_EN column
+
+
+def test_each_speed_band_has_its_threshold():
+    bands = (0.0, 1.0, 2.0)
+    p = GateParams(in_success=True, **{**PARAMS, "gamma_en": (0.2, 0.5, 0.8)}, bands=bands)
+    # r̄_en 0.6 at |v_x| 0.5, 1.5 and 2.5 m/s: passes the first two bands' thresholds only.
+    means = signals([[0.9, 0.9, 0.6, 0.0, v, 0.0] for v in (0.5, 1.5, 2.5, 1.0)])
+    assert decide(means, torch.zeros(4, dtype=torch.bool), p).tolist() == [True, True, False, True]
+    assert band_index(torch.tensor([0.0, 0.99, 1.0, 7.0, math.nan]), torch.tensor(bands)).tolist() == [
+        0, 0, 1, 2, 2,
+    ]  # fmt: skip
+    with pytest.raises(ValueError, match="3 |v_x| bands"):
+        GateParams(in_success=True, **{**PARAMS, "gamma_en": (0.2, 0.5)}, bands=bands)
+
+
+def test_histogram_quantile_matches_the_sample_quantile():
+    g = torch.Generator().manual_seed(0)
+    x = 0.55 + 0.2 * torch.rand(5000, generator=g, dtype=torch.float64)
+    bins = 1000
+    hist = torch.zeros(2, bins, dtype=torch.float64)
+    hist[0].index_add_(0, (x * bins).long(), torch.ones_like(x))
+    for q in (0.1, 0.5):
+        got = histogram_quantile(hist, q, min_mass=50)
+        assert abs(float(got[0]) - float(torch.quantile(x, q))) < 1.5 / bins
+        assert float(got[1]) == 0.0  # an empty row: no threshold
+
+
+def _follow_gate(share=0.2, min_segments=50, segments=400, n=64):
+    p = GateParams(
+        in_success=True,
+        **{**PARAMS, "gamma_en": 0.5},
+        statistic="step_mean",
+        bands=(0.0, 1.0),
+        threshold="follow",
+        reject_share=share,
+        follow_segments=segments,
+        follow_min_segments=min_segments,
+    )
+    return SuccessGate(p, num_envs=n)
+
+
+def _play(gate, g, level, n=64):
+    """One iteration: every env finishes a tracked segment, half slow, half fast, r̄_en uniform
+    in [level, level + 0.2] (fast ones 0.1 lower); returns the verdicts."""
+    vx = torch.where(torch.arange(n) % 2 == 0, 0.5, 1.5).double()
+    r_en = level + 0.2 * torch.rand(n, generator=g, dtype=torch.float64) - 0.1 * (vx > 1)
+    gate.accumulate(
+        signals([[0.95, 0.95, float(r), 0.0, float(v), 0.0] for r, v in zip(r_en, vx, strict=True)])
+    )
+    success, _ = gate.finish(torch.ones(n, dtype=torch.bool))
+    gate.reduce_()
+    gate.update()
+    return success, vx
+
+
+def test_follow_rejects_its_share_of_each_band_and_follows_the_policy():
+    gate, g = _follow_gate(), torch.Generator().manual_seed(1)
+    success, _ = _play(gate, g, 0.3)
+    assert success.all(), "nothing is rejected before a band holds its minimum of segments"
+    rejected = {0.3: [], 0.7: []}
+    for level in (0.3, 0.7):  # the policy gets more efficient halfway
+        for i in range(60):
+            success, vx = _play(gate, g, level)
+            # The memory (~400 per band at 32 a step: an e-folding of 12.5 iterations) has
+            # forgotten the old policy after 40.
+            if i >= 40:
+                rejected[level] += [(~success[vx < 1]).double().mean(), (~success[vx > 1]).double().mean()]
+    for level, shares in rejected.items():
+        assert abs(float(torch.stack(shares).mean()) - 0.2) < 0.04, (level, shares)
+    # Each band's γ_en sits at the 0.2 quantile of its own distribution: U(0.7, 0.9) slow,
+    # U(0.6, 0.8) fast.
+    assert gate.thresholds.tolist() == pytest.approx([0.74, 0.64], abs=0.02)
+    assert gate.status()["gate_rejected_share"] == pytest.approx(0.2, abs=0.15)
+
+
+def test_follow_state_roundtrips_and_is_what_ranks_share():
+    gate, g = _follow_gate(), torch.Generator().manual_seed(2)
+    for _ in range(5):
+        _play(gate, g, 0.5)
+    other = _follow_gate()
+    fp = other.fingerprint()
+    other.load_state_dict(gate.state_dict())
+    assert torch.equal(other.thresholds, gate.thresholds) and torch.equal(other.histogram, gate.histogram)
+    assert not torch.equal(other.fingerprint(), fp) and torch.equal(other.fingerprint(), gate.fingerprint())
+    # Another number of envs (a resume with another number of ranks): only the shared part.
+    wider = _follow_gate(n=8)
+    wider.load_shared_state_dict(gate.state_dict())
+    assert torch.equal(wider.thresholds, gate.thresholds)
+    # A gate state from before the thresholds were state (sums and steps only) loads.
+    old = _follow_gate()
+    old.load_state_dict({"sums": gate.sums, "steps": gate.steps})
+    assert old.thresholds.tolist() == [0.0, 0.0]
+
+
+def test_fixed_thresholds_stay_put():
+    cfg = compose(["gate.threshold=fixed"])
+    gate = build_gate(cfg, num_envs=4, device="cpu")
+    before = gate.thresholds.clone()
+    gate.accumulate(signals([[0.95, 0.95, 0.5, 100.0, 1.0, 0.0]] * 4))
+    gate.finish(torch.ones(4, dtype=torch.bool), total_mass=20.0)
+    gate.update()
+    assert torch.equal(gate.thresholds, before)
+    assert before.tolist() == list(cfg.gate.gamma_en)
+    assert gate.status()["gate_tracked"] == 4.0

@@ -211,3 +211,14 @@ def test_default_staged_config_is_table1():
     ranges, weights = p.ranges(3)
     assert ranges.tolist() == [[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]]
     assert weights.tolist() == pytest.approx([1 / 6, 2 / 6, 3 / 6], abs=1e-9)
+
+
+def test_the_following_gate_scales_c_by_the_share_it_rejects():
+    from ahc.curriculum.factory import stage_win_rate
+
+    cfg = compose()
+    share, c = float(cfg.gate.reject_share), float(cfg.payload.advance.win_rate)
+    assert build_payload_curriculum(cfg, "cpu").win_rate == pytest.approx(c * (1 - share))
+    # No energy test, or fixed thresholds: c as written.
+    for overrides in (["gate=off"], ["gate=reward_only"], ["gate.threshold=fixed"]):
+        assert stage_win_rate(compose(overrides)) == c, overrides

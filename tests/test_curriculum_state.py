@@ -137,7 +137,7 @@ def test_everything_stays_on_the_device(device):
     assert v.probabilities().device.type == device
     assert p.sample(8).device.type == device
     gate.accumulate(torch.rand(gate.sums.shape, device=device))
-    success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device))
+    success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device), total_mass=20.0)
     assert success.device.type == device and means.device.type == device
     assert all(t.device.type == "cpu" for t in v.snapshot().values() if isinstance(t, torch.Tensor))
 
@@ -153,9 +153,11 @@ def test_hot_path_never_synchronises_on_cuda(name):
         for _ in range(3):
             idx, cmd = v.sample(256)
             gate.accumulate(torch.rand(gate.sums.shape, device="cuda"))
-            success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5)
+            mass = torch.full((256,), 20.0, device="cuda")
+            success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5, total_mass=mass)
             v.record(idx, success, mask=torch.rand(256, device="cuda") < 0.5)
             v.update()
+            gate.update()
             v.summary()
     finally:
         torch.cuda.set_sync_debug_mode("default")

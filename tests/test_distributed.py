@@ -131,6 +131,18 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
             }
         )
 
+    # The gate's `follow` thresholds: each rank's tracked segments, one histogram over both.
+    res["gate"] = []
+    gate = _gate()
+    for _ in range(3):
+        means = _gate_means(torch.Generator().manual_seed(50 + rank + 10 * len(res["gate"])))
+        gate.sums.copy_(means)
+        gate.steps.fill_(1)
+        gate.finish(torch.ones(gate.num_envs, dtype=torch.bool), total_mass=20.0)
+        gate.reduce_()
+        gate.update()
+        res["gate"].append({"means": means, "thresholds": gate.thresholds.clone(), "fp": gate.fingerprint()})
+
     # The grid curriculum's per-call successes are summed too.
     grid, _, _ = build_curricula(
         compose([*CURRICULUM_OVERRIDES, "curriculum=grid"]), num_envs=0, device="cpu"
@@ -159,6 +171,24 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
         res["diverged_detected"] = True
     torch.save(res, pathlib.Path(out) / f"rank{rank}.pt")
     launch.destroy()
+
+
+def _gate():
+    from ahc.config import compose
+    from ahc.curriculum.factory import build_gate
+
+    return build_gate(compose(["experiment=quick", "gate.follow.min_segments=5"]), num_envs=24, device="cpu")
+
+
+def _gate_means(g: torch.Generator) -> torch.Tensor:
+    """24 tracked segments at 0.1–3.5 m/s with random power."""
+    from ahc.curriculum.gate import SIGNALS
+
+    means = torch.zeros(24, len(SIGNALS), dtype=torch.float64)
+    means[:, :2] = 0.95
+    means[:, 4] = 0.1 + 3.4 * torch.rand(24, generator=g, dtype=torch.float64)
+    means[:, 3] = 20 * 9.81 * (0.2 + 0.3 * means[:, 4]) * (0.7 + 0.6 * torch.rand(24, generator=g))
+    return means
 
 
 @pytest.fixture(scope="module")
@@ -222,6 +252,20 @@ def test_curriculum_counts_summed_and_states_identical(collectives):
         assert torch.equal(i0["active"], velocity.active) and i0["stage"] == payload.stage
     assert not torch.all(velocity.ratings == velocity.ratings[0]), "the ratings moved"
     assert payload.stage > 1, "the payload stage advanced (together on both ranks)"
+
+
+def test_gate_thresholds_follow_both_ranks_segments(collectives):
+    r0, r1 = collectives
+    ref = _gate()
+    for i0, i1 in zip(r0["gate"], r1["gate"], strict=True):
+        assert torch.equal(i0["thresholds"], i1["thresholds"]) and torch.equal(i0["fp"], i1["fp"])
+        for means in (i0["means"], i1["means"]):
+            ref.sums.copy_(means)
+            ref.steps.fill_(1)
+            ref.finish(torch.ones(ref.num_envs, dtype=torch.bool), total_mass=20.0)
+        ref.update()
+        torch.testing.assert_close(i0["thresholds"], ref.thresholds, rtol=0, atol=1e-12)
+    assert (r0["gate"][-1]["thresholds"] > 0).any(), "a band filled and got a threshold"
 
 
 def test_grid_success_calls_summed(collectives):

@@ -1,11 +1,17 @@
 """Energy-gate calibration from a segment log (ahc.eval.gate_calibration, ahc.curriculum.gate.SegmentLog)."""
 
+import dataclasses
+import pathlib
+
+import pytest
 import torch
 from omegaconf import OmegaConf
 
 from ahc.config import compose
-from ahc.curriculum.gate import SIGNALS, SegmentLog
-from ahc.eval.gate_calibration import BANDS, calibrate
+from ahc.curriculum.gate import SIGNALS, GateParams, SegmentLog, band_index, decide, tracked
+from ahc.eval.gate_calibration import calibrate, load, pooled
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
 
 
 def synthetic_log(n=4000, seed=0):
@@ -23,15 +29,23 @@ def synthetic_log(n=4000, seed=0):
     }  # fmt: skip
 
 
-def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_at_every_speed():
+BANDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+
+
+def _params(cfg, **gate):
+    """GateParams of ``cfg`` with ``gate`` changes (the runs' gate of a log)."""
+    return dataclasses.replace(GateParams.from_cfg(cfg), **gate)
+
+
+def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_in_every_band():
     cfg = compose()
     seg = synthetic_log()
     # Falls and untracked segments are not what the energy term decides.
     seg["fell"][:100] = 1
     seg["r_vx"][100:200] = 0.5
     # Judged against the uncalibrated factors the gate started from (λ_z = 1, ε = 0.1).
-    gate = OmegaConf.merge(cfg.gate, {"lambda_x": 1.0, "lambda_z": 1.0, "epsilon": 0.1, "gamma_en": 0.35})
-    out = calibrate(seg, gate, cfg.success, quantile=0.5)
+    gate = _params(cfg, lambda_z=1.0, epsilon=0.1, gamma_en=(0.35,), bands=(0.0,), statistic="segment")
+    out = calibrate(seg, gate, 0.5, statistic="segment", bands=BANDS, min_segments=50)
     assert out["tracked"] == 3800
     f = out["fit"]
     assert (
@@ -40,22 +54,47 @@ def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_at_every
         and abs(f["c"] - 0.2 * 1.02) < 0.03
     )
     p = out["proposed"]
-    assert abs(p["epsilon"] - 0.5) < 0.06 and abs(p["lambda_z"] - 1 / 3) < 0.05 and p["lambda_x"] == 1.0
-    # γ_en is the lowest band's median: that band loses half, none loses more.
+    assert abs(p.epsilon - 0.5) < 0.06 and abs(p.lambda_z - 1 / 3) < 0.05 and p.lambda_x == 1.0
+    # The round trip: the gate's own decide() with the proposal rejects half of every band.
     bands = out["bands"]
-    assert len(bands) == len(BANDS) - 1
-    assert abs(max(b["rejected_proposed"] for b in bands) - 0.5) < 0.01
-    assert 0.4 < out["rejected_proposed"] <= 0.5
-    # The proposed factors judge every speed band alike; the defaults (ε = 0.1, λ_z = 1) do not.
-    assert all(0.35 < b["rejected_proposed"] < 0.65 for b in bands)
-    spread = {
-        k: max(b[k] for b in bands) - min(b[k] for b in bands)
-        for k in ("rejected_current", "rejected_proposed")
-    }
-    assert spread["rejected_proposed"] < 0.05
-    # Eq 12 with ε = 0.1 allows a slow segment far less than its standing power: it is the slow
-    # segments the default factors reject.
+    assert len(bands) == len(BANDS) and all(b["n"] > 100 for b in bands)
+    for b in bands:
+        assert abs(b["rejected_proposed"] - 0.5) <= 1.0 / b["n"] + 1e-9, b
+    # The old factors (ε = 0.1, λ_z = 1) and one γ_en reject the slow segments, not the fast.
     assert bands[0]["rejected_current"] > 5 * max(bands[-1]["rejected_current"], 0.01)
+
+
+@pytest.mark.skipif(not (REPO / "results/study/ahc_wo_gate_s0").is_dir(), reason="no committed study")
+def test_the_shipped_gate_is_the_tools_proposal_from_ahc_wo_and_rejects_its_share_per_band():
+    """conf/gate/on.yaml's factors and `fixed` thresholds are what the tool proposes from the
+    study's AHC w/o logs at gate.reject_share; applied by the gate's own code to those logs,
+    they reject that share of every band's tracked segments."""
+    cfg = compose()
+    runs = [REPO / f"results/study/ahc_wo_gate_s{s}" for s in range(3)]
+    loaded = [load(r) for r in runs]
+    gate = GateParams.from_cfg(loaded[0][1])
+    assert gate.statistic == "step_mean" and not gate.in_success  # ungated, the first study's
+    share = float(cfg.gate.reject_share)
+    seg = pooled([s for s, _ in loaded])
+    out = calibrate(seg, gate, share, statistic="segment", bands=list(cfg.gate.bands), min_segments=50)
+    p = out["proposed"]
+    assert round(p.lambda_z, 3) == cfg.gate.lambda_z and round(p.epsilon, 2) == cfg.gate.epsilon
+    assert [round(g, 3) for g in p.gamma_en] == list(cfg.gate.gamma_en)
+    for b in out["bands"]:
+        assert b["n"] >= 50 and abs(b["rejected_proposed"] - share) <= 1.0 / b["n"] + 1e-9, b
+    # The shipped config itself (its rounded values), through the gate the trainer builds, on
+    # the same segments: still the share, within the rounding's reach.
+    shipped = GateParams.from_cfg(compose(["gate.threshold=fixed"]))
+    means, fell, mass = SegmentLog.as_means(seg)
+    win = decide(means, fell, shipped, total_mass=mass)
+    ok = tracked(means, fell, gate)
+    band = band_index(means[:, 4], torch.tensor(shipped.bands, dtype=torch.float64))
+    for i in range(len(shipped.bands)):
+        sel = ok & (band == i)
+        assert abs(float((~win[sel]).double().mean()) - share) < 0.02, i
+    # The first study's gate on the same logs: its statistic and γ_en rejected ~1 %.
+    first = decide(means, fell, dataclasses.replace(gate, in_success=True), total_mass=mass)
+    assert float((~first[ok]).double().mean()) < 0.02
 
 
 def test_segment_log_is_a_ring_buffer_in_finish_order():
@@ -99,4 +138,6 @@ def test_calibration_cli_errors_are_one_line(tmp_path, capsys):
     assert "too few" in capsys.readouterr().out
     torch.save(synthetic_log(), run / "segments.pt")
     assert main([str(run)]) == 0
-    assert "gate.gamma_en=" in capsys.readouterr().out
+    assert "gate.gamma_en=[" in capsys.readouterr().out
+    assert main([str(run), "--share", "1.5"]) == 2
+    assert capsys.readouterr().out.startswith("error: --share=1.5")

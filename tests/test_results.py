@@ -61,3 +61,40 @@ def test_the_docs_show_the_committed_claims(doc):
     assert _claims_table((REPO / doc).read_text()) == _claims_table(report), (
         f"{doc}: run python benchmarks/device/publish.py"
     )
+
+
+STUDY_RUNS = sorted((REPO / "results/study").glob("*_s[0-9]"))
+
+
+@pytest.mark.skipif(not STUDY_RUNS, reason="the study's runs are not committed")
+@pytest.mark.parametrize("run", STUDY_RUNS, ids=lambda p: p.name)
+def test_the_study_preset_still_composes_what_the_first_studys_runs_ran(run):
+    """experiment=study pins the first study's Elo update and gate: with a run's overrides it
+    composes that run's curriculum, gate, payload and success settings, and the keys added since
+    resolve to what the run did (K 64 every iteration; one γ_en on the per-step mean; c as set)."""
+    from omegaconf import OmegaConf
+
+    from ahc.curriculum.factory import elo_schedule, stage_win_rate
+    from ahc.curriculum.gate import GateParams
+
+    saved = OmegaConf.load(run / ".hydra" / "config.yaml")
+    overrides = [
+        o
+        for o in OmegaConf.load(run / ".hydra" / "overrides.yaml")
+        if not o.startswith(("run_root=", "resume="))
+    ]
+    cfg = compose(overrides)
+    for section in ("curriculum", "gate", "payload", "success", "commands"):
+        old, new = OmegaConf.to_container(saved[section]), OmegaConf.to_container(cfg[section])
+        assert {k: new.get(k) for k in old} == old, section
+    if cfg.curriculum.name == "elo":
+        assert elo_schedule(cfg.curriculum, cfg) == (64.0, 1)
+    # Under `fixed` thresholds the `follow` rule's settings are not read.
+    unread = ("reject_share", "follow_segments", "follow_min_segments", "follow_bins")
+    gate = GateParams.from_cfg(cfg)
+    assert gate.threshold == "fixed"
+    assert dataclasses.replace(gate, **{k: getattr(GateParams, k) for k in unread}) == GateParams.from_cfg(
+        saved
+    )
+    if cfg.payload.name == "staged":
+        assert stage_win_rate(cfg) == saved.payload.advance.win_rate

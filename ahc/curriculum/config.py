@@ -25,6 +25,7 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
+    ENERGY_STATISTICS,
     GRID_RULES,
     NEW_TASK_RATINGS,
     PARTICIPANTS,
@@ -32,6 +33,7 @@ from ahc.curriculum.options import (
     POLICY_SCORES,
     STAGE_STATISTICS,
     SUCCESS_RULES,
+    THRESHOLD_RULES,
     VELOCITY_CURRICULA,
     cells_along,
     centres_in,
@@ -164,8 +166,23 @@ def _validate_gate(cfg: DictConfig) -> None:
     non_negative(cfg, "gate.lambda_x")
     non_negative(cfg, "gate.lambda_z")
     positive(cfg, "gate.epsilon")
-    in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
     positive(cfg, "gate.gravity")
+    one_of(cfg, "gate.statistic", ENERGY_STATISTICS)
+    one_of(cfg, "gate.threshold", THRESHOLD_RULES)
+    bands = _number_list(cfg, "gate.bands")
+    if bands[0] != 0.0 or any(b <= a for a, b in zip(bands, bands[1:], strict=False)):
+        raise ConfigError(f"gate.bands={_fmt(bands)}: lower edges (m/s) from 0, increasing")
+    gamma = get(cfg, "gate.gamma_en")
+    if OmegaConf.is_list(gamma):
+        values = _number_list(cfg, "gate.gamma_en", len(bands))
+        if not all(0.0 < v <= 1.0 for v in values):
+            raise ConfigError(f"gate.gamma_en={_fmt(values)}: every value must be in (0, 1]")
+    else:
+        in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
+    in_range(cfg, "gate.reject_share", 0.0, 1.0, open_lo=True, open_hi=True)
+    positive_int(cfg, "gate.follow.segments")
+    non_negative_int(cfg, "gate.follow.min_segments")
+    positive_int(cfg, "gate.follow.bins")
 
 
 def _validate_demo(cfg: DictConfig) -> None:

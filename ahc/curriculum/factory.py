@@ -132,6 +132,18 @@ def build_velocity_curriculum(
     return velocity_curriculum_from(cfg.curriculum, grid, seed=seed, schedule=schedule)
 
 
+def stage_win_rate(cfg: DictConfig) -> float:
+    """Eq 10's c as the staged payload compares it: ``payload.advance.win_rate``, a level of
+    tracking measured with a gate that rejected almost nothing, times (1 − ``gate.reject_share``)
+    where the gate's ``follow`` rule rejects that share of the tracked matchups (every task's win
+    rate then reads that much lower at the same tracking)."""
+    c = float(cfg.payload.advance.win_rate)
+    g = cfg.gate
+    if bool(g.in_success) and g.get("threshold", "fixed") == "follow":
+        c *= 1.0 - float(g.reject_share)
+    return c
+
+
 def build_payload_curriculum(
     cfg: DictConfig,
     device: str | torch.device | None = None,
@@ -150,7 +162,7 @@ def build_payload_curriculum(
         a = p.advance
         return StagedPayload(
             stages,
-            win_rate=a.win_rate,
+            win_rate=stage_win_rate(cfg),
             window=a.window,
             epsilon=a.epsilon,
             statistic=a.statistic,

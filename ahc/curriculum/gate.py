@@ -15,7 +15,11 @@ Two success tests (``success.rule``):
   the segment and divided by the *nominal* segment length exceeds its threshold (a segment cut
   short counts its missing steps as zero, as WTW's ``command_sums / ep_len`` does).
 
-With ``in_success`` on, either test also needs r̄_en ≥ γ_en (Eq 12); off, r_en is only logged.
+With ``in_success`` on, either test also needs the segment's energy statistic (Eq 12, see
+:func:`energy_statistic`) at or above γ_en of its measured |v_x| band; off, r_en is only logged.
+γ_en per band is ``fixed`` or ``follow``s the policy: the ``reject_share`` quantile of the
+statistic over the band's last tracked segments (tracked: the test above without the energy
+term), kept in the gate's state and updated once per iteration (:meth:`SuccessGate.update`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,10 @@ from typing import Any
 
 import torch
 from torch import Tensor
+
+from ahc import distributed
+from ahc.curriculum.options import ENERGY_STATISTICS, THRESHOLD_RULES
+from ahc.inplace import load_into
 
 # Column order of the (n, 3) Eq 11–12 rewards, and the first three of the accumulated signals.
 R_VX, R_WZ, R_EN = 0, 1, 2
@@ -96,11 +104,50 @@ class GateParams:
     # WTW's thresholds on its four kernels (order of WTW_TERMS) and the nominal segment length.
     wtw_thresholds: tuple[float, float, float, float] = (0.8, 0.7, 0.9, 0.9)
     segment_steps: int = 1
+    # The energy test. The defaults are the first study's gate (the mean of per-step r_en against
+    # one γ_en at every speed), which a run's config from before these keys reads as.
+    statistic: str = "step_mean"
+    # Lower edges of the measured-|v_x| bands (m/s), from 0; the last is open-ended. ``gamma_en``:
+    # one number for every band, or one per band.
+    bands: tuple[float, ...] = (0.0,)
+    threshold: str = "fixed"
+    reject_share: float = 0.5
+    follow_segments: int = 400
+    follow_min_segments: int = 50
+    follow_bins: int = 1000
+
+    def __post_init__(self):
+        if self.statistic not in ENERGY_STATISTICS:
+            raise ValueError(f"statistic={self.statistic!r}: must be one of {', '.join(ENERGY_STATISTICS)}")
+        if self.threshold not in THRESHOLD_RULES:
+            raise ValueError(f"threshold={self.threshold!r}: must be one of {', '.join(THRESHOLD_RULES)}")
+        bands = tuple(float(b) for b in self.bands)
+        gamma = self.gamma_en
+        gamma = (float(gamma),) * len(bands) if isinstance(gamma, int | float) else tuple(map(float, gamma))
+        if len(gamma) != len(bands):
+            raise ValueError(f"gamma_en has {len(gamma)} values for {len(bands)} |v_x| bands")
+        object.__setattr__(self, "bands", bands)
+        object.__setattr__(self, "gamma_en", gamma)
 
     @classmethod
     def from_cfg(cls, cfg) -> GateParams:
         s, g = cfg.success, cfg.gate
         control_dt = float(cfg.sim.dt) * int(cfg.sim.decimation)
+        follow = g.get("follow", {}) or {}
+        gamma = g.gamma_en
+        optional = {
+            k: v
+            for k, v in {
+                "statistic": g.get("statistic"),
+                "bands": None if g.get("bands") is None else tuple(g.bands),
+                "threshold": g.get("threshold"),
+                "reject_share": g.get("reject_share"),
+                "follow_segments": follow.get("segments"),
+                "follow_min_segments": follow.get("min_segments"),
+                "follow_bins": follow.get("bins"),
+            }.items()
+            if v is not None
+        }
         return cls(
             rule=str(s.rule),
             wtw_thresholds=tuple(float(s.wtw[k]) for k in WTW_TERMS),
@@ -110,21 +157,50 @@ class GateParams:
             sigma_z=float(s.sigma_z),
             gamma_v=float(s.gamma_v),
             gamma_w=float(s.gamma_w),
-            gamma_en=float(g.gamma_en),
+            gamma_en=gamma if isinstance(gamma, int | float) else tuple(gamma),
             in_success=bool(g.in_success),
             lambda_x=float(g.lambda_x),
             lambda_z=float(g.lambda_z),
             epsilon=float(g.epsilon),
             gravity=float(g.gravity),
+            **optional,
         )
 
 
-def decide(means: Tensor, fell: Tensor, params: GateParams, nominal: Tensor | None = None) -> Tensor:
-    """(n,) bool win of segments with means (n, K) over the columns of :data:`SIGNALS` (at least
-    [r̄_vx, r̄_ωz, r̄_en] for the ``ahc`` rule); a fall is a loss, and so is a segment with no
-    steps (nan means compare false). ``nominal`` (n, K): sums over the nominal segment length,
-    which the ``wtw`` rule reads (WTW's strict ``>``; a term it does not compute is nan there and
-    passes, as WTW skips a term whose reward scale is 0)."""
+def energy_statistic(means: Tensor, params: GateParams, total_mass: Tensor | float | None = None) -> Tensor:
+    """(n,) what the energy test compares with γ_en, from segment means (n, K) over :data:`SIGNALS`.
+
+    ``segment``: Eq 12 of the segment's mean power and mean measured |v_x|, |ω_z| (needs
+    ``total_mass``, m + m_p): the segment's energy per distance and weight, as a cost of transport
+    is. ``step_mean``: the mean of the per-step r_en (column R_EN). Only the first can be
+    recomputed from a segment log under other factors (ahc.eval.gate_calibration).
+    """
+    if params.statistic == "step_mean":
+        return means[:, R_EN]
+    if total_mass is None:
+        raise ValueError("the segment energy statistic needs the segments' total mass")
+    return energy_reward(
+        means[:, POWER],
+        total_mass,
+        means[:, ABS_VX],
+        means[:, ABS_WZ],
+        lambda_x=params.lambda_x,
+        lambda_z=params.lambda_z,
+        epsilon=params.epsilon,
+        gravity=params.gravity,
+    )
+
+
+def band_index(abs_vx: Tensor, edges: Tensor) -> Tensor:
+    """(n,) long: the |v_x| band of each segment (``edges``: the bands' lower edges, from 0; nan
+    falls in the last band, where its nan statistic fails anyway)."""
+    return torch.bucketize(abs_vx.to(edges.dtype).contiguous(), edges[1:], right=True).clamp_(
+        max=edges.numel() - 1
+    )
+
+
+def tracked(means: Tensor, fell: Tensor, params: GateParams, nominal: Tensor | None = None) -> Tensor:
+    """(n,) bool: the segments the success test passes without its energy term (see :func:`decide`)."""
     if params.rule == "wtw":
         if nominal is None:
             raise ValueError("the wtw success rule needs the sums over the nominal segment length")
@@ -134,16 +210,50 @@ def decide(means: Tensor, fell: Tensor, params: GateParams, nominal: Tensor | No
             win = win & ((v > threshold) | torch.isnan(v))
     else:
         win = (means[:, R_VX] >= params.gamma_v) & (means[:, R_WZ] >= params.gamma_w) & ~fell
+    return win
+
+
+def decide(
+    means: Tensor,
+    fell: Tensor,
+    params: GateParams,
+    nominal: Tensor | None = None,
+    *,
+    total_mass: Tensor | float | None = None,
+    thresholds: Tensor | None = None,
+    edges: Tensor | None = None,
+) -> Tensor:
+    """(n,) bool win of segments with means (n, K) over the columns of :data:`SIGNALS` (at least
+    [r̄_vx, r̄_ωz, r̄_en] for the ``ahc`` rule); a fall is a loss, and so is a segment with no
+    steps (nan means compare false). ``nominal`` (n, K): sums over the nominal segment length,
+    which the ``wtw`` rule reads (WTW's strict ``>``; a term it does not compute is nan there and
+    passes, as WTW skips a term whose reward scale is 0). With ``in_success``, the energy test:
+    :func:`energy_statistic` (``total_mass`` for the ``segment`` statistic) at or above the
+    threshold of the segment's |v_x| band, ``thresholds`` (n_bands,) or ``params.gamma_en``
+    (``edges``: ``params.bands`` as a tensor, passed by a caller that must not create one)."""
+    win = tracked(means, fell, params, nominal)
     if params.in_success:
-        win = win & (means[:, R_EN] >= params.gamma_en)
+        if thresholds is None:
+            thresholds = torch.tensor(params.gamma_en, dtype=torch.float64, device=means.device)
+        if edges is None:
+            edges = torch.tensor(params.bands, dtype=torch.float64, device=means.device)
+        # One band needs no speed (a caller may pass only Eq 11–12's three columns).
+        gamma = thresholds[band_index(means[:, ABS_VX], edges)] if edges.numel() > 1 else thresholds[0]
+        win = win & (energy_statistic(means, params, total_mass) >= gamma)
     return win
 
 
 class SuccessGate:
-    """Eqs 11–12 per step and a per-env segment accumulator (sums and step counts).
+    """Eqs 11–12 per step, a per-env segment accumulator (sums and step counts) and the energy
+    thresholds per |v_x| band.
 
-    State: ``sums`` (num_envs, len(SIGNALS)) float64 and ``steps`` (num_envs,) long on
-    ``device``; no randomness. Every method is vectorised over envs and free of host syncs.
+    State: ``sums`` (num_envs, len(SIGNALS)) float64 and ``steps`` (num_envs,) long, this rank's
+    segments; ``thresholds`` (n_bands,) float64, γ_en per band, and for the ``follow`` rule the
+    histogram of the energy statistic of the tracked segments per band (``bins`` over [0, 1],
+    decayed so that each band holds about ``follow_segments`` of them), the same on every rank;
+    this iteration's histogram, summed over ranks by :meth:`reduce_` before :meth:`update`. No
+    randomness. Every method but :meth:`update` and :meth:`status` is vectorised over envs and
+    free of host syncs.
     """
 
     def __init__(self, params: GateParams, num_envs: int, device: torch.device | str = "cpu"):
@@ -152,6 +262,17 @@ class SuccessGate:
         self.device = torch.device(device)
         self.sums = torch.zeros((self.num_envs, len(SIGNALS)), dtype=torch.float64, device=self.device)
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+        f64 = dict(dtype=torch.float64, device=self.device)
+        self.edges = torch.tensor(params.bands, **f64)
+        # ``follow`` starts at 0 (rejects nothing) until a band has its minimum of segments.
+        start = params.gamma_en if params.threshold == "fixed" else (0.0,) * len(params.bands)
+        self.thresholds = torch.tensor(start, **f64)
+        shape = (len(params.bands), params.follow_bins)
+        self.histogram = torch.zeros(shape, **f64)
+        # This iteration's tracked segments (histogram) and how many of them the test rejected.
+        self.batch = torch.zeros(shape, **f64)
+        self.batch_rejected = torch.zeros(len(params.bands), **f64)
+        self._last = torch.zeros((2, len(params.bands)), **f64)  # last update's tracked, rejected
 
     def rewards(
         self,
@@ -215,19 +336,31 @@ class SuccessGate:
         steps = self.steps.to(torch.float64)[:, None]
         return torch.where(steps > 0, self.sums / float(self.params.segment_steps), math.nan)
 
-    def finish(self, env_mask: Tensor, fell: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    def finish(
+        self, env_mask: Tensor, fell: Tensor | None = None, total_mass: Tensor | float | None = None
+    ) -> tuple[Tensor, Tensor]:
         """End the segments of the envs in ``env_mask`` (num_envs,) bool.
 
         Returns ``(success (num_envs,) bool, means (num_envs, len(SIGNALS)))``: the verdict and means of
         the finished envs (success is False, means are those so far, elsewhere), and resets the
         finished envs' sums and counts. ``fell`` (num_envs,) bool marks segments that ended by a
-        fall, which are losses.
+        fall, which are losses. ``total_mass`` (m + m_p, per env or one number): what the
+        ``segment`` statistic needs. The finished tracked segments enter this iteration's histogram.
         """
+        p = self.params
         env_mask = env_mask.to(device=self.device, dtype=torch.bool)
         fell = torch.zeros_like(env_mask) if fell is None else fell.to(device=self.device, dtype=torch.bool)
         means = self.means()
-        nominal = self.nominal_means() if self.params.rule == "wtw" else None
-        success = decide(means, fell, self.params, nominal) & env_mask
+        nominal = self.nominal_means() if p.rule == "wtw" else None
+        ok = tracked(means, fell, p, nominal) & env_mask
+        stat = energy_statistic(means, p, total_mass)
+        band = band_index(means[:, ABS_VX], self.edges)
+        passed = stat >= self.thresholds[band]
+        success = ok & passed if p.in_success else ok
+        bins = p.follow_bins
+        cell = band * bins + torch.nan_to_num(stat * bins, nan=0.0).long().clamp_(0, bins - 1)
+        self.batch.view(-1).index_add_(0, cell, ok.to(torch.float64))
+        self.batch_rejected.index_add_(0, band, (ok & ~passed).to(torch.float64))
         self.reset(env_mask)
         return success, means
 
@@ -237,8 +370,54 @@ class SuccessGate:
         self.sums *= keep[:, None]
         self.steps *= keep
 
+    # --- the thresholds, once per iteration -------------------------------------------------------
+
+    def reduce_(self) -> None:
+        """Data-parallel training, before :meth:`update`: this iteration's histogram and rejected
+        counts summed over ranks, in place (a no-op in one process)."""
+        distributed.sum_in_place_([self.batch, self.batch_rejected])
+
+    def update(self) -> None:
+        """Fold this iteration's tracked segments into the ``follow`` histogram and move each band's
+        γ_en to its ``reject_share`` quantile (0 while a band holds fewer than
+        ``follow_min_segments``); then clear the batch. Both rules keep the counts for :meth:`status`."""
+        p = self.params
+        self._last[0].copy_(self.batch.sum(1))
+        self._last[1].copy_(self.batch_rejected)
+        if p.threshold == "follow":
+            # Each band keeps about its last `follow_segments` tracked segments: the old mass is
+            # scaled down by the share this iteration's segments take of that budget.
+            keep = (1.0 - self._last[0] / p.follow_segments).clamp(min=0.0)
+            self.histogram.mul_(keep[:, None]).add_(self.batch)
+            self.thresholds.copy_(
+                histogram_quantile(self.histogram, p.reject_share, min_mass=p.follow_min_segments)
+            )
+        self.batch.zero_()
+        self.batch_rejected.zero_()
+
+    def status(self) -> dict[str, float]:
+        """The last update's share of tracked segments the energy test rejected (nan if none
+        was tracked) and the thresholds, for the iteration's metrics row (one host copy)."""
+        last = self._last.sum(1).tolist()
+        out = {"gate_tracked": last[0], "gate_rejected_share": last[1] / last[0] if last[0] else math.nan}
+        out |= {f"gate_gamma_en_{i}": v for i, v in enumerate(self.thresholds.tolist())}
+        return out
+
+    def fingerprint(self) -> Tensor:
+        """A float64 vector that changes with the state every rank shares (thresholds, histogram)."""
+        w = torch.arange(1, self.histogram.numel() + 1, dtype=torch.float64, device=self.device)
+        return torch.stack([self.thresholds.sum(), (self.histogram.reshape(-1) * w).sum()])
+
+    # --- persistence ------------------------------------------------------------------------------
+
+    _SHARED = ("thresholds", "histogram")
+
     def state_dict(self) -> dict[str, Any]:
-        return {"sums": self.sums.clone(), "steps": self.steps.clone()}
+        return {
+            "sums": self.sums.clone(),
+            "steps": self.steps.clone(),
+            **{k: getattr(self, k).clone() for k in (*self._SHARED, "batch", "batch_rejected")},
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if tuple(state["sums"].shape) != tuple(self.sums.shape):
@@ -248,9 +427,36 @@ class SuccessGate:
             )
         self.sums.copy_(state["sums"])
         self.steps.copy_(state["steps"])
+        for key in ("batch", "batch_rejected"):
+            if key in state:
+                load_into(getattr(self, key), state[key], f"gate state {key!r}")
+        self.load_shared_state_dict(state)
+
+    def load_shared_state_dict(self, state: dict[str, Any]) -> None:
+        """The state every rank shares (thresholds, histogram), from any rank's :meth:`state_dict`:
+        what a run resumed with another number of ranks keeps. A checkpoint from before the
+        thresholds were state has none: they keep their initial values."""
+        for key in self._SHARED:
+            if key in state:
+                load_into(getattr(self, key), state[key], f"gate state {key!r}")
 
     def __repr__(self) -> str:
         return f"SuccessGate({self.params}, num_envs={self.num_envs}, device={self.device})"
+
+
+def histogram_quantile(histogram: Tensor, q: float, *, min_mass: float = 0.0) -> Tensor:
+    """(rows,) the ``q`` quantile of each row of ``histogram`` (rows, bins) over [0, 1], linear
+    inside a bin; 0 for a row whose mass is below ``min_mass`` (or empty). No host sync."""
+    bins = histogram.shape[1]
+    cdf = histogram.cumsum(1)
+    mass = cdf[:, -1]
+    target = (q * mass)[:, None]
+    idx = torch.searchsorted(cdf, target).clamp_(max=bins - 1)
+    before = torch.where(idx > 0, cdf.gather(1, (idx - 1).clamp(min=0)), torch.zeros_like(target))
+    inside = histogram.gather(1, idx)
+    frac = ((target - before) / inside.clamp(min=1e-300)).clamp_(0.0, 1.0)
+    value = ((idx.to(cdf.dtype) + frac) / bins).squeeze(1)
+    return torch.where((mass >= min_mass) & (mass > 0), value, torch.zeros_like(value))
 
 
 class SegmentLog:
@@ -291,6 +497,20 @@ class SegmentLog:
         slot = torch.remainder(self.count + torch.cumsum(k, 0) - 1, self.capacity)
         self.rows.index_copy_(0, torch.where(mask, slot, self.capacity), row)
         self.count += k.sum()
+
+    @staticmethod
+    def as_means(log: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
+        """An exported log as the gate's inputs: ``(means (k, len(SIGNALS)) float64, fell (k,)
+        bool, total_mass (k,))``, the columns the log keeps set and WTW's kernels nan (the log
+        has none), so that :func:`decide` and :func:`energy_statistic` judge its segments."""
+        n = log["power"].shape[0]
+        means = torch.full((n, len(SIGNALS)), math.nan, dtype=torch.float64)
+        for col, name in ((R_VX, "r_vx"), (R_WZ, "r_wz"), (R_EN, "r_en"), (POWER, "power"),
+                          (ABS_VX, "abs_vx"), (ABS_WZ, "abs_wz")):  # fmt: skip
+            means[:, col] = log[name].double()
+        # A segment with no steps has nan means, as the gate's own.
+        means[log["steps"] <= 0] = math.nan
+        return means, log["fell"] > 0, log["total_mass"].double()
 
     def export(self) -> dict[str, Tensor]:
         """Host copy, oldest first: one (k,) float tensor per column, k <= capacity."""

@@ -11,6 +11,10 @@ PAYLOAD_CURRICULA = ("staged", "fixed", "none")
 STAGE_STATISTICS = ("smoothed", "eq10")
 # The matchup success tests (ahc.curriculum.gate).
 SUCCESS_RULES = ("ahc", "wtw")
+# What the energy test compares with γ_en (ahc.curriculum.gate.energy_statistic), and how γ_en
+# is set per |v_x| band: `fixed` values, or `follow`, a running quantile of the policy's own.
+ENERGY_STATISTICS = ("segment", "step_mean")
+THRESHOLD_RULES = ("follow", "fixed")
 POLICY_SCORES = ("mean_win", "paper")
 PARTICIPANTS = ("played", "active")
 NEW_TASK_RATINGS = ("parent", "policy", "initial")

@@ -421,7 +421,7 @@ class VelocityTask:
         self.last_dof_vel.copy_(s["dof_vel"])
         # A matchup ends at a resample, a time-out or a fall (a fall is a loss).
         steps = self.gate.steps.clone()
-        success, means = self.gate.finish(segment_end, fell)
+        success, means = self.gate.finish(segment_end, fell, total_mass)
         self.velocity.record(self.cell, success, segment_end)
         self.segment_log.record(segment_end, means, total_mass, self.cmd, success, fell, steps)
         self.stats.add(m["reward"], m["terms"], s, self.cmd, m["power"], total_mass, self.dt, s["blown"])

@@ -1,32 +1,43 @@
-"""Calibrating the energy gate (Eq 12) from a trained policy's finished segments.
+"""Calibrating the energy gate (Eq 12) from trained policies' finished segments.
 
-``python -m ahc.eval.gate_calibration RUN [--quantile 0.5] [--plot FILE]`` reads
-``RUN/segments.pt`` (the gate's segment log, written with every checkpoint) and, over the
-*tracked* segments (no fall, r̄_vx >= γ_v and r̄_ωz >= γ_ω: the matchups the energy term decides),
+``python -m ahc.eval.gate_calibration RUN [RUN ...] [--share Q] [--statistic segment]`` reads
+each ``RUN/segments.pt`` (the gate's segment log, written with every checkpoint; several runs'
+logs are pooled) and, over the *tracked* segments (those the success test passes without its
+energy term: no fall, r̄_vx >= γ_v and r̄_ωz >= γ_ω; the matchups the energy term decides),
 
 1. fits the policy's power as P / ((m + m_p) g) ≈ a + b |v_x| + c |ω_z| (least squares);
 2. proposes Eq 12's scale factors so that its denominator follows that power: λ_x = 1 (the unit),
    ε = a / b, λ_z = c / b, which makes the exponent of a typical tracked segment b at every
-   speed, so one γ_en judges slow and fast matchups alike;
-3. proposes γ_en as the lowest, over |v_x| bands of at least MIN_BAND tracked segments, of the
-   band's ``quantile`` of r̄_en under those factors: no speed band loses more than that share of
-   its tracked matchups (a trained policy's power is not affine in |v_x|, so one quantile over
-   all segments would reject whole bands: docs/gate.md).
+   speed (``segment`` statistic only: the ``step_mean`` one cannot be recomputed from a log
+   under other factors, so it keeps the logs' own);
+3. proposes γ_en per |v_x| band (``gate.bands``) as the band's ``share`` quantile of the energy
+   statistic the gate tests (:func:`ahc.curriculum.gate.energy_statistic`) under those factors:
+   the gate then rejects that share of each band's tracked segments. A band with fewer than
+   ``gate.follow.min_segments`` of them takes its nearest well-filled band's value.
 
-It prints r̄_en's quantiles per |v_x| band under the current and the proposed factors, and the
-share of tracked segments each would reject. Runs on the CPU in a second.
+It then applies the proposal with the gate's own code (:func:`ahc.curriculum.gate.decide`) to the
+same segments and prints, per band, the share each gate (the runs' own and the proposed) rejects.
+The defaults (share, statistic, bands) are those of the composed ``conf/``. Runs on the CPU in a
+second.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
 import pathlib
 
 import torch
 
-BANDS = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.5)  # m/s of measured |v_x|
-MIN_BAND = 50  # tracked segments for a band's quantile to count
+from ahc.curriculum.gate import (
+    ABS_VX,
+    GateParams,
+    SegmentLog,
+    band_index,
+    decide,
+    energy_statistic,
+    tracked,
+)
 
 
 def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], dict]:
@@ -37,17 +48,21 @@ def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], dict]:
     return seg, cfg
 
 
-def tracked(seg: dict[str, torch.Tensor], gamma_v: float, gamma_w: float) -> torch.Tensor:
-    return (seg["fell"] == 0) & (seg["r_vx"] >= gamma_v) & (seg["r_wz"] >= gamma_w) & (seg["steps"] > 0)
+def pooled(logs: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """One log of every segment of ``logs``."""
+    keys = SegmentLog.COLUMNS
+    return {k: torch.cat([log[k] for log in logs]) for k in keys}
 
 
-def r_en(seg, mask, lambda_x: float, lambda_z: float, epsilon: float, gravity: float) -> torch.Tensor:
-    """Eq 12 on segment means (the mean of per-step r_en is not this; it is the calibration's
-    working figure, and the log keeps the per-step mean as ``r_en`` beside it)."""
-    denom = seg["total_mass"][mask] * (
-        lambda_x * seg["abs_vx"][mask] + lambda_z * seg["abs_wz"][mask] + epsilon
-    )
-    return torch.exp(-seg["power"][mask] / (denom * gravity))
+def tracked_mask(seg, params: GateParams) -> torch.Tensor:
+    """The log's tracked segments under ``params``' success test (Eq 11 for the ``ahc`` rule; a
+    ``wtw`` run's log lacks WTW's kernels, so there its verdicts count, where the gate was off)."""
+    means, fell, _ = SegmentLog.as_means(seg)
+    if params.rule == "wtw":
+        if params.in_success:
+            raise ValueError("a wtw run with the energy gate on: its log cannot tell tracked from won")
+        return seg["won"] > 0
+    return tracked(means, fell, params)
 
 
 def fit_power(seg, mask, gravity: float) -> tuple[float, float, float]:
@@ -58,129 +73,171 @@ def fit_power(seg, mask, gravity: float) -> tuple[float, float, float]:
     return tuple(float(v) for v in coef)
 
 
-def calibrate(seg, gate, success, quantile: float) -> dict:
-    g = float(gate.gravity)
-    m = tracked(seg, float(success.gamma_v), float(success.gamma_w))
+def band_thresholds(stat: torch.Tensor, band: torch.Tensor, n_bands: int, share: float, min_n: int) -> list:
+    """γ_en per band: the ``share`` quantile of ``stat`` in each band with at least ``min_n``
+    values; the others take the nearest such band's (the lower one on a tie)."""
+    counts = [int((band == b).sum()) for b in range(n_bands)]
+    full = [b for b in range(n_bands) if counts[b] >= max(min_n, 1)]
+    if not full:
+        raise ValueError(f"no |v_x| band has {min_n} tracked segments: too few to calibrate from")
+    q = {b: float(torch.quantile(stat[band == b], share)) for b in full}
+    return [q[min(full, key=lambda f: (abs(f - b), f))] for b in range(n_bands)]
+
+
+def rejected_by_band(seg, params: GateParams, mask: torch.Tensor, bands) -> list[tuple[int, float]]:
+    """Per |v_x| band of ``bands`` (lower edges): (segments of ``mask``, the share of them the gate
+    of ``params`` rejects), by :func:`decide` on the log's segments."""
+    means, fell, mass = SegmentLog.as_means(seg)
+    win = decide(means, fell, params, total_mass=mass)
+    band = band_index(means[:, ABS_VX], torch.tensor(tuple(bands), dtype=torch.float64))
+    out = []
+    for b in range(len(bands)):
+        sel = mask & (band == b)
+        n = int(sel.sum())
+        out.append((n, float((~win[sel]).double().mean()) if n else float("nan")))
+    return out
+
+
+def calibrate(seg, gate: GateParams, share: float, *, statistic: str, bands, min_segments: int) -> dict:
+    """The proposal for ``statistic`` and ``bands`` at ``share`` from the log ``seg`` of runs
+    trained with ``gate`` (their GateParams), and what it and ``gate`` reject per band."""
+    m = tracked_mask(seg, gate)
     n = int(m.sum())
     if n < 10:
         raise ValueError(f"{n} tracked segments in the log: too few to calibrate from")
-    a, b, c = fit_power(seg, m, g)
-    if not b > 0:
-        raise ValueError(
-            f"power does not grow with speed in this log (b = {b:.3g}): calibrate from a trained policy"
+    a, b, c = fit_power(seg, m, gate.gravity)
+    if statistic == "segment":
+        if not b > 0:
+            raise ValueError(
+                f"power does not grow with speed in this log (b = {b:.3g}): calibrate from a trained policy"
+            )
+        factors = dict(lambda_x=1.0, lambda_z=max(c / b, 0.0), epsilon=max(a / b, 1e-3))
+    else:
+        factors = dict(lambda_x=gate.lambda_x, lambda_z=gate.lambda_z, epsilon=gate.epsilon)
+    base = dataclasses.replace(
+        gate,
+        statistic=statistic,
+        bands=tuple(bands),
+        gamma_en=(0.5,) * len(bands),
+        in_success=True,
+        **factors,
+    )
+    means, _, mass = SegmentLog.as_means(seg)
+    stat = energy_statistic(means, base, mass)
+    band = band_index(means[:, ABS_VX], torch.tensor(base.bands, dtype=torch.float64))
+    gamma = band_thresholds(stat[m], band[m], len(bands), share, min_segments)
+    proposed = dataclasses.replace(base, gamma_en=tuple(gamma), threshold="fixed")
+    current = dataclasses.replace(gate, in_success=True)
+    power = seg["power"]
+    rows = []
+    for i, ((k, rej_cur), (_, rej_new)) in enumerate(
+        zip(rejected_by_band(seg, current, m, bands), rejected_by_band(seg, proposed, m, bands), strict=True)
+    ):
+        sel = m & (band == i)
+        hi = f"{bands[i + 1]:g}" if i + 1 < len(bands) else ""
+        q = (
+            torch.quantile(stat[sel], torch.tensor([0.1, 0.5, 0.9], dtype=torch.float64)).tolist()
+            if k
+            else []
         )
-    current = dict(lambda_x=float(gate.lambda_x), lambda_z=float(gate.lambda_z), epsilon=float(gate.epsilon))
-    proposed = dict(lambda_x=1.0, lambda_z=max(c / b, 0.0), epsilon=max(a / b, 1e-3))
-    r_cur = r_en(seg, m, gravity=g, **current)
-    r_new = r_en(seg, m, gravity=g, **proposed)
-    per_band = [
-        torch.quantile(r_new[sel].double(), quantile)
-        for _, _, sel in _band_masks(seg["abs_vx"][m])
-        if int(sel.sum()) >= MIN_BAND
-    ]
-    gamma = float(min(per_band)) if per_band else float(torch.quantile(r_new.double(), quantile))
+        rows.append(
+            {
+                "band": f"{bands[i]:g}-{hi}",
+                "n": k,
+                "power_w_median": float(power[sel].median()) if k else float("nan"),
+                "statistic_q10_q50_q90": q,
+                "gamma_en": gamma[i],
+                "rejected_current": rej_cur,
+                "rejected_proposed": rej_new,
+            }
+        )
     return {
         "tracked": n,
-        "segments": int(seg["power"].numel()),
+        "segments": int(power.numel()),
         "fit": {"a": a, "b": b, "c": c},
-        "current": {**current, "gamma_en": float(gate.gamma_en)},
-        "proposed": {**proposed, "gamma_en": gamma},
-        "rejected_current": float((r_cur < float(gate.gamma_en)).double().mean()),
-        "rejected_proposed": float((r_new < gamma).double().mean()),
-        "bands": _bands(seg, m, r_cur, r_new, float(gate.gamma_en), gamma),
+        "proposed": proposed,
+        "current": current,
+        "bands": rows,
     }
 
 
-def _quantiles(r: torch.Tensor) -> list[float]:
-    return [float(v) for v in torch.quantile(r.double(), torch.tensor([0.1, 0.5, 0.9]).double())]
+def _parse(argv):
+    p = argparse.ArgumentParser(
+        prog="python -m ahc.eval.gate_calibration", description=__doc__.split("\n\n")[0]
+    )
+    p.add_argument("runs", nargs="+", type=pathlib.Path, help="run folders with segments.pt (pooled)")
+    p.add_argument("--share", type=float, help="the share of each band's tracked segments to reject")
+    p.add_argument("--statistic", choices=("segment", "step_mean"), help="the energy statistic to calibrate")
+    return p.parse_args(argv)
 
 
-def _band_masks(vx: torch.Tensor):
-    """(lo, hi, mask of ``vx`` in [lo, hi)) for each |v_x| band."""
-    for lo, hi in zip(BANDS[:-1], BANDS[1:], strict=True):
-        yield lo, hi, (vx >= lo) & (vx < hi)
-
-
-def _bands(seg, mask, r_cur, r_new, gamma_cur, gamma_new) -> list[dict]:
-    rows = []
-    for lo, hi, sel in _band_masks(seg["abs_vx"][mask]):
-        k = int(sel.sum())
-        if k == 0:
-            continue
-        rows.append(
-            {
-                "band": f"{lo:g}-{hi:g}",
-                "n": k,
-                "power_w_median": float(seg["power"][mask][sel].median()),
-                "r_en_current_q10_q50_q90": _quantiles(r_cur[sel]),
-                "rejected_current": float((r_cur[sel] < gamma_cur).double().mean()),
-                "r_en_proposed_q10_q50_q90": _quantiles(r_new[sel]),
-                "rejected_proposed": float((r_new[sel] < gamma_new).double().mean()),
-            }
-        )
-    return rows
-
-
-def _fmt(q: list[float]) -> str:
-    return " / ".join(f"{v:.2f}" for v in q)
+def proposal_overrides(out: dict) -> str:
+    """The proposal as `ahc train` overrides."""
+    p = out["proposed"]
+    gamma = ",".join(f"{g:.3f}" for g in p.gamma_en)
+    return (
+        f"gate.threshold=fixed gate.statistic={p.statistic} gate.lambda_x={p.lambda_x:.3g} "
+        f"gate.lambda_z={p.lambda_z:.3g} gate.epsilon={p.epsilon:.3g} gate.gamma_en=[{gamma}]"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from ahc.config import compose
     from ahc.errors import AhcError
 
-    p = argparse.ArgumentParser(
-        prog="python -m ahc.eval.gate_calibration", description=__doc__.split("\n\n")[0]
-    )
-    p.add_argument("run", type=pathlib.Path, help="a run folder with segments.pt")
-    p.add_argument(
-        "--quantile",
-        type=float,
-        default=0.1,
-        help="the most of any speed band's tracked segments the gate rejects",
-    )
-    args = p.parse_args(argv)
+    args = _parse(argv)
     console = Console()
     try:
-        if not (args.run / "segments.pt").is_file():
-            raise AhcError(f"{args.run}: no segments.pt (train with gate.log_segments > 0, then checkpoint)")
-        if not 0.0 < args.quantile < 1.0:
-            raise AhcError(f"--quantile={args.quantile:g}: must be in (0, 1)")
-        seg, cfg = load(args.run)
-        out = calibrate(seg, cfg.gate, cfg.success, args.quantile)
-    except (AhcError, ValueError, OSError) as e:
+        for run in args.runs:
+            if not (run / "segments.pt").is_file():
+                raise AhcError(f"{run}: no segments.pt (train with gate.log_segments > 0, then checkpoint)")
+        defaults = compose().gate
+        share = float(defaults.reject_share) if args.share is None else args.share
+        if not 0.0 < share < 1.0:
+            raise AhcError(f"--share={share:g}: must be in (0, 1)")
+        loaded = [load(run) for run in args.runs]
+        params = [GateParams.from_cfg(cfg) for _, cfg in loaded]
+        if len({(p.rule, p.gamma_v, p.gamma_w, p.sigma_x, p.sigma_z) for p in params}) > 1:
+            raise AhcError("the runs were trained with different success tests: calibrate them apart")
+        out = calibrate(
+            pooled([seg for seg, _ in loaded]),
+            params[0],
+            share,
+            statistic=args.statistic or str(defaults.statistic),
+            bands=[float(b) for b in defaults.bands],
+            min_segments=int(defaults.follow.min_segments),
+        )
+    except (AhcError, ValueError, OSError, KeyError) as e:
         console.print(f"error: {e}", markup=False, highlight=False)
         return 2
-    f = out["fit"]
+    f, cur, new = out["fit"], out["current"], out["proposed"]
     console.print(
         f"{out['tracked']} tracked of {out['segments']} logged segments; "
         f"P/(m g) ≈ {f['a']:.3f} + {f['b']:.3f}|v_x| + {f['c']:.3f}|ω_z|"
     )
-    cur, new = out["current"], out["proposed"]
-    for label, d, rej in (
-        ("current", cur, out["rejected_current"]),
-        ("proposed", new, out["rejected_proposed"]),
-    ):
-        console.print(
-            f"{label:9s} λ_x={d['lambda_x']:.3g} λ_z={d['lambda_z']:.3g} ε={d['epsilon']:.3g} "
-            f"γ_en={d['gamma_en']:.3g}: rejects {rej:.0%} of tracked segments"
-        )
-    t = Table(title="r̄_en of tracked segments by measured |v_x| (q10 / q50 / q90)")
-    for col in ("|v_x| (m/s)", "n", "median P (W)", "current", "rejected", "proposed", "rejected "):
+    console.print(
+        f"the runs' gate: {cur.statistic}, λ_x={cur.lambda_x:.3g} λ_z={cur.lambda_z:.3g} ε={cur.epsilon:.3g} "
+        f"γ_en={'/'.join(f'{g:.3g}' for g in cur.gamma_en)}"
+    )
+    console.print(
+        f"proposed: {new.statistic}, λ_x={new.lambda_x:.3g} λ_z={new.lambda_z:.3g} ε={new.epsilon:.3g}, "
+        f"γ_en per band at a share of {share:g}"
+    )
+    t = Table(title="tracked segments by measured |v_x|: the energy statistic and the rejected share")
+    for col in ("|v_x| (m/s)", "n", "median P (W)", "q10 / q50 / q90", "γ_en", "runs' gate", "proposed"):
         t.add_column(col, justify="right")
     for r in out["bands"]:
+        q = " / ".join(f"{v:.3f}" for v in r["statistic_q10_q50_q90"]) or "–"
+        pct = lambda v: "–" if v != v else f"{v:.1%}"  # noqa: E731
         t.add_row(
-            r["band"], str(r["n"]), f"{r['power_w_median']:.0f}", _fmt(r["r_en_current_q10_q50_q90"]),
-            f"{r['rejected_current']:.0%}", _fmt(r["r_en_proposed_q10_q50_q90"]), f"{r['rejected_proposed']:.0%}",
+            r["band"], str(r["n"]), f"{r['power_w_median']:.0f}", q, f"{r['gamma_en']:.3f}",
+            pct(r["rejected_current"]), pct(r["rejected_proposed"]),
         )  # fmt: skip
     console.print(t)
-    if math.isfinite(new["gamma_en"]):
-        console.print(
-            f"to use: gate.lambda_x={new['lambda_x']:.3g} gate.lambda_z={new['lambda_z']:.3g} "
-            f"gate.epsilon={new['epsilon']:.3g} gate.gamma_en={new['gamma_en']:.3g}"
-        )
+    console.print(f"to use: {proposal_overrides(out)}", markup=False, highlight=False)
     return 0
 
 

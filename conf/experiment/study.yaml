@@ -34,9 +34,18 @@ algo:
   amp: false
   networks:
     align_inputs: 0
-# The first study's Elo update, pinned: the nine runs in results/study/ ran
-# them before the default moved to the delay-stable K (docs/history.md, "The Elo gain against
-# the delay"). A grid run (WTW) carries the Elo keys unread.
+# The first study's Elo update and energy gate, pinned: the nine runs in results/study/ ran
+# them before the defaults moved to the delay-stable K and the calibrated, following gate
+# (docs/history.md, "The Elo gain against the delay"; docs/gate.md). A grid run (WTW) carries
+# the Elo keys unread.
 curriculum:
   k: 64.0
   update_every: 1
+gate:
+  lambda_x: 1.0
+  lambda_z: 0.164
+  epsilon: 0.217
+  statistic: step_mean
+  threshold: fixed
+  bands: [0.0]
+  gamma_en: 0.51

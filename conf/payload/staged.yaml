@@ -25,6 +25,8 @@ advance:
   # towards the per-matchup win rate (~0.63 under PFSP) and a pilot at c = 0.6 never left
   # stage 1 in 1300 iterations; it crossed 0.5 at 646 (docs/history.md, "Payload statistic").
   # The active set always holds frontier cells opened by a win next door, not yet winnable.
+  # That was with a gate that rejected ~1 % of tracked matchups; the `follow` gate rejects
+  # gate.reject_share of them, so c is compared times (1 − that share) there (0.45 at 0.1).
   win_rate: 0.5
   # ΔT = 500 iterations (~12 M env steps at 1024 envs × 24): long enough that a stalled
   # frontier is stalled, not a gap between expansions of a 0.5 m/s cell.
