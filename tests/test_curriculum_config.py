@@ -81,6 +81,7 @@ def test_defaults_and_variants_validate():
         ["payload=none"],
         ["gate=off"],
         ["gate=reward_only"],
+        ["variant=ahc_reward_only"],
         ["gate.threshold=fixed"],
         ["experiment=study"],
         ["curriculum.update_every=segment"],

@@ -722,3 +722,35 @@ def test_self_named_options_save_their_own_name(group):
     assert len(options) >= 2
     for option in options:
         assert compose([f"{group}={option}"], check=False)[group].name == option
+
+
+def test_a_reward_only_arm_splits_the_saving_into_the_rewards_and_the_tests(tmp_path, settings, defaults):
+    """With AHC reward-only beside AHC and AHC w/o, the report gives the reward term's share
+    (reward-only vs w/o) and the energy test's (AHC vs reward-only); without it, neither."""
+    make_study(tmp_path)
+    plain = build_report(tmp_path, settings, defaults=defaults)
+    assert "power_vs_reward_only_pct" not in csv(plain, "energy") and not plain.test_savings
+    assert "energy test alone" not in (plain.out / "report.md").read_text()
+    # Reward-only draws 90 % of AHC w/o's power: AHC's 80 % is then 8/9 of reward-only's.
+    for seed in (0, 1):
+        power = {k: 0.9 * w for k, w in GATE_OFF_POWER[seed].items()}
+        r = [1.0, 2.0, 3.0]
+        write_run(
+            tmp_path, f"ro_s{seed}", ["variant=ahc_reward_only"], seed=seed,
+            metrics=metrics(r, [4.0, 4.0, 6.0]), snapshots=SNAPS, eval=ahc_like_eval(seed, power),
+        )  # fmt: skip
+    rep = build_report(tmp_path, settings, defaults=defaults)
+    assert [v.name for v in rep.variants] == ["AHC", "AHC reward-only", "AHC w/o", "WTW"]
+    t = csv(rep, "energy").set_index(["variant", "vx_cmd", "payload_kg"])
+    assert t.loc[("AHC reward-only", 1, 0), "power_vs_gate_off_pct"] == pytest.approx(-10.0)
+    assert t.loc[("AHC", 1, 0), "power_vs_reward_only_pct"] == pytest.approx((80 / 90 - 1) * 100)
+    assert t.loc["AHC w/o", "power_vs_reward_only_pct"].isna().all()
+    assert {(s.variant, s.baseline) for s in rep.savings} == {
+        ("AHC", "AHC w/o"),
+        ("AHC reward-only", "AHC w/o"),
+    }
+    (test,) = rep.test_savings
+    assert (test.variant, test.baseline, test.n_conditions) == ("AHC", "AHC reward-only", 4)
+    text = (rep.out / "report.md").read_text()
+    assert "AHC reward-only vs AHC w/o: -10.0 % power on average" in text
+    assert "AHC vs AHC reward-only (the energy test alone, the same reward)" in text

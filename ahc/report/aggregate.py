@@ -127,14 +127,27 @@ def add_gate_saving(
     """``power_vs_gate_off_pct``: a gated variant's power relative to its twin without the gate
     (AHC vs AHC w/o) at the same (v_x^cmd, payload), in %, where neither failed and both ran at
     least ``tracked_fraction`` of the commanded speed (0: no speed test): a robot that stands
-    draws less power without saving any."""
+    draws less power without saving any. Where a gated variant has a reward-only twin (the same
+    reward, no energy test), ``power_vs_reward_only_pct`` likewise: the energy test's own share."""
+    energy = _relative_power(energy, variants, "off", "power_vs_gate_off_pct", tracked_fraction)
+    if any(gate_twin(v, variants, "reward_only") for v in variants):
+        energy = _relative_power(
+            energy, variants, "reward_only", "power_vs_reward_only_pct", tracked_fraction
+        )
+    return energy
+
+
+def _relative_power(
+    energy: pd.DataFrame, variants: list[Variant], gate: str, column: str, tracked_fraction: float
+) -> pd.DataFrame:
+    """``column``: each variant's power relative to its twin with gate option ``gate``, in %."""
     energy = energy.copy()
-    energy["power_vs_gate_off_pct"] = np.nan
+    energy[column] = np.nan
     if energy.empty:
         return energy
     keys = ["vx_cmd", "payload_kg"]
     for v in variants:
-        twin = gate_twin(v, variants)
+        twin = gate_twin(v, variants, gate)
         if twin is None:
             continue
         mine = energy[energy["variant"] == v.name].set_index(keys)
@@ -149,7 +162,7 @@ def add_gate_saving(
         pct = pct[ok]
         idx = energy.index[energy["variant"] == v.name]
         lookup = energy.loc[idx].set_index(keys).index
-        energy.loc[idx, "power_vs_gate_off_pct"] = pct.reindex(lookup).to_numpy()
+        energy.loc[idx, column] = pct.reindex(lookup).to_numpy()
     return energy
 
 
@@ -211,18 +224,20 @@ class Saving:
     n_conditions: int
 
 
-def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds) -> list[Saving]:
+def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds, gate: str = "off") -> list[Saving]:
     """The paper's "average energy saving" of the gate (-20.5 %): the mean of
-    ``power_vs_gate_off_pct`` over the payloads at the energy speeds, and its most negative."""
+    ``power_vs_gate_off_pct`` over the payloads at the energy speeds, and its most negative.
+    ``gate="reward_only"``: the same against the reward-only twin (the energy test's share)."""
     out = []
-    if energy.empty:
+    column = "power_vs_gate_off_pct" if gate == "off" else "power_vs_reward_only_pct"
+    if energy.empty or column not in energy:
         return out
     at = at_speeds(energy, speeds)
     for v in variants:
-        twin = gate_twin(v, variants)
+        twin = gate_twin(v, variants, gate)
         if twin is None:
             continue
-        pct = energy.loc[at & (energy["variant"] == v.name), "power_vs_gate_off_pct"].dropna()
+        pct = energy.loc[at & (energy["variant"] == v.name), column].dropna()
         if len(pct):
             out.append(Saving(v.name, twin.name, float(pct.mean()), float(pct.min()), len(pct)))
     return out

@@ -41,6 +41,8 @@ class Report:
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     summary: pd.DataFrame = field(default_factory=pd.DataFrame)
     savings: list[Saving] = field(default_factory=list)
+    # AHC against AHC reward-only (the energy test's share of the saving), where both ran.
+    test_savings: list[Saving] = field(default_factory=list)
     close_power: Paired | None = None  # AHC w/o's power against WTW's (Fig 6)
     sampling: dict[str, dict] = field(default_factory=dict)
     files: list[pathlib.Path] = field(default_factory=list)
@@ -86,6 +88,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     rep.tables["training"] = aggregate.training_table(variants, settings.reward_column, settings.area_column)
     rep.tables["payload_stages"] = aggregate.payload_stages(variants)
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
+    rep.test_savings = aggregate.gate_savings(
+        rep.tables["energy"], variants, settings.energy_speeds, gate="reward_only"
+    )
     rep.close_power = aggregate.close_power(
         rep.tables["energy"], paper.AHC_WO, paper.WTW, settings.energy_speeds, settings.tracked_fraction
     )

@@ -375,6 +375,15 @@ def _fig6(rep) -> list[str]:
         ]
     else:
         out.append("- no gate-on/gate-off pair with energy results.")
+    if rep.test_savings:
+        # The three-way split: the reward term's share (reward-only vs w/o, above) and the
+        # energy test's (AHC vs reward-only, here); `power_vs_reward_only_pct` in energy.csv.
+        out += [
+            f"- {sv.variant} vs {sv.baseline} (the energy test alone, the same reward): "
+            f"{sv.average_pct:+.1f} % power on average, {sv.peak_pct:+.1f} % at best, over "
+            f"{sv.n_conditions} conditions."
+            for sv in rep.test_savings
+        ]
     return [*out, ""]
 
 

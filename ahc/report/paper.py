@@ -10,12 +10,16 @@ from __future__ import annotations
 # the Walk-These-Ways grid baseline (§IV-A, no r_en), trained on "the same payload
 # randomization range" (§V-A) without AHC's stages.
 AHC, AHC_WO, WTW = "AHC", "AHC w/o", "WTW"
+# Not one of the paper's: AHC with r_en in the reward but not in the success test, the arm that
+# splits AHC's saving over AHC w/o into the gate's and the reward term's (variant=ahc_reward_only).
+AHC_REWARD_ONLY = "AHC reward-only"
 PAPER_VARIANTS = {
     ("elo", "on", "staged"): AHC,
     ("elo", "off", "staged"): AHC_WO,
     ("grid", "off", "fixed"): WTW,
+    ("elo", "reward_only", "staged"): AHC_REWARD_ONLY,
 }
-PAPER_ORDER = (AHC, AHC_WO, WTW)
+PAPER_ORDER = (AHC, AHC_REWARD_ONLY, AHC_WO, WTW)
 
 # §V-A, Fig 5 top (simulation, 100 trials): the largest payload each policy still runs with.
 SIM_MAX_PAYLOAD_KG = {AHC: 21.0, WTW: 17.0}

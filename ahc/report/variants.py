@@ -225,9 +225,12 @@ def _dedupe(variants: list[Variant], differing: list[str]) -> None:
             v.name = ", ".join(f"{k}={v.identity[k]}" for k in differing) or v.name
 
 
-def gate_twin(variant: Variant, variants: list[Variant]) -> Variant | None:
-    """The variant identical to ``variant`` but with the energy gate off (its ablation)."""
-    if variant.canon.get("gate") != "on":
+def gate_twin(variant: Variant, variants: list[Variant], gate: str = "off") -> Variant | None:
+    """The variant identical to ``variant`` but with the gate option ``gate``: ``off`` (its
+    ablation) for a variant with r_en in the reward (``on``, ``reward_only``); ``reward_only``
+    (the same reward, no energy test) for one with the gate ``on``."""
+    mine = variant.canon.get("gate")
+    if mine == gate or mine not in ("on", "reward_only") or (gate == "reward_only" and mine != "on"):
         return None
-    want = {**variant.canon, "gate": "off"}
+    want = {**variant.canon, "gate": gate}
     return next((v for v in variants if v.canon == want), None)

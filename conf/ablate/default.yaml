@@ -4,6 +4,7 @@
 #   ahc ablate gate=off                          # {AHC, gate=off}: the energy-gate ablation
 #   ahc ablate curriculum=grid,elo gate=on,off   # the cross product (the default is in it)
 #   ahc ablate paper                             # the paper's study: variant=ahc,ahc_wo_gate,wtw
+#   ahc ablate gate_split                        # the same and variant=ahc_reward_only
 #
 # An override of a key in `settings` below, or of Hydra (`hydra/launcher=joblib`), applies to
 # every job. Any other override is an axis, and its default value joins it (`gate=off` sweeps
@@ -45,5 +46,8 @@ settings:
 # Named studies: `ahc ablate NAME` sweeps these variants (conf/variant/) instead of naming them.
 studies:
   paper: [ahc, ahc_wo_gate, wtw]   # the paper's AHC, AHC w/o (§V-B) and WTW baseline
+  # The paper's three and AHC reward-only (r_en in the reward, not in the success test): a
+  # saving of AHC over AHC w/o then splits into the gate's and the reward term's.
+  gate_split: [ahc, ahc_reward_only, ahc_wo_gate, wtw]
 # Evaluate each job after training (`ahc eval`'s protocols, conf/eval/).
 evaluate: true
