@@ -56,7 +56,7 @@ def run(cfg, seed, schedule: EloSchedule | None, delay: int):
     cur = velocity_curriculum_from(node, grid, seed=stream_seed(seed, VELOCITY_STREAM), schedule=schedule)
     learner = SyntheticLearner(grid, cfg.demo.learner, seed=stream_seed(seed, LEARNER_STREAM))
     edges = torch.linspace(-2.0, 4.0, 61, dtype=torch.float64)
-    payload = build_payload_curriculum(cfg, "cpu")
+    payload = build_payload_curriculum(cfg, "cpu", gate_share=float(cfg.demo.gate_share))
     return simulate(cur, learner, cfg.demo, edges, "elo", lambda: None, payload, delay=delay, seed=seed + 100)
 
 
@@ -133,7 +133,7 @@ def _kicked(args, k: float, seed: int, kick: float, at: int = 1000, horizon: int
     grid = build_grid(cfg, "cpu")
     cur = velocity_curriculum_from(cfg.curriculum, grid, seed=stream_seed(seed, VELOCITY_STREAM))
     learner = SyntheticLearner(grid, cfg.demo.learner, seed=stream_seed(seed, LEARNER_STREAM))
-    payload = build_payload_curriculum(cfg, "cpu")
+    payload = build_payload_curriculum(cfg, "cpu", gate_share=0.0)
     n, gaps = int(cfg.demo.envs_per_iteration), []
     for it in range(at + horizon):
         if it == at:

@@ -116,7 +116,7 @@ def _policy_rating(overrides, iterations=2000):
     learner = SyntheticLearner(grid, cfg.demo.learner, seed=stream_seed(0, LEARNER_STREAM))
     edges = torch.linspace(-2.0, 4.0, 13, dtype=torch.float64)
     t = simulate(
-        cur, learner, cfg.demo, edges, "elo", lambda: None, build_payload_curriculum(cfg, "cpu"),
+        cur, learner, cfg.demo, edges, "elo", lambda: None, build_payload_curriculum(cfg, "cpu", gate_share=0.0),
         delay=demo_delay(cfg), seed=stream_seed(0, GATE_STREAM),
     )  # fmt: skip
     return t.policy_rating

@@ -412,7 +412,8 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
             label = _label(cur, taken)
             task = bar.add_task(label, total=iterations)
             learner = SyntheticLearner(grid, demo.learner, seed=stream_seed(cfg.seed, LEARNER_STREAM))
-            payload = build_payload_curriculum(cfg, "cpu")
+            # Eq 10's c scaled by the stand-in gate's share, as training's by its gate's.
+            payload = build_payload_curriculum(cfg, "cpu", gate_share=float(demo.gate_share))
             traces[label] = simulate(
                 cur, learner, demo, edges, label, lambda t=task: bar.advance(t), payload,
                 delay=delay, seed=stream_seed(cfg.seed, GATE_STREAM),

@@ -132,16 +132,17 @@ def build_velocity_curriculum(
     return velocity_curriculum_from(cfg.curriculum, grid, seed=seed, schedule=schedule)
 
 
-def stage_win_rate(cfg: DictConfig) -> float:
+def stage_win_rate(cfg: DictConfig, gate_share: float | None = None) -> float:
     """Eq 10's c as the staged payload compares it: ``payload.advance.win_rate``, a level of
-    tracking measured with a gate that rejected almost nothing, times (1 − ``gate.reject_share``)
-    where the gate's ``follow`` rule rejects that share of the tracked matchups (every task's win
-    rate then reads that much lower at the same tracking)."""
+    tracking measured with a gate that rejected almost nothing, times (1 − the share of tracked
+    matchups the gate rejects): ``gate.reject_share`` where the gate's ``follow`` rule holds it
+    (every task's win rate then reads that much lower at the same tracking), or ``gate_share``."""
     c = float(cfg.payload.advance.win_rate)
     g = cfg.gate
-    if bool(g.in_success) and g.get("threshold", "fixed") == "follow":
-        c *= 1.0 - float(g.reject_share)
-    return c
+    if gate_share is None:
+        following = bool(g.in_success) and g.get("threshold", "fixed") == "follow"
+        gate_share = float(g.reject_share) if following else 0.0
+    return c * (1.0 - gate_share)
 
 
 def build_payload_curriculum(
@@ -150,9 +151,11 @@ def build_payload_curriculum(
     *,
     seed: int | None = None,
     num_tasks: int | None = None,
+    gate_share: float | None = None,
 ) -> PayloadCurriculum:
     """``num_tasks``: the velocity grid's cells, whose per-task counts the staged curriculum
-    keeps (default: the cells of ``cfg.commands``' grid)."""
+    keeps (default: the cells of ``cfg.commands``' grid); ``gate_share``: see
+    :func:`stage_win_rate`."""
     from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
 
     p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
@@ -162,7 +165,7 @@ def build_payload_curriculum(
         a = p.advance
         return StagedPayload(
             stages,
-            win_rate=stage_win_rate(cfg),
+            win_rate=stage_win_rate(cfg, gate_share),
             window=a.window,
             epsilon=a.epsilon,
             statistic=a.statistic,
