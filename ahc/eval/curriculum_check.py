@@ -1,13 +1,25 @@
-"""Whether a run's Elo policy rating cycles (docs/history.md, "Elo ratings at GPU scale").
+"""The two settings of issue 34 on a trained run: the Elo rating's cycle and the gate's share.
 
-The policy rating less its TREND-iteration centred mean: its periodogram, the strongest period
-between PERIODS and its share of the detrended variance, the autocorrelation's highest peak at
-lags in LAGS, the swing (95th minus 5th percentile), and whether that makes a cycle
-(:func:`periodic`); the first study's runs had one at 57–58 iterations.
+``python -m ahc.eval.curriculum_check RUN [--after 400] [--out DIR]`` reads ``RUN/metrics.csv``
+(or ``.csv.gz``) and ``RUN/segments.pt`` and prints, then writes to ``DIR`` (default
+``RUN/eval/curriculum_check``: ``elo_spectrum.csv``, ``elo_spectrum.png``, ``gate_bands.csv``,
+``summary.json``):
+
+- the policy rating after iteration ``--after``, less its TREND-iteration centred mean: its
+  periodogram, the strongest period between PERIODS and its share of the detrended variance,
+  the autocorrelation's highest peak at lags in LAGS, the swing (95th minus 5th percentile), and
+  whether that makes a cycle (:func:`periodic`); the first study's runs had one at 57–58
+  iterations (docs/history.md, "Elo ratings at GPU scale");
+- per measured-|v_x| band of the run's gate (``conf/gate/``'s when the run had one band), the
+  tracked segments of the log (the success test without its energy term, by the gate's own
+  code) and the share of them the run's gate rejected (their logged verdict).
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import math
 import pathlib
 
 import numpy as np
@@ -70,3 +82,109 @@ def rating_cycle(rating: np.ndarray) -> dict:
 def periodic(cycle: dict) -> bool:
     """Whether :func:`rating_cycle`'s figures make a cycle (see CYCLE_AUTOCORRELATION)."""
     return cycle["autocorrelation"] >= CYCLE_AUTOCORRELATION and cycle["swing"] >= CYCLE_SWING
+
+
+def gate_bands(run: pathlib.Path) -> pd.DataFrame:
+    """Per |v_x| band: the log's tracked segments and the share of them the run's gate rejected."""
+    import torch
+    from omegaconf import OmegaConf
+
+    from ahc.config import compose
+    from ahc.curriculum.gate import ABS_VX, GateParams, SegmentLog, band_index
+    from ahc.eval.gate_calibration import tracked_mask
+
+    seg = torch.load(run / "segments.pt", weights_only=True)
+    params = GateParams.from_cfg(OmegaConf.load(run / ".hydra" / "config.yaml"))
+    bands = params.bands if len(params.bands) > 1 else tuple(float(b) for b in compose().gate.bands)
+    ok = tracked_mask(seg, params)
+    means, _, _ = SegmentLog.as_means(seg)
+    band = band_index(means[:, ABS_VX], torch.tensor(bands, dtype=torch.float64))
+    rejected = ok & (seg["won"] == 0)
+    rows = []
+    for i, lo in enumerate(bands):
+        sel = ok & (band == i)
+        n = int(sel.sum())
+        hi = f"{bands[i + 1]:g}" if i + 1 < len(bands) else ""
+        share = float(rejected[sel].double().mean()) if n else math.nan
+        rows.append({"band": f"{lo:g}-{hi}", "tracked": n, "rejected_share": share})
+    n = int(ok.sum())
+    rows.append(
+        {
+            "band": "all",
+            "tracked": n,
+            "rejected_share": float(rejected[ok].double().mean()) if n else math.nan,
+        }
+    )
+    return pd.DataFrame(rows)
+
+
+def _plot(cycle: dict, path: pathlib.Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.2), constrained_layout=True)
+    ax.semilogx(cycle["periods"], cycle["power"], lw=1.0)
+    ax.axvspan(50, 65, color="0.85", label="the first study's cycle (57–58)")
+    ax.set(xlabel="period (iterations)", ylabel="share of detrended variance", title=title)
+    ax.legend(frameon=False, fontsize=8)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m ahc.eval.curriculum_check", description=__doc__.split("\n\n")[0]
+    )
+    p.add_argument("run", type=pathlib.Path, help="a run folder (metrics.csv, segments.pt)")
+    p.add_argument("--after", type=int, default=400, help="iterations left out at the start")
+    p.add_argument("--out", type=pathlib.Path, help="where to write (default RUN/eval/curriculum_check)")
+    args = p.parse_args(argv)
+    out = args.out or args.run / "eval" / "curriculum_check"
+    try:
+        metrics = load_metrics(args.run)
+        if not (args.run / "segments.pt").is_file():
+            raise FileNotFoundError(f"{args.run}: no segments.pt")
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileNotFoundError, OSError) as e:
+        print(f"error: {e}")
+        return 2
+    summary: dict = {"run": str(args.run), "after": args.after}
+    late = metrics[metrics["iteration"] > args.after]
+    rating = late["policy_rating"].to_numpy(dtype=float) if "policy_rating" in late else np.array([])
+    if len(rating) < MIN_ITERATIONS or not np.isfinite(rating).all():
+        print(
+            f"Elo rating: fewer than {MIN_ITERATIONS} rated iterations after {args.after} (not an Elo run?)"
+        )
+    else:
+        c = rating_cycle(rating)
+        summary["elo"] = {k: v for k, v in c.items() if k not in ("periods", "power")} | {
+            "cycle": periodic(c)
+        }
+        near = (c["periods"] >= 50) & (c["periods"] <= 65)
+        summary["elo"]["share_50_65"] = float(c["power"][near].sum())
+        print(
+            f"Elo rating after iteration {args.after}: strongest period {c['period']:.0f} iterations "
+            f"({c['period_share']:.0%} of the detrended variance; periods 50-65: "
+            f"{summary['elo']['share_50_65']:.0%}), autocorrelation {c['autocorrelation']:.2f} at lag "
+            f"{c['lag']}, swing {c['swing']:.0f}: {'a cycle' if periodic(c) else 'no cycle'}"
+        )
+        pd.DataFrame({"period": c["periods"], "share": c["power"]}).to_csv(
+            out / "elo_spectrum.csv", index=False
+        )
+        _plot(c, out / "elo_spectrum.png", f"{args.run.name}: policy rating after iteration {args.after}")
+    bands = gate_bands(args.run)
+    bands.to_csv(out / "gate_bands.csv", index=False)
+    summary["gate"] = bands.to_dict(orient="records")
+    print("gate: share of the logged tracked segments rejected, per measured |v_x| band (m/s)")
+    for r in bands.itertuples():
+        share = "–" if r.tracked == 0 else f"{r.rejected_share:.1%}"
+        print(f"  {r.band:>8}  {r.tracked:6d} tracked  {share:>6} rejected")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
