@@ -28,12 +28,13 @@ statistic: segment
 bands: [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
 # The share of each band's tracked matchups (Eq 11 passed, no fall) the gate rejects: the
 # least efficient tenth. The paper says only that all three thresholds must hold. Every
-# rejection is a lost matchup, and a share q lowers every task's win rate by q: on the
-# synthetic learner q = 0.1 raised the samples on mastered cells from 57 % to 75 %, 0.25 to
-# 83 %, and 0.5 ("the less efficient half") stopped the payload stages, since no task can
-# then win more than half (docs/history.md, "The energy gate's share"). 0.1 binds (the first
-# study's gate rejected ~1 %) at a cost the curriculum carries; the staged payload's c is
-# scaled by (1 − q) under `follow` (conf/payload/staged.yaml).
+# rejection is a lost matchup and lowers its task's win rate: on the synthetic learner, a share
+# lost at random raised the samples on mastered cells from 60 % to 75 % at 0.1 and 83 % at
+# 0.25, and slowed the frontier by 1.4x and 2.4x (docs/history.md, "The energy gate's share").
+# One half ("the less efficient half of an ungated policy's segments") leaves no task winnable
+# more than half the time, which Eq 10's c = 0.5 needs. 0.1 binds (the first study's gate
+# rejected ~1 %) at a cost the curriculum carries; under `follow`, c is compared times
+# (1 − share) (conf/payload/staged.yaml).
 reject_share: 0.1
 # How γ_en is set. `follow`: each band's γ_en is the `reject_share` quantile of the statistic
 # over that band's last `follow.segments` tracked segments, kept in the gate's state, so the
