@@ -70,9 +70,13 @@ def test_paper_study_and_plain_keys(tmp_path):
     p = plan(["paper", "ablate.seeds=[4,5]", f"run_root={tmp_path}"])
     assert p.axes == [("variant", ["ahc", "ahc_wo_gate", "wtw"])] and p.seeds == [4, 5]
     p = plan(["curriculum.k=16", f"run_root={tmp_path}"])
-    assert p.axes == [("curriculum.k", ["64.0", "16"])], "a plain key's default value joins it"
-    p = plan(["curriculum.k=64", f"run_root={tmp_path}"])
-    assert p.axes == [("curriculum.k", ["64.0"])], "64 is the default 64.0: one variant, not two"
+    assert p.axes == [("curriculum.k", ["auto", "16"])], "a plain key's default value joins it"
+    p = plan(["curriculum.k=auto", f"run_root={tmp_path}"])
+    assert p.axes == [("curriculum.k", ["auto"])], "the default itself: one variant, not two"
+    p = plan(["experiment=study", "curriculum.k=16", f"run_root={tmp_path}"])
+    assert p.axes == [("curriculum.k", ["64.0", "16"])], "the study's pinned K joins its axis"
+    p = plan(["gate_split", f"run_root={tmp_path}"])
+    assert p.axes == [("variant", ["ahc", "ahc_reward_only", "ahc_wo_gate", "wtw"])]
     p = plan(["hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"run_root={tmp_path}"])
     assert p.axes == [] and p.variants == [[]]
     assert "hydra/launcher=joblib" in p.hydra and "hydra/launcher=joblib" not in p.fixed

@@ -268,3 +268,32 @@ def test_fixed_thresholds_stay_put():
     assert torch.equal(gate.thresholds, before)
     assert before.tolist() == list(cfg.gate.gamma_en)
     assert gate.status()["gate_tracked"] == 4.0
+
+
+def test_on_a_policy_far_less_efficient_than_the_calibration_the_follow_gate_holds_its_share():
+    """Issue 34's quick-preset case: a policy whose segments all fall below the thresholds
+    calibrated on a trained ungated one. The fixed gate rejects nearly all its tracked
+    segments, the following one its share of each band."""
+    g = torch.Generator().manual_seed(3)
+    gates = {
+        rule: build_gate(compose(["experiment=quick", f"gate.threshold={rule}"]), 48, "cpu")
+        for rule in ("follow", "fixed")
+    }
+    share = float(compose(["experiment=quick"]).gate.reject_share)
+    vx = torch.tensor([0.25, 0.75, 1.25] * 16, dtype=torch.float64)
+    rejected = {rule: [] for rule in gates}
+    for i in range(60):
+        # P/(m g) ≈ 0.6 + 0.5 |v_x|: twice the study's AHC w/o at a walk (statistic ~0.4-0.5).
+        power = 20 * 9.81 * (0.6 + 0.5 * vx) * (0.8 + 0.4 * torch.rand(48, generator=g, dtype=torch.float64))
+        rows = [[0.95, 0.95, 0.4, float(p), float(v), 0.0] for p, v in zip(power, vx, strict=True)]
+        for rule, gate in gates.items():
+            gate.accumulate(signals(rows))
+            success, _ = gate.finish(torch.ones(48, dtype=torch.bool), total_mass=20.0)
+            gate.update()
+            if i >= 30:
+                rejected[rule].append(
+                    [float((~success[vx == v]).double().mean()) for v in (0.25, 0.75, 1.25)]
+                )
+    fixed, follow = torch.tensor(rejected["fixed"]).mean(0), torch.tensor(rejected["follow"]).mean(0)
+    assert (fixed > 0.9).all(), fixed
+    assert ((follow - share).abs() < 0.04).all(), follow

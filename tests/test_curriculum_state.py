@@ -181,3 +181,20 @@ def test_payload_counts_keep_their_storage_through_steps_and_loads():
     assert (p._task_wins.data_ptr(), p._task_games.data_ptr()) == ptrs
     assert (q._task_wins.data_ptr(), q._task_games.data_ptr()) == q_ptrs
     assert torch.equal(q._task_wins, p._task_wins) and q.win_statistic() == p.win_statistic()
+
+
+def test_a_windowed_elo_update_roundtrips_mid_window():
+    cfg = compose(["curriculum.update_every=4"])
+    a = build_velocity_curriculum(cfg, "cpu")
+    drive(a, 6)  # two iterations into the second window
+    assert a.state_dict()["window_games"].sum() > 0
+    b = build_velocity_curriculum(cfg, "cpu")
+    b.load_state_dict(roundtrip(a.state_dict()))
+    for cur in (a, b):
+        drive(cur, 5, seed=1)  # across the window's end
+    assert torch.equal(a.ratings, b.ratings) and torch.equal(a.probabilities(), b.probabilities())
+    # A checkpoint from before windowed updates (no window tensors) loads with empty windows.
+    old = {k: v for k, v in a.state_dict().items() if not k.startswith("window_")}
+    c = build_velocity_curriculum(cfg, "cpu")
+    c.load_state_dict(old)
+    assert c.state_dict()["window_games"].sum() == 0

@@ -94,7 +94,7 @@ class GateParams:
     sigma_z: float
     gamma_v: float
     gamma_w: float
-    gamma_en: float
+    gamma_en: float | tuple[float, ...]  # one per band after __post_init__
     in_success: bool
     lambda_x: float
     lambda_z: float
