@@ -111,11 +111,18 @@ class Trace:
     payload_win_stat: list[float] = field(default_factory=list)
 
     def final_mastered_share(self, fraction: float) -> float:
-        tail = max(1, round(len(self.mastered_share) * fraction))
-        return sum(self.mastered_share[-tail:]) / tail
+        return _tail_mean(self.mastered_share, fraction)
+
+    def final_hopeless_share(self, fraction: float) -> float:
+        return _tail_mean(self.hopeless_share, fraction)
 
     def mean_area(self) -> float:
         return sum(self.area) / len(self.area)
+
+
+def _tail_mean(values: list[float], fraction: float) -> float:
+    tail = max(1, round(len(values) * fraction))
+    return sum(values[-tail:]) / tail
 
 
 @dataclass
@@ -130,6 +137,7 @@ class DemoResult:
             {
                 "curriculum": t.name,
                 "final_mastered_share": t.final_mastered_share(self.final_fraction),
+                "final_hopeless_share": t.final_hopeless_share(self.final_fraction),
                 "final_area": t.area[-1],
                 "mean_area": t.mean_area(),
                 "final_mastered_area": t.mastered_area[-1],
@@ -424,7 +432,9 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
 
     table = Table(title=f"curriculum demo: {iterations} iterations × {int(demo.envs_per_iteration)} matchups")
     table.add_column("curriculum")
-    table.add_column(f"share on mastered cells\n(last {float(demo.final_fraction):.0%})", justify="right")
+    last = f"(last {float(demo.final_fraction):.0%})"
+    table.add_column(f"share on mastered cells\n{last}", justify="right")
+    table.add_column(f"on hopeless cells\n{last}", justify="right")
     table.add_column("command area\nfinal / mean", justify="right")
     table.add_column("mastered area\nfinal", justify="right")
     table.add_column("max sampled v_x", justify="right")
@@ -432,13 +442,15 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
         table.add_row(
             str(row["curriculum"]),
             f"{row['final_mastered_share']:.1%}",
+            f"{row['final_hopeless_share']:.1%}",
             f"{row['final_area']:.2f} / {row['mean_area']:.2f}",
             f"{row['final_mastered_area']:.2f}",
             f"{row['max_vx']:.2f} m/s",
         )
     console.print(table)
     console.print(
-        f"mastered: learner success probability > {float(demo.mastered):g}; area in m/s·rad/s (grid total {grid.n_cells * grid.cell_area:g})"
+        f"mastered: learner success probability > {float(demo.mastered):g}, hopeless: < "
+        f"{1 - float(demo.mastered):.2g}; area in m/s·rad/s (grid total {grid.n_cells * grid.cell_area:g})"
     )
     for path in files:
         console.print(f"wrote {path}")
