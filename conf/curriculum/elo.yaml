@@ -17,7 +17,7 @@ k: auto
 loop_gain: 0.009
 # 2 (6 dB): the gain may be twice the measured one before the loop oscillates, for a policy
 # whose loop is faster than the synthetic learner's (the study's cycle, 57 iterations, is
-# shorter than the learner's ~80 at K = 64).
+# shorter than the learner's 74–77 at K = 64).
 gain_margin: 2.0
 # Iterations of matchups per rating update: 1, every iteration (the first study's), or
 # `segment`, one update per generation of commands (env.resample_s of iterations), which
