@@ -25,6 +25,10 @@ BAD = [
     ("curriculum.beta=-1.0", "curriculum.beta=-1: must be > 0"),
     ("curriculum.tau=0", "curriculum.tau=0: must be > 0"),
     ("curriculum.k=-3", "curriculum.k"),
+    ("curriculum.k=fast", "curriculum.k"),
+    ("curriculum.loop_gain=0", "curriculum.loop_gain=0: must be > 0"),
+    ("curriculum.update_every=0", "curriculum.update_every=0: must be `segment` or an integer >= 1"),
+    ("curriculum.update_every=window", "curriculum.update_every=window"),
     ("curriculum.delta=0", "curriculum.delta"),
     ("curriculum.policy_score=median", "curriculum.policy_score='median': must be one of mean_win, paper"),
     ("curriculum.participants=all", "curriculum.participants"),
@@ -39,6 +43,14 @@ BAD = [
     ("gate.gravity=-9.81", "gate.gravity"),
     ("gate.in_success=maybe", "gate.in_success='maybe': must be true or false"),
     ("gate.lambda_x=-1", "gate.lambda_x"),
+    ("gate.gamma_en=[0.5,0.6]", "gate.gamma_en=[0.5, 0.6]: expected a list of 7 numbers"),
+    ("gate.gamma_en=[0.5,0.6,0.7,0.7,0.7,0.7,1.2]", "every value must be in (0, 1]"),
+    ("gate.bands=[0.5,1.0]", "gate.bands=[0.5, 1.0]: lower edges (m/s) from 0, increasing"),
+    ("gate.bands=[0.0,1.0,1.0] gate.gamma_en=0.5", "gate.bands"),
+    ("gate.statistic=median", "gate.statistic='median': must be one of segment, step_mean"),
+    ("gate.threshold=adaptive", "gate.threshold"),
+    ("gate.reject_share=1", "gate.reject_share=1: must be in (0, 1)"),
+    ("gate.follow.segments=0", "gate.follow.segments=0: must be a positive integer"),
 ]
 
 
@@ -56,6 +68,8 @@ def test_demo_values_are_validated():
         compose(["+demo=synthetic", "demo.learner.temperature=0"])
     with pytest.raises(ConfigError, match="demo.baseline.increment"):
         compose(["+demo=synthetic", "demo.baseline.increment=0"])
+    with pytest.raises(ConfigError, match="demo.gate_share=1: must be in"):
+        compose(["+demo=synthetic", "demo.gate_share=1"])
 
 
 def test_defaults_and_variants_validate():
@@ -66,6 +80,11 @@ def test_defaults_and_variants_validate():
         ["payload=fixed"],
         ["payload=none"],
         ["gate=off"],
+        ["gate=reward_only"],
+        ["variant=ahc_reward_only"],
+        ["gate.threshold=fixed"],
+        ["experiment=study"],
+        ["curriculum.update_every=segment"],
     ):
         compose(overrides)
     compose(["+demo=synthetic"])

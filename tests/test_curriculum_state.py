@@ -137,7 +137,7 @@ def test_everything_stays_on_the_device(device):
     assert v.probabilities().device.type == device
     assert p.sample(8).device.type == device
     gate.accumulate(torch.rand(gate.sums.shape, device=device))
-    success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device))
+    success, means = gate.finish(torch.ones(8, dtype=torch.bool, device=device), total_mass=20.0)
     assert success.device.type == device and means.device.type == device
     assert all(t.device.type == "cpu" for t in v.snapshot().values() if isinstance(t, torch.Tensor))
 
@@ -153,9 +153,11 @@ def test_hot_path_never_synchronises_on_cuda(name):
         for _ in range(3):
             idx, cmd = v.sample(256)
             gate.accumulate(torch.rand(gate.sums.shape, device="cuda"))
-            success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5)
+            mass = torch.full((256,), 20.0, device="cuda")
+            success, _ = gate.finish(torch.rand(256, device="cuda") < 0.5, total_mass=mass)
             v.record(idx, success, mask=torch.rand(256, device="cuda") < 0.5)
             v.update()
+            gate.update()
             v.summary()
     finally:
         torch.cuda.set_sync_debug_mode("default")
@@ -179,3 +181,20 @@ def test_payload_counts_keep_their_storage_through_steps_and_loads():
     assert (p._task_wins.data_ptr(), p._task_games.data_ptr()) == ptrs
     assert (q._task_wins.data_ptr(), q._task_games.data_ptr()) == q_ptrs
     assert torch.equal(q._task_wins, p._task_wins) and q.win_statistic() == p.win_statistic()
+
+
+def test_a_windowed_elo_update_roundtrips_mid_window():
+    cfg = compose(["curriculum.update_every=4"])
+    a = build_velocity_curriculum(cfg, "cpu")
+    drive(a, 6)  # two iterations into the second window
+    assert a.state_dict()["window_games"].sum() > 0
+    b = build_velocity_curriculum(cfg, "cpu")
+    b.load_state_dict(roundtrip(a.state_dict()))
+    for cur in (a, b):
+        drive(cur, 5, seed=1)  # across the window's end
+    assert torch.equal(a.ratings, b.ratings) and torch.equal(a.probabilities(), b.probabilities())
+    # A checkpoint from before windowed updates (no window tensors) loads with empty windows.
+    old = {k: v for k, v in a.state_dict().items() if not k.startswith("window_")}
+    c = build_velocity_curriculum(cfg, "cpu")
+    c.load_state_dict(old)
+    assert c.state_dict()["window_games"].sum() == 0

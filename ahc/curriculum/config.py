@@ -25,6 +25,7 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
+    ENERGY_STATISTICS,
     GRID_RULES,
     NEW_TASK_RATINGS,
     PARTICIPANTS,
@@ -32,6 +33,7 @@ from ahc.curriculum.options import (
     POLICY_SCORES,
     STAGE_STATISTICS,
     SUCCESS_RULES,
+    THRESHOLD_RULES,
     VELOCITY_CURRICULA,
     cells_along,
     centres_in,
@@ -105,8 +107,16 @@ def _validate_success(cfg: DictConfig) -> None:
 def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
     name = one_of(cfg, f"{prefix}.name", VELOCITY_CURRICULA)
     if name == "elo":
-        for key in ("k", "tau", "delta", "alpha", "beta"):
+        if get(cfg, f"{prefix}.k") != "auto":
+            positive(cfg, f"{prefix}.k")
+        for key in ("tau", "delta", "alpha", "beta", "loop_gain", "gain_margin"):
             positive(cfg, f"{prefix}.{key}")
+        every = get(cfg, f"{prefix}.update_every")
+        if every != "segment":
+            if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+                raise ConfigError(
+                    f"{prefix}.update_every={_fmt(every)}: must be `segment` or an integer >= 1"
+                )
         r = get(cfg, f"{prefix}.initial_rating")
         if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r):
             raise ConfigError(f"{prefix}.initial_rating={_fmt(r)}: expected a finite number")
@@ -156,8 +166,23 @@ def _validate_gate(cfg: DictConfig) -> None:
     non_negative(cfg, "gate.lambda_x")
     non_negative(cfg, "gate.lambda_z")
     positive(cfg, "gate.epsilon")
-    in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
     positive(cfg, "gate.gravity")
+    one_of(cfg, "gate.statistic", ENERGY_STATISTICS)
+    one_of(cfg, "gate.threshold", THRESHOLD_RULES)
+    bands = _number_list(cfg, "gate.bands")
+    if bands[0] != 0.0 or any(b <= a for a, b in zip(bands, bands[1:], strict=False)):
+        raise ConfigError(f"gate.bands={_fmt(bands)}: lower edges (m/s) from 0, increasing")
+    gamma = get(cfg, "gate.gamma_en")
+    if OmegaConf.is_list(gamma):
+        values = _number_list(cfg, "gate.gamma_en", len(bands))
+        if not all(0.0 < v <= 1.0 for v in values):
+            raise ConfigError(f"gate.gamma_en={_fmt(values)}: every value must be in (0, 1]")
+    else:
+        in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
+    in_range(cfg, "gate.reject_share", 0.0, 1.0, open_lo=True, open_hi=True)
+    positive_int(cfg, "gate.follow.segments")
+    non_negative_int(cfg, "gate.follow.min_segments")
+    positive_int(cfg, "gate.follow.bins")
 
 
 def _validate_demo(cfg: DictConfig) -> None:
@@ -165,8 +190,10 @@ def _validate_demo(cfg: DictConfig) -> None:
         return
     for key in ("iterations", "envs_per_iteration", "rows"):
         positive_int(cfg, f"demo.{key}")
-    non_negative_int(cfg, "demo.settle_delay")
+    if get(cfg, "demo.settle_delay") != "segment":
+        non_negative_int(cfg, "demo.settle_delay")
     in_range(cfg, "demo.mastered", 0.0, 1.0, open_lo=True, open_hi=True)
+    in_range(cfg, "demo.gate_share", 0.0, 1.0, open_hi=True)
     in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
     positive(cfg, "demo.vx_bin")
     _validate_curriculum(cfg, "demo.baseline")

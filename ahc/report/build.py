@@ -41,6 +41,8 @@ class Report:
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     summary: pd.DataFrame = field(default_factory=pd.DataFrame)
     savings: list[Saving] = field(default_factory=list)
+    # AHC against AHC reward-only (the energy test's share of the saving), where both ran.
+    test_savings: list[Saving] = field(default_factory=list)
     close_power: Paired | None = None  # AHC w/o's power against WTW's (Fig 6)
     sampling: dict[str, dict] = field(default_factory=dict)
     files: list[pathlib.Path] = field(default_factory=list)
@@ -89,6 +91,9 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
     rep.tables["capacity"] = capacity.variant_table(runs_capacity)
     rep.tables["capacity_runs"] = runs_capacity
     rep.savings = aggregate.gate_savings(rep.tables["energy"], variants, settings.energy_speeds)
+    rep.test_savings = aggregate.gate_savings(
+        rep.tables["energy"], variants, settings.energy_speeds, gate="reward_only"
+    )
     rep.close_power = aggregate.close_power(
         rep.tables["energy"], paper.AHC_WO, paper.WTW, settings.energy_speeds, settings.tracked_fraction
     )
