@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ahc.errors import ConfigError
 
@@ -283,6 +283,98 @@ def seed_value(cfg: DictConfig, key: str) -> int:
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < SEED_LIMIT:
         raise ConfigError(f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
     return v
+
+
+# Keys whose numbers may be ±infinity: limits that infinity switches off (a clip at inf clips
+# nothing). Each module that reads such a key registers it with :func:`unbounded`, saying why.
+_UNBOUNDED: set[str] = set()
+
+
+def unbounded(*keys: str) -> None:
+    """Let ``keys`` (and their list items) be ±infinity; every other number must be finite."""
+    _UNBOUNDED.update(keys)
+
+
+# An integer setting that torch, numpy or MuJoCo receives must fit a C int64; past that the run
+# would crash mid-start (OverflowError) or try to allocate it.
+INT_LIMIT = 2**63
+# Tensors are float32: a number past its largest (torch.finfo(torch.float32).max) cannot be one.
+FLOAT32_MAX = 3.4028234663852886e38
+
+
+def _leaves(node, prefix: str = ""):
+    """(dotted key, the node's container, its key in it) for every value of ``node`` (list items
+    as ``key.i``), Hydra's own settings aside."""
+    items = enumerate(node) if isinstance(node, ListConfig) else ((k, None) for k in node.keys())
+    for k, _ in items:
+        key = f"{prefix}{k}"
+        if key == "hydra":
+            continue
+        child = node._get_node(k)
+        if isinstance(child, DictConfig | ListConfig) and not child._is_none() and not child._is_missing():
+            if OmegaConf.is_interpolation(node, k):
+                yield key, node, k
+            else:
+                yield from _leaves(child, f"{key}.")
+        else:
+            yield key, node, k
+
+
+def _resolve(key: str, node, k):
+    """The value at ``node[k]`` resolved, or a one-line ConfigError naming what does not resolve."""
+    from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
+
+    try:
+        return node[k]
+    except MissingMandatoryValue:
+        return None  # `???`: the validator of the key says what it needs
+    except OmegaConfBaseException as exc:
+        raw = node._get_node(k)._value()
+        if isinstance(raw, str) and "${hydra:" in raw:
+            return None  # Hydra's resolver: only a Hydra job knows its value
+        reason = str(getattr(exc, "msg", "") or exc).splitlines()[0].strip() or type(exc).__name__
+        raise ConfigError(f"{key}={raw}: cannot be resolved ({reason})") from None
+
+
+def _control_step(cfg: DictConfig) -> float | None:
+    """``sim.dt`` × ``sim.decimation`` where both are positive numbers, else None."""
+    try:
+        dt, dec = float(OmegaConf.select(cfg, "sim.dt")), int(OmegaConf.select(cfg, "sim.decimation"))
+    except Exception:  # absent or not a number: the sim validator says so
+        return None
+    return dt * dec if math.isfinite(dt) and dt > 0 and dec > 0 else None
+
+
+def _unbounded(key: str) -> bool:
+    parts = key.split(".")
+    return any(".".join(parts[:i]) in _UNBOUNDED for i in range(1, len(parts) + 1))
+
+
+@register_validator
+def validate_numbers(cfg: DictConfig) -> None:
+    """Every value resolves, and every number means something: no NaN, no ±infinity outside the
+    keys registered as :func:`unbounded`, no integer past int64. Run before the groups' own
+    checks, so that each of those sees finite numbers only. A key named ``*_s`` is a duration in
+    seconds, counted in control steps (``sim.dt`` × ``sim.decimation``)."""
+    dt = _control_step(cfg)
+    for key, node, k in _leaves(cfg):
+        v = _resolve(key, node, k)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            continue
+        if isinstance(v, float) and math.isnan(v):
+            raise ConfigError(f"{key}=nan: expected a number")
+        if isinstance(v, float) and math.isinf(v) and not _unbounded(key):
+            raise ConfigError(f"{key}={v}: must be finite (infinity means nothing here)")
+        if isinstance(v, int) and not -INT_LIMIT <= v < INT_LIMIT:
+            raise ConfigError(f"{key}={v}: out of range (an integer setting must lie within ±2^63)")
+        if math.isfinite(v) and abs(v) > FLOAT32_MAX:
+            raise ConfigError(f"{key}={v:g}: out of range (tensors are float32: at most {FLOAT32_MAX:.3g})")
+        if key.endswith("_s") and math.isfinite(v) and dt and abs(v) / dt >= INT_LIMIT:
+            # A duration becomes a count of control steps (an int64 step counter).
+            raise ConfigError(
+                f"{key}={v:g}: {v / dt:.3g} control steps of {dt:g} s (sim.dt × sim.decimation), "
+                "past a 64-bit step counter"
+            )
 
 
 @register_validator

@@ -158,6 +158,7 @@ def _validate_gate(cfg: DictConfig) -> None:
     positive(cfg, "gate.epsilon")
     in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
     positive(cfg, "gate.gravity")
+    non_negative_int(cfg, "gate.log_segments")
 
 
 def _validate_demo(cfg: DictConfig) -> None:

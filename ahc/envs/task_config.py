@@ -14,10 +14,15 @@ from ahc.config import (
     positive,
     positive_int,
     register_validator,
+    unbounded,
 )
 from ahc.envs.observations import BEHAVIOUR_KEYS
 from ahc.envs.rewards import COMBINATIONS, TERMS
 from ahc.errors import ConfigError
+
+# An action clip at infinity clips nothing, a speed limit at infinity ends no episode: both mean
+# "off" (every other number of env must be finite: ahc.config.validate_numbers).
+unbounded("env.action.clip", "env.termination.max_base_speed", "env.termination.max_joint_speed")
 
 
 @register_validator

@@ -19,6 +19,7 @@ from ahc.config import (
     positive,
     positive_int,
     register_validator,
+    unbounded,
 )
 from ahc.errors import ConfigError
 
@@ -26,6 +27,8 @@ SCHEDULES = ("adaptive", "fixed")
 # Hidden-layer activations ahc.rl.networks knows (names only: this module must not import torch,
 # validation runs on every `ahc show`).
 ACTIVATIONS = ("elu", "relu", "tanh")
+# A gradient-norm clip or an observation clip at infinity clips nothing: both mean "off".
+unbounded("algo.max_grad_norm", "algo.normalization.clip")
 
 
 def _widths(cfg: DictConfig, key: str) -> list[int]:
