@@ -336,6 +336,16 @@ def _resolve(key: str, node, k):
         raise ConfigError(f"{key}={raw}: cannot be resolved ({reason})") from None
 
 
+def resolved(cfg: DictConfig, key: str):
+    """The value at the dotted ``key`` resolved (e.g. Hydra's ``hydra.run.dir``), or a one-line
+    ConfigError naming what does not resolve."""
+    parent, _, leaf = key.rpartition(".")
+    node = OmegaConf.select(cfg, parent) if parent else cfg
+    if not isinstance(node, DictConfig) or leaf not in node:
+        raise ConfigError(f"{key}: missing from the config")
+    return _resolve(key, node, leaf)
+
+
 def _control_step(cfg: DictConfig) -> float | None:
     """``sim.dt`` × ``sim.decimation`` where both are positive numbers, else None."""
     try:

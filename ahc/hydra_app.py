@@ -234,12 +234,15 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
     key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
     given = [o.split("=", 1)[1] for o in overrides if o.startswith(f"{key}=")]
     if given and "${" not in given[-1]:
-        preflight.writable(given[-1], f"{key}={given[-1]}" if not resume else f"resume={given[-1]}")
+        label = f"{key}={given[-1]}" if not resume else f"resume={given[-1]}"
     else:
-        root = str(configs[0].run_root)
-        preflight.writable(root, f"run_root={root}")
+        label = f"run_root={configs[0].run_root}"
+    # The folder as Hydra will name it (its interpolations resolved: one line where they do not).
     if multirun:
-        _check_job_folder_names(overrides)
+        out = _check_job_folder_names(overrides)
+    else:  # resume=, or hydra.run.dir= a folder that exists: its folders too
+        out = _output_dir(overrides, key)
+        preflight.run_folder(out, label)
     seen = set()
     for cfg in configs:
         needs = (
@@ -252,6 +255,8 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
         if needs not in seen:
             seen.add(needs)
             preflight.environment(cfg)
+        preflight.check_training_memory(cfg)
+        preflight.disk_space(cfg, out, label)
 
 
 # A folder name's limit on Linux and macOS file systems (ext4, xfs, btrfs, apfs): 255 bytes.
@@ -275,15 +280,30 @@ def _one_job(overrides: Sequence[str], pick) -> list[str]:
     ]
 
 
-def _check_job_folder_names(overrides: Sequence[str]) -> None:
+def _output_dir(overrides: Sequence[str], key: str = "hydra.run.dir") -> str:
+    """``key`` (a Hydra output folder) as the job resolves it."""
+    from ahc.config import resolved
+
+    return str(resolved(compose_with_hydra(overrides), key))
+
+
+def _check_job_folder_names(overrides: Sequence[str]) -> str:
     """A sweep job's folder is named after its overrides (``hydra.sweep.subdir``); past the file
-    system's limit on a name, every job would fail as it starts. Checked on the longest values."""
-    from omegaconf import OmegaConf, open_dict
+    system's limit on a name, every job would fail as it starts. Checked on the longest values,
+    with the sweep folder (which must be writable)."""
+    from omegaconf import open_dict
+
+    from ahc import preflight
+    from ahc.config import resolved
 
     cfg = compose_with_hydra(_one_job(overrides, lambda values: max(values, key=len)))
     with open_dict(cfg):
         cfg.hydra.job.num = 0
-    subdir = str(OmegaConf.select(cfg, "hydra.sweep.subdir"))
+    sweep_dir = str(resolved(cfg, "hydra.sweep.dir"))
+    subdir = str(resolved(cfg, "hydra.sweep.subdir"))
+    given = [o.split("=", 1)[1] for o in overrides if o.startswith("hydra.sweep.dir=")]
+    label = f"hydra.sweep.dir={given[-1]}" if given else f"run_root={cfg.run_root}"
+    preflight.writable(sweep_dir, label)
     for part in pathlib.PurePath(subdir).parts:
         if len(part.encode()) > NAME_MAX:
             raise ConfigError(
@@ -291,6 +311,8 @@ def _check_job_folder_names(overrides: Sequence[str]) -> None:
                 f"over the {NAME_MAX} a file system allows (name the job folders by number: "
                 "hydra.sweep.subdir=\\${hydra.job.num})"
             )
+    preflight.fits(pathlib.Path(sweep_dir, subdir), label)
+    return sweep_dir
 
 
 def _names(overrides: Sequence[str], keys: Sequence[str]) -> bool:

@@ -64,6 +64,10 @@ def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None
         )
     launch.init()
     place = Placement.of(cfg)
+    if place.device.type == "cuda":  # a CPU run's memory was checked before Hydra started
+        from ahc import preflight
+
+        preflight.check_training_memory(cfg, place.device, place.num_envs)
     if place.main:
         _announce(cfg, out, resume, preset, place)
     Trainer(cfg, RunDir(out), place).train(resume=resume)

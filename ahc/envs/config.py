@@ -172,3 +172,17 @@ def _flatten(value):
             yield from _flatten(v)
     elif value is not None:
         yield value
+
+
+# Memory per env besides the learner's (the simulator's buffers, the task's state and the
+# curricula's per-env draws): 210 kB, the peak resident memory of `ahc train experiment=quick`
+# at 16 to 1024 envs on a CPU, less the learner's share (docs/benchmarks.md, "Memory per env").
+ENV_BYTES = 210_000
+
+
+def env_bytes(cfg: DictConfig, num_envs: int) -> int:
+    """Memory of ``num_envs`` envs (simulator, task) besides the learner: :data:`ENV_BYTES` each
+    and the observation history (``env.history`` float32 observations)."""
+    from ahc.envs.observations import OBS_DIM
+
+    return int(num_envs) * (ENV_BYTES + 4 * OBS_DIM * int(cfg.env.history))

@@ -58,6 +58,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
     policy, device, iteration = run_policy(run, cfg)
+    preflight.check_eval_memory(cfg, names, device)
 
     if console is None:
         from rich.console import Console

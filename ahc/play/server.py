@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
+from ahc import preflight
 from ahc.envs.observations import BEHAVIOUR_KEYS
 from ahc.envs.robots.builder import LEGS
 from ahc.errors import AhcError
@@ -228,6 +229,7 @@ def play(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=N
     host, port = str(pcfg.host), int(pcfg.port)
     check_port(host, port)
     policy, device, iteration = run_policy(run, cfg)
+    preflight.check_play_memory(cfg, device)
     if console is None:
         from rich.console import Console
 

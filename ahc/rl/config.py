@@ -89,3 +89,50 @@ def validate_algo(cfg: DictConfig) -> None:
     name = one_of(cfg, "algo.name", ("ppo",))
     if name == "ppo":
         check_ppo(cfg)
+
+
+# --- sizes, for the memory and disk checks before a run (ahc.preflight) ----------------------
+
+
+def parameter_count(cfg: DictConfig, obs_dim: int, priv_dim: int, action_dim: int) -> int:
+    """Weights and biases of the three networks (ahc.rl.networks): actor [history, ẑ_p] → action
+    mean (and a log std per action), critic [history, z_p] → V, adaptation history → ẑ_p."""
+    net = cfg.algo.networks
+
+    def mlp(n_in: int, hidden, n_out: int) -> int:
+        widths = [n_in, *map(int, hidden), n_out]
+        return sum((a + 1) * b for a, b in zip(widths[:-1], widths[1:], strict=True))
+
+    return (
+        mlp(obs_dim + priv_dim, net.actor_hidden, action_dim)
+        + action_dim
+        + mlp(obs_dim + priv_dim, net.critic_hidden, 1)
+        + mlp(obs_dim, net.adaptation_hidden, priv_dim)
+    )
+
+
+# Bytes per parameter while learning: the float32 weight, its gradient and Adam's two moments.
+LEARNING_BYTES_PER_PARAMETER = 16
+# Copies of each float32 observation history per env per rollout step: the rollout's obs and
+# final_obs, and the flattened batch and minibatch gathered from them during the update; 3.5
+# fits the peak memory measured on a CPU (docs/benchmarks.md, "Memory per env").
+OBS_COPIES = 3.5
+# Float32 numbers per hidden unit per minibatch sample in the update (activations and their
+# gradients), measured the same way.
+ACTIVATION_COPIES = 2.5
+
+
+def learner_bytes(cfg: DictConfig, num_envs: int, obs_dim: int, priv_dim: int, action_dim: int) -> int:
+    """The PPO learner's memory for ``num_envs`` envs of ``obs_dim`` inputs (history included):
+    the rollout and its minibatches, the update's activations, and the networks with Adam."""
+    a = cfg.algo
+    steps, minibatches = int(a.num_steps), int(a.num_minibatches)
+    hidden = sum(
+        int(w) for k in ("actor_hidden", "critic_hidden", "adaptation_hidden") for w in a.networks[k]
+    )
+    # obs copies, activations, and z_p, action, its mean (twice) and five scalars per step
+    per_step = (
+        OBS_COPIES * obs_dim + ACTIVATION_COPIES * hidden / minibatches + 2 * (priv_dim + action_dim) + 5
+    )
+    params = parameter_count(cfg, obs_dim, priv_dim, action_dim)
+    return int(4 * steps * per_step * num_envs) + LEARNING_BYTES_PER_PARAMETER * params
