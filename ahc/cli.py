@@ -220,6 +220,13 @@ def main(argv: list[str] | None = None) -> None:
     except AhcError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)
+    except OSError as exc:
+        # The machine refused a file operation (a full disk, a read-only folder, a name too
+        # long): about the machine, not a bug, so one line too.
+        from ahc.errors import os_error
+
+        typer.echo(f"error: {os_error(exc)}", err=True)
+        sys.exit(2)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
         sys.exit(130)

@@ -13,6 +13,11 @@ class RunDirError(AhcError):
     """A run folder that is missing, partial or corrupt."""
 
 
+class WriteError(RunDirError):
+    """A file of a run that could not be written (a full disk, a folder made read-only, a quota);
+    what was there before stays whole."""
+
+
 def brief(exc: BaseException) -> str:
     """``Type: first line of the message``, for quoting a library's error inside ours.
 
@@ -21,3 +26,10 @@ def brief(exc: BaseException) -> str:
     """
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     return f"{type(exc).__name__}: {lines[0]}" if lines else type(exc).__name__
+
+
+def os_error(exc: OSError) -> str:
+    """An OSError as one line: what the OS said, and about which file."""
+    what = exc.strerror or brief(exc)
+    names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+    return f"{' -> '.join(names)}: {what}" if names else what

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from ahc import distributed, launch, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
 from ahc.config import compose
-from ahc.errors import AhcError, ConfigError, RunDirError
+from ahc.errors import AhcError, ConfigError, RunDirError, WriteError
 
 log = logging.getLogger("ahc")
 
@@ -218,12 +218,40 @@ def launch_train(argv: Sequence[str]) -> None:
 
 
 def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
-    old_argv = sys.argv
+    old_argv, old_full = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
     sys.argv = ["ahc train", *flags, *overrides]
+    # Hydra prints what its job raised as a traceback and exits 1; raised instead, an OSError of
+    # Hydra's own writes (.hydra/ on a full disk) becomes one line (ahc.cli.main).
+    os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
         _train_app()
+    except OSError as exc:
+        out = _remove_stub_of(exc)
+        if exc.filename is None and out:
+            raise WriteError(f"{out}: cannot write ({exc.strerror or exc})") from None
+        raise
     finally:
         sys.argv = old_argv
+        if old_full is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = old_full
+
+
+def _remove_stub_of(exc: OSError) -> str | None:
+    """The job folder that Hydra began and could not finish (``exc`` raised while it wrote
+    ``.hydra/``): removed where it holds nothing of a run (:func:`ahc.rundir.remove_stub`)."""
+    from ahc.rundir import remove_stub
+
+    # Hydra has reset its HydraConfig by now; the folder is its run_job's local `output_dir`.
+    tb, out = exc.__traceback__, None
+    while tb is not None:
+        if tb.tb_frame.f_code.co_name == "run_job":
+            out = tb.tb_frame.f_locals.get("output_dir")
+        tb = tb.tb_next
+    if out and distributed.is_main():
+        remove_stub(out)
+    return out
 
 
 def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool, resume: bool) -> None:
@@ -473,16 +501,23 @@ def _make_app():
 
     @hydra.main(version_base="1.3", config_path="pkg://ahc.conf", config_name="config")
     def app(cfg) -> None:
+        # A log line that cannot be written (train.log on a full disk) must not print a
+        # traceback of its own: the write that failed ends the run with one line.
+        logging.raiseExceptions = False
         try:
             _job(cfg)
         except launch.RanksFailed as exc:
             # Each failed rank has printed its own error line already.
             log.error("%s", exc)
             sys.exit(exc.exit_code)
-        except AhcError as exc:
-            # One line for the user; Hydra would print a traceback otherwise.
-            log_to_file(f"error: {exc}")
-            print(f"error: {exc}", file=sys.stderr)
+        except (AhcError, OSError) as exc:
+            # One line for the user; Hydra would print a traceback otherwise. An OSError is the
+            # machine refusing a file (a full disk, a read-only folder), not a bug.
+            from ahc.errors import os_error
+
+            line = f"error: {os_error(exc) if isinstance(exc, OSError) else exc}"
+            log_to_file(line)
+            print(line, file=sys.stderr)
             sys.exit(2)
 
     return app

@@ -23,7 +23,7 @@ from collections.abc import Mapping
 
 import torch
 
-from ahc.errors import RunDirError, brief
+from ahc.errors import RunDirError, WriteError, brief
 
 LATEST = "latest.pt"
 
@@ -95,18 +95,26 @@ def remove_stub(root: str | os.PathLike) -> None:
 def atomic_save(obj, path: pathlib.Path) -> None:
     """torch.save into a temp file in the same folder, fsync, then rename over ``path``.
 
-    A crash at any point leaves either the old file or the new one, never a torn one.
+    A crash at any point leaves either the old file or the new one, never a torn one. The bytes
+    are serialised first, so that a write the file system refuses (a full disk, a folder made
+    read-only) is a :class:`WriteError` naming the OS's reason, not torch's "unexpected pos".
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
+            f.write(buf.getbuffer())
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
+    except BaseException as exc:
+        if tmp is not None:
+            pathlib.Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise WriteError(f"{path}: cannot write ({exc.strerror or brief(exc)})") from None
         raise
 
 
@@ -150,11 +158,32 @@ class MetricsCSV:
         new = self.fields is None
         if new:
             self.fields = list(row.keys())
-        with self.path.open("a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=self.fields, extrasaction="ignore")
-            if new:
-                w.writeheader()
-            w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
+        text = io.StringIO(newline="")
+        w = csv.DictWriter(text, fieldnames=self.fields, extrasaction="ignore")
+        if new:
+            w.writeheader()
+        w.writerow({k: _fmt(row.get(k, math.nan)) for k in self.fields})
+        append_whole(self.path, text.getvalue().encode())
+
+
+def append_whole(path: pathlib.Path, data: bytes) -> None:
+    """Append ``data`` to ``path`` whole or not at all: a write the file system refuses part way
+    (a full disk) is cut off again, and raised as a :class:`WriteError`."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise WriteError(f"{path}: cannot write ({exc.strerror or brief(exc)})") from None
+    try:
+        start = os.lseek(fd, 0, os.SEEK_END)
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(fd, view) :]
+        except OSError as exc:
+            os.ftruncate(fd, start)  # no torn row: the file ends where it ended
+            raise WriteError(f"{path}: cannot write ({exc.strerror or brief(exc)})") from None
+    finally:
+        os.close(fd)
 
 
 def _complete_rows(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[list[str]]]:

@@ -40,7 +40,7 @@ from ahc import distributed, launch
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
-from ahc.errors import ConfigError
+from ahc.errors import ConfigError, RunDirError, WriteError
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.placement import Placement
@@ -244,6 +244,7 @@ class Trainer:
             for path in old:
                 path.unlink(missing_ok=True)
         atomic_save(state, self.run.checkpoint_path("latest"))
+        self._checkpointed = self.iteration
         # Rank 0's finished segments, for calibrating the gate (small; a checkpoint is not).
         atomic_save(self.task.segment_log.export(), self.run.segments)
 
@@ -252,6 +253,7 @@ class Trainer:
         tc = self.cfg.train
         if resume:
             self.load_state_dict(load_checkpoint(self.run, map_location=self.place.device))
+            self._checkpointed = self.iteration
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
@@ -298,6 +300,9 @@ class Trainer:
                         },
                     )
             launch.finish()
+        except WriteError as exc:
+            # A full disk, a folder made read-only: one line, the last checkpoint left whole.
+            raise RunDirError(write_failed(exc, self.run, self.iteration, self._checkpointed)) from None
         except KeyboardInterrupt as exc:
             # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
             # resume=RUN` continues from here. The first signal lets the iteration finish, so the
@@ -323,6 +328,7 @@ class Trainer:
                 self.logger.close()
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
+    _checkpointed: int | None = None  # the iteration of the newest checkpoint written or loaded
 
     def _iteration(self, steps: int) -> dict[str, float]:
         self._boundary = False
@@ -383,6 +389,19 @@ class Trainer:
         snap["payload_kg_hist"] = torch.histc(mass, bins=top, min=0.0, max=float(top)).cpu()
         snap["env_steps"] = self.env_steps
         return snap
+
+
+def write_failed(exc: WriteError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
+    """The one line a run stopped by a refused write ends with: what, where it stopped, what is
+    safe and how to go on."""
+    if checkpointed is None:
+        kept = "no checkpoint was written yet; free space (or make the folder writable) and train again"
+    else:
+        kept = (
+            f"its checkpoint of iteration {checkpointed} is intact: free space (or make the folder "
+            f"writable), then `ahc train resume={run.root}`"
+        )
+    return f"{exc}; training stopped after iteration {iteration}, {kept}"
 
 
 class _Silent:
