@@ -5,6 +5,7 @@ last good checkpoint intact."""
 
 import copy
 import math
+import pathlib
 
 import pytest
 from omegaconf import OmegaConf
@@ -106,3 +107,270 @@ def test_curriculum_k_inf_is_refused_before_a_run_folder(capsys, tmp_path, monke
         err = one_line_error(capsys, "train", *TINY, override, f"run_root={tmp_path}")
         assert override.split("=")[0] in err and "finite" in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+# --- memory, paths and folders, before work ---------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A 1-iteration run folder (tests take copies)."""
+    from cli_helpers import TINY, only_run, run_ahc
+
+    root = tmp_path_factory.mktemp("trained")
+    run_ahc(
+        "train", *TINY, "env.history=2", "train.iterations=1", "logger=none", f"run_root={root}", cwd=root
+    )
+    return only_run(root)
+
+
+@pytest.mark.parametrize(
+    "override, named",
+    [
+        ("env.num_envs=10000000000", "env.num_envs=10000000000"),
+        ("gate.log_segments=1000000000000", "gate.log_segments=1000000000000"),
+        ("algo.num_steps=1000000000", "algo.num_steps=1000000000"),
+        ("algo.networks.critic_hidden=[100000000000]", "algo.networks"),
+    ],
+)
+def test_a_run_larger_than_the_memory_is_refused_with_the_figure(
+    capsys, tmp_path, monkeypatch, override, named
+):
+    from cli_helpers import TINY, one_line_error
+
+    monkeypatch.chdir(tmp_path)
+    err = one_line_error(capsys, "train", *TINY, override, f"run_root={tmp_path}")
+    assert named in err and "of memory" in err and "available on this machine" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_memory_figure_scales_with_envs_history_and_steps():
+    from ahc.preflight import training_parts
+
+    cfg = compose(["experiment=quick"])
+    envs = lambda c, n: next(iter(training_parts(c, n).values()))  # noqa: E731
+    assert envs(cfg, 2000) == pytest.approx(2 * envs(cfg, 1000), rel=1e-6)
+    longer = compose(["experiment=quick", "env.history=30", "algo.num_steps=48"])
+    assert envs(longer, 1000) > 2 * envs(cfg, 1000)
+    # What experiment=quick's 256 envs need on a CPU: 100-200 MB (peak RSS above the interpreter's
+    # ~460 MB measured at 549 MB: docs/benchmarks.md, "Memory per env").
+    assert 50e6 < sum(training_parts(cfg, 256).values()) < 200e6
+
+
+def test_a_machine_with_less_memory_refuses_what_fits_here(monkeypatch, capsys, tmp_path):
+    from cli_helpers import TINY, one_line_error
+
+    from ahc import preflight
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(
+        preflight, "available_memory", lambda device: (50_000_000, "available on this machine")
+    )
+    err = one_line_error(capsys, "train", *TINY, "env.num_envs=1000", f"run_root={tmp_path}")
+    fit = int(err.split("about ")[-1].split(" envs")[0])
+    assert "env.num_envs=1000" in err and 0 < fit < 1000, err
+
+
+def test_eval_refuses_a_batch_larger_than_the_memory(trained, tmp_path, capsys):
+    import shutil
+
+    from cli_helpers import one_line_error
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    for override in ("eval.trials=1000000000", "eval.tracking.measure_s=100000000"):
+        err = one_line_error(capsys, "eval", str(run), override)
+        assert "eval." in err and "of memory" in err, err
+    assert not (run / "eval").exists()
+
+
+def test_paths_past_the_file_systems_limits_are_one_line(capsys, tmp_path, monkeypatch):
+    from cli_helpers import TINY, one_line_error
+
+    monkeypatch.chdir(tmp_path)
+    long_name = "a" * 300
+    err = one_line_error(capsys, "train", *TINY, f"run_root={long_name}")
+    assert "run_root=" in err and "300 bytes" in err and "255" in err, err
+    deep = "/".join(["b" * 200] * 21)  # every name fits, the path (4200 bytes) does not
+    err = one_line_error(capsys, "train", *TINY, f"hydra.run.dir={deep}")
+    assert "hydra.run.dir=" in err and "too long" in err, err
+    for command in ("eval", "export", "report"):  # reading such a path: the OS's answer, one line
+        err = one_line_error(capsys, command, str(tmp_path / long_name))
+        assert "File name too long" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_read_only_checkpoints_folder_is_found_before_resume_trains(trained, tmp_path):
+    import shutil
+    import subprocess
+
+    from cli_helpers import readonly_command
+
+    run = tmp_path / "run"
+    shutil.copytree(trained, run)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    for folder in ("checkpoints", "curriculum"):
+        cmd = readonly_command(run / folder, "train", f"resume={run}", "train.iterations=2")
+        if cmd is None:
+            pytest.skip("no read-only folder can be made here (root without unshare -m)")
+        try:
+            proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        finally:
+            (run / folder).chmod(0o755)
+        err = proc.stderr.strip()
+        assert proc.returncode == 2 and err.startswith("error:") and "\n" not in err, (proc.returncode, err)
+        assert f"{folder}/" in err and "cannot write there" in err, err
+        assert "resumed" not in proc.stdout + proc.stderr
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before, "resume= touched the run"
+
+
+# --- a full disk or a refused write mid-run -----------------------------------------------------
+
+
+def complete_rows(run) -> list[list[str]]:
+    """metrics.csv's rows; asserts none is torn (every line ends, every row has the header's width)."""
+    import csv
+
+    text = (run / "metrics.csv").read_text()
+    assert text.endswith("\n"), "a torn last row"
+    rows = list(csv.reader(text.splitlines()))
+    assert all(len(r) == len(rows[0]) for r in rows), "a torn row"
+    return rows
+
+
+def checkpoint_iteration(path) -> int:
+    import torch
+
+    return int(torch.load(path, map_location="cpu", weights_only=False)["iteration"])
+
+
+def test_metrics_rows_are_appended_whole_or_not_at_all(tmp_path, monkeypatch):
+    import errno
+    import os
+
+    from ahc import rundir
+    from ahc.errors import WriteError
+
+    m = rundir.MetricsCSV(tmp_path / "metrics.csv")
+    m.write({"iteration": 1, "x": 0.5})
+    before = (tmp_path / "metrics.csv").read_bytes()
+    real = os.write
+
+    def half_then_full(fd, data):  # the disk fills part way through the row
+        if len(data) > 4:
+            return real(fd, bytes(data[:4]))
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(rundir.os, "write", half_then_full)
+    with pytest.raises(WriteError, match="No space left on device"):
+        m.write({"iteration": 2, "x": 0.25})
+    assert (tmp_path / "metrics.csv").read_bytes() == before
+
+
+def test_a_checkpoint_the_disk_refuses_leaves_the_last_one_whole(tmp_path, monkeypatch):
+    import errno
+    import io
+    import os
+
+    from ahc import rundir
+    from ahc.errors import WriteError
+
+    path = tmp_path / "latest.pt"
+    rundir.atomic_save({"iteration": 1}, path)
+    real_fdopen = os.fdopen
+
+    class FullDisk(io.RawIOBase):
+        def __init__(self, fd):
+            self.f = real_fdopen(fd, "wb")
+
+        def write(self, b):
+            self.f.write(bytes(b[: len(b) // 2]))
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def close(self):
+            self.f.close()
+
+    monkeypatch.setattr(rundir.os, "fdopen", lambda fd, mode: FullDisk(fd))
+    with pytest.raises(WriteError, match=r"latest\.pt: cannot write \(No space left on device\)"):
+        rundir.atomic_save({"iteration": 2}, path)
+    assert checkpoint_iteration(path) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["latest.pt"], "the temp file stayed"
+
+
+@pytest.mark.parametrize("code", ["ENOSPC", "EACCES"])
+def test_a_write_refused_mid_run_ends_in_one_line_with_the_checkpoint_intact(
+    tmp_path, monkeypatch, capsys, code
+):
+    """The disk fills (or the folder turns read-only) at the second checkpoint of a run."""
+    import errno
+    import os
+    import tempfile
+
+    from cli_helpers import TINY, one_line_error, only_run
+
+    from ahc import rundir
+
+    monkeypatch.chdir(tmp_path)
+    real, calls = tempfile.mkstemp, []
+
+    def mkstemp(*args, **kwargs):
+        if str(kwargs.get("dir", "")).endswith("checkpoints"):
+            calls.append(1)
+            if len(calls) > 2:  # iteration 1's iter_000001.pt and latest.pt went through
+                err = getattr(errno, code)
+                raise OSError(err, os.strerror(err))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rundir.tempfile, "mkstemp", mkstemp)
+    args = ("train", *TINY, "env.history=2", "train.iterations=4", "train.checkpoint_every=1", "logger=none")
+    err = one_line_error(capsys, *args, f"run_root={tmp_path}")
+    run = only_run(tmp_path)
+    assert os.strerror(getattr(errno, code)) in err and "iter_000002.pt" in err, err
+    assert "after iteration 2" in err and "iteration 1 is intact" in err and f"resume={run}" in err, err
+    assert checkpoint_iteration(run / "checkpoints" / "latest.pt") == 1
+    assert len(complete_rows(run)) == 1 + 2
+    assert not list((run / "checkpoints").glob(".*.tmp"))
+
+
+def _tmpfs_command(mount: pathlib.Path, size: int, *args) -> list[str] | None:
+    """``ahc ARGS`` with a tmpfs of ``size`` bytes at ``mount`` (a private mount namespace), or
+    None where none can be made (not root, no unshare)."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        return None
+    script = 'mount -t tmpfs -o size="$1" tmpfs "$0" && shift && exec "$@"'
+    mount_cmd = ["unshare", "-m", "sh", "-c", script, str(mount), str(size)]
+    if subprocess.run([*mount_cmd, "true"], capture_output=True).returncode != 0:
+        return None
+    return [*mount_cmd, "sh", "-c", f'"$@"; rc=$?; cp -a "{mount}/." "{mount}.copy"; exit $rc', "-",
+            sys.executable, "-m", "ahc.cli", *args]  # fmt: skip
+
+
+def test_a_disk_that_fills_mid_run_on_a_real_file_system(trained, tmp_path):
+    """A tmpfs that holds two checkpoints and a bit, not four: the run stops at its second."""
+    import subprocess
+
+    from cli_helpers import TINY, only_run, run_ahc
+
+    size = (trained / "checkpoints" / "latest.pt").stat().st_size
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    args = ("train", *TINY, "env.history=2", "train.iterations=6", "train.checkpoint_every=1", "logger=none")
+    cmd = _tmpfs_command(disk, int(3.5 * size) + (64 << 10), *args, f"run_root={disk}/runs")
+    if cmd is None:
+        pytest.skip("no tmpfs can be mounted here (not root, or no unshare -m)")
+    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    err = proc.stderr.strip()
+    assert proc.returncode == 2 and err.startswith("error:") and "\n" not in err, (proc.returncode, err)
+    assert "No space left on device" in err and "is intact" in err and "resume=" in err, err
+    run = only_run(tmp_path / "disk.copy" / "runs")
+    latest = checkpoint_iteration(run / "checkpoints" / "latest.pt")
+    assert latest >= 1 and len(complete_rows(run)) >= 1 + latest
+    # Space again (the folder copied to this disk): the run resumes from that checkpoint.
+    run_ahc("train", f"resume={run}", cwd=tmp_path)
+    assert checkpoint_iteration(run / "checkpoints" / "latest.pt") == 6
+    assert [int(r[0]) for r in complete_rows(run)[1:]] == list(range(1, 7))
