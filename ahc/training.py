@@ -273,6 +273,7 @@ class Trainer:
                 while self.iteration < total:
                     row = self._iteration(steps)
                     row.update(self.episodes.add(row))
+                    diverged(row, self.run, self._checkpointed)
                     if self.place.main:
                         metrics.write(row)
                         if self.logger is not None:
@@ -389,6 +390,28 @@ class Trainer:
         snap["payload_kg_hist"] = torch.histc(mass, bins=top, min=0.0, max=float(top)).cpu()
         snap["env_steps"] = self.env_steps
         return snap
+
+
+# The learner's losses: finite in any run that still learns (NaN weights make every one NaN).
+FINITE_LOSSES = ("policy_loss", "value_loss")
+
+
+def diverged(row: dict, run: RunDir, checkpointed: int | None) -> None:
+    """Stop a run whose losses are no longer numbers (a setting outside what learning can take:
+    a huge reward or observation scale, a learning rate), before its NaN weights are saved."""
+    bad = {k: row[k] for k in FINITE_LOSSES if k in row and not math.isfinite(row[k])}
+    if not bad:
+        return
+    kept = (
+        "no checkpoint was written"
+        if checkpointed is None
+        else f"its checkpoint of iteration {checkpointed} is kept"
+    )
+    said = ", ".join(f"{k}={v}" for k, v in bad.items())
+    raise RunDirError(
+        f"{run.root}: training diverged in iteration {int(row['iteration'])} ({said}); {kept}: check the "
+        "settings this run changed (reward and observation scales, learning rates, PD gains)"
+    )
 
 
 def write_failed(exc: WriteError, run: RunDir, iteration: int, checkpointed: int | None) -> str:

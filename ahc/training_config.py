@@ -9,6 +9,7 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from ahc.config import auto_or_boolean, get, positive_int, register_validator
+from ahc.envs.config import MAX_THREADS
 from ahc.errors import ConfigError
 
 
@@ -23,7 +24,9 @@ def validate_train(cfg: DictConfig) -> None:
         raise ConfigError(f"train.keep_checkpoints={keep!r}: must be a non-negative integer (0 keeps all)")
     auto_or_boolean(cfg, "train.cuda_graph")
     positive_int(cfg, "train.cuda_graph_warmup")
-    positive_int(cfg, "torch_threads")
+    threads = positive_int(cfg, "torch_threads")
+    if threads > MAX_THREADS:
+        raise ConfigError(f"torch_threads={threads}: more than any machine's cores (at most {MAX_THREADS})")
     device = str(get(cfg, "device"))
     if device not in ("auto", "cpu") and not device.startswith("cuda"):
         raise ConfigError(f"device={device!r}: must be auto, cpu or cuda[:N]")

@@ -374,3 +374,38 @@ def test_a_disk_that_fills_mid_run_on_a_real_file_system(trained, tmp_path):
     run_ahc("train", f"resume={run}", cwd=tmp_path)
     assert checkpoint_iteration(run / "checkpoints" / "latest.pt") == 6
     assert [int(r[0]) for r in complete_rows(run)[1:]] == list(range(1, 7))
+
+
+def test_a_run_whose_losses_stop_being_numbers_stops_before_saving_them(tmp_path, monkeypatch, capsys):
+    from cli_helpers import TINY, one_line_error, only_run
+
+    monkeypatch.chdir(tmp_path)
+    # A float32 reward scale: finite, but its returns overflow the value loss.
+    huge = "env.rewards.scales.tracking_lin_vel=1e38"
+    err = one_line_error(
+        capsys, "train", *TINY, huge, "train.iterations=3", "logger=none", f"run_root={tmp_path}"
+    )
+    assert "diverged in iteration 1" in err and "value_loss=inf" in err, err
+    assert not list((only_run(tmp_path) / "checkpoints").glob("*.pt")), "NaN weights were checkpointed"
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        "torch_threads=100000",
+        "sim.threads=100000",
+        "sim.iterations=4294967296",
+        "algo.networks.align_inputs=4096",
+    ],
+)
+def test_counts_past_what_the_libraries_take_are_refused(base, override):
+    key, value = override.split("=")
+    assert key in refused_by_validate(base, key, int(value))
+
+
+def refused_by_validate(cfg, key, value) -> str:
+    bad = copy.deepcopy(cfg)
+    OmegaConf.update(bad, key, value)
+    with pytest.raises(ConfigError) as exc:
+        validate(bad)
+    return str(exc.value)

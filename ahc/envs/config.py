@@ -16,6 +16,10 @@ SOLVERS = ("newton", "cg")  # the ones MuJoCo Warp implements too
 CONES = ("pyramidal", "elliptic")
 OVERFLOW_ACTIONS = ("warn", "raise")  # sim=warp: what WarpSim.check() does on a capacity overflow
 PARTS = ("hip", "thigh", "calf")
+# More threads than any one machine has cores (two 192-core sockets, 2 threads a core: 768):
+# each holds a MuJoCo MjData, so a larger count only fills memory.
+MAX_THREADS = 1024
+INT32_MAX = 2**31 - 1
 
 
 def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
@@ -74,8 +78,9 @@ def _validate_warp(cfg: DictConfig) -> None:
     device = get(cfg, "sim.device")
     if not isinstance(device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", device):
         raise ConfigError(f"sim.device={device!r}: must be cuda, cuda:N or cpu")
-    positive_int(cfg, "sim.nconmax")
-    positive_int(cfg, "sim.njmax")
+    for key in ("sim.nconmax", "sim.njmax"):
+        if positive_int(cfg, key) > INT32_MAX:  # MuJoCo Warp's sizes are int32
+            raise ConfigError(f"{key}={get(cfg, key)}: at most {INT32_MAX} (MuJoCo Warp sizes are int32)")
     every = get(cfg, "sim.overflow_check_every")
     if isinstance(every, bool) or not isinstance(every, int) or every < 0:
         raise ConfigError(
@@ -99,15 +104,18 @@ def validate_sim(cfg: DictConfig) -> None:
     positive_int(cfg, "sim.decimation")
     if name == "mujoco":
         threads = get(cfg, "sim.threads")
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-            raise ConfigError(f"sim.threads={threads!r}: must be an integer >= 0 (0: every core)")
+        if isinstance(threads, bool) or not isinstance(threads, int) or not 0 <= threads <= MAX_THREADS:
+            raise ConfigError(
+                f"sim.threads={threads!r}: must be an integer from 0 (every core) to {MAX_THREADS}"
+            )
     else:
         _validate_warp(cfg)
     one_of(cfg, "sim.integrator", INTEGRATORS)
     one_of(cfg, "sim.solver", SOLVERS)
     one_of(cfg, "sim.cone", CONES)
-    positive_int(cfg, "sim.iterations")
-    positive_int(cfg, "sim.ls_iterations")
+    for key in ("sim.iterations", "sim.ls_iterations"):
+        if positive_int(cfg, key) > INT32_MAX:  # mjOption's fields are C ints
+            raise ConfigError(f"{key}={get(cfg, key)}: at most {INT32_MAX} (a MuJoCo option is a C int)")
     positive(cfg, "sim.tolerance")
     positive(cfg, "sim.impratio")
     condim = get(cfg, "sim.contact.condim")
@@ -180,9 +188,16 @@ def _flatten(value):
 ENV_BYTES = 210_000
 
 
+# Float64 numbers of the Go2's MuJoCo state that sim=mujoco keeps for every physics substep of a
+# control step (mj_stateSize of its full physics state, rounded up).
+STATE_NUMBERS = 64
+
+
 def env_bytes(cfg: DictConfig, num_envs: int) -> int:
-    """Memory of ``num_envs`` envs (simulator, task) besides the learner: :data:`ENV_BYTES` each
-    and the observation history (``env.history`` float32 observations)."""
+    """Memory of ``num_envs`` envs (simulator, task) besides the learner: :data:`ENV_BYTES` each,
+    the observation history (``env.history`` float32 observations) and the simulator's state of
+    every substep (``sim.decimation``)."""
     from ahc.envs.observations import OBS_DIM
 
-    return int(num_envs) * (ENV_BYTES + 4 * OBS_DIM * int(cfg.env.history))
+    substeps = 8 * STATE_NUMBERS * int(cfg.sim.decimation)  # sim=mujoco's rollout output
+    return int(num_envs) * (ENV_BYTES + 4 * OBS_DIM * int(cfg.env.history) + substeps)

@@ -27,6 +27,8 @@ SCHEDULES = ("adaptive", "fixed")
 # Hidden-layer activations ahc.rl.networks knows (names only: this module must not import torch,
 # validation runs on every `ahc show`).
 ACTIVATIONS = ("elu", "relu", "tanh")
+# Padding a first layer's input past 64 float32 numbers aligns nothing more, it only pads.
+MAX_ALIGN = 64
 # A gradient-norm clip or an observation clip at infinity clips nothing: both mean "off".
 unbounded("algo.max_grad_norm", "algo.normalization.clip")
 
@@ -70,7 +72,12 @@ def check_ppo(cfg: DictConfig, root: str = "algo") -> None:
     for key in ("actor_hidden", "critic_hidden", "adaptation_hidden"):
         _widths(cfg, k + "networks." + key)
     one_of(cfg, k + "networks.activation", ACTIVATIONS)
-    non_negative_int(cfg, k + "networks.align_inputs")
+    align = non_negative_int(cfg, k + "networks.align_inputs")
+    if align > MAX_ALIGN:
+        raise ConfigError(
+            f"{k}networks.align_inputs={align}: at most {MAX_ALIGN} (a 256-byte row of float32, past "
+            "any alignment a matmul kernel asks for; 8 is what tensor cores want)"
+        )
     non_negative(cfg, k + "adaptation.loss_coef")
     boolean(cfg, k + "normalization.enabled")
     positive(cfg, k + "normalization.clip")
