@@ -377,7 +377,7 @@ def test_a_disk_that_fills_mid_run_on_a_real_file_system(trained, tmp_path):
 
 
 def test_a_run_whose_losses_stop_being_numbers_stops_before_saving_them(tmp_path, monkeypatch, capsys):
-    from cli_helpers import TINY, one_line_error, only_run
+    from cli_helpers import TINY, one_line_error
 
     monkeypatch.chdir(tmp_path)
     # A float32 reward scale: finite, but its returns overflow the value loss.
@@ -386,7 +386,8 @@ def test_a_run_whose_losses_stop_being_numbers_stops_before_saving_them(tmp_path
         capsys, "train", *TINY, huge, "train.iterations=3", "logger=none", f"run_root={tmp_path}"
     )
     assert "diverged in iteration 1" in err and "value_loss=inf" in err, err
-    assert not list((only_run(tmp_path) / "checkpoints").glob("*.pt")), "NaN weights were checkpointed"
+    # Nothing of the run was kept: no checkpoint of NaN weights, no stub folder either.
+    assert not list(tmp_path.rglob("*.pt")) and list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(
