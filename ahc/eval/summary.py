@@ -103,22 +103,28 @@ def print_table(
             cells = []
             for p in payloads:
                 g = groups[(v, p)]
-                m, _ = _mean_std([r["rmse"] for r in g])
+                m, _ = _mean_std([r["rmse"] for r in _standing(g)])
                 falls = sum(r["fell"] for r in g)
-                cells.append(("—" if math.isnan(m) else f"{m:.2f}") + (f" ({falls}✗)" if falls else ""))
+                shown = "×" if _fell(g, frac) else "—" if math.isnan(m) else f"{m:.2f}"
+                cells.append(shown + (f" ({falls}✗)" if falls else ""))
             table.add_row(f"{v:g}", *cells)
+        table.caption = _fell_caption(frac)
     elif name == "energy":
         for col in ("v_x cmd (m/s)", "payload (kg)", "power (W)", "CoT", "mean speed (m/s)", "falls"):
             table.add_column(col, justify="right")
         for (v, p), g in sorted(_group(rows, ["vx_cmd", "payload_kg"]).items()):
-            table.add_row(
-                f"{v:g}",
-                f"{p:g}",
-                _ms([r["power_w"] for r in g], 0),
-                _ms([r["cot"] for r in g]),
-                _ms([r["mean_speed"] for r in g]),
-                _falls(g, "fell"),
+            ok = _standing(g)
+            cells = (
+                ["×"] * 3
+                if _fell(g, frac)
+                else [
+                    _ms([r["power_w"] for r in ok], 0),
+                    _ms([r["cot"] for r in ok]),
+                    _ms([r["mean_speed"] for r in ok]),
+                ]
             )
+            table.add_row(f"{v:g}", f"{p:g}", *cells, _falls(g, "fell"))
+        table.caption = _fell_caption(frac)
     elif name == "max_payload":
         for col in ("payload (kg)", "mean speed (m/s)", "failures", "carried"):
             table.add_column(col, justify="right")
@@ -132,6 +138,20 @@ def print_table(
             )
         table.caption = capacity_text(rows, name, frac, moving)
     console.print(table)
+
+
+def _standing(group: Sequence[dict]) -> list[dict]:
+    """The trials that did not fall: what a condition's means are over, as in ``ahc report``."""
+    return [r for r in group if not r["fell"]]
+
+
+def _fell(group: Sequence[dict], failure_fraction: float) -> bool:
+    """A failed condition: more than ``failure_fraction`` of its trials fell (``ahc report``'s ×)."""
+    return sum(r["fell"] for r in group) / len(group) > failure_fraction
+
+
+def _fell_caption(failure_fraction: float) -> str:
+    return f"means over the trials that did not fall; × where more than {failure_fraction:.0%} fell"
 
 
 def _falls(group: Sequence[dict], key: str) -> str:
