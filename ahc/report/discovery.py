@@ -160,13 +160,22 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
         skip("run", "no metrics.csv (training never finished an iteration)")
         return run
     try:
+        torn = _check_rows(metrics)
         df = pd.read_csv(metrics)
         if "iteration" not in df.columns:
             raise ValueError("no 'iteration' column")
+        if torn:
+            df = df.iloc[:-1]
         df["iteration"] = pd.to_numeric(df["iteration"], errors="raise")
+        _check_iterations(df["iteration"])
+    except _Unlike as exc:
+        skip("run", f"metrics.csv {exc}: left out")
+        return run
     except Exception as exc:
         skip("run", f"metrics.csv unreadable ({_first_line(exc)})")
         return run
+    if torn:
+        skip("training", "metrics.csv's last row is torn (the run stopped while writing it): left out")
     if df.empty:
         skip("run", "metrics.csv has no iterations yet")
         return run
@@ -183,6 +192,50 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
     run.snapshots = _load_snapshots(path / "curriculum", skip)
     _load_eval(run, settings, skip)
     return run
+
+
+def _check_rows(path: pathlib.Path) -> bool:
+    """Whether metrics.csv's last line is torn (no line end: a writer stopped mid-row, where a
+    cut number still parses); a ValueError for any other row whose width is not the header's."""
+    import csv
+    import gzip
+    import io
+
+    raw = gzip.open(path).read() if path.suffix == ".gz" else path.read_bytes()
+    text = raw.decode("utf-8")
+    torn = bool(text) and not text.endswith("\n")
+    rows = list(csv.reader(io.StringIO(text, newline="")))
+    body = rows[1:-1] if torn else rows[1:]
+    for i, row in enumerate(body, start=2):
+        if rows and len(row) != len(rows[0]):
+            raise ValueError(f"row {i} has {len(row)} fields, the header {len(rows[0])}")
+    return torn and len(rows) > 1
+
+
+class _Unlike(ValueError):
+    """A metrics.csv that parses but does not hold one run's rows once each."""
+
+
+def _check_iterations(iterations: pd.Series) -> None:
+    """One row per iteration, in order: a repeated or out-of-order iteration means two writers
+    or rows kept across a restart; their numbers would count twice."""
+    bad = iterations[iterations.diff() <= 0]
+    if len(bad):
+        repeated = sorted(set(iterations[iterations.duplicated(keep=False)].astype(int)))
+        said = f"repeats iteration(s) {_spans(repeated)}" if repeated else "has iterations out of order"
+        raise _Unlike(f"{said} (two writers, or a restart that kept its rows)")
+
+
+def _spans(values: list[int]) -> str:
+    """1, 2, 3, 7 -> "1-3, 7"."""
+    out, start = [], None
+    for a, b in zip([None, *values], [*values, None], strict=True):
+        if start is None:
+            start = b
+        elif b is None or b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}-{a}")
+            start = b
+    return ", ".join(out)
 
 
 def _csv_file(path: pathlib.Path) -> pathlib.Path:
