@@ -91,10 +91,12 @@ def report(
     """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables,
     PNG figures and report.md.
 
-    Runs are grouped into variants by the overrides that differ between them
-    (seed and sizing keys aside; the paper's AHC, AHC w/o and WTW by name) and
-    aggregated over seeds. An unfinished run is its own variant, "… (unfinished)";
-    corrupt parts are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
+    Runs are seeds of one variant only where everything that defines the
+    experiment agrees (every config key but report.ignore's: seed, run folder,
+    device, bookkeeping); runs that differ are rows of their own, named by what
+    differs (the paper's AHC, AHC w/o and WTW by name). An unfinished run is its
+    own variant, "… (unfinished)"; corrupt parts and metrics.csv files with
+    repeated or torn rows are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
 
       ahc report runs/ablate_2026-12-13_10-00-00
 

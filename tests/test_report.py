@@ -16,7 +16,7 @@ from ahc.report import build_report
 from ahc.report.settings import ReportSettings
 from ahc.report.variants import SELF_NAMED_GROUPS
 
-# Keys every synthetic run carries that `ahc report` must ignore (they size or place runs).
+# Keys every synthetic run carries alike: sizes they share, and run_root, which `ahc report` ignores.
 SIZING = ["experiment=quick", "env.num_envs=6", "train.iterations=3", "run_root=/elsewhere"]
 VX_EDGES = [-1.0, 0.0, 1.0, 2.0]
 
@@ -201,7 +201,7 @@ def make_study(root):
             snapshots=SNAPS,
             eval=ahc_like_eval(seed, GATE_OFF_POWER[seed]),
         )
-    wtw = {0: ["curriculum=grid", "gate=off", "payload=fixed"], 1: ["variant=wtw"]}
+    wtw = {0: ["curriculum=grid", "gate=off", "payload=fixed", "success.rule=wtw"], 1: ["variant=wtw"]}
     for seed in (0, 1):
         write_run(
             root,
@@ -230,7 +230,9 @@ def test_variants_are_named_from_the_overrides_that_differ(study):
     assert [v.name for v in study.variants] == ["AHC", "AHC w/o", "WTW"]
     assert [len(v.runs) for v in study.variants] == [2, 2, 2]
     assert [v.seeds for v in study.variants] == [[0, 1]] * 3
-    assert study.differing == ["curriculum", "gate", "payload"], "seed, sizing keys and run_root are ignored"
+    # Seed and run_root are ignored; the sizes are the same in every run; WTW's success rule,
+    # set by an override in one seed and by variant=wtw in the other, is told apart from AHC's.
+    assert study.differing == ["curriculum", "gate", "payload", "success.rule"]
     assert not study.issues
 
 
@@ -426,13 +428,12 @@ def broken(tmp_path_factory, settings, defaults, study):
         root, "bad_eval", ["curriculum.k=16"], seed=8, metrics=m, eval=ahc_like_eval(0, GATE_ON_POWER[0])
     )
     (bad / "eval" / "energy.csv").write_text("vx_cmd,payload_kg\n1,0\n")
-    write_run(
+    write_run(  # stopped after 2 of its 3 iterations (its config plans what the others' do)
         root,
         "partial",
         ["curriculum.k=16"],
         seed=9,
-        iterations=450,
-        metrics=m,
+        metrics={k: v[:2] for k, v in m.items()},
         eval=ahc_like_eval(0, GATE_ON_POWER[0]),
     )
     failed = write_run(root, "failed_job", ["curriculum.k=16"], seed=10, metrics=m)
@@ -452,7 +453,7 @@ def test_corrupt_and_partial_runs_are_listed_not_fatal(broken, study):
         "eval/energy.csv unreadable" in issues[("bad_eval", "eval")]
         and "missing column" in issues[("bad_eval", "eval")]
     )
-    assert issues[("partial", "partial")] == "trained 3/450 iterations (reported apart, marked unfinished)"
+    assert issues[("partial", "partial")] == "trained 2/3 iterations (reported apart, marked unfinished)"
     assert ("partial", "eval") not in issues, "its eval results are reported, not dropped"
     assert issues[("failed_job", "job")] == "job failed: RuntimeError: simulated failure"
     md = (broken.out / "report.md").read_text()
@@ -567,10 +568,10 @@ def test_an_unfinished_run_counts_as_a_seed_without_require_complete(tmp_path, s
     import dataclasses
 
     m = metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0])
-    for seed, planned in ((0, 3), (1, 450)):
+    for seed, trained in ((0, 3), (1, 2)):  # both planned 3 iterations; seed 1 stopped after 2
         write_run(
-            tmp_path, f"s{seed}", [], seed=seed, iterations=planned, metrics=m, snapshots=SNAPS,
-            eval=ahc_like_eval(seed, GATE_ON_POWER[0]),
+            tmp_path, f"s{seed}", [], seed=seed, metrics={k: v[:trained] for k, v in m.items()},
+            snapshots=SNAPS, eval=ahc_like_eval(seed, GATE_ON_POWER[0]),
         )  # fmt: skip
     apart = build_report(tmp_path, settings, defaults=defaults)
     assert [(v.name, [r.name for r in v.runs]) for v in apart.variants] == [

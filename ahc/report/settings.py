@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from ahc.config import boolean, get, in_range, positive, positive_int, register_validator
 from ahc.errors import ConfigError
 
-# `ahc report` ignores these when it names variants, whatever `ablate.settings` says: they
+# `ahc report` ignores these when it groups runs, whatever `report.ignore` says: they
 # configure Hydra itself (launcher, sweep folders) or pick the variant file that is expanded
 # into the groups it sets.
 ALWAYS_IGNORED = ("hydra", "variant")
@@ -31,7 +31,7 @@ class ReportSettings:
     area_column: str = "active_area"
     dpi: int = 150
     out: str = "report"
-    # Keys (and dotted prefixes) that size or place a run, not what is compared (ablate.settings).
+    # Keys (and dotted prefixes) that place a run or keep its books, not what is compared.
     ignore_keys: tuple[str, ...] = field(default_factory=tuple)
 
     @classmethod
@@ -47,7 +47,7 @@ class ReportSettings:
             area_column=str(r.area_column),
             dpi=int(r.dpi),
             out=str(r.out),
-            ignore_keys=tuple(str(k) for k in cfg.ablate.settings),
+            ignore_keys=tuple(str(k) for k in r.ignore),
         )
 
 
@@ -65,6 +65,9 @@ def validate_config(cfg: DictConfig) -> None:
         raise ConfigError(f"report.energy_speeds={speeds!r}: expected a non-empty list of speeds (m/s)")
     for i in range(len(speeds)):
         positive(cfg, f"report.energy_speeds.{i}")
+    ignore = get(cfg, "report.ignore")
+    if not OmegaConf.is_list(ignore) or not all(isinstance(k, str) and k for k in ignore):
+        raise ConfigError(f"report.ignore={ignore!r}: expected a list of keys (e.g. [seed, run_root])")
     for key in ("report.reward_column", "report.area_column", "report.out"):
         value = get(cfg, key)
         if not isinstance(value, str) or not value:

@@ -2,9 +2,10 @@
 
 A run's identity is its config-group choices (Hydra's, from ``.hydra/hydra.yaml``, else
 recomposed from ``.hydra/overrides.yaml`` and corrected by the names its config saved) and its
-plain ``key=value`` overrides, less the keys that size or place a run (``ablate.settings``:
-seed, iterations, env counts, …) and Hydra's own. Runs with the same identity are seeds of one
-variant. A variant is named after the keys whose values differ between variants, leaving out
+plain ``key=value`` overrides, less the keys that place a run or keep its books
+(``report.ignore``: seed, run folder, device, checkpoint period, …) and Hydra's own; runs whose
+overrides agree but whose saved configs do not (a preset or a default that changed between them)
+also differ by the keys that differ. Runs with the same identity are seeds of one variant. A variant is named after the keys whose values differ between variants, leaving out
 those at their default value; the paper's three get its names (AHC, AHC w/o, WTW) where
 curriculum, gate and payload match.
 """
@@ -100,6 +101,8 @@ class Namer:
         self.defaults, self.default_choices = defaults, default_choices
         self.ignore = (*ALWAYS_IGNORED, *ignore)
         self._composed: dict[tuple[str, ...], dict[str, str]] = {}
+        self._defaults: dict[tuple[str, ...], dict[str, str]] = {}
+        self._paper: dict[str, dict[str, str]] | None = None
 
     def choices(self, run: Run) -> dict[str, str]:
         if run.choices is not None:
@@ -134,11 +137,107 @@ class Namer:
             out[key] = (_canon(value), value)
         return out
 
+    def config(self, run: Run) -> dict[str, str]:
+        """The run's saved config, flat (dotted keys, lists as values), its ignored keys left out;
+        a key it lacks at today's default for its group choices (a key added since keeps the
+        old behaviour at its default)."""
+        choices = tuple(
+            f"{g}={c}"
+            for g, c in sorted(self.choices(run).items())
+            if g in self.default_choices and "/" not in g
+        )
+        if choices not in self._defaults:
+            try:
+                self._defaults[choices] = _flat(compose_config(list(choices)), self.ignore)
+            except Exception:  # an option since removed from conf/: no defaults to fill in
+                self._defaults[choices] = {}
+        saved = {} if run.config is None else _flat(run.config, self.ignore)
+        return {**self._defaults[choices], **saved}
+
+    def paper_config(self, paper: str) -> dict[str, str]:
+        """The flat config of the conf/variant/ option that is the paper's ``paper`` variant."""
+        if self._paper is None:
+            import importlib.resources
+
+            from ahc.config import CONFIG_MODULE
+
+            self._paper = {}
+            files = importlib.resources.files(CONFIG_MODULE).joinpath("variant").iterdir()
+            for option in sorted(f.name.removesuffix(".yaml") for f in files if f.name.endswith(".yaml")):
+                try:
+                    choices = compose_choices([f"variant={option}"])
+                    name = PAPER_VARIANTS.get(tuple(choices.get(g) for g in NAMED_GROUPS))
+                    if name is not None and name not in self._paper:
+                        self._paper[name] = _flat(compose_config([f"variant={option}"]), self.ignore)
+                except Exception:  # an option that does not compose: not a paper variant
+                    continue
+        return self._paper.get(paper, {})
+
     def default(self, key: str) -> str | None:
         if key in self.default_choices:
             return self.default_choices[key]
         value = OmegaConf.select(self.defaults, key, default=None)
         return None if value is None else _canon(value)
+
+
+def _flat(cfg: DictConfig, ignore) -> dict[str, str]:
+    """``cfg``'s values by dotted key (a list is one value), canonical, ``ignore``'s keys out."""
+    out: dict[str, str] = {}
+
+    def walk(node, prefix: str) -> None:
+        for k in node.keys():
+            key = f"{prefix}{k}"
+            if _matches(key, ignore):
+                continue
+            child = node._get_node(k)
+            if isinstance(child, DictConfig) and not child._is_none() and not child._is_missing():
+                walk(child, f"{key}.")
+            else:
+                out[key] = _canon(
+                    OmegaConf.to_container(child) if OmegaConf.is_config(child) else child._value()
+                )
+
+    walk(cfg, "")
+    return out
+
+
+def compose_config(overrides: list[str]) -> DictConfig:
+    """The config ``overrides`` compose to with the current ``conf/`` (unchecked)."""
+    from ahc.config import compose
+
+    return compose(overrides, check=False)
+
+
+def _from_config(run: Run, key: str, namer: Namer) -> tuple[str, str]:
+    """(canonical, displayed) value of ``key`` in the run's config (today's default for its group
+    choices where the config lacks it); (ABSENT, ABSENT) where neither has it."""
+    value = OmegaConf.select(run.config, key, default=None) if run.config is not None else None
+    if value is not None:
+        return _canon(value), _display(value)
+    canon = namer.config(run).get(key)
+    if canon is None:
+        return ABSENT, ABSENT
+    try:
+        return canon, _display(json.loads(canon))
+    except ValueError:
+        return canon, canon
+
+
+def split_by_config(runs: list[Run], idents: list[dict], namer: Namer) -> None:
+    """Runs that share an identity but whose saved configs differ (a preset or a default changed
+    between them, a key set some other way than by an override): each key that differs joins the
+    identity of every run of the group, so that they become variants of their own."""
+    groups: dict[tuple, list[int]] = {}
+    for i, ident in enumerate(idents):
+        groups.setdefault(tuple(sorted((k, v[0]) for k, v in ident.items())), []).append(i)
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        flats = [namer.config(runs[i]) for i in members]
+        for key in sorted({k for f in flats for k in f}):
+            if len({f.get(key, ABSENT) for f in flats}) > 1:
+                for i in members:
+                    idents[i][key] = _from_config(runs[i], key, namer)
 
 
 def compose_choices(overrides: list[str]) -> dict[str, str]:
@@ -164,6 +263,7 @@ def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = Tr
     variants of their own, named "… (unfinished)": reported, never averaged with finished seeds.
     """
     idents = [namer.identity(r) for r in runs]
+    split_by_config(runs, idents, namer)
     for run, ident in zip(runs, idents, strict=True):
         if split_unfinished and not run.complete:
             ident[UNFINISHED] = ("true", "true")
@@ -171,8 +271,7 @@ def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = Tr
     for run, ident in zip(runs, idents, strict=True):
         for key in keys:  # a key another run overrides: this run's value from its config
             if key not in ident:
-                value = None if key == UNFINISHED else OmegaConf.select(run.config, key, default=None)
-                ident[key] = (ABSENT, ABSENT) if value is None else (_canon(value), _display(value))
+                ident[key] = (ABSENT, ABSENT) if key == UNFINISHED else _from_config(run, key, namer)
     groups: dict[tuple, list[int]] = {}
     for i, ident in enumerate(idents):
         groups.setdefault(tuple((k, ident[k][0]) for k in keys), []).append(i)
@@ -208,7 +307,9 @@ def _base_name(rep: dict[str, tuple[str, str]], differing: list[str], namer: Nam
     # not what sets this variant apart.
     shown = [k for k in differing if rep[k][0] not in (namer.default(k), ABSENT)]
     if paper is not None:
-        extra = [k for k in shown if k not in NAMED_GROUPS]
+        # Nor a value the paper variant's own file sets (WTW's success.rule=wtw).
+        own = namer.paper_config(paper)
+        extra = [k for k in shown if k not in NAMED_GROUPS and rep[k][0] != own.get(k)]
         return paper + (f" ({', '.join(f'{k}={rep[k][1]}' for k in extra)})" if extra else "")
     if not shown:  # not a paper variant and nothing differs from the default: say what it is
         shown = [g for g in NAMED_GROUPS if g in rep]

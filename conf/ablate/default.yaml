@@ -18,8 +18,9 @@ seeds: [0, 1, 2]
 dir: null
 # Keys and key prefixes that size or place a run (how long, how many envs, which simulator,
 # where it is written) rather than define what is compared: `ahc ablate` applies them to every
-# job (sweeping one is an error), and `ahc report` ignores them when it names variants. They are
-# what the experiment presets (conf/experiment/) set, plus batch sizes and bookkeeping.
+# job (sweeping one is an error). They are what the experiment presets (conf/experiment/) set,
+# plus batch sizes and bookkeeping. (`ahc report` sets apart runs that differ in any of them but
+# the placement and bookkeeping keys of report.ignore.)
 settings:
   - seed
   - run_root

@@ -33,3 +33,41 @@ area_column: active_area
 dpi: 150
 # Folder inside RUNS_DIR that receives the CSVs, PNGs and report.md.
 out: report
+# Keys (and key prefixes) that place a run or keep its books rather than define what it
+# learns: runs that differ only in these are seeds of one experiment. Every other key, as the
+# run's saved config holds it (an override, a preset's value, a default), sets runs apart:
+# runs that differ in one are separate rows, named by it (e.g. "AHC (train.iterations=2)").
+# The compile / CUDA-graph / padding levers compute the same steps (docs/benchmarks.md); amp
+# and matmul_precision change the arithmetic, so they count.
+ignore:
+  - seed
+  - run_root
+  - resume
+  - device
+  - torch_threads
+  - logger
+  - distributed
+  - nproc_per_node
+  - eval
+  - play
+  - ablate
+  - report
+  - train.checkpoint_every
+  - train.keep_checkpoints
+  - train.snapshot_every
+  - train.log_every
+  - train.reward_window
+  - train.cuda_graph
+  - train.cuda_graph_warmup
+  - sim.threads
+  - sim.device
+  - sim.graph
+  - sim.compile
+  - sim.verbose
+  - sim.overflow_check_every
+  - sim.on_overflow
+  - env.compile
+  - algo.compile
+  - algo.cuda_graph
+  - algo.networks.align_inputs
+
