@@ -43,13 +43,15 @@ def train(ctx: typer.Context) -> None:
 
     Overrides are Hydra's; so are its flags. Examples:
 
-      ahc train                                   # experiment=quick on CPU, =paper with CUDA + Warp
+      ahc train                                   # AHC: experiment=quick on CPU, =paper with CUDA + Warp
 
-      ahc train curriculum=grid gate=off seed=3   # the WTW baseline
+      ahc train variant=wtw seed=3                # the Walk-These-Ways baseline
 
-      ahc train -m seed=0,1,2 curriculum=elo,grid # a sweep (one folder per job)
+      ahc train variant=ahc_wo_gate               # AHC w/o the energy gate
 
-      ahc train -m hydra/launcher=joblib seed=0,1 # jobs in parallel
+      ahc train -m seed=0,1,2 variant=ahc,wtw     # a sweep (one folder per job)
+
+      ahc train -m hydra/launcher=joblib seed=0,1 # jobs in parallel (the sweep extra)
 
       ahc train resume=runs/2026-12-13_10-00-00_elo_s0   # continue a killed run
 
