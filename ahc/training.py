@@ -265,6 +265,9 @@ class Trainer:
             self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
+        first, t_start, row = self.iteration, time.perf_counter(), None
+        if resume and self.iteration >= total and self.place.main:
+            log.info(already_trained(self.run, self.iteration, total))
         try:
             with (
                 _GracefulInterrupt() as stop,
@@ -301,6 +304,9 @@ class Trainer:
                         },
                     )
             launch.finish()
+            if self.place.main and row is not None:
+                for line in finished(self.run, row, self.iteration - first, time.perf_counter() - t_start):
+                    log.info(line)
         except WriteError as exc:
             # A full disk, a folder made read-only: one line, the last checkpoint left whole.
             raise RunDirError(write_failed(exc, self.run, self.iteration, self._checkpointed)) from None
@@ -319,10 +325,20 @@ class Trainer:
                 if not self.place.main:
                     raise Interrupted(signum) from None
                 log.warning(
-                    "%s: stopped after iteration %d, checkpoint saved to %s", name, self.iteration, latest
+                    "%s: stopped after iteration %d, checkpoint saved to %s; %s",
+                    name,
+                    self.iteration,
+                    latest,
+                    resume_hint(self.run),
                 )
             else:
-                log.warning("%s: stopped mid-iteration %d: resume from %s", name, self.iteration + 1, latest)
+                log.warning(
+                    "%s: stopped mid-iteration %d: %s (from %s)",
+                    name,
+                    self.iteration + 1,
+                    resume_hint(self.run),
+                    latest,
+                )
             raise Interrupted(signum) from None
         finally:
             if self.logger is not None:
@@ -390,6 +406,54 @@ class Trainer:
         snap["payload_kg_hist"] = torch.histc(mass, bins=top, min=0.0, max=float(top)).cpu()
         snap["env_steps"] = self.env_steps
         return snap
+
+
+# --- what a user reads at the end of a run ------------------------------------------------------
+
+
+def shown(path) -> str:
+    """``path`` as a command line would name it: relative to the working folder when inside it."""
+    import pathlib
+
+    p = pathlib.Path(path).absolute()
+    try:
+        return str(p.relative_to(pathlib.Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def resume_hint(run: RunDir) -> str:
+    return f"continue with `ahc train resume={shown(run.root)}`"
+
+
+def already_trained(run: RunDir, iteration: int, total: int) -> str:
+    """resume= of a run that has trained its train.iterations: nothing to do, and how to go on."""
+    return (
+        f"{shown(run.root)} has trained its {iteration} iterations (train.iterations={total}): nothing "
+        f"to train; to train further: ahc train resume={shown(run.root)} train.iterations={2 * max(total, 1)}"
+    )
+
+
+def finished(run: RunDir, row: dict, trained: int, seconds: float) -> list[str]:
+    """The lines a finished run ends with: its final figures, its folder and the next commands."""
+    minutes, secs = divmod(round(seconds), 60)
+    took = f"{seconds:.1f} s" if seconds < 60 else f"{minutes} min {secs} s"
+    reward = row["mean_reward"]
+    figures = [
+        f"reward {reward:.3g}" if math.isfinite(reward) else "no episode finished yet",
+        f"command area {row['active_area']:.3g}",
+        *([f"policy rating {row['policy_rating']:.0f}"] if math.isfinite(row["policy_rating"]) else []),
+        f"payload stage {int(row['payload_stage'])}",
+    ]
+    where = shown(run.root)
+    return [
+        f"done: {trained} iterations in {took} ({int(row['env_steps']):,} env steps in all): "
+        + ", ".join(figures),
+        f"run folder {where}",
+        f"next: `ahc eval {where}` (the paper's protocols), `ahc report {shown(run.root.parent)}` (tables "
+        f"and figures over the runs there), `ahc play {where}` (watch it)",
+        f"train further: `ahc train resume={where} train.iterations={2 * int(row['iteration'])}`",
+    ]
 
 
 # The learner's losses: finite in any run that still learns (NaN weights make every one NaN).
