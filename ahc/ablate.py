@@ -285,7 +285,7 @@ def launch_ablate(args: Sequence[str]) -> None:
     # Before the sweep folder exists: it can be written, and every variant runs on this machine.
     check_machine(
         [compose([*p.fixed, *combo, f"seed={p.seeds[0]}"]) for combo in p.variants],
-        [f"hydra.sweep.dir={p.sweep_dir}"],
+        [*p.fixed, f"hydra.sweep.dir={p.sweep_dir}"],
         multirun=True,
         resume=False,
     )

@@ -282,9 +282,29 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
         )
         if needs not in seen:
             seen.add(needs)
-            preflight.environment(cfg)
+            try:
+                preflight.environment(cfg)
+            except ConfigError as exc:
+                raise ConfigError(gpu_preset_message(str(exc), overrides)) from None
         preflight.check_training_memory(cfg)
         preflight.disk_space(cfg, out, label)
+
+
+# Presets sized for a GPU (conf/experiment/): on a CPU their envs and iterations never finish.
+GPU_PRESETS = ("paper", "study")
+
+
+def gpu_preset_message(message: str, overrides: Sequence[str]) -> str:
+    """A machine check that failed for a GPU preset named on the command line: the way out is
+    the CPU preset, not the CPU simulator at the GPU preset's size."""
+    named = [o.split("=", 1)[1] for o in overrides if o.lstrip("+~").split("=", 1)[0] == "experiment"]
+    if not named or named[-1] not in GPU_PRESETS or not any(w in message for w in ("CUDA", "Warp")):
+        return message
+    lacks = "no CUDA device" if "CUDA" in message else "no MuJoCo Warp"
+    return (
+        f"experiment={named[-1]} is sized for a GPU (sim=warp on CUDA) and this machine has {lacks}: "
+        "use experiment=quick (256 envs on the CPU), or leave experiment out and ahc picks it"
+    )
 
 
 # A folder name's limit on Linux and macOS file systems (ext4, xfs, btrfs, apfs): 255 bytes.
@@ -414,7 +434,30 @@ def compose_with_hydra(overrides: Sequence[str]):
         message = one_line(exc)
     finally:
         GlobalHydra.instance().clear()
-    raise ConfigError(missing_key_message(message, overrides))
+    raise ConfigError(missing_launcher_message(message, overrides) or missing_key_message(message, overrides))
+
+
+# Hydra's launchers that the `sweep` extra installs (conf/hydra/launcher's joblib_gpu and
+# slurm_gpu extend the first and the second), by the package that brings them.
+LAUNCHER_PACKAGES = {
+    "joblib": "hydra-joblib-launcher",
+    "submitit_slurm": "hydra-submitit-launcher",
+    "submitit_local": "hydra-submitit-launcher",
+}
+
+
+def missing_launcher_message(message: str, overrides: Sequence[str]) -> str | None:
+    """Hydra's "Could not find / load 'hydra/launcher/joblib'" when its plugin is not installed:
+    the launcher asked for, the package and the extra that installs it; None otherwise."""
+    missing = next((n for n in LAUNCHER_PACKAGES if f"'hydra/launcher/{n}'" in message), None)
+    if missing is None:
+        return None
+    asked = [o.split("=", 1)[1] for o in overrides if o.lstrip("+~").startswith("hydra/launcher=")]
+    name = asked[-1] if asked else missing
+    return (
+        f"hydra/launcher={name} needs Hydra's {missing} launcher, which is not installed: "
+        f'pip install -e ".[sweep]" ({LAUNCHER_PACKAGES[missing]})'
+    )
 
 
 def train_job(cfg, out: pathlib.Path, *, resume: bool) -> None:
