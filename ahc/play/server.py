@@ -35,6 +35,9 @@ _MAX_LAG_S = 0.2
 _REAL_SPEED_WINDOW_S = 1.0
 # Longest sleep of the loop (s), so that GUI events are served promptly while paused.
 _MAX_SLEEP_S = 0.02
+# With no browser connected the loop only looks for one this often: the first frame waits at
+# most this long, and an idle `ahc play` costs no CPU.
+_IDLE_POLL_S = 0.1
 # Push buttons: label → direction in the robot's frame (forward, left).
 PUSHES = {"forward": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 _UNITS = {"v_x": "m/s", "v_y": "m/s", "ω_z": "rad/s"}
@@ -259,7 +262,7 @@ def play(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=N
             soft_wrap=True,
         )
         console.print(f"ahc play: open {page_url(host, server.get_port())}  (Ctrl-C stops)", soft_wrap=True)
-        _loop(session, gui, scene, pcfg)
+        _loop(session, gui, scene, pcfg, connected=lambda: bool(server.get_clients()))
     except KeyboardInterrupt:
         pass
     finally:
@@ -269,13 +272,21 @@ def play(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=N
     console.print("ahc play: stopped", soft_wrap=True)
 
 
-def _loop(session, gui: PlayGui, scene, pcfg: DictConfig) -> None:
+def _loop(session, gui: PlayGui, scene, pcfg: DictConfig, connected=lambda: True) -> None:
+    """Step, draw and read out in real time while a browser is ``connected``; idle otherwise."""
     dt = session.dt
     draw_every, read_every = 1.0 / float(pcfg.fps), 1.0 / float(pcfg.readout_hz)
     now = time.perf_counter()
     next_step, last_draw, last_read = now, -draw_every, -read_every
     marks = deque([(now, session.steps)])  # (wall time, steps) of the readouts in the last second
     while True:
+        if not connected():
+            # Nobody watching: no physics, no drawing (the server only waits for a browser), and
+            # no catching up on the time missed once one connects.
+            time.sleep(_IDLE_POLL_S)
+            next_step = time.perf_counter()
+            marks = deque([(next_step, session.steps)])
+            continue
         gui.apply()
         now = time.perf_counter()
         if gui.paused.value:
