@@ -355,6 +355,12 @@ def _control_step(cfg: DictConfig) -> float | None:
     return dt * dec if math.isfinite(dt) and dt > 0 and dec > 0 else None
 
 
+def _is_duration(key: str) -> bool:
+    """A key in seconds, by the config's naming: ``*_s`` (``episode_length_s``) or ``seconds``."""
+    leaf = key.rsplit(".", 1)[-1]
+    return leaf.endswith("_s") or leaf == "seconds"
+
+
 def _unbounded(key: str) -> bool:
     parts = key.split(".")
     return any(".".join(parts[:i]) in _UNBOUNDED for i in range(1, len(parts) + 1))
@@ -364,8 +370,8 @@ def _unbounded(key: str) -> bool:
 def validate_numbers(cfg: DictConfig) -> None:
     """Every value resolves, and every number means something: no NaN, no ±infinity outside the
     keys registered as :func:`unbounded`, no integer past int64. Run before the groups' own
-    checks, so that each of those sees finite numbers only. A key named ``*_s`` is a duration in
-    seconds, counted in control steps (``sim.dt`` × ``sim.decimation``)."""
+    checks, so that each of those sees finite numbers only. A key named ``*_s`` or ``seconds`` is
+    a duration, counted in control steps (``sim.dt`` × ``sim.decimation``)."""
     dt = _control_step(cfg)
     for key, node, k in _leaves(cfg):
         v = _resolve(key, node, k)
@@ -379,7 +385,7 @@ def validate_numbers(cfg: DictConfig) -> None:
             raise ConfigError(f"{key}={v}: out of range (an integer setting must lie within ±2^63)")
         if math.isfinite(v) and abs(v) > FLOAT32_MAX:
             raise ConfigError(f"{key}={v:g}: out of range (tensors are float32: at most {FLOAT32_MAX:.3g})")
-        if key.endswith("_s") and math.isfinite(v) and dt and abs(v) / dt >= INT_LIMIT:
+        if _is_duration(key) and math.isfinite(v) and dt and abs(v) / dt >= INT_LIMIT:
             # A duration becomes a count of control steps (an int64 step counter).
             raise ConfigError(
                 f"{key}={v:g}: {v / dt:.3g} control steps of {dt:g} s (sim.dt × sim.decimation), "

@@ -397,6 +397,10 @@ def test_a_run_whose_losses_stop_being_numbers_stops_before_saving_them(tmp_path
         "sim.threads=100000",
         "sim.iterations=4294967296",
         "algo.networks.align_inputs=4096",
+        "eval.video.width=1000000",
+        "eval.video.font_size=100000",
+        "eval.export.check_samples=1000000000000",
+        "report.dpi=1000000000000",
     ],
 )
 def test_counts_past_what_the_libraries_take_are_refused(base, override):

@@ -36,6 +36,12 @@ AUTO = "auto"
 # Command-line shorthands of `ahc eval` / `ahc export`.
 ALIASES = {"checkpoint": "eval.checkpoint", "video": "eval.video.enabled"}
 
+# H.264's largest frames (level 6.2, 8192 × 4320): wider or taller, no encoder takes them.
+MAX_VIDEO_SIDE = 8192
+# Random observations `ahc export` compares the exported files on: hundreds find a mismatch;
+# past a million they only fill memory.
+MAX_CHECK_SAMPLES = 1 << 20
+
 
 def _number(cfg: DictConfig, key: str) -> float:
     v = get(cfg, key)
@@ -145,10 +151,13 @@ def validate_eval(cfg: DictConfig) -> None:
         n = positive_int(cfg, f"{v}.{key}")
         if n % 2:
             raise ConfigError(f"{v}.{key}={n}: must be even (H.264 4:2:0)")
+        if n > MAX_VIDEO_SIDE:
+            raise ConfigError(f"{v}.{key}={n}: at most {MAX_VIDEO_SIDE} (H.264's largest frames, level 6.2)")
     positive(cfg, f"{v}.distance")
     _number(cfg, f"{v}.azimuth")
     in_range(cfg, f"{v}.elevation", -90.0, 90.0)
-    positive_int(cfg, f"{v}.font_size")
+    if positive_int(cfg, f"{v}.font_size") > int(get(cfg, f"{v}.height")):
+        raise ConfigError(f"{v}.font_size={get(cfg, f'{v}.font_size')}: taller than the frame ({v}.height)")
     grid = positive(cfg, f"{v}.grid_m")
     extent = positive(cfg, f"{v}.grid_extent_m")
     if extent < grid:
@@ -160,7 +169,11 @@ def validate_eval(cfg: DictConfig) -> None:
     boolean(cfg, f"{v}.poster")
 
     positive_int(cfg, "eval.export.onnx_opset")
-    positive_int(cfg, "eval.export.check_samples")
+    if positive_int(cfg, "eval.export.check_samples") > MAX_CHECK_SAMPLES:
+        raise ConfigError(
+            f"eval.export.check_samples={get(cfg, 'eval.export.check_samples')}: at most "
+            f"{MAX_CHECK_SAMPLES} (the comparison of the exported policy with the network needs hundreds)"
+        )
     positive(cfg, "eval.export.check_tolerance")
 
 

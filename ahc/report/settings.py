@@ -51,12 +51,18 @@ class ReportSettings:
         )
 
 
+# The figures' resolution: past a printer's 1200 dpi a figure only grows (at 2^40 dpi matplotlib
+# would try to allocate it).
+MAX_DPI = 1200
+
+
 @register_validator
 def validate_config(cfg: DictConfig) -> None:
     if "report" not in cfg:
         return
     in_range(cfg, "report.failure_fraction", 0.0, 1.0, open_hi=True)
-    positive_int(cfg, "report.dpi")
+    if positive_int(cfg, "report.dpi") > MAX_DPI:
+        raise ConfigError(f"report.dpi={get(cfg, 'report.dpi')}: at most {MAX_DPI} (a printer's resolution)")
     positive(cfg, "report.moving_speed")
     boolean(cfg, "report.require_complete")
     in_range(cfg, "report.tracked_fraction", 0.0, 1.0)
