@@ -547,6 +547,7 @@ def _make_app():
         # A log line that cannot be written (train.log on a full disk) must not print a
         # traceback of its own: the write that failed ends the run with one line.
         logging.raiseExceptions = False
+        quiet_writer_threads()
         try:
             _job(cfg)
         except launch.RanksFailed as exc:
@@ -564,6 +565,21 @@ def _make_app():
             sys.exit(2)
 
     return app
+
+
+def quiet_writer_threads() -> None:
+    """A logger's writer thread (TensorBoard's) that hits a full disk prints its traceback and
+    dies; the main thread's next write raises the same OSError, which ends the run in one line.
+    So an OSError in a thread prints nothing; anything else as Python would."""
+    import threading
+
+    default = threading.excepthook
+
+    def hook(args) -> None:
+        if not issubclass(args.exc_type, OSError):
+            default(args)
+
+    threading.excepthook = hook
 
 
 def log_to_file(message: str) -> None:

@@ -307,8 +307,9 @@ class Trainer:
             if self.place.main and row is not None:
                 for line in finished(self.run, row, self.iteration - first, time.perf_counter() - t_start):
                     log.info(line)
-        except WriteError as exc:
-            # A full disk, a folder made read-only: one line, the last checkpoint left whole.
+        except (WriteError, OSError) as exc:
+            # A full disk, a folder made read-only (our writes, or a logger's): one line, the last
+            # checkpoint left whole.
             raise RunDirError(write_failed(exc, self.run, self.iteration, self._checkpointed)) from None
         except KeyboardInterrupt as exc:
             # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
@@ -342,7 +343,7 @@ class Trainer:
             raise Interrupted(signum) from None
         finally:
             if self.logger is not None:
-                self.logger.close()
+                close_logger(self.logger)
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
     _checkpointed: int | None = None  # the iteration of the newest checkpoint written or loaded
@@ -478,7 +479,16 @@ def diverged(row: dict, run: RunDir, checkpointed: int | None) -> None:
     )
 
 
-def write_failed(exc: WriteError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
+def close_logger(logger) -> None:
+    """Close the logger; on a full disk its last flush fails too, and what stopped the run (being
+    raised) is what to say."""
+    try:
+        logger.close()
+    except OSError:
+        log.debug("the logger's last flush failed", exc_info=True)
+
+
+def write_failed(exc: OSError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
     """The one line a run stopped by a refused write ends with: what, where it stopped, what is
     safe and how to go on."""
     if checkpointed is None:
@@ -488,6 +498,10 @@ def write_failed(exc: WriteError, run: RunDir, iteration: int, checkpointed: int
             f"its checkpoint of iteration {checkpointed} is intact: free space (or make the folder "
             f"writable), then `ahc train resume={run.root}`"
         )
+    if not isinstance(exc, WriteError):
+        from ahc.errors import os_error
+
+        exc = f"{os_error(exc)} (writing {shown(run.root)})"
     return f"{exc}; training stopped after iteration {iteration}, {kept}"
 
 

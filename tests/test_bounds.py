@@ -414,3 +414,59 @@ def refused_by_validate(cfg, key, value) -> str:
     with pytest.raises(ConfigError) as exc:
         validate(bad)
     return str(exc.value)
+
+
+def test_a_loggers_write_refused_mid_run_is_one_line_too(tmp_path, monkeypatch, capsys):
+    """TensorBoard's writer on a full disk: an OSError at the next write, and again at close."""
+    import errno
+    import os
+
+    from cli_helpers import TINY, one_line_error, only_run
+
+    from ahc import training
+
+    class FullLogger:
+        def __init__(self):
+            self.calls = 0
+
+        def log_metrics(self, metrics, step):
+            self.calls += 1
+            if self.calls == 3:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def close(self):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def state_dict(self):
+            return {}
+
+    monkeypatch.setattr(training, "make_logger", lambda *a, **k: FullLogger())
+    monkeypatch.chdir(tmp_path)
+    args = ("train", *TINY, "env.history=2", "train.iterations=5", "train.checkpoint_every=1")
+    err = one_line_error(capsys, *args, f"run_root={tmp_path}")
+    assert (
+        "No space left on device" in err and "after iteration 3" in err and "iteration 2 is intact" in err
+    ), err
+    assert checkpoint_iteration(only_run(tmp_path) / "checkpoints" / "latest.pt") == 2
+
+
+def test_a_writer_threads_oserror_prints_nothing_but_other_errors_do():
+    import threading
+
+    from ahc.hydra_app import quiet_writer_threads
+
+    old, passed_on = threading.excepthook, []
+    try:
+        threading.excepthook = lambda args: passed_on.append(args.exc_type)
+        quiet_writer_threads()
+        for exc in (OSError(28, "No space left on device"), ValueError("a bug")):
+
+            def boom(exc=exc):
+                raise exc
+
+            t = threading.Thread(target=boom)
+            t.start()
+            t.join()
+    finally:
+        threading.excepthook = old
+    assert passed_on == [ValueError], "only the OSError is kept quiet"
