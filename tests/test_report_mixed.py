@@ -12,13 +12,10 @@ from ahc.report.settings import ReportSettings
 
 
 @pytest.fixture(scope="module")
-def defaults():
-    return compose([], check=False)
-
-
-@pytest.fixture(scope="module")
-def settings(defaults):
-    return ReportSettings.from_config(defaults)
+def composed():
+    """(the default config, the report settings it gives)."""
+    defaults = compose([], check=False)
+    return defaults, ReportSettings.from_config(defaults)
 
 
 def trained(root, name, overrides, *, seed, iterations, config=None):
@@ -40,7 +37,8 @@ def trained(root, name, overrides, *, seed, iterations, config=None):
     return run
 
 
-def test_a_short_sweep_beside_a_long_run_is_two_rows(tmp_path, settings, defaults):
+def test_a_short_sweep_beside_a_long_run_is_two_rows(tmp_path, composed):
+    defaults, settings = composed
     # The issue's folder: `ahc train -m seed=0,1 train.iterations=2` beside a 450-iteration run.
     for seed in (0, 1):
         trained(
@@ -57,7 +55,8 @@ def test_a_short_sweep_beside_a_long_run_is_two_rows(tmp_path, settings, default
     assert summary.loc["AHC (train.iterations=2)", "final_reward_mean"] == pytest.approx(0.5)
 
 
-def test_runs_alike_in_their_overrides_but_not_in_their_configs_are_told_apart(tmp_path, settings, defaults):
+def test_runs_alike_in_their_overrides_but_not_in_their_configs_are_told_apart(tmp_path, composed):
+    defaults, settings = composed
     # Same overrides; one config differs in a key that trains differently (a default that
     # changed between the runs), one only in a key of report.ignore (how often it checkpointed).
     trained(tmp_path, "a", ["experiment=quick"], seed=0, iterations=3)
@@ -77,7 +76,8 @@ def metrics_run(root, name, text):
 HEADER = "iteration,episode_return,active_area\n"
 
 
-def test_repeated_rows_are_refused_and_a_torn_last_row_is_not_a_finished_run(tmp_path, settings, defaults):
+def test_repeated_rows_are_refused_and_a_torn_last_row_is_not_a_finished_run(tmp_path, composed):
+    defaults, settings = composed
     metrics_run(tmp_path, "good", HEADER + "1,0.0,4.0\n2,0.0,4.0\n3,0.0,4.0\n")
     # Two writers in one folder: every iteration twice (and a second header).
     metrics_run(tmp_path, "twice", HEADER + "1,9,4\n1,9,4\n2,9,4\n2,9,4\n3,9,4\n3,9,4\n")
@@ -98,7 +98,8 @@ def test_repeated_rows_are_refused_and_a_torn_last_row_is_not_a_finished_run(tmp
     assert training[training.variant == "AHC"].reward_mean.max() == 0.0, "no 9s from the refused runs"
 
 
-def test_the_committed_study_is_still_three_variants_of_three_seeds(settings, defaults):
+def test_the_committed_study_is_still_three_variants_of_three_seeds(composed):
+    defaults, settings = composed
     import pathlib
 
     root = pathlib.Path(__file__).resolve().parents[1] / "results" / "study"
@@ -119,7 +120,8 @@ def test_the_committed_study_is_still_three_variants_of_three_seeds(settings, de
     assert pd.Series([len(v.runs) for v in variants]).eq(3).all()
 
 
-def test_ahc_evals_tables_mark_a_condition_where_most_trials_fell(defaults):
+def test_ahc_evals_tables_mark_a_condition_where_most_trials_fell(composed):
+    defaults, _ = composed
     """The issue's energy table: 266 ± 0 W, CoT 0.77 from the one trial of 16 that measured
     anything before falling. Now ×, in the tracking table too, and means over standing trials."""
     from rich.console import Console
