@@ -285,7 +285,8 @@ def launch_ablate(args: Sequence[str]) -> None:
     # Before the sweep folder exists: it can be written, and every variant runs on this machine.
     check_machine(
         [compose([*p.fixed, *combo, f"seed={p.seeds[0]}"]) for combo in p.variants],
-        [*p.fixed, f"hydra.sweep.dir={p.sweep_dir}"],
+        # The preset, for a GPU preset on a CPU (excluded from the job folders' names).
+        [*(o for o in p.fixed if o.split("=", 1)[0] == "experiment"), f"hydra.sweep.dir={p.sweep_dir}"],
         multirun=True,
         resume=False,
     )
