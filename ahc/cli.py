@@ -43,13 +43,15 @@ def train(ctx: typer.Context) -> None:
 
     Overrides are Hydra's; so are its flags. Examples:
 
-      ahc train                                   # experiment=quick on CPU, =paper with CUDA + Warp
+      ahc train                                   # AHC: experiment=quick on CPU, =paper with CUDA + Warp
 
-      ahc train curriculum=grid gate=off seed=3   # the WTW baseline
+      ahc train variant=wtw seed=3                # the Walk-These-Ways baseline
 
-      ahc train -m seed=0,1,2 curriculum=elo,grid # a sweep (one folder per job)
+      ahc train variant=ahc_wo_gate               # AHC w/o the energy gate
 
-      ahc train -m hydra/launcher=joblib seed=0,1 # jobs in parallel
+      ahc train -m seed=0,1,2 variant=ahc,wtw     # a sweep (one folder per job)
+
+      ahc train -m hydra/launcher=joblib seed=0,1 # jobs in parallel (the sweep extra)
 
       ahc train resume=runs/2026-12-13_10-00-00_elo_s0   # continue a killed run
 
@@ -91,10 +93,12 @@ def report(
     """Aggregate every run under RUNS_DIR into RUNS_DIR/report/: CSV tables,
     PNG figures and report.md.
 
-    Runs are grouped into variants by the overrides that differ between them
-    (seed and sizing keys aside; the paper's AHC, AHC w/o and WTW by name) and
-    aggregated over seeds. An unfinished run is its own variant, "… (unfinished)";
-    corrupt parts are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
+    Runs are seeds of one variant only where everything that defines the
+    experiment agrees (every config key but report.ignore's: seed, run folder,
+    device, bookkeeping); runs that differ are rows of their own, named by what
+    differs (the paper's AHC, AHC w/o and WTW by name). An unfinished run is its
+    own variant, "… (unfinished)"; corrupt parts and metrics.csv files with
+    repeated or torn rows are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
 
       ahc report runs/ablate_2026-12-13_10-00-00
 
@@ -219,6 +223,13 @@ def main(argv: list[str] | None = None) -> None:
         app(args=argv, standalone_mode=True)
     except AhcError as exc:
         typer.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except OSError as exc:
+        # The machine refused a file operation (a full disk, a read-only folder, a name too
+        # long): about the machine, not a bug, so one line too.
+        from ahc.errors import os_error
+
+        typer.echo(f"error: {os_error(exc)}", err=True)
         sys.exit(2)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)

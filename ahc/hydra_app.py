@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from ahc import distributed, launch, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
 from ahc.config import compose
-from ahc.errors import AhcError, ConfigError, RunDirError
+from ahc.errors import AhcError, ConfigError, RunDirError, WriteError
 
 log = logging.getLogger("ahc")
 
@@ -300,12 +300,40 @@ def _override_value(override: str) -> str:
 
 
 def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
-    old_argv = sys.argv
+    old_argv, old_full = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
     sys.argv = ["ahc train", *flags, *overrides]
+    # Hydra prints what its job raised as a traceback and exits 1; raised instead, an OSError of
+    # Hydra's own writes (.hydra/ on a full disk) becomes one line (ahc.cli.main).
+    os.environ["HYDRA_FULL_ERROR"] = "1"
     try:
         _train_app()
+    except OSError as exc:
+        out = _remove_stub_of(exc)
+        if exc.filename is None and out:
+            raise WriteError(f"{out}: cannot write ({exc.strerror or exc})") from None
+        raise
     finally:
         sys.argv = old_argv
+        if old_full is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = old_full
+
+
+def _remove_stub_of(exc: OSError) -> str | None:
+    """The job folder that Hydra began and could not finish (``exc`` raised while it wrote
+    ``.hydra/``): removed where it holds nothing of a run (:func:`ahc.rundir.remove_stub`)."""
+    from ahc.rundir import remove_stub
+
+    # Hydra has reset its HydraConfig by now; the folder is its run_job's local `output_dir`.
+    tb, out = exc.__traceback__, None
+    while tb is not None:
+        if tb.tb_frame.f_code.co_name == "run_job":
+            out = tb.tb_frame.f_locals.get("output_dir")
+        tb = tb.tb_next
+    if out and distributed.is_main():
+        remove_stub(out)
+    return out
 
 
 def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool, resume: bool) -> None:
@@ -315,13 +343,18 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
 
     key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
     given = [o.split("=", 1)[1] for o in overrides if o.startswith(f"{key}=")]
+    if given:  # a value that names no folder (empty, null, a list): one line before Hydra's
+        _override_value(f"{key}={given[-1]}")
     if given and "${" not in given[-1]:
-        preflight.writable(given[-1], f"{key}={given[-1]}" if not resume else f"resume={given[-1]}")
+        label = f"{key}={given[-1]}" if not resume else f"resume={given[-1]}"
     else:
-        root = str(configs[0].run_root)
-        preflight.writable(root, f"run_root={root}")
+        label = f"run_root={configs[0].run_root}"
+    # The folder as Hydra will name it (its interpolations resolved: one line where they do not).
     if multirun:
-        _check_job_folder_names(overrides)
+        out = _check_job_folder_names(overrides)
+    else:  # resume=, or hydra.run.dir= a folder that exists: its folders too
+        out = _output_dir(overrides, key)
+        preflight.run_folder(out, label)
     seen = set()
     for cfg in configs:
         needs = (
@@ -333,7 +366,29 @@ def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool
         )
         if needs not in seen:
             seen.add(needs)
-            preflight.environment(cfg)
+            try:
+                preflight.environment(cfg)
+            except ConfigError as exc:
+                raise ConfigError(gpu_preset_message(str(exc), overrides)) from None
+        preflight.check_training_memory(cfg)
+        preflight.disk_space(cfg, out, label)
+
+
+# Presets sized for a GPU (conf/experiment/): on a CPU their envs and iterations never finish.
+GPU_PRESETS = ("paper", "study")
+
+
+def gpu_preset_message(message: str, overrides: Sequence[str]) -> str:
+    """A machine check that failed for a GPU preset named on the command line: the way out is
+    the CPU preset, not the CPU simulator at the GPU preset's size."""
+    named = [o.split("=", 1)[1] for o in overrides if o.lstrip("+~").split("=", 1)[0] == "experiment"]
+    if not named or named[-1] not in GPU_PRESETS or not any(w in message for w in ("CUDA", "Warp")):
+        return message
+    lacks = "no CUDA device" if "CUDA" in message else "no MuJoCo Warp"
+    return (
+        f"experiment={named[-1]} is sized for a GPU (sim=warp on CUDA) and this machine has {lacks}: "
+        "use experiment=quick (256 envs on the CPU), or leave experiment out and ahc picks it"
+    )
 
 
 # A folder name's limit on Linux and macOS file systems (ext4, xfs, btrfs, apfs): 255 bytes.
@@ -357,15 +412,30 @@ def _one_job(overrides: Sequence[str], pick) -> list[str]:
     ]
 
 
-def _check_job_folder_names(overrides: Sequence[str]) -> None:
+def _output_dir(overrides: Sequence[str], key: str = "hydra.run.dir") -> str:
+    """``key`` (a Hydra output folder) as the job resolves it."""
+    from ahc.config import resolved
+
+    return str(resolved(compose_with_hydra(overrides), key))
+
+
+def _check_job_folder_names(overrides: Sequence[str]) -> str:
     """A sweep job's folder is named after its overrides (``hydra.sweep.subdir``); past the file
-    system's limit on a name, every job would fail as it starts. Checked on the longest values."""
+    system's limit on a name, every job would fail as it starts. Checked on the longest values,
+    with the sweep folder (which must be writable)."""
     from omegaconf import OmegaConf, open_dict
+
+    from ahc import preflight
+    from ahc.config import resolved
 
     cfg = compose_with_hydra(_one_job(overrides, lambda values: max(values, key=len)))
     with open_dict(cfg):
         cfg.hydra.job.num = 0
-    subdir = str(OmegaConf.select(cfg, "hydra.sweep.subdir"))
+    sweep_dir = str(resolved(cfg, "hydra.sweep.dir"))
+    subdir = str(resolved(cfg, "hydra.sweep.subdir"))
+    given = [o.split("=", 1)[1] for o in overrides if o.startswith("hydra.sweep.dir=")]
+    label = f"hydra.sweep.dir={given[-1]}" if given else f"run_root={cfg.run_root}"
+    preflight.writable(sweep_dir, label)
     for part in pathlib.PurePath(subdir).parts:
         if len(part.encode()) > NAME_MAX:
             raise ConfigError(
@@ -373,9 +443,11 @@ def _check_job_folder_names(overrides: Sequence[str]) -> None:
                 f"over the {NAME_MAX} a file system allows (name the job folders by number: "
                 "hydra.sweep.subdir=\\${hydra.job.num})"
             )
+    preflight.fits(pathlib.Path(sweep_dir, subdir), label)
     template = str(OmegaConf.to_container(cfg.hydra.sweep, resolve=False).get("subdir"))
     if not any(k in template for k in ("hydra.job.num", "hydra.job.id")):
         _check_job_folders_distinct(overrides)
+    return sweep_dir
 
 
 def _check_job_folders_distinct(overrides: Sequence[str]) -> None:
@@ -482,7 +554,30 @@ def compose_with_hydra(overrides: Sequence[str]):
         message = one_line(exc)
     finally:
         GlobalHydra.instance().clear()
-    raise ConfigError(missing_key_message(message, overrides))
+    raise ConfigError(missing_launcher_message(message, overrides) or missing_key_message(message, overrides))
+
+
+# Hydra's launchers that the `sweep` extra installs (conf/hydra/launcher's joblib_gpu and
+# slurm_gpu extend the first and the second), by the package that brings them.
+LAUNCHER_PACKAGES = {
+    "joblib": "hydra-joblib-launcher",
+    "submitit_slurm": "hydra-submitit-launcher",
+    "submitit_local": "hydra-submitit-launcher",
+}
+
+
+def missing_launcher_message(message: str, overrides: Sequence[str]) -> str | None:
+    """Hydra's "Could not find / load 'hydra/launcher/joblib'" when its plugin is not installed:
+    the launcher asked for, the package and the extra that installs it; None otherwise."""
+    missing = next((n for n in LAUNCHER_PACKAGES if f"'hydra/launcher/{n}'" in message), None)
+    if missing is None:
+        return None
+    asked = [o.split("=", 1)[1] for o in overrides if o.lstrip("+~").startswith("hydra/launcher=")]
+    name = asked[-1] if asked else missing
+    return (
+        f"hydra/launcher={name} needs Hydra's {missing} launcher, which is not installed: "
+        f'pip install -e ".[sweep]" ({LAUNCHER_PACKAGES[missing]})'
+    )
 
 
 def train_job(cfg, out: pathlib.Path, *, resume: bool) -> None:
@@ -588,19 +683,42 @@ def _make_app():
 
     @hydra.main(version_base="1.3", config_path="pkg://ahc.conf", config_name="config")
     def app(cfg) -> None:
+        # A log line that cannot be written (train.log on a full disk) must not print a
+        # traceback of its own: the write that failed ends the run with one line.
+        logging.raiseExceptions = False
+        quiet_writer_threads()
         try:
             _job(cfg)
         except launch.RanksFailed as exc:
             # Each failed rank has printed its own error line already.
             log.error("%s", exc)
             sys.exit(exc.exit_code)
-        except AhcError as exc:
-            # One line for the user; Hydra would print a traceback otherwise.
-            log_to_file(f"error: {exc}")
-            print(f"error: {exc}", file=sys.stderr)
+        except (AhcError, OSError) as exc:
+            # One line for the user; Hydra would print a traceback otherwise. An OSError is the
+            # machine refusing a file (a full disk, a read-only folder), not a bug.
+            from ahc.errors import os_error
+
+            line = f"error: {os_error(exc) if isinstance(exc, OSError) else exc}"
+            log_to_file(line)
+            print(line, file=sys.stderr)
             sys.exit(2)
 
     return app
+
+
+def quiet_writer_threads() -> None:
+    """A logger's writer thread (TensorBoard's) that hits a full disk prints its traceback and
+    dies; the main thread's next write raises the same OSError, which ends the run in one line.
+    So an OSError in a thread prints nothing; anything else as Python would."""
+    import threading
+
+    default = threading.excepthook
+
+    def hook(args) -> None:
+        if not issubclass(args.exc_type, OSError):
+            default(args)
+
+    threading.excepthook = hook
 
 
 def log_to_file(message: str) -> None:

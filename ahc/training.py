@@ -40,7 +40,7 @@ from ahc import distributed, launch
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
-from ahc.errors import ConfigError, RunDirError, brief
+from ahc.errors import ConfigError, RunDirError, WriteError, brief
 from ahc.fingerprint import fingerprint
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
@@ -67,6 +67,10 @@ def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None
         )
     launch.init()
     place = Placement.of(cfg)
+    if place.device.type == "cuda":  # a CPU run's memory was checked before Hydra started
+        from ahc import preflight
+
+        preflight.check_training_memory(cfg, place.device, place.num_envs)
     if place.main:
         _announce(cfg, out, resume, preset, place)
     Trainer(cfg, RunDir(out), place).train(resume=resume)
@@ -246,6 +250,7 @@ class Trainer:
             for path in old:
                 path.unlink(missing_ok=True)
         save_checkpoint(state, self.run.checkpoint_path("latest"))
+        self._checkpointed = self.iteration
         # latest.pt's policy alone: what results/ keeps of a run (ahc.rl.policy_file).
         policy_file.save(
             self.run.policy, self.ppo.ac, self.cfg, iteration=self.iteration, env_steps=self.env_steps
@@ -263,6 +268,7 @@ class Trainer:
             except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:
                 # What ahc.fingerprint.check could not see before the run started.
                 raise RunDirError(f"{path}: does not fit this run ({brief(exc)})") from None
+            self._checkpointed = self.iteration
             log.info("resumed %s at iteration %d", self.run.root, self.iteration)
         else:
             self.obs, self.priv = self.task.reset()
@@ -274,6 +280,9 @@ class Trainer:
             self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
+        first, t_start, row = self.iteration, time.perf_counter(), None
+        if resume and self.iteration >= total and self.place.main:
+            log.info(already_trained(self.run, self.iteration, total))
         try:
             with (
                 _GracefulInterrupt() as stop,
@@ -282,6 +291,7 @@ class Trainer:
                 while self.iteration < total:
                     row = self._iteration(steps)
                     row.update(self.episodes.add(row))
+                    diverged(row, self.run, self._checkpointed)
                     if self.place.main:
                         metrics.write(row)
                         if self.logger is not None:
@@ -309,6 +319,13 @@ class Trainer:
                         },
                     )
             launch.finish()
+            if self.place.main and row is not None:
+                for line in finished(self.run, row, self.iteration - first, time.perf_counter() - t_start):
+                    log.info(line)
+        except (WriteError, OSError) as exc:
+            # A full disk, a folder made read-only (our writes, or a logger's): one line, the last
+            # checkpoint left whole.
+            raise RunDirError(write_failed(exc, self.run, self.iteration, self._checkpointed)) from None
         except KeyboardInterrupt as exc:
             # A stop signal (Ctrl-C, SIGTERM, SIGUSR1/2): keep what was learned; `ahc train
             # resume=RUN` continues from here. The first signal lets the iteration finish, so the
@@ -324,16 +341,27 @@ class Trainer:
                 if not self.place.main:
                     raise Interrupted(signum) from None
                 log.warning(
-                    "%s: stopped after iteration %d, checkpoint saved to %s", name, self.iteration, latest
+                    "%s: stopped after iteration %d, checkpoint saved to %s; %s",
+                    name,
+                    self.iteration,
+                    latest,
+                    resume_hint(self.run),
                 )
             else:
-                log.warning("%s: stopped mid-iteration %d: resume from %s", name, self.iteration + 1, latest)
+                log.warning(
+                    "%s: stopped mid-iteration %d: %s (from %s)",
+                    name,
+                    self.iteration + 1,
+                    resume_hint(self.run),
+                    latest,
+                )
             raise Interrupted(signum) from None
         finally:
             if self.logger is not None:
-                self.logger.close()
+                close_logger(self.logger)
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
+    _checkpointed: int | None = None  # the iteration of the newest checkpoint written or loaded
 
     def _iteration(self, steps: int) -> dict[str, float]:
         self._boundary = False
@@ -397,6 +425,102 @@ class Trainer:
         snap["payload_kg_hist"] = torch.histc(mass, bins=top, min=0.0, max=float(top)).cpu()
         snap["env_steps"] = self.env_steps
         return snap
+
+
+# --- what a user reads at the end of a run ------------------------------------------------------
+
+
+def shown(path) -> str:
+    """``path`` as a command line would name it: relative to the working folder when inside it."""
+    import pathlib
+
+    p = pathlib.Path(path).absolute()
+    try:
+        return str(p.relative_to(pathlib.Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def resume_hint(run: RunDir) -> str:
+    return f"continue with `ahc train resume={shown(run.root)}`"
+
+
+def already_trained(run: RunDir, iteration: int, total: int) -> str:
+    """resume= of a run that has trained its train.iterations: nothing to do, and how to go on."""
+    return (
+        f"{shown(run.root)} has trained its {iteration} iterations (train.iterations={total}): nothing "
+        f"to train; to train further: ahc train resume={shown(run.root)} train.iterations={2 * max(total, 1)}"
+    )
+
+
+def finished(run: RunDir, row: dict, trained: int, seconds: float) -> list[str]:
+    """The lines a finished run ends with: its final figures, its folder and the next commands."""
+    minutes, secs = divmod(round(seconds), 60)
+    took = f"{seconds:.1f} s" if seconds < 60 else f"{minutes} min {secs} s"
+    reward = row["mean_reward"]
+    figures = [
+        f"reward {reward:.3g}" if math.isfinite(reward) else "no episode finished yet",
+        f"command area {row['active_area']:.3g}",
+        *([f"policy rating {row['policy_rating']:.0f}"] if math.isfinite(row["policy_rating"]) else []),
+        f"payload stage {int(row['payload_stage'])}",
+    ]
+    where = shown(run.root)
+    return [
+        f"done: {trained} iterations in {took} ({int(row['env_steps']):,} env steps in all): "
+        + ", ".join(figures),
+        f"run folder {where}",
+        f"next: `ahc eval {where}` (the paper's protocols), `ahc report {shown(run.root.parent)}` (tables "
+        f"and figures over the runs there), `ahc play {where}` (watch it)",
+        f"train further: `ahc train resume={where} train.iterations={2 * int(row['iteration'])}`",
+    ]
+
+
+# The learner's losses: finite in any run that still learns (NaN weights make every one NaN).
+FINITE_LOSSES = ("policy_loss", "value_loss")
+
+
+def diverged(row: dict, run: RunDir, checkpointed: int | None) -> None:
+    """Stop a run whose losses are no longer numbers (a setting outside what learning can take:
+    a huge reward or observation scale, a learning rate), before its NaN weights are saved."""
+    bad = {k: row[k] for k in FINITE_LOSSES if k in row and not math.isfinite(row[k])}
+    if not bad:
+        return
+    kept = (
+        "no checkpoint was written"
+        if checkpointed is None
+        else f"its checkpoint of iteration {checkpointed} is kept"
+    )
+    said = ", ".join(f"{k}={v}" for k, v in bad.items())
+    raise RunDirError(
+        f"{run.root}: training diverged in iteration {int(row['iteration'])} ({said}); {kept}: check the "
+        "settings this run changed (reward and observation scales, learning rates, PD gains)"
+    )
+
+
+def close_logger(logger) -> None:
+    """Close the logger; on a full disk its last flush fails too, and what stopped the run (being
+    raised) is what to say."""
+    try:
+        logger.close()
+    except OSError:
+        log.debug("the logger's last flush failed", exc_info=True)
+
+
+def write_failed(exc: OSError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
+    """The one line a run stopped by a refused write ends with: what, where it stopped, what is
+    safe and how to go on."""
+    if checkpointed is None:
+        kept = "no checkpoint was written yet; free space (or make the folder writable) and train again"
+    else:
+        kept = (
+            f"its checkpoint of iteration {checkpointed} is intact: free space (or make the folder "
+            f"writable), then `ahc train resume={run.root}`"
+        )
+    if not isinstance(exc, WriteError):
+        from ahc.errors import os_error
+
+        exc = f"{os_error(exc)} (writing {shown(run.root)})"
+    return f"{exc}; training stopped after iteration {iteration}, {kept}"
 
 
 class _Silent:

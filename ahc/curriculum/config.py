@@ -183,6 +183,7 @@ def _validate_gate(cfg: DictConfig) -> None:
     positive_int(cfg, "gate.follow.segments")
     non_negative_int(cfg, "gate.follow.min_segments")
     positive_int(cfg, "gate.follow.bins")
+    non_negative_int(cfg, "gate.log_segments")
 
 
 def _validate_demo(cfg: DictConfig) -> None:

@@ -60,6 +60,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     ckpt_name = str(cfg.eval.checkpoint)
     policy, device, iteration, source = run_policy(run, cfg, with_source=True)
     own(run.root, "ahc eval")  # one writer of the run folder: none while it trains or is evaluated
+    preflight.check_eval_memory(cfg, names, device)
 
     if console is None:
         from rich.console import Console

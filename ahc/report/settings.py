@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from ahc.config import boolean, get, in_range, positive, positive_int, register_validator, seed_value
 from ahc.errors import ConfigError
 
-# `ahc report` ignores these when it names variants, whatever `ablate.settings` says: they
+# `ahc report` ignores these when it groups runs, whatever `report.ignore` says: they
 # configure Hydra itself (launcher, sweep folders) or pick the variant file that is expanded
 # into the groups it sets.
 ALWAYS_IGNORED = ("hydra", "variant")
@@ -34,7 +34,7 @@ class ReportSettings:
     area_column: str = "active_area"
     dpi: int = 150
     out: str = "report"
-    # Keys (and dotted prefixes) that size or place a run, not what is compared (ablate.settings).
+    # Keys (and dotted prefixes) that place a run or keep its books, not what is compared.
     ignore_keys: tuple[str, ...] = field(default_factory=tuple)
 
     @property
@@ -57,8 +57,13 @@ class ReportSettings:
             area_column=str(r.area_column),
             dpi=int(r.dpi),
             out=str(r.out),
-            ignore_keys=tuple(str(k) for k in cfg.ablate.settings),
+            ignore_keys=tuple(str(k) for k in r.ignore),
         )
+
+
+# The figures' resolution: past a printer's 1200 dpi a figure only grows (at 2^40 dpi matplotlib
+# would try to allocate it).
+MAX_DPI = 1200
 
 
 @register_validator
@@ -66,7 +71,8 @@ def validate_config(cfg: DictConfig) -> None:
     if "report" not in cfg:
         return
     in_range(cfg, "report.failure_fraction", 0.0, 1.0, open_hi=True)
-    positive_int(cfg, "report.dpi")
+    if positive_int(cfg, "report.dpi") > MAX_DPI:
+        raise ConfigError(f"report.dpi={get(cfg, 'report.dpi')}: at most {MAX_DPI} (a printer's resolution)")
     positive(cfg, "report.moving_speed")
     boolean(cfg, "report.require_complete")
     in_range(cfg, "report.tracked_fraction", 0.0, 1.0)
@@ -79,6 +85,9 @@ def validate_config(cfg: DictConfig) -> None:
     positive_int(cfg, "report.capacity.resamples")
     in_range(cfg, "report.capacity.level", 0.0, 1.0, open_lo=True, open_hi=True)
     seed_value(cfg, "report.capacity.seed")
+    ignore = get(cfg, "report.ignore")
+    if not OmegaConf.is_list(ignore) or not all(isinstance(k, str) and k for k in ignore):
+        raise ConfigError(f"report.ignore={ignore!r}: expected a list of keys (e.g. [seed, run_root])")
     for key in ("report.reward_column", "report.area_column", "report.out"):
         value = get(cfg, key)
         if not isinstance(value, str) or not value:
