@@ -307,7 +307,7 @@ def test_eval_of_latest_falls_back_to_the_newest_complete_checkpoint(straight, t
                "eval.tracking.payloads_kg=[0]", "eval.tracking.settle_s=0.1", "eval.tracking.measure_s=0.1",
                cwd=tmp_path)  # fmt: skip
     assert proc.stderr.count("latest.pt: missing; using iter_000002.pt") == 1, proc.stderr
-    assert "(iteration 2)" in proc.stdout
+    assert "(checkpoints/iter_000002.pt, iteration 2)" in proc.stdout
 
 
 def test_latest_damaged_or_older_than_an_iter(straight, tmp_path, caplog):

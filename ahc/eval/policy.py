@@ -84,9 +84,7 @@ def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[
             )
         return policy_file.modules(state).to(device), int(state["iteration"]), run.policy.name
     if name == "latest" and not run.checkpoints.is_dir() and not run.policy.is_file():
-        raise RunDirError(
-            f"{run.root}: no checkpoints/ and no {run.policy.name}: nothing to load a policy from"
-        )
+        raise RunDirError(f"{run.root}: no checkpoint latest.pt in checkpoints/ and no {run.policy.name}")
     path, ckpt = find_checkpoint(run, name, map_location="cpu")
     source = path.relative_to(run.root).as_posix() if path.is_relative_to(run.root) else str(path)
     return load_policy(cfg, ckpt, device), int(ckpt["iteration"]), source
