@@ -81,3 +81,13 @@ def test_a_folder_without_runs_is_one_error_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error: ") for line in err)
     assert not (tmp_path / "study").exists()
+
+
+def test_a_stopped_processs_lock_file_is_not_unpacked(tmp_path):
+    """A call's deadline can stop `ahc eval` before it removes RUN/.ahc.lock: the file names a PID
+    of the GPU machine, and results/ must not carry it."""
+    study = tmp_path / "study"
+    call = _call(tmp_path, "c1", {"metrics.csv": "it\n1\n", ".ahc.lock": "ahc eval 1234\n"}, "H200")
+    assert unpack.main([str(call), str(study), "--gzip"]) == 0
+    assert (study / "ahc_s0" / "metrics.csv.gz").exists()
+    assert not (study / "ahc_s0" / ".ahc.lock").exists()

@@ -7,5 +7,5 @@
 # usage: bash benchmarks/device/collect.sh RUN_FOLDER
 d=${1%/}
 cp $d/metrics.csv $OUT/ 2>/dev/null
-tar czf $OUT/run.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./eval . 2>/dev/null
+tar czf $OUT/run.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./eval --exclude=./.ahc.lock . 2>/dev/null
 ls -R $d >> $OUT/machine.txt

@@ -57,7 +57,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   d=$(run_dir $root)
   if [ -n "$d" ]; then
     # With policy.pt, the policy alone: results/ keeps it so that `ahc eval` works on a clone.
-    tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb .
+    tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./.ahc.lock .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
   fi
   cat $o >> $log

@@ -14,6 +14,7 @@ checkout carries them to the GPU machine; `ahc report` reads either).
 
 import argparse
 import gzip
+import os
 import pathlib
 import re
 import shutil
@@ -28,7 +29,10 @@ def _unpack(archive: pathlib.Path, dest: pathlib.Path, machine: list[str], compr
     with tarfile.open(archive) as tar:
         if any(m.name.lstrip("./").startswith("eval/") for m in tar.getmembers()):
             shutil.rmtree(dest / "eval", ignore_errors=True)  # a new eval replaces the old
-        tar.extractall(dest, filter="data")
+        # A run's lock file (ahc.rundir.RunLock) of a process the call's deadline stopped: it
+        # names a PID of the GPU machine and locks nothing here.
+        members = [m for m in tar.getmembers() if os.path.normpath(m.name) != ".ahc.lock"]
+        tar.extractall(dest, members=members, filter="data")
     if compress:
         for f in [dest / "metrics.csv", *sorted((dest / "eval").glob("*.csv"))]:
             if f.is_file():
