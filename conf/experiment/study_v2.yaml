@@ -8,8 +8,9 @@
 #   conf/gate/on.yaml), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
-# train.iterations: the pilot (results/pilot_v2/) runs 2000 to see where the payload stages
-# come under the network; the study's own number is written here from it before its first run.
+# train.iterations: the pilot's (results/pilot_v2/), to see where the payload stages come under
+# the network: its first attempt (2000 planned) was still in stage 1 at iteration 1161, so the
+# rerun plans 3000. The study's own number is written here from it before its first run.
 defaults:
   - override /sim: warp
   - override /actuator: network
@@ -24,7 +25,7 @@ algo:
   networks:
     align_inputs: 8
 train:
-  iterations: 2000
+  iterations: 3000
   # Stretches of a few minutes on the GPU machine resume from the latest checkpoint: every 100
   # iterations loses at most ~40 s of a machine taken back.
   checkpoint_every: 100
