@@ -158,7 +158,7 @@ def test_both_curricula_reach_every_stage_at_any_matchup_count(curriculum, match
     """The default saturation test, driven by the synthetic learner (payloads cost it speed):
     stage 3 within 3000 iterations at 50, 400 and 1600 matchups per iteration."""
     from ahc.curriculum.demo import SyntheticLearner, simulate
-    from ahc.curriculum.factory import build_grid, velocity_curriculum_from
+    from ahc.curriculum.factory import build_grid, elo_schedule, velocity_curriculum_from
 
     cfg = compose(
         [
@@ -171,7 +171,8 @@ def test_both_curricula_reach_every_stage_at_any_matchup_count(curriculum, match
     )
     assert cfg.payload.advance.statistic == "smoothed"
     grid = build_grid(cfg, "cpu")
-    velocity = velocity_curriculum_from(cfg.curriculum, grid, seed=1)
+    schedule = elo_schedule(cfg.curriculum, cfg) if curriculum == "elo" else None
+    velocity = velocity_curriculum_from(cfg.curriculum, grid, seed=1, schedule=schedule)
     payload = build_payload_curriculum(cfg, "cpu")
     learner = SyntheticLearner(grid, cfg.demo.learner, seed=2)
     edges = torch.linspace(-2.0, 4.0, 7, dtype=torch.float64)
@@ -182,7 +183,8 @@ def test_both_curricula_reach_every_stage_at_any_matchup_count(curriculum, match
     # Each stage shows its own ΔT iterations of saturation before the next.
     assert first[3] - first[2] >= 200
     # Advancing needed a stalled frontier and a held area, not just time.
-    assert trace.payload_win_stat[first[2] - 1] > cfg.payload.advance.win_rate
+    # (against the c the curriculum compares, Eq 10's scaled by the gate's share under `follow`)
+    assert trace.payload_win_stat[first[2] - 1] > payload.win_rate
 
 
 def test_stage_masses_follow_the_stage():
