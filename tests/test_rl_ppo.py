@@ -358,7 +358,7 @@ def test_graphed_update_matches_eager_update(compiled, align):
             stats.append(ppo.update(obs, priv))
         runs[graph] = (ppo, stats)
     (g, g_stats), (e, e_stats) = runs[True], runs[False]
-    assert g._update_graph is not None and e._update_graph is None
+    assert g._update_graph is not None and g._update_graph.recorded and e._update_graph is None
     for (name, a), (_, b) in zip(g.ac.state_dict().items(), e.ac.state_dict().items(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5, msg=name)
     for a, b in zip(g_stats, e_stats, strict=True):

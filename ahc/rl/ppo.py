@@ -61,6 +61,7 @@ from ahc.rl._torchrl import (
     generalized_advantage_estimate,
 )
 from ahc.rl.config import check_ppo
+from ahc.rl.cuda_graph import CapturedStep
 from ahc.rl.networks import ActorCritic, PolicyInference
 
 if TYPE_CHECKING:
@@ -265,8 +266,7 @@ class PPO:
             # Its step counters on the device, so that a CUDA graph can hold the step.
             capturable=self.use_update_graph,
         )
-        self._graph_warm = 0
-        self._update_graph: torch.cuda.CUDAGraph | None = None
+        self._update_graph: CapturedStep | None = None  # made at the first graphed minibatch
         self.loss = self._make_loss(cfg)
         self._losses = torch.compile(self._forward_losses) if cfg.compile else self._forward_losses
         self._policy = torch.compile(self._policy_eager) if cfg.compile else self._policy_eager
@@ -520,39 +520,30 @@ class PPO:
         ~1000 small kernels from Python (TorchRL's loss, autograd, the optimiser), which is
         most of an update's time on a GPU. Warm-up steps run eagerly on the recording stream;
         a failed recording falls back to eager steps with a warning."""
-        if self._update_graph is None:
-            if self._graph_warm == 0:
-                self._graph_stream = torch.cuda.Stream(self.device)
-                self._mb = data[idx].clone()
-                self._std_old = std_old.clone()
-            current = torch.cuda.current_stream(self.device)
-            self._graph_stream.wait_stream(current)
-            with torch.cuda.stream(self._graph_stream):
-                if self._graph_warm < GRAPH_WARMUP_STEPS:
-                    self._graph_warm += 1
-                    out = self._step(data[idx], std_old, params)
-                    current.wait_stream(self._graph_stream)
-                    return out
-                graph = torch.cuda.CUDAGraph()
-                try:
-                    self.optimizer.zero_grad(set_to_none=True)
-                    with torch.cuda.graph(graph, stream=self._graph_stream):
-                        self._graph_stats = self._step(self._mb, self._std_old, params)
-                except Exception as exc:
-                    log.warning(
-                        "recording the PPO minibatch step as a CUDA graph failed (%s); stepping eagerly", exc
-                    )
-                    self.use_update_graph = False
-                    current.wait_stream(self._graph_stream)
-                    return self._step(data[idx], std_old, params)
-            current.wait_stream(self._graph_stream)
-            self._update_graph = graph
+        graph = self._update_graph
+        if graph is None:
+            graph = self._update_graph = CapturedStep(self.device, GRAPH_WARMUP_STEPS)
+            self._mb = data[idx].clone()
+            self._std_old = std_old.clone()
+        if not graph.recorded:
+            if graph.warming:
+                return graph.warm_up(lambda: self._step(data[idx], std_old, params))
+            # Gradients allocated inside the capture, from the graph's memory pool.
+            self.optimizer.zero_grad(set_to_none=True)
+            try:
+                graph.record(lambda: self._step(self._mb, self._std_old, params))
+            except Exception as exc:
+                log.warning(
+                    "recording the PPO minibatch step as a CUDA graph failed (%s); stepping eagerly", exc
+                )
+                self.use_update_graph = False
+                return self._step(data[idx], std_old, params)
             log.info("PPO minibatch step recorded as a CUDA graph (%d samples)", self.minibatch_size)
         for key, buf in self._mb.items():
             torch.index_select(data[key], 0, idx, out=buf)
         self._std_old.copy_(std_old)
-        self._update_graph.replay()
-        return self._graph_stats
+        graph.replay()
+        return graph.outputs
 
     def _step(self, mb: TensorDict, std_old: torch.Tensor, params) -> torch.Tensor:
         """One minibatch: forward, KL-adapted lr, backward, clip, Adam. Returns its stats (device)."""
@@ -637,7 +628,7 @@ class PPO:
         self.ac.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         # The optimiser's state and lr are new tensors now: a recorded update graph is stale.
-        self._update_graph, self._graph_warm = None, 0
+        self._update_graph = None
         # load_state_dict replaced the lr tensor by the saved one (maybe on another device).
         for group in self.optimizer.param_groups:
             group["lr"] = self._lr_tensor(state["lr"])

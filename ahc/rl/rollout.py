@@ -21,6 +21,7 @@ import torch
 from tensordict import TensorDictBase
 
 from ahc.errors import AhcError
+from ahc.rl.cuda_graph import CapturedStep
 from ahc.rl.ppo import Transition
 
 log = logging.getLogger("ahc.rollout")
@@ -111,14 +112,11 @@ class RolloutStep:
         self.ppo, self.task = ppo, task
         self.required = mode is True
         self.use_graph = graph_wanted(mode, task)
-        self.warmup = int(warmup)
-        self._graph = None
-        self._eager_steps = 0
-        self._stream = torch.cuda.Stream(task.device) if self.use_graph else None
+        self._graph = CapturedStep(task.device, warmup) if self.use_graph else None
 
     @property
     def recorded(self) -> bool:
-        return self._graph is not None
+        return self._graph is not None and self._graph.recorded
 
     def _eager(self, obs, priv) -> Transition:
         action, log_prob, value = self.ppo.act(obs, priv)
@@ -127,59 +125,48 @@ class RolloutStep:
     def __call__(self, obs: torch.Tensor, priv: torch.Tensor) -> Transition:
         if not self.use_graph:
             return self._eager(obs, priv)
-        if self._graph is None:
-            if self._eager_steps < self.warmup:
-                self._eager_steps += 1
-                return self._on_side_stream(lambda: self._eager(obs, priv))
+        graph = self._graph
+        if not graph.recorded:
+            if graph.warming:
+                return graph.warm_up(lambda: self._eager(obs, priv))
             if not self._record(obs, priv):
                 return self._eager(obs, priv)
         if obs.data_ptr() != self._obs_in.data_ptr():
             self._obs_in.copy_(obs)
         if priv.data_ptr() != self._priv_in.data_ptr():
             self._priv_in.copy_(priv)
-        self._graph.replay()
+        graph.replay()
         self.task.sim.after_replay()
-        action, log_prob, value, loc, result = self._out
+        action, log_prob, value, loc, result = graph.outputs
         self.ppo.replayed_act(loc)
         return Transition(self._obs_in, self._priv_in, action, log_prob, value, result)
 
-    def _on_side_stream(self, fn):
-        current = torch.cuda.current_stream(self.task.device)
-        self._stream.wait_stream(current)
-        with torch.cuda.stream(self._stream):
-            out = fn()
-        current.wait_stream(self._stream)
-        return out
+    def _recorded_step(self):
+        action, log_prob, value = self.ppo.act(self._obs_in, self._priv_in)
+        return action, log_prob, value, self.ppo.act_loc, self.task.step(action)
 
     def _record(self, obs, priv) -> bool:
         """Record one step into a CUDA graph (nothing runs); False (eager from now) if it fails."""
-        dev = self.task.device
         self._obs_in, self._priv_in = obs.clone(), priv.clone()
-        graph = torch.cuda.CUDAGraph()
         try:
-            for g in _generators(self.ppo, self.task):
-                if g.device.type == "cuda":
-                    graph.register_generator_state(g)
-            torch.cuda.synchronize(dev)
-            with torch.cuda.graph(graph, stream=self._stream, capture_error_mode="thread_local"):
-                action, log_prob, value = self.ppo.act(self._obs_in, self._priv_in)
-                loc = self.ppo.act_loc
-                result = self.task.step(action)
+            self._graph.record(
+                self._recorded_step,
+                generators=_generators(self.ppo, self.task),
+                capture_error_mode="thread_local",
+            )
         except Exception as exc:
             if self.required:
                 raise AhcError(f"train.cuda_graph=true: recording the collection step failed: {exc}") from exc
             log.warning("recording the collection step as a CUDA graph failed (%s); stepping eagerly", exc)
             self.use_graph = False
             return False
-        self._graph = graph
-        self._out = (action, log_prob, value, loc, result)
         self._addresses = state_addresses(self.ppo, self.task)
         log.info("collection step recorded as a CUDA graph (%d envs)", self.task.num_envs)
         return True
 
     def check(self) -> None:
         """Once per iteration: re-record if a state tensor was replaced since the recording."""
-        if self._graph is None:
+        if not self.recorded:
             return
         now = state_addresses(self.ppo, self.task)
         if now != self._addresses:
@@ -187,5 +174,4 @@ class RolloutStep:
                            if now.get(k) != self._addresses.get(k))  # fmt: skip
             log.warning("state tensors replaced since the CUDA graph was recorded (%s): re-recording",
                         ", ".join(moved[:6]))  # fmt: skip
-            self._graph = None
-            self._eager_steps = self.warmup  # warm already: record at the next step
+            self._graph.drop()  # warm already: record at the next step
