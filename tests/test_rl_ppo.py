@@ -13,7 +13,8 @@ from point_mass import PointMassTask, collect
 
 from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
-from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
+from ahc.rl.loss import NoSyncClipPPOLoss
+from ahc.rl.ppo import PPO, STATS, Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -236,7 +237,7 @@ def test_entropy_override_matches_torchrl():
 
     dist = IndependentNormal(loc, scale)
     ref = ClipPPOLoss._get_entropy(None, dist, torch.Size([5]))
-    torch.testing.assert_close(_ClipPPOLoss._get_entropy(None, dist, torch.Size([5])), ref)
+    torch.testing.assert_close(NoSyncClipPPOLoss._get_entropy(None, dist, torch.Size([5])), ref)
 
 
 def test_import_is_warning_free():

@@ -52,16 +52,10 @@ from omegaconf import DictConfig, OmegaConf
 from ahc import distributed
 from ahc.errors import ConfigError
 from ahc.generators import generator_state, load_generator_state, make_generator
-from ahc.rl._torchrl import (
-    ClipPPOLoss,
-    IndependentNormal,
-    ProbabilisticTensorDictModule,
-    TensorDict,
-    ValueOperator,
-    generalized_advantage_estimate,
-)
+from ahc.rl._torchrl import IndependentNormal, TensorDict, generalized_advantage_estimate
 from ahc.rl.config import check_ppo
 from ahc.rl.cuda_graph import CapturedStep
+from ahc.rl.loss import make_loss
 from ahc.rl.networks import ActorCritic, PolicyInference
 
 if TYPE_CHECKING:
@@ -81,28 +75,6 @@ STATS = (
     "adaptation_mse",
     "grad_norm",
 )
-
-
-class _ClipPPOLoss(ClipPPOLoss):
-    """TorchRL's ClipPPOLoss without its two per-minibatch host syncs on CUDA.
-
-    1. ``PPOLoss._get_entropy`` tests ``entropy.isfinite().all()`` in Python on every call, to
-       fall back to a Monte-Carlo estimate. The policy here is a diagonal Gaussian whose
-       analytic entropy is finite for any finite log std: the check and fallback are dropped.
-    2. ``PPOLoss.loss_critic`` tests ``if self.clip_value:``, a 0-dim tensor buffer on the
-       device. The threshold is kept as a Python float instead (``clamp`` takes either).
-
-    Everything else (ratio clip, entropy bonus, clipped value loss, statistics) is TorchRL's.
-    """
-
-    def __init__(self, *args, clip_value: float | None = None, **kwargs):
-        super().__init__(*args, clip_value=clip_value, **kwargs)
-        if clip_value is not None:
-            del self._buffers["clip_value"]
-            self.clip_value = float(clip_value)
-
-    def _get_entropy(self, dist, adv_shape):
-        return dist.entropy().unsqueeze(-1)
 
 
 def gaussian_kl(loc_old, std_old, loc, std) -> torch.Tensor:
@@ -267,7 +239,7 @@ class PPO:
             capturable=self.use_update_graph,
         )
         self._update_graph: CapturedStep | None = None  # made at the first graphed minibatch
-        self.loss = self._make_loss(cfg)
+        self.loss = make_loss(self.ac.critic, cfg, self.device)
         self._losses = torch.compile(self._forward_losses) if cfg.compile else self._forward_losses
         self._policy = torch.compile(self._policy_eager) if cfg.compile else self._policy_eager
         self._sample = torch.compile(self._sample_eager) if cfg.compile else self._sample_eager
@@ -281,39 +253,6 @@ class PPO:
         # A device tensor: the KL schedule changes it in place with no host round trip, and
         # fused Adam reads it on the device.
         return torch.tensor(float(value), device=self.device)
-
-    def _make_loss(self, cfg) -> ClipPPOLoss:
-        # The actor forward (normalise → adapt → MLP) runs in update(), which needs its mean for
-        # the KL and ẑ_p for the adaptation loss; the loss gets the distribution head only and
-        # builds the Gaussian from the ``loc``/``scale`` entries it is given.
-        head = ProbabilisticTensorDictModule(
-            in_keys=["loc", "scale"],
-            out_keys=["action"],
-            distribution_class=IndependentNormal,
-            # torch.distributions' argument checks are a host sync each.
-            distribution_kwargs={"validate_args": False},
-        )
-        critic = ValueOperator(self.ac.critic, in_keys=["obs_n", "priv_n"], out_keys=["state_value"])
-        loss = _ClipPPOLoss(
-            head,
-            critic,
-            clip_epsilon=float(cfg.clip_param),
-            entropy_bonus=True,
-            entropy_coeff=float(cfg.entropy_coef),
-            critic_coeff=float(cfg.value_loss_coef),
-            # rsl_rl's squared error (TorchRL's default is smooth L1).
-            loss_critic_type="l2",
-            # Standardised once over the whole rollout in update() instead (rsl_rl).
-            normalize_advantage=False,
-            clip_value=float(cfg.clip_param) if cfg.clip_value_loss else None,
-            # Plain modules: Adam steps self.ac's parameters directly.
-            functional=False,
-            device=self.device,
-        )
-        loss.set_keys(
-            action="action", sample_log_prob="action_log_prob", value="state_value", advantage="advantage"
-        )
-        return loss
 
     def _make_storage(self, obs_dim: int, priv_dim: int, action_dim: int) -> TensorDict:
         T, N, dev = self.num_steps, self.num_envs, self.device
