@@ -27,7 +27,8 @@ from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.envs.task import StepResult
-from ahc.rl.ppo import PPO, Transition
+from ahc.rl.ppo import PPO
+from ahc.rl.storage import Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # The task's shapes, so that the figures are those of a training run's update (until 2026-12-21

@@ -71,7 +71,8 @@ def main(argv: list[str] | None = None) -> None:
     from ahc.curriculum.factory import build_curricula
     from ahc.envs.sim import make_simulator
     from ahc.envs.task import VelocityTask
-    from ahc.rl.ppo import PPO, Transition
+    from ahc.rl.ppo import PPO
+    from ahc.rl.storage import Transition
 
     # sim.graph=false on a GPU: in Warp's own graph the solver's iterations run in a conditional
     # node (wp.capture_while), and an H100 profile then saw 3.6 ms of Warp kernels a step where raw

@@ -19,7 +19,8 @@ from dataclasses import dataclass, replace
 import torch
 
 from ahc.envs.task import StepResult
-from ahc.rl.ppo import PPO, Transition
+from ahc.rl.ppo import PPO
+from ahc.rl.storage import Transition
 
 
 @dataclass

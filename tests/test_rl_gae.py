@@ -4,7 +4,8 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from ahc.rl.ppo import adapt_lr, gae, gaussian_kl
+from ahc.rl.ppo import adapt_lr, gaussian_kl
+from ahc.rl.storage import gae
 
 GAMMA, LAM = 0.9, 0.8
 

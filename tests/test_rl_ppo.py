@@ -14,7 +14,8 @@ from point_mass import PointMassTask, collect
 from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
 from ahc.rl.loss import NoSyncClipPPOLoss
-from ahc.rl.ppo import PPO, STATS, Transition
+from ahc.rl.ppo import PPO, STATS
+from ahc.rl.storage import Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -134,7 +135,7 @@ def test_shapes_dtypes_and_devices(device):
     assert action.shape == (n, 2) and log_prob.shape == (n,) and value.shape == (n,)
     for x in (action, log_prob, value):
         assert x.device.type == device and x.dtype == torch.float32
-    s = ppo.storage
+    s = ppo.storage.data
     assert s.batch_size == (ppo.num_steps, n)
     assert s["obs"].shape == (ppo.num_steps, n, task.obs_dim) and s["terminated"].dtype == torch.bool
     obs, priv = collect(ppo, task, obs, priv)
@@ -150,7 +151,7 @@ def test_stored_log_probs_are_the_behaviour_policy_at_update_time():
     obs, priv = collect(ppo, task, *task.observe())
     ppo.update(obs, priv)  # non-trivial normaliser statistics from here on
     collect(ppo, task, obs, priv)
-    s = ppo.storage.reshape(-1)
+    s = ppo.storage.data.reshape(-1)
     with torch.no_grad():
         loc = ppo.ac.policy_mean(s["obs"])
         lp = ppo._dist(loc).log_prob(s["action"])
@@ -179,10 +180,10 @@ def test_final_observations_bootstrap_time_outs():
     ppo, task = make()
     obs, priv = task.observe()
     collect(ppo, task, obs, priv, final=True)
-    s = ppo.storage
+    s = ppo.storage.data
     trunc = s["truncated"] & ~s["terminated"]
     assert trunc.any()
-    boot = ppo._bootstrap_values()
+    boot = ppo.storage.bootstrap_values(ppo.value)
     with torch.no_grad():
         v_final = ppo.value(s["final_obs"][trunc], s["final_priv"][trunc])
     torch.testing.assert_close(boot[trunc], v_final)
@@ -227,7 +228,7 @@ def test_a_replayed_act_stands_for_act():
     loc = torch.full_like(action, 0.25)
     ppo.replayed_act(loc)
     ppo.store(1, tr)
-    assert torch.equal(ppo.storage["loc"][1], loc) and ppo.act_loc is None
+    assert torch.equal(ppo.storage.data["loc"][1], loc) and ppo.act_loc is None
 
 
 def test_entropy_override_matches_torchrl():

@@ -153,7 +153,7 @@ def test_graph_replay_matches_eager_and_never_synchronises(step, act):
         assert_close_in_most_worlds(gr, er, 1, f"block {block} rewards", atol=1e-5)
         assert_close_in_most_worlds(go, eo, 0, f"block {block} obs", atol=1e-4)
         for key in ("obs", "action", "reward", "terminated", "truncated"):
-            s_g, s_e = graph_ppo.storage[key], eager_ppo.storage[key]
+            s_g, s_e = graph_ppo.storage.data[key], eager_ppo.storage.data[key]
             assert_close_in_most_worlds(s_g.float(), s_e.float(), 1, f"block {block} stored {key}", atol=1e-4)
     games_g, games_e = graph_task.velocity._games.sum(), eager_task.velocity._games.sum()
     assert abs(float(games_g - games_e)) <= 0.1 * n, (games_g, games_e)

@@ -11,21 +11,8 @@ The training loop steps a batched torch env itself (like rsl_rl) and drives this
             obs, priv = result.obs, result.priv
         stats = ppo.update(obs, priv)
 
-Rollout storage: a preallocated TensorDict of batch shape [T, N] on the device (keys ``obs``
-(T, N, H·D), ``priv`` (T, N, P), ``action`` and ``loc`` (the behaviour mean) (T, N, A),
-``action_log_prob``, ``state_value``, ``reward`` (T, N), ``terminated``, ``truncated`` (T, N)
-bool; ``final_obs``/``final_priv`` when the loop provides them). Entry t holds the observation
-the action was taken in and what the step that followed returned.
-
-Time-outs: a truncated step is bootstrapped, a terminated one is not. After an auto-reset the
-next observation belongs to the new episode, so the value of the pre-reset state s_{t+1} is not
-in the rollout. If the step's result holds the pre-reset observation (``final_obs``,
-``final_priv``), update() evaluates V(s_{t+1}) on the truncated entries (one batched critic pass
-over those entries only; selecting them costs one host sync per update). Otherwise V(s_t), the
-value of the state the last action was taken in, stands in for it: rsl_rl's ``rewards +=
-γ·V(s_t)·time_outs``, one step apart and nearly the same. GAE is then TorchRL's
-(:func:`gae`): δ_t = r_t + γ(1 − terminated_t)·V_next_t − V_t, with V_next_t the bootstrap
-value at a truncation, and the traces cut at terminated or truncated.
+The rollout and its advantages live in :mod:`ahc.rl.storage` (with how time-outs are
+bootstrapped); the loss is :mod:`ahc.rl.loss`'s.
 
 Normalisation statistics are frozen while a rollout is collected and optimised on (so that the
 stored log-probs are exactly the behaviour policy's and the first ratio is 1) and are merged
@@ -40,10 +27,8 @@ observations were stored).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import logging
 from types import SimpleNamespace
-from typing import TYPE_CHECKING
 
 import torch
 import torch.nn.functional as F
@@ -52,14 +37,12 @@ from omegaconf import DictConfig, OmegaConf
 from ahc import distributed
 from ahc.errors import ConfigError
 from ahc.generators import generator_state, load_generator_state, make_generator
-from ahc.rl._torchrl import IndependentNormal, TensorDict, generalized_advantage_estimate
+from ahc.rl._torchrl import IndependentNormal, TensorDict
 from ahc.rl.config import check_ppo
 from ahc.rl.cuda_graph import CapturedStep
 from ahc.rl.loss import make_loss
 from ahc.rl.networks import ActorCritic, PolicyInference
-
-if TYPE_CHECKING:
-    from ahc.envs.task import StepResult
+from ahc.rl.storage import RolloutStorage, Transition
 
 log = logging.getLogger(__name__)
 
@@ -99,39 +82,6 @@ def adapt_lr(lr: torch.Tensor, kl: torch.Tensor, cfg) -> torch.Tensor:
     return torch.where(down, lowered, torch.where(up, raised, lr))
 
 
-def gae(
-    reward: torch.Tensor,
-    value: torch.Tensor,
-    last_value: torch.Tensor,
-    terminated: torch.Tensor,
-    truncated: torch.Tensor,
-    bootstrap_value: torch.Tensor,
-    gamma: float,
-    lam: float,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """GAE (Schulman et al. 2016) over a [T, N] rollout with auto-reset envs, by TorchRL's estimator.
-
-    ``value[t]`` = V(s_t); ``last_value`` (N,) = V of the observation after the last step;
-    ``bootstrap_value[t]`` = V of the pre-reset state reached by step t, read where
-    ``truncated[t]`` (a time-out is bootstrapped, a termination is not). Returns (advantage,
-    value_target), each (T, N).
-    """
-    next_value = torch.cat([value[1:], last_value[None]], dim=0)
-    # After a reset, value[t + 1] is the new episode's; a time-out bootstraps from the old one.
-    next_value = torch.where(truncated, bootstrap_value, next_value)
-    adv, target = generalized_advantage_estimate(
-        gamma,
-        lam,
-        value.unsqueeze(-1),
-        next_value.unsqueeze(-1),
-        reward.unsqueeze(-1),
-        (terminated | truncated).unsqueeze(-1),  # TorchRL's `done`: cuts the λ-trace
-        terminated.unsqueeze(-1),  # TorchRL's `terminated`: no bootstrap
-        time_dim=0,
-    )
-    return adv.squeeze(-1), target.squeeze(-1)
-
-
 def _namespace(node):
     """Plain attributes for the hot loop: an OmegaConf lookup costs ~µs, ~250 per update."""
     if isinstance(node, dict):
@@ -149,23 +99,6 @@ def _algo_cfg(cfg) -> DictConfig:
 # Eager minibatch steps before the update graph is recorded (lazy allocations happen there:
 # gradients, the optimiser's moments, cuBLAS workspaces).
 GRAPH_WARMUP_STEPS = 3
-
-
-@dataclasses.dataclass
-class Transition:
-    """One collection step, as :meth:`PPO.store` records it: the observation the action was taken
-    in, what :meth:`PPO.act` returned for it and what the env step returned (``result``, the
-    task's :class:`~ahc.envs.task.StepResult`: ``reward``, ``terminated`` (a fall: no bootstrap)
-    and ``truncated`` (a time-out: bootstrapped), each (N,), and ``final_obs`` (N, H·D) /
-    ``final_priv`` (N, P), the observation the step reached before any reset, or None: a
-    time-out then bootstraps from ``value``, rsl_rl's approximation)."""
-
-    obs: torch.Tensor
-    priv: torch.Tensor
-    action: torch.Tensor
-    log_prob: torch.Tensor
-    value: torch.Tensor
-    result: StepResult
 
 
 def _update_graph_wanted(mode, device: torch.device) -> bool:
@@ -243,9 +176,10 @@ class PPO:
         self._losses = torch.compile(self._forward_losses) if cfg.compile else self._forward_losses
         self._policy = torch.compile(self._policy_eager) if cfg.compile else self._policy_eager
         self._sample = torch.compile(self._sample_eager) if cfg.compile else self._sample_eager
-        self.storage = self._make_storage(obs_dim, priv_dim, action_dim)
+        self.storage = RolloutStorage(
+            self.num_steps, self.num_envs, obs_dim, priv_dim, action_dim, self.device
+        )
         self._act_loc: torch.Tensor | None = None
-        self._has_final = [False] * self.num_steps
 
     # --- construction ----------------------------------------------------------------------
 
@@ -253,25 +187,6 @@ class PPO:
         # A device tensor: the KL schedule changes it in place with no host round trip, and
         # fused Adam reads it on the device.
         return torch.tensor(float(value), device=self.device)
-
-    def _make_storage(self, obs_dim: int, priv_dim: int, action_dim: int) -> TensorDict:
-        T, N, dev = self.num_steps, self.num_envs, self.device
-        f32 = dict(device=dev, dtype=torch.float32)
-        return TensorDict(
-            {
-                "obs": torch.zeros(T, N, obs_dim, **f32),
-                "priv": torch.zeros(T, N, priv_dim, **f32),
-                "action": torch.zeros(T, N, action_dim, **f32),
-                "loc": torch.zeros(T, N, action_dim, **f32),
-                "action_log_prob": torch.zeros(T, N, **f32),
-                "state_value": torch.zeros(T, N, **f32),
-                "reward": torch.zeros(T, N, **f32),
-                "terminated": torch.zeros(T, N, device=dev, dtype=torch.bool),
-                "truncated": torch.zeros(T, N, device=dev, dtype=torch.bool),
-            },
-            batch_size=[T, N],
-            device=dev,
-        )
 
     def _autocast(self):
         if self.amp:
@@ -336,58 +251,10 @@ class PPO:
         """Record step ``t`` of the rollout; call it after :meth:`act` for the same step."""
         if self._act_loc is None:
             raise RuntimeError("PPO.store(t, ...) records the step of the preceding act(); call act() first")
-        r = tr.result
-        if (r.final_obs is None) != (r.final_priv is None):
-            raise ValueError("PPO.store: pass final_obs and final_priv together")
-        s = self.storage
-        s["obs"][t].copy_(tr.obs)
-        s["priv"][t].copy_(tr.priv)
-        s["action"][t].copy_(tr.action)
-        s["loc"][t].copy_(self._act_loc)
-        s["action_log_prob"][t].copy_(tr.log_prob)
-        s["state_value"][t].copy_(tr.value)
-        s["reward"][t].copy_(r.reward)
-        s["terminated"][t].copy_(r.terminated)
-        s["truncated"][t].copy_(r.truncated)
-        self._has_final[t] = r.final_obs is not None
-        if r.final_obs is not None:
-            if "final_obs" not in s.keys():
-                # Allocated on first use: loops that do not provide final observations pay nothing.
-                s["final_obs"] = torch.zeros_like(s["obs"])
-                s["final_priv"] = torch.zeros_like(s["priv"])
-            s["final_obs"][t].copy_(r.final_obs)
-            s["final_priv"][t].copy_(r.final_priv)
+        self.storage.add(t, tr, self._act_loc)
         self._act_loc = None
 
     # --- update ----------------------------------------------------------------------------
-
-    @torch.no_grad()
-    def _bootstrap_values(self) -> torch.Tensor:
-        """(T, N) values to bootstrap truncated steps from: V(final_obs) where stored, else V(s_t)."""
-        s = self.storage
-        boot = s["state_value"].clone()
-        rows = [t for t, has in enumerate(self._has_final) if has]
-        if rows:
-            mask = torch.zeros_like(s["truncated"])
-            mask[rows] = s["truncated"][rows]
-            idx = mask.nonzero(as_tuple=True)  # the one extra sync: selects the few time-outs
-            boot[idx] = self.value(s["final_obs"][idx], s["final_priv"][idx])
-        return boot
-
-    @torch.no_grad()
-    def compute_advantages(self, last_value: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """GAE over the stored rollout; returns (advantage, value_target), each (T, N)."""
-        s = self.storage
-        return gae(
-            s["reward"],
-            s["state_value"],
-            last_value,
-            s["terminated"],
-            s["truncated"],
-            self._bootstrap_values(),
-            float(self.hp.gamma),
-            float(self.hp.lam),
-        )
 
     def update(self, last_obs: torch.Tensor, last_priv: torch.Tensor) -> dict[str, float]:
         """GAE, then num_epochs × num_minibatches steps of clipped PPO + adaptation MSE.
@@ -398,32 +265,19 @@ class PPO:
         """
         cfg, ac = self.hp, self.ac
         last_value = self.value(last_obs, last_priv)
-        adv, target = self.compute_advantages(last_value)
+        adv, target = self.storage.advantages(last_value, self.value, float(cfg.gamma), float(cfg.lam))
         if cfg.normalize_advantage:
             # Over every rank's rollout in data-parallel training (adv.mean(), adv.std() in one process).
             mean, std = distributed.mean_std(adv)
             adv = (adv - mean) / (std + torch.finfo(adv.dtype).eps)
 
-        s = self.storage
-        data = TensorDict(
-            {
-                "obs": s["obs"],
-                "priv": s["priv"],
-                "action": s["action"],
-                "loc_old": s["loc"],
-                "action_log_prob": s["action_log_prob"],
-                "state_value": s["state_value"].unsqueeze(-1),
-                "advantage": adv.unsqueeze(-1),
-                "value_target": target.unsqueeze(-1),
-            },
-            batch_size=s.batch_size,
-        ).reshape(-1)
+        data = self.storage.batch(adv, target)
         acc = self._optimise(data)
 
         # Merge this rollout into the normalisers (used from the next rollout on); in
         # data-parallel training the batch moments are pooled over ranks first.
-        ac.obs_norm.update(s["obs"])
-        ac.priv_norm.update(s["priv"])
+        ac.obs_norm.update(self.storage.data["obs"])
+        ac.priv_norm.update(self.storage.data["priv"])
 
         if distributed.active():
             # The logged losses and statistics: means over ranks (one all-reduce per update).

@@ -22,7 +22,7 @@ from tensordict import TensorDictBase
 
 from ahc.errors import AhcError
 from ahc.rl.cuda_graph import CapturedStep
-from ahc.rl.ppo import Transition
+from ahc.rl.storage import Transition
 
 log = logging.getLogger("ahc.rollout")
 
