@@ -77,7 +77,7 @@ def _collectives(rank: int, world: int, port: int, out: str) -> None:
     torch.set_num_threads(1)
     from ahc.config import compose
     from ahc.curriculum.factory import build_curricula
-    from ahc.envs.task import EpisodeStats
+    from ahc.envs.episode_stats import EpisodeStats
     from ahc.rl.normalizer import RunningNormalizer
 
     assert launch.init() and distributed.world_size() == world and distributed.rank() == rank
