@@ -13,7 +13,8 @@ State, controls and outputs are torch views of Warp arrays (``wp.to_torch``, no 
 control step is one replay of a captured graph (a CUDA graph on CUDA; Warp's CPU graphs replay
 in C++): ``decimation`` × ``mujoco_warp.step``, each followed by two small kernels (Eq 13 power
 accumulated from the actuatorfrc × jointvel sensors; the capacity guard), then one kernel that
-writes the float32 outputs. PD control runs in MuJoCo's actuators at the physics rate.
+writes the float32 outputs (:mod:`.warp_kernels`). PD control runs in MuJoCo's actuators at the
+physics rate.
 
 Resets and parameter changes take a bool mask (N,) with N-row tensors and merge with
 ``torch.where``: no host round trip. Sensor outputs of reset envs (feet, contacts, torque,
@@ -52,6 +53,7 @@ from tensordict import TensorDict
 
 from ahc.envs.actuators import Actuator, check_actuators, default_actuator, torque_bounds
 from ahc.envs.robots.builder import RobotModel
+from ahc.envs.sim import warp_kernels as kernels
 from ahc.envs.sim.base import SimOutputs, SimParams, Simulator
 from ahc.envs.sim.warp_actuator import WarpActuator
 from ahc.errors import AhcError, ConfigError
@@ -78,8 +80,6 @@ ROW_BITS = int(mjw.OverflowType.NEFC | mjw.OverflowType.NJMAX_NNZ)
 CONTACT_BITS = int(mjw.OverflowType.BROADPHASE | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.CCD)
 CAPACITY_BITS = ROW_BITS | CONTACT_BITS
 ITERATION_BIT = int(mjw.OverflowType.ITERATIONS)  # the solver stopped at its cap: expected, counted
-# Slots of the guard's statistics array.
-_PEAK_NEFC, _PEAK_NACON, _PEAK_NCOLLISION, _ITER_CAPPED = range(4)
 
 # Sensor output columns (one packed float32 array; the SimOutputs fields are views of it).
 _OUT = {
@@ -95,102 +95,6 @@ _OUT = {
 
 class SimulationError(AhcError):
     """The simulation cannot go on as configured (e.g. a contact capacity overflowed)."""
-
-
-# ---------------------------------------------------------------------------------- kernels
-
-
-@wp.kernel
-def _accumulate_power(
-    sensordata: wp.array2d(dtype=wp.float32),
-    tau_adr: int,
-    vel_adr: int,
-    nu: int,
-    first: int,
-    acc: wp.array(dtype=wp.float32),
-):
-    """Eq 13 of one substep, P = Σ_i max(τ_i q̇_i, 0), summed over the control step (NaN stays NaN)."""
-    w = wp.tid()
-    p = float(0.0)  # noqa: UP018 (Warp: a variable mutated in a loop is declared by its type)
-    for j in range(nu):
-        x = sensordata[w, tau_adr + j] * sensordata[w, vel_adr + j]
-        if not (x <= 0.0):  # positive or NaN
-            p += x
-    if first != 0:
-        acc[w] = p
-    else:
-        acc[w] = acc[w] + p
-
-
-@wp.kernel
-def _guard(
-    overflow: wp.array(dtype=wp.int32),
-    nefc: wp.array(dtype=wp.int32),
-    nacon: wp.array(dtype=wp.int32),
-    ncollision: wp.array(dtype=wp.int32),
-    capacity_bits: int,
-    iteration_bit: int,
-    qpos: wp.array2d(dtype=wp.float32),
-    qvel: wp.array2d(dtype=wp.float32),
-    sticky: wp.array(dtype=wp.int32),
-    stats: wp.array(dtype=wp.int32),
-):
-    """After a substep: NaN the worlds whose capacities overflowed, record peaks, clear the bits."""
-    w = wp.tid()
-    bits = overflow[w]
-    lost = bits & capacity_bits
-    if lost != 0:
-        sticky[w] = sticky[w] | lost
-        for i in range(qpos.shape[1]):
-            qpos[w, i] = wp.nan
-        for i in range(qvel.shape[1]):
-            qvel[w, i] = wp.nan
-    if (bits & iteration_bit) != 0:
-        wp.atomic_add(stats, 3, 1)
-    overflow[w] = 0
-    wp.atomic_max(stats, 0, nefc[w])
-    if w == 0:
-        wp.atomic_max(stats, 1, nacon[0])
-        wp.atomic_max(stats, 2, ncollision[0])
-
-
-@wp.kernel
-def _publish(
-    sensordata: wp.array2d(dtype=wp.float32),
-    gather: wp.array(dtype=wp.int32),
-    trunk_adr: int,
-    payload_adr: int,
-    tau_adr: int,
-    vel_adr: int,
-    nu: int,
-    power_acc: wp.array(dtype=wp.float32),
-    inv_decimation: float,
-    only_stale: int,
-    stale: wp.array(dtype=wp.bool),
-    out: wp.array2d(dtype=wp.float32),
-):
-    """Sensor readings → the output columns (all worlds after a step, the stale ones after a reset).
-
-    Columns: ``gather`` (torque, foot pos/vel/force, leg forces), then trunk force, then power.
-    """
-    w = wp.tid()
-    if only_stale != 0 and not stale[w]:
-        return
-    ng = gather.shape[0]
-    for j in range(ng):
-        out[w, j] = sensordata[w, gather[j]]
-    out[w, ng] = sensordata[w, trunk_adr] + sensordata[w, payload_adr]
-    if only_stale != 0:
-        # A reset state has one sensor evaluation: its Eq 13 is the control step's mean.
-        p = float(0.0)  # noqa: UP018 (Warp: a variable mutated in a loop is declared by its type)
-        for j in range(nu):
-            x = sensordata[w, tau_adr + j] * sensordata[w, vel_adr + j]
-            if not (x <= 0.0):
-                p += x
-        out[w, ng + 1] = p
-    else:
-        out[w, ng + 1] = power_acc[w] * inv_decimation
-    stale[w] = False
 
 
 # ---------------------------------------------------------------------------------- inertia
@@ -495,7 +399,7 @@ class WarpSim(Simulator):
     def _launch_publish(self, only_stale: bool) -> None:
         sl = self.robot.sensor_slices
         wp.launch(
-            _publish,
+            kernels.publish,
             dim=self.num_envs,
             inputs=[
                 self.data.sensordata, self._gather, sl["trunk_touch"].start, sl["payload_touch"].start,
@@ -513,13 +417,13 @@ class WarpSim(Simulator):
                 self._actuator.launch(d)
             mjw.step(m, d)
             wp.launch(
-                _accumulate_power,
+                kernels.accumulate_power,
                 dim=self.num_envs,
                 inputs=[d.sensordata, sl["actuator_force"].start, sl["joint_vel"].start, m.nu, int(k == 0)],
                 outputs=[self._power_acc],
             )
             wp.launch(
-                _guard,
+                kernels.guard,
                 dim=self.num_envs,
                 inputs=[d.overflow, d.nefc, d.nacon, d.ncollision, CAPACITY_BITS, ITERATION_BIT],
                 outputs=[d.qpos, d.qvel, self._sticky, self._stats],
@@ -691,12 +595,12 @@ class WarpSim(Simulator):
         report = {
             "worlds_nefc_overflow": int(((sticky & ROW_BITS) != 0).sum()),
             "worlds_contact_overflow": int(((sticky & CONTACT_BITS) != 0).sum()),
-            "peak_nefc": int(stats[_PEAK_NEFC]),
+            "peak_nefc": int(stats[kernels.PEAK_NEFC]),
             "njmax": self.njmax,
-            "peak_contacts": int(stats[_PEAK_NACON]),
-            "peak_broadphase_pairs": int(stats[_PEAK_NCOLLISION]),
+            "peak_contacts": int(stats[kernels.PEAK_NACON]),
+            "peak_broadphase_pairs": int(stats[kernels.PEAK_NCOLLISION]),
             "naconmax": int(self.data.naconmax),
-            "iteration_capped_substeps": int(stats[_ITER_CAPPED]),
+            "iteration_capped_substeps": int(stats[kernels.ITER_CAPPED]),
         }
         if report["worlds_nefc_overflow"] or report["worlds_contact_overflow"]:
             msg = (
