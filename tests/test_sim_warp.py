@@ -28,7 +28,8 @@ from ahc.envs.robots import box_inertia, build_robot  # noqa: E402
 from ahc.envs.sim import make_simulator  # noqa: E402
 from ahc.envs.sim.base import SimParams  # noqa: E402
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim  # noqa: E402
-from ahc.envs.sim.warp_gpu import BATCHED_FIELDS, SimulationError, WarpSim, _PayloadInertia  # noqa: E402
+from ahc.envs.sim.payload_inertia import PayloadInertia  # noqa: E402
+from ahc.envs.sim.warp_gpu import BATCHED_FIELDS, SimulationError, WarpSim  # noqa: E402
 from ahc.envs.task import VelocityTask  # noqa: E402
 from ahc.errors import ConfigError  # noqa: E402
 
@@ -123,7 +124,7 @@ def test_mass_derived_constants_match_mj_setconst(robot_name, compiled):
         require_menagerie()
     c = load_cfg(robot_name)
     robot = build_robot(c.robot, c.sim)
-    inertia = _PayloadInertia(robot, torch.device("cpu"))
+    inertia = PayloadInertia(robot, torch.device("cpu"))
     if compiled:
         inertia = torch.compile(inertia.__call__)
     rng = np.random.default_rng(0)
@@ -463,15 +464,15 @@ def test_task_runs_on_warp_and_make_simulator_dispatches():
 
 def test_spd_inverse_matches_linalg():
     """The graph-safe 6×6 inverse of the payload constants against LAPACK, well and badly scaled."""
-    from ahc.envs.sim.warp_gpu import _spd_inverse
+    from ahc.envs.sim.payload_inertia import spd_inverse
 
     g = torch.Generator().manual_seed(3)
     x = torch.randn(64, 6, 6, generator=g, dtype=torch.float64)
     scale = torch.logspace(-3, 2, 6, dtype=torch.float64)  # inertias ~1e-3 next to masses ~1e2
     a = scale[:, None] * (x @ x.transpose(1, 2) + 0.05 * torch.eye(6, dtype=torch.float64)) * scale
     ref = torch.linalg.inv(a)
-    err = (_spd_inverse(a) - ref).abs().amax((1, 2)) / ref.abs().amax((1, 2))
+    err = (spd_inverse(a) - ref).abs().amax((1, 2)) / ref.abs().amax((1, 2))
     assert err.max() < 1e-9
     with pytest.raises(AssertionError):  # the check has teeth: a perturbed inverse fails it
-        bad = _spd_inverse(a + 1e-6 * torch.eye(6, dtype=torch.float64))
+        bad = spd_inverse(a + 1e-6 * torch.eye(6, dtype=torch.float64))
         assert ((bad - ref).abs().amax((1, 2)) / ref.abs().amax((1, 2))).max() < 1e-9
