@@ -29,7 +29,7 @@ OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
 def _exit_code_of_stop_signals():
     """A training stopped by a signal (its checkpoint written) exits with 128 + the signal, as a
     shell reports a process the signal ended (Typer would turn every interrupt into 130)."""
-    from ahc.training import Interrupted
+    from ahc.stop_signals import Interrupted
 
     try:
         yield

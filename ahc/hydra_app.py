@@ -647,7 +647,7 @@ def requeue_when_stopped():
     """In a submitit job, a run stopped by a signal (its checkpoint written) is handed to
     submitit's pre-emption handler, which pickles the job again, requeues it (Slurm: scontrol
     requeue) and exits; the requeued job finds the checkpoint (:func:`requeued`) and resumes."""
-    from ahc.training import Interrupted
+    from ahc.stop_signals import Interrupted
 
     try:
         yield

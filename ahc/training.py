@@ -50,6 +50,7 @@ from ahc.rl import policy_file
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
 from ahc.rundir import MetricsCSV, RunDir, atomic_save, find_checkpoint, remove_temp_files, save_checkpoint
+from ahc.stop_signals import GracefulInterrupt, Interrupted
 
 log = logging.getLogger("ahc.train")
 
@@ -285,7 +286,7 @@ class Trainer:
             log.info(already_trained(self.run, self.iteration, total))
         try:
             with (
-                _GracefulInterrupt() as stop,
+                GracefulInterrupt() as stop,
                 _progress(self.place.main, total, start=self.iteration, log_every=int(tc.log_every)) as bar,
             ):
                 while self.iteration < total:
@@ -538,56 +539,6 @@ class _Silent:
 
 def _progress(main: bool, total: int, *, start: int, log_every: int):
     return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
-
-
-# Signals that stop a run at the next iteration boundary with a checkpoint: Ctrl-C; SIGTERM, how
-# Slurm (at pre-emption and at the time limit), Kubernetes and `timeout` stop a job; SIGUSR1 and
-# SIGUSR2, the warning Slurm's `--signal` sends before the time limit (submitit's is USR2).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
-
-
-class Interrupted(KeyboardInterrupt):
-    """A run stopped by a stop signal (``signum``); the exit code is 128 + signum, as a shell's."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
-
-
-class _GracefulInterrupt:
-    """The first stop signal sets ``requested`` (the loop stops after the iteration); a second
-    Ctrl-C raises at once (a second SIGTERM or USR signal changes nothing: the stop is on its way).
-    The previous handlers come back on exit (submitit's among them: it requeues the job). Only in
-    the main thread (Hydra launchers may run jobs elsewhere), otherwise a no-op."""
-
-    def __init__(self):
-        self.requested = False
-        self.signum: int | None = None
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> _GracefulInterrupt:
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for sig in STOP_SIGNALS:
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.requested:
-            if signum == signal.SIGINT:
-                raise Interrupted(signum)
-            log.warning("%s: already stopping after this iteration", signal.Signals(signum).name)
-            return
-        self.requested, self.signum = True, signum
-        again = " (Ctrl-C again to stop now)" if signum == signal.SIGINT else ""
-        log.warning(
-            "%s: stopping after this iteration with a checkpoint%s", signal.Signals(signum).name, again
-        )
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 def _item(v) -> float:
