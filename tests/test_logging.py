@@ -11,7 +11,7 @@ from cli_helpers import run_ahc as ahc
 from test_task import make_task, random_actions
 
 from ahc.loggers import grouped, tag
-from ahc.training import RollingEpisodes
+from ahc.rolling_episodes import RollingEpisodes
 
 RUN = [*TINY, "env.history=2", "train.iterations=3", "train.log_every=1"]
 
