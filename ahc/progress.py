@@ -80,6 +80,19 @@ class Progress:
             h.setLevel(level)
 
 
+class Silent:
+    """A progress display that shows nothing (what ranks > 0 of a data-parallel run use)."""
+
+    def __enter__(self) -> Silent:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+    def update(self, done: int, info) -> None:
+        pass
+
+
 def _short(v) -> str:
     if isinstance(v, float):
         a = abs(v)

@@ -44,7 +44,7 @@ from ahc.fingerprint import fingerprint
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.placement import Placement
-from ahc.progress import Progress
+from ahc.progress import Progress, Silent
 from ahc.rl import policy_file
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
@@ -438,21 +438,9 @@ def close_logger(logger) -> None:
         log.debug("the logger's last flush failed", exc_info=True)
 
 
-class _Silent:
-    """The progress display of ranks > 0: nothing (rank 0 shows and logs the run)."""
-
-    def __enter__(self) -> _Silent:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        pass
-
-    def update(self, done: int, info) -> None:
-        pass
-
-
 def _progress(main: bool, total: int, *, start: int, log_every: int):
-    return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
+    """Rank 0 shows and logs the run's progress; the other ranks show nothing."""
+    return Progress(total, "train", start=start, log_every=log_every) if main else Silent()
 
 
 def _item(v) -> float:
