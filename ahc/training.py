@@ -26,7 +26,6 @@ Rank 0 alone writes the run folder. A checkpoint holds the shared state once and
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import os
@@ -45,11 +44,14 @@ from ahc.fingerprint import fingerprint
 from ahc.loggers import grouped, logger_state, make_logger
 from ahc.phase_clock import PhaseClock
 from ahc.placement import Placement
-from ahc.progress import Progress
+from ahc.progress import Progress, Silent
 from ahc.rl import policy_file
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
+from ahc.rolling_episodes import RollingEpisodes
 from ahc.rundir import MetricsCSV, RunDir, atomic_save, find_checkpoint, remove_temp_files, save_checkpoint
+from ahc.stop_signals import GracefulInterrupt, Interrupted
+from ahc.train_messages import already_trained, diverged, finished, resume_hint, write_failed
 
 log = logging.getLogger("ahc.train")
 
@@ -285,7 +287,7 @@ class Trainer:
             log.info(already_trained(self.run, self.iteration, total))
         try:
             with (
-                _GracefulInterrupt() as stop,
+                GracefulInterrupt() as stop,
                 _progress(self.place.main, total, start=self.iteration, log_every=int(tc.log_every)) as bar,
             ):
                 while self.iteration < total:
@@ -427,76 +429,6 @@ class Trainer:
         return snap
 
 
-# --- what a user reads at the end of a run ------------------------------------------------------
-
-
-def shown(path) -> str:
-    """``path`` as a command line would name it: relative to the working folder when inside it."""
-    import pathlib
-
-    p = pathlib.Path(path).absolute()
-    try:
-        return str(p.relative_to(pathlib.Path.cwd()))
-    except ValueError:
-        return str(p)
-
-
-def resume_hint(run: RunDir) -> str:
-    return f"continue with `ahc train resume={shown(run.root)}`"
-
-
-def already_trained(run: RunDir, iteration: int, total: int) -> str:
-    """resume= of a run that has trained its train.iterations: nothing to do, and how to go on."""
-    return (
-        f"{shown(run.root)} has trained its {iteration} iterations (train.iterations={total}): nothing "
-        f"to train; to train further: ahc train resume={shown(run.root)} train.iterations={2 * max(total, 1)}"
-    )
-
-
-def finished(run: RunDir, row: dict, trained: int, seconds: float) -> list[str]:
-    """The lines a finished run ends with: its final figures, its folder and the next commands."""
-    minutes, secs = divmod(round(seconds), 60)
-    took = f"{seconds:.1f} s" if seconds < 60 else f"{minutes} min {secs} s"
-    reward = row["mean_reward"]
-    figures = [
-        f"reward {reward:.3g}" if math.isfinite(reward) else "no episode finished yet",
-        f"command area {row['active_area']:.3g}",
-        *([f"policy rating {row['policy_rating']:.0f}"] if math.isfinite(row["policy_rating"]) else []),
-        f"payload stage {int(row['payload_stage'])}",
-    ]
-    where = shown(run.root)
-    return [
-        f"done: {trained} iterations in {took} ({int(row['env_steps']):,} env steps in all): "
-        + ", ".join(figures),
-        f"run folder {where}",
-        f"next: `ahc eval {where}` (the paper's protocols), `ahc report {shown(run.root.parent)}` (tables "
-        f"and figures over the runs there), `ahc play {where}` (watch it)",
-        f"train further: `ahc train resume={where} train.iterations={2 * int(row['iteration'])}`",
-    ]
-
-
-# The learner's losses: finite in any run that still learns (NaN weights make every one NaN).
-FINITE_LOSSES = ("policy_loss", "value_loss")
-
-
-def diverged(row: dict, run: RunDir, checkpointed: int | None) -> None:
-    """Stop a run whose losses are no longer numbers (a setting outside what learning can take:
-    a huge reward or observation scale, a learning rate), before its NaN weights are saved."""
-    bad = {k: row[k] for k in FINITE_LOSSES if k in row and not math.isfinite(row[k])}
-    if not bad:
-        return
-    kept = (
-        "no checkpoint was written"
-        if checkpointed is None
-        else f"its checkpoint of iteration {checkpointed} is kept"
-    )
-    said = ", ".join(f"{k}={v}" for k, v in bad.items())
-    raise RunDirError(
-        f"{run.root}: training diverged in iteration {int(row['iteration'])} ({said}); {kept}: check the "
-        "settings this run changed (reward and observation scales, learning rates, PD gains)"
-    )
-
-
 def close_logger(logger) -> None:
     """Close the logger; on a full disk its last flush fails too, and what stopped the run (being
     raised) is what to say."""
@@ -506,124 +438,10 @@ def close_logger(logger) -> None:
         log.debug("the logger's last flush failed", exc_info=True)
 
 
-def write_failed(exc: OSError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
-    """The one line a run stopped by a refused write ends with: what, where it stopped, what is
-    safe and how to go on."""
-    if checkpointed is None:
-        kept = "no checkpoint was written yet; free space (or make the folder writable) and train again"
-    else:
-        kept = (
-            f"its checkpoint of iteration {checkpointed} is intact: free space (or make the folder "
-            f"writable), then `ahc train resume={run.root}`"
-        )
-    if not isinstance(exc, WriteError):
-        from ahc.errors import os_error
-
-        exc = f"{os_error(exc)} (writing {shown(run.root)})"
-    return f"{exc}; training stopped after iteration {iteration}, {kept}"
-
-
-class _Silent:
-    """The progress display of ranks > 0: nothing (rank 0 shows and logs the run)."""
-
-    def __enter__(self) -> _Silent:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        pass
-
-    def update(self, done: int, info) -> None:
-        pass
-
-
 def _progress(main: bool, total: int, *, start: int, log_every: int):
-    return Progress(total, "train", start=start, log_every=log_every) if main else _Silent()
-
-
-# Signals that stop a run at the next iteration boundary with a checkpoint: Ctrl-C; SIGTERM, how
-# Slurm (at pre-emption and at the time limit), Kubernetes and `timeout` stop a job; SIGUSR1 and
-# SIGUSR2, the warning Slurm's `--signal` sends before the time limit (submitit's is USR2).
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
-
-
-class Interrupted(KeyboardInterrupt):
-    """A run stopped by a stop signal (``signum``); the exit code is 128 + signum, as a shell's."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
-
-
-class _GracefulInterrupt:
-    """The first stop signal sets ``requested`` (the loop stops after the iteration); a second
-    Ctrl-C raises at once (a second SIGTERM or USR signal changes nothing: the stop is on its way).
-    The previous handlers come back on exit (submitit's among them: it requeues the job). Only in
-    the main thread (Hydra launchers may run jobs elsewhere), otherwise a no-op."""
-
-    def __init__(self):
-        self.requested = False
-        self.signum: int | None = None
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> _GracefulInterrupt:
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            for sig in STOP_SIGNALS:
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.requested:
-            if signum == signal.SIGINT:
-                raise Interrupted(signum)
-            log.warning("%s: already stopping after this iteration", signal.Signals(signum).name)
-            return
-        self.requested, self.signum = True, signum
-        again = " (Ctrl-C again to stop now)" if signum == signal.SIGINT else ""
-        log.warning(
-            "%s: stopping after this iteration with a checkpoint%s", signal.Signals(signum).name, again
-        )
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
+    """Rank 0 shows and logs the run's progress; the other ranks show nothing."""
+    return Progress(total, "train", start=start, log_every=log_every) if main else Silent()
 
 
 def _item(v) -> float:
     return float(v.item()) if isinstance(v, torch.Tensor) else float(v)
-
-
-class RollingEpisodes:
-    """Mean return and length of the last ``window`` finished episodes (rsl_rl's reward buffer),
-    from each iteration's episode totals: a number, not NaN, once any episode has ended, and
-    steadier than one iteration's handful of episodes. Its window is in the checkpoint."""
-
-    def __init__(self, window: int):
-        self.window = window
-        self._iterations: collections.deque[tuple[float, float, float]] = collections.deque()
-
-    def add(self, row: dict[str, float]) -> dict[str, float]:
-        """Take an iteration's row; returns ``mean_reward`` and ``mean_episode_length``."""
-        n = float(row["episodes"])
-        if n > 0:
-            self._iterations.append((n, row["episode_return"] * n, row["episode_length"] * n))
-            # Keep the newest iterations that hold at least `window` episodes.
-            while len(self._iterations) > 1 and self._count() - self._iterations[0][0] >= self.window:
-                self._iterations.popleft()
-        count = self._count()
-        if count == 0:
-            return {"mean_reward": math.nan, "mean_episode_length": math.nan}
-        return {
-            "mean_reward": sum(r for _, r, _ in self._iterations) / count,
-            "mean_episode_length": sum(ln for _, _, ln in self._iterations) / count,
-        }
-
-    def _count(self) -> float:
-        return sum(n for n, _, _ in self._iterations)
-
-    def state_dict(self) -> list[tuple[float, float, float]]:
-        return list(self._iterations)
-
-    def load_state_dict(self, state) -> None:
-        self._iterations = collections.deque(tuple(map(float, t)) for t in state)

@@ -13,7 +13,9 @@ from point_mass import PointMassTask, collect
 
 from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
-from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
+from ahc.rl.loss import NoSyncClipPPOLoss
+from ahc.rl.ppo import PPO, STATS
+from ahc.rl.storage import Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
@@ -133,7 +135,7 @@ def test_shapes_dtypes_and_devices(device):
     assert action.shape == (n, 2) and log_prob.shape == (n,) and value.shape == (n,)
     for x in (action, log_prob, value):
         assert x.device.type == device and x.dtype == torch.float32
-    s = ppo.storage
+    s = ppo.storage.data
     assert s.batch_size == (ppo.num_steps, n)
     assert s["obs"].shape == (ppo.num_steps, n, task.obs_dim) and s["terminated"].dtype == torch.bool
     obs, priv = collect(ppo, task, obs, priv)
@@ -149,7 +151,7 @@ def test_stored_log_probs_are_the_behaviour_policy_at_update_time():
     obs, priv = collect(ppo, task, *task.observe())
     ppo.update(obs, priv)  # non-trivial normaliser statistics from here on
     collect(ppo, task, obs, priv)
-    s = ppo.storage.reshape(-1)
+    s = ppo.storage.data.reshape(-1)
     with torch.no_grad():
         loc = ppo.ac.policy_mean(s["obs"])
         lp = ppo._dist(loc).log_prob(s["action"])
@@ -178,10 +180,10 @@ def test_final_observations_bootstrap_time_outs():
     ppo, task = make()
     obs, priv = task.observe()
     collect(ppo, task, obs, priv, final=True)
-    s = ppo.storage
+    s = ppo.storage.data
     trunc = s["truncated"] & ~s["terminated"]
     assert trunc.any()
-    boot = ppo._bootstrap_values()
+    boot = ppo.storage.bootstrap_values(ppo.value)
     with torch.no_grad():
         v_final = ppo.value(s["final_obs"][trunc], s["final_priv"][trunc])
     torch.testing.assert_close(boot[trunc], v_final)
@@ -226,7 +228,7 @@ def test_a_replayed_act_stands_for_act():
     loc = torch.full_like(action, 0.25)
     ppo.replayed_act(loc)
     ppo.store(1, tr)
-    assert torch.equal(ppo.storage["loc"][1], loc) and ppo.act_loc is None
+    assert torch.equal(ppo.storage.data["loc"][1], loc) and ppo.act_loc is None
 
 
 def test_entropy_override_matches_torchrl():
@@ -236,7 +238,7 @@ def test_entropy_override_matches_torchrl():
 
     dist = IndependentNormal(loc, scale)
     ref = ClipPPOLoss._get_entropy(None, dist, torch.Size([5]))
-    torch.testing.assert_close(_ClipPPOLoss._get_entropy(None, dist, torch.Size([5])), ref)
+    torch.testing.assert_close(NoSyncClipPPOLoss._get_entropy(None, dist, torch.Size([5])), ref)
 
 
 def test_import_is_warning_free():
@@ -358,7 +360,7 @@ def test_graphed_update_matches_eager_update(compiled, align):
             stats.append(ppo.update(obs, priv))
         runs[graph] = (ppo, stats)
     (g, g_stats), (e, e_stats) = runs[True], runs[False]
-    assert g._update_graph is not None and e._update_graph is None
+    assert g._update_graph is not None and g._update_graph.recorded and e._update_graph is None
     for (name, a), (_, b) in zip(g.ac.state_dict().items(), e.ac.state_dict().items(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5, msg=name)
     for a, b in zip(g_stats, e_stats, strict=True):
