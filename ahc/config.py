@@ -1,13 +1,17 @@
 """Composing the Hydra config from `conf/` (shipped as `ahc.conf`) and validating it.
 
-Every config group owns a validator (``validate_config``) beside the code that reads it;
-:func:`validate` runs them all so that a bad value fails when the config is built, with
-one line naming the key, the value and what was expected.
+A config group is a dataclass beside the code that reads it (Hydra's structured configs): its
+fields' types are checked as the config is composed, its choices and ranges by
+:func:`validate_groups`. The rules across groups are validators (:func:`register_validator`);
+:func:`validate` runs both, so that a bad value fails when the config is built, with one line
+naming the key, the value and what was expected.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
 from collections.abc import Callable, Iterable, Sequence
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -26,7 +30,8 @@ def register_validator(fn: Callable[[DictConfig], None]) -> Callable[[DictConfig
     return fn
 
 
-# Modules whose import registers validators for the config groups they read.
+# Modules whose import registers the config groups they declare (in Hydra's ConfigStore) and the
+# validators of rules across groups. conf/__init__.py imports them wherever Hydra reads conf/.
 VALIDATOR_MODULES = (
     "ahc.curriculum.config",
     "ahc.envs.config",
@@ -42,8 +47,8 @@ VALIDATOR_MODULES = (
 )
 
 
-def _load_validators() -> None:
-    # Imported lazily so that `ahc show` and `--help` stay fast.
+def load_config_modules() -> None:
+    """Import :data:`VALIDATOR_MODULES` (lazily, so that `--help` stays fast)."""
     import importlib
 
     for name in VALIDATOR_MODULES:
@@ -52,7 +57,7 @@ def _load_validators() -> None:
 
 def validate(cfg: DictConfig) -> DictConfig:
     """Run every registered validator; raise :class:`ConfigError` on the first bad value."""
-    _load_validators()
+    load_config_modules()
     # In VALIDATOR_MODULES order (this module's own first) however the process happened to
     # import them, so that a config with several bad values reports the same one everywhere.
     rank = {name: i for i, name in enumerate(VALIDATOR_MODULES)}
@@ -128,13 +133,19 @@ def check_keys(cfg: DictConfig, overrides: Sequence[str]) -> None:
 
 
 def _is_group(override: str) -> bool:
-    """``+demo=synthetic`` selects a config group (a folder of conf/), ``+train.foo=1`` adds a key."""
+    """``+demo=synthetic`` selects a config group (a folder of conf/ or a group of Hydra's
+    ConfigStore), ``+train.foo=1`` adds a key."""
     import importlib.resources
+
+    from hydra.core.config_store import ConfigStore
+    from hydra.core.object_type import ObjectType
 
     name = override.lstrip("+").split("=", 1)[0].split("@", 1)[0]
     if name.startswith("hydra"):
         return True  # Hydra's own settings are Hydra's to check
-    return importlib.resources.files(CONFIG_MODULE).joinpath(name).is_dir()
+    if importlib.resources.files(CONFIG_MODULE).joinpath(name).is_dir():
+        return True
+    return ConfigStore.instance().get_type(name.replace(".", "/")) == ObjectType.GROUP
 
 
 def _keys(cfg: DictConfig, prefix: str = ""):
@@ -170,106 +181,150 @@ def _unknown_key_message(key: str, schema: DictConfig) -> str:
 
 
 def one_line(exc: BaseException) -> str:
-    """Hydra's messages span lines and suggest HYDRA_FULL_ERROR; keep the informative first part."""
+    """Hydra's messages span lines and suggest HYDRA_FULL_ERROR; keep the informative first part
+    (of a value that a group's field cannot hold, the key, the value and the type it needs)."""
+    typed = _type_error(exc)
+    if typed:
+        return typed
     text = str(exc).strip() or type(exc).__name__
     text = text.split("Config search path")[0]
     lines = [ln.strip() for ln in text.splitlines() if ln.strip() and "HYDRA_FULL_ERROR" not in ln]
     return " ".join(lines) if lines else type(exc).__name__
 
 
-# --- small checks shared by the validators -------------------------------------------------
+# OmegaConf's words for the types of a dataclass's fields, in ours.
+_EXPECTED = {"Integer": "an integer", "Float": "a number", "Boolean": "true or false", "String": "a string"}
 
 
-def get(cfg: DictConfig, key: str):
-    """Value at a dotted key, or a ConfigError naming the missing key."""
-    value = OmegaConf.select(cfg, key, throw_on_missing=False, default=_MISSING)
+def _type_error(exc: BaseException) -> str | None:
+    """``key=value: expected …`` for OmegaConf's ValidationError (raised by itself or as the cause of
+    Hydra's "Error merging override"), or None for any other error."""
+    import re
+
+    from omegaconf.errors import ValidationError
+
+    cause = exc if isinstance(exc, ValidationError) else exc.__cause__
+    key = getattr(cause, "full_key", None)
+    if not isinstance(cause, ValidationError) or not key:
+        return None
+    reason = str(getattr(cause, "msg", "") or cause).splitlines()[0].strip()
+    if m := re.search(r"could not be converted to (\w+)", reason):
+        reason = f"expected {_EXPECTED.get(m.group(1), m.group(1))}"
+    elif "is not Optional" in reason:
+        reason = "must have a value (not null)"
+    elif "is not a ListConfig" in reason:
+        reason = "expected a list"
+    elif "is not a subclass of" in reason or "is not a DictConfig" in reason:
+        reason = "expected a mapping of keys"
+    return f"{key}={cause.value!r}: {reason}"
+
+
+# --- small checks shared by the validators and the groups' __post_init__ --------------------
+
+
+class BadValue(ConfigError):
+    """A bad field of a config dataclass, raised by its ``__post_init__`` with the key relative to
+    it (``lag_steps=200: …``); :func:`validate_groups` names where it sits (``actuator.``)."""
+
+
+def _error(cfg, message: str) -> ConfigError:
+    return BadValue(message) if dataclasses.is_dataclass(cfg) else ConfigError(message)
+
+
+def get(cfg, key: str):
+    """Value at a dotted key of a config or a config dataclass, or an error naming the missing key."""
+    if dataclasses.is_dataclass(cfg):
+        value = cfg
+        for part in key.split("."):
+            value = getattr(value, part, _MISSING)
+    else:
+        value = OmegaConf.select(cfg, key, throw_on_missing=False, default=_MISSING)
     if value is _MISSING:
-        raise ConfigError(f"{key}: missing from the config")
+        raise _error(cfg, f"{key}: missing from the config")
     return value
 
 
 _MISSING = object()
 
 
-def _number(key: str, value) -> float:
+def _number(cfg, key: str) -> float:
+    value = get(cfg, key)
     if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(float(value)):
-        raise ConfigError(f"{key}={value!r}: expected a number")
+        raise _error(cfg, f"{key}={value!r}: expected a number")
     return float(value)
 
 
-def positive(cfg: DictConfig, key: str) -> float:
-    v = _number(key, get(cfg, key))
+def positive(cfg, key: str) -> float:
+    v = _number(cfg, key)
     if not v > 0:
-        raise ConfigError(f"{key}={v:g}: must be > 0")
+        raise _error(cfg, f"{key}={v:g}: must be > 0")
     return v
 
 
-def non_negative(cfg: DictConfig, key: str) -> float:
-    v = _number(key, get(cfg, key))
+def non_negative(cfg, key: str) -> float:
+    v = _number(cfg, key)
     if v < 0:
-        raise ConfigError(f"{key}={v:g}: must be >= 0")
+        raise _error(cfg, f"{key}={v:g}: must be >= 0")
     return v
 
 
-def in_range(cfg: DictConfig, key: str, lo: float, hi: float, *, open_lo=False, open_hi=False) -> float:
-    v = _number(key, get(cfg, key))
+def in_range(cfg, key: str, lo: float, hi: float, *, open_lo=False, open_hi=False) -> float:
+    v = _number(cfg, key)
     bad = (v <= lo if open_lo else v < lo) or (v >= hi if open_hi else v > hi)
     if bad:
         lb, rb = "(" if open_lo else "[", ")" if open_hi else "]"
-        raise ConfigError(f"{key}={v:g}: must be in {lb}{lo:g}, {hi:g}{rb}")
+        raise _error(cfg, f"{key}={v:g}: must be in {lb}{lo:g}, {hi:g}{rb}")
     return v
 
 
-def positive_int(cfg: DictConfig, key: str) -> int:
+def positive_int(cfg, key: str) -> int:
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-        raise ConfigError(f"{key}={v!r}: must be a positive integer")
+        raise _error(cfg, f"{key}={v!r}: must be a positive integer")
     return v
 
 
-def non_negative_int(cfg: DictConfig, key: str) -> int:
+def non_negative_int(cfg, key: str) -> int:
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise ConfigError(f"{key}={v!r}: must be an integer >= 0")
+        raise _error(cfg, f"{key}={v!r}: must be an integer >= 0")
     return v
 
 
-def boolean(cfg: DictConfig, key: str) -> bool:
+def boolean(cfg, key: str) -> bool:
     v = get(cfg, key)
     if not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r}: must be true or false")
+        raise _error(cfg, f"{key}={v!r}: must be true or false")
     return v
 
 
-def auto_or_boolean(cfg: DictConfig, key: str) -> str | bool:
+def auto_or_boolean(cfg, key: str) -> str | bool:
     """A switch that is ``auto`` (decided at run time) or true / false."""
     v = get(cfg, key)
     if v != "auto" and not isinstance(v, bool):
-        raise ConfigError(f"{key}={v!r}: must be auto, true or false")
+        raise _error(cfg, f"{key}={v!r}: must be auto, true or false")
     return v
 
 
-def one_of(cfg: DictConfig, key: str, choices: Iterable[str]) -> str:
+def one_of(cfg, key: str, choices: Iterable[str]) -> str:
     v = get(cfg, key)
     choices = tuple(choices)
     if v not in choices:
-        raise ConfigError(f"{key}={v!r}: must be one of {', '.join(map(str, choices))}")
+        raise _error(cfg, f"{key}={v!r}: must be one of {', '.join(map(str, choices))}")
     return v
 
 
-def interval(
-    cfg: DictConfig, key: str, *, lo: float = -math.inf, hi: float = math.inf
-) -> tuple[float, float]:
+def interval(cfg, key: str, *, lo: float = -math.inf, hi: float = math.inf) -> tuple[float, float]:
     """A ``[low, high]`` pair with low <= high inside [lo, hi]."""
     v = get(cfg, key)
     try:
         a, b = (float(x) for x in v)
     except (TypeError, ValueError):
-        raise ConfigError(f"{key}={v!r}: expected a [low, high] pair") from None
+        raise _error(cfg, f"{key}={v!r}: expected a [low, high] pair") from None
     if not a <= b:
-        raise ConfigError(f"{key}=[{a:g}, {b:g}]: low must be <= high")
+        raise _error(cfg, f"{key}=[{a:g}, {b:g}]: low must be <= high")
     if a < lo or b > hi:
-        raise ConfigError(f"{key}=[{a:g}, {b:g}]: must lie inside [{lo:g}, {hi:g}]")
+        raise _error(cfg, f"{key}=[{a:g}, {b:g}]: must lie inside [{lo:g}, {hi:g}]")
     return a, b
 
 
@@ -277,11 +332,11 @@ def interval(
 SEED_LIMIT = 2**63
 
 
-def seed_value(cfg: DictConfig, key: str) -> int:
+def seed_value(cfg, key: str) -> int:
     """A seed: an integer in [0, 2^63)."""
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < SEED_LIMIT:
-        raise ConfigError(f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
+        raise _error(cfg, f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
     return v
 
 
@@ -402,3 +457,64 @@ def validate_top_level(cfg: DictConfig) -> None:
         root = get(cfg, "run_root")
         if not isinstance(root, str) or not root.strip():
             raise ConfigError(f"run_root={root!r}: expected a folder (e.g. run_root=runs)")
+
+
+# --- the config groups declared as dataclasses ---------------------------------------------
+
+
+def choices(hint) -> tuple | None:
+    """The values a field may take, from its type: ``Annotated[str, Literal["a", "b"]]`` → a, b.
+
+    OmegaConf types the field by the ``str`` (it has no Literal); the Literal is for readers and
+    for :func:`instantiate`."""
+    for meta in getattr(hint, "__metadata__", ()):
+        if typing.get_origin(meta) is typing.Literal:
+            return typing.get_args(meta)
+    return None
+
+
+def _is_dataclass_node(node) -> bool:
+    return (
+        isinstance(node, DictConfig)
+        and not node._is_none()
+        and not node._is_missing()
+        and not node._is_interpolation()
+        and dataclasses.is_dataclass(OmegaConf.get_type(node))
+    )
+
+
+def instantiate(node: DictConfig, key: str):
+    """The dataclass of the structured config ``node`` (at ``key``) built from its resolved values:
+    each field's choices checked, then its ``__post_init__`` (ranges, rules between its fields).
+
+    Nested dataclasses are built first, so that an error names the innermost key; this is
+    ``OmegaConf.to_object`` with the key added to the dataclass's :class:`BadValue`."""
+    cls = OmegaConf.get_type(node)
+    hints = typing.get_type_hints(cls, include_extras=True)
+    values = {}
+    for f in dataclasses.fields(cls):
+        path, child = f"{key}.{f.name}", node._get_node(f.name)
+        if _is_dataclass_node(child):
+            values[f.name] = instantiate(child, path)
+            continue
+        v = _resolve(path, node, f.name)
+        if OmegaConf.is_config(v):
+            v = OmegaConf.to_container(v, resolve=True)
+        allowed = choices(hints[f.name])
+        if allowed is not None and v not in allowed:
+            raise ConfigError(f"{path}={v!r}: must be one of {', '.join(map(str, allowed))}")
+        values[f.name] = v
+    try:
+        return cls(**values)
+    except BadValue as exc:
+        raise ConfigError(f"{key}.{exc}") from None
+
+
+@register_validator
+def validate_groups(cfg: DictConfig) -> None:
+    """Every group declared as a dataclass: its choices and its ``__post_init__`` checks (its
+    fields' types are OmegaConf's, checked as the config was composed)."""
+    for k in cfg.keys():
+        node = cfg._get_node(k)
+        if k != "hydra" and _is_dataclass_node(node):
+            instantiate(node, str(k))

@@ -6,8 +6,8 @@ defaults:
   - payload: staged
   - gate: "on"        # quoted: YAML reads a bare `on` as true
   - robot: go2
-  # How joint targets become torques (conf/actuator/): ideal_pd (the first study's PD servos),
-  # network (the paper's: an actuator network file of yours), dc_motor (PD in the Go2's
+  # How joint targets become torques (ahc/envs/config.py): ideal_pd (the first study's PD
+  # servos), network (the paper's: an actuator network file of yours), dc_motor (PD in the Go2's
   # torque-speed envelope).
   - actuator: ideal_pd
   - sim: mujoco

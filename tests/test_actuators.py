@@ -1,4 +1,4 @@
-"""The actuator models (conf/actuator, ahc.envs.actuators): the network's torques on both backends
+"""The actuator models (the actuator group, ahc.envs.actuators): the network's torques on both backends
 held to the TorchScript file evaluated directly on the same state histories, dc_motor's
 torque-speed envelope on scripted joint speeds, the file checks, and the first study's ideal PD
 unchanged.

@@ -6,17 +6,19 @@ last good checkpoint intact."""
 import copy
 import math
 import pathlib
+import re
 
 import pytest
 from omegaconf import OmegaConf
+from omegaconf.errors import ValidationError
 
-from ahc.config import _UNBOUNDED, _keys, _load_validators, compose, validate, validate_numbers
+from ahc.config import _UNBOUNDED, _keys, compose, load_config_modules, one_line, validate, validate_numbers
 from ahc.errors import ConfigError
 
 
 @pytest.fixture(scope="module")
 def base():
-    _load_validators()
+    load_config_modules()
     return compose(["experiment=quick", "+demo=synthetic"])
 
 
@@ -37,9 +39,15 @@ def numeric_keys(cfg):
 
 
 def refused(cfg, key, value) -> str:
-    """validate()'s first check (the number walk) on ``cfg`` with ``key`` set to ``value``."""
+    """The error of ``cfg`` with ``key`` set to ``value``: its type's where a group's dataclass types
+    it as an integer (an int holds no NaN), else validate()'s first check (the number walk)."""
     old = OmegaConf.select(cfg, key)
-    OmegaConf.update(cfg, key, value, force_add=False)
+    try:
+        OmegaConf.update(cfg, key, value, force_add=False)
+    except ValidationError as exc:
+        err = re.sub(r"\[(\d+)\]", r".\1", one_line(exc))  # list items as the walk names them
+        assert "expected an integer" in err, err
+        return err
     try:
         with pytest.raises(ConfigError) as exc:
             validate_numbers(cfg)
@@ -56,7 +64,7 @@ def test_every_number_of_every_group_is_checked_finite(base):
         if not any(key == k or key.startswith(f"{k}.") for k in _UNBOUNDED):
             for inf in (math.inf, -math.inf):
                 err = refused(base, key, inf)
-                assert key in err and "finite" in err, (key, err)
+                assert key in err and ("finite" in err or "expected an integer" in err), (key, err)
 
 
 def test_numbers_past_float32_and_int64_are_refused(base):

@@ -27,6 +27,26 @@ def test_bad_override_is_one_line(override):
     assert "HYDRA_FULL_ERROR" not in str(info.value)
 
 
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        # The field's type (OmegaConf's check as the config is composed), in the project's words.
+        (["actuator.lag_steps=abc"], "actuator.lag_steps='abc': expected an integer"),
+        (["actuator.motor_offset=[a,b]"], "actuator.motor_offset[0]='a': expected a number"),
+        # The choices (the field's Literal) and the ranges (__post_init__), at their full key.
+        (["actuator.name=network"], "actuator.name='network': must be one of ideal_pd"),
+        (["actuator=dc_motor", "actuator.kp=-1"], "actuator.kp=-1: must be > 0"),
+        (["actuator=dc_motor", "actuator.lag_steps=200"], "actuator.lag_steps=200: at most 100 physics"),
+        # A rule of the option itself.
+        (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
+    ],
+)
+def test_a_typed_group_names_the_key_value_and_rule(overrides, message):
+    with pytest.raises(ConfigError) as info:
+        compose(["experiment=quick", *overrides])
+    assert str(info.value).startswith(message) and "\n" not in str(info.value), str(info.value)
+
+
 def _leaves(node, prefix=""):
     for k, v in node.items():
         yield from _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]

@@ -1,4 +1,5 @@
-"""Actuator models: how a joint target becomes a joint torque, at the physics rate (conf/actuator/).
+"""Actuator models: how a joint target becomes a joint torque, at the physics rate (the
+``actuator`` group, :mod:`ahc.envs.config`).
 
 - ``ideal_pd``: MuJoCo's position servos, τ = clip(s · (kp (q* − q) − kd q̇), ±τ_lim), with the
   robot's gains (``robot.pd``) and per-joint limits; the first study's model. No lag, no offset.
@@ -19,6 +20,7 @@ the TorchScript file evaluated directly.
 
 from __future__ import annotations
 
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,15 +28,14 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from ahc.envs.config import ActuatorName, IdealPdCfg
 from ahc.errors import ConfigError, brief
 
-ACTUATORS = ("ideal_pd", "network", "dc_motor")
+ACTUATORS = typing.get_args(ActuatorName)
 # Activations of Walk-These-Ways' actuator-network file format that the kernels implement, with
 # their ids there (-1: none, after the last layer).
 ACTIVATIONS = {"softsign": 0, "tanh": 1, "elu": 2, "relu": 3, "leaky_relu": 4}
 HISTORY = 3  # physics steps of (q − q*, q̇) the network reads: now and the two before
-# The first study's actuator, for run folders written before the `actuator` group existed.
-IDEAL_PD = {"name": "ideal_pd", "lag_steps": 0, "motor_offset": [0.0, 0.0]}
 
 
 @dataclass(frozen=True)
@@ -91,11 +92,11 @@ class Actuator:
 def actuator_cfg(cfg: DictConfig) -> DictConfig:
     """``cfg.actuator``, or the first study's ideal PD for a run composed before the group existed."""
     node = cfg.get("actuator") if isinstance(cfg, DictConfig) else None
-    return node if node is not None else OmegaConf.create(IDEAL_PD)
+    return node if node is not None else OmegaConf.structured(IdealPdCfg)
 
 
 def build_actuator(act_cfg: DictConfig, robot) -> Actuator:
-    """The :class:`Actuator` of ``act_cfg`` (conf/actuator) for a built robot (its limits, gains)."""
+    """The :class:`Actuator` of ``act_cfg`` (the ``actuator`` group) for a built robot (its limits, gains)."""
     name = str(act_cfg.name)
     if name not in ACTUATORS:
         raise ConfigError(f"actuator.name={name!r}: must be one of {', '.join(ACTUATORS)}")
@@ -119,7 +120,7 @@ def build_actuator(act_cfg: DictConfig, robot) -> Actuator:
 
 def default_actuator(robot) -> Actuator:
     """The first study's ideal PD servos (a simulator built without an actuator argument)."""
-    return build_actuator(OmegaConf.create(IDEAL_PD), robot)
+    return build_actuator(OmegaConf.structured(IdealPdCfg), robot)
 
 
 def check_actuators(act: Actuator, robot) -> None:

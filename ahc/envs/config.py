@@ -1,12 +1,17 @@
-"""Validators of this layer's config groups (registered with ahc.config.register_validator)."""
+"""This layer's config groups: the ``actuator`` group's dataclasses (Hydra structured configs,
+registered in its ConfigStore) and the validators of the others (ahc.config.register_validator)."""
 
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
-from omegaconf import DictConfig, OmegaConf
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ahc.config import (
+    BadValue,
     boolean,
     get,
     interval,
@@ -43,29 +48,91 @@ def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
     return out
 
 
-@register_validator
-def validate_actuator(cfg: DictConfig) -> None:
-    """conf/actuator: the model, its latency and offsets; the network file is read here, so that
-    a missing or malformed one fails before any run folder exists."""
-    if "actuator" not in cfg:
-        return
-    from ahc.envs.actuators import ACTUATORS, load_network
+# --- actuator: how joint targets become torques, at the physics rate (ahc.envs.actuators;
+# the three models: docs/design.md, "Actuators") ----------------------------------------------
 
-    name = one_of(cfg, "actuator.name", ACTUATORS)
-    lag = non_negative_int(cfg, "actuator.lag_steps")
-    offset = interval(cfg, "actuator.motor_offset", lo=-0.5, hi=0.5)
-    if name == "ideal_pd" and (lag or offset != (0.0, 0.0)):
-        raise ConfigError(
-            "actuator=ideal_pd is MuJoCo's servos with no latency or offset: use actuator=dc_motor "
-            "for a PD law with actuator.lag_steps / actuator.motor_offset"
-        )
-    if lag > 100:
-        raise ConfigError(f"actuator.lag_steps={lag}: at most 100 physics steps (0.5 s at 200 Hz)")
-    if name == "dc_motor":
-        positive(cfg, "actuator.kp")
-        non_negative(cfg, "actuator.kd")
-    if name == "network":
-        load_network(get(cfg, "actuator.path"))
+ActuatorName = Literal["ideal_pd", "network", "dc_motor"]
+# A latency past half a second at 200 Hz is no motor's.
+MAX_LAG_STEPS = 100
+
+
+@dataclass
+class ActuatorCfg:
+    """What every actuator model has: a latency and per-env motor offsets."""
+
+    name: Annotated[str, ActuatorName] = MISSING  # the model (actuator=NAME picks it)
+    lag_steps: int = 0  # physics steps between a target and the motor seeing it
+    # Per-env, per-joint target offset (rad), uniform in this range at every reset: a motor's
+    # calibration error (0 in an evaluation without randomisation).
+    motor_offset: list[float] = field(default_factory=lambda: [0.0, 0.0])
+
+    def __post_init__(self) -> None:
+        lag = non_negative_int(self, "lag_steps")
+        interval(self, "motor_offset", lo=-0.5, hi=0.5)
+        if lag > MAX_LAG_STEPS:
+            raise BadValue(f"lag_steps={lag}: at most {MAX_LAG_STEPS} physics steps (0.5 s at 200 Hz)")
+
+
+@dataclass
+class IdealPdCfg(ActuatorCfg):
+    """The first study's (results/study/): MuJoCo's PD servos with robot.pd's gains, clipped at the
+    datasheet's peak torques at any joint speed: stronger than the paper's robot."""
+
+    name: Annotated[str, Literal["ideal_pd"]] = "ideal_pd"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.lag_steps or self.motor_offset != [0.0, 0.0]:  # the first study had neither
+            raise ConfigError(
+                "actuator=ideal_pd is MuJoCo's servos with no latency or offset: use actuator=dc_motor "
+                "for a PD law with actuator.lag_steps / actuator.motor_offset"
+            )
+
+
+@dataclass
+class TorqueActuatorCfg(ActuatorCfg):
+    """A torque computed outside MuJoCo (network, dc_motor), with Walk-These-Ways' latency and
+    offsets, so that the two models differ only in the torque law."""
+
+    lag_steps: int = 6  # WTW's lag_timesteps (30 ms at 200 Hz), what its real Go1 was trained with
+    motor_offset: list[float] = field(default_factory=lambda: [-0.02, 0.02])  # WTW's motor_offset_range
+
+
+@dataclass
+class NetworkCfg(TorqueActuatorCfg):
+    """The paper's (its Fig 4): a network in WTW's file format, × motor strength, clipped to
+    robot.torque_limits; the gain factors env.randomize.kp_factor / kd_factor do not apply."""
+
+    name: Annotated[str, Literal["network"]] = "network"
+    # The network file (TorchScript): the project ships none. E.g. WTW's
+    # resources/actuator_nets/unitree_go1.pt (MIT; a Go1's motors, ~24 N·m at most on every joint).
+    path: str | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        from ahc.envs.actuators import load_network
+
+        load_network(self.path)  # read here, so that a bad file fails before any run folder exists
+
+
+@dataclass
+class DcMotorCfg(TorqueActuatorCfg):
+    """A PD law inside the DC motor's torque-speed envelope (robot.torque_limits,
+    robot.joint_vel_limits): the model that enforces the joint speed limits."""
+
+    name: Annotated[str, Literal["dc_motor"]] = "dc_motor"
+    kp: float = 20.0  # N·m/rad: unitree_rl_gym's go2 stiffness
+    kd: float = 0.5  # N·m·s/rad: its damping
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive(self, "kp")
+        non_negative(self, "kd")
+
+
+_cs = ConfigStore.instance()
+for _option in (IdealPdCfg, NetworkCfg, DcMotorCfg):
+    _cs.store(group="actuator", name=_option.name, node=_option)
 
 
 @register_validator

@@ -315,7 +315,7 @@ def deploy_info(cfg: DictConfig, obs_dim: int, iteration: int, checkpoint: str, 
             "law": "tau = kp (q_target - q) - kd dq, clipped to ±torque_limits",
             "rate_hz": 1.0 / dt,
         },
-        # What turned targets into torques in training (conf/actuator): `pd` above is the law of
+        # What turned targets into torques in training (the actuator group): `pd` above is the law of
         # actuator=ideal_pd; network and dc_motor trained with their own (and a lag, offsets).
         "actuator": OmegaConf.to_container(actuator_cfg(cfg), resolve=True),
         "torque_limits": [float(v) for v in robot.torque_limits],

@@ -98,7 +98,7 @@ class Simulator(ABC):
     dt: float  # physics time step (s)
     decimation: int  # physics steps per control step
     robot: RobotModel  # the compiled model and its facts (default pose, limits, foot radius, …)
-    actuator: Actuator  # how targets become torques (conf/actuator), set by the backend
+    actuator: Actuator  # how targets become torques (the actuator group), set by the backend
     outputs: SimOutputs  # set by the backend; read through the properties
 
     @abstractmethod
