@@ -227,7 +227,8 @@ class BadValue(ConfigError):
     it (``lag_steps=200: …``); :func:`validate_groups` names where it sits (``actuator.``)."""
 
 
-def _error(cfg, message: str) -> ConfigError:
+def config_error(cfg, message: str) -> ConfigError:
+    """The error of a bad value of ``cfg``: a :class:`BadValue` (its key relative) for a dataclass."""
     return BadValue(message) if dataclasses.is_dataclass(cfg) else ConfigError(message)
 
 
@@ -240,7 +241,7 @@ def get(cfg, key: str):
     else:
         value = OmegaConf.select(cfg, key, throw_on_missing=False, default=_MISSING)
     if value is _MISSING:
-        raise _error(cfg, f"{key}: missing from the config")
+        raise config_error(cfg, f"{key}: missing from the config")
     return value
 
 
@@ -250,21 +251,21 @@ _MISSING = object()
 def _number(cfg, key: str) -> float:
     value = get(cfg, key)
     if isinstance(value, bool) or not isinstance(value, int | float) or math.isnan(float(value)):
-        raise _error(cfg, f"{key}={value!r}: expected a number")
+        raise config_error(cfg, f"{key}={value!r}: expected a number")
     return float(value)
 
 
 def positive(cfg, key: str) -> float:
     v = _number(cfg, key)
     if not v > 0:
-        raise _error(cfg, f"{key}={v:g}: must be > 0")
+        raise config_error(cfg, f"{key}={v:g}: must be > 0")
     return v
 
 
 def non_negative(cfg, key: str) -> float:
     v = _number(cfg, key)
     if v < 0:
-        raise _error(cfg, f"{key}={v:g}: must be >= 0")
+        raise config_error(cfg, f"{key}={v:g}: must be >= 0")
     return v
 
 
@@ -273,28 +274,28 @@ def in_range(cfg, key: str, lo: float, hi: float, *, open_lo=False, open_hi=Fals
     bad = (v <= lo if open_lo else v < lo) or (v >= hi if open_hi else v > hi)
     if bad:
         lb, rb = "(" if open_lo else "[", ")" if open_hi else "]"
-        raise _error(cfg, f"{key}={v:g}: must be in {lb}{lo:g}, {hi:g}{rb}")
+        raise config_error(cfg, f"{key}={v:g}: must be in {lb}{lo:g}, {hi:g}{rb}")
     return v
 
 
 def positive_int(cfg, key: str) -> int:
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
-        raise _error(cfg, f"{key}={v!r}: must be a positive integer")
+        raise config_error(cfg, f"{key}={v!r}: must be a positive integer")
     return v
 
 
 def non_negative_int(cfg, key: str) -> int:
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise _error(cfg, f"{key}={v!r}: must be an integer >= 0")
+        raise config_error(cfg, f"{key}={v!r}: must be an integer >= 0")
     return v
 
 
 def boolean(cfg, key: str) -> bool:
     v = get(cfg, key)
     if not isinstance(v, bool):
-        raise _error(cfg, f"{key}={v!r}: must be true or false")
+        raise config_error(cfg, f"{key}={v!r}: must be true or false")
     return v
 
 
@@ -302,7 +303,7 @@ def auto_or_boolean(cfg, key: str) -> str | bool:
     """A switch that is ``auto`` (decided at run time) or true / false."""
     v = get(cfg, key)
     if v != "auto" and not isinstance(v, bool):
-        raise _error(cfg, f"{key}={v!r}: must be auto, true or false")
+        raise config_error(cfg, f"{key}={v!r}: must be auto, true or false")
     return v
 
 
@@ -310,7 +311,7 @@ def one_of(cfg, key: str, choices: Iterable[str]) -> str:
     v = get(cfg, key)
     choices = tuple(choices)
     if v not in choices:
-        raise _error(cfg, f"{key}={v!r}: must be one of {', '.join(map(str, choices))}")
+        raise config_error(cfg, f"{key}={v!r}: must be one of {', '.join(map(str, choices))}")
     return v
 
 
@@ -320,11 +321,11 @@ def interval(cfg, key: str, *, lo: float = -math.inf, hi: float = math.inf) -> t
     try:
         a, b = (float(x) for x in v)
     except (TypeError, ValueError):
-        raise _error(cfg, f"{key}={v!r}: expected a [low, high] pair") from None
+        raise config_error(cfg, f"{key}={v!r}: expected a [low, high] pair") from None
     if not a <= b:
-        raise _error(cfg, f"{key}=[{a:g}, {b:g}]: low must be <= high")
+        raise config_error(cfg, f"{key}=[{a:g}, {b:g}]: low must be <= high")
     if a < lo or b > hi:
-        raise _error(cfg, f"{key}=[{a:g}, {b:g}]: must lie inside [{lo:g}, {hi:g}]")
+        raise config_error(cfg, f"{key}=[{a:g}, {b:g}]: must lie inside [{lo:g}, {hi:g}]")
     return a, b
 
 
@@ -336,7 +337,7 @@ def seed_value(cfg, key: str) -> int:
     """A seed: an integer in [0, 2^63)."""
     v = get(cfg, key)
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < SEED_LIMIT:
-        raise _error(cfg, f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
+        raise config_error(cfg, f"{key}={v!r}: must be an integer from 0 to 2^63 - 1 (e.g. {key}=0)")
     return v
 
 
@@ -502,12 +503,23 @@ def instantiate(node: DictConfig, key: str):
             v = OmegaConf.to_container(v, resolve=True)
         allowed = choices(hints[f.name])
         if allowed is not None and v not in allowed:
-            raise ConfigError(f"{path}={v!r}: must be one of {', '.join(map(str, allowed))}")
+            raise ConfigError(_choice_message(path, v, allowed))
         values[f.name] = v
     try:
         return cls(**values)
     except BadValue as exc:
         raise ConfigError(f"{key}.{exc}") from None
+
+
+def _choice_message(key: str, value, allowed: tuple) -> str:
+    group, _, leaf = key.partition(".")
+    if leaf == "name" and len(allowed) == 1:  # a group option's own name (`sim.name` of sim=mujoco)
+        from hydra.core.config_store import ConfigStore
+
+        options = sorted(o.removesuffix(".yaml") for o in ConfigStore.instance().list(group))
+        listed = ", ".join(f"{group}={o}" for o in options)
+        return f"{key}={value!r}: must be {allowed[0]}, the name of the option chosen (the options: {listed})"
+    return f"{key}={value!r}: must be one of {', '.join(map(str, allowed))}"
 
 
 @register_validator

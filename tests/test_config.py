@@ -34,7 +34,10 @@ def test_bad_override_is_one_line(override):
         (["actuator.lag_steps=abc"], "actuator.lag_steps='abc': expected an integer"),
         (["actuator.motor_offset=[a,b]"], "actuator.motor_offset[0]='a': expected a number"),
         # The choices (the field's Literal) and the ranges (__post_init__), at their full key.
-        (["actuator.name=network"], "actuator.name='network': must be one of ideal_pd"),
+        (
+            ["actuator.name=network"],
+            "actuator.name='network': must be ideal_pd, the name of the option chosen",
+        ),
         (["actuator=dc_motor", "actuator.kp=-1"], "actuator.kp=-1: must be > 0"),
         (["actuator=dc_motor", "actuator.lag_steps=200"], "actuator.lag_steps=200: at most 100 physics"),
         # A rule of the option itself.
@@ -66,6 +69,35 @@ def test_experiment_presets_set_only_keys_the_config_has(preset):
     schema = compose(groups)
     for key in _leaves(raw):
         assert OmegaConf.select(schema, key, default="<absent>") != "<absent>", (preset, key)
+
+
+def _typed_options():
+    """(group, option) of every group declared as dataclasses in Hydra's ConfigStore."""
+    import dataclasses
+
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    import ahc.conf  # noqa: F401  (registers them)
+
+    for group, entries in sorted(ConfigStore.instance().repo.items()):
+        if group == "hydra" or not isinstance(entries, dict):
+            continue
+        for name, entry in sorted(entries.items()):
+            if hasattr(entry, "node") and dataclasses.is_dataclass(OmegaConf.get_type(entry.node)):
+                yield group, name.removesuffix(".yaml")
+
+
+@pytest.mark.parametrize("preset", ["experiment=quick", "experiment=paper", "experiment=study",
+                                    "experiment=study_v2", "variant=wtw", "variant=ahc_wo_gate"])  # fmt: skip
+def test_every_preset_composes_with_every_option_of_a_typed_group(preset):
+    # A typed option refuses a key it lacks: a preset may set only keys that every option of the
+    # group has (or choose the option itself), or `ahc eval`/`play` of its runs with another
+    # option would fail to compose.
+    options = list(_typed_options())
+    assert ("actuator", "dc_motor") in options
+    for group, option in options:
+        compose([preset, f"{group}={option}"], check=False)
 
 
 def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():

@@ -26,10 +26,15 @@ def test_readme_has_two_setup_commands_and_ci_runs_the_test_one():
 def test_conf_is_found_through_the_package():
     import importlib.resources
 
+    from hydra.core.config_store import ConfigStore
+
+    # A group is a folder of conf/ or a dataclass in Hydra's ConfigStore, which importing the
+    # package (as Hydra does to read it) registers.
     conf = importlib.resources.files("ahc.conf")
     assert conf.joinpath("config.yaml").is_file()
-    for group in ("curriculum", "payload", "gate", "robot", "sim", "env", "algo", "experiment"):
-        assert conf.joinpath(group).is_dir(), group
+    stored = ConfigStore.instance().repo
+    for group in ("curriculum", "payload", "gate", "robot", "actuator", "sim", "env", "algo", "experiment"):
+        assert conf.joinpath(group).is_dir() or group in stored, group
     assert pathlib.Path(ahc.__file__).parent.name == "ahc"
 
 
