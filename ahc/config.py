@@ -210,6 +210,8 @@ def _type_error(exc: BaseException) -> str | None:
     reason = str(getattr(cause, "msg", "") or cause).splitlines()[0].strip()
     if m := re.search(r"could not be converted to (\w+)", reason):
         reason = f"expected {_EXPECTED.get(m.group(1), m.group(1))}"
+    elif "is not a valid bool" in reason:
+        reason = "must be true or false"
     elif "is not Optional" in reason:
         reason = "must have a value (not null)"
     elif "is not a ListConfig" in reason:

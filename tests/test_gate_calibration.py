@@ -66,7 +66,7 @@ def test_calibration_recovers_the_power_law_and_rejects_the_asked_share_in_every
 
 @pytest.mark.skipif(not (REPO / "results/study/ahc_wo_gate_s0").is_dir(), reason="no committed study")
 def test_the_shipped_gate_is_the_tools_proposal_from_ahc_wo_and_rejects_its_share_per_band():
-    """conf/gate/on.yaml's factors and `fixed` thresholds are what the tool proposes from the
+    """gate=on's factors and `fixed` thresholds are what the tool proposes from the
     study's AHC w/o logs at gate.reject_share; applied by the gate's own code to those logs,
     they reject that share of every band's tracked segments."""
     cfg = compose()

@@ -1,7 +1,8 @@
-"""Validators of the curriculum layer's config groups (registered with ahc.config.register_validator).
+"""The curriculum layer's config groups: ``gate`` as dataclasses (Hydra structured configs, in its
+ConfigStore); ``commands`` (the command grid), ``success``, ``curriculum``, ``payload`` (and
+``demo`` when present) by a validator (ahc.config.register_validator).
 
-``commands`` (the command grid), ``success``, ``curriculum``, ``payload``, ``gate`` (and ``demo``
-when present) are checked when the config is composed, so a bad value is one
+All are checked when the config is composed, so a bad value is one
 :class:`~ahc.errors.ConfigError` line naming the key, the value and what was expected. Imports
 neither torch nor any curriculum: names and limits come from :mod:`ahc.curriculum.options`.
 """
@@ -9,11 +10,16 @@ neither torch nor any curriculum: names and limits come from :mod:`ahc.curriculu
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Annotated, Any
 
-from omegaconf import DictConfig, OmegaConf
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ahc.config import (
+    BadValue,
     boolean,
+    config_error,
     get,
     in_range,
     interval,
@@ -25,7 +31,6 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
-    ENERGY_STATISTICS,
     GRID_RULES,
     NEW_TASK_RATINGS,
     PARTICIPANTS,
@@ -33,8 +38,9 @@ from ahc.curriculum.options import (
     POLICY_SCORES,
     STAGE_STATISTICS,
     SUCCESS_RULES,
-    THRESHOLD_RULES,
     VELOCITY_CURRICULA,
+    EnergyStatistic,
+    ThresholdRule,
     cells_along,
     centres_in,
 )
@@ -51,12 +57,14 @@ def _fmt(value) -> str:
     return repr(value).replace("'", "")
 
 
-def _number_list(cfg: DictConfig, key: str, length: int | None = None) -> list[float]:
+def _number_list(cfg, key: str, length: int | None = None) -> list[float]:
     v = get(cfg, key)
-    ok = OmegaConf.is_list(v) and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+    ok = isinstance(v, ListConfig | list) and all(
+        isinstance(x, int | float) and not isinstance(x, bool) for x in v
+    )
     if not ok or (length is not None and len(v) != length) or len(v) == 0:
         want = f"a list of {length} numbers" if length else "a non-empty list of numbers"
-        raise ConfigError(f"{key}={_fmt(v)}: expected {want}")
+        raise config_error(cfg, f"{key}={_fmt(v)}: expected {want}")
     return [float(x) for x in v]
 
 
@@ -159,31 +167,84 @@ def _validate_payload(cfg: DictConfig) -> None:
     positive(cfg, "payload.advance.epsilon")
 
 
-def _validate_gate(cfg: DictConfig) -> None:
-    boolean(cfg, "gate.in_success")
-    boolean(cfg, "gate.in_reward")
-    non_negative(cfg, "gate.reward_weight")
-    non_negative(cfg, "gate.lambda_x")
-    non_negative(cfg, "gate.lambda_z")
-    positive(cfg, "gate.epsilon")
-    positive(cfg, "gate.gravity")
-    one_of(cfg, "gate.statistic", ENERGY_STATISTICS)
-    one_of(cfg, "gate.threshold", THRESHOLD_RULES)
-    bands = _number_list(cfg, "gate.bands")
-    if bands[0] != 0.0 or any(b <= a for a, b in zip(bands, bands[1:], strict=False)):
-        raise ConfigError(f"gate.bands={_fmt(bands)}: lower edges (m/s) from 0, increasing")
-    gamma = get(cfg, "gate.gamma_en")
-    if OmegaConf.is_list(gamma):
-        values = _number_list(cfg, "gate.gamma_en", len(bands))
-        if not all(0.0 < v <= 1.0 for v in values):
-            raise ConfigError(f"gate.gamma_en={_fmt(values)}: every value must be in (0, 1]")
-    else:
-        in_range(cfg, "gate.gamma_en", 0.0, 1.0, open_lo=True)
-    in_range(cfg, "gate.reject_share", 0.0, 1.0, open_lo=True, open_hi=True)
-    positive_int(cfg, "gate.follow.segments")
-    non_negative_int(cfg, "gate.follow.min_segments")
-    positive_int(cfg, "gate.follow.bins")
-    non_negative_int(cfg, "gate.log_segments")
+# --- gate: the energy gate, Eq 12 (ahc.curriculum.gate; docs/gate.md) -------------------------
+
+
+@dataclass
+class GateFollowCfg:
+    """``threshold: follow``: each band's γ_en a running quantile of the policy's own statistic."""
+
+    segments: int = 400  # tracked segments per band: the rejected share's standard error is then 1.5 points
+    min_segments: int = 50  # a band rejects nothing before it holds this many (nor is it calibrated on fewer)
+    bins: int = 1000  # the statistic's histogram over [0, 1]: steps of 0.001, a tenth of a band's spread
+
+    def __post_init__(self) -> None:
+        positive_int(self, "segments")
+        non_negative_int(self, "min_segments")
+        positive_int(self, "bins")
+
+
+@dataclass
+class GateCfg:
+    """r_en (paper §III-C, Eq 12) in the success test and in the reward, switched separately; the
+    options: ``on`` (both, AHC), ``off`` (neither, AHC w/o), ``reward_only`` (docs/gate.md)."""
+
+    in_success: bool = True  # a win also needs the energy statistic >= γ_en of its speed band
+    in_reward: bool = True  # r_en × reward_weight is a reward term
+    # Small next to velocity tracking (1.0): it shapes the gait without buying efficiency with speed.
+    reward_weight: float = 0.1
+    # λ_x, λ_z (s/m, s/rad) and ε (m/s; > 0, absent from Eq 12, keeps it finite standing still):
+    # fitted to the tracked power of the study's AHC w/o (docs/gate.md, "Calibrated on AHC w/o").
+    lambda_x: float = 1.0
+    lambda_z: float = 0.166
+    epsilon: float = 0.43
+    # What the test compares with γ_en: Eq 12 of the segment's means (a cost of transport, and
+    # recomputable from a segment log) or the first study's mean of per-step r_en.
+    statistic: Annotated[str, EnergyStatistic] = "segment"
+    # Measured-|v_x| bands (lower edges, m/s; the last open-ended), each with its own γ_en: a
+    # policy's power is not affine in |v_x|, so one γ_en rejects whole bands.
+    bands: list[float] = field(default_factory=lambda: [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    # The share of each band's tracked matchups rejected: the least efficient tenth, at a cost to
+    # the win rates the curriculum carries (docs/gate.md, "The share").
+    reject_share: float = 0.1
+    # follow: γ_en the reject_share quantile of the band's recent tracked segments (rejects that
+    # share on any preset); fixed: gamma_en.
+    threshold: Annotated[str, ThresholdRule] = "follow"
+    # γ_en for `fixed`, one per band (or one number for every band): the 0.1 quantiles of the
+    # study's AHC w/o under the factors above (docs/gate.md; python -m ahc.eval.gate_calibration).
+    gamma_en: Any = field(default_factory=lambda: [0.648, 0.710, 0.717, 0.706, 0.686, 0.662, 0.626])
+    follow: GateFollowCfg = field(default_factory=GateFollowCfg)
+    gravity: float = 9.81  # g of Eq 12 (m/s²), so that the exponent is a cost of transport
+    # The last N finished segments' means kept on the device and written to RUN/segments.pt with
+    # every checkpoint, what the gate is calibrated from: 16384 rows × 12 floats (0.8 MB); 0: none.
+    log_segments: int = 16384
+
+    def __post_init__(self) -> None:
+        non_negative(self, "reward_weight")
+        non_negative(self, "lambda_x")
+        non_negative(self, "lambda_z")
+        positive(self, "epsilon")
+        positive(self, "gravity")
+        bands = _number_list(self, "bands")
+        if bands[0] != 0.0 or any(b <= a for a, b in zip(bands, bands[1:], strict=False)):
+            raise BadValue(f"bands={_fmt(bands)}: lower edges (m/s) from 0, increasing")
+        if isinstance(self.gamma_en, list):
+            values = _number_list(self, "gamma_en", len(bands))
+            if not all(0.0 < v <= 1.0 for v in values):
+                raise BadValue(f"gamma_en={_fmt(values)}: every value must be in (0, 1]")
+        else:
+            in_range(self, "gamma_en", 0.0, 1.0, open_lo=True)
+        in_range(self, "reject_share", 0.0, 1.0, open_lo=True, open_hi=True)
+        non_negative_int(self, "log_segments")
+
+
+_cs = ConfigStore.instance()
+_cs.store(group="gate", name="on", node=GateCfg)
+# AHC w/o (paper §V-B): r_en out of the success test and the reward; its constants stay, so r_en
+# is still logged for comparison.
+_cs.store(group="gate", name="off", node=GateCfg(in_success=False, in_reward=False))
+# r_en in the reward only: beside gate=on it isolates the success test (both train on one reward).
+_cs.store(group="gate", name="reward_only", node=GateCfg(in_success=False))
 
 
 def _validate_demo(cfg: DictConfig) -> None:
@@ -211,10 +272,9 @@ def _validate_demo(cfg: DictConfig) -> None:
 
 @register_validator
 def validate_curriculum_config(cfg: DictConfig) -> None:
-    """Every value of commands/success/curriculum/payload/gate (and demo, if composed)."""
+    """Every value of commands/success/curriculum/payload (and demo, if composed)."""
     _validate_commands(cfg)
     _validate_success(cfg)
     _validate_curriculum(cfg)
     _validate_payload(cfg)
-    _validate_gate(cfg)
     _validate_demo(cfg)

@@ -5,6 +5,8 @@ Kept apart so that validating a config (``ahc show``) does not import torch.
 
 from __future__ import annotations
 
+import typing
+
 VELOCITY_CURRICULA = ("elo", "grid", "uniform")
 PAYLOAD_CURRICULA = ("staged", "fixed", "none")
 # The win-rate statistic of the staged payload curriculum's saturation test (Eq 10).
@@ -13,8 +15,10 @@ STAGE_STATISTICS = ("smoothed", "eq10")
 SUCCESS_RULES = ("ahc", "wtw")
 # What the energy test compares with γ_en (ahc.curriculum.gate.energy_statistic), and how γ_en
 # is set per |v_x| band: `fixed` values, or `follow`, a running quantile of the policy's own.
-ENERGY_STATISTICS = ("segment", "step_mean")
-THRESHOLD_RULES = ("follow", "fixed")
+EnergyStatistic = typing.Literal["segment", "step_mean"]
+ThresholdRule = typing.Literal["follow", "fixed"]
+ENERGY_STATISTICS = typing.get_args(EnergyStatistic)
+THRESHOLD_RULES = typing.get_args(ThresholdRule)
 POLICY_SCORES = ("mean_win", "paper")
 PARTICIPANTS = ("played", "active")
 NEW_TASK_RATINGS = ("parent", "policy", "initial")

@@ -7,6 +7,7 @@ defaults, and the command-line overrides on top.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -254,6 +255,7 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     choices = _saved_choices(run)
     user = expand_aliases(overrides)
     base = compose(choices, check=False)
+    _drop_unknown(saved, base)
     cfg = OmegaConf.merge(_unstruct(base), saved)
     if user:
         fresh = compose([*choices, *user], check=False)
@@ -261,6 +263,21 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
         for key, delete in _override_keys(user):
             _apply(cfg, fresh, key, delete)
     return validate(cfg)
+
+
+def _drop_unknown(saved: DictConfig, base: DictConfig) -> None:
+    """Remove from ``saved`` the keys that a typed group of ``base`` lacks (a key of an older
+    ``conf/``, since removed): a dataclass refuses them, and nothing reads them."""
+    typed = dataclasses.is_dataclass(OmegaConf.get_type(base))
+    for key in list(saved.keys()):
+        if key not in base:
+            if typed:
+                del saved[key]
+            continue
+        child, mine = base._get_node(key), saved._get_node(key)
+        if isinstance(child, DictConfig) and isinstance(mine, DictConfig) and not child._is_none():
+            if not mine._is_none() and not mine._is_missing() and not child._is_missing():
+                _drop_unknown(mine, child)
 
 
 def _unstruct(cfg: DictConfig) -> DictConfig:

@@ -10,7 +10,7 @@
   the autocorrelation's highest peak at lags in LAGS, the swing (95th minus 5th percentile), and
   whether that makes a cycle (:func:`periodic`); the first study's runs had one at 57–58
   iterations (docs/history.md, "Elo ratings at GPU scale");
-- per measured-|v_x| band of the run's gate (``conf/gate/``'s when the run had one band), the
+- per measured-|v_x| band of the run's gate (the ``gate`` group's when the run had one band), the
   tracked segments of the log (the success test without its energy term, by the gate's own
   code) and the share of them the run's gate rejected (their logged verdict).
 """

@@ -5,7 +5,7 @@
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
 #   file a user's (actuator.path), a lag of 6 physics steps and ±0.02 rad motor offsets (WTW);
 # - the Elo update and the energy gate at their principled defaults (conf/curriculum/elo.yaml,
-#   conf/gate/on.yaml), where study 1 pins its K 64 and its fixed γ_en;
+#   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
 # train.iterations: the pilot's (results/pilot_v2/), to see where the payload stages come under
