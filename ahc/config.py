@@ -212,6 +212,8 @@ def _type_error(exc: BaseException) -> str | None:
         reason = f"expected {_EXPECTED.get(m.group(1), m.group(1))}"
     elif "is not a valid bool" in reason:
         reason = "must be true or false"
+    elif m := re.search(r"incompatible with type hint 'Union\[(.+)\]'", reason):
+        reason = f"expected {' or '.join(m.group(1).split(', '))}"
     elif "is not Optional" in reason:
         reason = "must have a value (not null)"
     elif "is not a ListConfig" in reason:
@@ -504,7 +506,7 @@ def instantiate(node: DictConfig, key: str):
         if OmegaConf.is_config(v):
             v = OmegaConf.to_container(v, resolve=True)
         allowed = choices(hints[f.name])
-        if allowed is not None and v not in allowed:
+        if allowed is not None and not any(type(v) is type(a) and v == a for a in allowed):
             raise ConfigError(_choice_message(path, v, allowed))
         values[f.name] = v
     try:
@@ -521,7 +523,48 @@ def _choice_message(key: str, value, allowed: tuple) -> str:
         options = sorted(o.removesuffix(".yaml") for o in ConfigStore.instance().list(group))
         listed = ", ".join(f"{group}={o}" for o in options)
         return f"{key}={value!r}: must be {allowed[0]}, the name of the option chosen (the options: {listed})"
-    return f"{key}={value!r}: must be one of {', '.join(map(str, allowed))}"
+    return f"{key}={value!r}: must be one of {', '.join(map(_yaml_word, allowed))}"
+
+
+def _yaml_word(value) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def typed(cfg, key: str, cls) -> DictConfig:
+    """The group at ``key`` of ``cfg`` checked against its dataclass ``cls`` (types, choices,
+    ranges) and returned typed; a node built by a program or a test (a plain mapping) is typed
+    here, a composed one already is. A missing key, one ``cls`` lacks, or a bad value: one
+    ConfigError line naming it."""
+    from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
+
+    node = get(cfg, key)
+    if OmegaConf.get_type(node) is not cls:
+        if not OmegaConf.is_config(node):
+            node = OmegaConf.create(node)
+        missing = _first_missing(node, cls, key)
+        if missing:
+            raise ConfigError(f"{missing}: missing from the config")
+        try:
+            node = OmegaConf.merge(OmegaConf.structured(cls), node)
+        except ConfigKeyError as exc:
+            raise ConfigError(f"{key}.{exc.full_key}: no such key, nothing would read it") from None
+        except OmegaConfBaseException as exc:
+            raise ConfigError(f"{key}.{one_line(exc)}") from None
+    instantiate(node, key)
+    return node
+
+
+def _first_missing(node: DictConfig, cls, key: str) -> str | None:
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if f.name not in node:
+            return f"{key}.{f.name}"
+        child = node._get_node(f.name)
+        if dataclasses.is_dataclass(hints[f.name]) and isinstance(child, DictConfig) and not child._is_none():
+            missing = _first_missing(child, hints[f.name], f"{key}.{f.name}")
+            if missing:
+                return missing
+    return None
 
 
 @register_validator

@@ -26,11 +26,12 @@ import torch
 from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
+from ahc.rl.config import PpoCfg
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-ALGO = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
+ALGO = OmegaConf.structured(PpoCfg)
 
 
 def first_layers() -> dict[tuple[int, int], list[str]]:

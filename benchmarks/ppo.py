@@ -1,6 +1,6 @@
 """Benchmark of the learner alone: one PPO update, and act()+store() per env step.
 
-The networks and settings of conf/algo/ppo.yaml as shipped and the task's shapes: the
+The networks and settings of algo=ppo (ahc.rl.config.PpoCfg) as shipped and the task's shapes: the
 observation history of conf/env/velocity.yaml (30 steps × 53 numbers, 1590 inputs), z_p of 5,
 12 actions, N envs × 24 steps per update.
 The rollout is synthetic (random observations and rewards, a few terminations and time-outs):
@@ -27,6 +27,7 @@ from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.envs.task import StepResult
+from ahc.rl.config import PpoCfg
 from ahc.rl.ppo import PPO, Transition
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -79,7 +80,7 @@ def run(
 ) -> dict:
     """Median wall time of ``repeats`` updates (after one warm-up) and of act()+store()."""
     dev = torch.device(device)
-    cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
+    cfg = OmegaConf.structured(PpoCfg)
     cfg.amp = amp
     if precision is not None:
         cfg.matmul_precision = precision

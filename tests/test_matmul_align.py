@@ -7,6 +7,7 @@ from bench_helpers import load_benchmark
 from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
+from ahc.rl.config import PpoCfg
 from ahc.rl.networks import ActorCritic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -14,7 +15,7 @@ matmul_align = load_benchmark("matmul_align")
 
 
 def test_first_layers_are_the_shipped_networks():
-    algo = OmegaConf.load(ROOT / "conf/algo/ppo.yaml")
+    algo = OmegaConf.structured(PpoCfg)
     history = OmegaConf.load(ROOT / "conf/env/velocity.yaml").history
     ac = ActorCritic(algo, history * OBS_DIM, len(PRIVILEGED_KEYS), 12)
     built: dict[tuple[int, int], list[str]] = {}

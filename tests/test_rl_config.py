@@ -1,28 +1,25 @@
-"""conf/algo validators: the shipped config passes; each out-of-range value is one clear line."""
-
-import pathlib
+"""The algo group (ahc.rl.config.PpoCfg): the shipped config passes; each bad value is one clear line."""
 
 import pytest
 from omegaconf import OmegaConf
 
 from ahc.config import compose
 from ahc.errors import ConfigError
-from ahc.rl.config import ACTIVATIONS, validate_algo
+from ahc.rl.config import ACTIVATIONS, PpoCfg, check_ppo
 from ahc.rl.networks import ACTIVATIONS as NETWORK_ACTIVATIONS
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def _cfg(**changes):
-    algo = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
-    cfg = OmegaConf.create({"algo": algo})
+    """The shipped algo group as a plain mapping (as a program or a test builds one), changed."""
+    cfg = OmegaConf.create({"algo": OmegaConf.to_container(OmegaConf.structured(PpoCfg))})
     for key, value in changes.items():
         OmegaConf.update(cfg, f"algo.{key}", value, force_add=True)
     return cfg
 
 
 def test_shipped_algo_config_is_valid():
-    validate_algo(_cfg())
+    check_ppo(_cfg())
+    check_ppo(compose(["experiment=quick"]))
 
 
 @pytest.mark.parametrize(
@@ -34,7 +31,7 @@ def test_shipped_algo_config_is_valid():
         ("gamma", 1.01, "algo.gamma=1.01: must be in (0, 1]"),
         ("lam", -0.1, "algo.lam=-0.1: must be in [0, 1]"),
         ("num_epochs", 0, "algo.num_epochs=0: must be a positive integer"),
-        ("num_minibatches", 2.5, "algo.num_minibatches=2.5: must be a positive integer"),
+        ("num_minibatches", 2.5, "algo.num_minibatches=2.5: expected an integer"),
         ("num_steps", -24, "algo.num_steps=-24: must be a positive integer"),
         ("entropy_coef", -0.01, "algo.entropy_coef=-0.01: must be >= 0"),
         ("value_loss_coef", 0.0, "algo.value_loss_coef=0: must be > 0"),
@@ -50,18 +47,22 @@ def test_shipped_algo_config_is_valid():
         ("networks.critic_hidden", [512, 0], "must be a non-empty list of positive integers"),
         ("networks.activation", "gelu", "algo.networks.activation='gelu': must be one of elu, relu, tanh"),
         ("networks.align_inputs", -8, "algo.networks.align_inputs=-8: must be an integer >= 0"),
-        ("networks.align_inputs", 8.0, "algo.networks.align_inputs=8.0: must be an integer >= 0"),
+        ("networks.align_inputs", 8.5, "algo.networks.align_inputs=8.5: expected an integer"),
+        ("networks.align_inputs", 128, "algo.networks.align_inputs=128: at most 64"),
         ("adaptation.loss_coef", -1.0, "algo.adaptation.loss_coef=-1: must be >= 0"),
         ("normalization.clip", 0.0, "algo.normalization.clip=0: must be > 0"),
-        ("normalization.enabled", "yes", "algo.normalization.enabled='yes': must be true or false"),
-        ("amp", 1, "algo.amp=1: must be true or false"),
-        ("clip_value_loss", "no", "algo.clip_value_loss='no': must be true or false"),
-        ("name", "sac", "algo.name='sac': must be one of ppo"),
+        ("normalization.enabled", "maybe", "algo.normalization.enabled='maybe': must be true or false"),
+        ("amp", "fast", "algo.amp='fast': must be true or false"),
+        ("cuda_graph", "always", "algo.cuda_graph='always': must be one of auto, true, false"),
+        ("cuda_graph", 1, "algo.cuda_graph=1: expected bool or str"),
+        ("matmul_precision", "low", "algo.matmul_precision='low': must be one of highest, high, medium"),
+        ("name", "sac", "algo.name='sac': must be ppo"),
+        ("nosuch", 1, "algo.nosuch: no such key"),
     ],
 )
 def test_out_of_range_value_is_one_line_config_error(key, value, message):
     with pytest.raises(ConfigError) as info:
-        validate_algo(_cfg(**{key: value}))
+        check_ppo(_cfg(**{key: value}))
     text = str(info.value)
     assert message in text and "\n" not in text
 
@@ -70,7 +71,11 @@ def test_missing_key_is_named():
     cfg = _cfg()
     del cfg.algo.gamma
     with pytest.raises(ConfigError, match="algo.gamma: missing"):
-        validate_algo(cfg)
+        check_ppo(cfg)
+    cfg = _cfg()
+    del cfg.algo.networks.activation
+    with pytest.raises(ConfigError, match="algo.networks.activation: missing"):
+        check_ppo(cfg)
 
 
 def test_composed_config_validates_algo_overrides():

@@ -9,6 +9,7 @@ from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.eval.export import DeployPolicy
+from ahc.rl.config import PpoCfg
 from ahc.rl.networks import ActorCritic, AlignedLinear
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -18,7 +19,7 @@ PRIV = len(PRIVILEGED_KEYS)
 
 def _pair():
     """The same small networks over the task's input widths, plain and padded to multiples of 8."""
-    cfg = OmegaConf.load(ROOT / "conf/algo/ppo.yaml")
+    cfg = OmegaConf.structured(PpoCfg)
     cfg.networks.actor_hidden, cfg.networks.critic_hidden, cfg.networks.adaptation_hidden = [64], [64], [32]
     torch.manual_seed(0)
     plain = ActorCritic(cfg, OBS, PRIV, 12)
@@ -69,7 +70,7 @@ def test_the_deployed_policy_is_plain_and_computes_the_same_actions():
 
 @pytest.mark.parametrize("align", [0, 1])
 def test_no_alignment_builds_plain_linear_layers(align):
-    cfg = OmegaConf.load(ROOT / "conf/algo/ppo.yaml")
+    cfg = OmegaConf.structured(PpoCfg)
     cfg.networks.align_inputs = align
     ac = ActorCritic(cfg, OBS, PRIV, 12)
     assert not any(isinstance(m, AlignedLinear) for m in ac.modules())
@@ -78,7 +79,7 @@ def test_no_alignment_builds_plain_linear_layers(align):
 @pytest.mark.parametrize("align", [0, 8])
 def test_the_policy_path_compiles_with_torchscript(align):
     """PolicyInference stays scriptable (the module's promise to export users), padded or not."""
-    cfg = OmegaConf.load(ROOT / "conf/algo/ppo.yaml")
+    cfg = OmegaConf.structured(PpoCfg)
     cfg.networks.actor_hidden, cfg.networks.adaptation_hidden = [64], [32]
     cfg.networks.align_inputs = align
     policy = ActorCritic(cfg, OBS, PRIV, 12).policy_inference().eval()

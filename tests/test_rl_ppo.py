@@ -13,6 +13,7 @@ from point_mass import PointMassTask, collect
 
 from ahc.envs.task import StepResult
 from ahc.errors import ConfigError
+from ahc.rl.config import PpoCfg
 from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -20,8 +21,8 @@ DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
 
 def small_cfg(**overrides):
-    """conf/algo/ppo.yaml with what the toy task needs; everything else as shipped."""
-    cfg = OmegaConf.load(ROOT / "conf" / "algo" / "ppo.yaml")
+    """algo=ppo with what the toy task needs; everything else as shipped."""
+    cfg = OmegaConf.structured(PpoCfg)
     # Networks small enough for CPU tests.
     cfg.networks.actor_hidden = [64, 64]
     cfg.networks.critic_hidden = [64, 64]

@@ -147,7 +147,7 @@ class ActorCritic(nn.Module):
     """Every trained module and both normalisers, built from the ``algo`` config.
 
     Args:
-        cfg: the ``algo`` config node (``conf/algo/ppo.yaml``).
+        cfg: the ``algo`` config node (:class:`ahc.rl.config.PpoCfg`).
         obs_dim: size of the flattened observation history, H·D.
         priv_dim: size of z_p (5: docs/design.md §7).
         action_dim: size of the action (12 joint targets).

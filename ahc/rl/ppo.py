@@ -206,7 +206,7 @@ class PPO:
     """Clipped PPO + adaptation module, on one device, for a fixed number of envs.
 
     Args:
-        cfg: the ``algo`` config node (``conf/algo/ppo.yaml``).
+        cfg: the ``algo`` config node (:class:`ahc.rl.config.PpoCfg`).
         obs_dim: size of the flattened observation history (H·D).
         priv_dim: size of z_p.
         action_dim: size of the action.
