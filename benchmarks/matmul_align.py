@@ -26,17 +26,15 @@ import torch
 from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
+from ahc.envs.task_config import EnvCfg
 from ahc.rl.config import PpoCfg
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
 
 ALGO = OmegaConf.structured(PpoCfg)
 
 
 def first_layers() -> dict[tuple[int, int], list[str]]:
     """(input width, first hidden width) → the networks with that first layer, as shipped."""
-    history = int(OmegaConf.load(ROOT / "conf" / "env" / "velocity.yaml").history) * OBS_DIM
+    history = EnvCfg().history * OBS_DIM
     nets, priv = ALGO.networks, len(PRIVILEGED_KEYS)
     layers: dict[tuple[int, int], list[str]] = {}
     for name, width, out in (

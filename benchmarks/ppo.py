@@ -1,7 +1,7 @@
 """Benchmark of the learner alone: one PPO update, and act()+store() per env step.
 
 The networks and settings of algo=ppo (ahc.rl.config.PpoCfg) as shipped and the task's shapes: the
-observation history of conf/env/velocity.yaml (30 steps × 53 numbers, 1590 inputs), z_p of 5,
+observation history of env=velocity (30 steps × 53 numbers, 1590 inputs), z_p of 5,
 12 actions, N envs × 24 steps per update.
 The rollout is synthetic (random observations and rewards, a few terminations and time-outs):
 an update's cost does not depend on what the numbers mean.
@@ -27,13 +27,13 @@ from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.envs.task import StepResult
+from ahc.envs.task_config import EnvCfg
 from ahc.rl.config import PpoCfg
 from ahc.rl.ppo import PPO, Transition
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 # The task's shapes, so that the figures are those of a training run's update (until 2026-12-21
 # this used 70 numbers a step, 2100 inputs, which docs/benchmarks.md's older rows still show).
-HISTORY = int(OmegaConf.load(ROOT / "conf" / "env" / "velocity.yaml").history)
+HISTORY = EnvCfg().history
 STEP_OBS, PRIV, ACTIONS = OBS_DIM, len(PRIVILEGED_KEYS), 12
 DEFAULT_ENVS = {"cpu": 1024, "cuda": 8192}
 # Synthetic episode ends per step: ~1 in 1000 steps each, as 20 s episodes at 50 Hz.

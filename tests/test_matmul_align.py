@@ -1,22 +1,20 @@
 """benchmarks/matmul_align.py times the first layers that training builds, as-is and padded."""
 
-import pathlib
-
 import pytest
 from bench_helpers import load_benchmark
 from omegaconf import OmegaConf
 
 from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
+from ahc.envs.task_config import EnvCfg
 from ahc.rl.config import PpoCfg
 from ahc.rl.networks import ActorCritic
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 matmul_align = load_benchmark("matmul_align")
 
 
 def test_first_layers_are_the_shipped_networks():
     algo = OmegaConf.structured(PpoCfg)
-    history = OmegaConf.load(ROOT / "conf/env/velocity.yaml").history
+    history = EnvCfg().history
     ac = ActorCritic(algo, history * OBS_DIM, len(PRIVILEGED_KEYS), 12)
     built: dict[tuple[int, int], list[str]] = {}
     for name in ("actor", "critic", "adaptation"):

@@ -1,6 +1,5 @@
 """algo.networks.align_inputs: the padded first layers compute the plain networks' function."""
 
-import pathlib
 import warnings
 
 import pytest
@@ -12,7 +11,6 @@ from ahc.eval.export import DeployPolicy
 from ahc.rl.config import PpoCfg
 from ahc.rl.networks import ActorCritic, AlignedLinear
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 OBS = 30 * OBS_DIM  # the task's 1590-number history
 PRIV = len(PRIVILEGED_KEYS)
 

@@ -2,7 +2,6 @@
 
 import dataclasses
 import io
-import pathlib
 import subprocess
 import sys
 
@@ -16,7 +15,6 @@ from ahc.errors import ConfigError
 from ahc.rl.config import PpoCfg
 from ahc.rl.ppo import PPO, STATS, Transition, _ClipPPOLoss
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 DEVICES = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
 
 

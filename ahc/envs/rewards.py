@@ -8,6 +8,7 @@ non-positive values under a positive scale, as WTW.
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -218,7 +219,8 @@ TERMS: dict[str, Callable[[RewardInputs, RewardConstants], torch.Tensor]] = {
 
 # Terms whose values are <= 0 (they carry a positive scale, as in WTW).
 NON_POSITIVE_TERMS = frozenset({"tracking_contacts_shaped_force", "tracking_contacts_shaped_vel"})
-COMBINATIONS = ("ji22", "clip", "sum")
+Combination = typing.Literal["ji22", "clip", "sum"]
+COMBINATIONS = typing.get_args(Combination)
 
 
 class RewardFunction:
