@@ -166,8 +166,8 @@ def curriculum_demo(ctx: typer.Context) -> None:
 def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
     """Evaluate a run's checkpoint (paper Figs 5–6, Table II): max speed, tracking, power/CoT, max payload.
 
-    Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are in
-    conf/eval/default.yaml (`eval.*`), on top of the run's own config. Examples:
+    Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are the
+    eval group's (`eval.*`, ahc/eval/config.py), on top of the run's own config. Examples:
 
       ahc eval runs/<run>                                   # every protocol, latest checkpoint
 

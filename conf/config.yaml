@@ -13,7 +13,7 @@ defaults:
   - sim: mujoco
   - env: velocity
   - algo: ppo
-  # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
+  # Settings of `ahc eval` (ahc/eval/config.py: protocols, trials, video), not read by training.
   - eval: default
   # Settings of `ahc play` (conf/play/: port, envs, slider ranges), not read by training.
   - play: default

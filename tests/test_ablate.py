@@ -16,7 +16,7 @@ TINY = [
     "env.history=2",
     "train.iterations=2",
 ]
-# Every protocol, one trial, a fraction of a second each (conf/eval/default.yaml).
+# Every protocol, one trial, a fraction of a second each (the eval group, ahc.eval.config).
 TINY_EVAL = [
     "eval.trials=1",
     "eval.max_speed.payloads_kg=[0,10]",

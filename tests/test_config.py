@@ -40,6 +40,9 @@ def test_bad_override_is_one_line(override):
         ),
         (["actuator=dc_motor", "actuator.kp=-1"], "actuator.kp=-1: must be > 0"),
         (["actuator=dc_motor", "actuator.lag_steps=200"], "actuator.lag_steps=200: at most 100 physics"),
+        (["eval.trials=0"], "eval.trials=0: must be a positive integer or auto"),
+        (["eval.max_speed.payloads_kg=[0,a]"], "eval.max_speed.payloads_kg: 'a' is not a number"),
+        (["eval.video.payload_kg=95"], "eval.video.payload_kg: 95 kg is above eval.payload_limit_kg=80 kg"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
     ],

@@ -102,7 +102,7 @@ class TorqueWatch:
 
 
 def eval_physics(cfg: DictConfig) -> DictConfig:
-    """A copy of ``cfg`` whose ``env`` randomises only what ``eval.*`` keeps (conf/eval/default.yaml).
+    """A copy of ``cfg`` whose ``env`` randomises only what ``eval.*`` keeps (the eval group).
 
     Off means the nominal value the task uses without randomisation: mid-range friction and
     contact damping, gain and strength factors 1, no CoM offset, no pushes, no initial noise.

@@ -2,7 +2,7 @@
 
 Each runs all its conditions × trials as one batch of envs (env i is condition i // K, trial
 i % K for K trials) and returns one row per trial with exactly the columns of its CSV, which
-``ahc report`` reads. Settings come from ``conf/eval/default.yaml`` (``eval.<protocol>``).
+``ahc report`` reads. Settings come from the ``eval`` group (``eval.<protocol>``, :mod:`ahc.eval.config`).
 """
 
 from __future__ import annotations

@@ -50,5 +50,5 @@ studies:
   # The paper's three and AHC reward-only (r_en in the reward, not in the success test): a
   # saving of AHC over AHC w/o then splits into the gate's and the reward term's.
   gate_split: [ahc, ahc_reward_only, ahc_wo_gate, wtw]
-# Evaluate each job after training (`ahc eval`'s protocols, conf/eval/).
+# Evaluate each job after training (`ahc eval`'s protocols, the eval group).
 evaluate: true

@@ -4,7 +4,7 @@
 # Needs the `play` extra (pip install -e ".[play]": viser).
 #
 # The envs run at `ahc eval`'s physics (eval.domain_randomization, eval.pushes, eval.init_noise,
-# eval.observation_noise, eval.seed in conf/eval/default.yaml) with the deterministic policy,
+# eval.observation_noise, eval.seed in ahc/eval/config.py) with the deterministic policy,
 # one control step per sim.dt × sim.decimation of wall time × 1 / speed. Episodes never time out;
 # a fall (as in training) resets the env and is counted. The checkpoint is `checkpoint=`
 # (eval.checkpoint), as for `ahc eval` and `ahc export`.

@@ -66,7 +66,7 @@ payload:
   # for it, and set_params writes the per-env mass.
   nominal_mass: 0.0
   # The heaviest payload training may ask for (kg): payload.range and payload.stages (the
-  # evaluation's grids answer to eval.payload_limit_kg, conf/eval/default.yaml). 30 kg is twice the
+  # evaluation's grids answer to eval.payload_limit_kg, ahc/eval/config.py). 30 kg is twice the
   # robot's own 15.2 kg: the PD stance already kneels at 25 kg (docs/history.md, "PD gains"),
   # the paper's best policy carries 21 kg, and the box above could not hold more than ~38 kg
   # even of lead (3.4 L × 11.3 kg/L). A larger value is a typo (500 for 5.00), not an experiment.
