@@ -190,7 +190,7 @@ def play(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder o
     GPU run's checkpoint) with the deterministic policy; sliders set v_x, v_y, ω_z, the payload
     (live) and the behaviour command; buttons pause, step, reset and push; the readouts show
     commanded vs measured speed, power (Eq 13), the gait phase and falls. Needs the `play` extra
-    (pip install -e ".\\[play]": viser). Settings: play.* (conf/play/default.yaml). Examples:
+    (pip install -e ".\\[play]": viser). Settings: play.* (ahc/play/config.py). Examples:
 
       ahc play runs/<run>                                   # http://127.0.0.1:8080
 

@@ -15,7 +15,7 @@ defaults:
   - algo: ppo
   # Settings of `ahc eval` (ahc/eval/config.py: protocols, trials, video), not read by training.
   - eval: default
-  # Settings of `ahc play` (conf/play/: port, envs, slider ranges), not read by training.
+  # Settings of `ahc play` (ahc/play/config.py: port, envs, slider ranges), not read by training.
   - play: default
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default
