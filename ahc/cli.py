@@ -166,8 +166,8 @@ def curriculum_demo(ctx: typer.Context) -> None:
 def eval_(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
     """Evaluate a run's checkpoint (paper Figs 5–6, Table II): max speed, tracking, power/CoT, max payload.
 
-    Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are in
-    conf/eval/default.yaml (`eval.*`), on top of the run's own config. Examples:
+    Writes RUN/eval/{max_speed,tracking,energy,max_payload}.csv and eval.json; settings are the
+    eval group's (`eval.*`, ahc/eval/config.py), on top of the run's own config. Examples:
 
       ahc eval runs/<run>                                   # every protocol, latest checkpoint
 
@@ -190,7 +190,7 @@ def play(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder o
     GPU run's checkpoint) with the deterministic policy; sliders set v_x, v_y, ω_z, the payload
     (live) and the behaviour command; buttons pause, step, reset and push; the readouts show
     commanded vs measured speed, power (Eq 13), the gait phase and falls. Needs the `play` extra
-    (pip install -e ".\\[play]": viser). Settings: play.* (conf/play/default.yaml). Examples:
+    (pip install -e ".\\[play]": viser). Settings: play.* (ahc/play/config.py). Examples:
 
       ahc play runs/<run>                                   # http://127.0.0.1:8080
 

@@ -6,16 +6,16 @@ defaults:
   - payload: staged
   - gate: "on"        # quoted: YAML reads a bare `on` as true
   - robot: go2
-  # How joint targets become torques (conf/actuator/): ideal_pd (the first study's PD servos),
-  # network (the paper's: an actuator network file of yours), dc_motor (PD in the Go2's
+  # How joint targets become torques (ahc/envs/config.py): ideal_pd (the first study's PD
+  # servos), network (the paper's: an actuator network file of yours), dc_motor (PD in the Go2's
   # torque-speed envelope).
   - actuator: ideal_pd
   - sim: mujoco
   - env: velocity
   - algo: ppo
-  # Settings of `ahc eval` (conf/eval/: protocols, trials, video), not read by training.
+  # Settings of `ahc eval` (ahc/eval/config.py: protocols, trials, video), not read by training.
   - eval: default
-  # Settings of `ahc play` (conf/play/: port, envs, slider ranges), not read by training.
+  # Settings of `ahc play` (ahc/play/config.py: port, envs, slider ranges), not read by training.
   - play: default
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default

@@ -27,6 +27,32 @@ def test_bad_override_is_one_line(override):
     assert "HYDRA_FULL_ERROR" not in str(info.value)
 
 
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        # The field's type (OmegaConf's check as the config is composed), in the project's words.
+        (["actuator.lag_steps=abc"], "actuator.lag_steps='abc': expected an integer"),
+        (["actuator.motor_offset=[a,b]"], "actuator.motor_offset[0]='a': expected a number"),
+        # The choices (the field's Literal) and the ranges (__post_init__), at their full key.
+        (
+            ["actuator.name=network"],
+            "actuator.name='network': must be ideal_pd, the name of the option chosen",
+        ),
+        (["actuator=dc_motor", "actuator.kp=-1"], "actuator.kp=-1: must be > 0"),
+        (["actuator=dc_motor", "actuator.lag_steps=200"], "actuator.lag_steps=200: at most 100 physics"),
+        (["eval.trials=0"], "eval.trials=0: must be a positive integer or auto"),
+        (["eval.max_speed.payloads_kg=[0,a]"], "eval.max_speed.payloads_kg: 'a' is not a number"),
+        (["eval.video.payload_kg=95"], "eval.video.payload_kg: 95 kg is above eval.payload_limit_kg=80 kg"),
+        # A rule of the option itself.
+        (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
+    ],
+)
+def test_a_typed_group_names_the_key_value_and_rule(overrides, message):
+    with pytest.raises(ConfigError) as info:
+        compose(["experiment=quick", *overrides])
+    assert str(info.value).startswith(message) and "\n" not in str(info.value), str(info.value)
+
+
 def _leaves(node, prefix=""):
     for k, v in node.items():
         yield from _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
@@ -48,6 +74,35 @@ def test_experiment_presets_set_only_keys_the_config_has(preset):
         assert OmegaConf.select(schema, key, default="<absent>") != "<absent>", (preset, key)
 
 
+def _typed_options():
+    """(group, option) of every group declared as dataclasses in Hydra's ConfigStore."""
+    import dataclasses
+
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    import ahc.conf  # noqa: F401  (registers them)
+
+    for group, entries in sorted(ConfigStore.instance().repo.items()):
+        if group == "hydra" or not isinstance(entries, dict):
+            continue
+        for name, entry in sorted(entries.items()):
+            if hasattr(entry, "node") and dataclasses.is_dataclass(OmegaConf.get_type(entry.node)):
+                yield group, name.removesuffix(".yaml")
+
+
+@pytest.mark.parametrize("preset", ["experiment=quick", "experiment=paper", "experiment=study",
+                                    "experiment=study_v2", "variant=wtw", "variant=ahc_wo_gate"])  # fmt: skip
+def test_every_preset_composes_with_every_option_of_a_typed_group(preset):
+    # A typed option refuses a key it lacks: a preset may set only keys that every option of the
+    # group has (or choose the option itself), or `ahc eval`/`play` of its runs with another
+    # option would fail to compose.
+    options = list(_typed_options())
+    assert ("actuator", "dc_motor") in options
+    for group, option in options:
+        compose([preset, f"{group}={option}"], check=False)
+
+
 def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():
     from omegaconf import OmegaConf
 
@@ -56,3 +111,22 @@ def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():
     assert all(OmegaConf.select(paper, k) is True for k in levers) and paper.algo.networks.align_inputs == 8
     assert all(OmegaConf.select(study, k) is False for k in levers)
     assert study.algo.networks.align_inputs == 0
+
+
+def test_a_run_keeps_composing_when_a_typed_group_lost_one_of_its_keys(tmp_path):
+    # A run trained when `gate` had a key that conf/ has since removed: a typed group refuses it,
+    # nothing reads it, so `ahc eval` / `play` / `export` of the run drop it; a YAML group keeps it.
+    import yaml
+    from omegaconf import OmegaConf
+
+    from ahc.eval.config import run_config
+    from ahc.rundir import RunDir
+
+    saved = OmegaConf.to_container(compose(["experiment=quick", "gate=off"]))
+    saved["gate"]["retired_key"] = 1
+    saved["train"]["retired_key"] = 2
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "config.yaml").write_text(yaml.safe_dump(saved))
+    cfg = run_config(RunDir(tmp_path), ["eval.trials=3"])
+    assert "retired_key" not in cfg.gate and cfg.gate.in_success is False and cfg.train.retired_key == 2
+    assert cfg.env.num_envs == saved["env"]["num_envs"] and cfg.eval.trials == 3
