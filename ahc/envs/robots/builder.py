@@ -100,10 +100,8 @@ def build_robot(robot_cfg: DictConfig, sim_cfg: DictConfig, *, torque_actuators:
     _add_payload(spec, robot_cfg.payload, sim_cfg.contact)
     _add_zone_sites(spec, float(robot_cfg.contact_zone_margin))
     torque_limits = _per_joint(robot_cfg.torque_limits)
-    if torque_actuators:
-        _add_motors(spec, torque_limits)
-    else:
-        _add_actuators(spec, float(robot_cfg.pd.kp), float(robot_cfg.pd.kd), torque_limits)
+    pd = None if torque_actuators else (float(robot_cfg.pd.kp), float(robot_cfg.pd.kd))
+    _add_actuators(spec, torque_limits, pd)
     sensor_slices = _add_sensors(spec)
     default_joint_pos = _per_joint(robot_cfg.default_joint_pos)
     default_qpos = np.concatenate(
@@ -382,37 +380,26 @@ def _per_joint(by_part: DictConfig) -> np.ndarray:
     return np.array([float(by_part[part]) for _ in LEGS for part in PARTS])
 
 
-def _add_actuators(spec: mujoco.MjSpec, kp: float, kd: float, torque_limits: np.ndarray) -> None:
-    """PD position servos: τ = clip(kp (ctrl − q) − kd q̇, ±limit), evaluated every physics step."""
+def _add_actuators(spec: mujoco.MjSpec, torque_limits: np.ndarray, pd: tuple[float, float] | None) -> None:
+    """One actuator a joint, its force clipped to ±limit. ``pd`` = (kp, kd): PD position servos,
+    τ = clip(kp (ctrl − q) − kd q̇, ±limit), evaluated every physics step; None: torque motors,
+    τ = ctrl (its range clipped too, so ctrl and the applied force read alike)."""
     for name, limit in zip(JOINT_NAMES, torque_limits, strict=True):
+        if pd is None:
+            law = dict(gainprm=[1.0] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_NONE,
+                       ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE, ctrlrange=[-limit, limit])  # fmt: skip
+        else:
+            kp, kd = pd
+            law = dict(gainprm=[kp] + [0.0] * 9, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                       biasprm=[0.0, -kp, -kd] + [0.0] * 7, ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE)  # fmt: skip
         spec.add_actuator(
             name=name,
             target=name,
             trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-            gainprm=[kp] + [0.0] * 9,
-            biastype=mujoco.mjtBias.mjBIAS_AFFINE,
-            biasprm=[0.0, -kp, -kd] + [0.0] * 7,
             forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
             forcerange=[-limit, limit],
-            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
-        )
-
-
-def _add_motors(spec: mujoco.MjSpec, torque_limits: np.ndarray) -> None:
-    """Torque actuators: τ = ctrl, clipped to ±limit (ctrl and force both, so either reads true)."""
-    for name, limit in zip(JOINT_NAMES, torque_limits, strict=True):
-        spec.add_actuator(
-            name=name,
-            target=name,
-            trntype=mujoco.mjtTrn.mjTRN_JOINT,
-            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-            gainprm=[1.0] + [0.0] * 9,
-            biastype=mujoco.mjtBias.mjBIAS_NONE,
-            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-            forcerange=[-limit, limit],
-            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
-            ctrlrange=[-limit, limit],
+            **law,
         )
 
 
