@@ -1,0 +1,6 @@
+- experiment=study_v2
+- variant=ahc
+- seed=0
+- run_root=/tmp/study/ahc_s0
+- actuator.path=/work/main/.device/net/unitree_go1.pt
+- resume=/tmp/study/ahc_s0/2026-12-24_15-13-59_elo_gate-True_s0
