@@ -143,3 +143,28 @@ def test_ahc_evals_tables_mark_a_condition_where_most_trials_fell(composed):
             assert "101 ± 0" in lines["1"] or "100 ± 0" in lines["1"], text
             assert "×" not in lines["1"]
         assert "× where more than 50% fell" in " ".join(text.split())
+
+
+def test_eval_capacity_tables_merge_the_payloads_where_every_trial_failed(composed):
+    """A 0–60 kg grid on a policy that fails from 13 kg prints 48 identical rows: the first
+    all-failed payload stays, the ones above it become one row with the trials summed."""
+    defaults, _ = composed
+    from rich.console import Console
+
+    from ahc.eval.summary import print_table
+
+    def trial(p, k, failed):
+        return {"payload_kg": float(p), "trial": k, "max_speed": 0.0 if failed else 1.0, "fell": int(failed),
+                "torque_limited": 0, "mean_speed": 0.0 if failed else 0.8, "failed": int(failed)}  # fmt: skip
+
+    # 11 kg: one trial of 4 fails (not every one), 12 kg all, 13 kg three of four, 14-60 all.
+    rows = [trial(p, k, p >= 14 or p == 12 or (p == 11 and k == 0) or (p == 13 and k < 3))
+            for p in range(61) for k in range(4)]  # fmt: skip
+    for name in ("max_speed", "max_payload"):
+        console = Console(record=True, width=200)
+        print_table(console, name, rows, defaults.eval[name], 1.0, defaults.report)
+        lines = [ln for ln in console.export_text().splitlines() if ln.count("│") > 2]
+        labels = [x for x in (ln.split("│")[1].strip() for ln in lines) if x and x[0].isdigit()]
+        assert labels == [f"{p}" for p in range(15)] + ["15–60"], labels
+        merged = next(ln for ln in lines if "15–60" in ln)
+        assert "184/184" in merged  # 46 payloads × 4 trials, summed, not one payload's

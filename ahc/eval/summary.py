@@ -111,10 +111,10 @@ def print_table(
     if name == "max_speed":
         for col in ("payload (kg)", "max speed (m/s)", "falls", "torque limit", "not carried"):
             table.add_column(col, justify="right")
-        for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
+        for p, g in _collapse_failed_tail(rows, lambda g: sum(trial_failed(name, g, moving)) == len(g)):
             failed = sum(trial_failed(name, g, moving))
             table.add_row(
-                f"{p:g}",
+                p,
                 _ms([r["max_speed"] for r in g]),
                 _falls(g, "fell"),
                 _falls(g, "torque_limited"),
@@ -156,10 +156,10 @@ def print_table(
     elif name == "max_payload":
         for col in ("payload (kg)", "mean speed (m/s)", "failures", "torque limit", "carried"):
             table.add_column(col, justify="right")
-        for (p,), g in sorted(_group(rows, ["payload_kg"]).items()):
+        for p, g in _collapse_failed_tail(rows, lambda g: all(r["failed"] for r in g)):
             failed = sum(r["failed"] for r in g) / len(g)
             table.add_row(
-                f"{p:g}",
+                p,
                 _ms([r["mean_speed"] for r in g]),
                 _falls(g, "failed"),
                 _falls(g, "torque_limited"),
@@ -167,6 +167,23 @@ def print_table(
             )
         table.caption = capacity_text(rows, name, frac, moving)
     console.print(table)
+
+
+def _collapse_failed_tail(rows: Sequence[dict], all_failed) -> list[tuple[str, list[dict]]]:
+    """(payload label, trials) per payload, the payloads above the first one where every trial
+    failed merged into one row ("19–60"): a 0–60 kg grid is mostly such rows, and they say
+    one thing."""
+    items = sorted(_group(rows, ["payload_kg"]).items())
+    cut = len(items)
+    while cut > 0 and all_failed(items[cut - 1][1]):
+        cut -= 1
+    shown = [(f"{p:g}", g) for (p,), g in items[: cut + 1]]
+    rest = items[cut + 1 :]
+    if len(rest) == 1:
+        shown.append((f"{rest[0][0][0]:g}", rest[0][1]))
+    elif rest:
+        shown.append((f"{rest[0][0][0]:g}–{rest[-1][0][0]:g}", [r for _, g in rest for r in g]))
+    return shown
 
 
 def _standing(group: Sequence[dict]) -> list[dict]:
