@@ -267,6 +267,8 @@ def _validate_demo(cfg: DictConfig) -> None:
     in_range(cfg, f"{learner}.spill", 0.0, 1.0)
     in_range(cfg, f"{learner}.forgetting", 0.0, 1.0, open_hi=True)
     boolean(cfg, f"{learner}.informative_practice")
+    if OmegaConf.select(cfg, f"{learner}.ceiling_vx") is not None:
+        positive(cfg, f"{learner}.ceiling_vx")
     get(cfg, "demo.out")
 
 

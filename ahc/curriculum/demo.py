@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import math
 import pathlib
 from dataclasses import dataclass, field
 
@@ -49,7 +50,9 @@ class SyntheticLearner:
     ``x_c`` is the practice of cell c: its matchups plus ``spill`` of each neighbour's, each
     weighted by 4p(1 − p) when ``informative_practice`` is on, decayed by ``forgetting`` per
     iteration. Difficulty d_c = |v_x|/D_x + |ω_z|/D_z at the cell centre, plus
-    ``payload_cost`` per kg of the matchup's payload.
+    ``payload_cost`` per kg of the matchup's payload. ``ceiling_vx`` (None: no ceiling) caps the
+    skill at the level that wins half the matchups at that v_x straight ahead (0 kg): a robot
+    that practice cannot take past its top speed.
     """
 
     def __init__(self, grid: CommandGrid, learner: DictConfig, *, seed: int):
@@ -60,6 +63,10 @@ class SyntheticLearner:
         self.scale, self.temperature = float(learner.practice_scale), float(learner.temperature)
         self.spill, self.forgetting = float(learner.spill), float(learner.forgetting)
         self.payload_cost = float(learner.payload_cost)
+        ceiling = learner.get("ceiling_vx")
+        self.max_skill = (
+            math.inf if ceiling is None else float(ceiling) / float(learner.difficulty_vx) - self.base
+        )
         self.informative = bool(learner.informative_practice)
         self.practice = torch.zeros(grid.n_cells, dtype=torch.float64, device=grid.device)
         self.generator = make_generator(seed, grid.device)
@@ -68,9 +75,12 @@ class SyntheticLearner:
         centre[:, grid.block_mask.shape[1] // 2] = True
         self._spread = torch.where(centre, 1.0, self.spill).double() * grid.block_mask
 
+    def _skill(self, practice: Tensor) -> Tensor:
+        return (self.gain * torch.log1p(practice / self.scale)).clamp(max=self.max_skill)
+
     def success_probability(self, payload_kg: Tensor | float = 0.0) -> Tensor:
         """(n_cells,) success probability at one payload, or (n,) per cell of ``cell_idx``."""
-        skill = self.base + self.gain * torch.log1p(self.practice / self.scale)
+        skill = self.base + self._skill(self.practice)
         return torch.special.ndtr(
             (skill - self.difficulty - self.payload_cost * payload_kg) / self.temperature
         )
@@ -78,7 +88,7 @@ class SyntheticLearner:
     def play(self, cell_idx: Tensor, payload_kg: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """One matchup per entry (each with its payload, kg): (success (n,) bool, the success
         probability each had)."""
-        skill = self.base + self.gain * torch.log1p(self.practice[cell_idx] / self.scale)
+        skill = self.base + self._skill(self.practice[cell_idx])
         load = 0.0 if payload_kg is None else self.payload_cost * payload_kg.double()
         p = torch.special.ndtr((skill - self.difficulty[cell_idx] - load) / self.temperature)
         won = torch.rand(p.shape, generator=self.generator, dtype=torch.float64, device=p.device) < p

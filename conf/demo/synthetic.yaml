@@ -68,3 +68,8 @@ learner:
   # stage change drops the success rates near the frontier for a while (paper Fig 3, ~15k
   # iterations) instead of being invisible to the learner. 0 makes payloads free.
   payload_cost: 0.03
+  # A capability ceiling (m/s): practice cannot raise the skill past what wins half the
+  # matchups at this v_x straight ahead, at 0 kg; a weaker robot, whose frontier stalls inside
+  # the grid (docs/history.md, "Eq 10 on a weaker robot"). null: no ceiling, the grid's 4 m/s
+  # is reached with practice.
+  ceiling_vx: null
