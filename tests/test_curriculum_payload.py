@@ -146,6 +146,48 @@ def test_per_task_counts_have_the_grids_size_from_the_start():
         staged(statistic="smoothed", num_tasks=2).load_state_dict(p.state_dict())
 
 
+def test_won_statistic_leaves_out_the_never_won_ring():
+    """A mastered core and a ring opened by the wins next door that the policy never wins:
+    `smoothed` averages the ring's zeros in, `won` only the tasks won in the window."""
+    # Tasks 0-1: the core, 9/10 and 7/10; 2-4: the ring, played, never won; 5: inactive.
+    wins, games = [9, 7, 0, 0, 0, 3], [10, 10, 2, 1, 3, 3]
+    active = [True] * 5 + [False]
+    both = {s: staged(window=2, statistic=s, num_tasks=6) for s in ("smoothed", "won")}
+    for p in both.values():
+        smoothed_step(p, wins, games, active)
+    assert both["smoothed"].win_statistic() == pytest.approx((0.9 + 0.7) / 5)
+    assert both["won"].win_statistic() == pytest.approx(0.8)
+    # Nothing won yet: no task counts.
+    p = staged(window=2, statistic="won")
+    smoothed_step(p, [0, 0], [4, 4])
+    assert math.isnan(p.win_statistic())
+
+
+def test_won_statistic_forgets_a_win_older_than_the_window():
+    # ΔT = 4: a task won once counts while its decayed win is >= (3/4)^4, i.e. for ΔT iterations.
+    p = staged(window=4, statistic="won")
+    smoothed_step(p, [4, 1], [4, 4])
+    for _ in range(3):
+        smoothed_step(p, [4, 0], [4, 4])
+    rate = float(p._task_wins[1] / p._task_games[1])
+    assert 0 < rate < 0.1 and p.win_statistic() == pytest.approx((1.0 + rate) / 2)
+    for _ in range(2):
+        smoothed_step(p, [4, 0], [4, 4])
+    assert p.win_statistic() == pytest.approx(1.0)
+
+
+def test_won_statistic_holds_a_learner_still_improving_on_its_core():
+    """v_max stalled (Eq 10's ε test holds) and the frontier ring never won, but the core's win
+    rate still rising from 0.1 towards 0.8: no stage until the core passes c, then one."""
+    p = staged(window=5, win_rate=0.45, statistic="won", num_tasks=4)
+    rates = [0.1 + 0.7 * i / 59 for i in range(60)]
+    results = [smoothed_step(p, [20 * r, 20 * r, 0, 0], [20, 20, 3, 3]) for r in rates]
+    first = results.index(True)
+    assert not any(results[:first]) and p.stage >= 2
+    # The decayed rate over the window lags the current one; it first exceeds c there.
+    assert rates[first] > 0.45 and p.saturated()[1]
+
+
 def test_smoothed_statistic_needs_the_batch():
     p = staged(statistic="smoothed")
     with pytest.raises(ValueError, match="last batch"):

@@ -25,6 +25,22 @@ def _as_float(x: Tensor | float) -> float:
     return float(x.item()) if isinstance(x, Tensor) else float(x)
 
 
+def smoothed_win_rate(wins: Tensor, games: Tensor, active: Tensor, statistic: str, window: int) -> Tensor:
+    """Eq 10's (1/N) Σ m_i/n_i over decayed per-task counts (``StagedPayload``'s ``smoothed``
+    and ``won`` statistics; 0-d, nan where no task counts).
+
+    ``smoothed``: N the active tasks ever played. ``won``: N the active tasks won at least once
+    in the window, m_i >= (1 − 1/ΔT)^ΔT, a single win ΔT iterations ago (``window`` ΔT).
+    """
+    counted = active & (games > 0)
+    if statistic == "won":
+        counted = counted & (wins >= (1.0 - 1.0 / window) ** window)
+    rate = wins / games.clamp(min=torch.finfo(torch.float64).tiny)
+    n = counted.sum()
+    mean = torch.where(counted, rate, 0.0).sum() / n.clamp(min=1)
+    return torch.where(n > 0, mean, math.nan)
+
+
 class PayloadCurriculum:
     """A mixture of payload ranges per stage, mass uniform inside the drawn range."""
 
@@ -132,6 +148,10 @@ class StagedPayload(PayloadCurriculum):
       past iterations with weight (1 − 1/ΔT)^age, N the active tasks ever played. A task that
       PFSP stops sampling (mastered) keeps the win rate it was last measured at, so the
       statistic covers the whole active area whatever the matchups per iteration.
+    - ``won``: as ``smoothed``, N the active tasks won at least once in the window (decayed
+      win count >= (1 − 1/ΔT)^ΔT). Neighbour expansion opens a ring of cells around every win
+      that a robot at its limit never wins; the ring is the frontier, which saturation leaves
+      unmastered, and its share of the active set grows as the robot's reach shrinks.
     - ``eq10``: the literal batch statistic, (1/N) Σ m_i/n_i over the active tasks played in
       one iteration, averaged over the ΔT iterations of the window. Under PFSP most of a
       batch's tasks are the few the policy cannot yet win, each met a few times, so at 8192
@@ -178,7 +198,7 @@ class StagedPayload(PayloadCurriculum):
 
     def win_statistic(self) -> float:
         """The win-rate side of Eq 10 as ``statistic`` defines it (nan before any matchup)."""
-        if self.statistic == "smoothed":
+        if self.statistic != "eq10":
             return self._held
         rates = [w for w in self._win_hist if not math.isnan(w)]
         return sum(rates) / len(rates) if rates else math.nan
@@ -201,20 +221,20 @@ class StagedPayload(PayloadCurriculum):
         keep = 1.0 - 1.0 / self.window
         self._task_wins.mul_(keep).add_(wins)
         self._task_games.mul_(keep).add_(games)
-        played = batch["active"] & (self._task_games > 0)
-        rate = self._task_wins / self._task_games.clamp(min=torch.finfo(torch.float64).tiny)
-        n = played.sum()
-        mean = torch.where(played, rate, 0.0).sum() / n.clamp(min=1)
-        self._held = float(torch.where(n > 0, mean, math.nan))  # one host sync
+        self._held = float(
+            smoothed_win_rate(self._task_wins, self._task_games, batch["active"], self.statistic, self.window)
+        )  # one host sync
 
     def step(self, summary: Mapping[str, Tensor], batch: Mapping[str, Tensor] | None = None) -> bool:
         """``summary``: the velocity curriculum's (``max_vx``, ``mean_win_rate``); ``batch``:
         its :meth:`~ahc.curriculum.base.VelocityCurriculum.last_batch` (per-task wins, games and
         the active set), which the ``smoothed`` statistic needs."""
         # A few host syncs per iteration: the stage decides the next resets' masses.
-        if self.statistic == "smoothed":
+        if self.statistic != "eq10":
             if batch is None:
-                raise ValueError("the smoothed win-rate statistic needs the velocity curriculum's last batch")
+                raise ValueError(
+                    f"the {self.statistic} win-rate statistic needs the velocity curriculum's last batch"
+                )
             self._smooth(batch)
         self._win_hist.append(_as_float(summary["mean_win_rate"]))
         self._vmax_hist.append(_as_float(summary["max_vx"]))

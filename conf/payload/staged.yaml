@@ -17,6 +17,11 @@ advance:
   # `smoothed` (default): (1/N) Σ m_i/n_i with each task's wins m_i and games n_i summed over
   #   past iterations with weight (1 − 1/ΔT)^age, over the N active tasks ever played. A task
   #   that PFSP no longer samples (mastered: e_i ≈ 0) keeps its last measured win rate.
+  #   The first study's and the pilots' reading.
+  # `won`: as `smoothed` over the active tasks won at least once in ΔT. Principle: the ring of
+  #   cells opened by a win next door and never won is the frontier, which saturation leaves
+  #   unmastered by definition. Not the default: a weak synthetic learner at its ceiling reads
+  #   0.41–0.43 < 0.45 (docs/history.md, "Eq 10 on a weaker robot").
   # `eq10`: Eq 10 literally, per iteration over the tasks played in that batch, averaged over
   #   the window. Not the default: under PFSP a batch holds mostly the tasks the policy loses,
   #   so `eq10` stays below c after the frontier stalls (docs/history.md, "Payload statistic").
