@@ -19,6 +19,7 @@ import argparse
 import sys
 
 import torch
+from elo_delay import _span  # this folder is the script's, first on sys.path
 
 from ahc.config import compose
 from ahc.curriculum.demo import LEARNER_STREAM, SyntheticLearner, demo_delay, simulate
@@ -128,12 +129,7 @@ def figures(trace, payload, core_p):
 
 
 def _fmt(rows, key, name=None, fmt="{:.2f}"):
-    vals = [r[key].get(name) if name else r[key] for r in rows]
-    vals = [v for v in vals if v is not None]
-    if not vals:
-        return "–"
-    lo, hi = min(vals), max(vals)
-    return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}–{fmt.format(hi)}"
+    return _span([r[key].get(name) if name else r[key] for r in rows], fmt)
 
 
 def table(args, ceilings, overrides=()):
@@ -153,20 +149,19 @@ def table(args, ceilings, overrides=()):
                 f"{_fmt(rows, 'at_eps', n)} / {_fmt(rows, 'later', n)} / {_fmt(rows, 'end', n)}"
                 for n in SHADOWS
             )
-            stages = "; ".join("/".join(map(str, r["stages"])) or "none" for r in rows)
-            print(
-                f"{'none' if ceiling is None else ceiling} | {statistic} | {_fmt(rows, 'eps', fmt='{:.0f}')} | "
-                f"{stats} | {_fmt(rows, 'max_vx')} | {_fmt(rows, 'area', fmt='{:.1f}')} | "
-                f"{_fmt(rows, 'core_p')} ({_fmt(rows, 'core_end')}; {n_core} cells) | {stages}",
-                flush=True,
-            )
+            cells = [
+                "none" if ceiling is None else ceiling, statistic, _fmt(rows, "eps", fmt="{:.0f}"), stats,
+                _fmt(rows, "max_vx"), _fmt(rows, "area", fmt="{:.1f}"),
+                f"{_fmt(rows, 'core_p')} ({_fmt(rows, 'core_end')}; {n_core} cells)",
+                "; ".join("/".join(map(str, r["stages"])) or "none" for r in rows),
+            ]  # fmt: skip
+            print(" | ".join(map(str, cells)), flush=True)
 
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--iterations", type=int, default=3000)
-    p.add_argument("--matchups", type=int, default=394)
+    for flag, default in (("--seeds", 3), ("--iterations", 3000), ("--matchups", 394)):
+        p.add_argument(flag, type=int, default=default)
     p.add_argument("--hold", action="store_true")
     p.add_argument("--ceilings", default="none,3,1.5", help="comma-separated m/s, `none`: no ceiling")
     args = p.parse_args(argv)
