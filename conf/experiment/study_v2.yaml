@@ -8,9 +8,8 @@
 #   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
-# train.iterations: the pilot's (results/pilot_v2/), to see where the payload stages come under
-# the network: its first attempt (2000 planned) was still in stage 1 at iteration 1161, so the
-# rerun plans 3000. The study's own number is written here from it before its first run.
+# train.iterations: a budget, fixed before the study's first run (docs/reproduction.md, "The
+# second study: settings"): neither pilot left payload stage 1, so no length reaches stage 3.
 defaults:
   - override /sim: warp
   - override /actuator: network
