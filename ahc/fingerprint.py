@@ -17,6 +17,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from ahc.errors import RunDirError
+from ahc.rundir import is_portable
 
 # What shapes (and computes) the networks: all that evaluation loads.
 POLICY_KEYS = (
@@ -45,6 +46,8 @@ NUM_ACTIONS = 12
 RANKS = "ranks"
 # A training checkpoint's top-level entries (and the learner's) that resuming reads.
 RUN_ENTRIES = ("env_steps", "ppo", "velocity", "payload", "gate", "task", "sim", "priv", "torch_rng")
+# Those of a portable checkpoint (ahc.portable): the same less the envs' state.
+PORTABLE_ENTRIES = ("env_steps", "ppo", "velocity", "payload", "gate", "task", "torch_rng")
 PPO_ENTRIES = ("model", "optimizer")
 
 
@@ -101,9 +104,9 @@ def check(ckpt: Mapping, cfg: DictConfig, *, path: pathlib.Path | str, ranks: in
                 f"{path}: made with {k}={_show(saved[k])}, the config has {k}={_show(now[k])}{more}; {fix}"
             )
     if resume:
-        _check_entries(ckpt, path)
+        check_entries(ckpt, path)
     _check_networks(ckpt, cfg, path)
-    if resume:
+    if resume and not is_portable(ckpt):
         _check_buffers(ckpt, cfg, path, ranks)
 
 
@@ -111,16 +114,20 @@ def _show(v) -> str:
     return str(v).replace(" ", "") if isinstance(v, list | tuple) else str(v)
 
 
-def _check_entries(ckpt: Mapping, path) -> None:
-    missing = [k for k in RUN_ENTRIES if k not in ckpt]
+def check_entries(ckpt: Mapping, path) -> None:
+    """A one-line :class:`RunDirError` unless ``ckpt`` holds every entry resuming reads (those of
+    a portable checkpoint, where it is one)."""
+    portable = is_portable(ckpt)
+    missing = [k for k in (PORTABLE_ENTRIES if portable else RUN_ENTRIES) if k not in ckpt]
     ppo = ckpt.get("ppo")
     if isinstance(ppo, Mapping):
         missing += [f"ppo.{k}" for k in PPO_ENTRIES if k not in ppo]
     elif "ppo" in ckpt:
         missing.append("ppo (not a dict)")
     if missing:
+        kind = "portable" if portable else "training"
         raise RunDirError(
-            f"{path}: not a whole training checkpoint (no {', '.join(missing)}): it cannot be resumed"
+            f"{path}: not a whole {kind} checkpoint (no {', '.join(missing)}): it cannot be resumed"
         )
 
 

@@ -8,7 +8,8 @@ RUN/
   tb/                TensorBoard events
   curriculum/        snapshots of the curriculum state over training
   checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically and sealed
-                     with its SHA-256
+                     with its SHA-256; portable.pt, one of them less its per-env state
+                     (`ahc portable`, ahc.portable), where a run was carried to another machine
   policy.pt          latest.pt's policy alone, a small file kept with results (ahc.rl.policy_file)
   eval/              `ahc eval` results
   .ahc.lock          the advisory lock of the process that writes the folder (:class:`RunLock`)
@@ -42,6 +43,8 @@ log = logging.getLogger("ahc.run")
 
 LATEST = "latest.pt"
 PERIODIC = re.compile(r"iter_(\d+)\.pt")
+# A checkpoint without its per-env state (ahc.portable), marked by its entry "portable": True.
+PORTABLE = "portable.pt"
 LOCK = ".ahc.lock"
 
 
@@ -91,7 +94,11 @@ class RunDir:
         return sorted(((int(m[1]), p) for m, p in found if m and p.is_file()), reverse=True)
 
     def has_checkpoint(self) -> bool:
-        return self.checkpoint_path("latest").is_file() or bool(self.periodic_checkpoints())
+        return (
+            self.checkpoint_path("latest").is_file()
+            or bool(self.periodic_checkpoints())
+            or self.checkpoint_path(PORTABLE).is_file()
+        )
 
     def holds_run(self) -> str | None:
         """What marks the folder as holding a run already (a file of one), or None."""
@@ -491,6 +498,11 @@ def read_checkpoint(path: pathlib.Path, map_location="cpu") -> dict:
     return ckpt
 
 
+def is_portable(ckpt: Mapping) -> bool:
+    """Whether ``ckpt`` is a portable checkpoint (ahc.portable): no per-env state."""
+    return ckpt.get("portable") is True
+
+
 def find_checkpoint(
     run: RunDir, name: str | None = None, map_location="cpu", *, quiet: bool = False
 ) -> tuple[pathlib.Path, dict]:
@@ -499,7 +511,8 @@ def find_checkpoint(
     ``latest`` (or None) is the newest complete checkpoint: latest.pt, unless it is missing or
     damaged (a process killed while writing its first one leaves an iter_*.pt and no latest.pt)
     or an iter_*.pt is newer (killed between the two writes), which is said in one line
-    (``quiet``: not said).
+    (``quiet``: not said). portable.pt counts where it is newer than all of those, or where it
+    is all there is (a run carried to another machine); at the same iteration a whole one wins.
     """
     run.require()
     if name is not None and name != "latest":
@@ -509,6 +522,35 @@ def find_checkpoint(
                 f"{run.root}: no checkpoint {path.name} in {run.checkpoints.relative_to(run.root)}/"
             )
         return path, read_checkpoint(path, map_location)
+    notes: list[str] = []
+    portable = run.checkpoint_path(PORTABLE)
+    try:
+        found = _newest_whole(run, map_location, notes)
+    except RunDirError as exc:
+        if not portable.is_file():
+            raise
+        found, carried = None, read_checkpoint(portable, map_location)
+        if run.checkpoint_path("latest").is_file() or run.periodic_checkpoints():
+            notes = [f"{exc}; using {PORTABLE} (iteration {carried['iteration']})"]
+    else:
+        carried = None
+        if portable.is_file():
+            try:
+                newer = read_checkpoint(portable, map_location)
+            except RunDirError as exc:
+                notes.append(f"{exc}; not used")
+            else:
+                if newer["iteration"] > found[1]["iteration"]:
+                    carried, notes = newer, []
+    if not quiet:
+        for note in notes:
+            log.warning("%s", note)
+    return (portable, carried) if carried is not None else found
+
+
+def _newest_whole(run: RunDir, map_location, notes: list[str]) -> tuple[pathlib.Path, dict]:
+    """The newest of latest.pt and the iter_*.pt that loads (:func:`find_checkpoint`); what the
+    choice skipped goes to ``notes``."""
     latest = run.checkpoint_path("latest")
     periodic = run.periodic_checkpoints()
     try:
@@ -526,11 +568,10 @@ def find_checkpoint(
             except RunDirError as err:
                 first_error = first_error or err
                 continue
-            if not quiet:
-                log.warning(
-                    "%s: %s; using %s (iteration %d), the newest complete checkpoint",
-                    latest, problem, path.name, found["iteration"],
-                )  # fmt: skip
+            notes.append(
+                f"{latest}: {problem}; using {path.name} (iteration {found['iteration']}), "
+                "the newest complete checkpoint"
+            )
             return path, found
         if not latest.is_file():
             raise RunDirError(
@@ -544,8 +585,7 @@ def find_checkpoint(
             found = read_checkpoint(path, map_location)
         except RunDirError:
             continue
-        if not quiet:
-            log.warning("%s: at iteration %d, %s is newer; using it", latest, ckpt["iteration"], path.name)
+        notes.append(f"{latest}: at iteration {ckpt['iteration']}, {path.name} is newer; using it")
         return path, found
     return latest, ckpt
 
