@@ -217,6 +217,23 @@ def export(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder
     export_run(run, ctx.args)
 
 
+@app.command(context_settings=OVERRIDES)
+def portable(ctx: typer.Context, run: str = typer.Argument(..., help="A run folder of ahc train.")) -> None:
+    """Write RUN/checkpoints/portable.pt: the checkpoint less its per-env state, to carry the run
+    to another machine.
+
+    It keeps what the run needs to go on (networks, normalisers, optimiser, curricula, the gate's
+    thresholds and segment log, every random generator, the counters) and leaves out the envs'
+    state (simulator, observation history, episode sums), which grows with env.num_envs.
+    `ahc train resume=RUN` in a folder whose newest checkpoint it is starts every env afresh and
+    goes on, not bit for bit. Examples: `ahc portable runs/<run>`, `ahc portable runs/<run>
+    checkpoint=300`.
+    """
+    from ahc.portable import describe, write_portable
+
+    typer.echo(describe(write_portable(run, ctx.args)))
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: user errors become one line on stderr and exit code 2."""
     try:

@@ -3,7 +3,8 @@
 Env, curricula and learner share one device; collection never synchronises with the host
 (the per-iteration log row is the one sync). A checkpoint holds everything a resumed run needs
 to continue as if never stopped: networks, optimiser, normalisers, curricula, the simulator's
-and the task's state, and every random generator.
+and the task's state, and every random generator. A portable one (:mod:`ahc.portable`) lacks the
+per-env part: a run resumed from it starts every env afresh.
 
 Data-parallel (several ranks started by :mod:`ahc.launch`, collectives in :mod:`ahc.distributed`),
 what each rank owns and what all ranks share:
@@ -49,7 +50,15 @@ from ahc.rl import policy_file
 from ahc.rl.ppo import PPO
 from ahc.rl.rollout import RolloutStep
 from ahc.rolling_episodes import RollingEpisodes
-from ahc.rundir import MetricsCSV, RunDir, atomic_save, find_checkpoint, remove_temp_files, save_checkpoint
+from ahc.rundir import (
+    MetricsCSV,
+    RunDir,
+    atomic_save,
+    find_checkpoint,
+    is_portable,
+    remove_temp_files,
+    save_checkpoint,
+)
 from ahc.stop_signals import GracefulInterrupt, Interrupted
 from ahc.train_messages import already_trained, diverged, finished, resume_hint, write_failed
 
@@ -197,7 +206,8 @@ class Trainer:
         self._logger_saved = ckpt.get("logger")
         saved_world = int(ckpt.get("world_size", 1))
         rank = self.place.rank
-        same = saved_world == self.place.world
+        portable = is_portable(ckpt)
+        same = saved_world == self.place.world and not portable
         local = (ckpt if rank == 0 else ckpt["ranks"][rank - 1]) if same else None
         ppo = ckpt["ppo"]
         if local is not None and rank > 0:  # a rank > 0 keeps its own noise/shuffle stream
@@ -206,17 +216,33 @@ class Trainer:
         if same:
             self._load_local(local)
             return
-        # Another number of ranks: the shared state (networks, optimiser, curricula) carries
-        # over; every rank's envs start afresh from its own streams, re-seeded for this iteration.
-        log.warning(
-            "checkpoint of %d rank(s) resumed with %d: networks, optimiser and curricula restored, "
-            "envs reset (the run continues, not bit for bit)",
-            saved_world,
-            self.place.world,
-        )
+        # A portable checkpoint, or another number of ranks: the shared state (networks,
+        # optimiser, curricula) carries over; every rank's envs start afresh.
+        if portable:
+            log.warning(
+                "portable checkpoint (no per-env state): networks, optimiser, curricula and random "
+                "streams restored, every env reset to a fresh episode (the run continues, not bit for bit)"
+            )
+        else:
+            log.warning(
+                "checkpoint of %d rank(s) resumed with %d: networks, optimiser and curricula restored, "
+                "envs reset (the run continues, not bit for bit)",
+                saved_world,
+                self.place.world,
+            )
         self.velocity.load_state_dict(ckpt["velocity"])
         self.payload.load_state_dict(ckpt["payload"])
         self.gate.load_shared_state_dict(ckpt["gate"])
+        if portable and self.place.main:
+            # Rank 0's state is the checkpoint's top level: its streams go on from there.
+            self.task.load_portable_state_dict(ckpt["task"])
+            self._load_rng(ckpt)
+        else:
+            self._reseed()
+        self.obs, self.priv = self.task.reset()
+
+    def _reseed(self) -> None:
+        """This rank's streams re-seeded for this iteration (its envs start afresh from them)."""
         self.place = self.place.reseeded(int(self.cfg.seed) + self.iteration)
         torch.manual_seed(self.place.seed)
         if not self.place.main:  # rank 0's curricula draw on from the checkpoint's generators
@@ -225,7 +251,6 @@ class Trainer:
                 cur.generator.manual_seed(cur.seed)
         self.task.generator.manual_seed(self.place.seed)
         self.ppo.generator.manual_seed(self.place.seed)
-        self.obs, self.priv = self.task.reset()
 
     def _load_local(self, local: dict) -> None:
         self.velocity.load_state_dict(local["velocity"])
@@ -235,6 +260,10 @@ class Trainer:
         self.task.load_state_dict(local["task"])
         # Checkpoints before 2026-12-22 also hold "obs", the same tensor as this one.
         self.obs, self.priv = self.task.obs.flat(), local["priv"].to(self.place.device)
+        self._load_rng(local)
+
+    @staticmethod
+    def _load_rng(local: dict) -> None:
         # map_location moved the RNG states to the device; they are set from CPU byte tensors.
         torch.set_rng_state(local["torch_rng"].cpu())
         if local.get("cuda_rng") is not None and torch.cuda.is_available():

@@ -432,6 +432,13 @@ class SuccessGate:
                 load_into(getattr(self, key), state[key], f"gate state {key!r}")
         self.load_shared_state_dict(state)
 
+    @classmethod
+    def shared_state(cls, state: dict[str, Any]) -> dict[str, Any]:
+        """:meth:`state_dict`'s output less the per-env segment sums and this iteration's batch
+        (empty at every iteration boundary, where checkpoints are taken): what
+        :meth:`load_shared_state_dict` reads, and what a portable checkpoint keeps."""
+        return {k: state[k] for k in cls._SHARED if k in state}
+
     def load_shared_state_dict(self, state: dict[str, Any]) -> None:
         """The state every rank shares (thresholds, histogram), from any rank's :meth:`state_dict`:
         what a run resumed with another number of ranks keeps. A checkpoint from before the

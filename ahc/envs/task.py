@@ -373,6 +373,19 @@ class VelocityTask:
         self.generator.set_state(state["generator"].cpu())
         self._started = bool(state["started"])
 
+    @staticmethod
+    def portable_state(state: dict) -> dict:
+        """:meth:`state_dict`'s output less everything per env: the segment log and the
+        generator, what a portable checkpoint keeps (:meth:`load_portable_state_dict`). The
+        episode sums' totals are left out too: :meth:`EpisodeStats.pop` empties them every
+        iteration, before a checkpoint is taken."""
+        return {"segment_log": state["segment_log"], "generator": state["generator"]}
+
+    def load_portable_state_dict(self, state: dict) -> None:
+        """:meth:`portable_state`'s output: the envs keep the state they have (:meth:`reset` them)."""
+        self.segment_log.load_state_dict(state["segment_log"])
+        self.generator.set_state(state["generator"].cpu())
+
     # ------------------------------------------------------------------ the step
     def _measure_eager(
         self, qpos, qvel, power, total_mass, torque, foot_pos, foot_vel, foot_force, leg_force, trunk_force
