@@ -7,9 +7,12 @@
 # without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
 # trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
 # CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
-# COMMIT=<hash> goes beside the GPU's name. KEEP_CKPT=1 also sends each trained run's latest.pt,
-# split in 15 MB parts ($OUT/VARIANT_sSEED.ckpt.NN), so that a later session can go on with it:
-# put the parts and the run's .tgz in .device/hold/ here, carry it, and start with restore:VARIANT:SEED.
+# COMMIT=<hash> goes beside the GPU's name. KEEP_CKPT=1 also sends each trained run's portable
+# checkpoint (`ahc portable`: latest.pt less its per-env state, 29.8 MB at study_v2's networks
+# whatever env.num_envs; a few seconds), in 15 MB parts ($OUT/VARIANT_sSEED.ckpt.NN), so that a later
+# session can go on with it: put the parts and the run's .tgz in .device/hold/ here, carry it,
+# and start with restore:VARIANT:SEED (it puts them back as the run folder with
+# checkpoints/portable.pt, which train:VARIANT:SEED resumes from with every env reset).
 # PRESET (study) names the experiment of a new run
 # and EXTRA adds overrides to it (e.g. PRESET=study_v2 EXTRA="actuator.path=$PWD/.device/net/x.pt").
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
@@ -53,8 +56,8 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     restore)  # a run brought back with KEEP_CKPT=1, from the carried .device/hold/
       [ -z "$d" ] || { echo "$name is already on this machine" >> $o; cat $o >> $log; return 1; }
       d=$root/restored; mkdir -p $d/checkpoints
-      tar xzf .device/hold/$name.tgz -C $d && cat .device/hold/$name.ckpt.* > $d/checkpoints/latest.pt
-      echo "restore rc=$? ($(du -sh $d/checkpoints/latest.pt | cut -f1))" >> $o
+      tar xzf .device/hold/$name.tgz -C $d && cat .device/hold/$name.ckpt.* > $d/checkpoints/portable.pt
+      echo "restore rc=$? ($(du -sh $d/checkpoints/portable.pt | cut -f1))" >> $o
       cat $o >> $log; return 0 ;;
     eval)
       [ -n "$d" ] || { echo "no run $name on this machine (cold?)" >> $o; cat $o >> $log; return 1; }
@@ -68,8 +71,9 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     # With policy.pt, the policy alone: results/ keeps it so that `ahc eval` works on a clone.
     tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./.ahc.lock .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
-    if [ "${KEEP_CKPT:-0}" = 1 ] && [ $what = train ] && [ -f $d/checkpoints/latest.pt ]; then
-      rm -f $OUT/$name.ckpt.*; split -b 15000000 -d $d/checkpoints/latest.pt $OUT/$name.ckpt.
+    if [ "${KEEP_CKPT:-0}" = 1 ] && [ $what = train ]; then  # one part where it fits in 15 MB
+      rm -f $OUT/$name.ckpt.*
+      python3 -m ahc.cli portable $d >> $o 2>&1 && split -b 15000000 -d $d/checkpoints/portable.pt $OUT/$name.ckpt.
     fi
   fi
   cat $o >> $log
