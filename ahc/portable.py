@@ -76,7 +76,7 @@ def describe(info: dict) -> str:
     path, source = pathlib.Path(info["path"]), pathlib.Path(info["source"])
     mb = info["bytes"] / 1e6
     if not info["written"]:
-        return f"{path}: the newest checkpoint is this portable one already (iteration {info['iteration']}, {mb:.1f} MB)"
+        return f"{path}: portable already (iteration {info['iteration']}, {mb:.1f} MB), nothing to write"
     return (
         f"wrote {path}: iteration {info['iteration']}, {mb:.1f} MB "
         f"({source.name}, {info['source_bytes'] / 1e6:.1f} MB, less its per-env state)"
