@@ -4,7 +4,7 @@ to another machine, as ``RUN/checkpoints/portable.pt``.
 A training checkpoint (:meth:`ahc.training.Trainer.state_dict`) holds everything the next
 iteration reads, most of it per env: the simulator's state and parameters, the task's buffers and
 observation history, the episode and gate segment sums. At ``experiment=study_v2``'s 8192 envs
-that is ~68 MB of a ~98 MB file (docs/history.md, "Portable checkpoints"). The portable one keeps
+that is ~67 MB of a ~97 MB file (docs/history.md, "Portable checkpoints"). The portable one keeps
 the rest: the networks with their normalisers, the optimiser, the learning rate, both curricula,
 the gate's thresholds and histogram, the gate's segment log, every random generator of rank 0,
 the iteration and env-step counters, the episode window and the logger's identity, under the
