@@ -13,6 +13,7 @@
 # session can go on with it: put the parts and the run's .tgz in .device/hold/ here, carry it,
 # and start with restore:VARIANT:SEED (it puts them back as the run folder with
 # checkpoints/portable.pt, which train:VARIANT:SEED resumes from with every env reset).
+# KEEP_CKPT=VARIANT:SEED keeps that run's alone: a call brings back 64 MiB, one run's worth.
 # PRESET (study) names the experiment of a new run
 # and EXTRA adds overrides to it (e.g. PRESET=study_v2 EXTRA="actuator.path=$PWD/.device/net/x.pt").
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
@@ -71,7 +72,8 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     # With policy.pt, the policy alone: results/ keeps it so that `ahc eval` works on a clone.
     tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./.ahc.lock .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
-    if [ "${KEEP_CKPT:-0}" = 1 ] && [ $what = train ]; then  # one part where it fits in 15 MB
+    # One part where it fits in 15 MB.
+    if [ $what = train ] && { [ "${KEEP_CKPT:-0}" = 1 ] || [ "$KEEP_CKPT" = $variant:$seed ]; }; then
       rm -f $OUT/$name.ckpt.*
       python3 -m ahc.cli portable $d >> $o 2>&1 && split -b 15000000 -d $d/checkpoints/portable.pt $OUT/$name.ckpt.
     fi
