@@ -13,7 +13,8 @@
 # session can go on with it: put the parts and the run's .tgz in .device/hold/ here, carry it,
 # and start with restore:VARIANT:SEED (it puts them back as the run folder with
 # checkpoints/portable.pt, which train:VARIANT:SEED resumes from with every env reset).
-# KEEP_CKPT=VARIANT:SEED keeps that run's alone: a call brings back 64 MiB, one run's worth.
+# KEEP_CKPT=VARIANT:SEED keeps that run's alone: a call brings back 64 MiB, one run's worth; the
+# step keep:VARIANT:SEED sends another run's in a call of its own (a few seconds).
 # PRESET (study) names the experiment of a new run
 # and EXTRA adds overrides to it (e.g. PRESET=study_v2 EXTRA="actuator.path=$PWD/.device/net/x.pt").
 # After each step the run folder (less checkpoints and TensorBoard events) goes to
@@ -60,6 +61,8 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
       tar xzf .device/hold/$name.tgz -C $d && cat .device/hold/$name.ckpt.* > $d/checkpoints/portable.pt
       echo "restore rc=$? ($(du -sh $d/checkpoints/portable.pt | cut -f1))" >> $o
       cat $o >> $log; return 0 ;;
+    keep)  # only send the run's portable checkpoint: a call brings back one run's worth
+      [ -n "$d" ] || { echo "no run $name on this machine (cold?)" >> $o; cat $o >> $log; return 1; } ;;
     eval)
       [ -n "$d" ] || { echo "no run $name on this machine (cold?)" >> $o; cat $o >> $log; return 1; }
       # The protocols finished by the deadline are in eval.json (written after each one).
@@ -73,7 +76,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     tar czf $OUT/$name.tgz -C $d --exclude=./checkpoints --exclude=./tb --exclude=./.ahc.lock .
     echo "$name: $(tail -1 $d/metrics.csv | cut -c1-60)" >> $o
     # One part where it fits in 15 MB.
-    if [ $what = train ] && { [ "${KEEP_CKPT:-0}" = 1 ] || [ "$KEEP_CKPT" = $variant:$seed ]; }; then
+    if [ $what = keep ] || { [ $what = train ] && { [ "${KEEP_CKPT:-0}" = 1 ] || [ "$KEEP_CKPT" = $variant:$seed ]; }; }; then
       rm -f $OUT/$name.ckpt.*
       python3 -m ahc.cli portable $d >> $o 2>&1 && split -b 15000000 -d $d/checkpoints/portable.pt $OUT/$name.ckpt.
     fi
