@@ -8,12 +8,16 @@ than one rank is running.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import torch
     from torch import Tensor
+
+# torchrun's index of a rank on its node (its GPU); ahc.launch reads the rest of its environment.
+ENV_LOCAL_RANK = "LOCAL_RANK"
 
 
 # --- the process group ---------------------------------------------------------------------------
@@ -36,6 +40,11 @@ def world_size() -> int:
 
 def rank() -> int:
     return _dist().get_rank() if initialized() else 0
+
+
+def local_rank() -> int:
+    """This rank's index on its node (its GPU), 0 outside a process group."""
+    return int(os.environ.get(ENV_LOCAL_RANK, "0")) if initialized() else 0
 
 
 def is_main() -> bool:

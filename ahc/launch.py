@@ -32,13 +32,14 @@ from omegaconf import DictConfig
 
 from ahc import distributed
 from ahc.config import boolean, get, register_validator
+from ahc.distributed import ENV_LOCAL_RANK
 from ahc.errors import AhcError, ConfigError
 from ahc.placement import envs_per_rank
 
 log = logging.getLogger("ahc.launch")
 
 # The environment torchrun (and `ahc train distributed=true`) gives each rank.
-ENV_RANK, ENV_WORLD, ENV_LOCAL_RANK = "RANK", "WORLD_SIZE", "LOCAL_RANK"
+ENV_RANK, ENV_WORLD = "RANK", "WORLD_SIZE"
 
 
 class RanksFailed(AhcError):
@@ -59,11 +60,6 @@ def launched() -> bool:
 
 def env_world_size() -> int:
     return int(os.environ.get(ENV_WORLD, "1"))
-
-
-def local_rank() -> int:
-    """This rank's index on its node (its GPU), 0 outside a process group."""
-    return int(os.environ.get(ENV_LOCAL_RANK, "0")) if distributed.initialized() else 0
 
 
 def nproc_setting(cfg: DictConfig) -> int | None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
+from ahc import distributed
 from ahc.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -113,11 +114,9 @@ class Placement:
     def of(cls, cfg: DictConfig) -> Placement:
         """The placement of this process in a run of ``cfg``: the process group's rank and size
         (rank 0 of 1 outside one)."""
-        from ahc import distributed, launch
-
         rank, world = distributed.rank(), distributed.world_size()
         return cls(
-            device=resolve_device(cfg.device, cfg.sim, local_rank=launch.local_rank() if world > 1 else None),
+            device=resolve_device(cfg.device, cfg.sim, local_rank=distributed.local_rank() if world > 1 else None),
             seed=rank_seed(int(cfg.seed), rank),
             num_envs=envs_per_rank(int(cfg.env.num_envs), world),
             rank=rank,
