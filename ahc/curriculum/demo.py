@@ -396,7 +396,7 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
 
     console = console or Console()
     demo = cfg.demo
-    grid = build_grid(cfg, "cpu")
+    grid = build_grid(cfg, torch.device("cpu"))
     out = pathlib.Path(str(demo.out))
     out.mkdir(parents=True, exist_ok=True)
     seed = stream_seed(cfg.seed, VELOCITY_STREAM)
@@ -421,7 +421,7 @@ def _run_demo(cfg: DictConfig, *, console, progress: bool) -> DemoResult:
             task = bar.add_task(label, total=iterations)
             learner = SyntheticLearner(grid, demo.learner, seed=stream_seed(cfg.seed, LEARNER_STREAM))
             # Eq 10's c scaled by the stand-in gate's share, as training's by its gate's.
-            payload = build_payload_curriculum(cfg, "cpu", gate_share=float(demo.gate_share))
+            payload = build_payload_curriculum(cfg, torch.device("cpu"), gate_share=float(demo.gate_share))
             traces[label] = simulate(
                 cur, learner, demo, edges, label, lambda t=task: bar.advance(t), payload,
                 delay=delay, seed=stream_seed(cfg.seed, GATE_STREAM),

@@ -2,7 +2,7 @@
 
 :func:`build_curricula` is what the environment and trainer call::
 
-    velocity, payload, gate = build_curricula(cfg, num_envs=4096, device="cuda")
+    velocity, payload, gate = build_curricula(cfg, num_envs=4096, device=placement.device)
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 from ahc.curriculum.options import PAYLOAD_CURRICULA, VELOCITY_CURRICULA
 from ahc.errors import ConfigError
-from ahc.placement import resolve_device, stream_seed
+from ahc.placement import stream_seed
 
 # torch is imported by the builders only, when they run.
 if TYPE_CHECKING:
@@ -41,10 +41,10 @@ class Curricula(NamedTuple):
     gate: SuccessGate
 
 
-def build_grid(cfg: DictConfig, device: str | torch.device | None = None) -> CommandGrid:
+def build_grid(cfg: DictConfig, device: torch.device) -> CommandGrid:
     from ahc.curriculum.command_grid import CommandGrid, GridSpec
 
-    return CommandGrid(GridSpec.from_cfg(cfg.commands), device=resolve_device(device or cfg.get("device")))
+    return CommandGrid(GridSpec.from_cfg(cfg.commands), device=device)
 
 
 def settle_delay(cfg: DictConfig) -> float:
@@ -121,7 +121,7 @@ def velocity_curriculum_from(
 
 
 def build_velocity_curriculum(
-    cfg: DictConfig, device: str | torch.device | None = None, *, seed: int | None = None
+    cfg: DictConfig, device: torch.device, *, seed: int | None = None
 ) -> VelocityCurriculum:
     grid = build_grid(cfg, device)
     seed = stream_seed(cfg.seed if seed is None else seed, VELOCITY_STREAM)
@@ -147,7 +147,7 @@ def stage_win_rate(cfg: DictConfig, gate_share: float | None = None) -> float:
 
 def build_payload_curriculum(
     cfg: DictConfig,
-    device: str | torch.device | None = None,
+    device: torch.device,
     *,
     seed: int | None = None,
     num_tasks: int | None = None,
@@ -158,7 +158,7 @@ def build_payload_curriculum(
     :func:`stage_win_rate`."""
     from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
 
-    p, dev = cfg.payload, resolve_device(device or cfg.get("device"))
+    p = cfg.payload
     seed = stream_seed(cfg.seed if seed is None else seed, PAYLOAD_STREAM)
     if p.name == "staged":
         stages = [(list(s.ranges), list(s.weights)) for s in p.stages]
@@ -169,37 +169,37 @@ def build_payload_curriculum(
             window=a.window,
             epsilon=a.epsilon,
             statistic=a.statistic,
-            num_tasks=build_grid(cfg, dev).n_cells if num_tasks is None else num_tasks,
+            num_tasks=build_grid(cfg, device).n_cells if num_tasks is None else num_tasks,
             seed=seed,
-            device=dev,
+            device=device,
         )
     if p.name == "fixed":
-        return FixedPayload(list(p.range), seed=seed, device=dev)
+        return FixedPayload(list(p.range), seed=seed, device=device)
     if p.name == "none":
-        return NoPayload(seed=seed, device=dev)
+        return NoPayload(seed=seed, device=device)
     raise ConfigError(f"payload.name={p.name!r}: must be one of {', '.join(PAYLOAD_CURRICULA)}")
 
 
-def build_gate(cfg: DictConfig, num_envs: int = 0, device: str | torch.device | None = None) -> SuccessGate:
+def build_gate(cfg: DictConfig, num_envs: int, device: torch.device) -> SuccessGate:
     from ahc.curriculum.gate import GateParams, SuccessGate
 
-    return SuccessGate(GateParams.from_cfg(cfg), num_envs, device=resolve_device(device or cfg.get("device")))
+    return SuccessGate(GateParams.from_cfg(cfg), num_envs, device=device)
 
 
 def build_curricula(
-    cfg: DictConfig, num_envs: int = 0, device: str | torch.device | None = None, *, seed: int | None = None
+    cfg: DictConfig, num_envs: int = 0, *, device: torch.device, seed: int | None = None
 ) -> Curricula:
     """The velocity curriculum, payload curriculum and success gate of a composed config.
 
     ``num_envs`` sizes the gate's segment accumulator (0: the gate's per-step reward and
-    verdict functions only). ``device`` defaults to ``cfg.device`` (``auto``: cuda if present).
+    verdict functions only). ``device``: where the run's tensors live, resolved once
+    (:class:`ahc.placement.Placement`).
     Each stateful object gets its own generator, seeded from ``seed`` (default ``cfg.seed``; a
     data-parallel rank's own) and its stream.
     """
-    dev = resolve_device(device or cfg.get("device"))
-    velocity = build_velocity_curriculum(cfg, dev, seed=seed)
+    velocity = build_velocity_curriculum(cfg, device, seed=seed)
     return Curricula(
         velocity=velocity,
-        payload=build_payload_curriculum(cfg, dev, seed=seed, num_tasks=velocity.grid.n_cells),
-        gate=build_gate(cfg, num_envs, dev),
+        payload=build_payload_curriculum(cfg, device, seed=seed, num_tasks=velocity.grid.n_cells),
+        gate=build_gate(cfg, num_envs, device),
     )
