@@ -116,7 +116,9 @@ class Placement:
         (rank 0 of 1 outside one)."""
         rank, world = distributed.rank(), distributed.world_size()
         return cls(
-            device=resolve_device(cfg.device, cfg.sim, local_rank=distributed.local_rank() if world > 1 else None),
+            device=resolve_device(
+                cfg.device, cfg.sim, local_rank=distributed.local_rank() if world > 1 else None
+            ),
             seed=rank_seed(int(cfg.seed), rank),
             num_envs=envs_per_rank(int(cfg.env.num_envs), world),
             rank=rank,
