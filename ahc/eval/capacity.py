@@ -163,11 +163,21 @@ def fifty(payload, failed, *, resamples: int, level: float, seed: int) -> Fifty:
     return Fifty(str(status), point, lo, hi, float(level), int(resamples), int(len(est) - len(defined)), grid)
 
 
+def heaviest_before_failure(conditions) -> float | None:
+    """The capacity rule of both `ahc eval` and `ahc report`: over ``(payload_kg, failed)``
+    pairs, the heaviest payload before the first failed one going up from the lightest (None
+    when the lightest fails): a policy that carries 19 kg but not 18 kg has a capacity of 17 kg."""
+    best = None
+    for p, failed in sorted(conditions):
+        if failed:
+            break
+        best = float(p)
+    return best
+
+
 def heaviest(payload, failed, failure_fraction: float) -> float | None:
     """The heaviest payload that it and every lighter one failed in at most
     ``failure_fraction`` of their trials (None when the lightest already failed)."""
-    from ahc.eval.summary import heaviest_before_failure
-
     x, k, n = _grouped(payload, failed)
     return heaviest_before_failure(zip(x.tolist(), (k / n > failure_fraction).tolist(), strict=True))
 

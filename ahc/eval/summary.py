@@ -8,6 +8,9 @@ from collections.abc import Sequence
 
 from omegaconf import DictConfig
 
+from ahc.eval import failures
+from ahc.eval.capacity import heaviest
+
 
 def _mean_std(values: Sequence[float]) -> tuple[float, float]:
     vals = [v for v in values if math.isfinite(v)]
@@ -42,28 +45,12 @@ def trial_failed(name: str, rows: Sequence[dict], moving_speed: float) -> list[b
     held a joint at its torque limit, fell, or its best sustained speed stayed under
     ``moving_speed`` (standing under a load is not carrying it); max_payload: it failed the
     course."""
-    from ahc.eval import failures
-
     return failures.failed(name, failures.columns(rows), moving_speed).tolist()
-
-
-def heaviest_before_failure(conditions) -> float | None:
-    """The capacity rule of both `ahc eval` and `ahc report`: over ``(payload_kg, failed)``
-    pairs, the heaviest payload before the first failed one going up from the lightest (None
-    when the lightest fails): a policy that carries 19 kg but not 18 kg has a capacity of 17 kg."""
-    best = None
-    for p, failed in sorted(conditions):
-        if failed:
-            break
-        best = float(p)
-    return best
 
 
 def capacity(rows: Sequence[dict], name: str, failure_fraction: float, moving_speed: float) -> float | None:
     """The heaviest payload listed such that it and every lighter one failed in at most
     ``failure_fraction`` of their trials (None when the lightest already failed)."""
-    from ahc.eval.capacity import heaviest
-
     return heaviest([r["payload_kg"] for r in rows], trial_failed(name, rows, moving_speed), failure_fraction)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
-from ahc.eval.summary import heaviest_before_failure
+from ahc.eval.capacity import heaviest_before_failure
 from ahc.report.discovery import PROTOCOLS, Protocol
 from ahc.report.variants import Variant, gate_twin
 
@@ -89,7 +89,7 @@ def protocol_table(
 
 
 def capacity(table: pd.DataFrame) -> float:
-    """The eval's capacity rule (:func:`ahc.eval.summary.heaviest_before_failure`) on a table of
+    """The eval's capacity rule (:func:`ahc.eval.capacity.heaviest_before_failure`) on a table of
     conditions with a ``failed`` column; nan if the lightest fails."""
     cap = heaviest_before_failure(zip(table["payload_kg"], table["failed"].astype(bool), strict=True))
     return math.nan if cap is None else cap

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
-from ahc.eval.summary import heaviest_before_failure
+from ahc.eval.capacity import heaviest_before_failure
 from ahc.report import aggregate, paper
 
 REPRODUCED, PARTLY, NOT = "reproduced", "partly", "not reproduced"
