@@ -21,7 +21,8 @@ import numpy as np
 import torch
 
 from ahc.config import compose
-from ahc.envs.actuators import HISTORY, envelope, load_network, network_forward
+from ahc.envs.actuator_network import HISTORY, load_network
+from ahc.envs.actuators import envelope, network_forward
 from ahc.envs.robots import build_robot
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

@@ -15,7 +15,8 @@ import torch
 from cli_helpers import run_ahc
 
 from ahc.config import compose
-from ahc.envs.actuators import envelope, load_network
+from ahc.envs.actuator_network import load_network
+from ahc.envs.actuators import envelope
 from ahc.envs.sim import make_simulator
 from ahc.envs.sim.base import SimParams
 from ahc.errors import ConfigError

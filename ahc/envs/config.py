@@ -22,6 +22,7 @@ from ahc.config import (
     positive_int,
     register_validator,
 )
+from ahc.envs.actuator_network import load_network
 from ahc.errors import ConfigError
 
 ROBOT_SOURCES = ("embedded", "menagerie")
@@ -110,8 +111,6 @@ class NetworkCfg(TorqueActuatorCfg):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        from ahc.envs.actuators import load_network
-
         load_network(self.path)  # read here, so that a bad file fails before any run folder exists
 
 

@@ -15,7 +15,8 @@ import numpy as np
 import torch
 import warp as wp
 
-from ahc.envs.actuators import ACTIVATIONS, HISTORY, Actuator
+from ahc.envs.actuator_network import ACTIVATIONS, HISTORY
+from ahc.envs.actuators import Actuator
 
 _NONE = -1  # no activation (the output layer)
 
