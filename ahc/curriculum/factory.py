@@ -9,22 +9,21 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
+import torch
 from omegaconf import DictConfig
 
+from ahc.curriculum.base import VelocityCurriculum
+from ahc.curriculum.command_grid import CommandGrid, GridSpec
+from ahc.curriculum.elo import EloCurriculum
+from ahc.curriculum.gate import GateParams, SuccessGate
+from ahc.curriculum.grid import GridCurriculum
 from ahc.curriculum.options import PAYLOAD_CURRICULA, VELOCITY_CURRICULA
+from ahc.curriculum.payload import FixedPayload, NoPayload, PayloadCurriculum, StagedPayload
+from ahc.curriculum.uniform import UniformCurriculum
 from ahc.errors import ConfigError
 from ahc.placement import stream_seed
-
-# torch is imported by the builders only, when they run.
-if TYPE_CHECKING:
-    import torch
-
-    from ahc.curriculum.base import VelocityCurriculum
-    from ahc.curriculum.command_grid import CommandGrid
-    from ahc.curriculum.gate import SuccessGate
-    from ahc.curriculum.payload import PayloadCurriculum
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +41,6 @@ class Curricula(NamedTuple):
 
 
 def build_grid(cfg: DictConfig, device: torch.device) -> CommandGrid:
-    from ahc.curriculum.command_grid import CommandGrid, GridSpec
-
     return CommandGrid(GridSpec.from_cfg(cfg.commands), device=device)
 
 
@@ -91,10 +88,6 @@ def velocity_curriculum_from(
     """A velocity curriculum from one ``curriculum`` group node (also used by the demo);
     ``schedule``: the Elo curriculum's K and update period (:func:`elo_schedule`; None: the
     node's own ``k``, every iteration)."""
-    from ahc.curriculum.elo import EloCurriculum
-    from ahc.curriculum.grid import GridCurriculum
-    from ahc.curriculum.uniform import UniformCurriculum
-
     name, dev = node.name, grid.device
     if name == "elo":
         schedule = schedule or EloSchedule(float(node.k), 1)
@@ -156,8 +149,6 @@ def build_payload_curriculum(
     """``num_tasks``: the velocity grid's cells, whose per-task counts the staged curriculum
     keeps (default: the cells of ``cfg.commands``' grid); ``gate_share``: see
     :func:`stage_win_rate`."""
-    from ahc.curriculum.payload import FixedPayload, NoPayload, StagedPayload
-
     p = cfg.payload
     seed = stream_seed(cfg.seed if seed is None else seed, PAYLOAD_STREAM)
     if p.name == "staged":
@@ -181,8 +172,6 @@ def build_payload_curriculum(
 
 
 def build_gate(cfg: DictConfig, num_envs: int, device: torch.device) -> SuccessGate:
-    from ahc.curriculum.gate import GateParams, SuccessGate
-
     return SuccessGate(GateParams.from_cfg(cfg), num_envs, device=device)
 
 
