@@ -23,6 +23,7 @@ from ahc.config import (
     register_validator,
 )
 from ahc.envs.actuator_network import load_network
+from ahc.envs.observations import OBS_DIM
 from ahc.errors import ConfigError
 
 ROBOT_SOURCES = ("embedded", "menagerie")
@@ -292,7 +293,5 @@ def env_bytes(cfg: DictConfig, num_envs: int) -> int:
     """Memory of ``num_envs`` envs (simulator, task) besides the learner: :data:`ENV_BYTES` each,
     the observation history (``env.history`` float32 observations) and the simulator's state of
     every substep (``sim.decimation``)."""
-    from ahc.envs.observations import OBS_DIM
-
     substeps = 8 * STATE_NUMBERS * int(cfg.sim.decimation)  # sim=mujoco's rollout output
     return int(num_envs) * (ENV_BYTES + 4 * OBS_DIM * int(cfg.env.history) + substeps)

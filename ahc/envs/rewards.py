@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import torch
 
 from ahc.envs.rotations import rotate_inverse, yaw, yaw_quat
+from ahc.errors import ConfigError
 
 
 @dataclass
@@ -241,8 +242,6 @@ class RewardFunction:
         combine: str,
         sigma_neg: float,
     ):
-        from ahc.errors import ConfigError
-
         unknown = set(scales) - set(TERMS)
         if unknown:
             raise ConfigError(f"env.rewards.scales: unknown term(s) {', '.join(sorted(unknown))}")
