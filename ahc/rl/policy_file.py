@@ -30,6 +30,7 @@ from torch import nn
 from ahc.errors import RunDirError, brief
 from ahc.rl.networks import Actor, AdaptationModule, PolicyInference
 from ahc.rl.normalizer import RunningNormalizer
+from ahc.rundir import atomic_save
 
 FORMAT, VERSION = "ahc-policy", 1
 KEYS = (
@@ -82,8 +83,6 @@ def policy_state(ac, cfg, *, iteration: int, env_steps: int) -> dict:
 
 def save(path: pathlib.Path, ac, cfg, *, iteration: int, env_steps: int) -> None:
     """Write the policy file atomically (a reader never sees a torn file)."""
-    from ahc.rundir import atomic_save
-
     atomic_save(policy_state(ac, cfg, iteration=iteration, env_steps=env_steps), path)
 
 
