@@ -178,6 +178,14 @@ def test_errors_through_the_real_cli_have_no_traceback(run_dir, tmp_path):
     ]
 
 
+def test_eval_imports_mujoco_only_after_choosing_its_gl_backend():
+    # mujoco reads MUJOCO_GL once, when first imported: importing the eval must not import it
+    # before ahc.eval.video.configure_gl has set it, or a video picks the wrong backend.
+    code = "import sys, ahc.eval.runner; print(sorted(m for m in sys.modules if m.split('.')[0] == 'mujoco'))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "[]"
+
+
 def test_video_is_an_mp4_with_the_requested_frames(run_dir, tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
     args = [

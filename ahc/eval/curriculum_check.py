@@ -24,6 +24,12 @@ import pathlib
 
 import numpy as np
 import pandas as pd
+import torch
+from omegaconf import OmegaConf
+
+from ahc.config import compose
+from ahc.curriculum.gate import ABS_VX, GateParams, SegmentLog, band_index
+from ahc.eval.gate_calibration import tracked_mask
 
 TREND = 101  # iterations of the centred mean taken off first: a rating still climbing is no cycle
 LAGS = (30, 90)  # the autocorrelation lags searched, in iterations
@@ -86,13 +92,6 @@ def periodic(cycle: dict) -> bool:
 
 def gate_bands(run: pathlib.Path) -> pd.DataFrame:
     """Per |v_x| band: the log's tracked segments and the share of them the run's gate rejected."""
-    import torch
-    from omegaconf import OmegaConf
-
-    from ahc.config import compose
-    from ahc.curriculum.gate import ABS_VX, GateParams, SegmentLog, band_index
-    from ahc.eval.gate_calibration import tracked_mask
-
     seg = torch.load(run / "segments.pt", weights_only=True)
     params = GateParams.from_cfg(OmegaConf.load(run / ".hydra" / "config.yaml"))
     bands = params.bands if len(params.bands) > 1 else tuple(float(b) for b in compose().gate.bands)

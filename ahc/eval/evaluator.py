@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from ahc.curriculum.factory import build_curricula
+from ahc.envs.observations import PRIVILEGED_KEYS
 from ahc.eval.config import resolve_trials
 from ahc.eval.policy import Policy
 
@@ -162,7 +164,7 @@ class Evaluator:
 
     def build(self, payload_kg: torch.Tensor, vx_cmd: torch.Tensor, steps: int):
         """(sim, task) with one env per entry of ``payload_kg`` / ``vx_cmd`` (N,), reset."""
-        from ahc.curriculum.factory import build_curricula
+        # Here: they import mujoco, which reads MUJOCO_GL once (set first by eval.video.configure_gl).
         from ahc.envs.sim import make_simulator
         from ahc.envs.task import VelocityTask
 
@@ -194,8 +196,6 @@ class Evaluator:
         over ``lead_window_s``) plus ``lead``, as an operator stops pushing the stick when the
         robot stops speeding up; the recording holds the commands given.
         """
-        from ahc.envs.observations import PRIVILEGED_KEYS
-
         T, n = cmd_vx.shape
         dev = self.device
         cmd_vx = cmd_vx.to(dev, torch.float32)

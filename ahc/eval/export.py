@@ -26,10 +26,16 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import nn
 
+from ahc import preflight
+from ahc.envs.actuators import actuator_cfg
+from ahc.envs.observations import BEHAVIOUR_KEYS, LAYOUT, OBS_DIM, PRIVILEGED_KEYS, ObservationBuilder
+from ahc.envs.robots import build_robot
 from ahc.errors import AhcError, ConfigError, brief
+from ahc.eval.config import expand_aliases, run_config
 from ahc.eval.files import atomic_write
+from ahc.eval.policy import policy_modules
 from ahc.rl.networks import unaligned
-from ahc.rundir import owns_runs
+from ahc.rundir import RunDir, own, owns_runs
 
 log = logging.getLogger("ahc.export")
 
@@ -71,15 +77,9 @@ class DeployPolicy(nn.Module):
 @owns_runs
 def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Write RUN/export/; returns {"files": [...], "notes": [...], "iteration": N}."""
-    from ahc.eval.config import expand_aliases, run_config
-    from ahc.eval.policy import policy_modules
-    from ahc.rundir import RunDir, own
-
     bad = [o for o in expand_aliases(overrides) if not o.startswith("eval.checkpoint=")]
     if bad:
         raise ConfigError(f"{bad[0]}: ahc export takes only checkpoint=latest|policy|N|file")
-    from ahc import preflight
-
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
     preflight.writable(run.root / "export", str(run.root / "export"))
@@ -215,8 +215,6 @@ def _check(name: str, got: torch.Tensor, expected: torch.Tensor, tol: float) -> 
 def observation_scales(cfg: DictConfig) -> list[float]:
     """The per-element scale of o_t, read off the task's own ObservationBuilder (all-ones inputs,
     no noise), so the export cannot drift from what training fed the policy."""
-    from ahc.envs.observations import LAYOUT, ObservationBuilder
-
     obs_cfg = copy.deepcopy(cfg.env.observation)
     OmegaConf.set_struct(obs_cfg, False)
     obs_cfg.noise.level = 0.0
@@ -251,10 +249,6 @@ COMPONENTS = {
 
 def deploy_info(cfg: DictConfig, obs_dim: int, iteration: int, checkpoint: str, run_root) -> dict:
     """Everything a deploy script for the Go2 needs besides the policy file."""
-    from ahc.envs.actuators import actuator_cfg
-    from ahc.envs.observations import BEHAVIOUR_KEYS, LAYOUT, OBS_DIM, PRIVILEGED_KEYS
-    from ahc.envs.robots import build_robot
-
     env = cfg.env
     robot = build_robot(cfg.robot, cfg.sim)
     H = int(env.history)

@@ -29,6 +29,7 @@ import pathlib
 
 import torch
 
+from ahc.config import compose
 from ahc.curriculum.gate import (
     ABS_VX,
     GateParams,
@@ -38,6 +39,7 @@ from ahc.curriculum.gate import (
     energy_statistic,
     tracked,
 )
+from ahc.errors import AhcError
 
 
 def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], dict]:
@@ -184,9 +186,6 @@ def proposal_overrides(out: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     from rich.console import Console
     from rich.table import Table
-
-    from ahc.config import compose
-    from ahc.errors import AhcError
 
     args = _parse(argv)
     console = Console()

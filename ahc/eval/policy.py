@@ -14,7 +14,12 @@ from collections.abc import Callable
 import torch
 from omegaconf import DictConfig
 
+from ahc import fingerprint
+from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.errors import ConfigError, RunDirError, brief
+from ahc.placement import resolve_device
+from ahc.rl import policy_file
+from ahc.rl.networks import ActorCritic
 from ahc.rundir import RunDir, find_checkpoint
 
 # Observation history (N, H·D) → action (N, 12), as Evaluator.rollout calls it.
@@ -23,8 +28,6 @@ Policy = Callable[[torch.Tensor], torch.Tensor]
 
 def eval_device(cfg: DictConfig) -> torch.device:
     """The run's device (or ``device=``), as training resolves it; a one-line error without CUDA."""
-    from ahc.placement import resolve_device
-
     try:
         device = resolve_device(cfg.device, cfg.sim)
     except RuntimeError as exc:
@@ -36,10 +39,6 @@ def eval_device(cfg: DictConfig) -> torch.device:
 
 def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.Module:
     """The checkpoint's actor-critic (built from the run's ``algo`` config), in eval mode."""
-    from ahc import fingerprint
-    from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
-    from ahc.rl.networks import ActorCritic
-
     # Another run's networks: one line naming the key or the tensor, not torch's list of them.
     fingerprint.check(ckpt, cfg, path="checkpoint", resume=False)
     ac = ActorCritic(cfg.algo, int(cfg.env.history) * OBS_DIM, len(PRIVILEGED_KEYS), 12)
@@ -68,9 +67,6 @@ def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[
     policy file's :class:`~ahc.rl.policy_file.SlimPolicy`) in eval mode on ``device``, the
     iteration they were saved at, and the file they came from (relative to the run). ``latest``
     is the newest complete checkpoint (:func:`ahc.rundir.find_checkpoint`)."""
-    from ahc.envs.observations import OBS_DIM
-    from ahc.rl import policy_file
-
     name = str(cfg.eval.checkpoint)
     run.require()
     if uses_policy_file(run, name):

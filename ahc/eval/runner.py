@@ -19,10 +19,14 @@ from collections.abc import Sequence
 from omegaconf import OmegaConf
 
 from ahc import preflight
+from ahc.eval import capacity, failures, protocols, summary
 from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.evaluator import Evaluator
 from ahc.eval.files import atomic_write, atomic_write_text
 from ahc.eval.policy import run_policy
+from ahc.eval.video import configure_gl, render_video, require_encoder
+from ahc.progress import Progress
+from ahc.report.settings import ReportSettings
 from ahc.rundir import RunDir, own, owns_runs
 
 log = logging.getLogger("ahc.eval")
@@ -33,16 +37,12 @@ PROGRESS_LOG_LINES = 10
 
 
 def _progress_factory(total: int, label: str):
-    from ahc.progress import Progress
-
     return Progress(total, label, log_every=max(1, total // PROGRESS_LOG_LINES))
 
 
 @owns_runs
 def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> dict:
     """Run the configured protocols (and video) on ``run_dir``; returns what eval.json holds."""
-    from ahc.eval import protocols, summary
-
     t_start = time.perf_counter()
     run = RunDir(run_dir)
     cfg = run_config(run, overrides)
@@ -51,8 +51,6 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
     preflight.writable(run.eval, str(run.eval))
     preflight.environment(cfg, logger=False)  # evaluation logs nothing to the run's logger
     if cfg.eval.video.enabled:
-        from ahc.eval.video import configure_gl, require_encoder
-
         # Before any simulator is built: mujoco reads MUJOCO_GL when it is first imported, and
         # a missing encoder should fail now, not after the protocols.
         require_encoder()
@@ -113,8 +111,6 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         # what it finished, with the checkpoint it used.
         atomic_write_text(run.eval / EVAL_JSON, json.dumps(info, indent=2, default=str) + "\n")
     if cfg.eval.video.enabled:
-        from ahc.eval.video import render_video
-
         t0 = time.perf_counter()
         out = render_video(ev, cfg.eval.video, run.eval)
         info["video"] = {
@@ -148,9 +144,6 @@ def _capacities(name: str, rows: list[dict], cfg) -> dict:
     """eval.json's entry for a capacity protocol (:func:`ahc.eval.capacity.run_capacity`): under
     ``report.moving_speed``, and for max_speed at each of ``report.carried_speeds`` too, as
     ``ahc report`` computes them."""
-    from ahc.eval import capacity, failures, summary
-    from ahc.report.settings import ReportSettings
-
     settings = ReportSettings.from_config(cfg)
     data = failures.columns(rows)
     ff, moving, boot = settings.failure_fraction, settings.moving_speed, settings.boot

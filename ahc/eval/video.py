@@ -16,7 +16,10 @@ import numpy as np
 import torch
 from omegaconf import DictConfig
 
+from ahc.envs.observations import PRIVILEGED_KEYS
+from ahc.envs.rotations import yaw
 from ahc.errors import AhcError
+from ahc.eval.files import atomic_write
 
 INSTALL_HINT = 'pip install -e ".[video]" (imageio-ffmpeg, which bundles an ffmpeg binary)'
 GL_HINT = (
@@ -119,9 +122,6 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
     configure_gl(vcfg)
     import mujoco
 
-    from ahc.envs.observations import PRIVILEGED_KEYS
-    from ahc.envs.rotations import yaw
-
     steps = max(1, ev.steps(vcfg.seconds))
     rate_hz = 1.0 / ev.dt
     every = max(1, round(rate_hz / int(vcfg.fps)))
@@ -213,8 +213,6 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
     out = [path]
     if vcfg.poster and poster_frame is not None:
         from PIL import Image
-
-        from ahc.eval.files import atomic_write
 
         atomic_write(poster, lambda p: Image.fromarray(poster_frame).save(p, format="PNG"))
         out.append(poster)
