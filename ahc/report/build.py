@@ -9,12 +9,13 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from ahc import preflight
+from ahc.config import compose
 from ahc.errors import AhcError
 from ahc.report import aggregate, capacity, figures, markdown, paper, verdicts
 from ahc.report.aggregate import Paired, Saving
 from ahc.report.discovery import Issue, Run, find_runs, load_run
 from ahc.report.settings import ReportSettings
-from ahc.report.variants import UNFINISHED, Namer, Variant, differing_keys, group_variants
+from ahc.report.variants import UNFINISHED, Namer, Variant, compose_choices, differing_keys, group_variants
 
 # Output names: each named after the paper's table or figure it stands for (Table II, Figs 3, 5–7).
 TABLES = {
@@ -131,9 +132,6 @@ def build_report(root: str | pathlib.Path, settings: ReportSettings, *, defaults
 
 
 def _namer(settings: ReportSettings, defaults) -> Namer:
-    from ahc.config import compose
-    from ahc.report.variants import compose_choices
-
     if defaults is None:
         defaults = compose([], check=False)
     return Namer(defaults, compose_choices([]), settings.ignore_keys)

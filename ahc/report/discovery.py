@@ -15,6 +15,7 @@ import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from ahc.errors import brief
+from ahc.eval import failures
 from ahc.report.settings import FAILED_MARKER
 
 # Keys of a curriculum snapshot that Fig 3 reads (ahc.curriculum.base.VelocityCurriculum.snapshot).
@@ -50,9 +51,7 @@ class Protocol:
 
     def failed(self, df: pd.DataFrame, min_speed: float) -> pd.Series:
         if self.capacity:
-            from ahc.eval.failures import failed
-
-            return pd.Series(failed(self.name, df, min_speed), index=df.index)
+            return pd.Series(failures.failed(self.name, df, min_speed), index=df.index)
         return df[self.fail] == 1
 
 

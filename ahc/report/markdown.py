@@ -6,7 +6,9 @@ import math
 
 import pandas as pd
 
-from ahc.eval.summary import CAPACITY_NAMES
+from ahc.eval.capacity import Fifty
+from ahc.eval.failures import MODES, NONE, UNRECORDED
+from ahc.eval.summary import CAPACITY_NAMES, fifty_text
 from ahc.report import aggregate, paper, verdicts
 
 SCOPE_LABELS = {
@@ -377,9 +379,6 @@ def _capacity_label(protocol: str, speed: float) -> str:
 
 def _fifty(r) -> str:
     """A run's 50 % failure payload from its row of capacity_runs.csv."""
-    from ahc.eval.capacity import Fifty
-    from ahc.eval.summary import fifty_text
-
     f = Fifty(r.p50_status, r.p50_kg, r.p50_lo_kg, r.p50_hi_kg, r.level, r.resamples, 0,
               (r.grid_min_kg, r.grid_max_kg))  # fmt: skip
     return fifty_text(f, "")
@@ -450,8 +449,6 @@ def _capacities(rep) -> list[str]:
 def _failure_modes(rep, runs: pd.DataFrame, modes: pd.DataFrame) -> list[str]:
     """Trials per failure mode, summed over each variant's runs: at the payload that ended
     each run's capacity, and over the whole grid."""
-    from ahc.eval.failures import MODES, NONE, UNRECORDED
-
     out = [
         "Why the trials failed (`failure_modes.csv`), summed over the seeds: at the payload that ended "
         "each run's capacity (its first failed payload; none for a run without one) and over the whole "

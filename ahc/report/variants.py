@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
+from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose
 from ahc.report.discovery import Run
 from ahc.report.paper import PAPER_ORDER, PAPER_VARIANTS
 from ahc.report.settings import ALWAYS_IGNORED
@@ -159,8 +160,6 @@ class Namer:
         if self._paper is None:
             import importlib.resources
 
-            from ahc.config import CONFIG_MODULE
-
             self._paper = {}
             files = importlib.resources.files(CONFIG_MODULE).joinpath("variant").iterdir()
             for option in sorted(f.name.removesuffix(".yaml") for f in files if f.name.endswith(".yaml")):
@@ -203,8 +202,6 @@ def _flat(cfg: DictConfig, ignore) -> dict[str, str]:
 
 def compose_config(overrides: list[str]) -> DictConfig:
     """The config ``overrides`` compose to with the current ``conf/`` (unchecked)."""
-    from ahc.config import compose
-
     return compose(overrides, check=False)
 
 
@@ -242,15 +239,14 @@ def split_by_config(runs: list[Run], idents: list[dict], namer: Namer) -> None:
 
 def compose_choices(overrides: list[str]) -> dict[str, str]:
     """Hydra's group choices for ``overrides`` composed with the current ``conf/``."""
-    from hydra import compose, initialize_config_module
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
-
-    from ahc.config import CONFIG_MODULE, CONFIG_NAME
 
     GlobalHydra.instance().clear()
     try:
         with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-            cfg = compose(config_name=CONFIG_NAME, overrides=overrides, return_hydra_config=True)
+            cfg = hydra_compose(config_name=CONFIG_NAME, overrides=overrides, return_hydra_config=True)
     finally:
         GlobalHydra.instance().clear()
     return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()}
