@@ -24,6 +24,7 @@ from ahc.config import (
     register_validator,
 )
 from ahc.errors import ConfigError
+from ahc.eval.config import run_config
 
 # play.command's entries and the config ranges their sliders span.
 COMMAND_RANGES = (
@@ -155,8 +156,6 @@ def play_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     from a composition without the other overrides: those may name keys that exist only after
     it (``sim.threads`` on a GPU run, whose saved sim=warp has none).
     """
-    from ahc.eval.config import run_config
-
     own = [o for o in overrides if o.partition("=")[0].lstrip("+~") == "play.run_overrides"]
     pre = [str(o) for o in run_config(run, own).play.run_overrides]
     return run_config(run, [*pre, *overrides])

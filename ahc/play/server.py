@@ -22,7 +22,11 @@ from ahc import preflight
 from ahc.envs.observations import BEHAVIOUR_KEYS
 from ahc.envs.robots.builder import LEGS
 from ahc.errors import AhcError
+from ahc.eval.policy import run_policy
 from ahc.play.config import COMMAND_RANGES, play_config
+from ahc.play.scene import PlayScene
+from ahc.play.session import PlaySession
+from ahc.rundir import RunDir
 
 INSTALL_HINT = 'pip install -e ".[play]" (viser)'
 # Slider steps: 5 cm/s, 0.05 rad/s, 0.5 kg; the speed factor in 5 % steps.
@@ -220,11 +224,6 @@ def readout_markdown(r, *, speed: float, real_speed: float | None, paused: bool,
 
 def play(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, console=None) -> None:
     """Serve ``run_dir``'s policy on ``play.host:play.port`` until Ctrl-C."""
-    from ahc.eval.policy import run_policy
-    from ahc.play.scene import PlayScene
-    from ahc.play.session import PlaySession
-    from ahc.rundir import RunDir
-
     viser = require_viser()
     run = RunDir(run_dir)
     cfg = play_config(run, overrides)

@@ -18,6 +18,8 @@ import torch
 from omegaconf import DictConfig
 
 from ahc.envs.observations import BEHAVIOUR_KEYS, PRIVILEGED_KEYS
+from ahc.envs.rotations import yaw
+from ahc.eval.evaluator import Evaluator
 
 # Episodes of a play session never time out and never resample their command (a fall still
 # resets): a step count no session reaches.
@@ -45,8 +47,6 @@ class PlaySession:
     """``cfg.play.num_envs`` envs at evaluation physics, stepped with ``policy``."""
 
     def __init__(self, cfg: DictConfig, policy, device: torch.device | str):
-        from ahc.eval.evaluator import Evaluator
-
         pcfg = cfg.play
         self.evaluator = ev = Evaluator(cfg, policy, device)
         self.policy = policy
@@ -110,8 +110,6 @@ class PlaySession:
 
     def push(self, forward: float, left: float) -> None:
         """Add a planar base velocity (m/s) given in each robot's heading frame, as training's pushes do."""
-        from ahc.envs.rotations import yaw
-
         sim = self.sim
         heading = yaw(sim.qpos[:, 3:7])
         c, s = torch.cos(heading), torch.sin(heading)
