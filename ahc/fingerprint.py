@@ -16,7 +16,9 @@ from collections.abc import Mapping, Sequence
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.errors import RunDirError
+from ahc.rl.networks import ActorCritic
 
 # What shapes (and computes) the networks: all that evaluation loads.
 POLICY_KEYS = (
@@ -49,8 +51,6 @@ PPO_ENTRIES = ("model", "optimizer")
 
 
 def code_sizes() -> dict[str, int]:
-    from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
-
     return {"obs_dim": OBS_DIM, "priv_dim": len(PRIVILEGED_KEYS), "actions": NUM_ACTIONS}
 
 
@@ -126,8 +126,6 @@ def _check_entries(ckpt: Mapping, path) -> None:
 
 def network_shapes(cfg: DictConfig) -> dict[str, tuple[int, ...]]:
     """The state-dict shapes of the actor-critic ``cfg`` builds (networks and normalisers)."""
-    from ahc.rl.networks import ActorCritic
-
     sizes = code_sizes()
     # On the CPU: milliseconds at the paper's sizes (the meta device would import torch's
     # compiler, seconds).

@@ -35,6 +35,7 @@ from ahc.config import boolean, get, register_validator
 from ahc.distributed import ENV_LOCAL_RANK
 from ahc.errors import AhcError, ConfigError
 from ahc.placement import envs_per_rank
+from ahc.rundir import HELD_FOR_RANKS
 
 log = logging.getLogger("ahc.launch")
 
@@ -200,8 +201,6 @@ def start_ranks(cfg: DictConfig, out: pathlib.Path, *, resume: bool, overrides: 
     """Train the job of ``cfg`` as ranks started on this node that write into ``out``: they
     re-compose the job's ``overrides`` (or, resuming, the run's saved ones); rank 0 rewrites
     ``.hydra/`` with the same content."""
-    from ahc.rundir import HELD_FOR_RANKS
-
     nproc = check_spawn(cfg)
     folder = quote(str(out.resolve()))
     # The ranks recompose a resumed run from its .hydra/overrides.yaml (this job just wrote it).

@@ -15,7 +15,13 @@ import tempfile
 
 from omegaconf import DictConfig, OmegaConf
 
+from ahc.envs.config import env_bytes
+from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
 from ahc.errors import ConfigError, brief
+from ahc.eval.config import resolve_trials
+from ahc.loggers import require_backend
+from ahc.placement import resolve_device
+from ahc.rl.config import learner_bytes, parameter_count
 
 # Room a command needs below the folder it writes for the longest path it makes there: a run
 # folder's `checkpoints/.iter_000000.pt.<random>.tmp`, `curriculum/…`, `eval/…` (under 64 bytes).
@@ -110,10 +116,6 @@ def training_parts(cfg: DictConfig, num_envs: int) -> dict[str, int]:
     """Memory a training of ``num_envs`` envs needs, by what needs it and the keys that size it:
     the envs and their rollout, the networks with Adam, the gate's segment log (estimates
     measured on a CPU: ahc.envs.config.env_bytes, ahc.rl.config.learner_bytes)."""
-    from ahc.envs.config import env_bytes
-    from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
-    from ahc.rl.config import learner_bytes
-
     obs = OBS_DIM * int(cfg.env.history)
     networks = learner_bytes(cfg, 0, obs, len(PRIVILEGED_KEYS), NUM_ACTIONS)
     rollout = learner_bytes(cfg, num_envs, obs, len(PRIVILEGED_KEYS), NUM_ACTIONS) - networks
@@ -153,8 +155,6 @@ def check_training_memory(cfg: DictConfig, device=None, num_envs: int | None = N
     (``device``: where the envs live; None: as the config places them, CPU placements only, so
     that no CUDA context is made before a launcher starts its workers)."""
     if device is None:
-        from ahc.placement import resolve_device
-
         device = resolve_device(cfg.get("device", "auto"), cfg.sim)
         if device.type == "cuda":
             return  # checked in the job, where CUDA is started anyway (ahc.training.run)
@@ -170,9 +170,6 @@ EVAL_RECORDED = 5
 def check_eval_memory(cfg: DictConfig, names, device) -> None:
     """Each protocol's batch (conditions × trials envs, recorded for every step of its longest
     trial) against the memory free where it runs (``device``); the protocols run one by one."""
-    from ahc.envs.config import env_bytes
-    from ahc.eval.config import resolve_trials
-
     dt = float(cfg.sim.dt) * int(cfg.sim.decimation)
     for name in names:
         pcfg = cfg.eval[name]
@@ -191,8 +188,6 @@ def check_eval_memory(cfg: DictConfig, names, device) -> None:
 
 def check_play_memory(cfg: DictConfig, device) -> None:
     """``play.num_envs`` envs against the memory free where they run."""
-    from ahc.envs.config import env_bytes
-
     n = int(cfg.play.num_envs)
     memory({f"play.num_envs={n}": env_bytes(cfg, n)}, n, device)
 
@@ -262,9 +257,6 @@ LOG_BYTES = 1 << 20
 def checkpoint_bytes(cfg: DictConfig, num_envs: int) -> int:
     """The size of one checkpoint: the networks with Adam's moments (12 bytes a parameter), the
     gate's segment log and each env's state with its observation history."""
-    from ahc.envs.observations import OBS_DIM, PRIVILEGED_KEYS
-    from ahc.rl.config import parameter_count
-
     obs = OBS_DIM * int(cfg.env.history)
     params = parameter_count(cfg, obs, len(PRIVILEGED_KEYS), NUM_ACTIONS)
     segments = 4 * 16 * (int(cfg.gate.log_segments) + 1)
@@ -298,8 +290,6 @@ def environment(cfg: DictConfig, *, logger: bool = True) -> None:
     _devices(cfg)
     _robot(cfg)
     if logger and "logger" in cfg:
-        from ahc.loggers import require_backend
-
         require_backend(cfg.logger)
 
 
@@ -312,16 +302,15 @@ def _devices(cfg: DictConfig) -> None:
     if cfg.sim.name != "warp":
         return
     try:
-        import ahc.envs.sim.warp_gpu  # noqa: F401
+        import ahc.envs.sim.warp_gpu  # noqa: F401  (optional: only sim=warp imports MuJoCo Warp)
     except ImportError as exc:
         raise ConfigError(f"sim=warp needs MuJoCo Warp ({brief(exc)}); sim=mujoco runs on the CPU") from None
-    from ahc.placement import resolve_device
-
     resolve_device(cfg.device, cfg.sim)
 
 
 def _robot(cfg: DictConfig) -> None:
     if cfg.robot.model.source == "menagerie":
+        # Here: mujoco is needed for a Menagerie model only (`ahc show` and `ahc report` import this module).
         from ahc.envs.robots.builder import menagerie_model
 
         menagerie_model(cfg.robot)

@@ -35,7 +35,7 @@ import time
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc import distributed, launch
+from ahc import distributed, launch, preflight
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
@@ -70,8 +70,6 @@ def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None
     launch.init()
     place = Placement.of(cfg)
     if place.device.type == "cuda":  # a CPU run's memory was checked before Hydra started
-        from ahc import preflight
-
         preflight.check_training_memory(cfg, place.device, place.num_envs)
     if place.main:
         _announce(cfg, out, resume, preset, place)
