@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import boolean, compose, get, one_line, register_validator
+from ahc.config import CONFIG_MODULE, boolean, compose, get, one_line, register_validator
 from ahc.errors import AhcError, ConfigError
 from ahc.hydra_app import (
     check_machine,
@@ -39,7 +39,8 @@ from ahc.hydra_app import (
     split_args,
     train_job,
 )
-from ahc.report.settings import FAILED_MARKER
+from ahc.report.settings import FAILED_MARKER, ReportSettings
+from ahc.rundir import LOCK, claim_new_folder
 
 log = logging.getLogger("ahc.ablate")
 
@@ -54,8 +55,6 @@ INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
 def variant_names() -> list[str]:
     """The options of the `variant` group (conf/variant/*.yaml)."""
     import importlib.resources
-
-    from ahc.config import CONFIG_MODULE
 
     folder = importlib.resources.files(CONFIG_MODULE).joinpath("variant")
     return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
@@ -228,8 +227,6 @@ def plan(args: Sequence[str], *, now: datetime.datetime | None = None) -> Plan:
         base.ablate.dir
         or pathlib.Path(str(base.run_root)) / (now or datetime.datetime.now()).strftime(SWEEP_DIR_FORMAT)
     )
-    from ahc.rundir import LOCK
-
     if root.exists() and any(q.name != LOCK for q in root.iterdir()):
         raise ConfigError(f"{root}: the sweep folder already holds files; choose another ablate.dir")
     exclude = [*hydra_base.hydra.job.config.override_dirname.exclude_keys]
@@ -292,8 +289,6 @@ def launch_ablate(args: Sequence[str]) -> None:
         multirun=True,
         resume=False,
     )
-    from ahc.rundir import claim_new_folder
-
     # The sweep folder is this command's (a name of ablate.dir=null taken already in the same
     # second gets a suffix); each job then locks its own folder.
     folder, lock = claim_new_folder(
@@ -308,8 +303,8 @@ def launch_ablate(args: Sequence[str]) -> None:
     failed = failures(
         p.sweep_dir, expected=len(p.variants) * len(p.seeds), evaluated=bool(p.settings.ablate.evaluate)
     )
+    # Here: pandas and matplotlib, which every config composed would import (this is a validator module).
     from ahc.report.build import build_report, print_summary
-    from ahc.report.settings import ReportSettings
 
     try:
         print_summary(build_report(p.sweep_dir, ReportSettings.from_config(p.settings)), console)
@@ -348,6 +343,7 @@ def _job(cfg: DictConfig) -> None:
         # requeued after a pre-emption continues from its checkpoint.
         train_job(cfg, out, resume=requeued(out))
         if cfg.ablate.evaluate:
+            # Here: the evaluator, which every config composed would import (this is a validator module).
             from ahc.eval.runner import evaluate
 
             evaluate(out)  # the job's config (eval.* included) is the run's saved config

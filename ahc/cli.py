@@ -11,7 +11,8 @@ import sys
 
 import typer
 
-from ahc.errors import AhcError
+from ahc.errors import AhcError, os_error
+from ahc.stop_signals import Interrupted
 
 app = typer.Typer(
     name="ahc",
@@ -21,6 +22,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+# Each command imports what it runs inside its body, so that `ahc --help`, `ahc CMD --help` and
+# shell completion load Typer alone (no Hydra, no torch).
+
 # Hydra overrides look like unknown options/arguments to click; pass them through untouched.
 OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
 
@@ -29,8 +33,6 @@ OVERRIDES = {"allow_extra_args": True, "ignore_unknown_options": True}
 def _exit_code_of_stop_signals():
     """A training stopped by a signal (its checkpoint written) exits with 128 + the signal, as a
     shell reports a process the signal ended (Typer would turn every interrupt into 130)."""
-    from ahc.stop_signals import Interrupted
-
     try:
         yield
     except Interrupted as exc:
@@ -227,8 +229,6 @@ def main(argv: list[str] | None = None) -> None:
     except OSError as exc:
         # The machine refused a file operation (a full disk, a read-only folder, a name too
         # long): about the machine, not a bug, so one line too.
-        from ahc.errors import os_error
-
         typer.echo(f"error: {os_error(exc)}", err=True)
         sys.exit(2)
     except KeyboardInterrupt:

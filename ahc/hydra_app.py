@@ -16,9 +16,26 @@ import pathlib
 import sys
 from collections.abc import Sequence
 
-from ahc import distributed, launch, sweep  # noqa: F401  (sweep registers joblib_gpu's n_jobs resolver)
-from ahc.config import compose
-from ahc.errors import AhcError, ConfigError, RunDirError, WriteError
+from ahc import (
+    distributed,
+    fingerprint,
+    launch,
+    preflight,
+    sweep,  # noqa: F401  (registers joblib_gpu's n_jobs resolver)
+)
+from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose, missing_key_message, one_line, resolved
+from ahc.errors import AhcError, ConfigError, RunDirError, WriteError, os_error
+from ahc.rundir import (
+    RunDir,
+    RunInUse,
+    RunLock,
+    claim_new_folder,
+    find_checkpoint,
+    held_for_this_rank,
+    metrics_upto,
+    remove_stub,
+)
+from ahc.stop_signals import Interrupted
 
 log = logging.getLogger("ahc")
 
@@ -129,8 +146,6 @@ def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> list:
     try:
         parsed = OverridesParser.create().parse_overrides(list(overrides))
     except Exception as exc:
-        from ahc.config import one_line
-
         raise ConfigError(one_line(exc)) from None
     choices = []
     for o in parsed:
@@ -151,8 +166,6 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pat
     """The overrides that recreate the run's config, writing into the same folder; and the
     checkpoint it resumes from (its path and content)."""
     from omegaconf import OmegaConf
-
-    from ahc.rundir import RunDir, find_checkpoint
 
     run = RunDir(run_dir)
     # A missing or damaged checkpoint fails here, before anything is written (the trainer says
@@ -179,9 +192,6 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pat
 def check_resume(run_dir: str, path: pathlib.Path, ckpt: dict, cfg) -> None:
     """Before anything of the run is rewritten: its checkpoint fits the config it resumes with
     (:func:`ahc.fingerprint.check`), and metrics.csv holds every row up to the checkpoint."""
-    from ahc import fingerprint
-    from ahc.rundir import RunDir, metrics_upto
-
     fingerprint.check(ckpt, cfg, path=path, ranks=launch.planned_ranks(cfg, count_gpus=True), resume=True)
     metrics_upto(RunDir(run_dir).metrics, int(ckpt["iteration"]))
 
@@ -246,8 +256,6 @@ def launch_train(argv: Sequence[str]) -> None:
             _run_hydra(flags, overrides)
         except BaseException:
             if created is not None and not multirun:
-                from ahc.rundir import remove_stub
-
                 remove_stub(created)  # a start that failed before the trainer could say why
             raise
 
@@ -261,8 +269,6 @@ def own_run_folder(overrides: Sequence[str], *, resume: bool, multirun: bool):
     must not hold a run already; if named by its template (a timestamp), a name taken already
     gets a suffix (:func:`~ahc.rundir.claim_new_folder`). A refusal is one line, nothing written.
     """
-    from ahc.rundir import RunLock, claim_new_folder, held_for_this_rank
-
     key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
     given = [o for o in overrides if o.startswith(f"{key}=")]
     value = _override_value(given[-1]) if given else None
@@ -286,8 +292,6 @@ def own_run_folder(overrides: Sequence[str], *, resume: bool, multirun: bool):
 def _override_value(override: str) -> str:
     """The value of ``key=value`` as Hydra reads it (quotes removed)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    from ahc.config import one_line
 
     try:
         (parsed,) = OverridesParser.create().parse_overrides([override])
@@ -323,8 +327,6 @@ def _run_hydra(flags: Sequence[str], overrides: Sequence[str]) -> None:
 def _remove_stub_of(exc: OSError) -> str | None:
     """The job folder that Hydra began and could not finish (``exc`` raised while it wrote
     ``.hydra/``): removed where it holds nothing of a run (:func:`ahc.rundir.remove_stub`)."""
-    from ahc.rundir import remove_stub
-
     # Hydra has reset its HydraConfig by now; the folder is its run_job's local `output_dir`.
     tb, out = exc.__traceback__, None
     while tb is not None:
@@ -339,8 +341,6 @@ def _remove_stub_of(exc: OSError) -> str | None:
 def check_machine(configs: Sequence, overrides: Sequence[str], *, multirun: bool, resume: bool) -> None:
     """Before Hydra makes a folder: the output folder is writable and every job's config can run
     on this machine (:mod:`ahc.preflight`; each distinct set of needs checked once)."""
-    from ahc import preflight
-
     key = "hydra.sweep.dir" if multirun else "hydra.run.dir"
     given = [o.split("=", 1)[1] for o in overrides if o.startswith(f"{key}=")]
     if given:  # a value that names no folder (empty, null, a list): one line before Hydra's
@@ -400,8 +400,6 @@ def _one_job(overrides: Sequence[str], pick) -> list[str]:
     from its values (an iterator of strings), the other overrides as given."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from ahc.config import one_line
-
     try:
         parsed = OverridesParser.create().parse_overrides(list(overrides))
     except Exception as exc:
@@ -414,8 +412,6 @@ def _one_job(overrides: Sequence[str], pick) -> list[str]:
 
 def _output_dir(overrides: Sequence[str], key: str = "hydra.run.dir") -> str:
     """``key`` (a Hydra output folder) as the job resolves it."""
-    from ahc.config import resolved
-
     return str(resolved(compose_with_hydra(overrides), key))
 
 
@@ -424,9 +420,6 @@ def _check_job_folder_names(overrides: Sequence[str]) -> str:
     system's limit on a name, every job would fail as it starts. Checked on the longest values,
     with the sweep folder (which must be writable)."""
     from omegaconf import OmegaConf, open_dict
-
-    from ahc import preflight
-    from ahc.config import resolved
 
     cfg = compose_with_hydra(_one_job(overrides, lambda values: max(values, key=len)))
     with open_dict(cfg):
@@ -523,8 +516,6 @@ def _check_launcher(overrides: Sequence[str]) -> None:
     starts, so that a launcher that cannot run is one error line."""
     from omegaconf import OmegaConf
 
-    from ahc.config import one_line
-
     # The first job's values (the launcher's settings are the same for every job).
     cfg = compose_with_hydra(_one_job(overrides, lambda values: next(iter(values))))
     try:
@@ -543,8 +534,6 @@ def compose_with_hydra(overrides: Sequence[str]):
     from hydra import compose as hydra_compose
     from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
-
-    from ahc.config import CONFIG_MODULE, CONFIG_NAME, missing_key_message, one_line
 
     GlobalHydra.instance().clear()
     try:
@@ -586,6 +575,7 @@ def train_job(cfg, out: pathlib.Path, *, resume: bool) -> None:
     which re-compose the job's overrides."""
     from hydra.core.hydra_config import HydraConfig
 
+    # Here: torchrl and the simulator, which `ahc show` and a sweep's launching process never use.
     from ahc.training import run
 
     hc = HydraConfig.get()
@@ -600,8 +590,6 @@ def own_job_folder(out: pathlib.Path, *, resume: bool):
     """The lock of a job's folder while it trains (rank 0's; re-entrant where the command holds it
     already, :func:`own_run_folder`; a sweep's jobs take their own here). A new job's folder
     holding a run (two jobs of a sweep named alike) is refused: training would overwrite it."""
-    from ahc.rundir import RunDir, RunLock
-
     if not distributed.is_main():
         return contextlib.nullcontext()
     lock = RunLock.acquire(out, "ahc train (resume)" if resume else "ahc train")
@@ -622,8 +610,6 @@ def _job(cfg) -> None:
     """
     from hydra.core.hydra_config import HydraConfig
 
-    from ahc.rundir import RunInUse, remove_stub
-
     out = pathlib.Path(HydraConfig.get().runtime.output_dir)
     resume = cfg.get("resume") is not None or requeued(out)
     try:
@@ -637,8 +623,6 @@ def _job(cfg) -> None:
 
 def requeued(out: pathlib.Path) -> bool:
     """A job that submitit requeued after a pre-emption finds its own checkpoint in its folder."""
-    from ahc.rundir import RunDir
-
     return _in_submitit_job() and RunDir(out).has_checkpoint()
 
 
@@ -647,8 +631,6 @@ def requeue_when_stopped():
     """In a submitit job, a run stopped by a signal (its checkpoint written) is handed to
     submitit's pre-emption handler, which pickles the job again, requeues it (Slurm: scontrol
     requeue) and exits; the requeued job finds the checkpoint (:func:`requeued`) and resumes."""
-    from ahc.stop_signals import Interrupted
-
     try:
         yield
     except Interrupted:
@@ -696,8 +678,6 @@ def _make_app():
         except (AhcError, OSError) as exc:
             # One line for the user; Hydra would print a traceback otherwise. An OSError is the
             # machine refusing a file (a full disk, a read-only folder), not a bug.
-            from ahc.errors import os_error
-
             line = f"error: {os_error(exc) if isinstance(exc, OSError) else exc}"
             log_to_file(line)
             print(line, file=sys.stderr)
