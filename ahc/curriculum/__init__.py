@@ -6,7 +6,7 @@ Pure torch, no simulator. Start from :func:`build_curricula`::
     velocity, payload, gate = build_curricula(cfg, num_envs=4096, device=placement.device)
 
 Names are loaded on first use, so that validating a config (which imports
-``ahc.curriculum.config``) does not import torch.
+``ahc.curriculum.config``) does not import every curriculum.
 """
 
 import importlib
