@@ -37,8 +37,11 @@ log = logging.getLogger("ahc.sweep")
 CUDA_VISIBLE_DEVICES = "CUDA_VISIBLE_DEVICES"
 RESOLVER = "ahc_gpu_slots"
 MPS_CONTROL = "nvidia-cuda-mps-control"
-# What sharing costs without MPS, measured (docs/benchmarks.md, "jobs sharing a GPU").
-UNSHARED_PRICE = "3 jobs on an H100 gave 0.96x one job's env steps/s without MPS, 1.28x with it"
+# What sharing costs without MPS, as measured (docs/benchmarks.md, "jobs sharing a GPU").
+UNSHARED_PRICE = (
+    "together they step about as many envs a second as one job alone, and more with MPS "
+    '(docs/benchmarks.md, "jobs sharing a GPU")'
+)
 
 # This process's claim: (lock folder, slot, open file descriptor holding the lock).
 _claim: tuple[str, int, int] | None = None

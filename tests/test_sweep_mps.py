@@ -82,7 +82,7 @@ def test_without_mps_the_sweep_warns_of_the_price(tmp_path, monkeypatch, caplog)
     with caplog.at_level(logging.WARNING, logger="ahc.sweep"):
         sweep.PinGpus(gpus=[3], gpus_per_job=0.33).on_multirun_start(config=None)
     warned = " ".join(r.getMessage() for r in caplog.records)
-    assert "without CUDA MPS" in warned and "0.96x" in warned
+    assert "without CUDA MPS" in warned and "as one job alone" in warned
     for bad in ("sometimes", True):
         with pytest.raises(ConfigError, match="auto or false"):
             sweep.gpu_slots([3], 0.5, bad)

@@ -1,4 +1,4 @@
-"""The two settings of issue 34 on a trained run: the Elo rating's cycle and the gate's share.
+"""Two checks of a trained run's curricula: the Elo rating's cycle and the energy gate's share.
 
 ``python -m ahc.eval.curriculum_check RUN [--after 400] [--out DIR]`` reads ``RUN/metrics.csv``
 (or ``.csv.gz``) and ``RUN/segments.pt`` and prints, then writes to ``DIR`` (default

@@ -10,9 +10,8 @@ Sensor readings (contacts, feet, actuator forces) are those MuJoCo computes insi
 step before :attr:`qpos` / :attr:`qvel`. MuJoCo Warp's ``step`` has the same timing.
 
 The solver's warmstart (qacc_warmstart) is carried across the substeps of a control step but
-starts from zero at each control step: rollout returns no warmstart. Measured on a standing /
-stepping Go2 (Newton, 12 kg): 3.13 mean iterations per step from zero, 3.15 when carried
-exactly (single MjData), 3.26 from a finite-difference estimate; no difference in cost.
+starts from zero at each control step: rollout returns no warmstart, and carrying it would save
+nothing (docs/history.md, "Newton iterations").
 
 A physics blow-up never raises: MuJoCo's automatic reset is switched off, so a diverging env keeps
 its NaN/inf state for the task to see (and reset); an env that MuJoCo stopped for any other
@@ -97,7 +96,7 @@ class MujocoCpuSim(Simulator):
 
         # Float64 views of the rollout buffers, and the float32 outputs. The conversion runs in
         # numpy: torch's intra-op threads would compete with the rollout pool for the cores
-        # (measured: 23 ms vs 0.3 ms per step at 1024 envs on 2 busy cores).
+        # (docs/history.md, "Torch threads").
         sl = robot.sensor_slices
         self._tau, self._jvel = self._sensor[..., sl["actuator_force"]], self._sensor[..., sl["joint_vel"]]
         self._power_tmp = np.zeros((n, dec, nu))

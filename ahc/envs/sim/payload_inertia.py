@@ -128,8 +128,7 @@ class PayloadInertia:
         """Per-env (N,) mass and (N, 3) CoM offset → inertia, ipos and the derived constants.
 
         Products with constant 3×3 matrices are written as broadcast sums, not matmuls, so that
-        sim.compile fuses them into its kernels (on an H100 the matmuls' 5 bmm and 4 mm launches
-        took 0.26 ms of an 11.6 ms step)."""
+        sim.compile fuses them into its kernels (the matmuls' launches: docs/benchmarks.md)."""
         mass, com = mass.to(torch.float64), com.to(torch.float64)
         n = mass.shape[0]
         inertia = self.box_inertia(mass)

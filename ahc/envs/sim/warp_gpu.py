@@ -33,8 +33,8 @@ control steps (the CPU's rollout restarts it from zero each control step), so fe
 iterations converge; MuJoCo Warp raises the solver tolerance to at least 1e-6; an absurd state
 (e.g. 1e12 rad/s) stays finite instead of turning into NaN (the task's speed limit catches it),
 and a NaN world's quaternion is renormalised to a finite one; a CUDA run's float rounding differs
-from run to run, with ``sim.deterministic`` too (48x slower on an H100; two sims built alike still
-part from the second control step there: benchmarks/device/det_sim.py).
+from run to run, with ``sim.deterministic`` too (far slower, and two sims built alike still part:
+docs/benchmarks.md, "reproducible").
 """
 
 from __future__ import annotations
