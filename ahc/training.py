@@ -231,7 +231,7 @@ class Trainer:
         self.gate.load_state_dict(local["gate"])
         self.sim.load_state_dict(local["sim"])
         self.task.load_state_dict(local["task"])
-        # Checkpoints before 2026-12-22 also hold "obs", the same tensor as this one.
+        # Older checkpoints also hold "obs", the same tensor as this one: it is not read.
         self.obs, self.priv = self.task.obs.flat(), local["priv"].to(self.place.device)
         # map_location moved the RNG states to the device; they are set from CPU byte tensors.
         torch.set_rng_state(local["torch_rng"].cpu())
