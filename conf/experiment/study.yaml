@@ -1,13 +1,8 @@
 # @package _global_
-# The reproduction study on one GPU (docs/reproduction.md): the same for every
-# variant (`ahc ablate paper experiment=study`), sized so that one run trains the whole dual-axis
-# curriculum in ~10 minutes of an H100 and is evaluated on it with 100 trials per condition.
-# 1300 iterations of 8192 envs (0.44 s each on an H100: 9.5 min) with Eq 10's ΔT = 200 leave
-# room for both stage changes and ~450 iterations at Table I's full mixture. A first pilot
-# (results/pilot/) confirmed the timing, not the stages: at c = 0.6 it stayed in stage 1. At
-# c = 0.5 the study's first run (results/study/ahc_s0) reached stage 2 at iteration 569 and
-# stage 3 at 770, leaving 531 at the full mixture, so 1300 stays (docs/history.md, "Study
-# preset"). The cap, had it not, was 2000 iterations, issue 15's ~15 min of training.
+# The reproduction study on one GPU (docs/reproduction.md): the same for every variant
+# (`ahc ablate paper experiment=study`). 1300 iterations of 8192 envs with Eq 10's ΔT = 200 train
+# the whole dual-axis curriculum: both stage changes, then ~450 iterations at Table I's full
+# mixture (docs/history.md, "Study preset").
 defaults:
   - override /sim: warp
 env:

@@ -1,5 +1,5 @@
 # @package _global_
-# The second study (docs/reproduction.md, "Study 2"; issue 35) on the paper's stated pipeline:
+# The second study (docs/reproduction.md, "Study 2") on the paper's stated pipeline:
 # the same for every variant (`ahc ablate gate_split experiment=study_v2 actuator.path=FILE`).
 # Besides the first study's preset (conf/experiment/study.yaml), it changes three things:
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
@@ -8,9 +8,9 @@
 #   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
-# train.iterations: the pilot's (results/pilot_v2/), to see where the payload stages come under
-# the network: its first attempt (2000 planned) was still in stage 1 at iteration 1161, so the
-# rerun plans 3000. The study's own number is written here from it before its first run.
+# train.iterations: the pilot's, to see where the payload stages come under the network
+# (docs/history.md, "The second pilot"); the study's own number is written here from it before
+# its first run.
 defaults:
   - override /sim: warp
   - override /actuator: network

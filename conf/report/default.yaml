@@ -16,7 +16,7 @@ failure_fraction: 0.5
 moving_speed: 0.2
 # max_speed's capacities (heaviest payload before failure, 50 % failure payload) are also given
 # with each of these as the speed a trial must reach to have carried its payload (m/s), fixed
-# before the second study's first run (2026-12-24):
+# before the second study's first run:
 # - 0.2: moving_speed, the rule of the first study's verdicts;
 # - 0.5: the slowest command of the tracking grid (Fig 5 bottom), and the mean speed the 1 m/s
 #   course asks for (eval.max_payload.min_progress 0.5);

@@ -4,10 +4,8 @@
 # energy gate, and payloads drawn from Table I's whole span (0-12 kg) from the first iteration.
 # The paper trains both "with the same payload randomization range" (§V-A); the staged payload
 # curriculum is part of AHC's dual-axis curriculum, and Walk-These-Ways randomises mass from the
-# start. Staged payloads would not give WTW that range: its first study run
-# (results/pilot/wtw_s0) never left stage 1 (0-4 kg), its Eq 10 statistic 0.48 at 1300
-# iterations against c = 0.5 (docs/history.md, "WTW's payloads"). `variant=wtw payload=staged`
-# is that reading.
+# start. Staged payloads would not give WTW that range (docs/history.md, "WTW's payloads");
+# `variant=wtw payload=staged` is that reading.
 defaults:
   - override /curriculum: grid
   - override /gate: "off"

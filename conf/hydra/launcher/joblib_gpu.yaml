@@ -19,9 +19,8 @@ callbacks:
     _target_: ahc.sweep.PinGpus
     # GPU ids to hand out; null: CUDA_VISIBLE_DEVICES of the launching shell, else every device.
     gpus: null
-    # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU. It pays only under CUDA MPS:
-    # 3 jobs on an H100 gave 1.26x one job's env steps/s with MPS, 0.95x without (1.28x and
-    # 0.96x with experiment=paper's levers) (docs/benchmarks.md, "jobs sharing one GPU").
+    # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU. It pays only under CUDA MPS
+    # (docs/benchmarks.md, "jobs sharing a GPU").
     gpus_per_job: 1
     # CUDA MPS where jobs share a GPU: auto starts its control daemon unless one runs (and stops
     # it after the sweep), warning if it cannot; false: never.
