@@ -1,26 +1,6 @@
-"""A run's payload capacity from its capacity trials: the heaviest payload carried before the
-first failure, and the payload at which half the trials fail, from a logistic fit of failure
-against payload with a bootstrap interval. One definition for `ahc eval` (eval.json) and
-`ahc report` (from the CSVs).
-
-The 50 % payload: failure ~ Bernoulli(σ(a + b·payload)), fitted by maximum likelihood (Newton's
-method on the trials grouped by payload); the payload is −a/b. Where the likelihood has no
-maximum the data say so, and so does the result (``status``):
-- ``above``: no trial of the grid failed; the 50 % payload lies above the grid's top;
-- ``below``: every trial failed; it lies below the grid's lightest payload;
-- ``separated``: every trial carried up to some payload and every trial failed above it (at
-  most one payload has both): the slope of the fit is infinite and the 50 % payload is that
-  payload, or the midpoint of the gap between the heaviest all-carried and the lightest
-  all-failed payload; its interval is at least that gap (the bootstrap's resamples are all
-  separated alike);
-- ``not_increasing``: failure does not grow with the payload (the slope is ≤ 0): no estimate;
-- ``fit``: a finite maximum, −a/b.
-The interval is a percentile bootstrap: trials are resampled with replacement within each
-payload (a seeded generator; ``resamples`` and ``level`` from ``report.capacity``), each
-resample estimated by the same rules; a resample with no failure counts as +∞, one with nothing
-carried as −∞, so a bound beyond the grid is open (±∞). Resamples without an estimate
-(``not_increasing``) are left out and counted.
-"""
+"""A run's payload capacity from its capacity trials, one definition for `ahc eval` (eval.json)
+and `ahc report` (the CSVs): the heaviest payload carried before the first failure, and the 50 %
+failure payload of a logistic fit with a bootstrap interval (docs/design.md §9, "Capacities")."""
 
 from __future__ import annotations
 
@@ -130,7 +110,8 @@ def _estimates(x: np.ndarray, k: np.ndarray, n: np.ndarray) -> tuple[np.ndarray,
 
 
 def fifty(payload, failed, *, resamples: int, level: float, seed: int) -> Fifty:
-    """The 50 % failure payload of trials (``payload``, ``failed``: one entry per trial)."""
+    """The 50 % failure payload of trials (``payload``, ``failed``: one entry per trial); its
+    statuses and interval are docs/design.md §9's."""
     x, k, n = _grouped(payload, failed)
     kg, status = (v[0] for v in _estimates(x, k[None], n))
     # Resampling the trials of a payload with replacement: a payload whose trials all failed

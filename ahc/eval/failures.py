@@ -1,20 +1,6 @@
-"""Why a capacity trial failed: one definition for `ahc eval` (its CSVs and eval.json) and
-`ahc report` (which reads them back, old CSVs included).
-
-A trial of max_speed or max_payload has one failure mode, the first that applies of:
-- ``torque_limit``: a joint sat at its torque limit for too long before any fall
-  (``eval.torque_limit``; the paper's real robot "stopped for protection");
-- ``fall``: a fall or a physics blow-up;
-- max_speed: ``slow``, its best sustained speed stayed under the speed a trial must reach to have
-  carried its payload (``report.moving_speed``, or one of ``report.carried_speeds``);
-- max_payload (the 1 m/s course): ``no_progress``, under ``min_progress`` of the commanded
-  distance; ``lateral_drift``, more than ``max_lateral_m`` sideways;
-and ``none`` when the trial carried its payload. CSVs written before the torque rule have no
-``torque_limited`` column (the rule is then not applied), and max_payload CSVs of then no
-``failure`` column: their failed trials are ``unrecorded``.
-
-Torch-free: the report reads CSVs with pandas, the evaluation passes its rows as columns.
-"""
+"""Why a capacity trial failed, one definition for `ahc eval` (its CSVs and eval.json) and
+`ahc report`, old CSVs included (docs/design.md §9, "Failure modes"). Torch-free: the report
+reads CSVs with pandas, the evaluation passes its rows as columns."""
 
 from __future__ import annotations
 

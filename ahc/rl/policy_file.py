@@ -1,24 +1,5 @@
-"""``RUN/policy.pt``: a run's policy alone, in a small file that outlives its checkpoints.
-
-Written with every checkpoint (so at the end of training it holds the final policy) and kept
-when a run goes into ``results/``; ``ahc eval``, ``ahc play`` and ``ahc export`` read it where
-the run has no ``checkpoints/``. The format (docs/design.md §4, "The policy file"), version 1:
-a dict that ``torch.load(path, weights_only=True)`` reads, of plain values and float32 CPU
-tensors:
-
-- ``format`` ("ahc-policy"), ``version`` (1), ``iteration``, ``env_steps``;
-- ``history`` H, ``obs_step_dim`` D, ``obs_dim`` = H·D, ``priv_dim`` (5), ``action_dim`` (12);
-- ``activation`` ("elu", "relu" or "tanh"), ``actor_hidden``, ``adaptation_hidden`` (widths);
-- ``align_inputs``: how the run's first layers padded their inputs for speed (their weights
-  are plain ``nn.Linear`` weights either way);
-- ``obs_norm``, ``priv_norm``: ``enabled``, ``clip``, ``eps``, ``mean``, ``std``;
-- ``adaptation``, ``actor``: state dicts of ``nn.Sequential`` MLPs (Linear, activation, …,
-  Linear: keys ``0.weight``, ``0.bias``, ``2.weight``, …); ``log_std``: the Gaussian's.
-
-The deterministic policy, history x (B, H·D) → action (B, 12):
-h = clamp((x − mean) / (std + eps), −clip, clip) (obs_norm; h = x when not enabled),
-ẑ = adaptation(h), action = actor([h, ẑ]). No critic, no optimiser.
-"""
+"""``RUN/policy.pt``: a run's policy alone, in a small file that outlives its checkpoints. Its
+format, version 1, and how a script reads it without ahc: docs/design.md §4, "The policy file"."""
 
 from __future__ import annotations
 
