@@ -1,27 +1,6 @@
-"""AHC's Elo-based dynamic velocity curriculum (paper §III-A, Eqs 2–9).
-
-The functional core (:func:`elo_update`, :func:`pfsp_probabilities`) is public and
-independent of the grid; :class:`EloCurriculum` applies it to the active cells.
-
-Two points the paper leaves open (docs/design.md §3), both options of ``conf/curriculum/elo.yaml``:
-
-(a) ``policy_score``. Eq 3 as printed, q_p = (1/N) Σ q_i (``"paper"``), gives the policy the
-    tasks' mean score: for N + 1 = 2 then q_p = q_1, S_p = 1/2 whatever happens, and the policy's
-    rating drifts towards the task's. ``"mean_win"`` (default), q_p = (1/N) Σ s_i, is the reading
-    under which the paper's N + 1 = 2 check holds: E is then exactly the classical expectation
-    and ΔR_p = K(S_p − E_p) with S_p = σ((2 s_1 − 1)/τ), the classical update with the game
-    result replaced by a monotone score of the win rate (1/2 for a draw exactly, → 1 or 0 for a
-    won or lost game as τ, δ → 0).
-(b) ``participants``. ``"played"`` (default): tasks with matchups in this batch; ``"active"``:
-    every active task, unplayed ones at s = δ/2δ = 1/2 (Eq 2 with m = n = 0).
-
-A property of Eqs 4–6 worth knowing when reading ratings: E_i <= 2/(N+1) (a player above
-everyone expects N of the (N+1)N/2 pair scores), while S_i can be anything up to 1. A player
-whose S_i stays above 2/(N+1) — with τ = 0.5, one whose q exceeds the players' typical q by
-about τ·ln 2 ≈ 0.35, e.g. the policy when it wins most matchups — gains rating every iteration
-without bound. Only differences matter (Eqs 5, 7), so this is a drift, not an error; ratings
-stay finite floats and Eq 5's logits are clamped (see :func:`expected_scores`).
-"""
+"""AHC's Elo-based velocity curriculum (paper §III-A, Eqs 2–9): a functional core independent of
+the grid (:func:`elo_update`, :func:`pfsp_probabilities`) and :class:`EloCurriculum` on the
+active cells. The readings the paper leaves open, and why ratings drift: docs/design.md §3."""
 
 from __future__ import annotations
 

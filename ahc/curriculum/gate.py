@@ -1,26 +1,6 @@
-"""The success gate (paper §III-C, Eqs 11–12): per-step signals and the segment verdict.
-
-A matchup is one command segment of one env. Per step the environment computes Eqs 11–12 with
-:meth:`SuccessGate.rewards` and adds the step's :data:`SIGNALS` with
-:meth:`SuccessGate.accumulate`; at the segment's end (command resample, timeout or fall)
-:meth:`SuccessGate.finish` turns the segment means into a win or a loss and resets those envs'
-sums.
-
-Two success tests (``success.rule``):
-
-- ``ahc`` (paper Eqs 11–12): win ⇔ not fell ∧ r̄_vx ≥ γ_v ∧ r̄_ωz ≥ γ_ω, means over the
-  segment's steps.
-- ``wtw`` (Walk-These-Ways' ``RewardThresholdCurriculum`` test): win ⇔ not fell ∧ each of its
-  four reward kernels (xy-velocity and yaw tracking, the two contact-schedule terms) summed over
-  the segment and divided by the *nominal* segment length exceeds its threshold (a segment cut
-  short counts its missing steps as zero, as WTW's ``command_sums / ep_len`` does).
-
-With ``in_success`` on, either test also needs the segment's energy statistic (Eq 12, see
-:func:`energy_statistic`) at or above γ_en of its measured |v_x| band; off, r_en is only logged.
-γ_en per band is ``fixed`` or ``follow``s the policy: the ``reject_share`` quantile of the
-statistic over the band's last tracked segments (tracked: the test above without the energy
-term), kept in the gate's state and updated once per iteration (:meth:`SuccessGate.update`).
-"""
+"""The success gate (paper §III-C, Eqs 11–12): per step :meth:`SuccessGate.rewards` and
+:meth:`~SuccessGate.accumulate`, at a segment's end :meth:`~SuccessGate.finish`'s win or loss.
+The success tests: docs/design.md §2; the energy threshold and its bands: docs/gate.md."""
 
 from __future__ import annotations
 
