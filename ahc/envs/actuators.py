@@ -1,22 +1,6 @@
-"""Actuator models: how a joint target becomes a joint torque, at the physics rate (the
-``actuator`` group, :mod:`ahc.envs.config`).
-
-- ``ideal_pd``: MuJoCo's position servos, τ = clip(s · (kp (q* − q) − kd q̇), ±τ_lim), with the
-  robot's gains (``robot.pd``) and per-joint limits; the first study's model. No lag, no offset.
-- ``network``: an actuator network in Walk-These-Ways' format (a TorchScript MLP, 6 inputs per
-  joint: q − q* now and at the two previous physics steps, then q̇ now and at the two previous
-  steps; one output, the torque), then × motor strength, then the robot's torque limits.
-- ``dc_motor``: τ = s · (kp (q* − q) − kd q̇) clipped to the DC-motor envelope
-  [τ_lim (−1 − q̇/q̇_max), τ_lim (1 − q̇/q̇_max)] ∩ [−τ_lim, τ_lim] (the robot's torque and joint
-  speed limits): no torque at all past the no-load speed, braking beyond it.
-
-``network`` and ``dc_motor`` see the target through a lag buffer of ``lag_steps`` physics steps
-and a per-env motor offset (the target is q* + o). Their torques are computed outside MuJoCo
-before every physics step, from the state at its start (what MuJoCo's servos see too), and
-applied by torque actuators. The CPU backend runs :class:`ActuatorState` (torch); the Warp
-backend runs the same law as kernels (:mod:`ahc.envs.sim.warp_actuator`); tests hold both to
-the TorchScript file evaluated directly.
-"""
+"""Actuator models: how a joint target becomes a joint torque at the physics rate (the ``actuator``
+group, :mod:`ahc.envs.config`; docs/design.md §7). The CPU backend runs :class:`ActuatorState`,
+the Warp backend the same law as kernels (:mod:`ahc.envs.sim.warp_actuator`)."""
 
 from __future__ import annotations
 

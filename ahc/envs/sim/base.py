@@ -1,20 +1,6 @@
-"""The simulator interface the task layer is written against.
-
-The task (observations, rewards, commands, curriculum hooks) lives in torch and never imports a
-simulator. A backend steps ``num_envs`` copies of one robot model with PD position control at
-the physics rate and exposes the resulting state as torch tensors on :attr:`Simulator.device`.
-Two backends implement it: ``sim=mujoco`` (CPU, :mod:`ahc.envs.sim.mujoco_cpu`) and
-``sim=warp`` (MuJoCo Warp, :mod:`ahc.envs.sim.warp_gpu`).
-
-Conventions (both backends, both robots):
-- joint / actuator order: FL, FR, RL, RR legs, each hip (abduction), thigh, calf;
-- ``qpos`` = base position (3), base quaternion w, x, y, z (4), 12 joint angles;
-  ``qvel`` = base linear velocity in the world frame (3), base angular velocity in the
-  base frame (3), 12 joint velocities (MuJoCo's free-joint convention);
-- foot order FL, FR, RL, RR; every tensor's leading dimension is ``num_envs``;
-- ``env_ids`` is a bool mask (N,) or an index tensor (k,); a per-env argument then has either
-  N rows (only the selected ones are read) or one row per selected env.
-"""
+"""The simulator interface the task layer is written against: the task lives in torch and never
+imports a simulator; ``sim=mujoco`` (:mod:`.mujoco_cpu`) and ``sim=warp`` (:mod:`.warp_gpu`)
+implement it (docs/design.md §7, "The two backends")."""
 
 from __future__ import annotations
 
@@ -88,9 +74,19 @@ class SimOutputs:
 
 
 class Simulator(ABC):
-    """N parallel copies of one robot, stepped ``decimation`` physics steps per control step.
+    """N parallel copies of one robot, stepped ``decimation`` physics steps per control step, with
+    PD position control at the physics rate; the state is torch tensors on :attr:`device`.
 
-    Every field of :class:`SimOutputs` is a read-only property of the same name.
+    Every field of :class:`SimOutputs` is a read-only property of the same name. Conventions
+    (both backends, both robots):
+
+    - joint / actuator order: FL, FR, RL, RR legs, each hip (abduction), thigh, calf;
+    - ``qpos`` = base position (3), base quaternion w, x, y, z (4), 12 joint angles;
+      ``qvel`` = base linear velocity in the world frame (3), base angular velocity in the
+      base frame (3), 12 joint velocities (MuJoCo's free-joint convention);
+    - foot order FL, FR, RL, RR; every tensor's leading dimension is ``num_envs``;
+    - ``env_ids`` is a bool mask (N,) or an index tensor (k,); a per-env argument then has either
+      N rows (only the selected ones are read) or one row per selected env.
     """
 
     num_envs: int

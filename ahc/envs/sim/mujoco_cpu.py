@@ -1,22 +1,5 @@
-"""``sim=mujoco``: N Go2 envs on the CPU, stepped in parallel by ``mujoco.rollout`` on a thread pool.
-
-Each env owns a copy of the compiled model, so the per-env physical parameters (payload mass,
-inertia and centre of mass, friction, contact damping, PD gains, motor strength) are plain model
-fields. One control step is one ``rollout`` call of ``decimation`` physics steps for all envs,
-with the PD servos (MuJoCo actuators) running at the physics rate.
-
-Sensor readings (contacts, feet, actuator forces) are those MuJoCo computes inside each
-``mj_step``, before it integrates: the values of the last substep describe the state one physics
-step before :attr:`qpos` / :attr:`qvel`. MuJoCo Warp's ``step`` has the same timing.
-
-The solver's warmstart (qacc_warmstart) is carried across the substeps of a control step but
-starts from zero at each control step: rollout returns no warmstart, and carrying it would save
-nothing (docs/history.md, "Newton iterations").
-
-A physics blow-up never raises: MuJoCo's automatic reset is switched off, so a diverging env keeps
-its NaN/inf state for the task to see (and reset); an env that MuJoCo stopped for any other
-warning (e.g. a full contact buffer) is marked NaN too.
-"""
+"""``sim=mujoco``: N Go2 envs on the CPU, one model copy each, stepped in parallel by
+``mujoco.rollout`` on a thread pool (docs/design.md §7, "The two backends")."""
 
 from __future__ import annotations
 

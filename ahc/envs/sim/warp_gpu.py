@@ -1,41 +1,5 @@
-"""``sim=warp``: N Go2 envs in MuJoCo Warp, one batched model and data, state shared with torch.
-
-One ``mujoco_warp`` model holds every env ("world"). The per-env physical parameters are model
-fields with a leading nworld dimension (``put_model(batch_sizes=…)``): the payload's
-``body_mass`` / ``body_inertia`` / ``body_ipos``, ``geom_friction`` of the feet and floor,
-``geom_solref`` of every robot geom and the floor, ``actuator_gainprm`` / ``actuator_biasprm``
-(PD gains × motor strength), as in the CPU backend; and the constants MuJoCo derives from the
-masses (``body_subtreemass``, ``body_invweight0``, ``dof_invweight0``: what ``mj_setConst``
-recomputes on the CPU), computed in torch from the closed form of a payload welded to the free
-trunk (:mod:`.payload_inertia`), since ``mujoco_warp.set_const`` costs hundreds of launches.
-
-State, controls and outputs are torch views of Warp arrays (``wp.to_torch``, no copies). One
-control step is one replay of a captured graph (a CUDA graph on CUDA; Warp's CPU graphs replay
-in C++): ``decimation`` × ``mujoco_warp.step``, each followed by two small kernels (Eq 13 power
-accumulated from the actuatorfrc × jointvel sensors; the capacity guard), then one kernel that
-writes the float32 outputs (:mod:`.warp_kernels`). PD control runs in MuJoCo's actuators at the
-physics rate.
-
-Resets and parameter changes take a bool mask (N,) with N-row tensors and merge with
-``torch.where``: no host round trip. Sensor outputs of reset envs (feet, contacts, torque,
-power) are recomputed lazily, by one batched ``forward`` when one of them is next read: the
-task reads only ``qpos`` / ``qvel`` after a reset, so its steps never pay for it. Their values
-are those of the CPU backend: the new state, held by the last targets.
-
-Capacities (contacts, constraint rows per world) are fixed at construction. A world whose step
-overflowed one of them has wrong physics: the guard kernel sets its state to NaN, so the task
-resets it as a blow-up (the CPU backend treats an env stopped by a full contact buffer the same
-way), and records which capacity overflowed. :meth:`WarpSim.check` reads the record (one host
-sync) and logs a warning or raises; ``step`` calls it every ``sim.overflow_check_every`` steps.
-
-Differences from the CPU backend: float32 physics; the solver's warmstart is carried across
-control steps (the CPU's rollout restarts it from zero each control step), so fewer Newton
-iterations converge; MuJoCo Warp raises the solver tolerance to at least 1e-6; an absurd state
-(e.g. 1e12 rad/s) stays finite instead of turning into NaN (the task's speed limit catches it),
-and a NaN world's quaternion is renormalised to a finite one; a CUDA run's float rounding differs
-from run to run, with ``sim.deterministic`` too (far slower, and two sims built alike still part:
-docs/benchmarks.md, "reproducible").
-"""
+"""``sim=warp``: N Go2 envs as the worlds of one MuJoCo Warp model, state shared with torch, one
+control step one replay of a captured graph (docs/design.md §7, "The two backends")."""
 
 from __future__ import annotations
 
