@@ -1,28 +1,6 @@
-"""PPO with concurrent adaptation-module training (paper §III-D, refs [48], [49]; docs/design.md §8).
-
-The training loop steps a batched torch env itself (like rsl_rl) and drives this learner::
-
-    ppo = PPO(cfg.algo, H * D, 5, 12, N, dev, seed=cfg.seed)
-    for it in range(iterations):
-        for t in range(ppo.num_steps):
-            action, log_prob, value = ppo.act(obs, priv)
-            result = env.step(action)  # a StepResult: reward, terminated, …, the next obs, priv
-            ppo.store(t, Transition(obs, priv, action, log_prob, value, result))
-            obs, priv = result.obs, result.priv
-        stats = ppo.update(obs, priv)
-
-The rollout and its advantages live in :mod:`ahc.rl.storage` (with how time-outs are
-bootstrapped); the loss is :mod:`ahc.rl.loss`'s.
-
-Normalisation statistics are frozen while a rollout is collected and optimised on (so that the
-stored log-probs are exactly the behaviour policy's and the first ratio is 1) and are merged
-with that rollout at the end of :meth:`PPO.update`.
-
-Host synchronisation: none in :meth:`act`, :meth:`store` or inside the minibatch loop (the lr is
-a device tensor adapted in place; Adam is fused and takes it as a tensor); :meth:`update` syncs
-once to return its statistics as floats (and once more to select truncated entries when final
-observations were stored).
-"""
+"""PPO with concurrent adaptation-module training (paper §III-D, refs [48], [49]): act, store, the
+minibatch update and the adaptive lr. The rollout and its advantages are :mod:`ahc.rl.storage`'s,
+the loss :mod:`ahc.rl.loss`'s; what is frozen when, and where it syncs: docs/design.md §8."""
 
 from __future__ import annotations
 
@@ -110,6 +88,17 @@ def _update_graph_wanted(mode, device: torch.device) -> bool:
 
 class PPO:
     """Clipped PPO + adaptation module, on one device, for a fixed number of envs.
+
+    The training loop steps a batched torch env itself (like rsl_rl) and drives it::
+
+        ppo = PPO(cfg.algo, H * D, 5, 12, N, dev, seed=cfg.seed)
+        for it in range(iterations):
+            for t in range(ppo.num_steps):
+                action, log_prob, value = ppo.act(obs, priv)
+                result = env.step(action)  # a StepResult: reward, terminated, …, the next obs, priv
+                ppo.store(t, Transition(obs, priv, action, log_prob, value, result))
+                obs, priv = result.obs, result.priv
+            stats = ppo.update(obs, priv)
 
     Args:
         cfg: the ``algo`` config node (:class:`ahc.rl.config.PpoCfg`).

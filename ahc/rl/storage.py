@@ -1,21 +1,5 @@
-"""The rollout storage: one iteration's transitions, preallocated on the device, and GAE over them.
-
-A TensorDict of batch shape [T, N] (keys ``obs`` (T, N, H·D), ``priv`` (T, N, P), ``action`` and
-``loc`` (the behaviour mean) (T, N, A), ``action_log_prob``, ``state_value``, ``reward`` (T, N),
-``terminated``, ``truncated`` (T, N) bool; ``final_obs``/``final_priv`` when the loop provides
-them). Entry t holds the observation the action was taken in and what the step that followed
-returned.
-
-Time-outs: a truncated step is bootstrapped, a terminated one is not. After an auto-reset the
-next observation belongs to the new episode, so the value of the pre-reset state s_{t+1} is not
-in the rollout. If the step's result holds the pre-reset observation (``final_obs``,
-``final_priv``), :meth:`RolloutStorage.bootstrap_values` evaluates V(s_{t+1}) on the truncated
-entries (one batched critic pass over those entries only; selecting them costs one host sync per
-update). Otherwise V(s_t), the value of the state the last action was taken in, stands in for
-it: rsl_rl's ``rewards += γ·V(s_t)·time_outs``, one step apart and nearly the same. GAE is then
-TorchRL's (:func:`gae`): δ_t = r_t + γ(1 − terminated_t)·V_next_t − V_t, with V_next_t the
-bootstrap value at a truncation, and the traces cut at terminated or truncated.
-"""
+"""The rollout storage: one iteration's transitions, preallocated on the device as a [T, N]
+TensorDict, and GAE over them, with time-outs bootstrapped (docs/design.md §8)."""
 
 from __future__ import annotations
 
@@ -86,7 +70,13 @@ ValueFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 class RolloutStorage:
-    """``num_steps`` × ``num_envs`` transitions on ``device``; :attr:`data` is the TensorDict."""
+    """``num_steps`` × ``num_envs`` transitions on ``device``; :attr:`data` is the TensorDict.
+
+    Its keys: ``obs`` (T, N, H·D), ``priv`` (T, N, P), ``action`` and ``loc`` (the behaviour
+    mean) (T, N, A), ``action_log_prob``, ``state_value``, ``reward`` (T, N), ``terminated``,
+    ``truncated`` (T, N) bool; ``final_obs``/``final_priv`` when the loop provides them. Entry t
+    holds the observation the action was taken in and what the step that followed returned.
+    """
 
     def __init__(self, num_steps: int, num_envs: int, obs_dim: int, priv_dim: int, action_dim: int, device):
         T, N, dev = num_steps, num_envs, torch.device(device)
