@@ -1,19 +1,6 @@
 """`ahc ablate [OVERRIDES…]`: the default AHC configuration and each variant the overrides name,
 times ``ablate.seeds``, as one Hydra multirun in one sweep folder; each job trains, then
-evaluates; then `ahc report` on the folder.
-
-Which override is what (conf/ablate/default.yaml):
-- a key in ``ablate.settings`` (sizes, places or schedules runs: ``experiment``, ``env.num_envs``,
-  ``train.*``, ``eval.*``, …) and Hydra's own (``hydra/launcher=joblib``, ``hydra.launcher.*``)
-  apply to every job, one value each;
-- any other override is an axis: its values and the default value (``gate=off`` sweeps
-  ``gate=on,off``); the jobs are the cross product of the axes, times the seeds;
-- a bare word names a study (``ablate.studies``): ``paper`` is ``variant=ahc,ahc_wo_gate,wtw``.
-
-Every job's config is composed and validated before anything is launched (exit 2 on bad
-input). A job that raises writes a ``FAILED`` marker into its folder (first line: the reason)
-and the sweep goes on; at the end the failed jobs are listed and the exit code is 1.
-"""
+evaluates; then `ahc report` on the folder (README, "Reproducing the paper")."""
 
 from __future__ import annotations
 

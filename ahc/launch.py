@@ -1,23 +1,6 @@
-"""Starting and ending the ranks of a data-parallel run (``torch.distributed``), one per GPU.
-
-How a run becomes distributed:
-
-- under ``torchrun`` (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK`` in the environment), every
-  process is one rank: ``torchrun --nproc_per_node=K -m ahc.cli train ...``;
-- ``ahc train distributed=true`` outside torchrun: the Hydra job (in its run folder) starts
-  ``python -m torch.distributed.run --standalone --nproc_per_node=K -m ahc.cli train <the job's
-  overrides> hydra.run.dir=<that folder>`` and waits for it (:func:`start_ranks`). K is
-  ``nproc_per_node`` (``auto``: the visible CUDA devices). This is also how a Slurm job (one task
-  with K GPUs, ``hydra/launcher=slurm_gpu``) or a local sweep job pinned to K GPUs
-  (``hydra/launcher=joblib_gpu``) trains on all of its GPUs.
-
-The backend is NCCL for CUDA tensors and gloo for CPU ones (one process group with both when
-CUDA is present, gloo alone otherwise); rank r trains on ``cuda:LOCAL_RANK``.
-
-A finished run ends every rank together (:func:`finish`: a barrier, then the group destroyed), and
-a rank leaves without the C++ libraries' exit-time teardown (:func:`exit_rank`). What the ranks
-then compute together is :mod:`ahc.distributed`'s collectives.
-"""
+"""Starting and ending the ranks of a data-parallel run (``torch.distributed``), one per GPU:
+under ``torchrun``, or started by ``ahc train distributed=true`` itself (:func:`start_ranks`);
+NCCL for CUDA tensors, gloo for the rest (README, "Multi-GPU and sweeps"; docs/design.md §6)."""
 
 from __future__ import annotations
 

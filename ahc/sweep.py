@@ -1,20 +1,6 @@
-"""One GPU (or a few) per local sweep job: ``hydra/launcher=joblib_gpu`` (conf/hydra/launcher/).
-
-joblib runs the jobs of a sweep in a pool of worker processes, each job after another in the
-same worker; a CUDA context, once a job made one, stays on its GPU for the worker's life. So the
-GPUs are pinned per worker, not per job number: the first job a worker runs claims a free slot
-(an exclusive ``flock`` on ``slot<i>.lock`` in a folder of this sweep, held until the worker
-exits, so a worker that dies frees its slot) and sets ``CUDA_VISIBLE_DEVICES`` to that slot's
-GPUs before anything in the worker touches CUDA; its later jobs keep the slot. With
-``n_jobs`` = the number of slots (the config's default) no two running jobs share a GPU.
-
-Slot i holds GPUs ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``): a job with k > 1 GPUs trains on
-all of them with ``distributed=true`` (:mod:`ahc.launch`). ``gpus_per_job`` = 1/m makes m slots
-of each GPU: m jobs share it, for runs too small to fill one. Jobs sharing a GPU without CUDA
-MPS time-slice it and lose throughput; with MPS their kernels run side by side. So a sweep whose
-slots share GPUs starts the MPS control daemon unless one is running (``mps``: auto), and stops
-it at the sweep's end if it started it.
-"""
+"""One GPU (or a few, or a share of one) per local sweep job, ``hydra/launcher=joblib_gpu``: each
+joblib worker claims a slot of GPUs at its first job, since its CUDA context cannot move, and
+jobs sharing a GPU run under CUDA MPS (README, "Multi-GPU and sweeps")."""
 
 from __future__ import annotations
 
@@ -206,6 +192,16 @@ class MpsDaemon:
 
 class PinGpus(Callback):
     """Hydra callback of ``hydra/launcher=joblib_gpu``: pins each sweep job's worker to its GPUs.
+
+    joblib runs a sweep's jobs in a pool of worker processes, each job after another in the same
+    worker, and a CUDA context, once a job made one, stays on its GPU for the worker's life. So
+    the first job a worker runs claims a free slot (an exclusive ``flock`` on ``slot<i>.lock`` in
+    a folder of this sweep, held until the worker exits, so a worker that dies frees its slot)
+    and sets ``CUDA_VISIBLE_DEVICES`` to the slot's GPUs before anything touches CUDA; its later
+    jobs keep it. Slot i holds ``gpus[i*k:(i+1)*k]`` (k = ``gpus_per_job``); with ``n_jobs`` =
+    the number of slots (the config's default) no two running jobs share a GPU. Where slots
+    share GPUs the sweep starts the MPS control daemon unless one runs, and stops it at the end
+    if it started it.
 
     ``gpus``: the GPU ids to hand out (null: ``CUDA_VISIBLE_DEVICES`` of the launching process,
     else all CUDA devices); ``gpus_per_job``: GPUs per job (k > 1 wants ``distributed=true``),

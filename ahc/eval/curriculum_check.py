@@ -1,19 +1,8 @@
 """Two checks of a trained run's curricula: the Elo rating's cycle and the energy gate's share.
 
-``python -m ahc.eval.curriculum_check RUN [--after 400] [--out DIR]`` reads ``RUN/metrics.csv``
-(or ``.csv.gz``) and ``RUN/segments.pt`` and prints, then writes to ``DIR`` (default
-``RUN/eval/curriculum_check``: ``elo_spectrum.csv``, ``elo_spectrum.png``, ``gate_bands.csv``,
-``summary.json``):
-
-- the policy rating after iteration ``--after``, less its TREND-iteration centred mean: its
-  periodogram, the strongest period between PERIODS and its share of the detrended variance,
-  the autocorrelation's highest peak at lags in LAGS, the swing (95th minus 5th percentile), and
-  whether that makes a cycle (:func:`periodic`); the first study's runs had one at 57–58
-  iterations (docs/history.md, "Elo ratings at GPU scale");
-- per measured-|v_x| band of the run's gate (the ``gate`` group's when the run had one band), the
-  tracked segments of the log (the success test without its energy term, by the gate's own
-  code) and the share of them the run's gate rejected (their logged verdict).
-"""
+``python -m ahc.eval.curriculum_check RUN [--after 400] [--out DIR]`` prints :func:`rating_cycle`
+of the policy rating (``RUN/metrics.csv``) and :func:`gate_bands` of the segment log, and writes
+them to ``DIR`` (default ``RUN/eval/curriculum_check``)."""
 
 from __future__ import annotations
 
@@ -91,7 +80,9 @@ def periodic(cycle: dict) -> bool:
 
 
 def gate_bands(run: pathlib.Path) -> pd.DataFrame:
-    """Per |v_x| band: the log's tracked segments and the share of them the run's gate rejected."""
+    """Per measured-|v_x| band of the run's gate (the ``gate`` group's when the run had one band):
+    the log's tracked segments (the success test without its energy term, by the gate's own code)
+    and the share of them the run's gate rejected (their logged verdict)."""
     seg = torch.load(run / "segments.pt", weights_only=True)
     params = GateParams.from_cfg(OmegaConf.load(run / ".hydra" / "config.yaml"))
     bands = params.bands if len(params.bands) > 1 else tuple(float(b) for b in compose().gate.bands)

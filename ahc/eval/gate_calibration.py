@@ -1,25 +1,8 @@
 """Calibrating the energy gate (Eq 12) from trained policies' finished segments.
 
-``python -m ahc.eval.gate_calibration RUN [RUN ...] [--share Q] [--statistic segment]`` reads
-each ``RUN/segments.pt`` (the gate's segment log, written with every checkpoint; several runs'
-logs are pooled) and, over the *tracked* segments (those the success test passes without its
-energy term: no fall, r̄_vx >= γ_v and r̄_ωz >= γ_ω; the matchups the energy term decides),
-
-1. fits the policy's power as P / ((m + m_p) g) ≈ a + b |v_x| + c |ω_z| (least squares);
-2. proposes Eq 12's scale factors so that its denominator follows that power: λ_x = 1 (the unit),
-   ε = a / b, λ_z = c / b, which makes the exponent of a typical tracked segment b at every
-   speed (``segment`` statistic only: the ``step_mean`` one cannot be recomputed from a log
-   under other factors, so it keeps the logs' own);
-3. proposes γ_en per |v_x| band (``gate.bands``) as the band's ``share`` quantile of the energy
-   statistic the gate tests (:func:`ahc.curriculum.gate.energy_statistic`) under those factors:
-   the gate then rejects that share of each band's tracked segments. A band with fewer than
-   ``gate.follow.min_segments`` of them takes its nearest well-filled band's value.
-
-It then applies the proposal with the gate's own code (:func:`ahc.curriculum.gate.decide`) to the
-same segments and prints, per band, the share each gate (the runs' own and the proposed) rejects.
-The defaults (share, statistic, bands) are those of the composed ``conf/``. Runs on the CPU in a
-second.
-"""
+``python -m ahc.eval.gate_calibration RUN [RUN ...] [--share Q] [--statistic segment]``: the fit
+of the tracked segments' power, the proposed factors and γ_en per band, and what each gate
+rejects are docs/gate.md's "Calibrating γ_en, λ_x, λ_z (and ε)"."""
 
 from __future__ import annotations
 
