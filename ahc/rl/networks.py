@@ -1,15 +1,6 @@
-"""Actor, critic and adaptation module (paper §III-D and Fig 4; docs/design.md §8).
-
-- Adaptation module: normalised observation history (H·D) → ẑ_p, the estimate of the
-  privileged vector z_p, trained by regression on z_p concurrently with PPO (paper ref [49],
-  Ji et al. 2022). Its targets are the *normalised* z_p, so ẑ_p lives in normalised units.
-- Actor: [history, ẑ_p] → mean of a Gaussian whose std is state-independent and learned as a
-  log std (rsl_rl's ActorCritic learns the std directly; the log keeps it positive).
-- Critic: [history, z_p] → V (asymmetric actor-critic: the critic sees the true z_p).
-
-:class:`PolicyInference` is the deployment path, history → action mean, with plain tensors
-only (no TensorDict, no distributions), for TorchScript / ONNX export.
-"""
+"""Actor, critic and adaptation module (paper §III-D and Fig 4; docs/design.md §8), and
+:class:`PolicyInference`, the deployment path (history → action mean, plain tensors only, for
+TorchScript / ONNX export)."""
 
 from __future__ import annotations
 

@@ -1,15 +1,6 @@
-"""One collection step, the policy's act then the task's step: eager, or replayed as a CUDA graph.
-
-On a GPU an eager step is bound by kernel launches, not arithmetic: the task's rewards,
-observations, curricula and resets are hundreds of small kernels, each launched from Python
-while the GPU idles (docs/benchmarks.md). Recorded once into a CUDA graph, physics included
-(the simulator issues its launches into the same capture), the step is one launch.
-
-Replaying is only correct while every tensor the step reads and writes keeps its address: the
-task, curricula, simulator and networks update their state in place for this. The addresses
-are fingerprinted when recording; :meth:`RolloutStep.check` (once per iteration) compares them
-and re-records, with a warning, rather than replay a graph that reads replaced tensors.
-"""
+"""One collection step, the policy's act then the task's step: eager, or replayed as a CUDA graph,
+physics included, since an eager step on a GPU is bound by its hundreds of kernel launches
+(docs/design.md §5: what replaying requires, and how a moved tensor is caught)."""
 
 from __future__ import annotations
 
