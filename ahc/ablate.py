@@ -1,19 +1,6 @@
 """`ahc ablate [OVERRIDES…]`: the default AHC configuration and each variant the overrides name,
 times ``ablate.seeds``, as one Hydra multirun in one sweep folder; each job trains, then
-evaluates; then `ahc report` on the folder.
-
-Which override is what (conf/ablate/default.yaml):
-- a key in ``ablate.settings`` (sizes, places or schedules runs: ``experiment``, ``env.num_envs``,
-  ``train.*``, ``eval.*``, …) and Hydra's own (``hydra/launcher=joblib``, ``hydra.launcher.*``)
-  apply to every job, one value each;
-- any other override is an axis: its values and the default value (``gate=off`` sweeps
-  ``gate=on,off``); the jobs are the cross product of the axes, times the seeds;
-- a bare word names a study (``ablate.studies``): ``paper`` is ``variant=ahc,ahc_wo_gate,wtw``.
-
-Every job's config is composed and validated before anything is launched (exit 2 on bad
-input). A job that raises writes a ``FAILED`` marker into its folder (first line: the reason)
-and the sweep goes on; at the end the failed jobs are listed and the exit code is 1.
-"""
+evaluates; then `ahc report` on the folder (README, "Reproducing the paper")."""
 
 from __future__ import annotations
 
@@ -28,7 +15,7 @@ from dataclasses import dataclass
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import boolean, compose, get, one_line, register_validator
+from ahc.config import CONFIG_MODULE, boolean, compose, get, one_line, register_validator
 from ahc.errors import AhcError, ConfigError
 from ahc.hydra_app import (
     check_machine,
@@ -39,7 +26,8 @@ from ahc.hydra_app import (
     split_args,
     train_job,
 )
-from ahc.report.settings import FAILED_MARKER
+from ahc.report.settings import FAILED_MARKER, ReportSettings
+from ahc.rundir import LOCK, claim_new_folder
 
 log = logging.getLogger("ahc.ablate")
 
@@ -54,8 +42,6 @@ INFORMATIONAL = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
 def variant_names() -> list[str]:
     """The options of the `variant` group (conf/variant/*.yaml)."""
     import importlib.resources
-
-    from ahc.config import CONFIG_MODULE
 
     folder = importlib.resources.files(CONFIG_MODULE).joinpath("variant")
     return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
@@ -228,8 +214,6 @@ def plan(args: Sequence[str], *, now: datetime.datetime | None = None) -> Plan:
         base.ablate.dir
         or pathlib.Path(str(base.run_root)) / (now or datetime.datetime.now()).strftime(SWEEP_DIR_FORMAT)
     )
-    from ahc.rundir import LOCK
-
     if root.exists() and any(q.name != LOCK for q in root.iterdir()):
         raise ConfigError(f"{root}: the sweep folder already holds files; choose another ablate.dir")
     exclude = [*hydra_base.hydra.job.config.override_dirname.exclude_keys]
@@ -292,8 +276,6 @@ def launch_ablate(args: Sequence[str]) -> None:
         multirun=True,
         resume=False,
     )
-    from ahc.rundir import claim_new_folder
-
     # The sweep folder is this command's (a name of ablate.dir=null taken already in the same
     # second gets a suffix); each job then locks its own folder.
     folder, lock = claim_new_folder(
@@ -308,8 +290,8 @@ def launch_ablate(args: Sequence[str]) -> None:
     failed = failures(
         p.sweep_dir, expected=len(p.variants) * len(p.seeds), evaluated=bool(p.settings.ablate.evaluate)
     )
+    # Here: pandas and matplotlib, which every config composed would import (this is a validator module).
     from ahc.report.build import build_report, print_summary
-    from ahc.report.settings import ReportSettings
 
     try:
         print_summary(build_report(p.sweep_dir, ReportSettings.from_config(p.settings)), console)
@@ -348,6 +330,7 @@ def _job(cfg: DictConfig) -> None:
         # requeued after a pre-emption continues from its checkpoint.
         train_job(cfg, out, resume=requeued(out))
         if cfg.ablate.evaluate:
+            # Here: the evaluator, which every config composed would import (this is a validator module).
             from ahc.eval.runner import evaluate
 
             evaluate(out)  # the job's config (eval.* included) is the run's saved config

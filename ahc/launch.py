@@ -1,23 +1,6 @@
-"""Starting and ending the ranks of a data-parallel run (``torch.distributed``), one per GPU.
-
-How a run becomes distributed:
-
-- under ``torchrun`` (``RANK``, ``WORLD_SIZE``, ``LOCAL_RANK`` in the environment), every
-  process is one rank: ``torchrun --nproc_per_node=K -m ahc.cli train ...``;
-- ``ahc train distributed=true`` outside torchrun: the Hydra job (in its run folder) starts
-  ``python -m torch.distributed.run --standalone --nproc_per_node=K -m ahc.cli train <the job's
-  overrides> hydra.run.dir=<that folder>`` and waits for it (:func:`start_ranks`). K is
-  ``nproc_per_node`` (``auto``: the visible CUDA devices). This is also how a Slurm job (one task
-  with K GPUs, ``hydra/launcher=slurm_gpu``) or a local sweep job pinned to K GPUs
-  (``hydra/launcher=joblib_gpu``) trains on all of its GPUs.
-
-The backend is NCCL for CUDA tensors and gloo for CPU ones (one process group with both when
-CUDA is present, gloo alone otherwise); rank r trains on ``cuda:LOCAL_RANK``.
-
-A finished run ends every rank together (:func:`finish`: a barrier, then the group destroyed), and
-a rank leaves without the C++ libraries' exit-time teardown (:func:`exit_rank`). What the ranks
-then compute together is :mod:`ahc.distributed`'s collectives.
-"""
+"""Starting and ending the ranks of a data-parallel run (``torch.distributed``), one per GPU:
+under ``torchrun``, or started by ``ahc train distributed=true`` itself (:func:`start_ranks`);
+NCCL for CUDA tensors, gloo for the rest (README, "Multi-GPU and sweeps"; docs/design.md §6)."""
 
 from __future__ import annotations
 
@@ -32,13 +15,15 @@ from omegaconf import DictConfig
 
 from ahc import distributed
 from ahc.config import boolean, get, register_validator
+from ahc.distributed import ENV_LOCAL_RANK
 from ahc.errors import AhcError, ConfigError
 from ahc.placement import envs_per_rank
+from ahc.rundir import HELD_FOR_RANKS
 
 log = logging.getLogger("ahc.launch")
 
 # The environment torchrun (and `ahc train distributed=true`) gives each rank.
-ENV_RANK, ENV_WORLD, ENV_LOCAL_RANK = "RANK", "WORLD_SIZE", "LOCAL_RANK"
+ENV_RANK, ENV_WORLD = "RANK", "WORLD_SIZE"
 
 
 class RanksFailed(AhcError):
@@ -59,11 +44,6 @@ def launched() -> bool:
 
 def env_world_size() -> int:
     return int(os.environ.get(ENV_WORLD, "1"))
-
-
-def local_rank() -> int:
-    """This rank's index on its node (its GPU), 0 outside a process group."""
-    return int(os.environ.get(ENV_LOCAL_RANK, "0")) if distributed.initialized() else 0
 
 
 def nproc_setting(cfg: DictConfig) -> int | None:
@@ -204,8 +184,6 @@ def start_ranks(cfg: DictConfig, out: pathlib.Path, *, resume: bool, overrides: 
     """Train the job of ``cfg`` as ranks started on this node that write into ``out``: they
     re-compose the job's ``overrides`` (or, resuming, the run's saved ones); rank 0 rewrites
     ``.hydra/`` with the same content."""
-    from ahc.rundir import HELD_FOR_RANKS
-
     nproc = check_spawn(cfg)
     folder = quote(str(out.resolve()))
     # The ranks recompose a resumed run from its .hydra/overrides.yaml (this job just wrote it).

@@ -1,20 +1,6 @@
-"""``ahc portable RUN``: a run's checkpoint less its per-env state, small enough to carry the run
-to another machine, as ``RUN/checkpoints/portable.pt``.
-
-A training checkpoint (:meth:`ahc.training.Trainer.state_dict`) holds everything the next
-iteration reads, most of it per env: the simulator's state and parameters, the task's buffers and
-observation history, the episode and gate segment sums. At ``experiment=study_v2``'s 8192 envs
-that is ~67 MB of a ~97 MB file (docs/history.md, "Portable checkpoints"). The portable one keeps
-the rest: the networks with their normalisers, the optimiser, the learning rate, both curricula,
-the gate's thresholds and histogram, the gate's segment log, every random generator of rank 0,
-the iteration and env-step counters, the episode window and the logger's identity, under the
-same fingerprint and the same SHA-256 seal as every checkpoint.
-
-``ahc train resume=RUN`` resumes from it where it is the newest checkpoint of the folder (or the
-only one): every env starts a fresh episode, so the run goes on, not bit for bit
-(:meth:`ahc.training.Trainer.load_state_dict`). ``env.num_envs`` must still be the run's: the
-curricula, the minibatches and the run's recorded config all assume it.
-"""
+"""``ahc portable RUN``: the run's checkpoint less its per-env state (``checkpoints/portable.pt``),
+small enough to carry the run to another machine; ``resume=`` goes on from it with every env reset
+(docs/design.md §4; sizes in docs/history.md, "Portable checkpoints")."""
 
 from __future__ import annotations
 
@@ -22,6 +8,9 @@ import os
 import pathlib
 from collections.abc import Sequence
 
+from ahc import fingerprint
+from ahc.curriculum.gate import SuccessGate
+from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError
 from ahc.rundir import PORTABLE, RunDir, find_checkpoint, is_portable, own, owns_runs, save_checkpoint
 
@@ -34,10 +23,6 @@ PER_ENV = ("sim", "priv", "ranks")
 def strip(ckpt: dict, path: pathlib.Path | str = "checkpoint") -> dict:
     """The portable checkpoint of training checkpoint ``ckpt`` (itself if it is one), or a
     one-line :class:`RunDirError` naming ``path`` if ``ckpt`` lacks what resuming reads."""
-    from ahc import fingerprint
-    from ahc.curriculum.gate import SuccessGate
-    from ahc.envs.task import VelocityTask
-
     if is_portable(ckpt):
         return ckpt
     fingerprint.check_entries(ckpt, path)

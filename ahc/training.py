@@ -36,7 +36,7 @@ import time
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc import distributed, launch
+from ahc import distributed, launch, preflight
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
@@ -79,8 +79,6 @@ def run(cfg: DictConfig, out, *, resume: bool = False, preset: str | None = None
     launch.init()
     place = Placement.of(cfg)
     if place.device.type == "cuda":  # a CPU run's memory was checked before Hydra started
-        from ahc import preflight
-
         preflight.check_training_memory(cfg, place.device, place.num_envs)
     if place.main:
         _announce(cfg, out, resume, preset, place)
@@ -258,7 +256,7 @@ class Trainer:
         self.gate.load_state_dict(local["gate"])
         self.sim.load_state_dict(local["sim"])
         self.task.load_state_dict(local["task"])
-        # Checkpoints before 2026-12-22 also hold "obs", the same tensor as this one.
+        # Older checkpoints also hold "obs", the same tensor as this one: it is not read.
         self.obs, self.priv = self.task.obs.flat(), local["priv"].to(self.place.device)
         self._load_rng(local)
 

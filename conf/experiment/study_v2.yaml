@@ -1,5 +1,5 @@
 # @package _global_
-# The second study (docs/reproduction.md, "Study 2"; issue 35) on the paper's stated pipeline:
+# The second study (docs/reproduction.md, "Study 2") on the paper's stated pipeline:
 # the same for every variant (`ahc ablate gate_split experiment=study_v2 actuator.path=FILE`).
 # Besides the first study's preset (conf/experiment/study.yaml), it changes three things:
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
