@@ -47,6 +47,18 @@ VALIDATOR_MODULES = (
 )
 
 
+# conf/config.yaml's entries `experiment@<group>` merge a preset's keys of one option of a group
+# (conf/experiment/<preset>/<group>/<option>.yaml) only where that option is chosen. Hydra records
+# their choices (`experiment@sim: paper/sim/warp`), which follow from the experiment's and the
+# group's: a run's choices are replayed, or compared, without them.
+PRESET_OPTION_CHOICE = "experiment@"
+
+
+def derived_choice(group: str) -> bool:
+    """Whether Hydra's choice ``group`` is one of the preset-option entries (it follows from others)."""
+    return str(group).startswith(PRESET_OPTION_CHOICE)
+
+
 def load_config_modules() -> None:
     """Import :data:`VALIDATOR_MODULES` (lazily, so that `--help` stays fast)."""
     import importlib

@@ -1,6 +1,7 @@
 # Top-level config of `ahc`. Print the composed result with `ahc show [OVERRIDES…]`.
-# Each group below is a folder of conf/; pick an option with `group=option`, change a value
-# with `group.key=value` (e.g. `curriculum=grid`, `payload=fixed payload.range=[0,12]`).
+# Each group below is a folder of conf/ or a dataclass in code (docs/design.md §1); pick an option
+# with `group=option`, change a value with `group.key=value` (e.g. `curriculum=grid`,
+# `payload=fixed payload.range=[0,12]`).
 defaults:
   - curriculum: elo
   - payload: staged
@@ -31,6 +32,10 @@ defaults:
   # Size presets (conf/experiment/): `quick` for a CPU, `paper` for a GPU. When none is named,
   # `ahc train` / `ahc show` pick quick without CUDA + MuJoCo Warp and paper with them.
   - experiment: null
+  # A preset's keys of one option of a group (conf/experiment/<preset>/<group>/<option>.yaml),
+  # merged only when that option is chosen: a typed option refuses a key it lacks, and a variant
+  # or the command line may choose another option than the preset's (docs/design.md §1).
+  - optional experiment@sim: ${experiment}/sim/${sim}
 
 # Seed of every generator (curricula, simulator randomisation, PPO). Same seed, same run.
 seed: 0

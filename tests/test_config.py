@@ -103,6 +103,62 @@ def test_every_preset_composes_with_every_option_of_a_typed_group(preset):
         compose([preset, f"{group}={option}"], check=False)
 
 
+def _preset_options():
+    """(preset, group, option, its keys) of every conf/experiment/<preset>/<group>/<option>.yaml."""
+    import importlib.resources
+
+    from omegaconf import OmegaConf
+
+    root = importlib.resources.files("ahc.conf").joinpath("experiment")
+    for preset in sorted(p.name for p in root.iterdir() if p.is_dir()):
+        for group in sorted(g.name for g in root.joinpath(preset).iterdir()):
+            for f in sorted(root.joinpath(preset, group).iterdir(), key=lambda f: f.name):
+                keys = OmegaConf.to_container(OmegaConf.create(f.read_text()))
+                yield preset, group, f.name.removesuffix(".yaml"), keys
+
+
+def test_a_presets_keys_of_one_option_land_on_that_option_only():
+    # conf/config.yaml merges them as optional entries, which Hydra skips silently where no file
+    # matches: a misspelt preset, group or option would set nothing.
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    from ahc.hydra_app import compose_with_hydra
+
+    found = list(_preset_options())
+    assert ("paper", "sim", "warp", {"compile": True}) in found
+    for preset, group, option, keys in found:
+        assert f"{option}.yaml" in ConfigStore.instance().list(group), (preset, group, option)
+        cfg = compose_with_hydra([f"experiment={preset}", f"{group}={option}"])
+        assert cfg.hydra.runtime.choices[f"experiment@{group}"] == f"{preset}/{group}/{option}"
+        for key in _leaves(keys):
+            assert OmegaConf.select(cfg, f"{group}.{key}") == OmegaConf.select(OmegaConf.create(keys), key)
+    # Under another option the keys are not merged (sim=mujoco has no compile to carry).
+    assert "compile" not in compose(["experiment=paper", "sim=mujoco"]).sim
+
+
+def test_a_gpu_presets_run_composes_with_another_option(tmp_path):
+    # `ahc play` composes a run's own choices with sim=mujoco: the preset's keys of sim=warp, which
+    # Hydra recorded as a choice of their own, follow the sim chosen instead of staying pinned.
+    import yaml
+    from omegaconf import OmegaConf
+
+    from ahc.eval.config import run_config
+    from ahc.hydra_app import compose_with_hydra
+    from ahc.rundir import RunDir
+
+    composed = compose_with_hydra(["experiment=paper"])
+    (tmp_path / ".hydra").mkdir()
+    hydra = {"hydra": {"runtime": {"choices": OmegaConf.to_container(composed.hydra.runtime.choices)}}}
+    assert hydra["hydra"]["runtime"]["choices"]["experiment@sim"] == "paper/sim/warp"
+    (tmp_path / ".hydra" / "hydra.yaml").write_text(yaml.safe_dump(hydra))
+    saved = OmegaConf.to_container(compose(["experiment=paper"]))
+    (tmp_path / ".hydra" / "config.yaml").write_text(yaml.safe_dump(saved))
+    assert run_config(RunDir(tmp_path)).sim.compile is True
+    cpu = run_config(RunDir(tmp_path), ["sim=mujoco", "device=cpu"])
+    assert cpu.sim.name == "mujoco" and "compile" not in cpu.sim and cpu.env.num_envs == 8192
+
+
 def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():
     from omegaconf import OmegaConf
 

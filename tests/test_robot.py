@@ -10,6 +10,7 @@ import torch
 from menagerie import require_menagerie
 from omegaconf import OmegaConf
 
+from ahc.envs.config import MujocoCfg
 from ahc.envs.robots import JOINT_NAMES, build_robot
 from ahc.envs.sim.base import SimParams
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
@@ -20,7 +21,7 @@ ROBOTS = ("go2", "go2_menagerie")
 
 def load_cfg(robot: str, **sim_overrides):
     """The robot and sim groups straight from conf/, independent of conf/config.yaml's defaults."""
-    sim = OmegaConf.load(CONF / "sim" / "mujoco.yaml")
+    sim = OmegaConf.structured(MujocoCfg)
     sim.merge_with(sim_overrides)
     return OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"), "sim": sim})
 
@@ -171,7 +172,8 @@ RENDER_CHECK = """
 import mujoco, numpy as np
 from omegaconf import OmegaConf
 from ahc.envs.robots import build_robot
-robot, sim = (OmegaConf.load(f"{conf}/{g}/{n}.yaml") for g, n in (("robot", "{robot}"), ("sim", "mujoco")))
+from ahc.envs.config import MujocoCfg
+robot, sim = OmegaConf.load("{conf}/robot/{robot}.yaml"), OmegaConf.structured(MujocoCfg)
 r = build_robot(robot, sim)
 d = mujoco.MjData(r.model)
 d.qpos[:] = r.default_qpos

@@ -10,7 +10,8 @@ import torch
 from omegaconf import OmegaConf
 from sim_helpers import random_params
 
-from ahc.envs.config import validate_robot, validate_sim
+from ahc.config import validate_groups
+from ahc.envs.config import MujocoCfg, validate_robot
 from ahc.envs.robots import build_robot
 from ahc.envs.sim import make_simulator
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
@@ -24,7 +25,7 @@ def load_cfg(robot: str = "go2"):
     return OmegaConf.create(
         {
             "robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"),
-            "sim": OmegaConf.load(CONF / "sim" / "mujoco.yaml"),
+            "sim": OmegaConf.structured(MujocoCfg),
         }
     )
 
@@ -224,7 +225,7 @@ def test_validators_reject_bad_values_in_one_line(cfg, key, value, fragment):
     OmegaConf.update(bad, key, value)
     with pytest.raises(ConfigError) as info:
         validate_robot(bad)
-        validate_sim(bad)
+        validate_groups(bad)
     assert fragment in str(info.value) and "\n" not in str(info.value)
 
 
@@ -232,4 +233,4 @@ def test_validators_accept_the_shipped_configs():
     for robot in ("go2", "go2_menagerie"):
         c = load_cfg(robot)
         validate_robot(c)
-        validate_sim(c)
+        validate_groups(c)

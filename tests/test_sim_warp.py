@@ -21,9 +21,9 @@ from sim_helpers import random_params
 
 mujoco_warp = pytest.importorskip("mujoco_warp")
 
-from ahc.config import compose  # noqa: E402
+from ahc.config import compose, validate_groups  # noqa: E402
 from ahc.curriculum.factory import build_curricula  # noqa: E402
-from ahc.envs.config import validate_robot, validate_sim  # noqa: E402
+from ahc.envs.config import MujocoCfg, SimCfg, WarpCfg, validate_robot  # noqa: E402
 from ahc.envs.robots import box_inertia, build_robot  # noqa: E402
 from ahc.envs.sim import make_simulator  # noqa: E402
 from ahc.envs.sim.base import SimParams  # noqa: E402
@@ -35,7 +35,7 @@ from ahc.errors import ConfigError  # noqa: E402
 
 CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
 N = 3
-# The physics keys both backends read (conf/sim/*.yaml), made identical for the parity test.
+# The physics keys both backends read (SimCfg's), made identical for the parity test.
 PHYSICS_KEYS = ("dt", "decimation", "integrator", "solver", "iterations", "ls_iterations", "tolerance",
                 "cone", "impratio", "contact")  # fmt: skip
 # Parity needs both solvers converged: the CPU's rollout restarts Newton from zero every control
@@ -56,9 +56,7 @@ OUTPUTS = tuple(PARITY_ATOL)
 
 
 def warp_sim_cfg(**overrides):
-    sim = OmegaConf.load(CONF / "sim" / "warp.yaml")
-    sim.device = "cpu"
-    return OmegaConf.merge(sim, overrides)
+    return OmegaConf.merge(OmegaConf.structured(WarpCfg(device="cpu")), overrides)
 
 
 def load_cfg(robot: str = "go2", **overrides):
@@ -96,10 +94,8 @@ def make_sim(robot, cfg, n: int = N, seed: int = 1, **overrides) -> WarpSim:
 
 
 def cpu_twin(cfg, n: int = N) -> MujocoCpuSim:
-    """The CPU backend on the same model: conf/sim/mujoco.yaml with the Warp config's physics keys."""
-    sim_cfg = OmegaConf.merge(
-        OmegaConf.load(CONF / "sim" / "mujoco.yaml"), {k: cfg.sim[k] for k in PHYSICS_KEYS}
-    )
+    """The CPU backend on the same model: sim=mujoco with the Warp config's physics keys."""
+    sim_cfg = OmegaConf.merge(OmegaConf.structured(MujocoCfg), {k: cfg.sim[k] for k in PHYSICS_KEYS})
     return MujocoCpuSim(build_robot(cfg.robot, sim_cfg), sim_cfg, n, "cpu")
 
 
@@ -177,29 +173,26 @@ def test_compiled_set_params_and_reset_match_the_eager_ones(cfg, robot):
         ("sim.njmax", -4, "sim.njmax"),
         ("sim.overflow_check_every", -1, "sim.overflow_check_every"),
         ("sim.on_overflow", "ignore", "sim.on_overflow"),
-        ("sim.graph", "yes", "sim.graph"),
+        ("sim.graph", "maybe", "sim.graph"),
         ("sim.compile", "fast", "sim.compile"),
-        ("sim.deterministic", 1, "sim.deterministic"),
+        ("sim.deterministic", 0.5, "sim.deterministic"),
         ("sim.cone", "round", "sim.cone"),
     ],
 )
-def test_warp_validators_reject_bad_values_in_one_line(key, value, fragment):
-    bad = load_cfg()
-    OmegaConf.update(bad, key, value)
+def test_warp_settings_reject_bad_values_in_one_line(key, value, fragment):
     with pytest.raises(ConfigError) as info:
-        validate_sim(bad)
+        compose(["sim=warp", f"{key}={value}"])
     assert fragment in str(info.value) and "\n" not in str(info.value)
 
 
 def test_shipped_warp_config_validates_and_composes():
     c = OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / "go2.yaml"),
-                          "sim": OmegaConf.load(CONF / "sim" / "warp.yaml")})  # fmt: skip
+                          "sim": OmegaConf.structured(WarpCfg)})  # fmt: skip
     validate_robot(c)
-    validate_sim(c)
+    validate_groups(c)
     composed = compose(["sim=warp"])
     assert composed.sim.name == "warp" and composed.sim.device == "cuda"
-    mujoco_keys = set(OmegaConf.load(CONF / "sim" / "mujoco.yaml")) - {"threads"}
-    assert mujoco_keys <= set(composed.sim), "warp.yaml must carry every physics key the builder reads"
+    assert set(PHYSICS_KEYS) <= set(OmegaConf.structured(SimCfg)), "the physics keys are both backends'"
 
 
 def test_device_mismatch_is_a_config_error(cfg, robot):

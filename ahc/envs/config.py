@@ -1,5 +1,5 @@
-"""This layer's config groups: the ``actuator`` group's dataclasses (Hydra structured configs,
-registered in its ConfigStore) and the validators of the others (ahc.config.register_validator)."""
+"""This layer's config groups: the ``actuator`` and ``sim`` groups' dataclasses (Hydra structured
+configs, registered in its ConfigStore) and the validators of the others (ahc.config.register_validator)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 
 from ahc.config import (
     BadValue,
-    boolean,
+    config_error,
     get,
     interval,
     non_negative,
@@ -25,11 +25,6 @@ from ahc.config import (
 from ahc.errors import ConfigError
 
 ROBOT_SOURCES = ("embedded", "menagerie")
-SIM_NAMES = ("mujoco", "warp")
-INTEGRATORS = ("euler", "implicitfast", "implicit", "rk4")
-SOLVERS = ("newton", "cg")  # the ones MuJoCo Warp implements too
-CONES = ("pyramidal", "elliptic")
-OVERFLOW_ACTIONS = ("warn", "raise")  # sim=warp: what WarpSim.check() does on a capacity overflow
 PARTS = ("hip", "thigh", "calf")
 # More threads than any one machine has cores (two 192-core sockets, 2 threads a core: 768):
 # each holds a MuJoCo MjData, so a larger count only fills memory.
@@ -37,14 +32,14 @@ MAX_THREADS = 1024
 INT32_MAX = 2**31 - 1
 
 
-def _vector(cfg: DictConfig, key: str, n: int) -> list[float]:
+def _vector(cfg, key: str, n: int) -> list[float]:
     v = get(cfg, key)
     try:
         out = [float(x) for x in v]
     except (TypeError, ValueError):
-        raise ConfigError(f"{key}={v!r}: expected a list of {n} numbers") from None
+        raise config_error(cfg, f"{key}={v!r}: expected a list of {n} numbers") from None
     if len(out) != n:
-        raise ConfigError(f"{key}={v!r}: expected {n} numbers, got {len(out)}")
+        raise config_error(cfg, f"{key}={v!r}: expected {n} numbers, got {len(out)}")
     return out
 
 
@@ -175,69 +170,157 @@ def validate_robot(cfg: DictConfig) -> None:
     positive(cfg, "robot.contact_zone_margin")
 
 
-def _validate_warp(cfg: DictConfig) -> None:
-    """sim=warp: device, capacities, graph capture and the overflow check."""
-    device = get(cfg, "sim.device")
-    if not isinstance(device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", device):
-        raise ConfigError(f"sim.device={device!r}: must be cuda, cuda:N or cpu")
-    for key in ("sim.nconmax", "sim.njmax"):
-        if positive_int(cfg, key) > INT32_MAX:  # MuJoCo Warp's sizes are int32
-            raise ConfigError(f"{key}={get(cfg, key)}: at most {INT32_MAX} (MuJoCo Warp sizes are int32)")
-    every = get(cfg, "sim.overflow_check_every")
-    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
-        raise ConfigError(
-            f"sim.overflow_check_every={every!r}: must be an integer >= 0 (0: only explicit checks)"
-        )
-    one_of(cfg, "sim.on_overflow", OVERFLOW_ACTIONS)
-    boolean(cfg, "sim.graph")
-    boolean(cfg, "sim.compile")
-    boolean(cfg, "sim.deterministic")
-    boolean(cfg, "sim.verbose")
+# --- sim: the physics backend (ahc.envs.sim; docs/design.md §7) -------------------------------
+
+Integrator = Literal["euler", "implicitfast", "implicit", "rk4"]
+Solver = Literal["newton", "cg"]  # the ones MuJoCo Warp implements too
+Cone = Literal["pyramidal", "elliptic"]
+OverflowAction = Literal["warn", "raise"]  # sim=warp: what WarpSim.check() does on a capacity overflow
 
 
-@register_validator
-def validate_sim(cfg: DictConfig) -> None:
-    """conf/sim: backend name, time step, decimation, threads (mujoco) or device and capacities (warp),
-    solver and contact settings."""
-    if "sim" not in cfg:
-        return
-    name = one_of(cfg, "sim.name", SIM_NAMES)
-    dt = positive(cfg, "sim.dt")
-    positive_int(cfg, "sim.decimation")
-    if name == "mujoco":
-        threads = get(cfg, "sim.threads")
-        if isinstance(threads, bool) or not isinstance(threads, int) or not 0 <= threads <= MAX_THREADS:
-            raise ConfigError(
-                f"sim.threads={threads!r}: must be an integer from 0 (every core) to {MAX_THREADS}"
+def _int32(cfg, key: str, what: str) -> None:
+    if positive_int(cfg, key) > INT32_MAX:
+        raise config_error(cfg, f"{key}={get(cfg, key)}: at most {INT32_MAX} ({what})")
+
+
+@dataclass
+class ContactCfg:
+    """One contact model for every collision geom (robot, payload, floor), replacing the base
+    model's."""
+
+    # Sliding friction only (3): the feet are spheres; torsional/rolling friction (4, 6) would add
+    # constraint rows per contact for little effect on a point foot.
+    condim: Annotated[int, Literal[1, 3, 4, 6]] = 3
+    # Sliding, torsional, rolling. Sliding 1.0 is legged_gym's nominal ground friction; domain
+    # randomisation sets the foot and floor values per env. The other two are MuJoCo's defaults.
+    friction: list[float] = field(default_factory=lambda: [1.0, 0.005, 0.0001])
+    # (time constant s, damping ratio): MuJoCo's default; the time constant must be >= 2 sim.dt.
+    # The damping ratio is what domain randomisation varies per env.
+    solref: list[float] = field(default_factory=lambda: [0.02, 1.0])
+    # MuJoCo's default impedance.
+    solimp: list[float] = field(default_factory=lambda: [0.9, 0.95, 0.001, 0.5, 2.0])
+    margin: float = 0.0  # contacts only when geoms touch: no early, force-free contacts
+    # Legs can hit each other (WTW simulates self-collisions); parent/child bodies never collide.
+    self_collision: bool = True
+
+    def __post_init__(self) -> None:
+        friction = _vector(self, "friction", 3)
+        if min(friction) < 0 or friction[0] <= 0:
+            raise BadValue(f"friction={friction}: sliding must be > 0, the others >= 0")
+        if _vector(self, "solref", 2)[1] <= 0:
+            raise BadValue(f"solref[1]={self.solref[1]:g}: the damping ratio must be > 0")
+        solimp = _vector(self, "solimp", 5)
+        if not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
+            raise BadValue(f"solimp={solimp}: need 0 < dmin, dmax < 1 and width > 0")
+        non_negative(self, "margin")
+
+
+@dataclass
+class SimCfg:
+    """What both backends read: the time step, MuJoCo's solver options and the contact model (one
+    builder compiles the model for both: ahc.envs.robots.build_robot)."""
+
+    name: Annotated[str, Literal["mujoco", "warp"]] = MISSING  # the backend (sim=NAME picks it)
+    # Physics step (s) and physics steps per control step: 0.005 s × 4 = 50 Hz policy.
+    dt: float = 0.005
+    decimation: int = 4
+    # implicitfast integrates the PD damping (kd q̇ in the actuator bias) and the joint damping
+    # implicitly, so stiffer gains or lighter links stay stable at dt = 5 ms, for Euler's cost.
+    integrator: Annotated[str, Integrator] = "implicitfast"
+    solver: Annotated[str, Solver] = "newton"
+    # Newton stops at the tolerance (~3 iterations per step on average); the cap bounds the rare
+    # hard steps: 4 diverged, 20 leaves margin over the worst seen (docs/history.md, "Newton iterations").
+    iterations: int = 20
+    ls_iterations: int = 20
+    tolerance: float = 1.0e-8  # MuJoCo's default: iterations stop early once converged
+    # Elliptic cones with impratio 10 hold a 20 kg stance that pyramidal ones let slide (MuJoCo's
+    # contacts are soft), for ~20 % fewer physics steps/s (docs/history.md, "Friction cones").
+    cone: Annotated[str, Cone] = "elliptic"
+    impratio: float = 10.0
+    contact: ContactCfg = field(default_factory=ContactCfg)
+
+    def __post_init__(self) -> None:
+        dt = positive(self, "dt")
+        positive_int(self, "decimation")
+        for key in ("iterations", "ls_iterations"):
+            _int32(self, key, "a MuJoCo option is a C int")
+        positive(self, "tolerance")
+        positive(self, "impratio")
+        if self.contact.solref[0] < 2 * dt:
+            raise BadValue(
+                f"contact.solref[0]={self.contact.solref[0]:g}: the contact time constant must be >= 2 dt = {2 * dt:g}"
             )
-    else:
-        _validate_warp(cfg)
-    one_of(cfg, "sim.integrator", INTEGRATORS)
-    one_of(cfg, "sim.solver", SOLVERS)
-    one_of(cfg, "sim.cone", CONES)
-    for key in ("sim.iterations", "sim.ls_iterations"):
-        if positive_int(cfg, key) > INT32_MAX:  # mjOption's fields are C ints
-            raise ConfigError(f"{key}={get(cfg, key)}: at most {INT32_MAX} (a MuJoCo option is a C int)")
-    positive(cfg, "sim.tolerance")
-    positive(cfg, "sim.impratio")
-    condim = get(cfg, "sim.contact.condim")
-    if condim not in (1, 3, 4, 6):
-        raise ConfigError(f"sim.contact.condim={condim!r}: must be one of 1, 3, 4, 6")
-    friction = _vector(cfg, "sim.contact.friction", 3)
-    if min(friction) < 0 or friction[0] <= 0:
-        raise ConfigError(f"sim.contact.friction={friction}: sliding must be > 0, the others >= 0")
-    timeconst, dampratio = _vector(cfg, "sim.contact.solref", 2)
-    if timeconst < 2 * dt:
-        raise ConfigError(
-            f"sim.contact.solref[0]={timeconst:g}: the contact time constant must be >= 2 dt = {2 * dt:g}"
-        )
-    if dampratio <= 0:
-        raise ConfigError(f"sim.contact.solref[1]={dampratio:g}: the damping ratio must be > 0")
-    solimp = _vector(cfg, "sim.contact.solimp", 5)
-    if not (0 < solimp[0] < 1 and 0 < solimp[1] < 1 and solimp[2] > 0):
-        raise ConfigError(f"sim.contact.solimp={solimp}: need 0 < dmin, dmax < 1 and width > 0")
-    non_negative(cfg, "sim.contact.margin")
-    boolean(cfg, "sim.contact.self_collision")
+
+
+@dataclass
+class MujocoCfg(SimCfg):
+    """MuJoCo on the CPU (docs/design.md §7): num_envs copies stepped in parallel on a persistent
+    thread pool (mujoco.rollout), each env with its own MjModel so that payload, friction, contact
+    damping, PD gains and motor strength vary per env."""
+
+    name: Annotated[str, Literal["mujoco"]] = "mujoco"
+    threads: int = 0  # worker threads; 0 takes every core this process may run on
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        threads = self.threads
+        if not 0 <= threads <= MAX_THREADS:
+            raise BadValue(f"threads={threads!r}: must be an integer from 0 (every core) to {MAX_THREADS}")
+
+
+@dataclass
+class WarpCfg(SimCfg):
+    """MuJoCo Warp (docs/design.md §7): all num_envs envs as the worlds of one batched model on one
+    device, per-world model fields for payload, friction, contact damping, PD gains and motor
+    strength, the control step replayed as a captured graph, state and outputs shared with torch."""
+
+    name: Annotated[str, Literal["warp"]] = "warp"
+    # Where the worlds live; it must be the envs' torch device (`device=`, cuda under `auto`).
+    # cpu runs MuJoCo Warp on Warp's CPU device, slowly (tests, CI).
+    device: str = "cuda"
+    # Warp carries the solver warmstart across control steps (the CPU's rollout restarts it), so
+    # fewer iterations converge: 8 keep the converged physics, 4 are faster (docs/history.md,
+    # "Newton iterations"; benchmarks/sim_gpu.py times both); each is a pass of the whole batch.
+    iterations: int = 8
+    # 10 converge the Newton steps (a cap of 4 let 4 iterations slide under 20 kg); unused costs nothing.
+    ls_iterations: int = 10
+    tolerance: float = 1.0e-6  # MuJoCo Warp computes in float32 and raises any tolerance below 1e-6 to it
+    # Capacities, fixed when the simulator is built; an overflow drops contacts or constraint rows,
+    # NaNs the affected envs (reset as blow-ups) and is reported (docs/history.md, "Contact capacities").
+    # Contacts (and broadphase candidates) per world, pooled over the worlds: 3.5× the worst average.
+    nconmax: int = 16
+    # Constraint rows per world (not pooled): 38 contacts' worth, past the peak measured; the solver
+    # loops over the rows in use, so the cap costs memory (tens of kB per world), not time.
+    njmax: int = 128
+    # Replay the control step as one captured graph (a CUDA graph; Warp's C++ replay on the CPU,
+    # 14× faster there); false: plain launches (also the fallback, with a warning, when capture fails).
+    graph: bool = True
+    # torch.compile set_params and reset (~100 small float64 kernels of masked writes and the
+    # payload's mass-derived constants, fused into a few); on in experiment=paper (docs/benchmarks.md).
+    compile: bool = False
+    # MuJoCo Warp's determinism modes: off, since on an H100 they slow stepping 48× and training 20×,
+    # and a CUDA run is not bit-exact even with them (docs/benchmarks.md, "Exactness on the GPU").
+    deterministic: bool = False
+    # Every N control steps read the overflow record (one host sync), 250 = 5 s at 50 Hz; 0: only
+    # when WarpSim.check() is called.
+    overflow_check_every: int = 250
+    on_overflow: Annotated[str, OverflowAction] = "warn"  # log a warning with the peak counts, or raise
+    verbose: bool = False  # Warp's log line per compiled kernel module (hundreds on the first run)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not re.fullmatch(r"cpu|cuda(:\d+)?", self.device):
+            raise BadValue(f"device={self.device!r}: must be cuda, cuda:N or cpu")
+        for key in ("nconmax", "njmax"):
+            _int32(self, key, "MuJoCo Warp sizes are int32")
+        if self.overflow_check_every < 0:
+            raise BadValue(
+                f"overflow_check_every={self.overflow_check_every!r}: must be an integer >= 0 (0: only explicit checks)"
+            )
+
+
+for _option in (MujocoCfg, WarpCfg):
+    _cs.store(group="sim", name=_option.name, node=_option)
 
 
 # Where a config names training's payload masses (kg). The evaluation's have a guard of their

@@ -23,6 +23,7 @@ from ahc.config import (
     check_keys,
     compose,
     config_error,
+    derived_choice,
     get,
     in_range,
     non_negative,
@@ -415,7 +416,11 @@ def _saved_choices(run) -> list[str]:
         choices = OmegaConf.select(OmegaConf.load(path), "hydra.runtime.choices", default=None) or {}
     except Exception:
         raise RunDirError(f"{path}: unreadable") from None
-    return [f"{g}={o}" for g, o in choices.items() if not str(g).startswith("hydra") and o is not None]
+    return [
+        f"{g}={o}"
+        for g, o in choices.items()
+        if not str(g).startswith("hydra") and not derived_choice(g) and o is not None
+    ]
 
 
 def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from ahc.config import derived_choice
 from ahc.errors import brief
 from ahc.report.settings import FAILED_MARKER
 
@@ -273,12 +274,15 @@ def _csv_file(path: pathlib.Path) -> pathlib.Path:
 
 
 def _hydra_choices(path: pathlib.Path) -> dict[str, str] | None:
-    """Hydra's final config-group choices (``hydra.runtime.choices``), or None."""
+    """Hydra's final config-group choices (``hydra.runtime.choices``, less those that follow from
+    others: :func:`ahc.config.derived_choice`), or None."""
     if not path.is_file():
         return None
     try:
         choices = OmegaConf.select(OmegaConf.load(path), "hydra.runtime.choices", default=None)
-        return {str(k): str(v) for k, v in choices.items()} if choices is not None else None
+        if choices is None:
+            return None
+        return {str(k): str(v) for k, v in choices.items() if not derived_choice(k)}
     except Exception:
         return None  # then the choices are recomposed from overrides.yaml
 

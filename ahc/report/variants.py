@@ -245,7 +245,7 @@ def compose_choices(overrides: list[str]) -> dict[str, str]:
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
-    from ahc.config import CONFIG_MODULE, CONFIG_NAME
+    from ahc.config import CONFIG_MODULE, CONFIG_NAME, derived_choice
 
     GlobalHydra.instance().clear()
     try:
@@ -253,7 +253,7 @@ def compose_choices(overrides: list[str]) -> dict[str, str]:
             cfg = compose(config_name=CONFIG_NAME, overrides=overrides, return_hydra_config=True)
     finally:
         GlobalHydra.instance().clear()
-    return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()}
+    return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items() if not derived_choice(k)}
 
 
 def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = True) -> list[Variant]:

@@ -10,13 +10,12 @@
 # preset"). The cap, had it not, was 2000 iterations, issue 15's ~15 min of training.
 defaults:
   - override /sim: warp
+# Its keys of one option of a group (sim=warp's compile): conf/experiment/study/.
 env:
   num_envs: 8192
   # Every study run computes the same way whatever a later default becomes: the throughput
   # levers that experiment=paper turns on (fused kernels and bf16 round differently) stay off,
   # as they were for the nine runs in results/study/.
-  compile: false
-sim:
   compile: false
 train:
   iterations: 1300

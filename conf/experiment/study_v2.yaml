@@ -14,10 +14,9 @@
 defaults:
   - override /sim: warp
   - override /actuator: network
+# Its keys of one option of a group (sim=warp's compile): conf/experiment/study_v2/.
 env:
   num_envs: 8192
-  compile: true
-sim:
   compile: true
 algo:
   compile: true

@@ -1,6 +1,6 @@
 # Unitree Go2, the embedded default: ahc/envs/robots/go2.xml, written for this project from the
 # robot's published physical facts (Unitree's URDF / datasheet), collision primitives only, so it
-# needs no download. Built by ahc.envs.robots.build_robot together with conf/sim.
+# needs no download. Built by ahc.envs.robots.build_robot together with the sim group.
 name: go2
 model:
   source: embedded          # embedded (package data) | menagerie (the mujoco-menagerie package)

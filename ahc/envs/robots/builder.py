@@ -1,4 +1,4 @@
-"""Build the simulated Go2 from `conf/robot` + `conf/sim` through one `mujoco.MjSpec` code path.
+"""Build the simulated Go2 from `conf/robot` + the `sim` group through one `mujoco.MjSpec` code path.
 
 Either base model (the embedded ``go2.xml`` or Menagerie's ``go2_mjx``) is edited the same way:
 names made canonical, meshes and the model's own actuators / sensors / keyframes removed, one
@@ -235,7 +235,7 @@ def _enum(key: str, value: str):
 
 
 def _set_options(spec: mujoco.MjSpec, sim_cfg: DictConfig) -> None:
-    """Physics options from conf/sim, replacing the base model's own (one setting for both robots)."""
+    """Physics options from the sim group, replacing the base model's own (one setting for both robots)."""
     opt = spec.option
     opt.timestep = float(sim_cfg.dt)
     opt.integrator = _enum("integrator", sim_cfg.integrator)

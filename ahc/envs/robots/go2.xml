@@ -3,7 +3,7 @@
   URDF and datasheet): link offsets, masses, centres of mass, inertia tensors, joint ranges.
   Collision primitives only (trunk box, head sphere, hip/thigh/calf capsules, foot spheres), no
   meshes: it compiles with no download. Actuators, sensors, sensor sites, the payload body and the
-  solver options are added by ahc.envs.robots.build_robot from conf/robot and conf/sim, in the same
+  solver options are added by ahc.envs.robots.build_robot from conf/robot and the sim group, in the same
   code path as for the Menagerie model.
 
   Frames follow the URDF: x forward, y left, z up; every leg joint at its link frame's origin.
