@@ -120,6 +120,14 @@ def missing_key_message(message: str, overrides: Sequence[str]) -> str:
         schema = _hydra_compose(rest)
     except ConfigError:
         return message
+    node = OmegaConf.select(schema, key, default=_MISSING)
+    if node is not _MISSING:  # the key is there: its value (`{…}`, `[{…}]`) has one the key lacks
+        items = isinstance(node, ListConfig)
+        cls = node._metadata.element_type if items else OmegaConf.get_type(node)
+        if dataclasses.is_dataclass(cls):
+            what = f"an item of {key}" if items else key
+            keys = ", ".join(f.name for f in dataclasses.fields(cls))
+            return f"{key}: its value has a key that {what} lacks, nothing would read it (its keys: {keys})"
     return _unknown_key_message(key, schema)
 
 
@@ -253,7 +261,10 @@ def get(cfg, key: str):
     if dataclasses.is_dataclass(cfg):
         value = cfg
         for part in key.split("."):
-            value = getattr(value, part, _MISSING)
+            if isinstance(value, list) and part.isdigit():  # `ranges.0`: an item of a list field
+                value = value[int(part)] if int(part) < len(value) else _MISSING
+            else:
+                value = getattr(value, part, _MISSING)
     else:
         value = OmegaConf.select(cfg, key, throw_on_missing=False, default=_MISSING)
     if value is _MISSING:
@@ -500,12 +511,22 @@ def _is_dataclass_node(node) -> bool:
     )
 
 
+def _is_dataclass_list(node) -> bool:
+    return (
+        isinstance(node, ListConfig)
+        and not node._is_none()
+        and not node._is_missing()
+        and not node._is_interpolation()
+        and dataclasses.is_dataclass(node._metadata.element_type)
+    )
+
+
 def instantiate(node: DictConfig, key: str):
     """The dataclass of the structured config ``node`` (at ``key``) built from its resolved values:
     each field's choices checked, then its ``__post_init__`` (ranges, rules between its fields).
 
-    Nested dataclasses are built first, so that an error names the innermost key; this is
-    ``OmegaConf.to_object`` with the key added to the dataclass's :class:`BadValue`."""
+    Nested dataclasses (and lists of them) are built first, so that an error names the innermost
+    key; this is ``OmegaConf.to_object`` with the key added to the dataclass's :class:`BadValue`."""
     cls = OmegaConf.get_type(node)
     hints = typing.get_type_hints(cls, include_extras=True)
     values = {}
@@ -513,6 +534,9 @@ def instantiate(node: DictConfig, key: str):
         path, child = f"{key}.{f.name}", node._get_node(f.name)
         if _is_dataclass_node(child):
             values[f.name] = instantiate(child, path)
+            continue
+        if _is_dataclass_list(child):  # `stages: list[StageCfg]`: each item at `stages.0`, …
+            values[f.name] = [instantiate(child._get_node(i), f"{path}.{i}") for i in range(len(child))]
             continue
         v = _resolve(path, node, f.name)
         if OmegaConf.is_config(v):

@@ -36,6 +36,7 @@ defaults:
   # merged only when that option is chosen: a typed option refuses a key it lacks, and a variant
   # or the command line may choose another option than the preset's (docs/design.md §1).
   - optional experiment@sim: ${experiment}/sim/${sim}
+  - optional experiment@payload: ${experiment}/payload/${payload}
 
 # Seed of every generator (curricula, simulator randomisation, PPO). Same seed, same run.
 seed: 0

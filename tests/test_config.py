@@ -45,6 +45,12 @@ def test_bad_override_is_one_line(override):
         (["eval.video.payload_kg=95"], "eval.video.payload_kg: 95 kg is above eval.payload_limit_kg=80 kg"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
+        # A key the value of a typed key lacks (Hydra says only that the key cannot be overridden).
+        (["sim.contact={x:1}"], "sim.contact: its value has a key that sim.contact lacks"),
+        (
+            ["payload.stages=[{ranges:[[0,4]],weights:[1],x:1}]"],
+            "payload.stages: its value has a key that an item of payload.stages lacks",
+        ),
     ],
 )
 def test_a_typed_group_names_the_key_value_and_rule(overrides, message):

@@ -72,6 +72,8 @@ def test_the_study_preset_still_composes_what_the_first_studys_runs_ran(run):
     """experiment=study pins the first study's Elo update and gate: with a run's overrides it
     composes that run's curriculum, gate, payload and success settings, and the keys added since
     resolve to what the run did (K 64 every iteration; one γ_en on the per-step mean; c as set)."""
+    import dataclasses
+
     from omegaconf import OmegaConf
 
     from ahc.curriculum.factory import elo_schedule, stage_win_rate
@@ -86,6 +88,10 @@ def test_the_study_preset_still_composes_what_the_first_studys_runs_ran(run):
     cfg = compose(overrides)
     for section in ("curriculum", "gate", "payload", "success", "commands"):
         old, new = OmegaConf.to_container(saved[section]), OmegaConf.to_container(cfg[section])
+        if dataclasses.is_dataclass(OmegaConf.get_type(cfg[section])):
+            # A key its option lacks was carried unread (the study's Eq 10 window on WTW's
+            # payload=fixed): a typed option has every key that is read.
+            old = {k: v for k, v in old.items() if k in new}
         assert {k: new.get(k) for k in old} == old, section
     if cfg.curriculum.name == "elo":
         assert elo_schedule(cfg.curriculum, cfg) == (64.0, 1)

@@ -1,5 +1,5 @@
-"""The curriculum layer's config groups: ``gate`` as dataclasses (Hydra structured configs, in its
-ConfigStore); ``commands`` (the command grid), ``success``, ``curriculum``, ``payload`` (and
+"""The curriculum layer's config groups: ``payload`` and ``gate`` as dataclasses (Hydra structured
+configs, in its ConfigStore); ``commands`` (the command grid), ``success``, ``curriculum`` (and
 ``demo`` when present) by a validator (ahc.config.register_validator).
 
 All are checked when the config is composed, so a bad value is one
@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from ahc.config import (
     BadValue,
@@ -34,12 +34,11 @@ from ahc.curriculum.options import (
     GRID_RULES,
     NEW_TASK_RATINGS,
     PARTICIPANTS,
-    PAYLOAD_CURRICULA,
     POLICY_SCORES,
-    STAGE_STATISTICS,
     SUCCESS_RULES,
     VELOCITY_CURRICULA,
     EnergyStatistic,
+    StageStatistic,
     ThresholdRule,
     cells_along,
     centres_in,
@@ -136,35 +135,108 @@ def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
         one_of(cfg, f"{prefix}.rule", GRID_RULES)
 
 
-def _validate_payload(cfg: DictConfig) -> None:
-    name = one_of(cfg, "payload.name", PAYLOAD_CURRICULA)
-    if name == "fixed":
-        interval(cfg, "payload.range", lo=0.0)
-    if name != "staged":
-        return
-    stages = get(cfg, "payload.stages")
-    if not OmegaConf.is_list(stages) or len(stages) == 0:
-        raise ConfigError(f"payload.stages={_fmt(stages)}: expected a non-empty list of {{ranges, weights}}")
-    for i in range(len(stages)):
-        key = f"payload.stages.{i}"
-        ranges = get(cfg, f"{key}.ranges")
-        if not OmegaConf.is_list(ranges) or len(ranges) == 0:
-            raise ConfigError(f"{key}.ranges={_fmt(ranges)}: expected a non-empty list of [low, high] kg")
-        for j in range(len(ranges)):
-            interval(cfg, f"{key}.ranges.{j}", lo=0.0)
-        weights = _number_list(cfg, f"{key}.weights")
-        if len(weights) != len(ranges):
-            raise ConfigError(f"{key}.weights={_fmt(weights)}: expected one share per range ({len(ranges)})")
+# --- payload: the payload curriculum (ahc.curriculum.payload; paper §III-B) -------------------
+
+
+@dataclass
+class PayloadCfg:
+    """What every payload curriculum has: its name (payload=NAME picks it)."""
+
+    name: Annotated[str, Literal["staged", "fixed", "none"]] = MISSING
+
+
+@dataclass
+class NoPayloadCfg(PayloadCfg):
+    """No payload: the payload body stays on the robot with zero mass."""
+
+    name: Annotated[str, Literal["none"]] = "none"
+
+
+@dataclass
+class FixedPayloadCfg(PayloadCfg):
+    """One payload range for the whole run (uniform inside it): a control for the staged curriculum."""
+
+    name: Annotated[str, Literal["fixed"]] = "fixed"
+    # kg: [0, 12] is Table I's full span, so `fixed` sees the same masses as the last stage.
+    range: list[float] = field(default_factory=lambda: [0.0, 12.0])
+
+    def __post_init__(self) -> None:
+        interval(self, "range", lo=0.0)
+
+
+@dataclass
+class StageCfg:
+    """A stage of Table I: payload ranges (kg), the mass uniform inside each, and the share of
+    resets drawn from each (summing to 1)."""
+
+    # [low, high] pairs: list[list[float]] in meaning, but OmegaConf 2.3 cannot merge integers
+    # into a nested typed list (`[[0, 4]]`), so the pairs are checked here.
+    ranges: list[Any] = MISSING
+    weights: list[float] = MISSING
+
+    def __post_init__(self) -> None:
+        for key in ("ranges", "weights"):
+            if get(self, key) is None:  # `???`: a stage written without it
+                raise BadValue(f"{key}: missing from the config (a stage has ranges and weights)")
+        if len(self.ranges) == 0:
+            raise BadValue(f"ranges={_fmt(self.ranges)}: expected a non-empty list of [low, high] kg")
+        for j in range(len(self.ranges)):
+            interval(self, f"ranges.{j}", lo=0.0)
+        weights = _number_list(self, "weights")
+        if len(weights) != len(self.ranges):
+            raise BadValue(f"weights={_fmt(weights)}: expected one share per range ({len(self.ranges)})")
         if any(w < 0 for w in weights):
-            raise ConfigError(f"{key}.weights={_fmt(weights)}: shares must be >= 0")
+            raise BadValue(f"weights={_fmt(weights)}: shares must be >= 0")
         if abs(sum(weights) - 1.0) > WEIGHT_SUM_TOL:
-            raise ConfigError(
-                f"{key}.weights={_fmt(weights)}: shares must sum to 1 (they sum to {sum(weights):g})"
-            )
-    in_range(cfg, "payload.advance.win_rate", 0.0, 1.0)
-    one_of(cfg, "payload.advance.statistic", STAGE_STATISTICS)
-    positive_int(cfg, "payload.advance.window")
-    positive(cfg, "payload.advance.epsilon")
+            raise BadValue(f"weights={_fmt(weights)}: shares must sum to 1 (they sum to {sum(weights):g})")
+
+
+def _table_one() -> list[StageCfg]:
+    return [
+        StageCfg([[0.0, 4.0]], [1.0]),
+        StageCfg([[0.0, 4.0], [4.0, 8.0]], [0.333333333333, 0.666666666667]),
+        StageCfg([[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]], [0.166666666667, 0.333333333333, 0.5]),
+    ]
+
+
+@dataclass
+class AdvanceCfg:
+    """Eq 10: with ΔT iterations gathered in the current stage, advance when the win-rate statistic
+    exceeds c and (v_max[t] − v_max[t − ΔT]) / ΔT < ε, v_max the largest v_x sampled so far.
+    Advancing clears the window."""
+
+    # How Eq 10's "mean win rate across all tasks" is measured. smoothed: each task's wins and games
+    # decayed by (1 − 1/ΔT) per iteration, averaged over the active tasks ever played (a mastered
+    # task keeps its last rate); eq10: Eq 10 literally, per iteration over the tasks in that batch,
+    # which under PFSP are mostly lost ones (docs/history.md, "Payload statistic").
+    statistic: Annotated[str, StageStatistic] = "smoothed"
+    # c = 0.5, not the paper's 0.6 (for its own statistic): `smoothed` creeps towards the
+    # per-matchup win rate (~0.63 under PFSP), a pilot at 0.6 never left stage 1 and crossed 0.5
+    # at 646 (docs/history.md, "Payload statistic"). Compared times (1 − gate.reject_share) under
+    # the `follow` gate, which rejects that share of tracked matchups (factory.stage_win_rate).
+    win_rate: float = 0.5
+    # ΔT = 500 iterations (~12 M env steps at 1024 envs × 24): long enough that a stalled frontier
+    # is stalled, not a gap between expansions of a 0.5 m/s cell.
+    window: int = 500
+    epsilon: float = 0.0005  # ε, m/s per iteration: under half a grid cell of new top speed over ΔT
+
+    def __post_init__(self) -> None:
+        in_range(self, "win_rate", 0.0, 1.0)
+        positive_int(self, "window")
+        positive(self, "epsilon")
+
+
+@dataclass
+class StagedPayloadCfg(PayloadCfg):
+    """The staged payload curriculum (paper §III-B, Table I, advanced by Eq 10)."""
+
+    name: Annotated[str, Literal["staged"]] = "staged"
+    stages: list[StageCfg] = field(default_factory=_table_one)  # Table I
+    advance: AdvanceCfg = field(default_factory=AdvanceCfg)
+
+    def __post_init__(self) -> None:
+        if len(self.stages) == 0:
+            raise BadValue("stages=[]: expected a non-empty list of {ranges, weights}")
 
 
 # --- gate: the energy gate, Eq 12 (ahc.curriculum.gate; docs/gate.md) -------------------------
@@ -239,6 +311,8 @@ class GateCfg:
 
 
 _cs = ConfigStore.instance()
+for _option in (StagedPayloadCfg, FixedPayloadCfg, NoPayloadCfg):
+    _cs.store(group="payload", name=_option.name, node=_option)
 _cs.store(group="gate", name="on", node=GateCfg)
 # AHC w/o (paper §V-B): r_en out of the success test and the reward; its constants stay, so r_en
 # is still logged for comparison.
@@ -272,9 +346,8 @@ def _validate_demo(cfg: DictConfig) -> None:
 
 @register_validator
 def validate_curriculum_config(cfg: DictConfig) -> None:
-    """Every value of commands/success/curriculum/payload (and demo, if composed)."""
+    """Every value of commands/success/curriculum (and demo, if composed)."""
     _validate_commands(cfg)
     _validate_success(cfg)
     _validate_curriculum(cfg)
-    _validate_payload(cfg)
     _validate_demo(cfg)

@@ -10,7 +10,8 @@ import typing
 VELOCITY_CURRICULA = ("elo", "grid", "uniform")
 PAYLOAD_CURRICULA = ("staged", "fixed", "none")
 # The win-rate statistic of the staged payload curriculum's saturation test (Eq 10).
-STAGE_STATISTICS = ("smoothed", "eq10")
+StageStatistic = typing.Literal["smoothed", "eq10"]
+STAGE_STATISTICS = typing.get_args(StageStatistic)
 # The matchup success tests (ahc.curriculum.gate).
 SUCCESS_RULES = ("ahc", "wtw")
 # What the energy test compares with γ_en (ahc.curriculum.gate.energy_statistic), and how γ_en

@@ -7,6 +7,7 @@
 # most of them, the learner is slimmer than conf/'s defaults (which `experiment=paper` keeps):
 # a 5-step history instead of 30 and [256, 128, 64] networks: with the full-size ones the update
 # took ~4× the collection time (docs/history.md, "Quick preset").
+# Its keys of one option of a group (payload=staged's ΔT): conf/experiment/quick/.
 env:
   num_envs: 256
   history: 5
@@ -20,7 +21,3 @@ train:
   checkpoint_every: 50
   snapshot_every: 5
   log_every: 10
-payload:
-  advance:
-    # A short run: the saturation window shrinks with it (Eq 10's ΔT in iterations).
-    window: 30

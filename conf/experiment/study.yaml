@@ -10,7 +10,8 @@
 # preset"). The cap, had it not, was 2000 iterations, issue 15's ~15 min of training.
 defaults:
   - override /sim: warp
-# Its keys of one option of a group (sim=warp's compile): conf/experiment/study/.
+# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT):
+# conf/experiment/study/.
 env:
   num_envs: 8192
   # Every study run computes the same way whatever a later default becomes: the throughput
@@ -25,9 +26,6 @@ train:
   keep_checkpoints: 2
   snapshot_every: 25
   log_every: 25
-payload:
-  advance:
-    window: 200
 algo:
   compile: false
   amp: false

@@ -14,7 +14,8 @@
 defaults:
   - override /sim: warp
   - override /actuator: network
-# Its keys of one option of a group (sim=warp's compile): conf/experiment/study_v2/.
+# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT):
+# conf/experiment/study_v2/.
 env:
   num_envs: 8192
   compile: true
@@ -31,6 +32,3 @@ train:
   keep_checkpoints: 2
   snapshot_every: 25
   log_every: 25
-payload:
-  advance:
-    window: 200
