@@ -9,7 +9,7 @@ rating's swing, autocorrelation peak (lag) and whether that is a cycle
 (ahc.eval.curriculum_check), the share of samples on mastered cells (p > 0.98) and on hopeless
 ones (p < 0.02), the mean command area, the first iteration at which the area reaches 30
 m/s·rad/s (of 36), and the payload stage changes. The rating figures are taken after
-iteration 500. `auto` is conf/curriculum/elo.yaml's K at the study preset's delay.
+iteration 500. `auto` is curriculum=elo's K at the study preset's delay.
 
 --gain kicks the policy rating by ±50 points at iteration 1000 without delay and compares with
 the same run unkicked (same seed): the kick decays as exp(−g·K·t), and g is the loop gain.

@@ -37,6 +37,7 @@ defaults:
   # or the command line may choose another option than the preset's (docs/design.md §1).
   - optional experiment@sim: ${experiment}/sim/${sim}
   - optional experiment@payload: ${experiment}/payload/${payload}
+  - optional experiment@curriculum: ${experiment}/curriculum/${curriculum}
 
 # Seed of every generator (curricula, simulator randomisation, PPO). Same seed, same run.
 seed: 0

@@ -37,6 +37,7 @@ BAD = [
     ("curriculum.new_task_rating=zero", "curriculum.new_task_rating"),
     ("curriculum.initial_rating=abc", "curriculum.initial_rating"),
     ("curriculum=grid curriculum.increment=1.5", "curriculum.increment=1.5: must be in (0, 1]"),
+    ("curriculum=grid curriculum.k=3", "curriculum.k: no such key in conf/"),
     ("success.gamma_v=0", "success.gamma_v=0: must be in (0, 1]"),
     ("success.gamma_w=1.2", "success.gamma_w=1.2"),
     ("success.sigma_x=0", "success.sigma_x=0: must be > 0"),

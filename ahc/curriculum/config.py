@@ -1,5 +1,5 @@
-"""The curriculum layer's config groups: ``payload`` and ``gate`` as dataclasses (Hydra structured
-configs, in its ConfigStore); ``commands`` (the command grid), ``success``, ``curriculum`` (and
+"""The curriculum layer's config groups: ``curriculum``, ``payload`` and ``gate`` as dataclasses
+(Hydra structured configs, in its ConfigStore); ``commands`` (the command grid), ``success`` (and
 ``demo`` when present) by a validator (ahc.config.register_validator).
 
 All are checked when the config is composed, so a bad value is one
@@ -9,7 +9,7 @@ neither torch nor any curriculum: names and limits come from :mod:`ahc.curriculu
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
@@ -22,6 +22,7 @@ from ahc.config import (
     config_error,
     get,
     in_range,
+    instantiate,
     interval,
     non_negative,
     non_negative_int,
@@ -31,13 +32,12 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
-    GRID_RULES,
-    NEW_TASK_RATINGS,
-    PARTICIPANTS,
-    POLICY_SCORES,
     SUCCESS_RULES,
-    VELOCITY_CURRICULA,
     EnergyStatistic,
+    GridRule,
+    NewTaskRating,
+    Participants,
+    PolicyScore,
     StageStatistic,
     ThresholdRule,
     cells_along,
@@ -111,28 +111,87 @@ def _validate_success(cfg: DictConfig) -> None:
         in_range(cfg, f"success.wtw.{key}", 0.0, 1.0)
 
 
-def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
-    name = one_of(cfg, f"{prefix}.name", VELOCITY_CURRICULA)
-    if name == "elo":
-        if get(cfg, f"{prefix}.k") != "auto":
-            positive(cfg, f"{prefix}.k")
+# --- curriculum: the velocity curriculum (ahc.curriculum.elo, grid, uniform; docs/design.md §3) --
+
+
+@dataclass
+class VelocityCurriculumCfg:
+    """What every velocity curriculum has: its name (curriculum=NAME picks it)."""
+
+    name: Annotated[str, Literal["elo", "grid", "uniform"]] = MISSING
+
+
+@dataclass
+class EloCfg(VelocityCurriculumCfg):
+    """AHC's: Elo-rated tasks and PFSP sampling (paper §III-A, Eqs 2–9)."""
+
+    name: Annotated[str, Literal["elo"]] = "elo"
+    # K of Eq 6 (ΔR_i = K·N·(S_i − E_i)): `auto` or K > 0. A matchup settles a segment after its
+    # command was drawn (~21 iterations), a delay in the rating loop that sets K = 64 (the first
+    # study's) cycling; auto is the largest K whose delayed loop keeps `gain_margin`
+    # (factory.elo_schedule; docs/history.md, "The Elo gain against the delay"), logged by the run.
+    k: Any = "auto"
+    # The share of a policy-rating error that one update at K = 1 removes, measured on the
+    # synthetic learner at the study's 394 matchups per iteration (benchmarks/elo_delay.py --gain).
+    loop_gain: float = 0.009
+    # 2 (6 dB): twice the measured gain before the loop oscillates, for a policy whose loop is
+    # faster than the synthetic learner's.
+    gain_margin: float = 2.0
+    # Iterations of matchups per rating update: 1, or `segment` (env.resample_s of iterations,
+    # which makes the delay one update); per iteration with auto's smaller K tracked faster.
+    update_every: Any = 1
+    # τ of Eq 4: 0.5 gives the policy's score slope 1 at s = 1/2 (the classical Elo score to first
+    # order); smaller exaggerates win-rate differences, larger blurs mastered and open tasks.
+    tau: float = 0.5
+    delta: float = 1.0  # δ of Eq 2: Laplace's rule, so a task met once is neither a sure win nor loss
+    # Eqs 8–9: Beta(1.8, 5.0), the paper's; its mode ≈ 0.17 favours tasks the policy is expected
+    # to beat most of the time but not always (challenging but beatable).
+    alpha: float = 1.8
+    beta: float = 5.0
+    initial_rating: float = 1000.0  # every player's start (the usual Elo origin; only differences matter)
+    # A task activated by neighbour expansion: `parent`, the mean of the tasks that opened it (as
+    # hard, and near the frontier PFSP favours); `policy`, the policy's rating; `initial`, 1000.
+    new_task_rating: Annotated[str, NewTaskRating] = "parent"
+    # Eq 3's policy score (docs/design.md §3): `mean_win`, the policy's mean win rate (N + 1 = 2 is
+    # then classical pairwise Elo); `paper`, Eq 3 as printed (the tasks' mean score).
+    policy_score: Annotated[str, PolicyScore] = "mean_win"
+    # Who takes part in an update: `played`, the tasks with matchups this iteration (absent players
+    # keep their rating, as in Elo); `active`, every active task, the unplayed at s = 0.5.
+    participants: Annotated[str, Participants] = "played"
+
+    def __post_init__(self) -> None:
+        if self.k != "auto":
+            if isinstance(self.k, str):
+                raise BadValue(f"k={self.k!r}: must be auto or a number > 0")
+            positive(self, "k")
         for key in ("tau", "delta", "alpha", "beta", "loop_gain", "gain_margin"):
-            positive(cfg, f"{prefix}.{key}")
-        every = get(cfg, f"{prefix}.update_every")
-        if every != "segment":
-            if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-                raise ConfigError(
-                    f"{prefix}.update_every={_fmt(every)}: must be `segment` or an integer >= 1"
-                )
-        r = get(cfg, f"{prefix}.initial_rating")
-        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r):
-            raise ConfigError(f"{prefix}.initial_rating={_fmt(r)}: expected a finite number")
-        one_of(cfg, f"{prefix}.new_task_rating", NEW_TASK_RATINGS)
-        one_of(cfg, f"{prefix}.policy_score", POLICY_SCORES)
-        one_of(cfg, f"{prefix}.participants", PARTICIPANTS)
-    elif name == "grid":
-        in_range(cfg, f"{prefix}.increment", 0.0, 1.0, open_lo=True)
-        one_of(cfg, f"{prefix}.rule", GRID_RULES)
+            positive(self, key)
+        every = self.update_every
+        if every != "segment" and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
+            raise BadValue(f"update_every={_fmt(every)}: must be `segment` or an integer >= 1")
+
+
+@dataclass
+class GridCfg(VelocityCurriculumCfg):
+    """Walk-These-Ways' grid adaptive curriculum (paper Eq 1; Margolis et al.)."""
+
+    name: Annotated[str, Literal["grid"]] = "grid"
+    # How weights grow (ahc.curriculum.grid). `wtw`: WTW's RewardThresholdCurriculum.update as its
+    # code runs it (each success adds `increment` to its cell and its 8 neighbours, and each cell
+    # with a success one more; capped at 1); `once`: a cell with any success and its neighbours
+    # get `increment` once per iteration (`increment: 1` is Eq 1 as the paper prints it).
+    rule: Annotated[str, GridRule] = "wtw"
+    increment: float = 0.2  # WTW's per success (go1_gym/envs/base/curriculum.py)
+
+    def __post_init__(self) -> None:
+        in_range(self, "increment", 0.0, 1.0, open_lo=True)
+
+
+@dataclass
+class UniformCfg(VelocityCurriculumCfg):
+    """A control: every cell of the grid active from the start, sampled uniformly."""
+
+    name: Annotated[str, Literal["uniform"]] = "uniform"
 
 
 # --- payload: the payload curriculum (ahc.curriculum.payload; paper §III-B) -------------------
@@ -311,6 +370,8 @@ class GateCfg:
 
 
 _cs = ConfigStore.instance()
+for _option in (EloCfg, GridCfg, UniformCfg):
+    _cs.store(group="curriculum", name=_option.name, node=_option)
 for _option in (StagedPayloadCfg, FixedPayloadCfg, NoPayloadCfg):
     _cs.store(group="payload", name=_option.name, node=_option)
 _cs.store(group="gate", name="on", node=GateCfg)
@@ -332,7 +393,10 @@ def _validate_demo(cfg: DictConfig) -> None:
     in_range(cfg, "demo.gate_share", 0.0, 1.0, open_hi=True)
     in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
     positive(cfg, "demo.vx_bin")
-    _validate_curriculum(cfg, "demo.baseline")
+    baseline = get(cfg, "demo.baseline")  # a curriculum option (`/curriculum@baseline: grid`)
+    if not dataclasses.is_dataclass(OmegaConf.get_type(baseline)):
+        raise ConfigError("demo.baseline: expected a curriculum option (e.g. curriculum@demo.baseline=grid)")
+    instantiate(baseline, "demo.baseline")
     learner = "demo.learner"
     non_negative(cfg, f"{learner}.base_skill")
     for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
@@ -346,8 +410,7 @@ def _validate_demo(cfg: DictConfig) -> None:
 
 @register_validator
 def validate_curriculum_config(cfg: DictConfig) -> None:
-    """Every value of commands/success/curriculum (and demo, if composed)."""
+    """Every value of commands/success (and demo, if composed)."""
     _validate_commands(cfg)
     _validate_success(cfg)
-    _validate_curriculum(cfg)
     _validate_demo(cfg)

@@ -3,7 +3,7 @@
 The functional core (:func:`elo_update`, :func:`pfsp_probabilities`) is public and
 independent of the grid; :class:`EloCurriculum` applies it to the active cells.
 
-Two points the paper leaves open (docs/design.md §3), both options of ``conf/curriculum/elo.yaml``:
+Two points the paper leaves open (docs/design.md §3), both settings of ``curriculum=elo`` (EloCfg):
 
 (a) ``policy_score``. Eq 3 as printed, q_p = (1/N) Σ q_i (``"paper"``), gives the policy the
     tasks' mean score: for N + 1 = 2 then q_p = q_1, S_p = 1/2 whatever happens, and the policy's

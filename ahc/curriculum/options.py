@@ -20,11 +20,16 @@ EnergyStatistic = typing.Literal["segment", "step_mean"]
 ThresholdRule = typing.Literal["follow", "fixed"]
 ENERGY_STATISTICS = typing.get_args(EnergyStatistic)
 THRESHOLD_RULES = typing.get_args(ThresholdRule)
-POLICY_SCORES = ("mean_win", "paper")
-PARTICIPANTS = ("played", "active")
-NEW_TASK_RATINGS = ("parent", "policy", "initial")
+# The Elo curriculum's readings of Eq 3, its update's players and a new task's rating (ahc.curriculum.elo).
+PolicyScore = typing.Literal["mean_win", "paper"]
+Participants = typing.Literal["played", "active"]
+NewTaskRating = typing.Literal["parent", "policy", "initial"]
+POLICY_SCORES = typing.get_args(PolicyScore)
+PARTICIPANTS = typing.get_args(Participants)
+NEW_TASK_RATINGS = typing.get_args(NewTaskRating)
 # How the grid curriculum's weights grow (ahc.curriculum.grid).
-GRID_RULES = ("wtw", "once")
+GridRule = typing.Literal["wtw", "once"]
+GRID_RULES = typing.get_args(GridRule)
 
 # A grid extent must be a whole number of cells; this tolerance only absorbs the float error
 # of configs like [-1.05, 1.05] / 0.1, never a real remainder.

@@ -10,8 +10,8 @@
 # preset"). The cap, had it not, was 2000 iterations, issue 15's ~15 min of training.
 defaults:
   - override /sim: warp
-# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT):
-# conf/experiment/study/.
+# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT, curriculum=elo's
+# K): conf/experiment/study/.
 env:
   num_envs: 8192
   # Every study run computes the same way whatever a later default becomes: the throughput
@@ -31,13 +31,9 @@ algo:
   amp: false
   networks:
     align_inputs: 0
-# The first study's Elo update and energy gate, pinned: the nine runs in results/study/ ran
-# them before the defaults moved to the delay-stable K and the calibrated, following gate
-# (docs/history.md, "The Elo gain against the delay"; docs/gate.md). A grid run (WTW) carries
-# the Elo keys unread.
-curriculum:
-  k: 64.0
-  update_every: 1
+# The first study's energy gate, pinned (and its Elo update, in conf/experiment/study/curriculum/):
+# the nine runs in results/study/ ran them before the defaults moved to the delay-stable K and
+# the calibrated, following gate (docs/history.md, "The Elo gain against the delay"; docs/gate.md).
 gate:
   lambda_x: 1.0
   lambda_z: 0.164

@@ -4,7 +4,7 @@
 # Besides the first study's preset (conf/experiment/study.yaml), it changes three things:
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
 #   file a user's (actuator.path), a lag of 6 physics steps and ±0.02 rad motor offsets (WTW);
-# - the Elo update and the energy gate at their principled defaults (conf/curriculum/elo.yaml,
+# - the Elo update and the energy gate at their principled defaults (curriculum=elo,
 #   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
