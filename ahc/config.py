@@ -501,24 +501,13 @@ def choices(hint) -> tuple | None:
     return None
 
 
-def _is_dataclass_node(node) -> bool:
-    return (
-        isinstance(node, DictConfig)
-        and not node._is_none()
-        and not node._is_missing()
-        and not node._is_interpolation()
-        and dataclasses.is_dataclass(OmegaConf.get_type(node))
-    )
-
-
-def _is_dataclass_list(node) -> bool:
-    return (
-        isinstance(node, ListConfig)
-        and not node._is_none()
-        and not node._is_missing()
-        and not node._is_interpolation()
-        and dataclasses.is_dataclass(node._metadata.element_type)
-    )
+def _is_dataclass_node(node, *, items: bool = False) -> bool:
+    """A structured config node (``items``: a list of them) with a value, not an interpolation."""
+    if not isinstance(node, ListConfig if items else DictConfig):
+        return False
+    if node._is_none() or node._is_missing() or node._is_interpolation():
+        return False
+    return dataclasses.is_dataclass(node._metadata.element_type if items else OmegaConf.get_type(node))
 
 
 def instantiate(node: DictConfig, key: str):
@@ -535,7 +524,7 @@ def instantiate(node: DictConfig, key: str):
         if _is_dataclass_node(child):
             values[f.name] = instantiate(child, path)
             continue
-        if _is_dataclass_list(child):  # `stages: list[StageCfg]`: each item at `stages.0`, …
+        if _is_dataclass_node(child, items=True):  # `stages: list[StageCfg]`: each at `stages.0`, …
             values[f.name] = [instantiate(child._get_node(i), f"{path}.{i}") for i in range(len(child))]
             continue
         v = _resolve(path, node, f.name)
