@@ -21,7 +21,7 @@ import torch
 
 from ahc.curriculum.payload import smoothed_win_rate
 
-EPSILON = 5e-4  # conf/payload/staged.yaml's advance.epsilon
+EPSILON = 5e-4  # payload=staged: AdvanceCfg.epsilon (ahc/curriculum/config.py)
 
 
 def replay(run: pathlib.Path, window: int) -> pd.DataFrame:

@@ -1,5 +1,5 @@
-"""The curriculum layer's config groups: ``gate`` as dataclasses (Hydra structured configs, in its
-ConfigStore); ``commands`` (the command grid), ``success``, ``curriculum``, ``payload`` (and
+"""The curriculum layer's config groups: ``curriculum``, ``payload`` and ``gate`` as dataclasses
+(Hydra structured configs, in its ConfigStore); ``commands`` (the command grid), ``success`` (and
 ``demo`` when present) by a validator (ahc.config.register_validator).
 
 All are checked when the config is composed, so a bad value is one
@@ -9,12 +9,12 @@ neither torch nor any curriculum: names and limits come from :mod:`ahc.curriculu
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from dataclasses import dataclass, field
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from ahc.config import (
     BadValue,
@@ -22,6 +22,7 @@ from ahc.config import (
     config_error,
     get,
     in_range,
+    instantiate,
     interval,
     non_negative,
     non_negative_int,
@@ -31,15 +32,13 @@ from ahc.config import (
     register_validator,
 )
 from ahc.curriculum.options import (
-    GRID_RULES,
-    NEW_TASK_RATINGS,
-    PARTICIPANTS,
-    PAYLOAD_CURRICULA,
-    POLICY_SCORES,
-    STAGE_STATISTICS,
     SUCCESS_RULES,
-    VELOCITY_CURRICULA,
     EnergyStatistic,
+    GridRule,
+    NewTaskRating,
+    Participants,
+    PolicyScore,
+    StageStatistic,
     ThresholdRule,
     cells_along,
     centres_in,
@@ -112,59 +111,194 @@ def _validate_success(cfg: DictConfig) -> None:
         in_range(cfg, f"success.wtw.{key}", 0.0, 1.0)
 
 
-def _validate_curriculum(cfg: DictConfig, prefix: str = "curriculum") -> None:
-    name = one_of(cfg, f"{prefix}.name", VELOCITY_CURRICULA)
-    if name == "elo":
-        if get(cfg, f"{prefix}.k") != "auto":
-            positive(cfg, f"{prefix}.k")
+# --- curriculum: the velocity curriculum (ahc.curriculum.elo, grid, uniform; docs/design.md §3) --
+
+
+@dataclass
+class VelocityCurriculumCfg:
+    """What every velocity curriculum has: its name (curriculum=NAME picks it)."""
+
+    name: Annotated[str, Literal["elo", "grid", "uniform"]] = MISSING
+
+
+@dataclass
+class EloCfg(VelocityCurriculumCfg):
+    """AHC's: Elo-rated tasks and PFSP sampling (paper §III-A, Eqs 2–9)."""
+
+    name: Annotated[str, Literal["elo"]] = "elo"
+    # K of Eq 6 (ΔR_i = K·N·(S_i − E_i)): `auto` or K > 0. A matchup settles a segment after its
+    # command was drawn (~21 iterations), a delay in the rating loop that sets K = 64 (the first
+    # study's) cycling; auto is the largest K whose delayed loop keeps `gain_margin`
+    # (factory.elo_schedule; docs/history.md, "The Elo gain against the delay"), logged by the run.
+    k: Any = "auto"
+    # The share of a policy-rating error that one update at K = 1 removes, measured on the
+    # synthetic learner at the study's 394 matchups per iteration (benchmarks/elo_delay.py --gain).
+    loop_gain: float = 0.009
+    # 2 (6 dB): twice the measured gain before the loop oscillates, for a policy whose loop is
+    # faster than the synthetic learner's.
+    gain_margin: float = 2.0
+    # Iterations of matchups per rating update: 1, or `segment` (env.resample_s of iterations,
+    # which makes the delay one update); per iteration with auto's smaller K tracked faster.
+    update_every: Any = 1
+    # τ of Eq 4: 0.5 gives the policy's score slope 1 at s = 1/2 (the classical Elo score to first
+    # order); smaller exaggerates win-rate differences, larger blurs mastered and open tasks.
+    tau: float = 0.5
+    delta: float = 1.0  # δ of Eq 2: Laplace's rule, so a task met once is neither a sure win nor loss
+    # Eqs 8–9: Beta(1.8, 5.0), the paper's; its mode ≈ 0.17 favours tasks the policy is expected
+    # to beat most of the time but not always (challenging but beatable).
+    alpha: float = 1.8
+    beta: float = 5.0
+    initial_rating: float = 1000.0  # every player's start (the usual Elo origin; only differences matter)
+    # A task activated by neighbour expansion: `parent`, the mean of the tasks that opened it (as
+    # hard, and near the frontier PFSP favours); `policy`, the policy's rating; `initial`, 1000.
+    new_task_rating: Annotated[str, NewTaskRating] = "parent"
+    # Eq 3's policy score (docs/design.md §3): `mean_win`, the policy's mean win rate (N + 1 = 2 is
+    # then classical pairwise Elo); `paper`, Eq 3 as printed (the tasks' mean score).
+    policy_score: Annotated[str, PolicyScore] = "mean_win"
+    # Who takes part in an update: `played`, the tasks with matchups this iteration (absent players
+    # keep their rating, as in Elo); `active`, every active task, the unplayed at s = 0.5.
+    participants: Annotated[str, Participants] = "played"
+
+    def __post_init__(self) -> None:
+        if self.k != "auto":
+            if isinstance(self.k, str):
+                raise BadValue(f"k={self.k!r}: must be auto or a number > 0")
+            positive(self, "k")
         for key in ("tau", "delta", "alpha", "beta", "loop_gain", "gain_margin"):
-            positive(cfg, f"{prefix}.{key}")
-        every = get(cfg, f"{prefix}.update_every")
-        if every != "segment":
-            if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-                raise ConfigError(
-                    f"{prefix}.update_every={_fmt(every)}: must be `segment` or an integer >= 1"
-                )
-        r = get(cfg, f"{prefix}.initial_rating")
-        if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r):
-            raise ConfigError(f"{prefix}.initial_rating={_fmt(r)}: expected a finite number")
-        one_of(cfg, f"{prefix}.new_task_rating", NEW_TASK_RATINGS)
-        one_of(cfg, f"{prefix}.policy_score", POLICY_SCORES)
-        one_of(cfg, f"{prefix}.participants", PARTICIPANTS)
-    elif name == "grid":
-        in_range(cfg, f"{prefix}.increment", 0.0, 1.0, open_lo=True)
-        one_of(cfg, f"{prefix}.rule", GRID_RULES)
+            positive(self, key)
+        every = self.update_every
+        if every != "segment" and (isinstance(every, bool) or not isinstance(every, int) or every < 1):
+            raise BadValue(f"update_every={_fmt(every)}: must be `segment` or an integer >= 1")
 
 
-def _validate_payload(cfg: DictConfig) -> None:
-    name = one_of(cfg, "payload.name", PAYLOAD_CURRICULA)
-    if name == "fixed":
-        interval(cfg, "payload.range", lo=0.0)
-    if name != "staged":
-        return
-    stages = get(cfg, "payload.stages")
-    if not OmegaConf.is_list(stages) or len(stages) == 0:
-        raise ConfigError(f"payload.stages={_fmt(stages)}: expected a non-empty list of {{ranges, weights}}")
-    for i in range(len(stages)):
-        key = f"payload.stages.{i}"
-        ranges = get(cfg, f"{key}.ranges")
-        if not OmegaConf.is_list(ranges) or len(ranges) == 0:
-            raise ConfigError(f"{key}.ranges={_fmt(ranges)}: expected a non-empty list of [low, high] kg")
-        for j in range(len(ranges)):
-            interval(cfg, f"{key}.ranges.{j}", lo=0.0)
-        weights = _number_list(cfg, f"{key}.weights")
-        if len(weights) != len(ranges):
-            raise ConfigError(f"{key}.weights={_fmt(weights)}: expected one share per range ({len(ranges)})")
+@dataclass
+class GridCfg(VelocityCurriculumCfg):
+    """Walk-These-Ways' grid adaptive curriculum (paper Eq 1; Margolis et al.)."""
+
+    name: Annotated[str, Literal["grid"]] = "grid"
+    # How weights grow (ahc.curriculum.grid). `wtw`: WTW's RewardThresholdCurriculum.update as its
+    # code runs it (each success adds `increment` to its cell and its 8 neighbours, and each cell
+    # with a success one more; capped at 1); `once`: a cell with any success and its neighbours
+    # get `increment` once per iteration (`increment: 1` is Eq 1 as the paper prints it).
+    rule: Annotated[str, GridRule] = "wtw"
+    increment: float = 0.2  # WTW's per success (go1_gym/envs/base/curriculum.py)
+
+    def __post_init__(self) -> None:
+        in_range(self, "increment", 0.0, 1.0, open_lo=True)
+
+
+@dataclass
+class UniformCfg(VelocityCurriculumCfg):
+    """A control: every cell of the grid active from the start, sampled uniformly."""
+
+    name: Annotated[str, Literal["uniform"]] = "uniform"
+
+
+# --- payload: the payload curriculum (ahc.curriculum.payload; paper §III-B) -------------------
+
+
+@dataclass
+class PayloadCfg:
+    """What every payload curriculum has: its name (payload=NAME picks it)."""
+
+    name: Annotated[str, Literal["staged", "fixed", "none"]] = MISSING
+
+
+@dataclass
+class NoPayloadCfg(PayloadCfg):
+    """No payload: the payload body stays on the robot with zero mass."""
+
+    name: Annotated[str, Literal["none"]] = "none"
+
+
+@dataclass
+class FixedPayloadCfg(PayloadCfg):
+    """One payload range for the whole run (uniform inside it): a control for the staged curriculum."""
+
+    name: Annotated[str, Literal["fixed"]] = "fixed"
+    # kg: [0, 12] is Table I's full span, so `fixed` sees the same masses as the last stage.
+    range: list[float] = field(default_factory=lambda: [0.0, 12.0])
+
+    def __post_init__(self) -> None:
+        interval(self, "range", lo=0.0)
+
+
+@dataclass
+class StageCfg:
+    """A stage of Table I: payload ranges (kg), the mass uniform inside each, and the share of
+    resets drawn from each (summing to 1)."""
+
+    # [low, high] pairs: list[list[float]] in meaning, but OmegaConf 2.3 cannot merge integers
+    # into a nested typed list (`[[0, 4]]`), so the pairs are checked here.
+    ranges: list[Any] = MISSING
+    weights: list[float] = MISSING
+
+    def __post_init__(self) -> None:
+        for key in ("ranges", "weights"):
+            if get(self, key) is None:  # `???`: a stage written without it
+                raise BadValue(f"{key}: missing from the config (a stage has ranges and weights)")
+        if len(self.ranges) == 0:
+            raise BadValue(f"ranges={_fmt(self.ranges)}: expected a non-empty list of [low, high] kg")
+        for j in range(len(self.ranges)):
+            interval(self, f"ranges.{j}", lo=0.0)
+        weights = _number_list(self, "weights")
+        if len(weights) != len(self.ranges):
+            raise BadValue(f"weights={_fmt(weights)}: expected one share per range ({len(self.ranges)})")
         if any(w < 0 for w in weights):
-            raise ConfigError(f"{key}.weights={_fmt(weights)}: shares must be >= 0")
+            raise BadValue(f"weights={_fmt(weights)}: shares must be >= 0")
         if abs(sum(weights) - 1.0) > WEIGHT_SUM_TOL:
-            raise ConfigError(
-                f"{key}.weights={_fmt(weights)}: shares must sum to 1 (they sum to {sum(weights):g})"
-            )
-    in_range(cfg, "payload.advance.win_rate", 0.0, 1.0)
-    one_of(cfg, "payload.advance.statistic", STAGE_STATISTICS)
-    positive_int(cfg, "payload.advance.window")
-    positive(cfg, "payload.advance.epsilon")
+            raise BadValue(f"weights={_fmt(weights)}: shares must sum to 1 (they sum to {sum(weights):g})")
+
+
+def _table_one() -> list[StageCfg]:
+    return [
+        StageCfg([[0.0, 4.0]], [1.0]),
+        StageCfg([[0.0, 4.0], [4.0, 8.0]], [0.333333333333, 0.666666666667]),
+        StageCfg([[0.0, 4.0], [4.0, 8.0], [8.0, 12.0]], [0.166666666667, 0.333333333333, 0.5]),
+    ]
+
+
+@dataclass
+class AdvanceCfg:
+    """Eq 10: with ΔT iterations gathered in the current stage, advance when the win-rate statistic
+    exceeds c and (v_max[t] − v_max[t − ΔT]) / ΔT < ε, v_max the largest v_x sampled so far.
+    Advancing clears the window."""
+
+    # How Eq 10's "mean win rate across all tasks" is measured. smoothed: each task's wins and games
+    # decayed by (1 − 1/ΔT) per iteration, averaged over the active tasks ever played (a mastered
+    # task keeps its last rate; the first study's and the pilots' reading); won: smoothed over the
+    # active tasks won at least once in ΔT (the never-won ring is the frontier), not the default:
+    # a weak synthetic learner at its ceiling reads 0.41–0.43 (docs/history.md, "Eq 10 on a weaker
+    # robot"); eq10: Eq 10 literally, per iteration over the tasks in that batch, which under PFSP
+    # are mostly lost ones (docs/history.md, "Payload statistic").
+    statistic: Annotated[str, StageStatistic] = "smoothed"
+    # c = 0.5, not the paper's 0.6 (for its own statistic): `smoothed` creeps towards the
+    # per-matchup win rate (~0.63 under PFSP), a pilot at 0.6 never left stage 1 and crossed 0.5
+    # at 646 (docs/history.md, "Payload statistic"). Compared times (1 − gate.reject_share) under
+    # the `follow` gate, which rejects that share of tracked matchups (factory.stage_win_rate).
+    win_rate: float = 0.5
+    # ΔT = 500 iterations (~12 M env steps at 1024 envs × 24): long enough that a stalled frontier
+    # is stalled, not a gap between expansions of a 0.5 m/s cell.
+    window: int = 500
+    epsilon: float = 0.0005  # ε, m/s per iteration: under half a grid cell of new top speed over ΔT
+
+    def __post_init__(self) -> None:
+        in_range(self, "win_rate", 0.0, 1.0)
+        positive_int(self, "window")
+        positive(self, "epsilon")
+
+
+@dataclass
+class StagedPayloadCfg(PayloadCfg):
+    """The staged payload curriculum (paper §III-B, Table I, advanced by Eq 10)."""
+
+    name: Annotated[str, Literal["staged"]] = "staged"
+    stages: list[StageCfg] = field(default_factory=_table_one)  # Table I
+    advance: AdvanceCfg = field(default_factory=AdvanceCfg)
+
+    def __post_init__(self) -> None:
+        if len(self.stages) == 0:
+            raise BadValue("stages=[]: expected a non-empty list of {ranges, weights}")
 
 
 # --- gate: the energy gate, Eq 12 (ahc.curriculum.gate; docs/gate.md) -------------------------
@@ -239,6 +373,10 @@ class GateCfg:
 
 
 _cs = ConfigStore.instance()
+for _option in (EloCfg, GridCfg, UniformCfg):
+    _cs.store(group="curriculum", name=_option.name, node=_option)
+for _option in (StagedPayloadCfg, FixedPayloadCfg, NoPayloadCfg):
+    _cs.store(group="payload", name=_option.name, node=_option)
 _cs.store(group="gate", name="on", node=GateCfg)
 # AHC w/o (paper §V-B): r_en out of the success test and the reward; its constants stay, so r_en
 # is still logged for comparison.
@@ -258,7 +396,10 @@ def _validate_demo(cfg: DictConfig) -> None:
     in_range(cfg, "demo.gate_share", 0.0, 1.0, open_hi=True)
     in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
     positive(cfg, "demo.vx_bin")
-    _validate_curriculum(cfg, "demo.baseline")
+    baseline = get(cfg, "demo.baseline")  # a curriculum option (`/curriculum@baseline: grid`)
+    if not dataclasses.is_dataclass(OmegaConf.get_type(baseline)):
+        raise ConfigError("demo.baseline: expected a curriculum option (e.g. curriculum@demo.baseline=grid)")
+    instantiate(baseline, "demo.baseline")
     learner = "demo.learner"
     non_negative(cfg, f"{learner}.base_skill")
     for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
@@ -274,9 +415,7 @@ def _validate_demo(cfg: DictConfig) -> None:
 
 @register_validator
 def validate_curriculum_config(cfg: DictConfig) -> None:
-    """Every value of commands/success/curriculum/payload (and demo, if composed)."""
+    """Every value of commands/success (and demo, if composed)."""
     _validate_commands(cfg)
     _validate_success(cfg)
-    _validate_curriculum(cfg)
-    _validate_payload(cfg)
     _validate_demo(cfg)

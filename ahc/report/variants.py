@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from omegaconf import DictConfig, OmegaConf
 
-from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose
+from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose, derived_choice
 from ahc.report.discovery import Run
 from ahc.report.paper import PAPER_ORDER, PAPER_VARIANTS
 from ahc.report.settings import ALWAYS_IGNORED
@@ -249,7 +249,7 @@ def compose_choices(overrides: list[str]) -> dict[str, str]:
             cfg = hydra_compose(config_name=CONFIG_NAME, overrides=overrides, return_hydra_config=True)
     finally:
         GlobalHydra.instance().clear()
-    return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items()}
+    return {str(k): str(v) for k, v in cfg.hydra.runtime.choices.items() if not derived_choice(k)}
 
 
 def group_variants(runs: list[Run], namer: Namer, *, split_unfinished: bool = True) -> list[Variant]:

@@ -3,13 +3,12 @@
 # iterations, as in the paper's training (~15k iterations to the first payload stage change).
 defaults:
   - override /sim: warp
+# Its keys of one option of a group (sim=warp's compile): conf/experiment/paper/.
 env:
   num_envs: 8192
   # The throughput levers, on for this preset: faster training, learning within seed noise
   # (docs/benchmarks.md, "the throughput levers measured"). The first run on a machine pays
   # torch.compile's compile, cached after that.
-  compile: true
-sim:
   compile: true
 algo:
   compile: true

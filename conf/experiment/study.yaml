@@ -5,13 +5,13 @@
 # mixture (docs/history.md, "Study preset").
 defaults:
   - override /sim: warp
+# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT, curriculum=elo's
+# K): conf/experiment/study/.
 env:
   num_envs: 8192
   # Every study run computes the same way whatever a later default becomes: the throughput
   # levers that experiment=paper turns on (fused kernels and bf16 round differently) stay off,
   # as they were for the nine runs in results/study/.
-  compile: false
-sim:
   compile: false
 train:
   iterations: 1300
@@ -21,21 +21,14 @@ train:
   keep_checkpoints: 2
   snapshot_every: 25
   log_every: 25
-payload:
-  advance:
-    window: 200
 algo:
   compile: false
   amp: false
   networks:
     align_inputs: 0
-# The first study's Elo update and energy gate, pinned: the nine runs in results/study/ ran
-# them before the defaults moved to the delay-stable K and the calibrated, following gate
-# (docs/history.md, "The Elo gain against the delay"; docs/gate.md). A grid run (WTW) carries
-# the Elo keys unread.
-curriculum:
-  k: 64.0
-  update_every: 1
+# The first study's energy gate, pinned (and its Elo update, in conf/experiment/study/curriculum/):
+# the nine runs in results/study/ ran them before the defaults moved to the delay-stable K and
+# the calibrated, following gate (docs/history.md, "The Elo gain against the delay"; docs/gate.md).
 gate:
   lambda_x: 1.0
   lambda_z: 0.164

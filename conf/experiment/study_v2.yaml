@@ -4,7 +4,7 @@
 # Besides the first study's preset (conf/experiment/study.yaml), it changes three things:
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
 #   file a user's (actuator.path), a lag of 6 physics steps and ±0.02 rad motor offsets (WTW);
-# - the Elo update and the energy gate at their principled defaults (conf/curriculum/elo.yaml,
+# - the Elo update and the energy gate at their principled defaults (curriculum=elo,
 #   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
 #   round differently, learning within seed noise: docs/benchmarks.md).
@@ -13,10 +13,10 @@
 defaults:
   - override /sim: warp
   - override /actuator: network
+# Its keys of one option of a group (sim=warp's compile, payload=staged's ΔT):
+# conf/experiment/study_v2/.
 env:
   num_envs: 8192
-  compile: true
-sim:
   compile: true
 algo:
   compile: true
@@ -31,6 +31,3 @@ train:
   keep_checkpoints: 2
   snapshot_every: 25
   log_every: 25
-payload:
-  advance:
-    window: 200
