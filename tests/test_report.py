@@ -718,9 +718,16 @@ def test_recomposed_choices_follow_what_the_run_saved(defaults):
 
 @pytest.mark.parametrize("group", SELF_NAMED_GROUPS)
 def test_self_named_options_save_their_own_name(group):
-    # The rule above holds only if every option's `name` is its option name.
-    options = sorted(p.stem for p in pathlib.Path(__file__).parents[1].glob(f"conf/{group}/*.yaml"))
-    assert len(options) >= 2
+    # The rule above holds only if every option's `name` is its option name. Options are YAML
+    # files or dataclasses in Hydra's ConfigStore (ahc/curriculum/config.py registers both groups).
+    from hydra.core.config_store import ConfigStore
+
+    import ahc.curriculum.config  # noqa: F401
+
+    files = {p.stem for p in pathlib.Path(__file__).parents[1].glob(f"conf/{group}/*.yaml")}
+    stored = {name.removesuffix(".yaml") for name in ConfigStore.instance().repo.get(group, {})}
+    options = sorted(files | stored)
+    assert len(options) >= 2, options
     for option in options:
         assert compose([f"{group}={option}"], check=False)[group].name == option
 
