@@ -22,6 +22,7 @@ def _expose_source_conf() -> None:
     spec = importlib.util.spec_from_file_location(
         "ahc.conf", conf / "__init__.py", submodule_search_locations=[str(conf)]
     )
+    assert spec is not None and spec.loader is not None  # a file location always gives both
     module = importlib.util.module_from_spec(spec)
     sys.modules["ahc.conf"] = module
     spec.loader.exec_module(module)
