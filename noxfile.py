@@ -19,6 +19,10 @@ def lint(session: nox.Session) -> None:
     session.install("ruff")
     session.run("ruff", "check", "ahc", "tests", "benchmarks", "noxfile.py")
     session.run("ruff", "format", "--check", "ahc", "tests", "benchmarks", "noxfile.py")
+    # mypy reads the installed package's dependencies (torch, numpy, omegaconf) for their types.
+    session.install(TORCH)
+    session.install("-e", ".", "mypy")
+    session.run("mypy")
 
 
 @nox.session
