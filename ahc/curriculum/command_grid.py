@@ -7,6 +7,7 @@ gives the grid as a picture and a sum over the last axis the marginal over v_x (
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor
@@ -27,7 +28,10 @@ class GridSpec:
 
     @classmethod
     def from_cfg(cls, commands) -> GridSpec:
-        pair = lambda key: tuple(float(x) for x in commands[key])  # noqa: E731
+        def pair(key: str) -> tuple[float, float]:
+            lo, hi = (float(x) for x in commands[key])
+            return lo, hi
+
         return cls(
             vx_limits=pair("vx_limits"),
             wz_limits=pair("wz_limits"),
@@ -55,7 +59,7 @@ class CommandGrid:
         self.n_cells = self.n_vx * self.n_wz
         self.cell_area = self.res_vx * self.res_wz
 
-        f64 = dict(dtype=torch.float64, device=self.device)
+        f64: dict[str, Any] = dict(dtype=torch.float64, device=self.device)
         self.vx_edges = vx_lo + self.res_vx * torch.arange(self.n_vx + 1, **f64)
         self.wz_edges = wz_lo + self.res_wz * torch.arange(self.n_wz + 1, **f64)
         vx_c = 0.5 * (self.vx_edges[:-1] + self.vx_edges[1:])

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import torch
 from torch import Tensor
@@ -130,7 +130,9 @@ class GateParams:
         }
         return cls(
             rule=str(s.rule),
-            wtw_thresholds=tuple(float(s.wtw[k]) for k in WTW_TERMS),
+            wtw_thresholds=cast(
+                "tuple[float, float, float, float]", tuple(float(s.wtw[k]) for k in WTW_TERMS)
+            ),
             # The task's own rounding of resample_s into control steps.
             segment_steps=max(1, round(float(cfg.env.resample_s) / control_dt)),
             sigma_x=float(s.sigma_x),
@@ -242,7 +244,7 @@ class SuccessGate:
         self.device = torch.device(device)
         self.sums = torch.zeros((self.num_envs, len(SIGNALS)), dtype=torch.float64, device=self.device)
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
-        f64 = dict(dtype=torch.float64, device=self.device)
+        f64: dict[str, Any] = dict(dtype=torch.float64, device=self.device)
         self.edges = torch.tensor(params.bands, **f64)
         # ``follow`` starts at 0 (rejects nothing) until a band has its minimum of segments.
         start = params.gamma_en if params.threshold == "fixed" else (0.0,) * len(params.bands)
@@ -499,8 +501,8 @@ class SegmentLog:
         means[log["steps"] <= 0] = math.nan
         return means, log["fell"] > 0, log["total_mass"].double()
 
-    def export(self) -> dict[str, Tensor]:
-        """Host copy, oldest first: one (k,) float tensor per column, k <= capacity."""
+    def export(self) -> dict[str, Tensor | int]:
+        """Host copy, oldest first: one (k,) float tensor per column, k <= capacity, and the count."""
         count = int(self.count)
         k = min(count, self.capacity)
         start = count % self.capacity if count > self.capacity else 0

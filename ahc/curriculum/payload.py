@@ -52,7 +52,7 @@ class PayloadCurriculum:
         self.device = torch.device(device)
         self.seed = int(seed)
         self.generator = make_generator(seed, self.device)
-        f64 = dict(dtype=torch.float64, device=self.device)
+        f64: dict[str, Any] = dict(dtype=torch.float64, device=self.device)
         self._ranges = [torch.tensor([list(map(float, r)) for r in ranges], **f64) for ranges, _ in stages]
         self._weights = [torch.tensor(list(map(float, w)), **f64) for _, w in stages]
         # The current stage's ranges and weights, padded to the widest stage with zero weight, in
@@ -96,7 +96,7 @@ class PayloadCurriculum:
     def draw(self, n: int) -> Tensor:
         """:meth:`sample`'s random numbers for ``n`` masses, uniform in [0, 1): (n, 2), the range's
         and the mass's. Apart from :meth:`pick`, which a caller can then compile."""
-        f64 = dict(dtype=torch.float64, device=self.device)
+        f64: dict[str, Any] = dict(dtype=torch.float64, device=self.device)
         u_range = torch.rand(n, generator=self.generator, **f64)
         return torch.stack([u_range, torch.rand(n, generator=self.generator, **f64)], 1)
 

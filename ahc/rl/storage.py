@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -80,7 +80,7 @@ class RolloutStorage:
 
     def __init__(self, num_steps: int, num_envs: int, obs_dim: int, priv_dim: int, action_dim: int, device):
         T, N, dev = num_steps, num_envs, torch.device(device)
-        f32 = dict(device=dev, dtype=torch.float32)
+        f32: dict[str, Any] = dict(device=dev, dtype=torch.float32)
         self.data = TensorDict(
             {
                 "obs": torch.zeros(T, N, obs_dim, **f32),

@@ -9,6 +9,7 @@ at every reset, inside the captured step.
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -84,7 +85,7 @@ class PayloadInertia:
         # Bodies without dofs of their own path to the world (the world, static bodies): weight 0.
         static = model.body_weldid == 0
 
-        f64 = dict(device=device, dtype=torch.float64)
+        f64: dict[str, Any] = dict(device=device, dtype=torch.float64)
         t = lambda x: torch.tensor(np.asarray(x, dtype=np.float64), **f64)  # noqa: E731
         self.s0 = t(A - K @ B.T)
         self.c_inv_diag = t(np.diag(c_inv))
