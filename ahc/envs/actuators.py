@@ -46,6 +46,7 @@ class Actuator:
         out: dict = {"name": self.name, "lag_steps": self.lag_steps, "motor_offset": list(self.motor_offset),
                      "torque_limits": [float(v) for v in self.torque_limits]}  # fmt: skip
         if self.name == "network":
+            assert self.network is not None  # every network actuator has its weights
             out.update(
                 path=self.network.path, widths=list(self.network.widths), activation=self.network.activation
             )
@@ -68,7 +69,7 @@ def build_actuator(act_cfg: DictConfig, robot) -> Actuator:
     if name not in ACTUATORS:
         raise ConfigError(f"actuator.name={name!r}: must be one of {', '.join(ACTUATORS)}")
     lo, hi = (float(v) for v in act_cfg.get("motor_offset", [0.0, 0.0]))
-    common = dict(
+    common: dict[str, typing.Any] = dict(
         name=name,
         lag_steps=int(act_cfg.get("lag_steps", 0)),
         motor_offset=(lo, hi),
@@ -149,6 +150,7 @@ def torque_bounds(act: Actuator, dof_vel: torch.Tensor, strength: torch.Tensor):
         vmax = torch.as_tensor(act.vel_limits, dtype=dof_vel.dtype, device=dof_vel.device)
         return envelope(dof_vel, limits, vmax)
     if act.name == "network":
+        assert act.network is not None
         e = torch.full_like(dof_vel, act.saturation_error).reshape(-1, 1).expand(-1, HISTORY)
         v = dof_vel.reshape(-1, 1).expand(-1, HISTORY)
         s = strength.expand_as(dof_vel).to(dof_vel.dtype)
@@ -192,6 +194,7 @@ class ActuatorState:
         self.vel[:, 0] = qd
         a = self.act
         if a.name == "network":
+            assert a.network is not None
             x = torch.cat([self.err, self.vel], dim=1).transpose(1, 2).reshape(-1, 2 * HISTORY)
             tau = network_forward(a.network, x).reshape(q.shape) * strength
             return torch.clamp(tau, -self.limits, self.limits)

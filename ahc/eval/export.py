@@ -21,6 +21,7 @@ import os
 import pathlib
 import warnings
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -156,7 +157,7 @@ def export_onnx(
     dynamo = _optional("onnxscript") is not None
 
     if dynamo:
-        exporter = dict(dynamic_shapes={INPUT: {0: torch.export.Dim("batch")}}, dynamo=True,
+        exporter: dict[str, Any] = dict(dynamic_shapes={INPUT: {0: torch.export.Dim("batch")}}, dynamo=True,
                         external_data=False, verbose=False)  # fmt: skip
     else:  # onnx without onnxscript: the TorchScript-based exporter still works
         exporter = dict(dynamic_axes={INPUT: {0: "batch"}, OUTPUT: {0: "batch"}}, dynamo=False)

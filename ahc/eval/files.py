@@ -14,7 +14,7 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: pathlib.Path, write: Callable[[pathlib.Path], None]) -> None:
+def atomic_write(path: pathlib.Path, write: Callable[[pathlib.Path], object]) -> None:
     """``write(tmp)`` into a temp file beside ``path``, then rename it over ``path``.
 
     The temp file gets the permissions a plain ``open(path, "w")`` would (mkstemp's are 0600).

@@ -37,7 +37,7 @@ def eval_device(cfg: DictConfig) -> torch.device:
     return device
 
 
-def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> torch.nn.Module:
+def load_policy(cfg: DictConfig, ckpt: dict, device: torch.device) -> ActorCritic:
     """The checkpoint's actor-critic (built from the run's ``algo`` config), in eval mode."""
     # Another run's networks: one line naming the key or the tensor, not torch's list of them.
     fingerprint.check(ckpt, cfg, path="checkpoint", resume=False)
@@ -62,7 +62,9 @@ def uses_policy_file(run: RunDir, name: str) -> bool:
     return name == "latest" and no_checkpoint and run.policy.is_file()
 
 
-def policy_modules(run: RunDir, cfg: DictConfig, device: torch.device) -> tuple[torch.nn.Module, int, str]:
+def policy_modules(
+    run: RunDir, cfg: DictConfig, device: torch.device
+) -> tuple[ActorCritic | policy_file.SlimPolicy, int, str]:
     """The modules of ``eval.checkpoint`` (an :class:`~ahc.rl.networks.ActorCritic`, or the
     policy file's :class:`~ahc.rl.policy_file.SlimPolicy`) in eval mode on ``device``, the
     iteration they were saved at, and the file they came from (relative to the run). ``latest``

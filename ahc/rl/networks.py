@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
+from typing import Protocol
 
 import torch
 import torch.nn.functional as F
@@ -178,6 +179,14 @@ class ActorCritic(nn.Module):
         return PolicyInference(self)
 
 
+class PolicyParts(Protocol):
+    """What :class:`PolicyInference` reads: an :class:`ActorCritic` or a policy file's modules."""
+
+    obs_norm: RunningNormalizer
+    adaptation: AdaptationModule
+    actor: Actor
+
+
 class PolicyInference(nn.Module):
     """Export path: ``forward(history) -> action mean``; shares parameters with the trained modules.
 
@@ -185,7 +194,7 @@ class PolicyInference(nn.Module):
     with ``torch.jit.trace`` or export it with ``torch.onnx.export`` / ``torch.export``.
     """
 
-    def __init__(self, ac: ActorCritic):
+    def __init__(self, ac: PolicyParts):
         super().__init__()
         self.obs_norm, self.adaptation, self.actor = ac.obs_norm, ac.adaptation, ac.actor
 
