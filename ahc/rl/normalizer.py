@@ -9,6 +9,8 @@ branches, so it traces and exports (TorchScript / ONNX) as three element-wise op
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
 
@@ -26,6 +28,15 @@ class RunningNormalizer(nn.Module):
         enabled: ``False`` makes ``forward`` the identity and ``update`` a no-op (the buffers are
             kept, so state dicts have the same keys either way).
     """
+
+    # The buffers registered in __init__, for the type checker only: TorchScript would try to
+    # resolve class-level annotations as attribute types, and fails on these.
+    if TYPE_CHECKING:
+        count: torch.Tensor
+        mean64: torch.Tensor
+        m2: torch.Tensor
+        mean: torch.Tensor
+        std: torch.Tensor
 
     def __init__(self, dim: int, *, clip: float, eps: float, enabled: bool = True):
         super().__init__()
