@@ -80,6 +80,7 @@ class CapturedStep:
         self.graph = graph
 
     def replay(self) -> None:
+        assert self.graph is not None, "replay() before record()"
         self.graph.replay()
 
     def drop(self) -> None:

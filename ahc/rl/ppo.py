@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import logging
 from types import SimpleNamespace
+from typing import cast
 
 import torch
 import torch.nn.functional as F
@@ -322,7 +323,8 @@ class PPO:
                 return self._step(data[idx], std_old, params)
             log.info("PPO minibatch step recorded as a CUDA graph (%d samples)", self.minibatch_size)
         for key, buf in self._mb.items():
-            torch.index_select(data[key], 0, idx, out=buf)
+            # RolloutStorage.batch is flat: every value is a tensor, none a nested TensorDict.
+            torch.index_select(data[key], 0, idx, out=cast(torch.Tensor, buf))
         self._std_old.copy_(std_old)
         graph.replay()
         return graph.outputs

@@ -117,6 +117,7 @@ class RolloutStep:
         if not self.use_graph:
             return self._eager(obs, priv)
         graph = self._graph
+        assert graph is not None  # use_graph: made in __init__, kept when the graph is dropped
         if not graph.recorded:
             if graph.warming:
                 return graph.warm_up(lambda: self._eager(obs, priv))
@@ -139,6 +140,7 @@ class RolloutStep:
     def _record(self, obs, priv) -> bool:
         """Record one step into a CUDA graph (nothing runs); False (eager from now) if it fails."""
         self._obs_in, self._priv_in = obs.clone(), priv.clone()
+        assert self._graph is not None  # called only with use_graph on
         try:
             self._graph.record(
                 self._recorded_step,
@@ -157,7 +159,8 @@ class RolloutStep:
 
     def check(self) -> None:
         """Once per iteration: re-record if a state tensor was replaced since the recording."""
-        if not self.recorded:
+        graph = self._graph
+        if graph is None or not graph.recorded:
             return
         now = state_addresses(self.ppo, self.task)
         if now != self._addresses:
@@ -165,4 +168,4 @@ class RolloutStep:
                            if now.get(k) != self._addresses.get(k))  # fmt: skip
             log.warning("state tensors replaced since the CUDA graph was recorded (%s): re-recording",
                         ", ".join(moved[:6]))  # fmt: skip
-            self._graph.drop()  # warm already: record at the next step
+            graph.drop()  # warm already: record at the next step
