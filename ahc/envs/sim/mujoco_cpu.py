@@ -167,7 +167,9 @@ class MujocoCpuSim(Simulator):
         if self._torque_mode:
             idx = torch.from_numpy(ids)
             q, qd = torch.from_numpy(self._src["qpos"][ids, 7:]), torch.from_numpy(self._src["qvel"][ids, 6:])
-            self._act_state.reset(idx, q, qd, self.params.motor_offset[idx].to(torch.float64))
+            offset = self.params.motor_offset
+            assert offset is not None  # SimParams.__post_init__ fills it
+            self._act_state.reset(idx, q, qd, offset[idx].to(torch.float64))
         # Sensors of the new state, as if it had been reached by a step holding the last targets.
         d = self._scratch
         for i in ids:

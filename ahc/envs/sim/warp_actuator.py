@@ -55,7 +55,7 @@ def _advance(
 ):
     """World w, joint j: the target enters the lag buffer (oldest first), the one ``lag_steps``
     physics steps old comes out (+ the motor offset); the histories shift (newest first)."""
-    w, j = wp.tid()
+    w, j = wp.tid()  # type: ignore[misc]  # Warp's stub types tid() as a union of every arity
     n = lag.shape[1]
     for k in range(n - 1):
         lag[w, k, j] = lag[w, k + 1, j]
@@ -85,7 +85,7 @@ def _dense(
     act: int,
     y: wp.array2d(dtype=wp.float32),
 ):
-    r, o = wp.tid()
+    r, o = wp.tid()  # type: ignore[misc]  # Warp's stub types tid() as a union of every arity
     s = bias[o]
     for i in range(x.shape[1]):
         s += weight[o, i] * x[r, i]
@@ -99,7 +99,7 @@ def _network_torque(
     limits: wp.array(dtype=wp.float32),
     ctrl: wp.array2d(dtype=wp.float32),
 ):
-    w, j = wp.tid()
+    w, j = wp.tid()  # type: ignore[misc]  # Warp's stub types tid() as a union of every arity
     tau = y[w * 12 + j, 0] * strength[w, j]
     ctrl[w, j] = wp.clamp(tau, -limits[j], limits[j])
 
@@ -118,7 +118,7 @@ def _dc_motor_torque(
     vel_limits: wp.array(dtype=wp.float32),
     ctrl: wp.array2d(dtype=wp.float32),
 ):
-    w, j = wp.tid()
+    w, j = wp.tid()  # type: ignore[misc]  # Warp's stub types tid() as a union of every arity
     q = qpos[w, 7 + j]
     qd = qvel[w, 6 + j]
     tau = strength[w, j] * (kp * kp_factor[w] * (delayed[w, j] - q) - kd * kd_factor[w] * qd)
@@ -144,12 +144,14 @@ class WarpActuator:
         self.err = wp.zeros((n, HISTORY, 12), dtype=f32)
         self.vel = wp.zeros((n, HISTORY, 12), dtype=f32)
         self.delayed = wp.zeros((n, 12), dtype=f32)
-        self.limits = wp.array(act.torque_limits.astype(np.float32), dtype=f32)
-        self.vel_limits = wp.array(act.vel_limits.astype(np.float32), dtype=f32)
-        self.layers = []
+        self.limits: wp.array = wp.array(act.torque_limits.astype(np.float32), dtype=f32)
+        self.vel_limits: wp.array = wp.array(act.vel_limits.astype(np.float32), dtype=f32)
+        # One per dense layer: (weight, bias, activation code, output).
+        self.layers: list[tuple[wp.array, wp.array, int, wp.array]] = []
         rows = n * 12
         if act.name == "network":
             net = act.network
+            assert net is not None  # every network actuator has its weights
             self.x = wp.zeros((rows, 2 * HISTORY), dtype=f32)
             for i, (w, b) in enumerate(net.layers):
                 last = i == len(net.layers) - 1

@@ -104,7 +104,7 @@ class WarpSim(Simulator):
             self._stale = wp.zeros(n, dtype=wp.bool)
             self._ncols = sum(int(np.prod(s)) for s in _OUT.values())
             self._out = wp.zeros((n, self._ncols), dtype=wp.float32)
-            self._gather = wp.array(self._gather_index(), dtype=wp.int32)
+            self._gather: wp.array = wp.array(self._gather_index(), dtype=wp.int32)
         # Those arrays were filled on Warp's own stream; from here on, Warp runs on torch's.
         wp.synchronize_device(self._wp_device)
         self._streams: dict[int, wp.Stream] = {}
@@ -300,7 +300,9 @@ class WarpSim(Simulator):
             self._maybe_stale = False
 
     # ------------------------------------------------------------------ env_ids helpers
-    def _mask_rows(self, env_ids: torch.Tensor, value: torch.Tensor, current: torch.Tensor):
+    def _mask_rows(
+        self, env_ids: torch.Tensor, value: torch.Tensor, current: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(mask (N,), N rows) from a mask with N rows, or ids / a mask with one row per env."""
         env_ids = torch.as_tensor(env_ids, device=self.device)
         value = torch.as_tensor(value).detach().to(self.device, current.dtype)
@@ -323,11 +325,12 @@ class WarpSim(Simulator):
         self._set_params(env_ids, params)
 
     def _set_params_eager(self, env_ids: torch.Tensor, params: SimParams) -> None:
-        mask = None
+        mask: torch.Tensor | None = None
         for name, cur in self.params.tensors().items():
             m, full = self._mask_rows(env_ids, getattr(params, name), cur)
             mask = m
             masked_copy_(cur, m, full)
+        assert mask is not None  # SimParams has fields, and every one gives the same mask
         p, robot, fm, pid = self.params, self.robot, self._m, self._pid
         derived = self._inertia(p.payload_mass, p.payload_com)
         f32 = lambda x: x.to(torch.float32)  # noqa: E731
