@@ -9,7 +9,9 @@ reassigned), so that the step can be captured in a CUDA graph and replayed (``ah
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ParamSpec, TypeVar
 
 import torch
 from tensordict import TensorDict
@@ -42,6 +44,15 @@ class StepResult:
 
 # The physics parameters a reset draws from env.randomize's ranges (SimParams' names).
 RANDOMIZED = ("friction", "contact_damping", "kp_factor", "kd_factor", "motor_strength")
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _fused(fn: Callable[_P, _R], compiled: bool) -> Callable[_P, _R]:
+    """``fn`` itself, or ``fn`` compiled by torch.compile (``env.compile``)."""
+    return torch.compile(fn) if compiled else fn
 
 
 def _affine(lo_hi, u: torch.Tensor) -> torch.Tensor:
@@ -136,10 +147,15 @@ class VelocityTask:
         )
         # env.compile: each part of the step between two random draws (or simulator calls), ~700
         # small kernels a step on a GPU in all, fused by torch.compile into a few each.
-        for name in ("begin", "measure", "book", "observe_push", "push", "apply_reset", "apply_commands",
-                     "observe_reset"):  # fmt: skip
-            fn = getattr(self, f"_{name}_eager")
-            setattr(self, f"_{name}", torch.compile(fn) if env.compile else fn)
+        fuse = bool(env.compile)
+        self._begin = _fused(self._begin_eager, fuse)
+        self._measure = _fused(self._measure_eager, fuse)
+        self._book = _fused(self._book_eager, fuse)
+        self._observe_push = _fused(self._observe_push_eager, fuse)
+        self._push = _fused(self._push_eager, fuse)
+        self._apply_reset = _fused(self._apply_reset_eager, fuse)
+        self._apply_commands = _fused(self._apply_commands_eager, fuse)
+        self._observe_reset = _fused(self._observe_reset_eager, fuse)
 
         zeros = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
         steps = lambda: torch.zeros(n, dtype=torch.long, device=device)  # noqa: E731
@@ -292,7 +308,9 @@ class VelocityTask:
         )
         return v, u
 
-    def _apply_reset_eager(self, mask: torch.Tensor, d: dict, commands: tuple):
+    def _apply_reset_eager(
+        self, mask: torch.Tensor, d: dict, commands: tuple
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """A reset's writes from its draws: parameters merged into ``params``, the commands, the
         per-episode buffers; returns the initial (qpos, qvel) for the simulator."""
         n, dev, r = self.num_envs, self.device, self._ranges
@@ -340,6 +358,7 @@ class VelocityTask:
         if self.fixed_command is not None:
             cmd = self.fixed_command.expand(n, 3)
         if u is None:
+            assert self.fixed_behaviour is not None  # u is drawn unless it is fixed (_draw_commands)
             b = self.fixed_behaviour.expand(n, 7)
         else:
             b = self.behaviour_lo + (self.behaviour_hi - self.behaviour_lo) * u

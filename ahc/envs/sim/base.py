@@ -96,6 +96,17 @@ class Simulator(ABC):
     robot: RobotModel  # the compiled model and its facts (default pose, limits, foot radius, …)
     actuator: Actuator  # how targets become torques (the actuator group), set by the backend
     outputs: SimOutputs  # set by the backend; read through the properties
+    if TYPE_CHECKING:  # the read-only properties made from SimOutputs' fields below the class
+        qpos: torch.Tensor
+        qvel: torch.Tensor
+        foot_pos: torch.Tensor
+        foot_vel: torch.Tensor
+        foot_force: torch.Tensor
+        trunk_force: torch.Tensor
+        leg_force: torch.Tensor
+        torque: torch.Tensor
+        power: torch.Tensor
+        total_mass: torch.Tensor
 
     @abstractmethod
     def set_params(self, env_ids: torch.Tensor, params: SimParams) -> None:
