@@ -375,8 +375,8 @@ class GateCfg:
 _cs = ConfigStore.instance()
 for _option in (EloCfg, GridCfg, UniformCfg):
     _cs.store(group="curriculum", name=_option.name, node=_option)
-for _option in (StagedPayloadCfg, FixedPayloadCfg, NoPayloadCfg):
-    _cs.store(group="payload", name=_option.name, node=_option)
+for _payload_option in (StagedPayloadCfg, FixedPayloadCfg, NoPayloadCfg):
+    _cs.store(group="payload", name=_payload_option.name, node=_payload_option)
 _cs.store(group="gate", name="on", node=GateCfg)
 # AHC w/o (paper §V-B): r_en out of the success test and the reward; its constants stay, so r_en
 # is still logged for comparison.

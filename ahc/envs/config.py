@@ -319,8 +319,8 @@ class WarpCfg(SimCfg):
             )
 
 
-for _option in (MujocoCfg, WarpCfg):
-    _cs.store(group="sim", name=_option.name, node=_option)
+for _sim_option in (MujocoCfg, WarpCfg):
+    _cs.store(group="sim", name=_sim_option.name, node=_sim_option)
 
 
 # Where a config names training's payload masses (kg). The evaluation's have a guard of their
