@@ -16,6 +16,7 @@ import csv
 import math
 import pathlib
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import torch
 from omegaconf import DictConfig
@@ -34,6 +35,9 @@ from ahc.curriculum.factory import (
 from ahc.curriculum.payload import PayloadCurriculum
 from ahc.generators import make_generator
 from ahc.placement import stream_seed
+
+if TYPE_CHECKING:
+    from matplotlib.typing import RcKeyType
 
 # The learner's generator gets its own stream of the run's seed, the stand-in gate another.
 LEARNER_STREAM = 2
@@ -300,7 +304,7 @@ def _plot(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    style = {
+    style: dict[RcKeyType, Any] = {
         "font.size": 9,
         "axes.titlesize": 10,
         "axes.labelsize": 9,

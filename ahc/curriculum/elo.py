@@ -244,13 +244,15 @@ class EloCurriculum(VelocityCurriculum):
         grown = self.grid.expand(seeds)
         new = grown & ~self.active
         if self.new_task_rating == "parent":
-            g = self.grid
-            parent_of = (seeds[:, None] & g.block_mask).reshape(-1).double()
-            r_sum = torch.zeros(g.n_cells, dtype=torch.float64, device=self.device)
+            grid = self.grid
+            parent_of = (seeds[:, None] & grid.block_mask).reshape(-1).double()
+            r_sum = torch.zeros(grid.n_cells, dtype=torch.float64, device=self.device)
             r_sum.index_add_(
-                0, g.block.reshape(-1), parent_of * self.task_ratings.repeat_interleave(g.block.shape[1])
+                0,
+                grid.block.reshape(-1),
+                parent_of * self.task_ratings.repeat_interleave(grid.block.shape[1]),
             )
-            count = torch.zeros_like(r_sum).index_add_(0, g.block.reshape(-1), parent_of)
+            count = torch.zeros_like(r_sum).index_add_(0, grid.block.reshape(-1), parent_of)
             fresh = r_sum / count.clamp(min=1.0)
         elif self.new_task_rating == "policy":
             fresh = self.ratings[-1].expand(self.grid.n_cells)
