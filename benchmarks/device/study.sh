@@ -1,32 +1,32 @@
-# Study runs on one warm GPU machine: steps run in order within one call, results to $OUT.
-# usage (after call 1, `bash .device/a/receive.sh`):
-#   bash benchmarks/device/study.sh train:ahc:0:480                 # a new run, or its resume
-#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0:100 train:wtw:0
-#   bash benchmarks/device/study.sh train:wtw:1+train:ahc:1+train:ahc_wo_gate:1   # side by side
-# A step is train:VARIANT:SEED[:SECS] (a new run, or the same run resumed to train.iterations;
-# without SECS it takes what is left of the call) or eval:VARIANT:SEED[:SECS] (`ahc eval`, 100
-# trials per condition). CALL_SECS (570) bounds the steps from the call's start; ITERS=N trains to N iterations;
-# CHECK=1 first runs the CUDA-graph tests; CACHE=1 brings the kernel cache back;
-# COMMIT=<hash> goes beside the GPU's name. KEEP_CKPT=1 also sends each trained run's portable
-# checkpoint (`ahc portable`: latest.pt less its per-env state, 29.8 MB at study_v2's networks
-# whatever env.num_envs; a few seconds), in 15 MB parts ($OUT/VARIANT_sSEED.ckpt.NN), so that a later
-# session can go on with it: put the parts and the run's .tgz in .device/hold/ here, carry it,
-# and start with restore:VARIANT:SEED (it puts them back as the run folder with
-# checkpoints/portable.pt, which train:VARIANT:SEED resumes from with every env reset).
-# KEEP_CKPT=VARIANT:SEED keeps that run's alone: a call brings back 64 MiB, one run's worth; the
-# step keep:VARIANT:SEED sends another run's in a call of its own (a few seconds).
-# PRESET (study) names the experiment of a new run
-# and EXTRA adds overrides to it (e.g. PRESET=study_v2 EXTRA="actuator.path=$PWD/.device/net/x.pt").
-# After each step the run folder (less checkpoints and TensorBoard events) goes to
-# $OUT/VARIANT_sSEED.tgz, so a machine taken back later in the call loses only that step.
-# Here: python benchmarks/device/unpack.py FILES_AT results/study --gzip
-# From the call's start, install included: a fresh machine's install once pushed a
-# CALL_SECS=575 call past the 600 s limit before any archive was written.
+# Study runs on one CUDA host: the steps run in order, results to $OUT (README.md, "The reproduction study").
+#   bash benchmarks/device/study.sh train:ahc:0                              # a new run, or its resume
+#   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0 train:wtw:0       # one after another
+#   bash benchmarks/device/study.sh train:ahc:0+train:wtw:0                  # side by side (CUDA MPS)
+# Steps, VARIANT:SEED naming the run (its folder: $WORK/VARIANT_sSEED/<run>):
+#   train:VARIANT:SEED[:SECS]  a new run of experiment=$PRESET, or the run resumed to train.iterations
+#   eval:VARIANT:SEED[:SECS]   `ahc eval` of the run, every protocol ($EVAL_EXTRA: more overrides)
+#   keep:VARIANT:SEED          send the run's portable checkpoint (below)
+#   restore:VARIANT:SEED       put a run kept before back from $HOLD, to be resumed by train:
+# SECS caps a step; CALL_SECS bounds every step from the script's start, install included
+# (default: 570 on a staged machine, whose calls end at 600 s; none elsewhere). The variables:
+#   OUT (runs/device/study where the environment sets none)  WORK (/tmp/study)  HOLD (.device/hold)
+#   PRESET (study) and EXTRA: the experiment of a new run and overrides on top of it
+#   ITERS=N: train to N iterations; CHECK=1: the CUDA-graph tests first; CACHE=1: Warp's kernel
+#   cache to $OUT/warp_cache.txz; COMMIT=<hash>: written beside the GPU's name in machine.txt
+#   KEEP_CKPT=1 (or VARIANT:SEED, that run's alone): each train step also sends the run's
+#   portable checkpoint (`ahc portable`) in 15 MB parts, $OUT/VARIANT_sSEED.ckpt.NN.
+# After each step the run folder less checkpoints and TensorBoard events goes to
+# $OUT/VARIANT_sSEED.tgz, so a step that is cut off loses only itself. Unpack them with
+# python benchmarks/device/unpack.py $OUT results/study --gzip
 start=$(date +%s)
-source .device/b/install.sh || exit 9
-export PYTHONUNBUFFERED=1
-left() { echo $((${CALL_SECS:-570} - ($(date +%s) - start))); }
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt
+source benchmarks/device/common.sh
+WORK=${WORK:-/tmp/study}; HOLD=${HOLD:-.device/hold}
+[ $STAGED = 1 ] && CALL_SECS=${CALL_SECS:-570}
+left() {  # seconds left of CALL_SECS, or (unbounded) a day
+  if [ -n "$CALL_SECS" ]; then echo $((CALL_SECS - ($(date +%s) - start))); else echo 86400; fi
+}
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/machine.txt 2> /dev/null \
+  || echo "no nvidia-smi on $(hostname)" > $OUT/machine.txt
 [ -n "$COMMIT" ] && echo "commit $COMMIT" >> $OUT/machine.txt
 log=$OUT/log.txt
 # ITERS=N trains to N iterations instead of the preset's (a pilot that must go on past them:
@@ -34,14 +34,14 @@ log=$OUT/log.txt
 extra=${ITERS:+train.iterations=$ITERS}
 if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured graphs == eager
   timeout 150 python3 -m pytest -q -x -rs tests/test_rollout.py tests/test_sim_warp.py \
-    -k "(graph or replay) and not compiled" > /tmp/pytest.log 2>&1; echo "pytest rc=$?" >> $log
-  tail -3 /tmp/pytest.log >> $log
+    -k "(graph or replay) and not compiled" > $WORK.pytest.log 2>&1; echo "pytest rc=$?" >> $log
+  tail -3 $WORK.pytest.log >> $log
 fi
 run_dir() { local d; d=$(ls -d $1/*/ 2>/dev/null | head -1); echo ${d%/}; }  # "" before the first train
 step() {  # one step; its output goes to log.txt when it ends (steps may run side by side)
   local what variant seed secs name root d budget o
   IFS=: read -r what variant seed secs <<< "$1"
-  name=${variant}_s${seed}; root=/tmp/study/$name; mkdir -p $root; o=/tmp/study/$name.out
+  name=${variant}_s${seed}; root=$WORK/$name; mkdir -p $root; o=$WORK/$name.out
   d=$(run_dir $root)
   budget=$(left); [ -n "$secs" ] && [ "$secs" -lt "$budget" ] && budget=$secs
   [ "$budget" -gt 20 ] || { echo "== $1: no time left in the call" >> $log; return 1; }
@@ -55,10 +55,10 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
         timeout -s INT $budget python3 -m ahc.cli train resume=$d $extra >> $o 2>&1
       fi
       echo "train rc=$?" >> $o ;;
-    restore)  # a run brought back with KEEP_CKPT=1, from the carried .device/hold/
+    restore)  # a run sent with KEEP_CKPT or keep:, its .tgz and .ckpt.NN parts in $HOLD
       [ -z "$d" ] || { echo "$name is already on this machine" >> $o; cat $o >> $log; return 1; }
       d=$root/restored; mkdir -p $d/checkpoints
-      tar xzf .device/hold/$name.tgz -C $d && cat .device/hold/$name.ckpt.* > $d/checkpoints/portable.pt
+      tar xzf $HOLD/$name.tgz -C $d && cat $HOLD/$name.ckpt.* > $d/checkpoints/portable.pt
       echo "restore rc=$? ($(du -sh $d/checkpoints/portable.pt | cut -f1))" >> $o
       cat $o >> $log; return 0 ;;
     keep)  # only send the run's portable checkpoint: a call brings back one run's worth
@@ -66,7 +66,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     eval)
       [ -n "$d" ] || { echo "no run $name on this machine (cold?)" >> $o; cat $o >> $log; return 1; }
       # The protocols finished by the deadline are in eval.json (written after each one).
-      timeout -s INT $budget python3 -m ahc.cli eval $d >> $o 2>&1
+      timeout -s INT $budget python3 -m ahc.cli eval $d $EVAL_EXTRA >> $o 2>&1
       echo "eval rc=$?" >> $o ;;
     *) echo "error: unknown step $1" >> $o; cat $o >> $log; return 2 ;;
   esac
@@ -98,8 +98,7 @@ for group in "$@"; do
   fi
 done
 [ $mps = 1 ] && echo quit | nvidia-cuda-mps-control
-# Warp's kernel cache (issue 16: can a fresh machine skip the ~70 s compile?): its size, and
-# the cache itself where it fits what a call brings back.
+# Warp's kernel cache: its size, and the cache itself where it fits what a call brings back.
 du -sh ~/.cache/warp >> $OUT/machine.txt 2>&1
 if [ "${CACHE:-0}" = 1 ]; then
   tar cf - -C ~/.cache warp | xz -1 -T0 > $OUT/warp_cache.txz
