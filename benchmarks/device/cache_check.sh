@@ -1,9 +1,8 @@
-# Issue 16 item 4: does a saved Warp kernel cache spare the first run its compile? On one warm
-# machine: time `ahc train` to its first iterations with Warp's cache emptied (what a fresh
+# Does a saved Warp kernel cache spare the first run its compile? On one machine: time `ahc train` to its first iterations with Warp's cache emptied (what a fresh
 # machine does), then again with the cache that run wrote restored from an archive (what
 # restore_cache.sh gives a fresh machine). Figures to $OUT/cache.txt.
-# usage (after install): bash benchmarks/device/cache_check.sh
-source .device/b/install.sh || exit 9
+# usage: bash benchmarks/device/cache_check.sh
+source benchmarks/device/common.sh
 o=$OUT/cache.txt; nvidia-smi --query-gpu=name --format=csv,noheader > $o
 first() {  # label: wall seconds of a 3-iteration run from a cold process
   local t0=$(date +%s.%N)

@@ -1,8 +1,8 @@
 # The CUDA-only tests, then two resumes of one checkpoint compared (is a GPU continuation
 # reproducible?). DET=true|false sets sim.deterministic; ENVS the envs (default 1024); TESTS=0
-# skips the tests (a second call on a warm machine); EXTRA: more overrides for the three runs.
-source .device/b/install.sh || exit 9
-export PYTHONUNBUFFERED=1
+# skips the tests (e.g. a second run on the same machine); EXTRA: more overrides for the three runs.
+# usage: DET=true [TESTS=0] bash benchmarks/device/checks.sh
+source benchmarks/device/common.sh
 DET=${DET:-false}; ENVS=${ENVS:-1024}
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
 if [ "${TESTS:-1}" = 1 ]; then

@@ -2,9 +2,8 @@
 # can be started) with CUDA MPS: does sharing a GPU between sweep jobs pay (joblib_gpu's
 # gpus_per_job=1/m)? Each job is `ahc train $ARGS` for ITERS iterations; the figure is the sum
 # over jobs of env steps / collection+update time over their last half (compile excluded).
-# usage (warm machine, after install): ITERS=40 bash benchmarks/device/concurrent.sh
-source .device/b/install.sh || exit 9
-export PYTHONUNBUFFERED=1
+# usage: ITERS=60 [ARGS=experiment=paper] bash benchmarks/device/concurrent.sh
+source benchmarks/device/common.sh
 ITERS=${ITERS:-40}; ARGS=${ARGS:-experiment=paper}
 R=/tmp/concurrent; rm -rf $R; mkdir -p $R
 # Warm Warp's kernel cache once, so no job's figures include a compile.

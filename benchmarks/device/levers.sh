@@ -1,4 +1,4 @@
-# Issue 16 item 1 on a warm GPU: what each update lever buys, in one call. The PPO update alone
+# What each throughput lever buys, on one GPU. The PPO update alone
 # (benchmarks/ppo.py, 8192 envs, plain, with torch.compile and with padded inputs), then
 # `experiment=paper` training for ITERS iterations with every lever off (seeds 0 and 1), with the task's
 # step fused (env.compile, sim.compile), with padded first layers (algo.networks.align_inputs=8)
@@ -8,16 +8,14 @@
 # (TESTS=0 skips them). Also a profile of one eager update by op, and the first layers' matmuls
 # as-is vs padded (benchmarks/matmul_align.py). Figures to $OUT/levers.txt.
 # usage: ITERS=50 bash benchmarks/device/levers.sh
-# Over a call's 10 minutes as is. Split, on an H200 (2026-12-22) call 1 took 400 s (Warp's compile
-# included) and call 2 282 s; three trainings alone (TRAINS="full:0 full:1 both:0") 166 s:
-#   call 1: UPDATE=0 TESTS=0 ITERS=50 bash benchmarks/device/levers.sh     (the trainings)
-#   call 2: TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
+# ~11 minutes on an H200 (Warp's compile included); in two parts where a run is time-limited:
+#   UPDATE=0 TESTS=0 ITERS=50 bash benchmarks/device/levers.sh     (the trainings)
+#   TRAINS=none PROFILE=1 bash benchmarks/device/levers.sh         (update figures,
 #           kernels per step by file plain and fused, the CUDA tests)
 # TRAINS picks the training runs, each NAME:SEED (names: off, algo, task, both, align, amp,
 # all, full = all + algo.compile, experiment=paper's default; none: no training), e.g.
 # TRAINS="off:0 off:1 align:0". Every run starts from OFF, all levers off, and adds its own.
-source .device/b/install.sh || exit 9
-export PYTHONUNBUFFERED=1
+source benchmarks/device/common.sh
 o=$OUT/levers.txt; nvidia-smi --query-gpu=name,driver_version --format=csv,noheader > $o
 if [ "${UPDATE:-1}" = 1 ]; then
   # Do the first layers' unaligned widths (1595, 1590) slow their matmuls? (a few seconds)
@@ -31,11 +29,13 @@ if [ "${UPDATE:-1}" = 1 ]; then
   timeout 120 python3 benchmarks/ppo.py --device cuda --repeats 2 --eager --profile 2>&1 | grep -v Warning >> $o
 fi
 R=/tmp/levers; rm -rf $R
-# CALL_SECS bounds the trainings, counted from the call's start, so that a call that runs long
-# still ends before its 600 s with every finished run's metrics in $OUT (SIGINT stops a run early).
+# CALL_SECS bounds the trainings, counted from the script's start (default 560 on a staged
+# machine, whose calls end at 600 s; none elsewhere), so that every finished run's metrics are in
+# $OUT when it ends (SIGINT stops a run early).
+[ $STAGED = 1 ] && CALL_SECS=${CALL_SECS:-560}
 train() {  # name seed overrides...: an ITERS-iteration training in $R/name/sSEED
   local name=$1 seed=$2; shift 2
-  local left=$(( ${CALL_SECS:-560} - SECONDS ))
+  local left=$(( ${CALL_SECS:-86400} - SECONDS ))
   [ $left -lt 60 ] && { echo "train $name seed $seed skipped: ${left} s left of CALL_SECS" >> $o; return; }
   timeout -s INT $(( left < 200 ? left : 200 )) python3 -m ahc.cli train experiment=paper $OFF \
     train.iterations=${ITERS:-50} seed=$seed "$@" logger=none run_root=$R/$name/s$seed > $R.$name.$seed.log 2>&1

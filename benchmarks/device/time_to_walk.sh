@@ -1,11 +1,10 @@
-# Issue 16 item 2 on the GPU: `ahc train experiment=paper`, a checkpoint and a log line every K
+# Time to a walking Go2 on the GPU: `ahc train experiment=paper`, a checkpoint and a log line every K
 # iterations, then benchmarks/time_to_walk.py finds the first that walks at 1 m/s. One seed's
 # run is not the spread: two runs of seed 0 walked at iterations 80 and 200 (docs/benchmarks.md),
 # so SEEDS runs several one after another, each within SECS of training.
-# usage (warm machine): K=20 ITERS=300 SECS=120 SEEDS="0 1 2" bash benchmarks/device/time_to_walk.sh
+# usage: K=20 ITERS=300 SECS=120 SEEDS="0 1 2" bash benchmarks/device/time_to_walk.sh
 # (ARGS: more overrides; ~170 s a seed on an H100, evaluation included)
-source .device/b/install.sh || exit 9
-export PYTHONUNBUFFERED=1
+source benchmarks/device/common.sh
 K=${K:-10}
 for seed in ${SEEDS:-0}; do
   R=/tmp/walk/s$seed; rm -rf $R
