@@ -1,28 +1,7 @@
 """The training loop: collect → curriculum update → payload stage → PPO update → log → checkpoint.
 
-Env, curricula and learner share one device; collection never synchronises with the host
-(the per-iteration log row is the one sync). A checkpoint holds everything a resumed run needs
-to continue as if never stopped: networks, optimiser, normalisers, curricula, the simulator's
-and the task's state, and every random generator. A portable one (:mod:`ahc.portable`) lacks the
-per-env part: a run resumed from it starts every env afresh.
-
-Data-parallel (several ranks started by :mod:`ahc.launch`, collectives in :mod:`ahc.distributed`),
-what each rank owns and what all ranks share:
-
-- per rank (:class:`~ahc.placement.Placement`): ``env.num_envs / WORLD_SIZE`` envs, the
-  simulator, the task, the success gate's segment sums, and every random stream (simulator
-  randomisation, commands, payloads, action noise, minibatch shuffles), seeded from the rank's
-  seed (rank 0 keeps ``seed``: a one-process run is unchanged);
-- shared, identical on every rank: the networks (rank 0's initialisation is broadcast), the
-  optimiser (gradients averaged by one flattened all-reduce per minibatch), the learning rate
-  (adapted on the all-reduced KL), the observation normalisers (batch moments pooled over ranks)
-  and the curricula, which sum this iteration's counts over ranks before each update
-  (``reduce_()``), so every rank computes the same ratings, active set, sampling distribution and
-  payload stage. A fingerprint of this shared state, compared at every snapshot, stops a run
-  whose ranks diverged. The episode totals are summed before they are logged.
-
-Rank 0 alone writes the run folder. A checkpoint holds the shared state once and every rank's own
-(envs, simulator, random streams) beside it.
+A checkpoint holds all a resumed run needs to go on as if never stopped (`docs/design.md` §4);
+what each data-parallel rank owns and what all share: §6.
 """
 
 from __future__ import annotations
