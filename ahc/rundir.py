@@ -1,18 +1,6 @@
-"""The run directory: its layout, atomic checkpoints and the per-iteration metrics CSV.
+"""The run folder: its paths, its one-writer lock, atomic sealed checkpoints and metrics.csv.
 
-RUN/
-  .hydra/            composed config, overrides (written by Hydra)
-  train.log          log lines (Hydra's job logging)
-  metrics.csv        one row per iteration
-  segments.pt        the last finished command segments (gate calibration), with each checkpoint
-  tb/                TensorBoard events
-  curriculum/        snapshots of the curriculum state over training
-  checkpoints/       iter_XXXXXX.pt (periodic) and latest.pt, each written atomically and sealed
-                     with its SHA-256; portable.pt, one of them less its per-env state
-                     (`ahc portable`, ahc.portable), where a run was carried to another machine
-  policy.pt          latest.pt's policy alone, a small file kept with results (ahc.rl.policy_file)
-  eval/              `ahc eval` results
-  .ahc.lock          the advisory lock of the process that writes the folder (:class:`RunLock`)
+The layout and the rules a checkpoint and metrics.csv must meet: `docs/design.md` §4.
 """
 
 from __future__ import annotations
@@ -152,14 +140,10 @@ class RunInUse(RunDirError):
 
 class RunLock:
     """The advisory lock (``flock``) on ``RUN/.ahc.lock`` that makes one process the writer of a
-    run folder: ``ahc train``, ``resume=``, ``eval`` and ``export`` take it before they write, and
-    a second writer is refused with the holder's PID and command (written into the file).
+    run folder; a second writer is refused with the holder's PID and command (`docs/design.md` §4).
 
-    The kernel drops the lock when the holder exits, however it exits (``kill -9`` included), so a
-    lock never outlives its process; the file exists while the lock is held (removed on release;
-    one left by a killed holder is taken over). Within one process it is re-entrant (a Hydra job
-    inside the command that locked its folder, an evaluation after training in one sweep job); a
-    process forked from the holder drops its copy. Use as a context manager, or :meth:`release`.
+    Re-entrant within one process; a process forked from the holder drops its copy. Use as a
+    context manager, or :meth:`release`.
     """
 
     _held: dict[str, list] = {}  # this process's locks: folder -> [fd, holders]
@@ -387,9 +371,8 @@ def atomic_save(obj, path: pathlib.Path, *, seal: bool = False) -> None:
     """torch.save into a temp file in the same folder, fsync, then rename over ``path``.
 
     A crash at any point leaves either the old file or the new one, never a torn one. ``seal``:
-    end the file with its SHA-256 (:func:`_seal`), as checkpoints are. The bytes are serialised
-    first, so that a write the file system refuses (a full disk, a folder made read-only) is a
-    :class:`WriteError` naming the OS's reason, not torch's "unexpected pos".
+    end the file with its SHA-256 (:func:`_seal`), as checkpoints are. A write the file system
+    refuses (a full disk, a read-only folder) is a :class:`WriteError` naming the OS's reason.
     """
     buf = io.BytesIO()
     torch.save(obj, buf)
@@ -508,11 +491,8 @@ def find_checkpoint(
 ) -> tuple[pathlib.Path, dict]:
     """(path, checkpoint) of checkpoint ``name`` of ``run``, or a one-line :class:`RunDirError`.
 
-    ``latest`` (or None) is the newest complete checkpoint: latest.pt, unless it is missing or
-    damaged (a process killed while writing its first one leaves an iter_*.pt and no latest.pt)
-    or an iter_*.pt is newer (killed between the two writes), which is said in one line
-    (``quiet``: not said). portable.pt counts where it is newer than all of those, or where it
-    is all there is (a run carried to another machine); at the same iteration a whole one wins.
+    ``latest`` (or None) is the newest complete checkpoint, portable.pt included, by the rules of
+    `docs/design.md` §4; a fallback from latest.pt is said in one line (``quiet``: not said).
     """
     run.require()
     if name is not None and name != "latest":
@@ -654,11 +634,8 @@ def metrics_upto(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[
     """(header, rows of iterations 1…``last`` as written, rows found twice) of metrics.csv, or a
     one-line :class:`RunDirError` when those rows are not all there, whole.
 
-    What a resumed run drops is what follows the checkpoint's iteration (rows a killed process
-    wrote after it, a torn last line, whatever bytes): they are written again. Before it,
-    nothing is dropped: a row that cannot be read, a missing iteration or one written twice
-    with other values (two runs in one folder) is an error, since the run's history would have
-    a hole; a row written twice identically is kept once.
+    What follows row ``last`` is dropped (it is written again); a hole before it is an error
+    (`docs/design.md` §4, "metrics.csv on resume").
     """
     where = f"the checkpoint is at iteration {last}"
     if not path.is_file():
