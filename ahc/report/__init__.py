@@ -1,9 +1,7 @@
 """`ahc report`: a folder of runs → the paper's tables (CSV), figures (PNG) and report.md.
 
-Modules: ``discovery`` (finding and loading runs), ``variants`` (grouping and naming),
-``aggregate`` (pandas tables), ``figures`` (matplotlib), ``markdown`` (report.md), ``build``
-(the whole pipeline and the terminal summary), ``paper`` (the paper's numbers). Names load on
-first use, so that validating a config (which imports ``ahc.report.settings``) stays light.
+Names load on first use, so that validating a config (which imports ``ahc.report.settings``)
+stays light; the modules and what each holds: `docs/design.md` §10.
 """
 
 import importlib

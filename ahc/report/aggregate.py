@@ -1,14 +1,6 @@
 """The report's tables: eval protocols and training curves aggregated over seeds (pandas).
 
-Two levels, the same for every eval protocol:
-1. inside a run, per condition (payload, or (v_x^cmd, payload)): each metric is the mean over
-   the trials that did not fail (fell; max_payload: did not finish the course; max_speed: did
-   not sustain ``report.moving_speed``, see :class:`~ahc.report.discovery.Protocol`), and
-   ``failure_rate`` is the fraction of trials that did (max_speed also has ``fell_rate``, the
-   fraction that fell at any time);
-2. over the runs (seeds) of a variant: ``<metric>_mean`` and ``<metric>_std`` (sample std,
-   ddof=1, empty with one seed) of the per-run means, ``failure_rate`` the mean of the per-run
-   rates, and ``failed`` = ``failure_rate > report.failure_fraction`` (most trials failed).
+Per run and condition first, then over a variant's seeds: `docs/design.md` §10.
 """
 
 from __future__ import annotations
@@ -225,7 +217,7 @@ class Saving:
 
 
 def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds, gate: str = "off") -> list[Saving]:
-    """The paper's "average energy saving" of the gate (-20.5 %): the mean of
+    """The paper's "average energy saving" of the gate: the mean of
     ``power_vs_gate_off_pct`` over the payloads at the energy speeds, and its most negative.
     ``gate="reward_only"``: the same against the reward-only twin (the energy test's share)."""
     out = []

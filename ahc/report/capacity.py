@@ -1,16 +1,6 @@
-"""The report's payload capacities: per run and per variant, the heaviest payload carried before
-the first failure and the payload at which half the trials fail, with its bootstrap interval,
-under max_speed at each of ``report.carried_speeds`` and on the 1 m/s course (max_payload);
-and the trials per failure mode. Each run's figures are ``ahc eval``'s
-(:func:`ahc.eval.capacity.run_capacity`), computed again from its CSVs.
+"""The report's payload capacities per run and per variant, and the trials per failure mode.
 
-Over the seeds of a variant (mean ± sample std):
-- heaviest before failure: a run that fails the lightest payload counts as one grid step below
-  it, at least 0 kg (``floor_kg``), as the verdicts count it; one that never failed counts its
-  heaviest payload and makes the mean a lower bound (``heaviest_bound_runs``);
-- 50 % payload: a run above the grid counts the grid's top (a lower bound, ``p50_above_runs``),
-  one below it the grid's bottom (an upper bound, ``p50_below_runs``); a run with no estimate
-  (failures not growing with the payload) is left out (``p50_undefined_runs``).
+Each run's figures are ``ahc eval``'s (§9 of `docs/design.md`), how seeds combine: §10.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Finding run folders under a directory and loading what the report reads from each.
 
-Nothing here raises on a bad run: every problem becomes an :class:`Issue` (what was left out
-and why), and a run whose config or metrics cannot be read is returned as skipped.
+Nothing here raises on a bad run: every problem becomes an :class:`Issue` (what was left out and
+why), and a run whose config or metrics cannot be read is returned as skipped.
 """
 
 from __future__ import annotations

@@ -1,8 +1,6 @@
 """The report's PNG figures, analogues of the paper's Figs 3, 5, 6 and 7.
 
-Drawn on bare :class:`matplotlib.figure.Figure` objects (the Agg canvas), never through
-pyplot, so the report neither needs a display nor changes the caller's matplotlib backend.
-A figure without data is still written, with a note saying what is missing.
+Drawn without pyplot, so the report needs no display and keeps the caller's matplotlib backend.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """What the paper reports (paper/ahc-paper.txt), for report.md to set beside our numbers.
 
-These are the paper's published results, not settings: they are constants on purpose.
+The paper's published results, not settings: constants on purpose.
 """
 
 from __future__ import annotations

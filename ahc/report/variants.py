@@ -1,13 +1,6 @@
-"""Grouping runs into variants from their overrides, and naming the variants.
+"""Grouping runs into variants by their overrides and saved configs, and naming the variants.
 
-A run's identity is its config-group choices (Hydra's, from ``.hydra/hydra.yaml``, else
-recomposed from ``.hydra/overrides.yaml`` and corrected by the names its config saved) and its
-plain ``key=value`` overrides, less the keys that place a run or keep its books
-(``report.ignore``: seed, run folder, device, checkpoint period, …) and Hydra's own; runs whose
-overrides agree but whose saved configs do not (a preset or a default that changed between them)
-also differ by the keys that differ. Runs with the same identity are seeds of one variant. A variant is named after the keys whose values differ between variants, leaving out
-those at their default value; the paper's three get its names (AHC, AHC w/o, WTW) where
-curriculum, gate and payload match.
+What makes a run's identity and how a variant is named: `docs/design.md` §10.
 """
 
 from __future__ import annotations

@@ -1,9 +1,5 @@
 """A verdict on each of the paper's claims, by the rules docs/reproduction.md fixed before the
-study's first run (its section "How a verdict is decided").
-
-Every claim sets one variant against another over seeds. The spread of a difference is the
-sum of the two variants' seed standard deviations. With fewer than two seeds of either variant
-a claim's numbers are given but its verdict is "one seed".
+study's first run (its section "How a verdict is decided"; in short, `docs/design.md` §10).
 """
 
 from __future__ import annotations
