@@ -195,6 +195,8 @@ def _unknown_key_message(key: str, schema: DictConfig) -> str:
     close = difflib.get_close_matches(leaf, siblings, n=1)
     if close:
         hint = f"did you mean {parent + '.' if parent else ''}{close[0]}?"
+    elif parent in OPEN_KEYS:  # entries the user names: one without a default is added with +
+        return f"{key}: {parent} has no {leaf} by default: add it with +{key}=VALUE"
     else:
         hint = f"{parent + ' keys' if parent else 'top-level keys'}: {', '.join(siblings)}"
     return f"{key}: no such key in conf/, nothing would read it ({hint})"

@@ -37,6 +37,7 @@ def nothing_written(root: pathlib.Path) -> None:
         ("+train.iteration=3", ["train.iteration", "did you mean train.iterations?"]),
         ("++nosuch.key=1", ["nosuch", "top-level keys"]),
         ("sim.threadz=1", ["sim.threadz", "did you mean sim.threads?"]),
+        ("env.rewards.scales.base_acc=-1", ["env.rewards.scales.base_acc", "+env.rewards.scales.base_acc="]),
         ("actuator=dc_motor actuator.kp=abc", ["actuator.kp='abc'", "expected a number"]),
         ("payload=fixed payload.range=[0,500]", ["payload.range", "500 kg", "robot.payload.max_mass=30"]),
         ("eval.video.payload_kg=95", ["eval.video.payload_kg", "95 kg", "eval.payload_limit_kg=80"]),
