@@ -71,11 +71,16 @@ def test_train_writes_every_artefact(straight):
         assert key in r[0], key
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     # Every reward term per episode, and TensorBoard's tags grouped as legged_gym / rsl_rl's.
+    from omegaconf import OmegaConf
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    from ahc.envs.rewards import TERMS
+    from ahc.envs.task import VelocityTask
 
-    assert all(f"rew_{t}" in r[0] for t in TERMS), sorted(r[0])
+    # A term with a nonzero scale is logged with no more code (a term without a default is not).
+    scales = VelocityTask._reward_scales(OmegaConf.load(run / ".hydra" / "config.yaml"))
+    unlogged = [t for t, s in scales.items() if float(s) != 0.0 and f"rew_{t}" not in r[0]]
+    assert not unlogged, f"reward terms with a scale but no rew_<term> column: {unlogged}"
+    assert len(scales) > 10, sorted(scales)  # the default reward's terms, r_en included
     ea = EventAccumulator(str(run / "tb"))
     ea.Reload()
     tags = set(ea.Tags()["scalars"])
