@@ -10,26 +10,33 @@ import torch
 from menagerie import require_menagerie
 from omegaconf import OmegaConf
 
+from ahc.config import compose
 from ahc.envs.config import MujocoCfg
 from ahc.envs.robots import JOINT_NAMES, build_robot
 from ahc.envs.sim.base import SimParams
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
 
 CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
-ROBOTS = ("go2", "go2_menagerie")
+# Every option of the robot group: a robot added to conf/robot/ is held to these tests too.
+ROBOTS = tuple(sorted(p.stem for p in (CONF / "robot").glob("*.yaml")))
+
+
+def robot_group(robot: str):
+    """The robot group's option as Hydra composes it (its own defaults list included)."""
+    return compose([f"robot={robot}"]).robot
 
 
 def load_cfg(robot: str, **sim_overrides):
-    """The robot and sim groups straight from conf/, independent of conf/config.yaml's defaults."""
+    """The robot group and the default MuJoCo sim group, the other groups left out."""
     sim = OmegaConf.structured(MujocoCfg)
     sim.merge_with(sim_overrides)
-    return OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"), "sim": sim})
+    return OmegaConf.create({"robot": robot_group(robot), "sim": sim})
 
 
 def make_robot(name: str):
-    if name == "go2_menagerie":
-        require_menagerie()
     cfg = load_cfg(name)
+    if cfg.robot.model.source == "menagerie":
+        require_menagerie()
     return build_robot(cfg.robot, cfg.sim)
 
 
@@ -40,7 +47,7 @@ def robot(request):
 
 @pytest.fixture(scope="module")
 def both():
-    return {name: make_robot(name) for name in ROBOTS}
+    return {name: make_robot(name) for name in ("go2", "go2_menagerie")}
 
 
 def names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
@@ -88,7 +95,9 @@ def test_both_robots_share_names_and_order(both):
 
 
 def test_menagerie_config_is_the_embedded_one_but_for_the_model():
-    a, b = (OmegaConf.to_container(OmegaConf.load(CONF / "robot" / f"{r}.yaml")) for r in ROBOTS)
+    a, b = (
+        OmegaConf.to_container(OmegaConf.load(CONF / "robot" / f"{r}.yaml")) for r in ("go2", "go2_menagerie")
+    )
     for cfg in (a, b):
         del cfg["name"], cfg["model"]
     assert a == b
@@ -173,7 +182,8 @@ import mujoco, numpy as np
 from omegaconf import OmegaConf
 from ahc.envs.robots import build_robot
 from ahc.envs.config import MujocoCfg
-robot, sim = OmegaConf.load("{conf}/robot/{robot}.yaml"), OmegaConf.structured(MujocoCfg)
+from ahc.config import compose
+robot, sim = compose(["robot={robot}"]).robot, OmegaConf.structured(MujocoCfg)
 r = build_robot(robot, sim)
 d = mujoco.MjData(r.model)
 d.qpos[:] = r.default_qpos
@@ -182,7 +192,12 @@ cam = mujoco.MjvCamera()
 cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = d.qpos[:3], 1.2, 135.0, -20.0
 opt = mujoco.MjvOption()
 opt.geomgroup[:] = 1  # collision geoms (group 3) are the only geometry
-with mujoco.Renderer(r.model, 240, 320) as ren:
+try:
+    ren = mujoco.Renderer(r.model, 240, 320)
+except Exception as exc:  # no offscreen GL: the only failure that is a skip
+    print(exc)
+    raise SystemExit(3)
+with ren:
     ren.update_scene(d, cam, scene_option=opt)
     img = ren.render().astype(int)
 orange = (img[..., 0] > 180) & (img[..., 1] > 70) & (img[..., 1] < 170) & (img[..., 2] < 80)
@@ -197,12 +212,13 @@ def test_renders_offscreen_with_the_payload_in_view(name):
     import subprocess
     import sys
 
-    if name == "go2_menagerie":
+    if robot_group(name).model.source == "menagerie":
         require_menagerie()
-    code = RENDER_CHECK.replace("{conf}", str(CONF)).replace("{robot}", name)
+    code = RENDER_CHECK.replace("{robot}", name)
     env = {**os.environ, "MUJOCO_GL": "egl"}
     run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
-    if run.returncode != 0:
-        pytest.skip(f"no offscreen GL here: {run.stderr.strip().splitlines()[-1:]}")
+    if run.returncode == 3:
+        pytest.skip(f"no offscreen GL here: {run.stdout.strip().splitlines()[-1:]}")
+    assert run.returncode == 0, run.stderr.strip().splitlines()[-1:]
     orange, dark = map(float, run.stdout.split()[-2:])
     assert orange > 0.002 and dark > 0.002, (orange, dark)  # a few hundred pixels each
