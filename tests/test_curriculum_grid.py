@@ -11,6 +11,7 @@ from ahc.config import compose
 from ahc.curriculum.command_grid import CommandGrid, GridSpec
 from ahc.curriculum.factory import build_grid, build_velocity_curriculum
 from ahc.curriculum.grid import GridCurriculum
+from ahc.curriculum.options import VELOCITY_CURRICULA
 from ahc.curriculum.uniform import UniformCurriculum
 
 
@@ -212,7 +213,7 @@ def test_uniform_control(grid):
     assert torch.isnan(cur.summary()["policy_rating"])
 
 
-@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+@pytest.mark.parametrize("name", VELOCITY_CURRICULA)
 def test_common_api_shapes(name):
     cur = build_velocity_curriculum(compose([f"curriculum={name}"]), "cpu")
     idx, cmd = cur.sample(8)

@@ -7,6 +7,7 @@ import torch
 
 from ahc.config import compose
 from ahc.curriculum.factory import build_curricula, build_payload_curriculum, build_velocity_curriculum
+from ahc.curriculum.options import VELOCITY_CURRICULA
 
 DEVICES = [
     "cpu",
@@ -30,7 +31,7 @@ def drive(cur, iterations, seed=0):
 
 
 @pytest.mark.parametrize("device", DEVICES)
-@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+@pytest.mark.parametrize("name", VELOCITY_CURRICULA)
 def test_velocity_roundtrip_gives_identical_later_samples(name, device):
     cfg = compose([f"curriculum={name}"])
     a = build_velocity_curriculum(cfg, device)
@@ -98,7 +99,7 @@ def test_older_state_without_an_optional_tensor_loads():
         b.load_state_dict({k: v for k, v in state.items() if k != "weights"})
 
 
-@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+@pytest.mark.parametrize("name", VELOCITY_CURRICULA)
 def test_one_process_reduce_is_a_no_op_and_the_fingerprint_follows_the_state(name):
     cur = build_velocity_curriculum(compose([f"curriculum={name}"]), "cpu")
     before = cur.fingerprint()
@@ -143,7 +144,7 @@ def test_everything_stays_on_the_device(device):
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
-@pytest.mark.parametrize("name", ["elo", "grid", "uniform"])
+@pytest.mark.parametrize("name", VELOCITY_CURRICULA)
 def test_hot_path_never_synchronises_on_cuda(name):
     v, _, gate = build_curricula(compose([f"curriculum={name}"]), num_envs=256, device="cuda")
     v.sample(256)  # first call may allocate / initialise
