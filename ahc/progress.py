@@ -6,6 +6,10 @@ import logging
 import sys
 import time
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rich.progress import Progress as RichProgress
 
 log = logging.getLogger("ahc")
 
@@ -30,7 +34,7 @@ class Progress:
         self.total, self.description, self.start = total, description, start
         self.log_every = max(1, log_every)
         self.live = sys.stdout.isatty() and not force_plain
-        self._bar = None
+        self._bar: RichProgress | None = None
         self._quieted: list[tuple[logging.Handler, int]] = []
         self._t0 = time.perf_counter()
 

@@ -37,5 +37,5 @@ class RollingEpisodes:
     def state_dict(self) -> list[tuple[float, float, float]]:
         return list(self._iterations)
 
-    def load_state_dict(self, state) -> None:
-        self._iterations = collections.deque(tuple(map(float, t)) for t in state)
+    def load_state_dict(self, state: list[tuple[float, float, float]]) -> None:
+        self._iterations = collections.deque((float(n), float(r), float(ln)) for n, r, ln in state)

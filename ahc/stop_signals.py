@@ -5,6 +5,9 @@ from __future__ import annotations
 import logging
 import signal
 import threading
+from collections.abc import Callable
+from types import FrameType
+from typing import Any
 
 log = logging.getLogger("ahc.train")
 
@@ -12,6 +15,9 @@ log = logging.getLogger("ahc.train")
 # Slurm (at pre-emption and at the time limit), Kubernetes and `timeout` stop a job; SIGUSR1 and
 # SIGUSR2, the warning Slurm's `--signal` sends before the time limit (submitit's is USR2).
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1, signal.SIGUSR2)
+
+# What `signal.signal` takes and returns: a handler, SIG_DFL / SIG_IGN, or None (one not set from Python).
+_Handler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None
 
 
 class Interrupted(KeyboardInterrupt):
@@ -31,7 +37,7 @@ class GracefulInterrupt:
     def __init__(self):
         self.requested = False
         self.signum: int | None = None
-        self._old: dict[int, object] = {}
+        self._old: dict[int, _Handler] = {}
 
     def __enter__(self) -> GracefulInterrupt:
         if threading.current_thread() is threading.main_thread():

@@ -75,7 +75,7 @@ def diverged(row: dict, run: RunDir, checkpointed: int | None) -> None:
     )
 
 
-def write_failed(exc: OSError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
+def write_failed(exc: OSError | WriteError, run: RunDir, iteration: int, checkpointed: int | None) -> str:
     """The one line a run stopped by a refused write ends with: what, where it stopped, what is
     safe and how to go on."""
     if checkpointed is None:
@@ -85,6 +85,5 @@ def write_failed(exc: OSError, run: RunDir, iteration: int, checkpointed: int | 
             f"its checkpoint of iteration {checkpointed} is intact: free space (or make the folder "
             f"writable), then `ahc train resume={run.root}`"
         )
-    if not isinstance(exc, WriteError):
-        exc = f"{os_error(exc)} (writing {shown(run.root)})"
-    return f"{exc}; training stopped after iteration {iteration}, {kept}"
+    what = exc if isinstance(exc, WriteError) else f"{os_error(exc)} (writing {shown(run.root)})"
+    return f"{what}; training stopped after iteration {iteration}, {kept}"
