@@ -11,7 +11,9 @@ series, from which the protocol computes its metrics (:mod:`ahc.eval.metrics`). 
 from __future__ import annotations
 
 import copy
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -20,6 +22,9 @@ from ahc.curriculum.factory import build_curricula
 from ahc.envs.observations import PRIVILEGED_KEYS
 from ahc.eval.config import resolve_trials
 from ahc.eval.policy import Policy
+
+if TYPE_CHECKING:
+    from ahc.progress import Progress
 
 # Progress bar refreshes per rollout (each counts falls: one host sync on a GPU).
 PROGRESS_UPDATES = 100
@@ -61,6 +66,7 @@ class Recording:
     @property
     def torque_limited(self) -> torch.Tensor:
         """(N,) bool: stopped by the torque-limit rule before any fall."""
+        assert self.torque_at is not None  # __post_init__ fills it
         return self.torque_at < self.steps
 
 
@@ -154,7 +160,8 @@ class Evaluator:
         # The speed a max_speed trial must reach to have carried its payload, for its CSV's
         # failure column (report.moving_speed, ahc.eval.failures).
         self.moving_speed = float(cfg.report.moving_speed)
-        self.progress_factory = None  # set by evaluate(); None: no progress display
+        # set by evaluate(); None: no progress display
+        self.progress_factory: Callable[[int, str], Progress] | None = None
 
     def trials(self, pcfg: DictConfig) -> int:
         return resolve_trials(pcfg.trials, self.cfg, self.device.type)

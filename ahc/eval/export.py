@@ -21,7 +21,7 @@ import os
 import pathlib
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from omegaconf import DictConfig, OmegaConf
@@ -51,6 +51,10 @@ class DeployPolicy(nn.Module):
     precomputed) → adaptation module → ẑ_p → actor on [normalised history, ẑ_p]: the
     deterministic policy that training's :class:`~ahc.rl.networks.PolicyInference` computes.
     """
+
+    if TYPE_CHECKING:  # buffers registered in __init__ (TorchScript cannot read these annotations)
+        obs_mean: torch.Tensor
+        obs_inv_std: torch.Tensor
 
     def __init__(self, ac):
         super().__init__()
@@ -101,8 +105,10 @@ def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, con
     gen = torch.Generator().manual_seed(int(cfg.eval.seed))
     # Random histories spread past the normaliser's clip, so the clamp is exercised too.
     spread = 2.0 * float(cfg.algo.normalization.clip)
-    std = reference.obs_norm.std.detach() + float(reference.obs_norm.eps)
-    mean = reference.obs_norm.mean.detach()
+    norm = reference.obs_norm
+    # get_buffer: the buffers typed as tensors (attribute access reads as Tensor | Module).
+    std = norm.get_buffer("std").detach() + float(norm.eps)
+    mean = norm.get_buffer("mean").detach()
     probe = mean + spread * std * torch.randn(int(xcfg.check_samples), obs_dim, generator=gen)
     with torch.no_grad():
         expected = reference(probe)

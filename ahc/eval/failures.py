@@ -54,12 +54,12 @@ def failed(protocol: str, data: Mapping, moving_speed: float) -> np.ndarray:
     return modes(protocol, data, moving_speed) != NONE
 
 
-def counts(mode: Sequence[str], protocol: str) -> dict[str, int]:
+def counts(mode: Sequence[str] | np.ndarray, protocol: str) -> dict[str, int]:
     """Trials per mode, ``none`` first, then the protocol's modes in order (zeros included, so
     that every run's counts have the same keys)."""
-    mode = np.asarray(mode, dtype=object)
-    keys = [m for m in (NONE, *MODES[protocol]) if m != UNRECORDED or (mode == m).any()]
-    return {m: int((mode == m).sum()) for m in keys}
+    trials = np.asarray(mode, dtype=object)
+    keys = [m for m in (NONE, *MODES[protocol]) if m != UNRECORDED or (trials == m).any()]
+    return {m: int((trials == m).sum()) for m in keys}
 
 
 def columns(rows: Sequence[Mapping]) -> dict[str, list]:

@@ -11,6 +11,7 @@ import dataclasses
 import pathlib
 
 import torch
+from omegaconf import DictConfig, ListConfig
 
 from ahc.config import compose
 from ahc.curriculum.gate import (
@@ -25,7 +26,7 @@ from ahc.curriculum.gate import (
 from ahc.errors import AhcError
 
 
-def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], dict]:
+def load(run: pathlib.Path) -> tuple[dict[str, torch.Tensor], DictConfig | ListConfig]:
     from omegaconf import OmegaConf
 
     seg = torch.load(run / "segments.pt", weights_only=True)
@@ -55,7 +56,8 @@ def fit_power(seg, mask, gravity: float) -> tuple[float, float, float]:
     y = (seg["power"][mask] / (seg["total_mass"][mask] * gravity)).double()
     x = torch.stack([torch.ones_like(y), seg["abs_vx"][mask].double(), seg["abs_wz"][mask].double()], 1)
     coef = torch.linalg.lstsq(x, y[:, None]).solution.squeeze(1)
-    return tuple(float(v) for v in coef)
+    a, b, c = (float(v) for v in coef)
+    return a, b, c
 
 
 def band_thresholds(stat: torch.Tensor, band: torch.Tensor, n_bands: int, share: float, min_n: int) -> list:
@@ -96,16 +98,18 @@ def calibrate(seg, gate: GateParams, share: float, *, statistic: str, bands, min
             raise ValueError(
                 f"power does not grow with speed in this log (b = {b:.3g}): calibrate from a trained policy"
             )
-        factors = dict(lambda_x=1.0, lambda_z=max(c / b, 0.0), epsilon=max(a / b, 1e-3))
+        lambda_x, lambda_z, epsilon = 1.0, max(c / b, 0.0), max(a / b, 1e-3)
     else:
-        factors = dict(lambda_x=gate.lambda_x, lambda_z=gate.lambda_z, epsilon=gate.epsilon)
+        lambda_x, lambda_z, epsilon = gate.lambda_x, gate.lambda_z, gate.epsilon
     base = dataclasses.replace(
         gate,
         statistic=statistic,
         bands=tuple(bands),
         gamma_en=(0.5,) * len(bands),
         in_success=True,
-        **factors,
+        lambda_x=lambda_x,
+        lambda_z=lambda_z,
+        epsilon=epsilon,
     )
     means, _, mass = SegmentLog.as_means(seg)
     stat = energy_statistic(means, base, mass)

@@ -62,6 +62,7 @@ def run_max_speed(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
         lead=float(pcfg.lead_mps),
         lead_window_s=float(pcfg.window_s),
     )
+    assert rec.torque_frac is not None  # Recording.__post_init__ fills it
     alive = metrics.before(rec.fell_at, T)
     best = metrics.max_windowed_mean(rec.vx, alive, max(1, ev.steps(pcfg.window_s)))
     rows = [
@@ -151,6 +152,7 @@ def run_max_payload(ev: Evaluator, pcfg: DictConfig) -> list[dict]:
     mode, progress, lateral = course_failures(
         rec, settle, v, float(pcfg.min_progress), float(pcfg.max_lateral_m)
     )
+    assert rec.torque_frac is not None  # Recording.__post_init__ fills it
     limited, frac = rec.torque_limited.tolist(), _f(rec.torque_frac)
     per_env = zip(labels, _f(speed), mode, _f(progress), _f(lateral), limited, frac, strict=True)
     return [

@@ -15,6 +15,7 @@ import os
 import pathlib
 import time
 from collections.abc import Sequence
+from typing import cast
 
 from omegaconf import OmegaConf
 
@@ -36,7 +37,7 @@ EVAL_JSON = "eval.json"
 PROGRESS_LOG_LINES = 10
 
 
-def _progress_factory(total: int, label: str):
+def _progress_factory(total: int, label: str) -> Progress:
     return Progress(total, label, log_every=max(1, total // PROGRESS_LOG_LINES))
 
 
@@ -92,7 +93,7 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         wall = time.perf_counter() - t0
         path = run.eval / proto.filename
         write_csv(path, proto.columns, rows)
-        settings = OmegaConf.to_container(pcfg, resolve=True)
+        settings = cast(dict, OmegaConf.to_container(pcfg, resolve=True))  # of a DictConfig: a dict
         settings["trials"] = ev.trials(pcfg)
         info["protocols"][name] = {
             **base,
@@ -121,16 +122,14 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         for p in out:
             console.print(f"video: {p}", soft_wrap=True, markup=False)
     info.update(base)
-    info["eval"] = {
-        k: OmegaConf.to_container(cfg.eval, resolve=True)[k]
-        for k in ("protocols", "trials", "trials_cuda", "trials_cpu", "seed")
-    }
+    eval_settings = cast(dict, OmegaConf.to_container(cfg.eval, resolve=True))  # of a DictConfig: a dict
+    info["eval"] = {k: eval_settings[k] for k in ("protocols", "trials", "trials_cuda", "trials_cpu", "seed")}
     info["eval"]["trials_resolved"] = resolve_trials(cfg.eval.trials, cfg, device.type)
     info["torque_limit"] = OmegaConf.to_container(cfg.eval.torque_limit, resolve=True)
     info["physics"] = {
         k: bool(cfg.eval[k]) for k in ("domain_randomization", "pushes", "init_noise", "observation_noise")
     }
-    info["behaviour_nominal"] = list(OmegaConf.to_container(cfg.env.behaviour.nominal))
+    info["behaviour_nominal"] = list(cast(list, OmegaConf.to_container(cfg.env.behaviour.nominal)))
     info["control_dt_s"] = ev.dt
     info["overrides"] = list(overrides)
     info["wall_time_s"] = round(time.perf_counter() - t_start, 3)

@@ -144,13 +144,13 @@ def print_table(
         for col in ("payload (kg)", "mean speed (m/s)", "failures", "torque limit", "carried"):
             table.add_column(col, justify="right")
         for p, g in _collapse_failed_tail(rows, lambda g: all(r["failed"] for r in g)):
-            failed = sum(r["failed"] for r in g) / len(g)
+            failed_share = sum(r["failed"] for r in g) / len(g)
             table.add_row(
                 p,
                 _ms([r["mean_speed"] for r in g]),
                 _falls(g, "failed"),
                 _falls(g, "torque_limited"),
-                "✓" if failed <= frac else "×",
+                "✓" if failed_share <= frac else "×",
             )
         table.caption = capacity_text(rows, name, frac, moving)
     console.print(table)

@@ -172,7 +172,8 @@ def render_video(ev, vcfg: DictConfig, out_dir: pathlib.Path) -> list[pathlib.Pa
         str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=2
     )
     writer.send(None)  # start the encoder
-    frames, falls, recent = 0, 0, []
+    frames, falls = 0, 0
+    recent: list[float] = []
     poster_frame = None
     try:
         obs, _ = task.reset()

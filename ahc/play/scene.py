@@ -38,7 +38,8 @@ def geom_mesh(kind: int, size: np.ndarray):
 
 
 def _rgb(rgba: np.ndarray) -> tuple[int, int, int]:
-    return tuple(int(round(255 * float(np.clip(c, 0.0, 1.0)))) for c in rgba[:3])
+    r, g, b = (int(round(255 * float(np.clip(c, 0.0, 1.0)))) for c in rgba[:3])
+    return r, g, b
 
 
 class RobotDrawing:

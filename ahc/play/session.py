@@ -77,7 +77,8 @@ class PlaySession:
     # ------------------------------------------------------------------ commands
     @property
     def command(self) -> tuple[float, float, float]:
-        return tuple(float(v) for v in self.task.fixed_command[0])
+        vx, vy, wz = (float(v) for v in self.task.fixed_command[0])
+        return vx, vy, wz
 
     def set_command(self, vx: float, vy: float, wz: float) -> None:
         """Velocity command of every env, from the next step on (and after resets)."""
@@ -106,6 +107,10 @@ class PlaySession:
     def reset(self) -> None:
         """Every env back to its start (the commands stay)."""
         self.obs, _ = self.task.reset()
+        self._vx: deque[torch.Tensor]
+        self._vy: deque[torch.Tensor]
+        self._wz: deque[torch.Tensor]
+        self._power: deque[torch.Tensor]
         self._vx, self._vy, self._wz, self._power = (deque(maxlen=self._window) for _ in range(4))
 
     def push(self, forward: float, left: float) -> None:
