@@ -228,7 +228,7 @@ def gate_savings(energy: pd.DataFrame, variants: list[Variant], speeds, gate: st
     """The paper's "average energy saving" of the gate (-20.5 %): the mean of
     ``power_vs_gate_off_pct`` over the payloads at the energy speeds, and its most negative.
     ``gate="reward_only"``: the same against the reward-only twin (the energy test's share)."""
-    out = []
+    out: list[Saving] = []
     column = "power_vs_gate_off_pct" if gate == "off" else "power_vs_reward_only_pct"
     if energy.empty or column not in energy:
         return out

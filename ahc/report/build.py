@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import pathlib
 from dataclasses import dataclass, field
+from typing import cast
 
 import pandas as pd
 
@@ -164,7 +165,10 @@ def _summary(rep: Report) -> pd.DataFrame:
         cap = pd.Series([c.kg for c in caps], dtype=float)
         t2 = rep.tables["table2_max_payload"]
         t2v = t2[t2["variant"] == v.name] if len(t2) else t2
-        last = pd.DataFrame([r.metrics.iloc[-1][[s.reward_column, s.area_column]] for r in v.runs])
+        # A variant holds only runs whose metrics loaded.
+        last = pd.DataFrame(
+            [cast(pd.DataFrame, r.metrics).iloc[-1][[s.reward_column, s.area_column]] for r in v.runs]
+        )
         saving = next((sv for sv in rep.savings if sv.variant == v.name), None)
         rows.append(
             {

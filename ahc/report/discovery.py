@@ -10,6 +10,7 @@ import math
 import os
 import pathlib
 from dataclasses import dataclass, field
+from typing import cast
 
 import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -255,11 +256,12 @@ def _check_iterations(iterations: pd.Series) -> None:
 
 def _spans(values: list[int]) -> str:
     """1, 2, 3, 7 -> "1-3, 7"."""
-    out, start = [], None
+    out: list[str] = []
+    start: int | None = None
     for a, b in zip([None, *values], [*values, None], strict=True):
         if start is None:
             start = b
-        elif b is None or b != a + 1:
+        elif b is None or b != cast(int, a) + 1:  # a is a value once start is
             out.append(f"{start}" if start == a else f"{start}-{a}")
             start = b
     return ", ".join(out)

@@ -8,6 +8,7 @@ A figure without data is still written, with a note saying what is missing.
 from __future__ import annotations
 
 import pathlib
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
@@ -19,10 +20,14 @@ from ahc.report import aggregate
 from ahc.report.paper import AHC, AHC_WO, WTW
 from ahc.report.variants import Variant
 
+if TYPE_CHECKING:
+    from matplotlib.artist import Artist
+    from matplotlib.typing import RcKeyType
+
 # The paper's variants keep one colour in every figure; others take the next free ones.
 PAPER_COLOURS = {AHC: "#c0392b", AHC_WO: "#e67e22", WTW: "#2471a3"}
 OTHER_COLOURS = ("#27ae60", "#8e44ad", "#7f8c8d", "#16a085", "#d35400", "#2c3e50", "#b7950b")
-STYLE = {
+STYLE: dict[RcKeyType, Any] = {
     "font.size": 9,
     "axes.titlesize": 10,
     "axes.labelsize": 9,
@@ -85,8 +90,8 @@ def _save(fig: Figure, path: pathlib.Path, dpi: int) -> None:
 @_with_style
 def fig3_velocity_sampling(variants: list[Variant], path: pathlib.Path, dpi: int) -> None:
     """Share of sampled v_x per training window, one heatmap per variant (paper Fig 3)."""
-    data = {v.name: aggregate.sampling_heatmap(v) for v in variants}
-    data = {k: d for k, d in data.items() if d is not None}
+    maps = {v.name: aggregate.sampling_heatmap(v) for v in variants}
+    data = {k: d for k, d in maps.items() if d is not None}
     fig = _fig(PANEL_W * 1.6, max(1, len(data)) * PANEL_H * 0.9)
     if not data:
         _no_data(fig.add_subplot(), "no curriculum snapshots found")
@@ -150,7 +155,8 @@ def fig5_agility(
     names = [v.name for v in variants if v.name in set(tracking["variant"])]
     ncol = max(1, len(names))
     fig = _fig(max(PANEL_W * 1.5, PANEL_W * 0.95 * ncol), PANEL_H * 2.3)
-    top, bottom = fig.subfigures(2, 1, height_ratios=[1, 1.15])
+    # The stubs type subfigures() as one SubFigure or an array, whatever the grid: two here.
+    top, bottom = fig.subfigures(2, 1, height_ratios=[1, 1.15])  # type: ignore[misc]
     ax = top.subplots()
     if max_speed.empty:
         _no_data(ax, "no max_speed.csv results (run `ahc eval`)")
@@ -304,7 +310,7 @@ def fig7_training(variants: list[Variant], training: pd.DataFrame, path: pathlib
 
 def _figure_legend(fig: Figure, axes) -> None:
     """One legend above all panels (per-panel legends would hide data)."""
-    handles = {}
+    handles: dict[str, Artist] = {}
     for ax in axes:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, h)

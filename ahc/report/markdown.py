@@ -211,16 +211,16 @@ def _headline(rep, summary) -> list[str]:
         speed = _get(summary, name, "real_robot_condition_mean_speed")
         rmse = _get(summary, name, "real_robot_condition_rmse")
         real = paper.REAL_ROBOT_MEAN_SPEED[name]
-        ours = []
+        measured: list[str] = []
         if not math.isnan(speed):
-            ours.append(f"mean speed {speed:.2f} m/s")
+            measured.append(f"mean speed {speed:.2f} m/s")
         if not math.isnan(rmse):
-            ours.append(f"RMSE {rmse:.2f} m/s")
+            measured.append(f"RMSE {rmse:.2f} m/s")
         rows.append(
             [
                 f"{name} at {cond} (real robot in the paper, simulation here)",
                 f"mean speed {real:.2f} m/s (so RMSE ≥ {paper.REAL_ROBOT_VX_CMD - real:.2f} m/s)",
-                ", ".join(ours)
+                ", ".join(measured)
                 or ("–" if name not in summary.index else "")
                 or f"– (not evaluated: add {paper.REAL_ROBOT_PAYLOAD_KG:g} to eval.tracking.payloads_kg"
                 f" and eval.energy.payloads_kg, {paper.REAL_ROBOT_VX_CMD:g} to eval.energy.vx_cmd)",

@@ -13,7 +13,8 @@ AHC, AHC_WO, WTW = "AHC", "AHC w/o", "WTW"
 # Not one of the paper's: AHC with r_en in the reward but not in the success test, the arm that
 # splits AHC's saving over AHC w/o into the gate's and the reward term's (variant=ahc_reward_only).
 AHC_REWARD_ONLY = "AHC reward-only"
-PAPER_VARIANTS = {
+# Looked up with a run's choices, where a group may be missing (None).
+PAPER_VARIANTS: dict[tuple[str | None, ...], str] = {
     ("elo", "on", "staged"): AHC,
     ("elo", "off", "staged"): AHC_WO,
     ("grid", "off", "fixed"): WTW,

@@ -138,7 +138,7 @@ def _savings(rep, names) -> list[Claim]:
         ("average power, AHC vs AHC w/o (Fig 6)", paper.POWER_SAVING_AVG_PCT, sv and sv.average_pct),
         ("peak power saving, AHC vs AHC w/o (Fig 6)", paper.POWER_SAVING_PEAK_PCT, sv and sv.peak_pct),
     ):
-        if sv is None:
+        if sv is None or pct is None:
             out.append(Claim(claim, f"{theirs:+.2f} %", "–", "–", NOT_RUN))
             continue
         verdict = REPRODUCED if pct <= theirs / 2 else PARTLY if pct < 0 else NOT
@@ -211,7 +211,9 @@ def claims(rep) -> list[Claim]:
 def paper_table2_capacity(name: str) -> float:
     """The paper's Table II capacity of ``name`` by the eval's rule: the heaviest before the first ×."""
     failed = [v is None for v in paper.TABLE2_MEAN_SPEED[name]]
-    return heaviest_before_failure(zip(paper.TABLE2_PAYLOADS_KG, failed, strict=True))
+    kg = heaviest_before_failure(zip(paper.TABLE2_PAYLOADS_KG, failed, strict=True))
+    assert kg is not None  # both robots carried the table's lightest payload
+    return kg
 
 
 def _table2_theirs() -> str:
