@@ -15,6 +15,7 @@ import os
 import pathlib
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING, cast
 
 from ahc import (
     distributed,
@@ -36,6 +37,9 @@ from ahc.rundir import (
     remove_stub,
 )
 from ahc.stop_signals import Interrupted
+
+if TYPE_CHECKING:
+    from hydra.core.override_parser.types import Override
 
 log = logging.getLogger("ahc")
 
@@ -155,7 +159,7 @@ def validate_overrides(overrides: Sequence[str], *, multirun: bool) -> list:
             values = list(o.sweep_string_iterator())
             choices.append([f"{o.get_key_element()}={v}" for v in values])
         else:
-            choices.append([o.input_line])
+            choices.append([_given(o)])
     combos = list(itertools.islice(itertools.product(*choices), MAX_VALIDATED_COMBINATIONS + 1))
     if len(combos) > MAX_VALIDATED_COMBINATIONS:
         combos = [tuple(c[0] for c in choices)]
@@ -275,6 +279,7 @@ def own_run_folder(overrides: Sequence[str], *, resume: bool, multirun: bool):
     if value is not None and held_for_this_rank(value):
         return list(overrides), RunLock.acquire(value, "ahc train"), None
     if resume:
+        assert value is not None  # resume_overrides names the run's folder
         return list(overrides), RunLock.acquire(value, "ahc train (resume)"), None
     if value is not None and "${" not in value:
         existed = pathlib.Path(value).exists()
@@ -395,6 +400,12 @@ def gpu_preset_message(message: str, overrides: Sequence[str]) -> str:
 NAME_MAX = 255
 
 
+def _given(o: Override) -> str:
+    """An override as given on the command line (the parser sets it on each it returns)."""
+    assert o.input_line is not None
+    return o.input_line
+
+
 def _one_job(overrides: Sequence[str], pick) -> list[str]:
     """The overrides of one job of a sweep: each sweep override's value chosen by ``pick``
     from its values (an iterator of strings), the other overrides as given."""
@@ -405,7 +416,7 @@ def _one_job(overrides: Sequence[str], pick) -> list[str]:
     except Exception as exc:
         raise ConfigError(one_line(exc)) from None
     return [
-        f"{o.get_key_element()}={pick(o.sweep_string_iterator())}" if o.is_sweep_override() else o.input_line
+        f"{o.get_key_element()}={pick(o.sweep_string_iterator())}" if o.is_sweep_override() else _given(o)
         for o in parsed
     ]
 
@@ -437,7 +448,8 @@ def _check_job_folder_names(overrides: Sequence[str]) -> str:
                 "hydra.sweep.subdir=\\${hydra.job.num})"
             )
     preflight.fits(pathlib.Path(sweep_dir, subdir), label)
-    template = str(OmegaConf.to_container(cfg.hydra.sweep, resolve=False).get("subdir"))
+    sweep_cfg = cast(dict, OmegaConf.to_container(cfg.hydra.sweep, resolve=False))  # of a DictConfig: a dict
+    template = str(sweep_cfg.get("subdir"))
     if not any(k in template for k in ("hydra.job.num", "hydra.job.id")):
         _check_job_folders_distinct(overrides)
     return sweep_dir
@@ -454,7 +466,7 @@ def _check_job_folders_distinct(overrides: Sequence[str]) -> None:
     choices = [
         [f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()]
         if o.is_sweep_override()
-        else [o.input_line]
+        else [_given(o)]
         for o in parsed
     ]
     seen: dict[str, int] = {}
@@ -522,7 +534,7 @@ def _check_launcher(overrides: Sequence[str]) -> None:
         OmegaConf.to_container(cfg.hydra.launcher, resolve=True)
         OmegaConf.to_container(cfg.hydra.callbacks, resolve=True)
     except Exception as exc:
-        cause = exc
+        cause: BaseException | None = exc
         while cause is not None and not isinstance(cause, ConfigError):
             cause = cause.__cause__ or cause.__context__
         raise ConfigError(str(cause) if cause is not None else one_line(exc)) from None
@@ -703,7 +715,7 @@ def quiet_writer_threads() -> None:
 
 def log_to_file(message: str) -> None:
     """An error line into train.log only: the terminal gets it once, on stderr."""
-    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, message, None, None)
+    record = log.makeRecord(log.name, logging.ERROR, __file__, 0, message, (), None)
     for handler in logging.getLogger().handlers:
         if isinstance(handler, logging.FileHandler):
             handler.handle(record)

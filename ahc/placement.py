@@ -70,7 +70,7 @@ def resolve_device(
         dev = torch.device(device)
     if local_rank is not None and dev.type == "cuda" and dev.index is None:
         dev = torch.device("cuda", local_rank)
-    return warp_device(str(sim.device), dev) if warp else dev
+    return warp_device(str(sim.device), dev) if warp and sim is not None else dev
 
 
 def warp_device(sim_device: str, device: torch.device | str) -> torch.device:

@@ -137,7 +137,7 @@ def memory(parts: dict[str, int], num_envs: int, device) -> None:
     have, where = available_memory(device)
     if have is None or need <= have:
         return
-    label = max(parts, key=parts.get)
+    label = max(parts, key=parts.__getitem__)
     envs = next(iter(parts.values()))
     per_env, fixed = envs / max(num_envs, 1), need - envs
     fit = int((have - fixed) // per_env) if per_env > 0 and have > fixed else 0
@@ -200,11 +200,11 @@ def available_memory(device) -> tuple[int | None, str]:
     if device.type == "cuda":
         free, _ = torch.cuda.mem_get_info(device)
         return int(free), f"free on {device}"
-    free = _meminfo_available()
+    available = _meminfo_available()
     limit = _cgroup_room()
-    if limit is not None and (free is None or limit < free):
+    if limit is not None and (available is None or limit < available):
         return limit, "left under this process's memory limit (cgroup)"
-    return free, "available on this machine"
+    return available, "available on this machine"
 
 
 def _meminfo_available() -> int | None:

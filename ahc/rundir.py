@@ -78,7 +78,7 @@ class RunDir:
             d.mkdir(parents=True, exist_ok=True)
         return self
 
-    def checkpoint_path(self, name: str | None = None) -> pathlib.Path:
+    def checkpoint_path(self, name: str | int | None = None) -> pathlib.Path:
         """``name`` may be None (latest), an iteration number, or a file name in checkpoints/."""
         if name is None or name == "latest":
             return self.checkpoints / LATEST
@@ -524,6 +524,8 @@ def find_checkpoint(
         return path, read_checkpoint(path, map_location)
     notes: list[str] = []
     portable = run.checkpoint_path(PORTABLE)
+    found: tuple[pathlib.Path, dict] | None
+    carried: dict | None
     try:
         found = _newest_whole(run, map_location, notes)
     except RunDirError as exc:
@@ -545,7 +547,10 @@ def find_checkpoint(
     if not quiet:
         for note in notes:
             log.warning("%s", note)
-    return (portable, carried) if carried is not None else found
+    if carried is not None:
+        return portable, carried
+    assert found is not None  # set wherever portable.pt is not what was carried
+    return found
 
 
 def _newest_whole(run: RunDir, map_location, notes: list[str]) -> tuple[pathlib.Path, dict]:
@@ -620,7 +625,7 @@ class MetricsCSV:
 
     def write(self, row: Mapping[str, float]) -> None:
         new = self.fields is None
-        if new:
+        if self.fields is None:
             self.fields = list(row.keys())
         text = io.StringIO(newline="")
         w = csv.DictWriter(text, fieldnames=self.fields, extrasaction="ignore")
@@ -675,7 +680,8 @@ def metrics_upto(path: pathlib.Path, last: int) -> tuple[list[str] | None, list[
     header = _csv_line(path, 1, lines[0])
     if "iteration" not in header:
         raise RunDirError(f"{path}: line 1 is not a header of ahc's metrics (no iteration column)")
-    col, kept, twice = header.index("iteration"), [], 0
+    col, twice = header.index("iteration"), 0
+    kept: list[list[str]] = []
     for number, raw in enumerate(lines[1:], start=2):
         expected = len(kept) + 1
         if expected > last:

@@ -142,7 +142,9 @@ class Trainer:
         self._clock = PhaseClock(device)
         self.iteration = 0
         self.env_steps = 0
-        self.obs = self.priv = None
+        # Set by train(), from a reset or the checkpoint.
+        self.obs: torch.Tensor | None = None
+        self.priv: torch.Tensor | None = None
         self.episodes = RollingEpisodes(int(tc.reward_window))
         self.logger = None
         self._logger_saved: dict | None = None  # the checkpoint's logger entry, on resume
@@ -212,6 +214,7 @@ class Trainer:
             ppo = {**ppo, "generator": local["ppo_generator"]}
         self.ppo.load_state_dict(ppo)
         if same:
+            assert local is not None  # set wherever same is
             self._load_local(local)
             return
         # A portable checkpoint, or another number of ranks: the shared state (networks,
@@ -322,6 +325,7 @@ class Trainer:
                     row.update(self.episodes.add(row))
                     diverged(row, self.run, self._checkpointed)
                     if self.place.main:
+                        assert metrics is not None  # rank 0's, made above
                         metrics.write(row)
                         if self.logger is not None:
                             self.logger.log_metrics(grouped(row), step=int(row["iteration"]))
@@ -397,6 +401,7 @@ class Trainer:
         t0 = time.perf_counter()
         self._clock.start()
         obs, priv = self.obs, self.priv
+        assert obs is not None and priv is not None  # train() sets them before the first iteration
         self.rollout.check()
         for t in range(steps):
             tr = self.rollout(obs, priv)
