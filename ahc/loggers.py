@@ -1,4 +1,4 @@
-"""The run's scalar logger: TorchRL's (``torchrl.record.loggers``), picked by ``logger=`` (conf/logger/).
+"""The run's scalar logger: TorchRL's (``torchrl.record.loggers``), picked by ``logger=`` (the dataclasses below).
 
 metrics.csv keeps one flat column per quantity (what ``ahc report`` reads); a logger gets the
 same numbers under grouped tags as the field logs them (legged_gym, rsl_rl): ``Episode/rew_<term>``
@@ -10,11 +10,15 @@ from __future__ import annotations
 import importlib.util
 import math
 import pathlib
+import typing
 from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Annotated, Literal
 
-from omegaconf import DictConfig, OmegaConf
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
 
-from ahc.config import get, one_of, register_validator
+from ahc.config import BadValue, config_error, get
 from ahc.errors import ConfigError, brief
 
 # metrics.csv column -> tag. Columns not named here go by prefix (`rew_*`: Episode/, `payload_*`:
@@ -56,7 +60,8 @@ TAGS = {
     "action_std": "Policy/mean_noise_std",
 }
 PREFIXES = {"rew_": "Episode/", "payload_": "Curriculum/"}
-BACKENDS = ("tensorboard", "csv", "wandb", "mlflow", "none")
+Backend = Literal["tensorboard", "csv", "wandb", "mlflow", "none"]
+BACKENDS = typing.get_args(Backend)
 # The package each backend needs, and the pip extra that brings it.
 PACKAGES = {"tensorboard": ("tensorboard", None), "wandb": ("wandb", "wandb"), "mlflow": ("mlflow", "mlflow")}
 
@@ -79,31 +84,82 @@ def grouped(row: Mapping[str, float]) -> dict[str, float]:
     }
 
 
-WANDB_MODES = ("online", "offline")
+# --- the logger group: one dataclass per backend (Hydra structured configs, in its ConfigStore) ---
 
 
-@register_validator
-def validate_logger(cfg: DictConfig) -> None:
-    if "logger" not in cfg:
-        return
-    name = one_of(cfg, "logger.name", BACKENDS)
-    if name == "wandb":
-        one_of(cfg, "logger.mode", WANDB_MODES)
-        _name(cfg, "logger.project")
-        entity = get(cfg, "logger.entity")
-        if entity is not None and not (isinstance(entity, str) and entity):
-            raise ConfigError(f"logger.entity={entity!r}: expected a W&B team or user, or null")
-    elif name == "mlflow":
-        _name(cfg, "logger.experiment")
-        uri = get(cfg, "logger.tracking_uri")
-        if uri is not None and not (isinstance(uri, str) and uri):
-            raise ConfigError(f"logger.tracking_uri={uri!r}: expected a tracking URI, or null")
+@dataclass
+class LoggerCfg:
+    """What every backend has: its name (logger=NAME picks it). metrics.csv (and train.log) are
+    written whatever the logger."""
+
+    name: Annotated[str, Backend] = MISSING
 
 
-def _name(cfg: DictConfig, key: str) -> None:
+@dataclass
+class TensorboardCfg(LoggerCfg):
+    """Scalars of every iteration as TensorBoard events in RUN/tb/ (`tensorboard --logdir runs`),
+    through TorchRL's TensorboardLogger, under the field's grouped tags (:data:`TAGS`)."""
+
+    name: Annotated[str, Literal["tensorboard"]] = "tensorboard"
+
+
+@dataclass
+class CsvCfg(LoggerCfg):
+    """TorchRL's CSVLogger: one `step,value` file per tag under RUN/csv/scalars/ (no extra package)."""
+
+    name: Annotated[str, Literal["csv"]] = "csv"
+
+
+@dataclass
+class NoLoggerCfg(LoggerCfg):
+    """No logger: metrics.csv (and train.log) only."""
+
+    name: Annotated[str, Literal["none"]] = "none"
+
+
+@dataclass
+class WandbCfg(LoggerCfg):
+    """Weights & Biases through TorchRL's WandbLogger (pip install -e ".[wandb]"); files in
+    RUN/wandb/. A resumed run continues the same W&B run (its id is in the checkpoint)."""
+
+    name: Annotated[str, Literal["wandb"]] = "wandb"
+    project: str = "ahc"
+    entity: str | None = None  # W&B team or user; null: the logged-in account's default entity
+    # online: streams to the W&B server (after `wandb login`); offline: writes RUN/wandb/ only, no
+    # network needed (`wandb sync RUN/wandb/offline-run-*` uploads it later).
+    mode: Annotated[str, Literal["online", "offline"]] = "online"
+
+    def __post_init__(self) -> None:
+        _name(self, "project")
+        if self.entity is not None and not self.entity:
+            raise BadValue(f"entity={self.entity!r}: expected a W&B team or user, or null")
+
+
+@dataclass
+class MlflowCfg(LoggerCfg):
+    """MLflow through TorchRL's MLFlowLogger (pip install -e ".[mlflow]"); the config goes in as the
+    run's parameters. A resumed run starts a new MLflow run."""
+
+    name: Annotated[str, Literal["mlflow"]] = "mlflow"
+    # A tracking server (http://host:5000) or a database URI; null: RUN/mlflow.db, a local SQLite
+    # store (MLflow >= 3.10 no longer takes a plain folder).
+    tracking_uri: str | None = None
+    experiment: str = "ahc"  # the MLflow experiment the runs are grouped under
+
+    def __post_init__(self) -> None:
+        if self.tracking_uri is not None and not self.tracking_uri:
+            raise BadValue(f"tracking_uri={self.tracking_uri!r}: expected a tracking URI, or null")
+        _name(self, "experiment")
+
+
+def _name(cfg, key: str) -> None:
     v = get(cfg, key)
     if not isinstance(v, str) or not v.strip():
-        raise ConfigError(f"{key}={v!r}: expected a non-empty name")
+        raise config_error(cfg, f"{key}={v!r}: expected a non-empty name")
+
+
+for _option in (TensorboardCfg, CsvCfg, WandbCfg, MlflowCfg, NoLoggerCfg):
+    ConfigStore.instance().store(group="logger", name=_option.name, node=_option)
 
 
 def require_backend(lcfg: DictConfig) -> None:

@@ -21,7 +21,7 @@ defaults:
   # Settings of `ahc ablate` and `ahc report` (read by those commands, not by training).
   - ablate: default
   - report: default
-  # Where training's scalars go besides metrics.csv (conf/logger/): tensorboard, csv, wandb,
+  # Where training's scalars go besides metrics.csv (ahc/loggers.py): tensorboard, csv, wandb,
   # mlflow or none, through TorchRL's loggers.
   - logger: tensorboard
   - _self_

@@ -43,6 +43,9 @@ def test_bad_override_is_one_line(override):
         (["eval.trials=0"], "eval.trials=0: must be a positive integer or auto"),
         (["eval.max_speed.payloads_kg=[0,a]"], "eval.max_speed.payloads_kg: 'a' is not a number"),
         (["eval.video.payload_kg=95"], "eval.video.payload_kg: 95 kg is above eval.payload_limit_kg=80 kg"),
+        (["logger=wandb", "logger.mode=x"], "logger.mode='x': must be one of online, offline"),
+        (["logger=mlflow", "logger.experiment=''"], "logger.experiment='': expected a non-empty name"),
+        (["logger.mode=offline"], "logger.mode: no such key in conf/, nothing would read it"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
         # A key the value of a typed key lacks (Hydra says only that the key cannot be overridden).

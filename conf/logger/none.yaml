@@ -1,2 +1,0 @@
-# No logger: metrics.csv (and train.log) only.
-name: none
