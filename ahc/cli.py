@@ -100,7 +100,7 @@ def report(
     device, bookkeeping); runs that differ are rows of their own, named by what
     differs (the paper's AHC, AHC w/o and WTW by name). An unfinished run is its
     own variant, "… (unfinished)"; corrupt parts and metrics.csv files with
-    repeated or torn rows are listed as skipped, with the reason. Settings: report.* (conf/report/default.yaml). Examples:
+    repeated or torn rows are listed as skipped, with the reason. Settings: report.* (ahc/report/settings.py). Examples:
 
       ahc report runs/ablate_2026-12-13_10-00-00
 

@@ -46,6 +46,9 @@ def test_bad_override_is_one_line(override):
         (["logger=wandb", "logger.mode=x"], "logger.mode='x': must be one of online, offline"),
         (["logger=mlflow", "logger.experiment=''"], "logger.experiment='': expected a non-empty name"),
         (["logger.mode=offline"], "logger.mode: no such key in conf/, nothing would read it"),
+        (["report.dpi=5000"], "report.dpi=5000: at most 1200"),
+        (["report.energy_speeds=[1,-2]"], "report.energy_speeds.1=-2: must be > 0"),
+        (["report.capacity.level=1"], "report.capacity.level=1: must be in (0, 1)"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
         # A key the value of a typed key lacks (Hydra says only that the key cannot be overridden).
