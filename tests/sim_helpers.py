@@ -21,3 +21,10 @@ def random_params(n: int, seed: int) -> SimParams:
         kd_factor=u(0.9, 1.1, n),
         motor_strength=u(0.9, 1.1, n, 12),
     )
+
+
+def robot_config(name: str = "go2"):
+    """conf/robot/<name>.yaml as the config composes it: typed by its schema (ahc.envs.config)."""
+    from ahc.config import compose
+
+    return compose([f"robot={name}"], check=False).robot

@@ -49,6 +49,9 @@ def test_bad_override_is_one_line(override):
         (["report.dpi=5000"], "report.dpi=5000: at most 1200"),
         (["report.energy_speeds=[1,-2]"], "report.energy_speeds.1=-2: must be > 0"),
         (["report.capacity.level=1"], "report.capacity.level=1: must be in (0, 1)"),
+        (["robot.payload.nominal_mass=40"], "robot.payload.nominal_mass=40: above max_mass=30 kg"),
+        (["robot.model.file=go2.urdf"], "robot.model.file='go2.urdf': expected the name of an MJCF file"),
+        (["robot=go2_menagerie", "robot.model.file=go2.xml"], "robot.model.file: no such key in conf/"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
         # A key the value of a typed key lacks (Hydra says only that the key cannot be overridden).

@@ -1,7 +1,6 @@
 """Robot models: both compile offline, agree on names and order, stand under payloads, weigh right."""
 
 import os
-import pathlib
 
 import mujoco
 import numpy as np
@@ -9,13 +8,13 @@ import pytest
 import torch
 from menagerie import require_menagerie
 from omegaconf import OmegaConf
+from sim_helpers import robot_config
 
 from ahc.envs.config import MujocoCfg
 from ahc.envs.robots import JOINT_NAMES, build_robot
 from ahc.envs.sim.base import SimParams
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
 
-CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
 ROBOTS = ("go2", "go2_menagerie")
 
 
@@ -23,7 +22,7 @@ def load_cfg(robot: str, **sim_overrides):
     """The robot and sim groups straight from conf/, independent of conf/config.yaml's defaults."""
     sim = OmegaConf.structured(MujocoCfg)
     sim.merge_with(sim_overrides)
-    return OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"), "sim": sim})
+    return OmegaConf.create({"robot": robot_config(robot), "sim": sim})
 
 
 def make_robot(name: str):
@@ -88,7 +87,7 @@ def test_both_robots_share_names_and_order(both):
 
 
 def test_menagerie_config_is_the_embedded_one_but_for_the_model():
-    a, b = (OmegaConf.to_container(OmegaConf.load(CONF / "robot" / f"{r}.yaml")) for r in ROBOTS)
+    a, b = (OmegaConf.to_container(robot_config(r)) for r in ROBOTS)
     for cfg in (a, b):
         del cfg["name"], cfg["model"]
     assert a == b
@@ -173,7 +172,8 @@ import mujoco, numpy as np
 from omegaconf import OmegaConf
 from ahc.envs.robots import build_robot
 from ahc.envs.config import MujocoCfg
-robot, sim = OmegaConf.load("{conf}/robot/{robot}.yaml"), OmegaConf.structured(MujocoCfg)
+from ahc.config import compose
+robot, sim = compose(["robot={robot}"], check=False).robot, OmegaConf.structured(MujocoCfg)
 r = build_robot(robot, sim)
 d = mujoco.MjData(r.model)
 d.qpos[:] = r.default_qpos
@@ -199,7 +199,7 @@ def test_renders_offscreen_with_the_payload_in_view(name):
 
     if name == "go2_menagerie":
         require_menagerie()
-    code = RENDER_CHECK.replace("{conf}", str(CONF)).replace("{robot}", name)
+    code = RENDER_CHECK.replace("{robot}", name)
     env = {**os.environ, "MUJOCO_GL": "egl"}
     run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     if run.returncode != 0:

@@ -1,30 +1,27 @@
 """The MuJoCo CPU backend: Eq 13 power from MuJoCo's own data, determinism, NaN isolation,
 per-env parameters, masks vs indices, checkpoints, the factory and the validators."""
 
-import pathlib
-
 import mujoco
 import numpy as np
 import pytest
 import torch
 from omegaconf import OmegaConf
-from sim_helpers import random_params
+from sim_helpers import random_params, robot_config
 
 from ahc.config import validate_groups
-from ahc.envs.config import MujocoCfg, validate_robot
+from ahc.envs.config import MujocoCfg
 from ahc.envs.robots import build_robot
 from ahc.envs.sim import make_simulator
 from ahc.envs.sim.mujoco_cpu import MujocoCpuSim
 from ahc.errors import ConfigError
 
-CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
 N = 4
 
 
 def load_cfg(robot: str = "go2"):
     return OmegaConf.create(
         {
-            "robot": OmegaConf.load(CONF / "robot" / f"{robot}.yaml"),
+            "robot": robot_config(robot),
             "sim": OmegaConf.structured(MujocoCfg),
         }
     )
@@ -224,7 +221,6 @@ def test_validators_reject_bad_values_in_one_line(cfg, key, value, fragment):
     bad = cfg.copy()
     OmegaConf.update(bad, key, value)
     with pytest.raises(ConfigError) as info:
-        validate_robot(bad)
         validate_groups(bad)
     assert fragment in str(info.value) and "\n" not in str(info.value)
 
@@ -232,5 +228,4 @@ def test_validators_reject_bad_values_in_one_line(cfg, key, value, fragment):
 def test_validators_accept_the_shipped_configs():
     for robot in ("go2", "go2_menagerie"):
         c = load_cfg(robot)
-        validate_robot(c)
         validate_groups(c)

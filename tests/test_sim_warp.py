@@ -9,7 +9,6 @@ with an empty ~/.cache/warp, then a few seconds; every test here shares one set 
 
 import copy
 import logging
-import pathlib
 
 import mujoco
 import numpy as np
@@ -17,13 +16,13 @@ import pytest
 import torch
 from menagerie import require_menagerie
 from omegaconf import OmegaConf
-from sim_helpers import random_params
+from sim_helpers import random_params, robot_config
 
 mujoco_warp = pytest.importorskip("mujoco_warp")
 
 from ahc.config import compose, validate_groups  # noqa: E402
 from ahc.curriculum.factory import build_curricula  # noqa: E402
-from ahc.envs.config import MujocoCfg, SimCfg, WarpCfg, validate_robot  # noqa: E402
+from ahc.envs.config import MujocoCfg, SimCfg, WarpCfg  # noqa: E402
 from ahc.envs.robots import box_inertia, build_robot  # noqa: E402
 from ahc.envs.sim import make_simulator  # noqa: E402
 from ahc.envs.sim.base import SimParams  # noqa: E402
@@ -33,7 +32,6 @@ from ahc.envs.sim.warp_gpu import BATCHED_FIELDS, SimulationError, WarpSim  # no
 from ahc.envs.task import VelocityTask  # noqa: E402
 from ahc.errors import ConfigError  # noqa: E402
 
-CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
 N = 3
 # The physics keys both backends read (SimCfg's), made identical for the parity test.
 PHYSICS_KEYS = ("dt", "decimation", "integrator", "solver", "iterations", "ls_iterations", "tolerance",
@@ -60,7 +58,7 @@ def warp_sim_cfg(**overrides):
 
 
 def load_cfg(robot: str = "go2", **overrides):
-    robot_cfg = OmegaConf.load(CONF / "robot" / f"{robot}.yaml")
+    robot_cfg = robot_config(robot)
     return OmegaConf.create({"robot": robot_cfg, "sim": warp_sim_cfg(**overrides)})
 
 
@@ -186,9 +184,8 @@ def test_warp_settings_reject_bad_values_in_one_line(key, value, fragment):
 
 
 def test_shipped_warp_config_validates_and_composes():
-    c = OmegaConf.create({"robot": OmegaConf.load(CONF / "robot" / "go2.yaml"),
+    c = OmegaConf.create({"robot": robot_config("go2"),
                           "sim": OmegaConf.structured(WarpCfg)})  # fmt: skip
-    validate_robot(c)
     validate_groups(c)
     composed = compose(["sim=warp"])
     assert composed.sim.name == "warp" and composed.sim.device == "cuda"

@@ -1,5 +1,6 @@
-"""This layer's config groups: the ``actuator`` and ``sim`` groups' dataclasses (Hydra structured
-configs, registered in its ConfigStore) and the validators of the others (ahc.config.register_validator)."""
+"""This layer's config groups as dataclasses (Hydra structured configs, registered in its
+ConfigStore): ``actuator``, ``sim`` and the schema of ``robot``; and its rule across groups, training's
+payloads within the robot's guard (a validator, ahc.config.register_validator)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,6 @@ from ahc.config import (
     interval,
     non_negative,
     non_negative_int,
-    one_of,
     positive,
     positive_int,
     register_validator,
@@ -26,7 +26,6 @@ from ahc.envs.actuator_network import load_network
 from ahc.envs.observations import OBS_DIM
 from ahc.errors import ConfigError
 
-ROBOT_SOURCES = ("embedded", "menagerie")
 PARTS = ("hip", "thigh", "calf")
 # More threads than any one machine has cores (two 192-core sockets, 2 threads a core: 768):
 # each holds a MuJoCo MjData, so a larger count only fills memory.
@@ -130,44 +129,139 @@ for _option in (IdealPdCfg, NetworkCfg, DcMotorCfg):
     _cs.store(group="actuator", name=_option.name, node=_option)
 
 
-@register_validator
-def validate_robot(cfg: DictConfig) -> None:
-    """conf/robot: the model source, PD gains, limits, pose and payload geometry."""
-    if "robot" not in cfg:
-        return
-    source = one_of(cfg, "robot.model.source", ROBOT_SOURCES)
-    if source == "embedded":
-        file = get(cfg, "robot.model.file")
-        if not isinstance(file, str) or not file.endswith(".xml"):
-            raise ConfigError(f"robot.model.file={file!r}: expected the name of an MJCF file (*.xml)")
-    else:
-        for key in ("robot.model.robot", "robot.model.entry"):
-            if not isinstance(get(cfg, key), str) or not get(cfg, key):
-                raise ConfigError(f"{key}={get(cfg, key)!r}: expected a Menagerie name")
-    for key in ("trunk", "body", "joint", "foot_geom"):
-        if not isinstance(get(cfg, f"robot.model.names.{key}"), str):
-            raise ConfigError(f"robot.model.names.{key}: expected a name (or a {{leg}}/{{part}} pattern)")
-    positive(cfg, "robot.pd.kp")
-    non_negative(cfg, "robot.pd.kd")
-    for part in PARTS:
-        positive(cfg, f"robot.torque_limits.{part}")
-        positive(cfg, f"robot.joint_vel_limits.{part}")
-        angle = get(cfg, f"robot.default_joint_pos.{part}")
-        if isinstance(angle, bool) or not isinstance(angle, int | float):
-            raise ConfigError(f"robot.default_joint_pos.{part}: expected an angle in rad")
-    positive(cfg, "robot.init_height")
-    half = _vector(cfg, "robot.payload.half_size", 3)
-    if min(half) <= 0:
-        raise ConfigError(f"robot.payload.half_size={half}: every half extent must be > 0")
-    _vector(cfg, "robot.payload.pos", 3)
-    non_negative(cfg, "robot.payload.nominal_mass")
-    limit = positive(cfg, "robot.payload.max_mass")
-    if float(get(cfg, "robot.payload.nominal_mass")) > limit:
-        raise ConfigError(f"robot.payload.nominal_mass: above robot.payload.max_mass={limit:g} kg")
-    rgba = _vector(cfg, "robot.payload.rgba", 4)
-    if not all(0.0 <= c <= 1.0 for c in rgba):
-        raise ConfigError(f"robot.payload.rgba={rgba}: components must be in [0, 1]")
-    positive(cfg, "robot.contact_zone_margin")
+# --- robot: the schema of conf/robot/<name>.yaml, whose values are the robot's facts (each with
+# its reason there); built into the MuJoCo model with the sim group (ahc.envs.robots.build_robot) ---
+
+
+@dataclass
+class RobotNamesCfg:
+    """How the base model names things; the builder renames them to the canonical names the task
+    uses. A name or a pattern of {leg} (FL FR RL RR) and {part} (hip thigh calf)."""
+
+    trunk: str = MISSING
+    body: str = MISSING
+    joint: str = MISSING
+    foot_geom: str = MISSING
+
+
+@dataclass
+class RobotModelCfg:
+    """Where the base model comes from."""
+
+    source: Annotated[str, Literal["embedded", "menagerie"]] = MISSING
+
+
+@dataclass
+class EmbeddedModelCfg(RobotModelCfg):
+    """An MJCF file shipped as package data (ahc/envs/robots/)."""
+
+    source: Annotated[str, Literal["embedded"]] = "embedded"
+    file: str = MISSING  # under ahc/envs/robots/
+    names: RobotNamesCfg = MISSING
+
+    def __post_init__(self) -> None:
+        if not self.file.endswith(".xml"):
+            raise BadValue(f"file={self.file!r}: expected the name of an MJCF file (*.xml)")
+
+
+@dataclass
+class MenagerieModelCfg(RobotModelCfg):
+    """A MuJoCo Menagerie model, through the mujoco-menagerie package."""
+
+    source: Annotated[str, Literal["menagerie"]] = "menagerie"
+    robot: str = MISSING  # mujoco_menagerie.get(robot)
+    entry: str = MISSING  # .spec(entry)
+    names: RobotNamesCfg = MISSING
+
+    def __post_init__(self) -> None:
+        for key in ("robot", "entry"):
+            if not get(self, key):
+                raise BadValue(f"{key}='': expected a Menagerie name")
+
+
+@dataclass
+class PdCfg:
+    """PD position control at the physics rate: τ = kp (q* − q) − kd q̇, then the torque limit."""
+
+    kp: float = MISSING  # N·m/rad
+    kd: float = MISSING  # N·m·s/rad
+
+    def __post_init__(self) -> None:
+        positive(self, "kp")
+        non_negative(self, "kd")
+
+
+@dataclass
+class JointsCfg:
+    """One value per joint of a leg (the same on the four legs)."""
+
+    hip: float = MISSING
+    thigh: float = MISSING
+    calf: float = MISSING
+
+
+@dataclass
+class RobotPayloadCfg:
+    """The payload box welded on top of the trunk, its mass and centre-of-mass offset set per env
+    at every reset; its inertia is a solid box's of the current mass."""
+
+    half_size: list[float] = MISSING  # half extents (m)
+    pos: list[float] = MISSING  # centre (m, trunk frame)
+    nominal_mass: float = MISSING  # mass at compile time (kg); set_params writes the per-env mass
+    max_mass: float = MISSING  # the heaviest payload training may ask for (kg)
+    rgba: list[float] = MISSING
+
+    def __post_init__(self) -> None:
+        half = _vector(self, "half_size", 3)
+        if min(half) <= 0:
+            raise BadValue(f"half_size={half}: every half extent must be > 0")
+        _vector(self, "pos", 3)
+        nominal = non_negative(self, "nominal_mass")
+        limit = positive(self, "max_mass")
+        if nominal > limit:
+            raise BadValue(f"nominal_mass={nominal:g}: above max_mass={limit:g} kg")
+        rgba = _vector(self, "rgba", 4)
+        if not all(0.0 <= c <= 1.0 for c in rgba):
+            raise BadValue(f"rgba={rgba}: components must be in [0, 1]")
+
+
+@dataclass
+class RobotCfg:
+    """A robot of conf/robot/: its model, PD gains, limits, pose and payload geometry."""
+
+    name: str = MISSING  # the file's name (robot=NAME picks it)
+    model: RobotModelCfg = MISSING
+    pd: PdCfg = MISSING
+    torque_limits: JointsCfg = MISSING  # N·m, the actuators' forcerange
+    joint_vel_limits: JointsCfg = MISSING  # rad/s, for the task's penalties
+    default_joint_pos: JointsCfg = MISSING  # rad: the PD targets at rest
+    init_height: float = MISSING  # base height (m) at reset
+    payload: RobotPayloadCfg = MISSING
+    # Touch zones (sites) around the bodies are their collision geometry grown by this margin (m).
+    contact_zone_margin: float = MISSING
+    floor_rgba: list[float] = MISSING  # the floor plane's colour when the base model has none
+
+    def __post_init__(self) -> None:
+        for part in PARTS:
+            positive(self, f"torque_limits.{part}")
+            positive(self, f"joint_vel_limits.{part}")
+        positive(self, "init_height")
+        positive(self, "contact_zone_margin")
+
+
+@dataclass
+class EmbeddedRobotCfg(RobotCfg):
+    model: EmbeddedModelCfg = MISSING
+
+
+@dataclass
+class MenagerieRobotCfg(RobotCfg):
+    model: MenagerieModelCfg = MISSING
+
+
+# The schemas a conf/robot/<name>.yaml names first in its defaults list (`schema/embedded@_here_`).
+_cs.store(group="robot/schema", name="embedded", node=EmbeddedRobotCfg)
+_cs.store(group="robot/schema", name="menagerie", node=MenagerieRobotCfg)
 
 
 # --- sim: the physics backend (ahc.envs.sim; docs/design.md §7) -------------------------------

@@ -1,9 +1,13 @@
 # Unitree Go2, the embedded default: ahc/envs/robots/go2.xml, written for this project from the
 # robot's published physical facts (Unitree's URDF / datasheet), collision primitives only, so it
 # needs no download. Built by ahc.envs.robots.build_robot together with the sim group.
+defaults:
+  - schema/embedded@_here_  # the types and checks: ahc/envs/config.py (EmbeddedRobotCfg)
+  - _self_
+
 name: go2
 model:
-  source: embedded          # embedded (package data) | menagerie (the mujoco-menagerie package)
+  source: embedded          # package data (menagerie: the mujoco-menagerie package)
   file: go2.xml             # under ahc/envs/robots/
   # How the base model names things; the builder renames them to the canonical names the task
   # uses (trunk, {leg}_{part} bodies and joints, {leg}_foot geoms). {leg} ∈ FL FR RL RR,

@@ -5,9 +5,13 @@
 # geoms), Menagerie's own actuators, sensors and keyframe, and adds the floor, the payload, the
 # PD actuators and the sensors exactly as for the embedded model.
 # Same Go2, same control: every value below `model` is go2.yaml's (tests/test_robot.py checks).
+defaults:
+  - schema/menagerie@_here_  # the types and checks: ahc/envs/config.py (MenagerieRobotCfg)
+  - _self_
+
 name: go2_menagerie
 model:
-  source: menagerie         # embedded (package data) | menagerie (the mujoco-menagerie package)
+  source: menagerie         # the mujoco-menagerie package (embedded: package data)
   robot: unitree_go2        # mujoco_menagerie.get(robot)
   entry: go2_mjx            # .spec(entry)
   # How the base model names things; the builder renames them to the canonical names the task
