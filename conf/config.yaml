@@ -14,6 +14,8 @@ defaults:
   - sim: mujoco
   - env: velocity
   - algo: ppo
+  # The training loop (ahc/training_config.py: iterations, checkpoints, logging, CUDA graph).
+  - train: default
   # Settings of `ahc eval` (ahc/eval/config.py: protocols, trials, video), not read by training.
   - eval: default
   # Settings of `ahc play` (ahc/play/config.py: port, envs, slider ranges), not read by training.
@@ -86,30 +88,6 @@ success:
     tracking_ang_vel: 0.7
     tracking_contacts_shaped_force: 0.9
     tracking_contacts_shaped_vel: 0.9
-
-# The training loop; what it writes: docs/design.md §4.
-train:
-  iterations: 1500
-  # Checkpoints (atomic) every K iterations and at the end; `latest.pt` always the newest.
-  checkpoint_every: 100
-  # Periodic checkpoints kept (oldest deleted first); 0 keeps all. A paper-size checkpoint is
-  # ~30 MB (networks + Adam state), so a 30k-iteration run would otherwise fill gigabytes.
-  keep_checkpoints: 5
-  # Curriculum snapshots for Fig 3 / Fig 7: cheap (a few kB), so often.
-  snapshot_every: 10
-  # Log line / progress refresh period (iterations) when not on a terminal.
-  log_every: 10
-  # Finished episodes in the rolling mean reward (the progress bar, Train/mean_reward): rsl_rl's
-  # 100. A whole iteration's episodes count even past it (thousands of envs end more at once).
-  reward_window: 100
-  # Replay each collection step (the policy's act + the task's step, physics included) as one
-  # captured CUDA graph. Eager PyTorch launches the task's hundreds of small kernels one by one
-  # while the GPU waits; a replay launches them at once (docs/benchmarks.md, "GPU: MuJoCo
-  # Warp"). auto: on when the simulator can be recorded (sim=warp on CUDA); false: eager (for
-  # debugging); true: required (an error where it cannot be).
-  cuda_graph: auto
-  # Eager steps before the capture (lazy initialisation, e.g. cuBLAS handles, happens there).
-  cuda_graph_warmup: 3
 
 # Data-parallel training over the GPUs of a node (torch.distributed; README "Multi-GPU and
 # sweeps"). `distributed=true` starts `nproc_per_node` ranks itself (torch.distributed.run,

@@ -41,6 +41,11 @@ def nothing_written(root: pathlib.Path) -> None:
         ("payload=fixed payload.range=[0,500]", ["payload.range", "500 kg", "robot.payload.max_mass=30"]),
         ("eval.video.payload_kg=95", ["eval.video.payload_kg", "95 kg", "eval.payload_limit_kg=80"]),
         ("run_root=", ["run_root=''", "expected a folder"]),
+        # The groups declared as dataclasses: a value out of range, at its full key.
+        ("logger=wandb logger.mode=x", ["logger.mode='x'", "online, offline"]),
+        ("report.dpi=5000", ["report.dpi=5000", "at most 1200"]),
+        ("robot.pd.kp=-1", ["robot.pd.kp=-1", "must be > 0"]),
+        ("train.keep_checkpoints=-1", ["train.keep_checkpoints=-1", "non-negative"]),
     ],
 )
 def test_bad_values_and_unknown_keys(tmp_path, monkeypatch, capsys, override, fragments):

@@ -52,6 +52,8 @@ def test_bad_override_is_one_line(override):
         (["robot.payload.nominal_mass=40"], "robot.payload.nominal_mass=40: above max_mass=30 kg"),
         (["robot.model.file=go2.urdf"], "robot.model.file='go2.urdf': expected the name of an MJCF file"),
         (["robot=go2_menagerie", "robot.model.file=go2.xml"], "robot.model.file: no such key in conf/"),
+        (["train.keep_checkpoints=-1"], "train.keep_checkpoints=-1: must be a non-negative integer"),
+        (["train.cuda_graph=maybe"], "train.cuda_graph='maybe': must be auto, true or false"),
         # A rule of the option itself.
         (["actuator.lag_steps=2"], "actuator=ideal_pd is MuJoCo's servos with no latency or offset"),
         # A key the value of a typed key lacks (Hydra says only that the key cannot be overridden).
@@ -195,9 +197,9 @@ def test_a_run_keeps_composing_when_a_typed_group_lost_one_of_its_keys(tmp_path)
 
     saved = OmegaConf.to_container(compose(["experiment=quick", "gate=off"]))
     saved["gate"]["retired_key"] = 1
-    saved["train"]["retired_key"] = 2
+    saved["success"]["retired_key"] = 2
     (tmp_path / ".hydra").mkdir()
     (tmp_path / ".hydra" / "config.yaml").write_text(yaml.safe_dump(saved))
     cfg = run_config(RunDir(tmp_path), ["eval.trials=3"])
-    assert "retired_key" not in cfg.gate and cfg.gate.in_success is False and cfg.train.retired_key == 2
+    assert "retired_key" not in cfg.gate and cfg.gate.in_success is False and cfg.success.retired_key == 2
     assert cfg.env.num_envs == saved["env"]["num_envs"] and cfg.eval.trials == 3
