@@ -171,7 +171,7 @@ def _is_group(override: str) -> bool:
 def _keys(cfg: DictConfig, prefix: str = ""):
     """Every dotted key of ``cfg`` (mappings only: list items are values)."""
     for k in cfg.keys():
-        key = f"{prefix}{k}"
+        key = prefix + str(k)
         if key == "hydra" or key in OPEN_KEYS:
             continue
         yield key
@@ -258,6 +258,7 @@ def config_error(cfg, message: str) -> ConfigError:
 
 def get(cfg, key: str):
     """Value at a dotted key of a config or a config dataclass, or an error naming the missing key."""
+    value: typing.Any
     if dataclasses.is_dataclass(cfg):
         value = cfg
         for part in key.split("."):
@@ -516,11 +517,12 @@ def instantiate(node: DictConfig, key: str):
 
     Nested dataclasses (and lists of them) are built first, so that an error names the innermost
     key; this is ``OmegaConf.to_object`` with the key added to the dataclass's :class:`BadValue`."""
-    cls = OmegaConf.get_type(node)
+    cls: typing.Any = OmegaConf.get_type(node)
     hints = typing.get_type_hints(cls, include_extras=True)
     values = {}
     for f in dataclasses.fields(cls):
-        path, child = f"{key}.{f.name}", node._get_node(f.name)
+        child: typing.Any = node._get_node(f.name)
+        path = f"{key}.{f.name}"
         if _is_dataclass_node(child):
             values[f.name] = instantiate(child, path)
             continue
@@ -597,6 +599,6 @@ def validate_groups(cfg: DictConfig) -> None:
     """Every group declared as a dataclass: its choices and its ``__post_init__`` checks (its
     fields' types are OmegaConf's, checked as the config was composed)."""
     for k in cfg.keys():
-        node = cfg._get_node(k)
+        node: typing.Any = cfg._get_node(k)
         if k != "hydra" and _is_dataclass_node(node):
             instantiate(node, str(k))

@@ -267,7 +267,7 @@ def _purge_csv(folder: pathlib.Path, last: int) -> None:
     """CSVLogger's files are ``step,value`` lines: keep those up to ``last``."""
     for path in folder.rglob("*.csv"):
         lines = path.read_text().splitlines()
-        kept = [ln for ln in lines if ln.count(",") == 1 and _step(ln) is not None and _step(ln) <= last]
+        kept = [ln for ln in lines if ln.count(",") == 1 and (step := _step(ln)) is not None and step <= last]
         path.write_text("".join(f"{ln}\n" for ln in kept))
 
 

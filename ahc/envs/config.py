@@ -413,8 +413,8 @@ class WarpCfg(SimCfg):
             )
 
 
-for _option in (MujocoCfg, WarpCfg):
-    _cs.store(group="sim", name=_option.name, node=_option)
+for _sim in (MujocoCfg, WarpCfg):
+    _cs.store(group="sim", name=_sim.name, node=_sim)
 
 
 # Where a config names training's payload masses (kg). The evaluation's have a guard of their

@@ -434,14 +434,14 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     if not saved_path.is_file():
         raise RunDirError(f"{run.root}: no .hydra/config.yaml (not a run folder of ahc train)")
     try:
-        saved = OmegaConf.load(saved_path)
+        saved = typing.cast(DictConfig, OmegaConf.load(saved_path))
     except Exception as exc:
         raise RunDirError(f"{saved_path}: unreadable ({one_line(exc)})") from None
     choices = _saved_choices(run)
     user = expand_aliases(overrides)
     base = compose(choices, check=False)
     _drop_unknown(saved, base)
-    cfg = OmegaConf.merge(_unstruct(base), saved)
+    cfg = typing.cast(DictConfig, OmegaConf.merge(_unstruct(base), saved))
     if user:
         fresh = compose([*choices, *user], check=False)
         check_keys(fresh, [*choices, *user])
