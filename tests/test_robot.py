@@ -9,8 +9,8 @@ import pytest
 import torch
 from menagerie import require_menagerie
 from omegaconf import OmegaConf
+from sim_helpers import robot_config
 
-from ahc.config import compose
 from ahc.envs.config import MujocoCfg
 from ahc.envs.robots import JOINT_NAMES, build_robot
 from ahc.envs.sim.base import SimParams
@@ -21,16 +21,11 @@ CONF = pathlib.Path(__file__).resolve().parents[1] / "conf"
 ROBOTS = tuple(sorted(p.stem for p in (CONF / "robot").glob("*.yaml")))
 
 
-def robot_group(robot: str):
-    """The robot group's option as Hydra composes it (its own defaults list included)."""
-    return compose([f"robot={robot}"]).robot
-
-
 def load_cfg(robot: str, **sim_overrides):
     """The robot group and the default MuJoCo sim group, the other groups left out."""
     sim = OmegaConf.structured(MujocoCfg)
     sim.merge_with(sim_overrides)
-    return OmegaConf.create({"robot": robot_group(robot), "sim": sim})
+    return OmegaConf.create({"robot": robot_config(robot), "sim": sim})
 
 
 def make_robot(name: str):
@@ -95,9 +90,7 @@ def test_both_robots_share_names_and_order(both):
 
 
 def test_menagerie_config_is_the_embedded_one_but_for_the_model():
-    a, b = (
-        OmegaConf.to_container(OmegaConf.load(CONF / "robot" / f"{r}.yaml")) for r in ("go2", "go2_menagerie")
-    )
+    a, b = (OmegaConf.to_container(robot_config(r)) for r in ("go2", "go2_menagerie"))
     for cfg in (a, b):
         del cfg["name"], cfg["model"]
     assert a == b
@@ -183,7 +176,7 @@ from omegaconf import OmegaConf
 from ahc.envs.robots import build_robot
 from ahc.envs.config import MujocoCfg
 from ahc.config import compose
-robot, sim = compose(["robot={robot}"]).robot, OmegaConf.structured(MujocoCfg)
+robot, sim = compose(["robot={robot}"], check=False).robot, OmegaConf.structured(MujocoCfg)
 r = build_robot(robot, sim)
 d = mujoco.MjData(r.model)
 d.qpos[:] = r.default_qpos
@@ -212,7 +205,7 @@ def test_renders_offscreen_with_the_payload_in_view(name):
     import subprocess
     import sys
 
-    if robot_group(name).model.source == "menagerie":
+    if robot_config(name).model.source == "menagerie":
         require_menagerie()
     code = RENDER_CHECK.replace("{robot}", name)
     env = {**os.environ, "MUJOCO_GL": "egl"}
