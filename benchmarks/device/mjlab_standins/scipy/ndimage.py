@@ -1,0 +1,5 @@
+"""Stand-in: mjlab imports scipy for rough terrain only; any use here fails loudly."""
+
+
+def __getattr__(name):
+    raise ImportError(f"scipy.ndimage.{name}: a stand-in (benchmarks/device/mjlab.sh); install scipy")
