@@ -313,7 +313,10 @@ def test_the_page_shows_the_robot_and_its_measured_speed_follows_v_x(tmp_path):
             # Chromium renders WebGL in software here, and viser says so in a notification.
             note = page.locator(".mantine-Notification-root", has_text="Software WebGL")
             if note.count():
-                note.locator("button").click()
+                # A dispatched click: under load the page's main thread (software WebGL) can
+                # outlast Playwright's wait for a real pointer click (a CI run hit its 30 s).
+                note.locator("button").dispatch_event("click")
+                note.wait_for(state="hidden", timeout=30_000)
 
             # Standing at v_x = 0 after the start's transient.
             t, cmd, measured = wait_for(page, lambda t, c, m: t >= 3.0, timeout=20)
