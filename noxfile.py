@@ -16,13 +16,11 @@ def tests(session: nox.Session) -> None:
 
 @nox.session
 def lint(session: nox.Session) -> None:
-    session.install("ruff")
-    session.run("ruff", "check", "ahc", "tests", "benchmarks", "noxfile.py")
-    session.run("ruff", "format", "--check", "ahc", "tests", "benchmarks", "noxfile.py")
+    """.pre-commit-config.yaml's hooks (ruff check, ruff format --check, mypy) on every file."""
     # mypy reads the installed package's dependencies (torch, numpy, omegaconf) for their types.
     session.install(TORCH)
-    session.install("-e", ".", "mypy")
-    session.run("mypy")
+    session.install("-e", ".[lint]")
+    session.run("pre-commit", "run", "--all-files", "--show-diff-on-failure")
 
 
 @nox.session
