@@ -13,7 +13,7 @@ class PhaseClock:
 
     Nothing synchronises within an iteration on CUDA, so the host runs ahead of the GPU and a host
     clock would book a phase's GPU work to whichever later phase first waits for it
-    (docs/benchmarks.md, "Phase timings"). On CUDA the marks are timing events recorded on the
+    (docs/benchmarks.md, "Training end to end"). On CUDA the marks are timing events recorded on the
     current stream, read once, when :meth:`durations` waits for the last; elsewhere they are
     ``time.perf_counter`` readings.
     """

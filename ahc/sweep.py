@@ -23,7 +23,7 @@ log = logging.getLogger("ahc.sweep")
 CUDA_VISIBLE_DEVICES = "CUDA_VISIBLE_DEVICES"
 RESOLVER = "ahc_gpu_slots"
 MPS_CONTROL = "nvidia-cuda-mps-control"
-# What sharing costs without MPS, as measured (docs/benchmarks.md, "jobs sharing a GPU").
+# What sharing costs without MPS, as measured (docs/benchmarks.md, "Jobs sharing a GPU").
 UNSHARED_PRICE = (
     "together they step about as many envs a second as one job alone, and more with MPS "
     '(docs/benchmarks.md, "jobs sharing a GPU")'

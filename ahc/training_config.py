@@ -35,7 +35,7 @@ class TrainCfg:
     reward_window: int = 100
     # Replay each collection step (the policy's act + the task's step, physics included) as one
     # captured CUDA graph: eager PyTorch launches the task's hundreds of small kernels one by one
-    # while the GPU waits (docs/benchmarks.md, "GPU: MuJoCo Warp"). auto: on when the simulator can
+    # while the GPU waits (docs/benchmarks.md, "Raw physics and collection"). auto: on when the simulator can
     # be recorded (sim=warp on CUDA); false: eager (for debugging); true: required.
     cuda_graph: bool | str = "auto"
     cuda_graph_warmup: int = 3  # eager steps before the capture (lazy initialisation happens there)

@@ -390,10 +390,11 @@ class WarpCfg(SimCfg):
     # 14× faster there); false: plain launches (also the fallback, with a warning, when capture fails).
     graph: bool = True
     # torch.compile set_params and reset (~100 small float64 kernels of masked writes and the
-    # payload's mass-derived constants, fused into a few); on in experiment=paper (docs/benchmarks.md).
+    # payload's mass-derived constants, fused into a few); on in experiment=paper
+    # (docs/benchmarks.md, "Raw physics and collection").
     compile: bool = False
     # MuJoCo Warp's determinism modes: off, since on an H100 they slow stepping 48× and training 20×,
-    # and a CUDA run is not bit-exact even with them (docs/benchmarks.md, "Exactness on the GPU").
+    # and a CUDA run is not bit-exact even with them (docs/benchmarks.md, "GPU reproducibility").
     deterministic: bool = False
     # Every N control steps read the overflow record (one host sync), 250 = 5 s at 50 Hz; 0: only
     # when WarpSim.check() is called.

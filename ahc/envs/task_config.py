@@ -231,9 +231,9 @@ class EnvCfg:
     # over iterations instead of arriving in one wave (as legged_gym).
     random_initial_episode_time: bool = True
     # torch.compile the step's arithmetic (everything but physics and the random draws, which stay
-    # outside in their order) into a few fused kernels: on in experiment=paper (docs/benchmarks.md;
-    # benchmarks/profile_step.py counts the ops left); rounds differently (~1e-6 relative), and a
-    # process's first step pays the compile.
+    # outside in their order) into a few fused kernels: on in experiment=paper (docs/benchmarks.md,
+    # "Raw physics and collection"; benchmarks/profile_step.py counts the ops left); rounds
+    # differently (~1e-6 relative), and a process's first step pays the compile.
     compile: bool = False
     action: ActionCfg = field(default_factory=ActionCfg)
     gait: GaitCfg = field(default_factory=GaitCfg)

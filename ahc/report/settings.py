@@ -23,8 +23,8 @@ MAX_DPI = 1200
 
 # Keys (and key prefixes) that place a run or keep its books rather than define what it learns:
 # runs that differ only in these are seeds of one experiment. The compile / CUDA-graph / padding
-# levers compute the same steps (docs/benchmarks.md); amp and matmul_precision change the
-# arithmetic, so they count.
+# levers compute the same steps (docs/benchmarks.md, "The throughput levers measured"); amp and
+# matmul_precision change the arithmetic, so they count.
 IGNORED_KEYS = [
     "seed",
     "run_root",

@@ -58,7 +58,7 @@ class NetworksCfg:
     activation: Annotated[str, Activation] = "elu"
     # Pad each first layer's input with zeros to a multiple of this (0: off), so that a float32
     # row is 16-byte aligned as tensor cores want (1590 → 1592); outputs stay the same up to the
-    # matmul's rounding. 8 in experiment=paper (docs/benchmarks.md, "the throughput levers").
+    # matmul's rounding. 8 in experiment=paper (docs/benchmarks.md, "The throughput levers measured").
     align_inputs: int = 0
 
     def __post_init__(self) -> None:
@@ -147,7 +147,7 @@ class PpoCfg:
     adaptation: AdaptationCfg = field(default_factory=AdaptationCfg)
     normalization: NormalizationCfg = field(default_factory=NormalizationCfg)
     # bf16 autocast of the network passes on CUDA (losses, GAE, log-probs and normalisers stay
-    # float32); on in experiment=paper (docs/benchmarks.md); ignored, with a warning, on a CPU.
+    # float32); on in experiment=paper (docs/benchmarks.md, "PPO update"); ignored, with a warning, on a CPU.
     amp: bool = False
     # float32 matmuls on CUDA (torch.set_float32_matmul_precision): high runs them on TF32 tensor
     # cores, ~40 % off an update bound by matmul arithmetic, far below PPO's gradient noise
@@ -158,8 +158,9 @@ class PpoCfg:
     # all-reduce runs between backward and step); false: eager.
     cuda_graph: Annotated[bool | str, Literal["auto", True, False]] = "auto"
     # torch.compile the minibatch's forward pass and loss (and the collection step's policy pass),
-    # fusing its ~1000 kernels: on in experiment=paper (docs/benchmarks.md). A process's first
-    # update pays the compile (~40 s on a CPU core); fused arithmetic rounds differently (~1e-7).
+    # fusing its ~1000 kernels: on in experiment=paper (docs/benchmarks.md, "The throughput levers
+    # measured"). A process's first update pays the compile (~40 s on a CPU core); fused arithmetic
+    # rounds differently (~1e-7).
     compile: bool = False
 
     def __post_init__(self) -> None:

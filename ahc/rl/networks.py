@@ -23,7 +23,7 @@ class AlignedLinear(nn.Linear):
 
     Its parameters, state dict and outputs are ``nn.Linear``'s (up to the matmul's rounding), so
     checkpoints load either way. Why: a float32 row of 1595 numbers is not 16-byte aligned,
-    which tensor-core matmul kernels want (``algo.networks.align_inputs``, docs/benchmarks.md).
+    which tensor-core matmul kernels want (``algo.networks.align_inputs``, docs/benchmarks.md, "PPO update").
     ``forward`` takes the input as is or already padded (a caller that concatenates anyway
     appends the zeros there, one copy instead of two). Any other width is F.linear's error.
     """

@@ -7,7 +7,7 @@ defaults:
 env:
   num_envs: 8192
   # The throughput levers, on for this preset: faster training, learning within seed noise
-  # (docs/benchmarks.md, "the throughput levers measured"). The first run on a machine pays
+  # (docs/benchmarks.md, "The throughput levers measured"). The first run on a machine pays
   # torch.compile's compile, cached after that.
   compile: true
 algo:

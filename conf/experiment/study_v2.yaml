@@ -1,5 +1,5 @@
 # @package _global_
-# The second study (docs/reproduction.md, "Study 2") on the paper's stated pipeline:
+# The second study (docs/reproduction.md, "The second study: settings") on the paper's stated pipeline:
 # the same for every variant (`ahc ablate gate_split experiment=study_v2 actuator.path=FILE`).
 # Besides the first study's preset (conf/experiment/study.yaml), it changes three things:
 # - actuator=network (the paper's Fig 4: an actuator network maps the targets to torques), the
@@ -7,7 +7,8 @@
 # - the Elo update and the energy gate at their principled defaults (curriculum=elo,
 #   gate=on), where study 1 pins its K 64 and its fixed γ_en;
 # - experiment=paper's throughput levers on, the same for every run (fused kernels and bf16
-#   round differently, learning within seed noise: docs/benchmarks.md).
+#   round differently, learning within seed noise: docs/benchmarks.md, "The throughput levers
+#   measured").
 # train.iterations: a budget, fixed before the study's first run (docs/reproduction.md, "The
 # second study: settings"): neither pilot left payload stage 1, so no length reaches stage 3.
 defaults:

@@ -129,7 +129,8 @@ class PayloadInertia:
         """Per-env (N,) mass and (N, 3) CoM offset → inertia, ipos and the derived constants.
 
         Products with constant 3×3 matrices are written as broadcast sums, not matmuls, so that
-        sim.compile fuses them into its kernels (the matmuls' launches: docs/benchmarks.md)."""
+        sim.compile fuses them into its kernels (the launches a step: docs/benchmarks.md, "Raw
+        physics and collection")."""
         mass, com = mass.to(torch.float64), com.to(torch.float64)
         n = mass.shape[0]
         inertia = self.box_inertia(mass)

@@ -20,7 +20,7 @@ callbacks:
     # GPU ids to hand out; null: CUDA_VISIBLE_DEVICES of the launching shell, else every device.
     gpus: null
     # GPUs per job; 1/m (0.5, 0.33, ...) puts m jobs on each GPU. It pays only under CUDA MPS
-    # (docs/benchmarks.md, "jobs sharing a GPU").
+    # (docs/benchmarks.md, "Jobs sharing a GPU").
     gpus_per_job: 1
     # CUDA MPS where jobs share a GPU: auto starts its control daemon unless one runs (and stops
     # it after the sweep), warning if it cannot; false: never.
