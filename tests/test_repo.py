@@ -74,3 +74,37 @@ def test_configs_docs_and_benchmarks_refer_only_to_files_in_the_repo():
         if not (ROOT / m).is_file()
     }
     assert not missing, sorted(missing)
+
+
+def _section_names(page: pathlib.Path) -> set[str]:
+    """A page's headings and bold paragraph leads, each also cut before any " (", ":" or ","."""
+    if not page.is_file():
+        return set()
+    text = page.read_text()
+    names = re.findall(r"^#+\s+(.+?)\s*$", text, re.M) + re.findall(r"\*\*([^*]+?)[.:]?\*\*", text)
+    return {
+        cut.casefold() for n in names for cut in (n, *(n[: m.start()] for m in re.finditer(r" \(|:|,", n)))
+    }
+
+
+# A docs page's path, then a section's name in quotes (which may wrap across comment lines).
+CITED_SECTION = re.compile(r'(docs/[\w-]+\.md)`?[,;:]? \(?"([^"]+)"')
+
+
+def test_cited_sections_of_the_docs_exist():
+    # Code, configs, tests and docs name a section as the page titles it now: a heading or a bold lead.
+    sources = [
+        ROOT / "README.md",
+        *sorted((ROOT / "docs").glob("*.md")),
+        *sorted((ROOT / "tests").glob("*.py")),
+    ]
+    sources += sorted((ROOT / "ahc").rglob("*.py")) + sorted((ROOT / "conf").rglob("*.yaml"))
+    sources += [p for p in sorted((ROOT / "benchmarks").rglob("*.*")) if p.suffix in {".md", ".py", ".sh"}]
+    cited = [
+        (p.relative_to(ROOT), page, " ".join(re.sub(r"\n\s*#?", " ", quoted).split()))
+        for p in sources
+        for page, quoted in CITED_SECTION.findall(p.read_text())
+    ]
+    assert len(cited) > 30, "the pattern finds the citations"
+    stale = [c for c in cited if c[2].casefold() not in _section_names(ROOT / c[1])]
+    assert not stale, stale
