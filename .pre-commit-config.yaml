@@ -1,10 +1,10 @@
 # `pre-commit install` runs these on each commit; `nox -s lint` runs them on every file.
 # Local hooks run the ruff and mypy installed beside the package (pyproject.toml's lint extra pins
-# them), so they work offline and agree with tests/test_lint.py, which runs the same commands.
+# them), so they work offline and agree with tests/repo/test_lint.py, which runs the same commands.
 repos:
   - repo: local
     hooks:
-      # The whole tree, not the staged files: the same paths as tests/test_lint.py's PATHS.
+      # The whole tree, not the staged files: the same paths as tests/repo/test_lint.py's PATHS.
       - id: ruff-check
         name: ruff check
         entry: ruff check ahc tests benchmarks noxfile.py

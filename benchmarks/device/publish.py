@@ -3,7 +3,7 @@
 usage: python benchmarks/device/publish.py [STUDY]   (default results/study)
 
 After `ahc report STUDY`, README.md's and docs/reproduction.md's claims tables must be the
-report's (tests/test_results.py checks it). This replaces each doc's table, the lines from its
+report's (tests/repo/test_results.py checks it). This replaces each doc's table, the lines from its
 "| claim (paper) |" header to the next blank line, with the one in STUDY/report/report.md, and
 says which docs changed. The prose around the tables is still written by hand.
 """

@@ -8,7 +8,7 @@ import sys
 import pytest
 import yaml
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 PATHS = ["ahc", "tests", "benchmarks", "noxfile.py"]
 # What each check runs; .pre-commit-config.yaml's hooks (and so `nox -s lint`) run the same.
 COMMANDS = {

@@ -5,7 +5,7 @@ import re
 
 import ahc
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 def readme_commands() -> list[str]:
@@ -44,7 +44,7 @@ OUTSIDE = re.compile(r"\bSPEC\b|DEVELOPERS\.md")
 
 def test_no_test_or_message_refers_to_files_outside_the_repo():
     # Every line of the package (messages, docstrings, comments) and of the tests.
-    files = [*sorted((ROOT / "tests").glob("*.py")), *sorted((ROOT / "ahc").rglob("*.py"))]
+    files = [*sorted((ROOT / "tests").rglob("*.py")), *sorted((ROOT / "ahc").rglob("*.py"))]
     hits = [
         f"{p.relative_to(ROOT)}:{i}"
         for p in files
@@ -66,7 +66,7 @@ def test_configs_docs_and_benchmarks_refer_only_to_files_in_the_repo():
     ]
     assert not hits, hits
     # Every docs/ page that code, configs or docs point to exists.
-    sources = texts + sorted((ROOT / "ahc").rglob("*.py")) + sorted((ROOT / "tests").glob("*.py"))
+    sources = texts + sorted((ROOT / "ahc").rglob("*.py")) + sorted((ROOT / "tests").rglob("*.py"))
     missing = {
         f"{p.relative_to(ROOT)}: {m}"
         for p in sources
@@ -96,7 +96,7 @@ def test_cited_sections_of_the_docs_exist():
     sources = [
         ROOT / "README.md",
         *sorted((ROOT / "docs").glob("*.md")),
-        *sorted((ROOT / "tests").glob("*.py")),
+        *sorted((ROOT / "tests").rglob("*.py")),
     ]
     sources += sorted((ROOT / "ahc").rglob("*.py")) + sorted((ROOT / "conf").rglob("*.yaml"))
     sources += [p for p in sorted((ROOT / "benchmarks").rglob("*.*")) if p.suffix in {".md", ".py", ".sh"}]

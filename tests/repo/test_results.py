@@ -16,7 +16,7 @@ from ahc.config import compose
 from ahc.report.build import build_report
 from ahc.report.settings import ReportSettings
 
-REPO = pathlib.Path(__file__).resolve().parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[2]
 publish = load_benchmark("device/publish")
 STUDIES = sorted(p.parent.parent.name for p in (REPO / "results").glob("*/report/report.md"))
 
