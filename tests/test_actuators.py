@@ -36,6 +36,9 @@ def _cfg(actuator: str, backend: str, *extra: str):
     ov = [f"actuator={actuator}", f"sim={sim}", "sim.decimation=1", *extra]
     if actuator == "network":
         ov.append(f"actuator.path={NET}")
+    if backend.endswith("_fused"):  # the network's physics step as one Warp kernel
+        backend = backend.removesuffix("_fused")
+        ov.append("actuator.fused=true")
     if sim == "warp":
         pytest.importorskip("mujoco_warp")
         if backend == "warp_cuda" and not torch.cuda.is_available():
@@ -46,7 +49,7 @@ def _cfg(actuator: str, backend: str, *extra: str):
 
 
 def _device(backend: str) -> str:
-    return "cuda" if backend == "warp_cuda" else "cpu"
+    return "cuda" if backend.startswith("warp_cuda") else "cpu"
 
 
 def _params(n: int, gen: torch.Generator, offset: float) -> SimParams:
@@ -64,7 +67,7 @@ def _params(n: int, gen: torch.Generator, offset: float) -> SimParams:
 
 
 @needs_net
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", [*BACKENDS, "warp_fused", "warp_cuda_fused"])
 def test_network_torques_match_the_torchscript_file_on_the_same_histories(backend):
     """One physics step per control step: after each, the applied torque must be the file's own
     output for (q − q*_lagged − o) now and the two steps before, q̇ likewise, × strength, clipped."""
@@ -104,6 +107,77 @@ def test_network_torques_match_the_torchscript_file_on_the_same_histories(backen
         assert torch.allclose(got, want, atol=2e-3, rtol=1e-4), (t, (got - want).abs().max())
     assert worst < 2e-3
     assert sim.torque.abs().max() > 1.0  # the targets moved the joints: not a trivially zero check
+
+
+def _deep_network(path: pathlib.Path) -> pathlib.Path:
+    """A network unlike WTW's: four dense layers of uneven widths and tanh (every kernel slot)."""
+    torch.manual_seed(5)
+    layers = [torch.nn.Linear(6, 16), torch.nn.Tanh(), torch.nn.Linear(16, 24), torch.nn.Tanh(),
+              torch.nn.Linear(24, 8), torch.nn.Tanh(), torch.nn.Linear(8, 1)]  # fmt: skip
+    for layer in layers[::2]:  # weights large enough for tanh to saturate
+        torch.nn.init.normal_(layer.weight, std=1.0)
+    torch.jit.script(torch.nn.Sequential(*layers)).save(path)
+    return path
+
+
+@needs_net
+@pytest.mark.parametrize("device", ["cpu", "cuda"])
+@pytest.mark.parametrize("net", ["wtw", "deep"])
+def test_fused_network_kernel_matches_the_layered_kernels_on_random_states(device, net, tmp_path):
+    """actuator.fused: one kernel a physics step against the layered kernels on random lag
+    buffers, histories, joint states, offsets and strengths (6,144 joints × 4 steps, some clipped).
+    The lag buffer and histories are copies and one subtraction: equal. The torques sum the same
+    terms in the same order, so they differ at most by where the compiler fuses a multiply-add (one
+    float32 rounding, ~6e-8 relative, per term of 32-term sums over three layers): rtol 1e-5, and
+    atol 1e-4 N·m for outputs that cancel to near 0."""
+    import dataclasses
+    import types
+
+    pytest.importorskip("mujoco_warp")
+    import warp as wp
+
+    from ahc.envs.actuators import build_actuator
+    from ahc.envs.robots import build_robot
+    from ahc.envs.sim.warp_actuator import WarpActuator
+
+    if device == "cuda" and not torch.cuda.is_available():
+        pytest.skip("no CUDA")
+    path = NET if net == "wtw" else _deep_network(tmp_path / "deep.pt")
+    cfg = compose(["actuator=network", f"actuator.path={path}", "sim=warp", f"sim.device={device}"])
+    robot = build_robot(cfg.robot, cfg.sim)
+    layered = build_actuator(cfg.actuator, robot)
+    n, gen = 512, torch.Generator().manual_seed(2)
+    u = lambda lo, hi, *s: (lo + (hi - lo) * torch.rand(*s, generator=gen)).to(device)  # noqa: E731
+    params = _params(n, gen, 0.02).to(device)
+    wp.init()
+    with wp.ScopedDevice(device):
+        a = WarpActuator(layered, n, robot.default_joint_pos, torch.device(device), params)
+        b = WarpActuator(dataclasses.replace(layered, fused=True), n, robot.default_joint_pos,
+                         torch.device(device), params)  # fmt: skip
+        assert b._fused is not None and not b.layers and a._fused is None
+        for key, scale in (("lag_t", 1.5), ("err_t", 2.0), ("vel_t", 30.0)):
+            state = u(-scale, scale, *getattr(a, key).shape)
+            getattr(a, key).copy_(state)
+            getattr(b, key).copy_(state)
+        clipped = 0.0
+        for _ in range(4):
+            qpos, qvel = u(-2.0, 2.0, n, robot.nq).contiguous(), u(-30.0, 30.0, n, robot.nv).contiguous()
+            target = u(-1.5, 1.5, n, 12)
+            a.target_t.copy_(target)
+            b.target_t.copy_(target)
+            ctrl = []
+            for law in (a, b):
+                d = types.SimpleNamespace(qpos=wp.from_torch(qpos), qvel=wp.from_torch(qvel),
+                                          ctrl=wp.zeros((n, 12), dtype=wp.float32))  # fmt: skip
+                law.launch(d)
+                ctrl.append(wp.to_torch(d.ctrl).cpu())
+            for key in ("lag_t", "err_t", "vel_t"):
+                assert torch.equal(getattr(a, key), getattr(b, key)), key
+            torch.testing.assert_close(ctrl[1], ctrl[0], rtol=1e-5, atol=1e-4)
+            limits = torch.as_tensor(robot.torque_limits, dtype=torch.float32)
+            clipped = max(clipped, float((ctrl[0].abs() >= limits).float().mean()))
+            assert ctrl[0].std() > 1.0  # torques of every size, not a trivially equal zero
+    assert 0.0 < clipped < 0.5 if net == "wtw" else clipped == 0.0  # the deep one peaks near 1 N·m
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

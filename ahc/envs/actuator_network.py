@@ -15,6 +15,8 @@ from ahc.errors import ConfigError, brief
 # their ids there (-1: none, after the last layer).
 ACTIVATIONS = {"softsign": 0, "tanh": 1, "elu": 2, "relu": 3, "leaky_relu": 4}
 HISTORY = 3  # physics steps of (q − q*, q̇) the network reads: now and the two before
+# Dense layers the fused kernel (actuator.fused) takes: a fixed signature; WTW's files have 3.
+MAX_FUSED_LAYERS = 4
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ class Actuator:
     vel_limits: np.ndarray  # (12,) rad/s, the no-load speeds of dc_motor's envelope
     network: NetworkWeights | None = None
     saturation_error: float = 0.0  # network: rad of steady error at which its bound is read
+    fused: bool = False  # network on sim=warp: one kernel a physics step (the same law)
 
     @property
     def applies_torque(self) -> bool:
@@ -83,7 +84,8 @@ def build_actuator(act_cfg: DictConfig, robot) -> Actuator:
     net = load_network(act_cfg.get("path"))
     # The widest joint range: no target inside the joint ranges is farther from its joint.
     span = float(np.max(robot.joint_range[:, 1] - robot.joint_range[:, 0]))
-    return Actuator(kp=0.0, kd=0.0, network=net, saturation_error=span, **common)
+    fused = bool(act_cfg.get("fused", False))
+    return Actuator(kp=0.0, kd=0.0, network=net, saturation_error=span, fused=fused, **common)
 
 
 def default_actuator(robot) -> Actuator:

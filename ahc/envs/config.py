@@ -22,7 +22,7 @@ from ahc.config import (
     positive_int,
     register_validator,
 )
-from ahc.envs.actuator_network import load_network
+from ahc.envs.actuator_network import MAX_FUSED_LAYERS, load_network
 from ahc.envs.observations import OBS_DIM
 from ahc.errors import ConfigError
 
@@ -103,10 +103,17 @@ class NetworkCfg(TorqueActuatorCfg):
     # The network file (TorchScript): the project ships none. E.g. WTW's
     # resources/actuator_nets/unitree_go1.pt (MIT; a Go1's motors, ~24 N·m at most on every joint).
     path: str | None = None
+    # The whole network in one Warp kernel a physics step (sim=warp; ahc.envs.sim.warp_fused), the
+    # same law: the second study's runs keep the layered kernels; to become the default after it.
+    fused: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        load_network(self.path)  # read here, so that a bad file fails before any run folder exists
+        net = load_network(self.path)  # read here, so that a bad file fails before any run folder exists
+        if self.fused and len(net.layers) > MAX_FUSED_LAYERS:
+            raise BadValue(
+                f"fused=true takes at most {MAX_FUSED_LAYERS} dense layers; {net.path} has {len(net.layers)}"
+            )
 
 
 @dataclass

@@ -5,7 +5,8 @@ The law is :class:`ahc.envs.actuators.ActuatorState`'s; here it runs before ever
 graph (Warp's own or the whole training step's torch CUDA graph) like the physics. One physics
 step's torque is: a kernel that advances the lag buffer and the (q − q*, q̇) histories and, for
 the network, writes its inputs; the network's dense layers, one kernel each; a kernel that
-scales, clips and writes ``ctrl`` (the torque motors' input). Every buffer is a Warp array shared
+scales, clips and writes ``ctrl`` (the torque motors' input); with ``actuator.fused`` the network's
+step is one kernel instead (:mod:`ahc.envs.sim.warp_fused`). Every buffer is a Warp array shared
 with torch (``wp.to_torch`` views), persistent and updated in place.
 """
 
@@ -15,7 +16,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from ahc.envs.actuator_network import ACTIVATIONS, HISTORY
+from ahc.envs.actuator_network import ACTIVATIONS, HISTORY, MAX_FUSED_LAYERS
 from ahc.envs.actuators import Actuator
 
 _NONE = -1  # no activation (the output layer)
@@ -149,7 +150,19 @@ class WarpActuator:
         # One per dense layer: (weight, bias, activation code, output).
         self.layers: list[tuple[wp.array, wp.array, int, wp.array]] = []
         rows = n * 12
-        if act.name == "network":
+        self._fused: wp.Kernel | None = None
+        if act.name == "network" and act.fused:
+            from ahc.envs.sim.warp_fused import fused_kernel
+
+            net = act.network
+            assert net is not None  # every network actuator has its weights
+            self.x = wp.zeros((1, 2 * HISTORY), dtype=f32)  # the layered path's inputs: none here
+            codes = [ACTIVATIONS[net.activation]] * (len(net.layers) - 1) + [_NONE]
+            self._fused = fused_kernel(tuple(w.shape for w, _ in net.layers), tuple(codes))
+            self._weights = [wp.array(a, dtype=f32) for layer in net.layers for a in layer]
+            for _ in range(MAX_FUSED_LAYERS - len(net.layers)):  # the kernel's unused slots
+                self._weights += [wp.zeros((1, 1), dtype=f32), wp.zeros(1, dtype=f32)]
+        elif act.name == "network":
             net = act.network
             assert net is not None  # every network actuator has its weights
             self.x = wp.zeros((rows, 2 * HISTORY), dtype=f32)
@@ -190,6 +203,15 @@ class WarpActuator:
     def launch(self, d) -> None:
         """One physics step's torques into ``d.ctrl``, from the state ``d`` holds now."""
         p, n, act = self._p, self.n, self.act
+        if self._fused is not None:
+            wp.launch(
+                self._fused,
+                dim=(n, 12),
+                inputs=[d.qpos, d.qvel, self.target, p["motor_offset"], p["motor_strength"], self.limits,
+                        *self._weights],
+                outputs=[self.lag, self.err, self.vel, d.ctrl],
+            )  # fmt: skip
+            return
         wp.launch(
             _advance,
             dim=(n, 12),
