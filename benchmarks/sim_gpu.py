@@ -21,9 +21,20 @@ step of a fresh machine compiles the kernels (~70 s on an H100): that happens in
 column's warm-up, outside any timing (its ``wall_s`` includes it). ``sim`` also reports the peak
 contact / constraint-row use against the capacities and how often the solver hit its cap.
 
+Peak GPU memory per column (CUDA only; ``peak_gpu_bytes`` in the JSON, the train column's in the
+table): torch's allocator (``max_memory_allocated``: the task's, PPO's and the storage's tensors,
+the recorded graphs' pools) plus Warp's (the simulator's and mujoco_warp's arrays, which Warp takes
+from the CUDA driver's default memory pool: that pool's used-memory high-water mark), each reset
+before the column. The sum of two peaks bounds their joint peak from above; neither counts the
+CUDA context, loaded kernels, or torch's cached but unallocated blocks.
+
+The table is printed, and the JSON written, after every env count: a run cut short by a timeout
+keeps the counts it finished.
+
     python benchmarks/sim_gpu.py --json runs/bench/sim_gpu.json          # on the GPU machine
     python benchmarks/sim_gpu.py --device cpu --n 8 --seconds 2          # the logic, on a CPU
     python benchmarks/sim_gpu.py sim.cone=pyramidal sim.impratio=1       # any config override
+    python benchmarks/sim_gpu.py --n 2048 4096 8192 --columns raw,task,train experiment=paper
 """
 
 from __future__ import annotations
@@ -105,6 +116,50 @@ def bench_payload(sim) -> None:
                   friction=ones, contact_damping=ones, kp_factor=ones, kd_factor=ones,
                   motor_strength=torch.ones(n, 12, device=dev)),
     )  # fmt: skip
+
+
+# The CUDA driver's memory-pool attribute of the used bytes' high-water mark (CUmemPool_attribute).
+_CU_MEMPOOL_ATTR_USED_MEM_HIGH = 8
+
+
+class PeakMemory:
+    """One column's peak GPU memory: torch's allocated bytes and Warp's (the default pool's)."""
+
+    def __init__(self, device: torch.device):
+        import ctypes
+
+        import warp as wp
+
+        self.device = device
+        self.ordinal = device.index if device.index is not None else torch.cuda.current_device()
+        wp.init()
+        self.warp_pool = bool(wp.is_mempool_enabled(f"cuda:{self.ordinal}"))
+        # torch on cudaMallocAsync would put its tensors in the same pool: counted twice.
+        self.torch_in_pool = torch.cuda.get_allocator_backend() == "cudaMallocAsync"
+        driver = ctypes.CDLL("libcuda.so.1")
+        handle, self._pool = ctypes.c_int(), ctypes.c_void_p()
+        for name, args in (("cuDeviceGet", (ctypes.byref(handle), self.ordinal)),
+                           ("cuDeviceGetDefaultMemPool", (ctypes.byref(self._pool), handle))):  # fmt: skip
+            if getattr(driver, name)(*args) != 0:
+                raise RuntimeError(f"{name} failed")
+        self._set = driver.cuMemPoolSetAttribute
+
+    def reset(self) -> None:
+        import ctypes
+
+        torch.cuda.reset_peak_memory_stats(self.device)
+        zero = ctypes.c_uint64(0)  # the driver resets a high-water mark to what is in use now
+        if self._set(self._pool, _CU_MEMPOOL_ATTR_USED_MEM_HIGH, ctypes.byref(zero)) != 0:
+            raise RuntimeError("cuMemPoolSetAttribute failed")
+
+    def read(self) -> dict:
+        import warp as wp
+
+        sync(self.device)
+        t = int(torch.cuda.max_memory_allocated(self.device))
+        w = int(wp.get_mempool_used_mem_high(f"cuda:{self.ordinal}"))
+        return {"peak_gpu_bytes": t + w, "peak_torch_bytes": t, "peak_warp_bytes": w,
+                "warp_mempool": self.warp_pool, "torch_in_warp_pool": self.torch_in_pool}  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- columns
@@ -278,14 +333,18 @@ def _usage(report: dict, n: int, substeps: int) -> dict:
 # ----------------------------------------------------------------------------- driver
 
 
-def run_column(name: str, fn: Callable[[], dict], console: Console) -> dict:
+def run_column(name: str, fn: Callable[[], dict], console: Console, memory: PeakMemory | None = None) -> dict:
     start = time.perf_counter()
+    if memory is not None:
+        memory.reset()
     try:
         out = fn()
     except Exception as exc:  # report and carry on: one failure must not hide the others
         console.print(f"[red]{name} failed:[/red] {type(exc).__name__}: {exc}")
         out = {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=8)}
     out["wall_s"] = time.perf_counter() - start
+    if memory is not None:
+        out.update(memory.read())
     gc.collect()
     if torch.cuda.is_available():
         torch.cuda.empty_cache()
@@ -295,8 +354,8 @@ def run_column(name: str, fn: Callable[[], dict], console: Console) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("overrides", nargs="*", help="config overrides, e.g. sim.iterations=4 sim.cone=pyramidal")
-    p.add_argument("--n", type=lambda v: [int(x) for x in v.split(",")], default=[4096, 8192],
-                   help="env counts, comma-separated (default 4096,8192)")  # fmt: skip
+    p.add_argument("--n", type=lambda v: [int(x) for x in v.split(",")], nargs="+", default=[[4096, 8192]],
+                   help="env counts, space- or comma-separated (default 4096 8192)")  # fmt: skip
     p.add_argument("--device", default="cuda", help="cuda (default), cuda:N or cpu (Warp's CPU device)")
     p.add_argument("--seconds", type=float, default=10.0, help="timed seconds per measurement")
     p.add_argument("--train-seconds", type=float, help="timed seconds of train (default --seconds)")
@@ -305,7 +364,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--columns", type=lambda v: v.split(","), default=list(COLUMNS),
                    help=f"subset of {','.join(COLUMNS)}")  # fmt: skip
     p.add_argument("--json", type=pathlib.Path, help="also write the results here")
-    args = p.parse_args(argv)
+    args = p.parse_intermixed_args(argv)  # overrides before, between and after the options
+    args.n = [n for group in args.n for n in group]
     # A wide table when the output is a log file (rich wraps at 80 columns there).
     console = Console(width=None if sys.stdout.isatty() else 150)
     if args.device.startswith("cuda") and not torch.cuda.is_available():
@@ -314,8 +374,17 @@ def main(argv: list[str] | None = None) -> dict:
     started = time.perf_counter()
     # As the trainer does: on a CPU, torch's intra-op threads would fight the simulator's.
     torch.set_num_threads(int(config(args.n[0], args.device, args.overrides).torch_threads))
+    memory = None
+    if args.device.startswith("cuda"):
+        try:
+            memory = PeakMemory(torch.device(args.device))
+        except (OSError, RuntimeError) as exc:  # the throughput figures do not need it
+            console.print(f"[red]peak memory not measured:[/red] {exc}")
+    device_name = torch.cuda.get_device_name(torch.device(args.device)) if args.device.startswith("cuda") else (
+        platform.processor() or platform.machine())  # fmt: skip
     first = True
-    rows = []
+    rows: list[dict] = []
+    result: dict = {}
     for n in args.n:
         cfg = config(n, args.device, args.overrides)
         row: dict = {"n": n}
@@ -335,15 +404,18 @@ def main(argv: list[str] | None = None) -> dict:
                 jobs.append((name, lambda cfg=cfg, n=n, fn=fn, secs=secs: fn(cfg, n, secs)))
         for name, fn in jobs:
             console.print(f"n={n} {name} …")
-            row[name] = run_column(name, fn, console)
+            row[name] = run_column(name, fn, console, memory)
             if first and "error" not in row[name]:
                 row[name]["includes_first_compile"] = True
                 first = False
         rows.append(row)
+        _print_table(console, rows, device_name, cfg)
+        result = _result(args, argv, cfg, device_name, started, rows)
+    return result
 
-    device_name = torch.cuda.get_device_name(torch.device(args.device)) if args.device.startswith("cuda") else (
-        platform.processor() or platform.machine())  # fmt: skip
-    _print_table(console, rows, device_name, cfg)
+
+def _result(args, argv, cfg, device_name: str, started: float, rows: list[dict]) -> dict:
+    """The JSON of the rows so far (written to ``--json`` at once)."""
     import mujoco_warp
     import warp
 
@@ -376,6 +448,12 @@ def _fmt(cell: dict | None, key: str = "env_steps_per_s") -> str:
     return f"{cell[key]:,.0f}"
 
 
+def _fmt_gib(cell: dict | None) -> str:
+    if cell is None or "peak_gpu_bytes" not in cell:
+        return "–"
+    return f"{cell['peak_gpu_bytes'] / 2**30:.2f}"
+
+
 def _fmt_ms(cell: dict | None) -> str:
     if cell is None or "skipped" in cell:
         return "–"
@@ -389,7 +467,7 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
     raw_extra = sorted({k for r in rows for k in r if k.startswith("raw_it")})
     table = Table(title=title)
     for col in ("envs", f"raw {s.iterations}it", *[f"raw {k[6:]}it" for k in raw_extra], "act ms", "sim", "task+π",
-                "task/raw", "eager", "train", "late", "train/raw", "pairs", "nefc", "capped"):  # fmt: skip
+                "task/raw", "eager", "train", "late", "train/raw", "train GiB", "pairs", "nefc", "capped"):  # fmt: skip
         table.add_column(col, justify="right")
     for r in rows:
         raw, sim, task = r.get("raw"), r.get("sim"), r.get("task")
@@ -403,7 +481,7 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
         table.add_row(
             str(r["n"]), _fmt(raw), *[_fmt(r.get(k)) for k in raw_extra], _fmt_ms(r.get("act")), _fmt(sim),
             _fmt(task), ratio,
-            _fmt(r.get("task_eager")), _fmt(train), _fmt(train, "late_env_steps_per_s"), train_ratio,
+            _fmt(r.get("task_eager")), _fmt(train), _fmt(train, "late_env_steps_per_s"), train_ratio, _fmt_gib(train),
             f"{usage['peak_broadphase_pairs']:,} / {usage['naconmax']:,}" if usage else "–",
             f"{usage['peak_nefc']} / {usage['njmax']}" if usage else "–",
             f"{100 * usage['iteration_capped_fraction']:.1f} %" if usage else "–",
@@ -412,7 +490,8 @@ def _print_table(console: Console, rows: list[dict], device_name: str, cfg) -> N
     console.print("raw: bare mujoco_warp physics at N solver iterations · act ms: the actuator's kernels "
                   "alone, ms a control step (network, dc_motor) · sim: WarpSim.step · task+π: task "
                   "and policy inference (one CUDA graph where the trainer records one) · eager: the same, op by "
-                  "op · train: PPO iterations end to end (late: their second half; train/raw: late / raw) · "
+                  "op · train: PPO iterations end to end (late: their second half; train/raw: late / raw; "
+                  "GiB: its peak GPU memory, torch's + Warp's allocations) · "
                   "pairs: peak broadphase pairs / "
                   "contact capacity (all worlds) · nefc: peak constraint rows / njmax (one world) · capped: "
                   "substeps whose solver stopped at its iteration cap")  # fmt: skip

@@ -1,6 +1,9 @@
 """The GPU benchmark scripts on Warp's CPU device: a column or a profile that crashes fails here,
 on every landing, not first on a GPU (sim_gpu.py's train column did, unseen for a session)."""
 
+import json
+import pathlib
+
 import pytest
 import torch
 from bench_helpers import load_benchmark
@@ -9,6 +12,7 @@ pytest.importorskip("mujoco_warp")
 
 # The solver settings of tests/test_sim_warp.py: its compiled Warp kernels serve these runs too.
 SOLVER = ["sim.iterations=50", "sim.ls_iterations=50"]
+NET = pathlib.Path(__file__).resolve().parents[2] / "shared" / "actuator_nets" / "unitree_go1.pt"
 
 
 @pytest.fixture
@@ -56,6 +60,26 @@ def test_sim_gpu_times_the_actuator_kernels_alone(keep_threads):
     assert "error" not in row["act"], row["act"].get("traceback")
     assert row["act"]["ms_per_step"] > 0 and row["act"]["actuator"] == "dc_motor"
     assert "skipped" in sim_gpu.main(argv)["rows"][0]["act"]
+
+
+@pytest.mark.skipif(not NET.is_file(), reason=f"no actuator network at {NET} (test data beside the checkout)")
+def test_sim_gpu_takes_several_counts_and_keeps_each_as_it_finishes(tmp_path, capsys, keep_threads):
+    """envcount.sh's form (--n A B ...): one row per count, the table and the JSON rewritten after
+    each, so a run stopped by its deadline keeps what it finished; the act column times the fused
+    network's kernel (actuators.sh's network_fused row). No peak memory on a CPU."""
+    sim_gpu = load_benchmark("sim_gpu")
+    out = tmp_path / "counts.json"
+    argv = ["--device", "cpu", "--n", "2", "3", "--seconds", "0.2", "--raw-iterations", "", "--columns", "act",
+            "--json", str(out), *SOLVER, "actuator=network", f"actuator.path={NET}", "actuator.fused=true"]  # fmt: skip
+    rows = sim_gpu.main(argv)["rows"]
+    assert [r["n"] for r in rows] == [2, 3]
+    for r in rows:
+        assert "error" not in r["act"], r["act"].get("traceback")
+        assert r["act"]["ms_per_step"] > 0 and r["act"]["actuator"] == "network"
+        assert "peak_gpu_bytes" not in r["act"]
+    printed = capsys.readouterr().out
+    assert printed.count("MuJoCo Warp on") == 2 and "train GiB" in printed
+    assert [r["n"] for r in json.loads(out.read_text())["rows"]] == [2, 3]
 
 
 def test_profile_step_puts_the_ops_on_ahc_lines(capsys):
