@@ -15,3 +15,5 @@ else
     || { echo "error: python3 cannot import ahc and mujoco: activate their environment"; exit 9; }
 fi
 export PYTHONUNBUFFERED=1
+# The last table sim_gpu.py printed to log $1 (it prints one after each env count), to the end.
+last_table() { awk '/MuJoCo Warp on/ {buf = ""} {buf = buf $0 "\n"} END {printf "%s", buf}' "$1"; }
