@@ -24,12 +24,13 @@ NET = pathlib.Path(__file__).resolve().parents[2] / "shared" / "actuator_nets" /
 ACTUATORS = {
     "ideal_pd": [],
     "network": ["actuator=network", f"actuator.path={NET}"],
+    "network_fused": ["actuator=network", f"actuator.path={NET}", "actuator.fused=true"],
     "dc_motor": ["actuator=dc_motor"],
 }
 
 
 def actuator(name: str) -> list[str]:
-    if name == "network" and not NET.is_file():
+    if name.startswith("network") and not NET.is_file():
         pytest.skip(f"no actuator network at {NET} (test data beside the checkout)")
     return ACTUATORS[name]
 
@@ -117,7 +118,13 @@ def test_most_worlds_check_fails_when_every_world_is_off():
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA")
 @pytest.mark.parametrize(
     ("step", "act"),
-    [("eager", "ideal_pd"), ("compiled", "ideal_pd"), ("compiled", "network"), ("eager", "dc_motor")],
+    [
+        ("eager", "ideal_pd"),
+        ("compiled", "ideal_pd"),
+        ("compiled", "network"),
+        ("compiled", "network_fused"),
+        ("eager", "dc_motor"),
+    ],
 )
 def test_graph_replay_matches_eager_and_never_synchronises(step, act):
     """40 steps, replayed and eager, agree in at least 90 % of the worlds. All of them would, but
