@@ -159,7 +159,7 @@ class WarpActuator:
             self.x = wp.zeros((1, 2 * HISTORY), dtype=f32)  # the layered path's inputs: none here
             codes = [ACTIVATIONS[net.activation]] * (len(net.layers) - 1) + [_NONE]
             self._fused = fused_kernel(tuple(w.shape for w, _ in net.layers), tuple(codes))
-            self._weights = [wp.array(a, dtype=f32) for layer in net.layers for a in layer]
+            self._weights: list[wp.array] = [wp.array(a, dtype=f32) for layer in net.layers for a in layer]
             for _ in range(MAX_FUSED_LAYERS - len(net.layers)):  # the kernel's unused slots
                 self._weights += [wp.zeros((1, 1), dtype=f32), wp.zeros(1, dtype=f32)]
         elif act.name == "network":
