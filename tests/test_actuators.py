@@ -272,6 +272,21 @@ def test_malformed_network_files_are_one_config_error(tmp_path):
     assert load_network(good).activation == "elu"
 
 
+def test_fused_network_refuses_more_layers_than_its_kernel_takes(tmp_path):
+    """The fused kernel has MAX_FUSED_LAYERS weight slots: a deeper file is one ConfigError when
+    composed with actuator.fused=true, and still runs on the layered kernels."""
+    from ahc.envs.actuator_network import MAX_FUSED_LAYERS
+
+    deep = tmp_path / "deep.pt"
+    layers = [torch.nn.Linear(6, 8)]
+    for _ in range(MAX_FUSED_LAYERS - 1):
+        layers += [torch.nn.Tanh(), torch.nn.Linear(8, 8)]
+    torch.jit.script(torch.nn.Sequential(*layers, torch.nn.Tanh(), torch.nn.Linear(8, 1))).save(deep)
+    with pytest.raises(ConfigError, match=f"fused=true takes at most {MAX_FUSED_LAYERS} dense layers"):
+        compose(["actuator=network", f"actuator.path={deep}", "actuator.fused=true"])
+    assert compose(["actuator=network", f"actuator.path={deep}"]).actuator.fused is False
+
+
 def test_network_without_a_file_is_refused_before_any_run_folder(tmp_path):
     r = run_ahc("train", "actuator=network", f"run_root={tmp_path / 'runs'}", cwd=tmp_path, check=False)
     assert r.returncode == 2
