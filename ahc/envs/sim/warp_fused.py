@@ -79,7 +79,8 @@ def fused_kernel(shapes: tuple[tuple[int, int], ...], acts: tuple[int, ...]):
         ctrl: wp.array2d(dtype=f32),
     ):
         w, j = wp.tid()  # type: ignore[misc]  # Warp's stub types tid() as a union of every arity
-        # The layered path's _advance: the target in, the one lag_steps old (+ offset) out.
+        # The layered path's _advance, copied: a wp.func shared with it would change that module's
+        # hash and compiled code, which the second study keeps; share it once fused is the default.
         n = lag.shape[1]
         for k in range(n - 1):
             lag[w, k, j] = lag[w, k + 1, j]
