@@ -1,4 +1,4 @@
-# Fingerprints of five short CPU runs (run_fingerprint.py), for a refactor's "bit-identical
+# Fingerprints of six short CPU runs (run_fingerprint.py), for a refactor's "bit-identical
 # before and after": run it on both commits and compare the printed lines.
 # usage: bash benchmarks/identity.sh [OUT_ROOT]
 set -e
@@ -21,3 +21,11 @@ run ranks seed=6 train.iterations=6 distributed=true nproc_per_node=2
 python -m ahc.cli train $common run_root=$R/resume seed=7 train.iterations=4 > $R/resume.log 2>&1
 python -m ahc.cli train resume=$(ls -d $R/resume/*/) train.iterations=8 >> $R/resume.log 2>&1
 echo "resume: $(python benchmarks/run_fingerprint.py $R/resume/*/)"
+# The study's actuator (Walk-These-Ways' Go1 network, a user's file: NET) on the Warp backend on
+# Warp's CPU device: what the lines above leave out of a study_v2 run's code path.
+NET=${NET:-$(dirname $PWD)/shared/actuator_nets/unitree_go1.pt}
+if [ -f "$NET" ]; then
+  run network seed=3 train.iterations=3 env.num_envs=16 sim=warp sim.device=cpu device=cpu actuator=network actuator.path=$NET
+else
+  echo "network: skipped (no $NET; NET=FILE)"
+fi
