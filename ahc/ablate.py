@@ -13,9 +13,10 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from omegaconf import DictConfig, OmegaConf
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
 
-from ahc.config import CONFIG_MODULE, boolean, compose, get, one_line, register_validator
+from ahc.config import CONFIG_MODULE, BadValue, compose, one_line
 from ahc.errors import AhcError, ConfigError
 from ahc.hydra_app import (
     check_machine,
@@ -47,37 +48,44 @@ def variant_names() -> list[str]:
     return sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
-@register_validator
-def validate_ablate(cfg: DictConfig) -> None:
-    if "ablate" not in cfg:
-        return
-    seeds = get(cfg, "ablate.seeds")
-    if (
-        not OmegaConf.is_list(seeds)
-        or len(seeds) == 0
-        or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds)
-        or len(set(seeds)) != len(seeds)
-    ):
-        raise ConfigError(f"ablate.seeds={seeds!r}: expected a non-empty list of distinct integers >= 0")
-    settings = get(cfg, "ablate.settings")
-    if not OmegaConf.is_list(settings) or not all(isinstance(k, str) and k for k in settings):
-        raise ConfigError(f"ablate.settings={settings!r}: expected a list of config keys")
-    studies = get(cfg, "ablate.studies")
-    if not OmegaConf.is_dict(studies):
-        raise ConfigError(f"ablate.studies={studies!r}: expected a mapping of names to variant lists")
-    known = variant_names()
-    for name, variants in studies.items():
-        if not OmegaConf.is_list(variants) or len(variants) == 0:
-            raise ConfigError(f"ablate.studies.{name}={variants!r}: expected a non-empty list of variants")
-        for v in variants:
-            if v not in known:
-                raise ConfigError(
-                    f"ablate.studies.{name}: unknown variant {v!r} (conf/variant/: {', '.join(known)})"
-                )
-    boolean(cfg, "ablate.evaluate")
-    d = get(cfg, "ablate.dir")
-    if d is not None and (not isinstance(d, str) or not d):
-        raise ConfigError(f"ablate.dir={d!r}: expected a folder or null")
+@dataclass
+class AblateCfg:
+    """The schema of conf/ablate/default.yaml (its values): an override of a key in ``settings``,
+    or of Hydra, applies to every job; any other is an axis, its default value joined to it
+    (``gate=off`` sweeps gate=on,off); the jobs are the axes' cross product times ``seeds``."""
+
+    seeds: list[int] = MISSING  # the `seed` of each job of every variant; mean ± std over them
+    # The sweep folder (Hydra's sweep dir): a subfolder per job, report/ beside them;
+    # null: RUN_ROOT/ablate_<date>_<time>.
+    dir: str | None = MISSING
+    # Keys and key prefixes every job shares (sweeping one is an error); `ahc report` sets apart
+    # runs that differ in any of them but report.ignore's.
+    settings: list[str] = MISSING
+    # `ahc ablate NAME` sweeps the variants (conf/variant/) of study NAME.
+    studies: dict[str, list[str]] = MISSING
+    evaluate: bool = MISSING  # evaluate each job after training (`ahc eval`, the eval group)
+
+    def __post_init__(self) -> None:
+        seeds = self.seeds
+        if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+            raise BadValue(f"seeds={seeds!r}: expected a non-empty list of distinct integers >= 0")
+        if not all(self.settings):
+            raise BadValue(f"settings={self.settings!r}: expected a list of config keys")
+        known = variant_names()
+        for name, variants in self.studies.items():
+            if not variants:
+                raise BadValue(f"studies.{name}={variants!r}: expected a non-empty list of variants")
+            for v in variants:
+                if v not in known:
+                    raise BadValue(
+                        f"studies.{name}: unknown variant {v!r} (conf/variant/: {', '.join(known)})"
+                    )
+        if self.dir is not None and not self.dir:
+            raise BadValue(f"dir={self.dir!r}: expected a folder or null")
+
+
+# The schema conf/ablate/default.yaml names first in its defaults list (`schema/ablate@_here_`).
+ConfigStore.instance().store(group="ablate/schema", name="ablate", node=AblateCfg)
 
 
 @dataclass

@@ -240,7 +240,7 @@ def _type_error(exc: BaseException) -> str | None:
         reason = "must have a value (not null)"
     elif "is not a ListConfig" in reason:
         reason = "expected a list"
-    elif "is not a subclass of" in reason or "is not a DictConfig" in reason:
+    elif "is not a subclass of" in reason or "is not a DictConfig" in reason or "to Dict[" in reason:
         reason = "expected a mapping of keys"
     return f"{key}={cause.value!r}: {reason}"
 
