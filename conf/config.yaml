@@ -26,6 +26,9 @@ defaults:
   # Where training's scalars go besides metrics.csv (ahc/loggers.py): tensorboard, csv, wandb,
   # mlflow or none, through TorchRL's loggers.
   - logger: tensorboard
+  # The types and checks of this file's `commands` and `success` (ahc/curriculum/config.py).
+  - commands_schema@commands
+  - success_schema@success
   - _self_
   # Named variants (conf/variant/): `ahc`, the default, changes nothing; `ahc_wo_gate` and
   # `wtw` are the paper's ablation and baseline, so `ahc ablate paper` can sweep them. After

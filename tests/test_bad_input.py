@@ -47,6 +47,9 @@ def nothing_written(root: pathlib.Path) -> None:
         ("report.dpi=5000", ["report.dpi=5000", "at most 1200"]),
         ("robot.pd.kp=-1", ["robot.pd.kp=-1", "must be > 0"]),
         ("train.keep_checkpoints=-1", ["train.keep_checkpoints=-1", "non-negative"]),
+        ("success.rule=median", ["success.rule='median'", "ahc, wtw"]),
+        ("commands.resolution=[0,0.5]", ["commands.resolution=[0.0, 0.5]", "must be > 0"]),
+        ("ablate.studies.paper=[ahc,nope]", ["ablate.studies.paper", "unknown variant 'nope'"]),
     ],
 )
 def test_bad_values_and_unknown_keys(tmp_path, monkeypatch, capsys, override, fragments):

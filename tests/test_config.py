@@ -198,7 +198,7 @@ def test_paper_preset_turns_the_throughput_levers_on_and_study_keeps_them_off():
 
 def test_a_run_keeps_composing_when_a_typed_group_lost_one_of_its_keys(tmp_path):
     # A run trained when `gate` had a key that conf/ has since removed: a typed group refuses it,
-    # nothing reads it, so `ahc eval` / `play` / `export` of the run drop it; a YAML group keeps it.
+    # nothing reads it, so `ahc eval` / `play` / `export` of the run drop it; an untyped key stays.
     import yaml
     from omegaconf import OmegaConf
 
@@ -208,8 +208,10 @@ def test_a_run_keeps_composing_when_a_typed_group_lost_one_of_its_keys(tmp_path)
     saved = OmegaConf.to_container(compose(["experiment=quick", "gate=off"]))
     saved["gate"]["retired_key"] = 1
     saved["success"]["retired_key"] = 2
+    saved["retired_key"] = 3
     (tmp_path / ".hydra").mkdir()
     (tmp_path / ".hydra" / "config.yaml").write_text(yaml.safe_dump(saved))
     cfg = run_config(RunDir(tmp_path), ["eval.trials=3"])
-    assert "retired_key" not in cfg.gate and cfg.gate.in_success is False and cfg.success.retired_key == 2
+    assert "retired_key" not in cfg.gate and cfg.gate.in_success is False and "retired_key" not in cfg.success
+    assert cfg.retired_key == 3
     assert cfg.env.num_envs == saved["env"]["num_envs"] and cfg.eval.trials == 3

@@ -41,6 +41,13 @@ BAD = [
     ("success.gamma_v=0", "success.gamma_v=0: must be in (0, 1]"),
     ("success.gamma_w=1.2", "success.gamma_w=1.2"),
     ("success.sigma_x=0", "success.sigma_x=0: must be > 0"),
+    ("success.rule=median", "success.rule='median': must be one of ahc, wtw"),
+    ("success.wtw.tracking_lin_vel=1.5", "success.wtw.tracking_lin_vel=1.5: must be in [0, 1]"),
+    ("success.gamma_v=abc", "success.gamma_v='abc': expected a number"),
+    ("+success.gamma=0.5", "success.gamma: no such key in conf/, nothing would read it"),
+    ("commands.vy_range=[0.5]", "commands.vy_range=[0.5]: expected a [low, high] pair"),
+    ("commands.resolution=[0.5]", "commands.resolution=[0.5]: expected a list of 2 numbers"),
+    ("commands.wz_limits=[a,1]", "commands.wz_limits[0]='a': expected a number"),
     ("gate.gamma_en=0", "gate.gamma_en=0: must be in (0, 1]"),
     ("gate.epsilon=0", "gate.epsilon=0: must be > 0"),
     ("gate.gravity=-9.81", "gate.gravity"),
@@ -73,6 +80,15 @@ def test_demo_values_are_validated():
         compose(["+demo=synthetic", "demo.baseline.increment=0"])
     with pytest.raises(ConfigError, match="demo.gate_share=1: must be in"):
         compose(["+demo=synthetic", "demo.gate_share=1"])
+    with pytest.raises(ConfigError, match="demo.learner.ceiling_vx=-1: must be > 0"):
+        compose(["+demo=synthetic", "demo.learner.ceiling_vx=-1"])
+    with pytest.raises(ConfigError, match="demo.rows=1.5: expected an integer"):
+        compose(["+demo=synthetic", "demo.rows=1.5"])
+    with pytest.raises(ConfigError, match="demo.baseline=3: expected a mapping"):
+        compose(["+demo=synthetic", "demo.baseline=3"])
+    # The baseline is any curriculum option, typed and checked as that option.
+    cfg = compose(["+demo=synthetic", "curriculum@demo.baseline=elo", "demo.baseline.k=8"])
+    assert cfg.demo.baseline.name == "elo" and cfg.demo.baseline.k == 8
 
 
 def test_defaults_and_variants_validate():
@@ -99,6 +115,9 @@ def test_defaults_and_variants_validate():
         (["show", "payload.stages.0.weights=[0.5]"], "payload.stages.0.weights=[0.5]: shares must sum to 1"),
         (["show", "curriculum.beta=0"], "curriculum.beta=0: must be > 0"),
         (["curriculum-demo", "curriculum.alpha=-1"], "curriculum.alpha=-1: must be > 0"),
+        (["show", "success.rule=median"], "success.rule='median': must be one of ahc, wtw"),
+        (["show", "commands.initial_vx=[0.1,0.2]"], "must contain the centre of at least one grid cell"),
+        (["curriculum-demo", "demo.learner.spill=2"], "demo.learner.spill=2: must be in [0, 1]"),
     ],
 )
 def test_cli_exits_2_with_one_line(argv, message, capsys):

@@ -1,6 +1,6 @@
-"""The curriculum layer's config groups: ``curriculum``, ``payload`` and ``gate`` as dataclasses
-(Hydra structured configs, in its ConfigStore); ``commands`` (the command grid), ``success`` (and
-``demo`` when present) by a validator (ahc.config.register_validator).
+"""The curriculum layer's config: the groups ``curriculum``, ``payload`` and ``gate`` as dataclasses
+(Hydra structured configs, in its ConfigStore), and the schemas of the values of the command grid
+(``commands``), the success test (``success``) and ``ahc curriculum-demo`` (``demo``).
 
 All are checked when the config is composed, so a bad value is one
 :class:`~ahc.errors.ConfigError` line naming the key, the value and what was expected. Imports
@@ -14,36 +14,31 @@ from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
+from omegaconf import MISSING, ListConfig, OmegaConf
 
 from ahc.config import (
     BadValue,
-    boolean,
     config_error,
     get,
     in_range,
-    instantiate,
     interval,
     non_negative,
     non_negative_int,
-    one_of,
     positive,
     positive_int,
-    register_validator,
 )
 from ahc.curriculum.options import (
-    SUCCESS_RULES,
     EnergyStatistic,
     GridRule,
     NewTaskRating,
     Participants,
     PolicyScore,
     StageStatistic,
+    SuccessRule,
     ThresholdRule,
     cells_along,
     centres_in,
 )
-from ahc.errors import ConfigError
 
 # Stage shares are written as decimals (1/3 → 0.333333333333); this absorbs that rounding and
 # nothing a user would mean as a different mixture.
@@ -67,48 +62,80 @@ def _number_list(cfg, key: str, length: int | None = None) -> list[float]:
     return [float(x) for x in v]
 
 
-def _validate_commands(cfg: DictConfig) -> None:
-    vx = interval(cfg, "commands.vx_limits")
-    wz = interval(cfg, "commands.wz_limits")
-    res = _number_list(cfg, "commands.resolution", 2)
-    if not all(r > 0 for r in res):
-        raise ConfigError(f"commands.resolution={_fmt(res)}: both entries must be > 0 (m/s, rad/s)")
-    for key, (lo, hi), r, unit in (
-        ("commands.vx_limits", vx, res[0], "m/s"),
-        ("commands.wz_limits", wz, res[1], "rad/s"),
-    ):
-        try:
-            cells_along(lo, hi, r)
-        except ValueError:
-            raise ConfigError(
-                f"{key}=[{lo:g}, {hi:g}]: must span a whole number (>= 1) of {r:g} {unit} cells (commands.resolution)"
-            ) from None
-    interval(cfg, "commands.initial_vx", lo=vx[0], hi=vx[1])
-    interval(cfg, "commands.initial_wz", lo=wz[0], hi=wz[1])
-    interval(cfg, "commands.vy_range")
-    c = cfg.commands
-    inside_vx = centres_in(vx[0], vx[1], res[0], tuple(c.initial_vx))
-    inside_wz = centres_in(wz[0], wz[1], res[1], tuple(c.initial_wz))
-    if not inside_vx or not inside_wz:
-        raise ConfigError(
-            f"commands.initial_vx={_fmt(cfg.commands.initial_vx)}, commands.initial_wz={_fmt(cfg.commands.initial_wz)}: "
-            "must contain the centre of at least one grid cell"
-        )
+# --- commands and success: the schemas of conf/config.yaml's sections (`commands_schema@commands`),
+# whose values, each with its reason, stay there -------------------------------------------------
 
 
-def _validate_success(cfg: DictConfig) -> None:
-    positive(cfg, "success.sigma_x")
-    positive(cfg, "success.sigma_z")
-    in_range(cfg, "success.gamma_v", 0.0, 1.0, open_lo=True)
-    in_range(cfg, "success.gamma_w", 0.0, 1.0, open_lo=True)
-    one_of(cfg, "success.rule", SUCCESS_RULES)
-    for key in (
-        "tracking_lin_vel",
-        "tracking_ang_vel",
-        "tracking_contacts_shaped_force",
-        "tracking_contacts_shaped_vel",
-    ):
-        in_range(cfg, f"success.wtw.{key}", 0.0, 1.0)
+@dataclass
+class CommandsCfg:
+    """The (v_x, ω_z) command grid whose cells are the curricula's tasks (paper §III-A,
+    docs/design.md §2); each range a [low, high] pair."""
+
+    vx_limits: list[float] = MISSING  # m/s: the grid's v_x span, a whole number of cells
+    wz_limits: list[float] = MISSING  # rad/s
+    resolution: list[float] = MISSING  # a cell's size: m/s, rad/s
+    # The cells active at the start: those whose centres lie in these ranges (inside the limits).
+    initial_vx: list[float] = MISSING
+    initial_wz: list[float] = MISSING
+    vy_range: list[float] = MISSING  # m/s: lateral speed, off the grid, uniform in this range per segment
+
+    def __post_init__(self) -> None:
+        vx = interval(self, "vx_limits")
+        wz = interval(self, "wz_limits")
+        res = _number_list(self, "resolution", 2)
+        if not all(r > 0 for r in res):
+            raise BadValue(f"resolution={_fmt(res)}: both entries must be > 0 (m/s, rad/s)")
+        for key, (lo, hi), r, unit in (("vx_limits", vx, res[0], "m/s"), ("wz_limits", wz, res[1], "rad/s")):
+            try:
+                cells_along(lo, hi, r)
+            except ValueError:
+                raise BadValue(
+                    f"{key}=[{lo:g}, {hi:g}]: must span a whole number (>= 1) of {r:g} {unit} cells (commands.resolution)"
+                ) from None
+        initial_vx = interval(self, "initial_vx", lo=vx[0], hi=vx[1])
+        initial_wz = interval(self, "initial_wz", lo=wz[0], hi=wz[1])
+        interval(self, "vy_range")
+        if not centres_in(vx[0], vx[1], res[0], initial_vx) or not centres_in(
+            wz[0], wz[1], res[1], initial_wz
+        ):
+            raise BadValue(
+                f"initial_vx={_fmt(self.initial_vx)}, commands.initial_wz={_fmt(self.initial_wz)}: "
+                "must contain the centre of at least one grid cell"
+            )
+
+
+@dataclass
+class WtwSuccessCfg:
+    """``rule: wtw``'s thresholds, in [0, 1] as WTW's terms are: a win needs each term's sum over the
+    segment, divided by the nominal segment length, above its threshold."""
+
+    tracking_lin_vel: float = MISSING
+    tracking_ang_vel: float = MISSING
+    tracking_contacts_shaped_force: float = MISSING
+    tracking_contacts_shaped_vel: float = MISSING
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            in_range(self, f.name, 0.0, 1.0)
+
+
+@dataclass
+class SuccessCfg:
+    """The tracking part of the success gate (Eq 11), shared by every curriculum; the energy part
+    (Eq 12) is the ``gate`` group's."""
+
+    sigma_x: float = MISSING  # σ of the v_x tracking kernel (m/s)
+    sigma_z: float = MISSING  # σ of the ω_z tracking kernel (rad/s)
+    gamma_v: float = MISSING  # γ_v: the v_x kernel's mean a win needs, in (0, 1]
+    gamma_w: float = MISSING  # γ_ω: the ω_z kernel's
+    rule: Annotated[str, SuccessRule] = MISSING  # which test decides a matchup (ahc: Eq 11; wtw)
+    wtw: WtwSuccessCfg = MISSING
+
+    def __post_init__(self) -> None:
+        positive(self, "sigma_x")
+        positive(self, "sigma_z")
+        in_range(self, "gamma_v", 0.0, 1.0, open_lo=True)
+        in_range(self, "gamma_w", 0.0, 1.0, open_lo=True)
 
 
 # --- curriculum: the velocity curriculum (ahc.curriculum.elo, grid, uniform; docs/design.md §3) --
@@ -383,39 +410,74 @@ _cs.store(group="gate", name="on", node=GateCfg)
 _cs.store(group="gate", name="off", node=GateCfg(in_success=False, in_reward=False))
 # r_en in the reward only: beside gate=on it isolates the success test (both train on one reward).
 _cs.store(group="gate", name="reward_only", node=GateCfg(in_success=False))
+# The schemas conf/config.yaml names in its defaults list (`commands_schema@commands`, ...): at the
+# store's root, as Hydra's schema of a primary config is, so that no group offers them as options.
+_cs.store(name="commands_schema", node=CommandsCfg)
+_cs.store(name="success_schema", node=SuccessCfg)
 
 
-def _validate_demo(cfg: DictConfig) -> None:
-    if OmegaConf.select(cfg, "demo") is None:
-        return
-    for key in ("iterations", "envs_per_iteration", "rows"):
-        positive_int(cfg, f"demo.{key}")
-    if get(cfg, "demo.settle_delay") != "segment":
-        non_negative_int(cfg, "demo.settle_delay")
-    in_range(cfg, "demo.mastered", 0.0, 1.0, open_lo=True, open_hi=True)
-    in_range(cfg, "demo.gate_share", 0.0, 1.0, open_hi=True)
-    in_range(cfg, "demo.final_fraction", 0.0, 1.0, open_lo=True)
-    positive(cfg, "demo.vx_bin")
-    baseline = get(cfg, "demo.baseline")  # a curriculum option (`/curriculum@baseline: grid`)
-    if not dataclasses.is_dataclass(OmegaConf.get_type(baseline)):
-        raise ConfigError("demo.baseline: expected a curriculum option (e.g. curriculum@demo.baseline=grid)")
-    instantiate(baseline, "demo.baseline")
-    learner = "demo.learner"
-    non_negative(cfg, f"{learner}.base_skill")
-    for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
-        positive(cfg, f"{learner}.{key}")
-    non_negative(cfg, f"{learner}.payload_cost")
-    in_range(cfg, f"{learner}.spill", 0.0, 1.0)
-    in_range(cfg, f"{learner}.forgetting", 0.0, 1.0, open_hi=True)
-    boolean(cfg, f"{learner}.informative_practice")
-    if OmegaConf.select(cfg, f"{learner}.ceiling_vx") is not None:
-        positive(cfg, f"{learner}.ceiling_vx")
-    get(cfg, "demo.out")
+# --- demo: the schema of conf/demo/<name>.yaml (`schema/demo@_here_`), `ahc curriculum-demo` ---
 
 
-@register_validator
-def validate_curriculum_config(cfg: DictConfig) -> None:
-    """Every value of commands/success (and demo, if composed)."""
-    _validate_commands(cfg)
-    _validate_success(cfg)
-    _validate_demo(cfg)
+@dataclass
+class LearnerCfg:
+    """The demo's synthetic learner. Cell c has difficulty d_c = |v_x|/difficulty_vx +
+    |ω_z|/difficulty_wz (centre of the cell), skill s_c = learning_gain · log(1 + x_c /
+    practice_scale) where x_c is its practice (matchups played there, plus ``spill`` of each
+    neighbour's), and success probability Φ((base_skill + s_c − d_c) / temperature) (Φ: normal CDF)."""
+
+    base_skill: float = MISSING
+    difficulty_vx: float = MISSING  # m/s of v_x per unit of difficulty
+    difficulty_wz: float = MISSING  # rad/s of ω_z per unit of difficulty
+    practice_scale: float = MISSING  # matchups of practice per e-folding
+    learning_gain: float = MISSING
+    temperature: float = MISSING
+    spill: float = MISSING  # the share of a matchup's practice each of the 8 neighbours gets
+    informative_practice: bool = MISSING  # weight each matchup's practice by 4p(1 − p)
+    forgetting: float = MISSING  # per-iteration decay of practice, in [0, 1)
+    payload_cost: float = MISSING  # difficulty per kg of payload
+    # A capability ceiling (m/s): no skill past winning half the matchups at this v_x; null: none.
+    ceiling_vx: float | None = MISSING
+
+    def __post_init__(self) -> None:
+        non_negative(self, "base_skill")
+        for key in ("difficulty_vx", "difficulty_wz", "practice_scale", "learning_gain", "temperature"):
+            positive(self, key)
+        non_negative(self, "payload_cost")
+        in_range(self, "spill", 0.0, 1.0)
+        in_range(self, "forgetting", 0.0, 1.0, open_hi=True)
+        if self.ceiling_vx is not None:
+            positive(self, "ceiling_vx")
+
+
+@dataclass
+class DemoCfg:
+    """``ahc curriculum-demo``: the Elo curriculum (the ``curriculum`` group) against ``baseline``,
+    both driven by a synthetic learner instead of a simulator."""
+
+    baseline: VelocityCurriculumCfg = MISSING  # a curriculum option (`/curriculum@baseline: grid`)
+    iterations: int = MISSING
+    envs_per_iteration: int = MISSING  # matchups finished per iteration
+    # Iterations between sampling a matchup and the curriculum seeing its result: `segment` (as in
+    # training, env.resample_s of iterations) or an integer >= 0.
+    settle_delay: Any = MISSING
+    gate_share: float = MISSING  # the share of won matchups lost instead, at random, in [0, 1)
+    mastered: float = MISSING  # a cell is mastered where the learner succeeds with more than this
+    final_fraction: float = MISSING  # the last share of iterations the final figures are measured over
+    vx_bin: float = MISSING  # m/s: the Fig 3 heatmap's v_x bins
+    rows: int = MISSING  # the heatmap's rows of iterations
+    out: str = MISSING  # output folder (PNGs and CSVs), relative to the working directory
+    learner: LearnerCfg = MISSING
+
+    def __post_init__(self) -> None:
+        for key in ("iterations", "envs_per_iteration", "rows"):
+            positive_int(self, key)
+        if self.settle_delay != "segment":
+            non_negative_int(self, "settle_delay")
+        in_range(self, "mastered", 0.0, 1.0, open_lo=True, open_hi=True)
+        in_range(self, "gate_share", 0.0, 1.0, open_hi=True)
+        in_range(self, "final_fraction", 0.0, 1.0, open_lo=True)
+        positive(self, "vx_bin")
+
+
+_cs.store(group="demo/schema", name="demo", node=DemoCfg)

@@ -13,7 +13,7 @@ PAYLOAD_CURRICULA = ("staged", "fixed", "none")
 StageStatistic = typing.Literal["smoothed", "won", "eq10"]
 STAGE_STATISTICS = typing.get_args(StageStatistic)
 # The matchup success tests (ahc.curriculum.gate).
-SUCCESS_RULES = ("ahc", "wtw")
+SuccessRule = typing.Literal["ahc", "wtw"]
 # What the energy test compares with γ_en (ahc.curriculum.gate.energy_statistic), and how γ_en
 # is set per |v_x| band: `fixed` values, or `follow`, a running quantile of the policy's own.
 EnergyStatistic = typing.Literal["segment", "step_mean"]

@@ -2,6 +2,7 @@
 # what training would use) against a baseline curriculum, both driven by a synthetic learner
 # instead of a simulator. Composed by the CLI as `+demo=synthetic`.
 defaults:
+  - schema/demo@_here_           # the types and checks: ahc/curriculum/config.py (DemoCfg)
   - /curriculum@baseline: grid   # the baseline's own group node: `demo.baseline.increment=0.2`
   - _self_
 
@@ -32,11 +33,7 @@ rows: 100
 # Output folder (PNGs and CSVs); relative paths are from the working directory.
 out: runs/curriculum-demo
 
-# The synthetic learner. Cell c has difficulty d_c = |v_x|/difficulty_vx + |ω_z|/difficulty_wz
-# (centre of the cell), skill s_c = learning_gain · log(1 + x_c / practice_scale) where x_c is
-# its practice (matchups played there, plus `spill` of each neighbour's), and success
-# probability Φ((base_skill + s_c − d_c) / temperature) (Φ: normal CDF): falling with speed,
-# rising with practice with diminishing returns.
+# The synthetic learner (its model: LearnerCfg, ahc/curriculum/config.py).
 learner:
   # An untrained learner wins half its matchups at difficulty 1 (1 m/s straight ahead) and
   # ~90 % in the centre cells: the initial |v_x|, |ω_z| <= 1 box is where it starts out able.
