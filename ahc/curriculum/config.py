@@ -32,10 +32,12 @@ from ahc.curriculum.options import (
     GridRule,
     NewTaskRating,
     Participants,
+    PayloadCurriculumName,
     PolicyScore,
     StageStatistic,
     SuccessRule,
     ThresholdRule,
+    VelocityCurriculumName,
     cells_along,
     centres_in,
 )
@@ -145,7 +147,7 @@ class SuccessCfg:
 class VelocityCurriculumCfg:
     """What every velocity curriculum has: its name (curriculum=NAME picks it)."""
 
-    name: Annotated[str, Literal["elo", "grid", "uniform"]] = MISSING
+    name: Annotated[str, VelocityCurriculumName] = MISSING
 
 
 @dataclass
@@ -228,7 +230,7 @@ class UniformCfg(VelocityCurriculumCfg):
 class PayloadCfg:
     """What every payload curriculum has: its name (payload=NAME picks it)."""
 
-    name: Annotated[str, Literal["staged", "fixed", "none"]] = MISSING
+    name: Annotated[str, PayloadCurriculumName] = MISSING
 
 
 @dataclass

@@ -7,8 +7,11 @@ from __future__ import annotations
 
 import typing
 
-VELOCITY_CURRICULA = ("elo", "grid", "uniform")
-PAYLOAD_CURRICULA = ("staged", "fixed", "none")
+# The curriculum options: the config groups' types and the names the code checks against.
+VelocityCurriculumName = typing.Literal["elo", "grid", "uniform"]
+VELOCITY_CURRICULA = typing.get_args(VelocityCurriculumName)
+PayloadCurriculumName = typing.Literal["staged", "fixed", "none"]
+PAYLOAD_CURRICULA = typing.get_args(PayloadCurriculumName)
 # The win-rate statistic of the staged payload curriculum's saturation test (Eq 10).
 StageStatistic = typing.Literal["smoothed", "won", "eq10"]
 STAGE_STATISTICS = typing.get_args(StageStatistic)
