@@ -128,7 +128,7 @@ def throughput(n: int, args) -> dict:
     return out
 
 
-def walks(wrapped, policy, device: str, args) -> tuple[float, float]:
+def walks(wrapped, policy, device: str) -> tuple[float, float]:
     """(v_x RMSE among the trials that stood, fall share) of one policy at 1 m/s, 0 kg."""
     env = wrapped.unwrapped
     obs, _ = wrapped.reset()
@@ -193,7 +193,7 @@ def time_to_walk(args, start: float) -> dict:
     for it, at, sd in clock.snapshots:
         with torch.inference_mode():  # the normaliser's buffers were made in the rollout's mode
             policy.load_state_dict(sd)
-        rmse, falls = walks(ev, policy, args.device, args)
+        rmse, falls = walks(ev, policy, args.device)
         out["checks"].append({"iteration": it, "train_s": at - t0, "rmse": rmse, "falls": falls})
         print(
             f"walk: iteration {it}, {at - t0:.1f} s of training: rmse {rmse:.3f}, falls {falls:.2f}",
