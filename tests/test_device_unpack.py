@@ -91,3 +91,26 @@ def test_a_stopped_processs_lock_file_is_not_unpacked(tmp_path):
     assert unpack.main([str(call), str(study), "--gzip"]) == 0
     assert (study / "ahc_s0" / "metrics.csv.gz").exists()
     assert not (study / "ahc_s0" / ".ahc.lock").exists()
+
+
+def test_a_kept_run_goes_to_the_hold_folder_replacing_its_older_parts(tmp_path, capsys):
+    """--hold: the archive and portable-checkpoint parts of a run a call kept land where
+    `study.sh restore:` reads them; a run without parts is not held; machine.txt takes the GPU
+    and commit lines, never du's line for Warp's cache."""
+    study, hold = tmp_path / "study", tmp_path / "hold"
+    first = _call(tmp_path, "c1", {"metrics.csv": "it\n1\n"}, "H100")
+    assert unpack.main([str(first), str(study), "--hold", str(hold)]) == 0
+    assert not hold.exists()
+    kept = _call(tmp_path, "c2", {"metrics.csv": "it\n1\n2\n"}, "H100")
+    hold.mkdir()
+    (hold / "ahc_s0.ckpt.02").write_bytes(b"older")
+    for i, part in enumerate([b"one", b"two"]):
+        (kept / f"ahc_s0.ckpt.{i:02d}").write_bytes(part)
+    (kept / "machine.txt").write_text(
+        "name, memory.total [MiB], driver_version\nH100\n21M\t/root/.cache/warp\n"
+    )
+    assert unpack.main([str(kept), str(study), "--hold", str(hold)]) == 0
+    assert sorted(p.name for p in hold.iterdir()) == ["ahc_s0.ckpt.00", "ahc_s0.ckpt.01", "ahc_s0.tgz"]
+    assert (hold / "ahc_s0.ckpt.01").read_bytes() == b"two"
+    assert (hold / "ahc_s0.tgz").read_bytes() == (kept / "ahc_s0.tgz").read_bytes()
+    assert "cache/warp" not in (study / "ahc_s0" / "machine.txt").read_text()

@@ -9,7 +9,9 @@ STUDY/VARIANT_sSEED/; a later call's archive of the same run overwrites what an 
 (a resumed run's metrics.csv holds all its iterations). Each run's machine.txt keeps every
 call's GPU and commit lines, so the results say where and from which code they came.
 ``--gzip`` leaves metrics.csv and the eval CSVs compressed (what results/ commits: every
-checkout carries them to the GPU machine; `ahc report` reads either).
+checkout carries them to the GPU machine; `ahc report` reads either). ``--hold DIR``: a run
+whose portable checkpoint came back (VARIANT_sSEED.ckpt.NN, KEEP_CKPT or keep:) also has its
+archive and parts copied to DIR, replacing older ones: what `study.sh restore:` reads there.
 """
 
 import argparse
@@ -49,6 +51,7 @@ def main(argv=None) -> int:
     p.add_argument("files", type=pathlib.Path)
     p.add_argument("study", type=pathlib.Path)
     p.add_argument("--gzip", action="store_true", help="compress metrics.csv and eval/*.csv")
+    p.add_argument("--hold", type=pathlib.Path, help="copy kept runs' archives and checkpoint parts here")
     a = p.parse_args(argv)
     if not a.files.is_dir():
         print(f"error: {a.files}: not a folder", file=sys.stderr)
@@ -59,7 +62,8 @@ def main(argv=None) -> int:
         return 2
     machine = a.files / "machine.txt"
     head = machine.read_text().splitlines()[:3] if machine.is_file() else []
-    head = [line for line in head if not line.startswith("/")]
+    # GPU and commit lines; not du's "SIZE<TAB>/path" of Warp's cache, nor a bare path.
+    head = [line for line in head if not line.startswith("/") and "\t/" not in line]
     for archive in runs:
         dest = a.study / archive.name.removesuffix(".tgz")
         _unpack(archive, dest, head, a.gzip)
@@ -67,6 +71,14 @@ def main(argv=None) -> int:
         if (dest / "metrics.csv.gz").is_file() or (dest / "metrics.csv").is_file():
             if not (dest / "policy.pt").is_file():  # trained before policy.pt, or not yet checkpointed
                 print(f"note: {dest}: no policy.pt, so no `ahc eval` of it without its checkpoints")
+        parts = sorted(a.files.glob(archive.name.replace(".tgz", ".ckpt.[0-9]*")))
+        if a.hold and parts:
+            a.hold.mkdir(parents=True, exist_ok=True)
+            for old in [*a.hold.glob(archive.name.replace(".tgz", ".ckpt.*")), a.hold / archive.name]:
+                old.unlink(missing_ok=True)  # a read-only copy (FILES_AT's are) is replaced too
+            for f in [archive, *parts]:
+                shutil.copyfile(f, a.hold / f.name)
+            print(f"{a.hold}: {archive.name} and {len(parts)} checkpoint part(s), for restore:")
     return 0
 
 
