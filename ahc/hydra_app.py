@@ -25,6 +25,7 @@ from ahc import (
     sweep,  # noqa: F401  (registers joblib_gpu's n_jobs resolver)
 )
 from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose, missing_key_message, one_line, resolved
+from ahc.envs import actuator_record
 from ahc.errors import AhcError, ConfigError, RunDirError, WriteError, os_error
 from ahc.rundir import (
     RunDir,
@@ -195,9 +196,12 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pat
 
 def check_resume(run_dir: str, path: pathlib.Path, ckpt: dict, cfg) -> None:
     """Before anything of the run is rewritten: its checkpoint fits the config it resumes with
-    (:func:`ahc.fingerprint.check`), and metrics.csv holds every row up to the checkpoint."""
+    (:func:`ahc.fingerprint.check`), metrics.csv holds every row up to the checkpoint, and an
+    actuator network is the file the run trained with (:mod:`ahc.envs.actuator_record`)."""
     fingerprint.check(ckpt, cfg, path=path, ranks=launch.planned_ranks(cfg, count_gpus=True), resume=True)
     metrics_upto(RunDir(run_dir).metrics, int(ckpt["iteration"]))
+    if cfg.actuator.name == "network":  # the same network file, wherever it lies now
+        actuator_record.check_file(run_dir, cfg.actuator.path, explicit=False)
 
 
 def launch_train(argv: Sequence[str]) -> None:

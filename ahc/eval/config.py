@@ -34,6 +34,7 @@ from ahc.config import (
     seed_value,
     validate,
 )
+from ahc.envs.actuator_record import check_file
 from ahc.errors import ConfigError, RunDirError
 
 # Torch-free on purpose: validating a config (`ahc show`) imports no protocol code.
@@ -442,12 +443,17 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
     base = compose(choices, check=False)
     _drop_unknown(saved, base)
     cfg = typing.cast(DictConfig, OmegaConf.merge(_unstruct(base), saved))
+    keys = _override_keys(user) if user else []
     if user:
         fresh = compose([*choices, *user], check=False)
         check_keys(fresh, [*choices, *user])
-        for key, delete in _override_keys(user):
+        for key, delete in keys:
             _apply(cfg, fresh, key, delete)
-    return validate(cfg)
+    cfg = validate(cfg)
+    if cfg.actuator.name == "network":
+        explicit = any(key in ("actuator", "actuator.path") for key, _ in keys)
+        check_file(run.root, cfg.actuator.path, explicit=explicit)
+    return cfg
 
 
 def _drop_unknown(saved: DictConfig, base: DictConfig) -> None:
