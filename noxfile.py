@@ -11,7 +11,8 @@ TORCH = "torch==2.13.0"
 def tests(session: nox.Session) -> None:
     session.install(TORCH)
     session.install("-e", ".[test,sweep]")
-    session.run("python", "-m", "pytest", "-q", *session.posargs)
+    # The README's command; `nox -s tests -- tests/test_x.py` runs one file, still in parallel.
+    session.run("python", "-m", "pytest", "-q", "-n", "auto", "--maxprocesses=8", *session.posargs)
 
 
 @nox.session
