@@ -143,6 +143,9 @@ def test_a_running_training_owns_its_folder(straight, tmp_path):
 def test_a_held_lock_refuses_every_writer(straight, tmp_path, command):
     run = tmp_path / "run"
     shutil.copytree(straight, run)
+    # As a trainer leaves the folder between iter_000004.pt and latest.pt: a command that read
+    # the checkpoints before the lock would say which it chose, a second line before the error.
+    shutil.copy(RunDir(run).checkpoint_path(2), RunDir(run).checkpoint_path("latest"))
     holder = hold(run, "ahc eval")
     try:
         before = snapshot(run)

@@ -89,8 +89,8 @@ def export_run(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, con
     cfg = run_config(run, overrides)
     preflight.writable(run.root / "export", str(run.root / "export"))
     name = str(cfg.eval.checkpoint)
+    own(run.root, "ahc export")  # one writer of the run folder, before its checkpoint is read
     ac, iteration, _ = policy_modules(run, cfg, torch.device("cpu"))
-    own(run.root, "ahc export")  # one writer of the run folder at a time
 
     if console is None:
         from rich.console import Console

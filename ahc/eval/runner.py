@@ -58,8 +58,10 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         require_encoder()
         configure_gl(cfg.eval.video)
     ckpt_name = str(cfg.eval.checkpoint)
+    # One writer of the run folder, none while it trains or is evaluated: before the checkpoint
+    # is read, which a trainer may be writing.
+    own(run.root, "ahc eval")
     policy, device, iteration, source = run_policy(run, cfg, with_source=True)
-    own(run.root, "ahc eval")  # one writer of the run folder: none while it trains or is evaluated
     preflight.check_eval_memory(cfg, names, device)
 
     if console is None:
