@@ -6,7 +6,8 @@
 OUT=${OUT:-runs/device/$(basename "${BASH_SOURCE[1]:-device}" .sh)}
 mkdir -p "$OUT" && OUT=$(cd "$OUT" && pwd) || exit 9
 export OUT
-if [ -f .device/b/install.sh ]; then
+# STAGED=0 uses the current environment even where .device/b exists (this repo's tests do).
+if [ "${STAGED:-}" != 0 ] && [ -f .device/b/install.sh ]; then
   STAGED=1
   source .device/b/install.sh || exit 9
 else

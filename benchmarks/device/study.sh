@@ -13,12 +13,18 @@
 #   PRESET (study) and EXTRA: the experiment of a new run and overrides on top of it
 #   ITERS=N: train to N iterations; CHECK=1: the CUDA-graph tests first; CACHE=1: Warp's kernel
 #   cache to $OUT/warp_cache.txz; COMMIT=<hash>: written beside the GPU's name in machine.txt
+#   (default: this checkout's commit, -dirty if changed; needed for train/eval where git is not)
 #   KEEP_CKPT=1 (or VARIANT:SEED, that run's alone): each train step also sends the run's
-#   portable checkpoint (`ahc portable`) in 15 MB parts, $OUT/VARIANT_sSEED.ckpt.NN.
+#   portable checkpoint (`ahc portable`) in 15 MB parts (PART_BYTES), $OUT/VARIANT_sSEED.ckpt.NN.
 # After each step the run folder less checkpoints and TensorBoard events goes to
 # $OUT/VARIANT_sSEED.tgz, so a step that is cut off loses only itself. Unpack them with
 # python benchmarks/device/unpack.py $OUT results/study --gzip
 start=$(date +%s)
+# The code a run's machine.txt names: COMMIT, or this checkout's (a copy without git needs COMMIT).
+COMMIT=${COMMIT:-$(git describe --always --dirty --abbrev=40 2> /dev/null)}
+if [ -z "$COMMIT" ] && [[ " $* " =~ [\ +](train|eval): ]]; then
+  echo "error: no git here to name the code: pass COMMIT=<hash> (written to each run's machine.txt)"; exit 2
+fi
 source benchmarks/device/common.sh
 WORK=${WORK:-/tmp/study}; HOLD=${HOLD:-.device/hold}
 [ $STAGED = 1 ] && CALL_SECS=${CALL_SECS:-570}
@@ -78,7 +84,7 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
     # One part where it fits in 15 MB.
     if [ $what = keep ] || { [ $what = train ] && { [ "${KEEP_CKPT:-0}" = 1 ] || [ "$KEEP_CKPT" = $variant:$seed ]; }; }; then
       rm -f $OUT/$name.ckpt.*
-      python3 -m ahc.cli portable $d >> $o 2>&1 && split -b 15000000 -d $d/checkpoints/portable.pt $OUT/$name.ckpt.
+      python3 -m ahc.cli portable $d >> $o 2>&1 && split -b ${PART_BYTES:-15000000} -d $d/checkpoints/portable.pt $OUT/$name.ckpt.
     fi
   fi
   cat $o >> $log
@@ -99,7 +105,7 @@ for group in "$@"; do
 done
 [ $mps = 1 ] && echo quit | nvidia-cuda-mps-control
 # Warp's kernel cache: its size, and the cache itself where it fits what a call brings back.
-du -sh ~/.cache/warp >> $OUT/machine.txt 2>&1
+du -sh ~/.cache/warp >> $OUT/machine.txt 2> /dev/null
 if [ "${CACHE:-0}" = 1 ]; then
   tar cf - -C ~/.cache warp | xz -1 -T0 > $OUT/warp_cache.txz
   [ $(stat -c %s $OUT/warp_cache.txz) -lt 16000000 ] || { rm $OUT/warp_cache.txz; echo "cache too big" >> $OUT/machine.txt; }
