@@ -118,3 +118,18 @@ def test_a_run_older_than_the_record_gets_one_and_the_file_may_move(trained, tmp
     ahc("train", f"resume={run}", "train.iterations=4", f"actuator.path={again}", cwd=tmp_path)
     assert [r["iteration"] for r in rows(run)] == ["1", "2", "3", "4"]
     assert json.loads((run / RECORD).read_text()) == facts
+
+
+def test_a_record_that_cannot_be_written_is_one_write_error(tmp_path, monkeypatch):
+    import errno
+
+    from ahc.envs.actuator_record import record_file
+    from ahc.errors import WriteError
+
+    def full(self, *_a, **_k):
+        raise OSError(errno.ENOSPC, "No space left on device", str(self))
+
+    monkeypatch.setattr(pathlib.Path, "write_text", full)
+    with pytest.raises(WriteError, match="cannot write the run's actuator.json: .*No space left on device"):
+        record_file(tmp_path, NET)
+    assert list(tmp_path.iterdir()) == []

@@ -9,7 +9,7 @@ import json
 import logging
 from pathlib import Path
 
-from ahc.errors import ConfigError
+from ahc.errors import ConfigError, WriteError, os_error
 
 RECORD = "actuator.json"
 
@@ -33,8 +33,12 @@ def record_file(run_root, path, *, iteration: int = 0) -> None:
     if iteration:
         facts["since_iteration"] = int(iteration)
     tmp = record.with_suffix(".tmp")
-    tmp.write_text(json.dumps(facts, indent=1) + "\n")
-    tmp.replace(record)
+    try:
+        tmp.write_text(json.dumps(facts, indent=1) + "\n")
+        tmp.replace(record)
+    except OSError as exc:  # a full disk, a read-only folder: one line, as the run's other files
+        tmp.unlink(missing_ok=True)
+        raise WriteError(f"cannot write the run's {RECORD}: {os_error(exc)}") from None
 
 
 def check_file(run_root, path, *, explicit: bool) -> None:
