@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, cast
 
 from ahc import (
+    actuator_record,
     distributed,
     fingerprint,
     launch,
@@ -25,7 +26,6 @@ from ahc import (
     sweep,  # noqa: F401  (registers joblib_gpu's n_jobs resolver)
 )
 from ahc.config import CONFIG_MODULE, CONFIG_NAME, compose, missing_key_message, one_line, resolved
-from ahc.envs import actuator_record
 from ahc.errors import AhcError, ConfigError, RunDirError, WriteError, os_error
 from ahc.rundir import (
     RunDir,
@@ -197,11 +197,10 @@ def resume_overrides(run_dir: str, extra: Sequence[str]) -> tuple[list[str], pat
 def check_resume(run_dir: str, path: pathlib.Path, ckpt: dict, cfg) -> None:
     """Before anything of the run is rewritten: its checkpoint fits the config it resumes with
     (:func:`ahc.fingerprint.check`), metrics.csv holds every row up to the checkpoint, and an
-    actuator network is the file the run trained with (:mod:`ahc.envs.actuator_record`)."""
+    actuator network is the file the run trained with (:mod:`ahc.actuator_record`)."""
     fingerprint.check(ckpt, cfg, path=path, ranks=launch.planned_ranks(cfg, count_gpus=True), resume=True)
     metrics_upto(RunDir(run_dir).metrics, int(ckpt["iteration"]))
-    if cfg.actuator.name == "network":  # the same network file, wherever it lies now
-        actuator_record.check_file(run_dir, cfg.actuator.path, explicit=False)
+    actuator_record.check(run_dir, cfg.actuator, explicit=False)  # the same file, wherever it lies now
 
 
 def launch_train(argv: Sequence[str]) -> None:

@@ -15,9 +15,8 @@ import time
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from ahc import distributed, launch, preflight
+from ahc import actuator_record, distributed, launch, preflight
 from ahc.curriculum.factory import PAYLOAD_STREAM, VELOCITY_STREAM, build_curricula
-from ahc.envs import actuator_record
 from ahc.envs.sim import make_simulator
 from ahc.envs.task import VelocityTask
 from ahc.errors import ConfigError, RunDirError, WriteError, brief
@@ -287,8 +286,8 @@ class Trainer:
         metrics = self.logger = None
         if self.place.main:
             remove_temp_files(self.run)
-            if self.cfg.actuator.name == "network":  # a run older than the record: from here on
-                actuator_record.record_file(self.run.root, self.cfg.actuator.path, iteration=self.iteration)
+            # The network file's record; a run older than it records from this iteration on.
+            actuator_record.record(self.run.root, self.cfg.actuator, iteration=self.iteration)
             start = self.iteration if resume else None
             metrics = MetricsCSV(self.run.metrics, resume_from=start)
             self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)

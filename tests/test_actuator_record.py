@@ -1,4 +1,4 @@
-"""Which actuator-network file a run trained with (RUN/actuator.json, ahc.envs.actuator_record):
+"""Which actuator-network file a run trained with (RUN/actuator.json, ahc.actuator_record):
 the file is the user's and lies outside the run, so resuming or evaluating the run under another
 file at the same path is one error line before anything is rewritten; another file named on
 purpose is evaluated with a warning; the file may move; a run older than the record gets one at
@@ -21,7 +21,7 @@ from cli_helpers import run_ahc as ahc
 from test_eval_cli import FAST
 from test_run_folder import one_error_line, snapshot
 
-from ahc.envs.actuator_record import RECORD
+from ahc.actuator_record import RECORD
 from ahc.errors import ConfigError
 from ahc.eval.config import run_config
 from ahc.rundir import RunDir
@@ -95,7 +95,7 @@ def test_evaluating_under_another_file_is_refused_unless_named(trained, swapped,
     one_error_line(proc, "is not the network run trained with")
     assert not run.eval.exists()
     other = another_network(NET, tmp_path / "elsewhere.pt")
-    with caplog.at_level(logging.WARNING, logger="ahc.envs.actuator_record"):
+    with caplog.at_level(logging.WARNING, logger="ahc.actuator_record"):
         cfg = run_config(run, [f"actuator.path={other}"])
     assert cfg.actuator.path == str(other)
     assert "evaluating under another network, as asked" in caplog.text
@@ -123,7 +123,9 @@ def test_a_run_older_than_the_record_gets_one_and_the_file_may_move(trained, tmp
 def test_a_record_that_cannot_be_written_is_one_write_error(tmp_path, monkeypatch):
     import errno
 
-    from ahc.envs.actuator_record import record_file
+    from omegaconf import OmegaConf
+
+    from ahc.actuator_record import record
     from ahc.errors import WriteError
 
     def full(self, *_a, **_k):
@@ -131,5 +133,5 @@ def test_a_record_that_cannot_be_written_is_one_write_error(tmp_path, monkeypatc
 
     monkeypatch.setattr(pathlib.Path, "write_text", full)
     with pytest.raises(WriteError, match="cannot write the run's actuator.json: .*No space left on device"):
-        record_file(tmp_path, NET)
+        record(tmp_path, OmegaConf.create({"name": "network", "path": str(NET)}))
     assert list(tmp_path.iterdir()) == []

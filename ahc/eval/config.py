@@ -18,6 +18,7 @@ from typing import Annotated, Any, Literal
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from ahc import actuator_record
 from ahc.config import (
     BadValue,
     check_keys,
@@ -34,7 +35,6 @@ from ahc.config import (
     seed_value,
     validate,
 )
-from ahc.envs.actuator_record import check_file
 from ahc.errors import ConfigError, RunDirError
 
 # Torch-free on purpose: validating a config (`ahc show`) imports no protocol code.
@@ -450,9 +450,8 @@ def run_config(run, overrides: Sequence[str] = ()) -> DictConfig:
         for key, delete in keys:
             _apply(cfg, fresh, key, delete)
     cfg = validate(cfg)
-    if cfg.actuator.name == "network":
-        explicit = any(key in ("actuator", "actuator.path") for key, _ in keys)
-        check_file(run.root, cfg.actuator.path, explicit=explicit)
+    explicit = any(key in ("actuator", "actuator.path") for key, _ in keys)
+    actuator_record.check(run.root, cfg.actuator, explicit=explicit)
     return cfg
 
 

@@ -19,8 +19,7 @@ from typing import cast
 
 from omegaconf import OmegaConf
 
-from ahc import preflight
-from ahc.envs import actuator_record
+from ahc import actuator_record, preflight
 from ahc.eval import capacity, failures, protocols, summary
 from ahc.eval.config import protocol_names, resolve_trials, run_config
 from ahc.eval.evaluator import Evaluator
@@ -89,8 +88,8 @@ def evaluate(run_dir: str | os.PathLike, overrides: Sequence[str] = (), *, conso
         "sim": str(cfg.sim.name),
         "actuator": str(cfg.actuator.name),
     }
-    if cfg.actuator.name == "network":  # the user's file: which one, beside the run's record
-        base["actuator_sha256"] = actuator_record.file_digest(cfg.actuator.path)
+    if (sha := actuator_record.digest(cfg.actuator)) is not None:  # the user's file: which one
+        base["actuator_sha256"] = sha
     for name in names:
         proto = protocols.PROTOCOLS[name]
         pcfg = cfg.eval[name]
