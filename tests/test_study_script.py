@@ -41,7 +41,7 @@ def test_a_kept_run_is_restored_elsewhere_and_trained_on(tmp_path):
     assert first.returncode == 0 and log.count("train rc=0") == 2, (first.stdout, first.stderr, log)
     files = sorted(p.name for p in (tmp_path / "c1").iterdir())
     assert (
-        "ahc_s0.ckpt.00" in files
+        "ahc_s0.ckpt.01" in files  # in parts, as a study run's 30 MB are
         and "wtw_s0.tgz" in files
         and not any(f.startswith("wtw_s0.ckpt") for f in files)
     )
