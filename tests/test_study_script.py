@@ -1,8 +1,9 @@
 """benchmarks/device/study.sh on the CPU, as the study's GPU sessions use it: two runs side by
-side (no MPS here, so they time-slice), one kept; then on a "fresh machine" (another work folder)
-the kept run restored from its archive and checkpoint parts and trained on; unpack.py gathering
-both calls into one run folder whose machine.txt names the code of each call. And the script
-refuses to train where it cannot say which code ran."""
+side (no MPS here, so they time-slice), one evaluated in its lane once trained, the other kept;
+then on a "fresh machine" (another work folder) the kept run restored from its archive and
+checkpoint parts and trained on; unpack.py gathering both calls into one run folder whose
+machine.txt names the code of each call. And the script refuses to train where it cannot say
+which code ran."""
 
 import os
 import pathlib
@@ -14,6 +15,8 @@ from cli_helpers import TINY
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 unpack = load_benchmark("device/unpack")
+EVAL = "eval.protocols=[tracking] eval.trials=1 eval.tracking.vx_cmd=[0.5] eval.tracking.payloads_kg=[0] " \
+       "eval.tracking.settle_s=0.2 eval.tracking.measure_s=0.4"  # fmt: skip
 
 
 def study(tmp: pathlib.Path, call: str, *steps: str, **env) -> subprocess.CompletedProcess:
@@ -35,10 +38,12 @@ def study(tmp: pathlib.Path, call: str, *steps: str, **env) -> subprocess.Comple
 
 
 def test_a_kept_run_is_restored_elsewhere_and_trained_on(tmp_path):
-    first = study(tmp_path, "c1", "train:ahc:0+train:wtw:0", WORK=str(tmp_path / "m1"), COMMIT="abc1",
-                  KEEP_CKPT="ahc:0", PART_BYTES="20000")  # fmt: skip
+    # wtw evaluated in its lane as soon as it is trained, beside ahc's training.
+    first = study(tmp_path, "c1", "train:ahc:0+train:wtw:0,eval:wtw:0", WORK=str(tmp_path / "m1"), COMMIT="abc1",
+                  KEEP_CKPT="ahc:0", PART_BYTES="20000", EVAL_EXTRA=EVAL)  # fmt: skip
     log = (tmp_path / "c1" / "log.txt").read_text()
     assert first.returncode == 0 and log.count("train rc=0") == 2, (first.stdout, first.stderr, log)
+    assert "eval rc=0" in log and log.index("== train:wtw:0") < log.index("== eval:wtw:0"), log
     files = sorted(p.name for p in (tmp_path / "c1").iterdir())
     assert (
         "ahc_s0.ckpt.01" in files  # in parts, as a study run's 30 MB are

@@ -2,6 +2,7 @@
 #   bash benchmarks/device/study.sh train:ahc:0                              # a new run, or its resume
 #   bash benchmarks/device/study.sh train:ahc:0 eval:ahc:0 train:wtw:0       # one after another
 #   bash benchmarks/device/study.sh train:ahc:0+train:wtw:0                  # side by side (CUDA MPS)
+#   bash benchmarks/device/study.sh train:ahc:0,eval:ahc:0+train:wtw:0       # a lane of two beside one
 # Steps, VARIANT:SEED naming the run (its folder: $WORK/VARIANT_sSEED/<run>):
 #   train:VARIANT:SEED[:SECS]  a new run of experiment=$PRESET, or the run resumed to train.iterations
 #   eval:VARIANT:SEED[:SECS]   `ahc eval` of the run, every protocol ($EVAL_EXTRA: more overrides)
@@ -89,7 +90,8 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   fi
   cat $o >> $log
 }
-# A group a+b+c runs its steps side by side under CUDA MPS (1.26x the throughput of one job
+# A group a+b+c runs its lanes side by side under CUDA MPS, a lane a,b its steps in order (an
+# eval as soon as its run is trained, beside another still training) (1.26x the throughput of one job
 # for three, docs/benchmarks.md); without MPS they would time-slice the GPU and lose ~5 %.
 mps=0
 for group in "$@"; do
@@ -97,7 +99,9 @@ for group in "$@"; do
     if [ $mps = 0 ]; then
       if nvidia-cuda-mps-control -d 2>> $log; then mps=1; else echo "MPS: not started" >> $log; mps=2; fi
     fi
-    for s in ${group//+/ }; do step $s & done
+    for lane in ${group//+/ }; do
+      ( for s in ${lane//,/ }; do step $s; done ) &
+    done
     wait
   else
     step $group
