@@ -72,8 +72,9 @@ HYDRA_FLAGS = {
     "--shell-completion",
     "-sc",
 }
-# Keys a resumed run must not take from its saved overrides (they are set anew).
-RESUME_KEYS = ("resume", "hydra.run.dir")
+# Keys a resumed run must not take from its saved overrides (they are set anew, or, like the
+# time limit of one slot, belong to the command that named them).
+RESUME_KEYS = ("resume", "hydra.run.dir", "train.time_limit_s")
 # A sweep larger than this is validated on the first value of each swept key only.
 MAX_VALIDATED_COMBINATIONS = 64
 

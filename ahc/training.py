@@ -43,6 +43,11 @@ from ahc.train_messages import already_trained, diverged, finished, resume_hint,
 
 log = logging.getLogger("ahc.train")
 
+
+class TimeLimit(Exception):
+    """train.time_limit_s is spent: the run stops on an iteration boundary with a checkpoint."""
+
+
 # 2: sealed with its SHA-256 and carrying the fingerprint of its config (ahc.fingerprint).
 CHECKPOINT_VERSION = 2
 
@@ -91,6 +96,7 @@ class Trainer:
     process's ``place`` (its device, seed and share of the envs)."""
 
     def __init__(self, cfg: DictConfig, run: RunDir, place: Placement):
+        self._started = time.monotonic()  # train.time_limit_s counts from here
         self.place = place
         # Rank 0 alone creates and writes the run folder.
         self.cfg, self.run = cfg, (run.make() if place.main else run)
@@ -321,6 +327,8 @@ class Trainer:
                     # Every rank stops after the same iteration (a signal may reach one first).
                     if distributed.any_rank(stop.requested):
                         raise Interrupted(stop.signum or signal.SIGINT)
+                    if self._past_time_limit() and it < total:
+                        raise TimeLimit
                     bar.update(
                         it,
                         {
@@ -336,6 +344,18 @@ class Trainer:
             if self.place.main and row is not None:
                 for line in finished(self.run, row, self.iteration - first, time.perf_counter() - t_start):
                     log.info(line)
+        except TimeLimit:
+            self.save_checkpoint(periodic=False)
+            launch.finish()
+            if self.place.main:
+                log.warning(
+                    "train.time_limit_s=%g: stopped after iteration %d of %d, checkpoint saved to %s; %s",
+                    float(tc.time_limit_s),
+                    self.iteration,
+                    total,
+                    self.run.checkpoint_path("latest"),
+                    resume_hint(self.run),
+                )
         except (WriteError, OSError) as exc:
             # A full disk, a folder made read-only (our writes, or a logger's): one line, the last
             # checkpoint left whole.
@@ -373,6 +393,13 @@ class Trainer:
         finally:
             if self.logger is not None:
                 close_logger(self.logger)
+
+    def _past_time_limit(self) -> bool:
+        """Is train.time_limit_s spent (on any rank: all stop after the same iteration)?"""
+        limit = self.cfg.train.get("time_limit_s")
+        if limit is None:
+            return False
+        return distributed.any_rank(time.monotonic() - self._started >= float(limit))
 
     _boundary = True  # False while an iteration is half done (its state is not checkpointable)
     _checkpointed: int | None = None  # the iteration of the newest checkpoint written or loaded

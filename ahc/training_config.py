@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
-from ahc.config import BadValue, auto_or_boolean, get, positive_int, register_validator
+from ahc.config import BadValue, auto_or_boolean, get, positive, positive_int, register_validator
 from ahc.envs.config import MAX_THREADS
 from ahc.errors import ConfigError
 
@@ -39,6 +39,11 @@ class TrainCfg:
     # be recorded (sim=warp on CUDA); false: eager (for debugging); true: required.
     cuda_graph: bool | str = "auto"
     cuda_graph_warmup: int = 3  # eager steps before the capture (lazy initialisation happens there)
+    # Stop with a checkpoint at the first iteration boundary this many seconds after the trainer
+    # started building (the simulator's compile included), as a stop signal would, and exit 0;
+    # null: none. For a slot of fixed length, where a signal at its end is the only other stop.
+    # A setting of this command only: a resume does not take it from the run's saved overrides.
+    time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         for key in ("iterations", "checkpoint_every", "snapshot_every", "log_every", "reward_window"):
@@ -48,6 +53,8 @@ class TrainCfg:
             raise BadValue(f"keep_checkpoints={keep!r}: must be a non-negative integer (0 keeps all)")
         auto_or_boolean(self, "cuda_graph")
         positive_int(self, "cuda_graph_warmup")
+        if self.time_limit_s is not None:
+            positive(self, "time_limit_s")
 
 
 ConfigStore.instance().store(group="train", name="default", node=TrainCfg)

@@ -153,6 +153,23 @@ def test_stop_signals_checkpoint_on_an_iteration_boundary(straight, tmp_path, si
     assert_rows_match(rows(run)[:4], rows(straight))
 
 
+def test_a_time_limit_stops_like_a_signal_and_binds_only_its_command(straight, tmp_path):
+    """train.time_limit_s: a stop on an iteration boundary with its checkpoint and exit 0, without
+    a signal; a resume of the run does not take the limit from the saved overrides."""
+    proc = ahc("train", *TINY, "train.iterations=100000", "train.time_limit_s=4", f"run_root={tmp_path}",
+               cwd=tmp_path)  # fmt: skip
+    out = proc.stdout + proc.stderr
+    run = only_run(tmp_path)
+    stopped = load_checkpoint(RunDir(run))["iteration"]
+    assert 1 <= stopped < 100000 and len(rows(run)) == stopped, out
+    assert f"train.time_limit_s=4: stopped after iteration {stopped} of 100000, checkpoint saved" in out
+    assert "train.time_limit_s=4" in (run / ".hydra" / "overrides.yaml").read_text()
+    ahc("train", f"resume={run}", f"train.iterations={stopped + 3}", cwd=tmp_path)  # 3 more, whatever the time
+    assert len(rows(run)) == stopped + 3
+    assert_rows_match(rows(run)[:4], rows(straight))
+    assert "train.time_limit_s" not in (run / ".hydra" / "overrides.yaml").read_text()
+
+
 def test_kill_9_loses_at_most_checkpoint_every_iterations(straight, tmp_path):
     """A process killed without warning (OOM killer, lost node): the run resumes from its last
     periodic checkpoint, and metrics.csv stays whole (no torn or duplicated rows)."""
