@@ -164,7 +164,7 @@ def test_a_time_limit_stops_like_a_signal_and_binds_only_its_command(straight, t
     assert 1 <= stopped < 100000 and len(rows(run)) == stopped, out
     assert f"train.time_limit_s=4: stopped after iteration {stopped} of 100000, checkpoint saved" in out
     assert "train.time_limit_s=4" in (run / ".hydra" / "overrides.yaml").read_text()
-    ahc("train", f"resume={run}", f"train.iterations={stopped + 3}", cwd=tmp_path)  # 3 more, whatever the time
+    ahc("train", f"resume={run}", f"train.iterations={stopped + 3}", cwd=tmp_path)  # 3 more, any time
     assert len(rows(run)) == stopped + 3
     assert_rows_match(rows(run)[:4], rows(straight))
     assert "train.time_limit_s" not in (run / ".hydra" / "overrides.yaml").read_text()
