@@ -46,7 +46,7 @@ if [ "${CHECK:-0}" = 1 ]; then  # before new runs on changed code: captured grap
 fi
 run_dir() { local d; d=$(ls -d $1/*/ 2>/dev/null | head -1); echo ${d%/}; }  # "" before the first train
 step() {  # one step; its output goes to log.txt when it ends (steps may run side by side)
-  local what variant seed secs name root d budget o
+  local what variant seed secs name root d budget o limit rc
   IFS=: read -r what variant seed secs <<< "$1"
   name=${variant}_s${seed}; root=$WORK/$name; mkdir -p $root; o=$WORK/$name.out
   d=$(run_dir $root)
@@ -55,13 +55,18 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   echo "== $1 ($budget s, $(( $(date +%s) - start )) s into the call)" > $o
   case $what in
     train)
+      # The run stops itself at its time limit (rc 0, counted from the trainer's start, 15 s short
+      # of the budget); SIGINT 15 s past the budget is the backstop only: twice on the GPU a run
+      # died on it without its checkpoint (cause unknown: docs/benchmarks-history.md).
+      limit="train.time_limit_s=$((budget - 15))"
       if [ -z "$d" ]; then
-        timeout -s INT $budget python3 -m ahc.cli train experiment=${PRESET:-study} variant=$variant \
-          seed=$seed run_root=$root $extra $EXTRA >> $o 2>&1
+        timeout -s INT $((budget + 15)) python3 -m ahc.cli train experiment=${PRESET:-study} variant=$variant \
+          seed=$seed run_root=$root $extra $EXTRA $limit >> $o 2>&1
       else
-        timeout -s INT $budget python3 -m ahc.cli train resume=$d $extra >> $o 2>&1
+        timeout -s INT $((budget + 15)) python3 -m ahc.cli train resume=$d $extra $limit >> $o 2>&1
       fi
-      echo "train rc=$?" >> $o ;;
+      rc=$?; echo "train rc=$rc" >> $o
+      [ $rc = 0 ] || echo "warning: $name stopped by a signal or failed: its newest checkpoint may be older than metrics.csv" >> $o ;;
     restore)  # a run sent with KEEP_CKPT or keep:, its .tgz and .ckpt.NN parts in $HOLD
       [ -z "$d" ] || { echo "$name is already on this machine" >> $o; cat $o >> $log; return 1; }
       d=$root/restored; mkdir -p $d/checkpoints
