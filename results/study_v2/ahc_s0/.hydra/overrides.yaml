@@ -1,0 +1,6 @@
+- experiment=study_v2
+- variant=ahc
+- seed=0
+- run_root=/tmp/study/ahc_s0
+- actuator.path=/work/main/.device/net/unitree_go1.pt
+- resume=/tmp/study/ahc_s0/restored
