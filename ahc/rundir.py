@@ -81,6 +81,20 @@ class RunDir:
         found = [(PERIODIC.fullmatch(p.name), p) for p in self.checkpoints.iterdir()]
         return sorted(((int(m[1]), p) for m, p in found if m and p.is_file()), reverse=True)
 
+    def snapshot_path(self, iteration: int) -> pathlib.Path:
+        return self.curriculum / f"iter_{int(iteration):06d}.pt"
+
+    def drop_snapshots_after(self, iteration: int) -> None:
+        """Remove the curriculum snapshots of iterations after ``iteration``: a run resumed from
+        it drops what was logged after it (as metrics.csv's rows), lest a stretch the checkpoint
+        never saw stay among the new one's snapshots."""
+        if not self.curriculum.is_dir():
+            return
+        for path in self.curriculum.iterdir():
+            m = PERIODIC.fullmatch(path.name)
+            if m and int(m[1]) > iteration:
+                path.unlink(missing_ok=True)
+
     def has_checkpoint(self) -> bool:
         return (
             self.checkpoint_path("latest").is_file()

@@ -296,6 +296,8 @@ class Trainer:
             actuator_record.record(self.run.root, self.cfg.actuator, iteration=self.iteration)
             start = self.iteration if resume else None
             metrics = MetricsCSV(self.run.metrics, resume_from=start)
+            if resume:
+                self.run.drop_snapshots_after(self.iteration)
             self.logger = make_logger(self.cfg, self.run.root, resume_from=start, state=self._logger_saved)
         steps = int(self.cfg.algo.num_steps)
         total = int(tc.iterations)
@@ -321,7 +323,7 @@ class Trainer:
                         # Data-parallel: stop at once if the ranks' shared state ever diverged.
                         distributed.check_same(self._shared_fingerprint(), "the curricula and networks")
                         if self.place.main:
-                            atomic_save(self._snapshot(), self.run.curriculum / f"iter_{it:06d}.pt")
+                            atomic_save(self._snapshot(), self.run.snapshot_path(it))
                     if it % int(tc.checkpoint_every) == 0 or it == total:
                         self.save_checkpoint(periodic=True)
                     # Every rank stops after the same iteration (a signal may reach one first).

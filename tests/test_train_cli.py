@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -168,6 +169,18 @@ def test_a_time_limit_stops_like_a_signal_and_binds_only_its_command(straight, t
     assert len(rows(run)) == stopped + 3
     assert_rows_match(rows(run)[:4], rows(straight))
     assert "train.time_limit_s" not in (run / ".hydra" / "overrides.yaml").read_text()
+
+
+def test_a_resume_from_an_older_checkpoint_drops_what_was_logged_after_it(tmp_path):
+    """A run stopped past its newest checkpoint (killed, or kept from a periodic checkpoint):
+    its resume keeps only the rows and curriculum snapshots up to the checkpoint, then its own."""
+    ahc("train", *TINY, "train.iterations=6", f"run_root={tmp_path}", cwd=tmp_path)
+    run = RunDir(only_run(tmp_path))
+    shutil.copyfile(run.checkpoint_path(4), run.checkpoint_path("latest"))  # as if 5, 6 were lost
+    run.checkpoint_path(6).unlink()
+    ahc("train", f"resume={run.root}", "train.iterations=5", cwd=tmp_path)
+    assert [int(r["iteration"]) for r in rows(run.root)] == [1, 2, 3, 4, 5]
+    assert sorted(p.name for p in run.curriculum.iterdir()) == [f"iter_{i:06d}.pt" for i in range(1, 6)]
 
 
 def test_kill_9_loses_at_most_checkpoint_every_iterations(straight, tmp_path):
