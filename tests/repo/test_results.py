@@ -63,6 +63,15 @@ def test_the_docs_show_the_committed_claims(doc):
     )
 
 
+@pytest.mark.skipif(publish.beside_table() is None, reason="not both studies' reports are committed")
+def test_the_reproduction_page_sets_both_studies_beside_the_paper():
+    text = (REPO / publish.BESIDE_DOC).read_text()
+    s, e = publish.table_span(text, publish.BESIDE_HEADER)
+    assert text[s:e] == publish.beside_table(), (
+        "docs/reproduction.md: run python benchmarks/device/publish.py"
+    )
+
+
 STUDY_RUNS = sorted((REPO / "results/study").glob("*_s[0-9]"))
 
 
