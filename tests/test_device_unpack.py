@@ -74,6 +74,20 @@ def test_a_new_eval_replaces_the_old_one(tmp_path):
     assert sorted(p.name for p in (study / "ahc_s0/eval").iterdir()) == ["fresh.csv"]
 
 
+def test_the_snapshots_are_the_runs_as_it_came_back(tmp_path):
+    """A run kept from its checkpoint at 2 after it had logged snapshot 3, then resumed there:
+    snapshot 3 of the lost stretch does not stay beside the new run's."""
+    study = tmp_path / "study"
+    lost = _call(tmp_path, "c1", {f"curriculum/iter_00000{i}.pt": "a" for i in (1, 2, 3)}, "H100")
+    resumed = _call(tmp_path, "c2", {f"curriculum/iter_00000{i}.pt": "b" for i in (1, 2)}, "H100")
+    unpack.main([str(lost), str(study)])
+    unpack.main([str(resumed), str(study)])
+    assert sorted(p.name for p in (study / "ahc_s0/curriculum").iterdir()) == [
+        "iter_000001.pt",
+        "iter_000002.pt",
+    ]
+
+
 def test_a_folder_without_runs_is_one_error_line(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert unpack.main([str(tmp_path / "empty"), str(tmp_path / "study")]) == 2

@@ -29,8 +29,11 @@ RUN = re.compile(r"^[a-z0-9_]+_s\d+\.tgz$")
 def _unpack(archive: pathlib.Path, dest: pathlib.Path, machine: list[str], compress: bool) -> None:
     dest.mkdir(parents=True, exist_ok=True)
     with tarfile.open(archive) as tar:
-        if any(m.name.lstrip("./").startswith("eval/") for m in tar.getmembers()):
-            shutil.rmtree(dest / "eval", ignore_errors=True)  # a new eval replaces the old
+        # A new eval replaces the old; the curriculum snapshots are the run's as it is now (a
+        # run resumed from an older checkpoint dropped those past it).
+        for folder in ("eval", "curriculum"):
+            if any(m.name.lstrip("./").startswith(f"{folder}/") for m in tar.getmembers()):
+                shutil.rmtree(dest / folder, ignore_errors=True)
         # A run's lock file (ahc.rundir.RunLock) of a process the call's deadline stopped: it
         # names a PID of the GPU machine and locks nothing here.
         members = [m for m in tar.getmembers() if os.path.normpath(m.name) != ".ahc.lock"]
