@@ -186,7 +186,8 @@ def make_study(root):
         write_run(
             root,
             f"ahc_s{seed}",
-            [],
+            # The time limit of the call that last trained it (study.sh sets one per call).
+            [f"train.time_limit_s={500 + seed}"],
             seed=seed,
             metrics=metrics(r, a),
             snapshots=SNAPS,
@@ -230,7 +231,7 @@ def test_variants_are_named_from_the_overrides_that_differ(study):
     assert [v.name for v in study.variants] == ["AHC", "AHC w/o", "WTW"]
     assert [len(v.runs) for v in study.variants] == [2, 2, 2]
     assert [v.seeds for v in study.variants] == [[0, 1]] * 3
-    # Seed and run_root are ignored; the sizes are the same in every run; WTW's success rule,
+    # Seed, run_root and the time limit are ignored; the sizes are the same in every run; WTW's success rule,
     # set by an override in one seed and by variant=wtw in the other, is told apart from AHC's.
     assert study.differing == ["curriculum", "gate", "payload", "success.rule"]
     assert not study.issues

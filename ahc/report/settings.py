@@ -45,6 +45,7 @@ IGNORED_KEYS = [
     "train.reward_window",
     "train.cuda_graph",
     "train.cuda_graph_warmup",
+    "train.time_limit_s",  # where a slot of one command ended, not what the run learned
     "sim.threads",
     "sim.device",
     "sim.graph",
