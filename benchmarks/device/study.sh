@@ -95,9 +95,9 @@ step() {  # one step; its output goes to log.txt when it ends (steps may run sid
   fi
   cat $o >> $log
 }
-# A group a+b+c runs its lanes side by side under CUDA MPS, a lane a,b its steps in order (an
-# eval as soon as its run is trained, beside another still training) (1.26x the throughput of one job
-# for three, docs/benchmarks.md); without MPS they would time-slice the GPU and lose ~5 %.
+# A group a+b+c runs its lanes side by side under CUDA MPS (1.26x the throughput of one job for
+# three, docs/benchmarks.md; without MPS they would time-slice the GPU and lose ~5 %). A lane
+# a,b runs its steps in order: an eval as soon as its run is trained, beside another training.
 mps=0
 for group in "$@"; do
   if [[ $group == *+* ]]; then
@@ -109,7 +109,7 @@ for group in "$@"; do
     done
     wait
   else
-    step $group
+    for s in ${group//,/ }; do step $s; done
   fi
 done
 [ $mps = 1 ] && echo quit | nvidia-cuda-mps-control
