@@ -763,3 +763,21 @@ def test_a_reward_only_arm_splits_the_saving_into_the_rewards_and_the_tests(tmp_
     text = (rep.out / "report.md").read_text()
     assert "AHC reward-only vs AHC w/o: -10.0 % power on average" in text
     assert "AHC vs AHC reward-only (the energy test alone, the same reward)" in text
+
+
+def test_the_runs_table_says_where_each_run_ran_and_from_which_code(tmp_path, settings, defaults):
+    """machine.txt as study.sh leaves it over three calls (nvidia-smi's header, the GPU, the commit;
+    a comment and du's line of Warp's cache among them): each GPU and commit once, in call order."""
+    m = metrics([1.0, 2.0, 3.0], [4.0, 4.0, 6.0])
+    run = write_run(tmp_path, "ahc_s0", [], seed=0, metrics=m, snapshots=SNAPS)
+    header = "name, memory.total [MiB], driver_version"
+    (run / "machine.txt").write_text(
+        "# trained in three calls\n"
+        f"{header}\nNVIDIA H100 80GB HBM3, 81559 MiB, 580.178.04\ncommit e84956a2a4de95aca3ae\n"
+        f"{header}\nNVIDIA H100 80GB HBM3, 81559 MiB, 580.178.04\ncommit 1721b0111b06bdaecd73\n21M\t/root/.cache/warp\n"
+        f"{header}\nNVIDIA H200, 143771 MiB, 580.178.04\ncommit 1721b0111b06bdaecd73\n"
+    )  # fmt: skip
+    write_run(tmp_path, "ahc_s1", [], seed=1, metrics=m, snapshots=SNAPS)  # a CPU run: none
+    text = (build_report(tmp_path, settings, defaults=defaults).out / "report.md").read_text()
+    assert "| ahc_s0 | AHC | NVIDIA H100 80GB HBM3, NVIDIA H200 | e84956a, 1721b01 |" in text, text
+    assert "| ahc_s1 | AHC | – | – |" in text

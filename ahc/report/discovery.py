@@ -94,6 +94,37 @@ class Issue:
 
 
 @dataclass
+class Machine:
+    """Where a run's calls ran, from the machine.txt that benchmarks/device/study.sh writes (a
+    GPU line and a ``commit`` line per call, nvidia-smi's CSV header before each): the GPUs and
+    commits in the order the calls named them, each once."""
+
+    gpus: list[str]
+    commits: list[str]
+
+    @classmethod
+    def read(cls, path: pathlib.Path) -> Machine | None:
+        try:
+            lines = path.read_text(errors="replace").splitlines()
+        except OSError:
+            return None
+        gpus: list[str] = []
+        commits: list[str] = []
+        for line in (ln.strip() for ln in lines):
+            if not line or line.startswith(("#", "name,", "/")) or "\t/" in line:
+                continue  # a comment, nvidia-smi's header, du's line of a cache
+            if line.startswith("commit "):
+                found, value = commits, line.split()[1][:7]
+            elif line.startswith("no nvidia-smi"):
+                found, value = gpus, "no GPU"
+            else:
+                found, value = gpus, line.split(",")[0]
+            if value not in found:
+                found.append(value)
+        return cls(gpus, commits)
+
+
+@dataclass
 class Run:
     """One run folder, loaded. ``metrics`` is None for a skipped run."""
 
@@ -107,6 +138,7 @@ class Run:
     eval: dict[str, pd.DataFrame] = field(default_factory=dict)
     failed: str | None = None  # FAILED marker's reason
     planned_iterations: int | None = None
+    machine: Machine | None = None  # what its machine.txt says, where it has one
 
     @property
     def seed(self):
@@ -178,6 +210,8 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
         skip("run", f".hydra/overrides.yaml unreadable ({_first_line(exc)})")
         return run
     run.choices = _hydra_choices(path / ".hydra" / "hydra.yaml")
+    if (path / "machine.txt").is_file():
+        run.machine = Machine.read(path / "machine.txt")
     planned = OmegaConf.select(cfg, "train.iterations", default=None)
     run.planned_iterations = (
         int(planned) if isinstance(planned, int) and not isinstance(planned, bool) else None

@@ -31,6 +31,25 @@ def pm(mean, std, fmt: str = ".2f", unit: str = "") -> str:
     return text + unit
 
 
+def _machines(rep) -> list[str]:
+    """Where each run ran and from which code (its machine.txt), where the runs say."""
+    runs = [(v.name, r) for v in rep.variants for r in v.runs]
+    if not any(r.machine for _, r in runs):
+        return []
+    rows = [
+        [r.name, name, ", ".join(r.machine.gpus) or "–", ", ".join(r.machine.commits) or "–"]
+        if r.machine
+        else [r.name, name, "–", "–"]
+        for name, r in runs
+    ]
+    return [
+        "Where each run ran: the GPUs and commits its calls wrote to its `machine.txt`, in order.",
+        "",
+        _table(["run", "variant", "GPU", "commits"], rows),
+        "",
+    ]
+
+
 def _table(header: list[str], rows: list[list[str]]) -> str:
     esc = lambda s: str(s).replace("|", "\\|")  # noqa: E731
     lines = ["| " + " | ".join(map(esc, header)) + " |", "|" + "---|" * len(header)]
@@ -96,6 +115,7 @@ def render(rep) -> str:
         ),
         "",
     ]
+    out += _machines(rep)
     if rep.issues:
         out += [
             "## Skipped or incomplete",
