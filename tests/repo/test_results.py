@@ -8,6 +8,8 @@ same size (their pixels depend on the installed fonts).
 
 import dataclasses
 import pathlib
+import shutil
+import subprocess
 
 import pytest
 from bench_helpers import load_benchmark
@@ -113,3 +115,29 @@ def test_the_study_preset_still_composes_what_the_first_studys_runs_ran(run):
     )
     if cfg.payload.name == "staged":
         assert stage_win_rate(cfg) == saved.payload.advance.win_rate
+
+
+# The second study's settings commit (docs/reproduction.md, "The second study: settings").
+STUDY_V2_SETTINGS = "89a6fdb"
+STUDY_V2_RUNS = sorted((REPO / "results/study_v2").glob("*_s[0-9]"))
+
+
+def _git(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
+
+
+@pytest.mark.skipif(not STUDY_V2_RUNS, reason="no run of the second study is committed")
+@pytest.mark.parametrize("run", STUDY_V2_RUNS, ids=lambda p: p.name)
+def test_every_second_study_call_ran_code_of_its_settings_commit_or_later(run):
+    """Issue 35's rule: no run of the study from code older than its fixed settings. Each call's
+    commit in the run's machine.txt descends from the settings commit."""
+    from ahc.report.discovery import Machine
+
+    if shutil.which("git") is None or _git("cat-file", "-e", f"{STUDY_V2_SETTINGS}^{{commit}}").returncode:
+        pytest.skip("no git history here to compare commits in")
+    machine = Machine.read(run / "machine.txt")
+    assert machine is not None and machine.commits, f"{run}/machine.txt names no commit"
+    for commit in machine.commits:
+        assert _git("merge-base", "--is-ancestor", STUDY_V2_SETTINGS, commit).returncode == 0, (
+            f"{run.name}: commit {commit} is not {STUDY_V2_SETTINGS} or a later one"
+        )
