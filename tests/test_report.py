@@ -699,6 +699,17 @@ def test_headline_says_when_no_payload_was_carried_by_both(tmp_path, settings, d
     )
 
 
+def test_headline_marks_the_real_robot_condition_failed_not_unevaluated(tmp_path, settings, defaults):
+    """The paper's 3 m/s, 12 kg condition evaluated and failed (every trial fell) is ×, not "not
+    evaluated" with advice to add what the protocol already had."""
+    m = metrics([1.0, 1.0, 1.0], [1.0, 1.0, 1.0])
+    fell = {"tracking.csv": per_cell({(3, 12): [(float("nan"), 1)] * 4, (1, 0): [(0.1, 0)] * 4}, ["rmse"])}
+    write_run(tmp_path, "ahc_s0", [], seed=0, metrics=m, eval=fell)
+    md = (build_report(tmp_path, settings, defaults=defaults).out / "report.md").read_text()
+    row = next(ln for ln in md.splitlines() if ln.startswith("| AHC at 3 m/s command, 12 kg"))
+    assert row.endswith("| × (100% of the tracking trials failed) |"), row
+
+
 def test_recomposed_choices_follow_what_the_run_saved(defaults):
     # A run without .hydra/hydra.yaml, trained as variant=wtw when that preset still had staged
     # payloads: today's conf/ would recompose payload=fixed and call it the paper's WTW.

@@ -163,6 +163,21 @@ def _get(summary: pd.DataFrame, name: str, col: str) -> float:
     return float(summary.loc[name, col]) if name in summary.index and col in summary.columns else math.nan
 
 
+def _real_robot_failures(rep, name: str) -> float | None:
+    """The failure rate of the real-robot condition's tracking cell where it was evaluated and
+    failed (×); None where it was not evaluated or not failed."""
+    t = rep.tables["tracking_rmse"]
+    if not len(t):
+        return None
+    near = lambda col, v: (t[col] - v).abs() < 10.0**-aggregate.KEY_DECIMALS  # noqa: E731
+    cell = t[
+        (t["variant"] == name)
+        & near("vx_cmd", paper.REAL_ROBOT_VX_CMD)
+        & near("payload_kg", paper.REAL_ROBOT_PAYLOAD_KG)
+    ]
+    return float(cell["failure_rate"].iloc[0]) if len(cell) and bool(cell["failed"].iloc[0]) else None
+
+
 def _headline(rep, summary) -> list[str]:
     rows = []
     for name in (paper.AHC, paper.WTW):
@@ -236,12 +251,14 @@ def _headline(rep, summary) -> list[str]:
             measured.append(f"mean speed {speed:.2f} m/s")
         if not math.isnan(rmse):
             measured.append(f"RMSE {rmse:.2f} m/s")
+        failed = _real_robot_failures(rep, name)
         rows.append(
             [
                 f"{name} at {cond} (real robot in the paper, simulation here)",
                 f"mean speed {real:.2f} m/s (so RMSE ≥ {paper.REAL_ROBOT_VX_CMD - real:.2f} m/s)",
                 ", ".join(measured)
                 or ("–" if name not in summary.index else "")
+                or (f"× ({failed:.0%} of the tracking trials failed)" if failed is not None else "")
                 or f"– (not evaluated: add {paper.REAL_ROBOT_PAYLOAD_KG:g} to eval.tracking.payloads_kg"
                 f" and eval.energy.payloads_kg, {paper.REAL_ROBOT_VX_CMD:g} to eval.energy.vx_cmd)",
             ]
