@@ -792,3 +792,17 @@ def test_the_runs_table_says_where_each_run_ran_and_from_which_code(tmp_path, se
     text = (build_report(tmp_path, settings, defaults=defaults).out / "report.md").read_text()
     assert "| ahc_s0 | AHC | NVIDIA H100 80GB HBM3, NVIDIA H200 | e84956a, 1721b01 |" in text, text
     assert "| ahc_s1 | AHC | – | – |" in text
+
+
+def test_fig5_ends_a_few_kg_past_the_heaviest_payload_carried():
+    """An evaluation to 60 kg of policies that fail at ~20 kg: Fig 5 shows up to 5 kg past the
+    heaviest payload any variant carried; a grid that ends near it is shown whole."""
+    from ahc.report.figures import _shown_end
+
+    def table(carried_to: float, grid_to: int) -> pd.DataFrame:
+        kg = np.arange(0, grid_to + 1, dtype=float)
+        return pd.DataFrame({"variant": "AHC", "payload_kg": kg, "failed": kg > carried_to})
+
+    assert _shown_end(table(18, 60)) == 23.0
+    assert _shown_end(table(18, 22)) is None
+    assert _shown_end(table(-1, 60)) is None  # nothing carried: the whole grid, all ×

@@ -137,6 +137,21 @@ def _fail_marks(ax, x, colour, slot: int = 0, slots: int = 1) -> None:
         ax.plot(x, np.zeros(len(x)), FAIL_MARKER, color=colour, ms=6, mew=1.5, clip_on=False, zorder=5)
 
 
+# Payloads shown past the heaviest any variant carried, where the grid goes on far beyond it.
+FAILED_TAIL_KG = 5.0
+
+
+def _shown_end(max_speed: pd.DataFrame) -> float | None:
+    """An evaluation with no ceiling runs on far past what any policy carries (to 60 kg): Fig 5
+    ends a few kg past the heaviest payload carried and says every heavier one failed. None:
+    the whole grid is shown."""
+    carried = max_speed.loc[~max_speed["failed"].astype(bool), "payload_kg"]
+    top = float(max_speed["payload_kg"].max())
+    if carried.empty or top <= float(carried.max()) + FAILED_TAIL_KG:
+        return None
+    return float(carried.max()) + FAILED_TAIL_KG
+
+
 @_with_style
 def fig5_agility(
     variants: list[Variant],
@@ -159,6 +174,7 @@ def fig5_agility(
     if max_speed.empty:
         _no_data(ax, "no max_speed.csv results (run `ahc eval`)")
     else:
+        end = _shown_end(max_speed)
         for i, v in enumerate(variants):
             t = max_speed[max_speed["variant"] == v.name].sort_values("payload_kg")
             if t.empty:
@@ -174,10 +190,15 @@ def fig5_agility(
                 marker="o",
                 ms=3,
             )
-            _fail_marks(ax, t.loc[t["failed"], "payload_kg"], col[v.name], i, len(variants))
+            fails = t.loc[t["failed"], "payload_kg"]
+            _fail_marks(ax, fails if end is None else fails[fails <= end], col[v.name], i, len(variants))
         ax.set_xlabel("payload (kg)")
         ax.set_ylabel("max forward speed (m/s)")
         ax.set_ylim(bottom=0)
+        if end is not None:
+            top_kg = float(max_speed["payload_kg"].max())
+            ax.annotate(f"× every payload on to {top_kg:g} kg", xy=(0.99, 0.1), xycoords="axes fraction",
+                        ha="right", fontsize="small", color="0.35")  # fmt: skip
         ax.legend(frameon=False, ncol=min(4, len(variants)))
         ax.set_title(
             f"Maximum forward velocity  (×: most trials never sustained {moving_speed:g} m/s)", loc="left"
