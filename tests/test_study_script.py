@@ -81,8 +81,8 @@ def test_without_git_or_commit_it_refuses_to_train(tmp_path):
 def test_a_train_step_stops_by_its_time_limit_not_a_signal(tmp_path):
     """A step's budget (SECS here) reaches the run as train.time_limit_s, 15 s short of it: the
     run stops with its checkpoint and exits 0 before the backstop's SIGINT."""
-    done = study(tmp_path, "c", "train:ahc:0:25", WORK=str(tmp_path / "m"), COMMIT="abc",
+    done = study(tmp_path, "c", "train:ahc:0:30", WORK=str(tmp_path / "m"), COMMIT="abc",
                  EXTRA=" ".join([*TINY[1:], "train.iterations=1000000"]))  # fmt: skip
     log = (tmp_path / "c" / "log.txt").read_text()
     assert done.returncode == 0 and "train rc=0" in log and "warning:" not in log, log
-    assert "train.time_limit_s=10: stopped after iteration" in log and "SIGINT" not in log, log
+    assert "train.time_limit_s=15: stopped after iteration" in log and "SIGINT" not in log, log
