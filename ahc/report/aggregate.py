@@ -21,6 +21,16 @@ from ahc.report.variants import Variant, gate_twin
 KEY_DECIMALS = 6
 
 
+def cell(table: pd.DataFrame, name: str, **where: float) -> pd.DataFrame:
+    """The rows of variant ``name`` in an aggregated table at one condition (``vx_cmd=3``, …)."""
+    if not len(table):  # no results of the protocol: maybe not even its columns
+        return table
+    t = table[table["variant"] == name]
+    for k, v in where.items():
+        t = t[(t[k] - v).abs() < 10.0**-KEY_DECIMALS]
+    return t
+
+
 def _per_run(df: pd.DataFrame, proto: Protocol, min_speed: float) -> pd.DataFrame:
     df = df.copy()
     for k in proto.keys:

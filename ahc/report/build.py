@@ -149,9 +149,7 @@ def _csv(df: pd.DataFrame, path: pathlib.Path) -> pathlib.Path:
 
 
 def _at(table: pd.DataFrame, name: str, col: str, **where) -> float:
-    t = table[table["variant"] == name] if len(table) else table
-    for k, v in where.items():
-        t = t[(t[k] - v).abs() < 10.0**-aggregate.KEY_DECIMALS]
+    t = aggregate.cell(table, name, **where)
     return float(t[col].iloc[0]) if len(t) and not t["failed"].iloc[0] else math.nan
 
 

@@ -210,8 +210,7 @@ def load_run(path: pathlib.Path, root: pathlib.Path, settings, issues: list[Issu
         skip("run", f".hydra/overrides.yaml unreadable ({_first_line(exc)})")
         return run
     run.choices = _hydra_choices(path / ".hydra" / "hydra.yaml")
-    if (path / "machine.txt").is_file():
-        run.machine = Machine.read(path / "machine.txt")
+    run.machine = Machine.read(path / "machine.txt")  # None where it has none
     planned = OmegaConf.select(cfg, "train.iterations", default=None)
     run.planned_iterations = (
         int(planned) if isinstance(planned, int) and not isinstance(planned, bool) else None

@@ -166,15 +166,8 @@ def _get(summary: pd.DataFrame, name: str, col: str) -> float:
 def _real_robot_failures(rep, name: str) -> float | None:
     """The failure rate of the real-robot condition's tracking cell where it was evaluated and
     failed (×); None where it was not evaluated or not failed."""
-    t = rep.tables["tracking_rmse"]
-    if not len(t):
-        return None
-    near = lambda col, v: (t[col] - v).abs() < 10.0**-aggregate.KEY_DECIMALS  # noqa: E731
-    cell = t[
-        (t["variant"] == name)
-        & near("vx_cmd", paper.REAL_ROBOT_VX_CMD)
-        & near("payload_kg", paper.REAL_ROBOT_PAYLOAD_KG)
-    ]
+    cond = {"vx_cmd": paper.REAL_ROBOT_VX_CMD, "payload_kg": paper.REAL_ROBOT_PAYLOAD_KG}
+    cell = aggregate.cell(rep.tables["tracking_rmse"], name, **cond)
     return float(cell["failure_rate"].iloc[0]) if len(cell) and bool(cell["failed"].iloc[0]) else None
 
 
