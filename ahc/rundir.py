@@ -36,6 +36,19 @@ PORTABLE = "portable.pt"
 LOCK = ".ahc.lock"
 
 
+def _numbered_name(iteration: int) -> str:
+    """A periodic checkpoint's or a curriculum snapshot's file name (PERIODIC reads it back)."""
+    return f"iter_{int(iteration):06d}.pt"
+
+
+def _numbered(folder: pathlib.Path) -> list[tuple[int, pathlib.Path]]:
+    """(iteration, path) of the iter_NNNNNN.pt files in ``folder`` (none where it is missing)."""
+    if not folder.is_dir():
+        return []
+    found = [(PERIODIC.fullmatch(p.name), p) for p in folder.iterdir()]
+    return [(int(m[1]), p) for m, p in found if m and p.is_file()]
+
+
 class RunDir:
     """Paths inside one run folder."""
 
@@ -71,28 +84,22 @@ class RunDir:
         if name is None or name == "latest":
             return self.checkpoints / LATEST
         if str(name).isdigit():
-            return self.checkpoints / f"iter_{int(name):06d}.pt"
+            return self.checkpoints / _numbered_name(int(name))
         return self.checkpoints / str(name)
 
     def periodic_checkpoints(self) -> list[tuple[int, pathlib.Path]]:
         """(iteration, path) of every iter_*.pt, newest first."""
-        if not self.checkpoints.is_dir():
-            return []
-        found = [(PERIODIC.fullmatch(p.name), p) for p in self.checkpoints.iterdir()]
-        return sorted(((int(m[1]), p) for m, p in found if m and p.is_file()), reverse=True)
+        return sorted(_numbered(self.checkpoints), reverse=True)
 
     def snapshot_path(self, iteration: int) -> pathlib.Path:
-        return self.curriculum / f"iter_{int(iteration):06d}.pt"
+        return self.curriculum / _numbered_name(iteration)
 
     def drop_snapshots_after(self, iteration: int) -> None:
         """Remove the curriculum snapshots of iterations after ``iteration``: a run resumed from
         it drops what was logged after it (as metrics.csv's rows), lest a stretch the checkpoint
         never saw stay among the new one's snapshots."""
-        if not self.curriculum.is_dir():
-            return
-        for path in self.curriculum.iterdir():
-            m = PERIODIC.fullmatch(path.name)
-            if m and int(m[1]) > iteration:
+        for it, path in _numbered(self.curriculum):
+            if it > iteration:
                 path.unlink(missing_ok=True)
 
     def has_checkpoint(self) -> bool:
